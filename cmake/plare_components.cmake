@@ -1,0 +1,97 @@
+# One INTERFACE target per component. Each component switch is ON (fail if its dependency is
+# missing), OFF, or AUTO (build it when its dependency is found). Each component target defines
+# PLARE_HAS_<X>=1, which its headers check with a one-line #error.
+
+find_package(Eigen3 3.4 CONFIG REQUIRED)
+
+add_library(plare_core INTERFACE)
+add_library(plare::core ALIAS plare_core)
+set_target_properties(plare_core PROPERTIES EXPORT_NAME core)
+target_compile_features(plare_core INTERFACE cxx_std_20)
+target_include_directories(plare_core INTERFACE
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(plare_core INTERFACE Eigen3::Eigen)
+find_package(Threads REQUIRED)
+target_link_libraries(plare_core INTERFACE Threads::Threads)
+
+set(PLARE_COMPONENTS core)
+
+# plare_component(<name> <MACRO> <dependency probe block evaluated by the caller>)
+macro(plare_component_option name default)
+  string(TOUPPER ${name} _up)
+  set(PLARE_WITH_${_up} ${default} CACHE STRING "Component plare::${name}: ON, OFF or AUTO")
+  set_property(CACHE PLARE_WITH_${_up} PROPERTY STRINGS ON OFF AUTO)
+endmacro()
+
+function(plare_define_component name)
+  cmake_parse_arguments(PC "" "" "LINKS" ${ARGN})
+  string(TOUPPER ${name} _up)
+  add_library(plare_${name} INTERFACE)
+  add_library(plare::${name} ALIAS plare_${name})
+  set_target_properties(plare_${name} PROPERTIES EXPORT_NAME ${name})
+  target_link_libraries(plare_${name} INTERFACE plare::core ${PC_LINKS})
+  target_compile_definitions(plare_${name} INTERFACE PLARE_HAS_${_up}=1)
+  set(PLARE_COMPONENTS ${PLARE_COMPONENTS} ${name} PARENT_SCOPE)
+endfunction()
+
+macro(plare_find name)
+  string(TOUPPER ${name} _up)
+  if(PLARE_WITH_${_up} STREQUAL "ON")
+    find_package(${ARGN} REQUIRED)
+  elseif(PLARE_WITH_${_up} STREQUAL "AUTO")
+    find_package(${ARGN} QUIET)
+  endif()
+endmacro()
+
+# io: npy arrays (own reader/writer with field-level errors; xtensor adaptors) + JSON manifests
+plare_component_option(io AUTO)
+if(NOT PLARE_WITH_IO STREQUAL "OFF")
+  plare_find(io nlohmann_json 3.11 CONFIG)
+  plare_find(io xtensor CONFIG)
+  if(TARGET nlohmann_json::nlohmann_json AND TARGET xtensor)
+    plare_define_component(io LINKS nlohmann_json::nlohmann_json xtensor)
+  endif()
+endif()
+
+# image: PNG encode/decode through Debian's libstb (implementations already compiled in)
+plare_component_option(image AUTO)
+if(NOT PLARE_WITH_IMAGE STREQUAL "OFF")
+  find_package(PkgConfig QUIET)
+  if(PkgConfig_FOUND)
+    if(PLARE_WITH_IMAGE STREQUAL "ON")
+      pkg_check_modules(STB REQUIRED IMPORTED_TARGET GLOBAL stb)
+    else()
+      pkg_check_modules(STB QUIET IMPORTED_TARGET GLOBAL stb)
+    endif()
+  elseif(PLARE_WITH_IMAGE STREQUAL "ON")
+    message(FATAL_ERROR "plare::image needs pkg-config to find stb (apt-get install pkg-config libstb-dev)")
+  endif()
+  if(TARGET PkgConfig::STB)
+    plare_define_component(image LINKS PkgConfig::STB)
+  endif()
+endif()
+
+# mujoco: MuJoCo 2.2.2 physics + offscreen rendering (OSMesa without a GPU, EGL with one)
+plare_component_option(mujoco AUTO)
+if(NOT PLARE_WITH_MUJOCO STREQUAL "OFF")
+  plare_find(mujoco mujoco 2.2.2 CONFIG)
+  find_library(PLARE_OSMESA_LIBRARY OSMesa)
+  if(TARGET mujoco::mujoco AND PLARE_OSMESA_LIBRARY)
+    plare_define_component(mujoco LINKS mujoco::mujoco ${PLARE_OSMESA_LIBRARY})
+  elseif(PLARE_WITH_MUJOCO STREQUAL "ON")
+    message(FATAL_ERROR "plare::mujoco needs libmujoco-dev and libosmesa6-dev")
+  endif()
+endif()
+
+# http: VLM teachers over libcurl, JSON through nlohmann-json
+plare_component_option(http AUTO)
+if(NOT PLARE_WITH_HTTP STREQUAL "OFF")
+  plare_find(http CURL)
+  plare_find(http nlohmann_json 3.11 CONFIG)
+  if(TARGET CURL::libcurl AND TARGET nlohmann_json::nlohmann_json)
+    plare_define_component(http LINKS CURL::libcurl nlohmann_json::nlohmann_json)
+  endif()
+endif()
+
+message(STATUS "plare components: ${PLARE_COMPONENTS}")

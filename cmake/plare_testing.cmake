@@ -1,0 +1,53 @@
+# Test helpers: plare_add_test(), plare_compile_fail(), header self-containment.
+find_package(doctest 2.4 CONFIG REQUIRED)
+
+# the doctest main is compiled once, as an OBJECT library (doctest's FAQ: tests in a static
+# library are silently not registered).
+if(NOT TARGET plare_doctest_main)
+  add_library(plare_doctest_main OBJECT ${PROJECT_SOURCE_DIR}/tests/doctest_main.cpp)
+  target_link_libraries(plare_doctest_main PUBLIC doctest::doctest plare_dev_flags)
+  target_compile_features(plare_doctest_main PUBLIC cxx_std_20)
+endif()
+
+# plare_add_test(<name> SOURCES <files...> [LINKS <targets...>] [LABELS <labels...>]
+#                [TIMEOUT <s>] [ENVIRONMENT <k=v...>])
+# One executable per area; one CTest test per executable. Label `fast`: the whole executable
+# runs in under a second, and it is part of the sanitizer pass.
+function(plare_add_test name)
+  cmake_parse_arguments(T "" "TIMEOUT" "SOURCES;LINKS;LABELS;ENVIRONMENT" ${ARGN})
+  add_executable(${name} ${T_SOURCES} $<TARGET_OBJECTS:plare_doctest_main>)
+  target_link_libraries(${name} PRIVATE plare::core doctest::doctest plare_dev_flags ${T_LINKS})
+  target_compile_definitions(${name} PRIVATE
+    PLARE_TEST_SOURCE_DIR="${PROJECT_SOURCE_DIR}/tests"
+    PLARE_TEST_BINARY_DIR="${CMAKE_CURRENT_BINARY_DIR}")
+  add_test(NAME ${name} COMMAND ${name})
+  if(NOT T_TIMEOUT)
+    set(T_TIMEOUT 120)
+  endif()
+  set_tests_properties(${name} PROPERTIES TIMEOUT ${T_TIMEOUT} LABELS "${T_LABELS}")
+  if(T_ENVIRONMENT)
+    set_tests_properties(${name} PROPERTIES ENVIRONMENT "${T_ENVIRONMENT}")
+  endif()
+endfunction()
+
+# plare_compile_fail(<name> <source> <regex> [LINKS <targets...>])
+# Builds <source> twice: with PLARE_SHOULD_COMPILE (must succeed: the file is otherwise fine) and
+# without (must fail, and the compiler output must match <regex>: the failure is the intended
+# one, with the message we promise).
+function(plare_compile_fail name source regex)
+  cmake_parse_arguments(CF "" "" "LINKS" ${ARGN})
+  foreach(kind ok ko)
+    add_executable(${name}_${kind} EXCLUDE_FROM_ALL ${source})
+    target_link_libraries(${name}_${kind} PRIVATE plare::core ${CF_LINKS})
+    add_test(NAME compile_fail.${name}.${kind}
+             COMMAND ${CMAKE_COMMAND} --build ${CMAKE_BINARY_DIR} --target ${name}_${kind})
+    set_tests_properties(compile_fail.${name}.${kind} PROPERTIES RESOURCE_LOCK build_tree LABELS compile)
+  endforeach()
+  target_compile_definitions(${name}_ok PRIVATE PLARE_SHOULD_COMPILE)
+  # ko: the build must fail (WILL_FAIL); message: its output must carry our sentence.
+  set_tests_properties(compile_fail.${name}.ko PROPERTIES WILL_FAIL TRUE)
+  add_test(NAME compile_fail.${name}.message
+           COMMAND ${CMAKE_COMMAND} --build ${CMAKE_BINARY_DIR} --target ${name}_ko)
+  set_tests_properties(compile_fail.${name}.message PROPERTIES
+    PASS_REGULAR_EXPRESSION "${regex}" RESOURCE_LOCK build_tree LABELS compile)
+endfunction()

@@ -1,0 +1,16 @@
+# The `plare` program: one executable, one source file per subcommand (examples/plare/cmd_*.cpp),
+# each registering itself, so adding a subcommand touches no shared file.
+find_package(CLI11 CONFIG REQUIRED)
+if(NOT TARGET plare::io)
+  message(STATUS "plare program skipped: it needs plare::io (nlohmann-json, xtensor)")
+  return()
+endif()
+file(GLOB PLARE_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/plare/*.cpp)
+add_executable(plare_cli ${PLARE_CLI_SOURCES})
+set_target_properties(plare_cli PROPERTIES OUTPUT_NAME plare RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
+target_link_libraries(plare_cli PRIVATE plare::core plare::io CLI11::CLI11 plare_dev_flags)
+foreach(component image mujoco http)
+  if(TARGET plare::${component})
+    target_link_libraries(plare_cli PRIVATE plare::${component})
+  endif()
+endforeach()

@@ -1,0 +1,66 @@
+// SPDX-License-Identifier: MIT
+// Shared parts of the `plare` program: the subcommand registry, JSON summaries, the progress bar.
+#pragma once
+
+#include <CLI/CLI.hpp>
+#include <chrono>
+#include <cstdio>
+#include <functional>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+namespace plare_cli {
+
+/// What a subcommand's run returns: a JSON summary, printed as the last line with --json.
+using summary = nlohmann::json;
+
+/// A subcommand: its name and one-line help, a function that declares its options on the
+/// CLI11 subcommand and returns the function that runs it.
+struct command {
+  std::string name;
+  std::string help;
+  std::function<std::function<summary()>(CLI::App&)> setup;
+};
+
+inline std::vector<command>& registry() {
+  static std::vector<command> commands;
+  return commands;
+}
+
+/// Static registration: `static plare_cli::registrar reg{{"name", "help", setup}};` in cmd_*.cpp.
+struct registrar {
+  explicit registrar(command c) { registry().push_back(std::move(c)); }
+};
+
+/// Global flags every subcommand honours.
+struct global_options {
+  bool json = false;   ///< the last line of output is one JSON object
+  bool quiet = false;  ///< no progress bar, even on a terminal
+};
+global_options& options();
+
+/// Human output goes to stdout unless --json, which keeps stdout for the one JSON line.
+void say(const std::string& line);
+
+/// A progress bar on stderr with rate and ETA; silent when stderr is not a terminal or --quiet.
+class progress {
+ public:
+  progress(std::string label, long long total);
+  ~progress();
+  progress(const progress&) = delete;
+  progress& operator=(const progress&) = delete;
+  /// Sets the count done, with an optional status text ("loss 0.42 acc 0.81").
+  void update(long long done, const std::string& status = {});
+  void finish();
+
+ private:
+  std::string label_;
+  long long total_;
+  long long done_ = 0;
+  bool enabled_;
+  bool finished_ = false;
+  std::chrono::steady_clock::time_point start_, last_;
+};
+
+}  // namespace plare_cli

@@ -1,0 +1,11 @@
+include(${PROJECT_SOURCE_DIR}/cmake/plare_testing.cmake)
+
+# every tests/<area>/ with a CMakeLists.txt is an area; areas whose component is missing skip
+# themselves (they check `TARGET plare::<component>`).
+file(GLOB _areas LIST_DIRECTORIES true ${CMAKE_CURRENT_SOURCE_DIR}/*)
+list(SORT _areas)
+foreach(dir IN LISTS _areas)
+  if(IS_DIRECTORY ${dir} AND EXISTS ${dir}/CMakeLists.txt)
+    add_subdirectory(${dir})
+  endif()
+endforeach()
