@@ -44,6 +44,10 @@ class any_environment {
   index state_dim() const { return impl_->state_dim(); }
   std::vector<double> save_state() const { return impl_->save_state(); }
   void restore_state(std::span<const double> s) { impl_->restore_state(s); }
+  /// Environments whose policy input is a trimmed form of a longer raw observation (MetaWorld:
+  /// 35 of 39 dims) expose the raw one as `full_observation()`; generators store it beside.
+  bool has_full_observation() const { return impl_->has_full_observation(); }
+  const vector<double>& full_observation() const { return impl_->full_observation(); }
 
   /// The wrapped environment, or nullptr if it is not an E.
   template <class E>
@@ -67,6 +71,8 @@ class any_environment {
     virtual index state_dim() const = 0;
     virtual std::vector<double> save_state() const = 0;
     virtual void restore_state(std::span<const double>) = 0;
+    virtual bool has_full_observation() const = 0;
+    virtual const vector<double>& full_observation() const = 0;
   };
   template <class E>
   struct model final : base {
@@ -95,6 +101,11 @@ class any_environment {
       if constexpr (StatefulEnvironment<E>) env.restore_state(s);
       else throw error("plare: this environment cannot restore a state");
     }
+    bool has_full_observation() const override { return requires { env.full_observation(); }; }
+    const vector<double>& full_observation() const override {
+      if constexpr (requires { env.full_observation(); }) return env.full_observation();
+      else return env.observation();
+    }
     E env;
   };
   std::unique_ptr<base> impl_;
@@ -121,6 +132,11 @@ struct task_info {
   std::function<any_environment(const task_options&)> make_environment;
   /// Scripted policies by name: at least "expert"; tasks may add "biased" and others.
   std::map<std::string, std::function<scripted_policy(const any_environment&)>> policies;
+  /// Behaviour-data defaults for `plare generate`: Gaussian action noise (std) on the expert and
+  /// the probability of a uniformly random action, chosen per task so that about half of the
+  /// generated episodes succeed (CPL's datasets: ~50%).
+  double default_noise = 0.3;
+  double default_epsilon = 0.0;
 };
 
 /// Tasks by name. `find` names the known tasks when a name is unknown.

@@ -1,0 +1,77 @@
+// SPDX-License-Identifier: MIT
+// Concept models and near misses: static_asserts, checked at compile time.
+#include <doctest/doctest.h>
+
+#include <plare/concepts.hpp>
+#include <plare/core/segment.hpp>
+#include <plare/env/any_environment.hpp>
+
+namespace {
+using seg = plare::segment_view<float>;
+
+struct good_teacher {
+  using teacher_concept = plare::teacher_tag;
+  std::string name() const { return "good"; }
+  plare::teacher_result label(const seg&, const seg&, plare::rng&) { return plare::teacher_result::success(plare::label::first()); }
+};
+struct untagged_teacher {
+  std::string name() const { return "untagged"; }
+  plare::teacher_result label(const seg&, const seg&, plare::rng&) { return {}; }
+};
+struct wrong_return_teacher {
+  using teacher_concept = plare::teacher_tag;
+  std::string name() const { return "wrong"; }
+  plare::label label(const seg&, const seg&, plare::rng&) { return {}; }
+};
+struct no_rng_teacher {
+  using teacher_concept = plare::teacher_tag;
+  std::string name() const { return "norng"; }
+  plare::teacher_result label(const seg&, const seg&) { return {}; }
+};
+
+struct minimal_env {
+  using environment_concept = plare::environment_tag;
+  plare::vector<double> obs = plare::vector<double>::Zero(2);
+  plare::index observation_dim() const { return 2; }
+  plare::index action_dim() const { return 1; }
+  plare::index max_episode_steps() const { return 3; }
+  const plare::vector<double>& reset(plare::rng&) { return obs; }
+  const plare::vector<double>& observation() const { return obs; }
+  plare::step_result step(plare::const_vector_ref<double>) { return {}; }
+};
+struct env_without_step {
+  using environment_concept = plare::environment_tag;
+  plare::vector<double> obs;
+  plare::index observation_dim() const { return 2; }
+  plare::index action_dim() const { return 1; }
+  plare::index max_episode_steps() const { return 3; }
+  const plare::vector<double>& reset(plare::rng&) { return obs; }
+  const plare::vector<double>& observation() const { return obs; }
+};
+}  // namespace
+
+static_assert(plare::Teacher<good_teacher, seg>);
+static_assert(plare::check_teacher<good_teacher, seg>());
+static_assert(!plare::Teacher<untagged_teacher, seg>);
+static_assert(!plare::Teacher<wrong_return_teacher, seg>);
+static_assert(!plare::Teacher<no_rng_teacher, seg>);
+static_assert(!plare::ScoredTeacher<good_teacher, seg>);
+static_assert(!plare::is_thread_safe_teacher<good_teacher>);
+
+static_assert(plare::Environment<minimal_env>);
+static_assert(!plare::RenderableEnvironment<minimal_env>);
+static_assert(!plare::StatefulEnvironment<minimal_env>);
+static_assert(!plare::Environment<env_without_step>);
+static_assert(plare::Environment<plare::any_environment>);
+
+TEST_CASE("any_environment forwards to the wrapped environment") {
+  plare::any_environment e{minimal_env{}};
+  plare::rng g(1);
+  CHECK(e.observation_dim() == 2);
+  CHECK(e.reset(g).size() == 2);
+  CHECK_FALSE(e.renderable());
+  CHECK_FALSE(e.stateful());
+  CHECK_FALSE(e.has_full_observation());
+  CHECK_THROWS_AS(e.render(8, 8), plare::error);
+  CHECK(e.target<minimal_env>() != nullptr);
+}
