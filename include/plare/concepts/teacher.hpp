@@ -1,9 +1,11 @@
 // SPDX-License-Identifier: MIT
 /// @file concepts/teacher.hpp
-/// @brief The `Teacher` concept and its refinements `ScoredTeacher` and the thread-safety trait.
+/// @brief The `Teacher` concept and its refinements `ScoredTeacher`, `AsyncTeacher` and the
+///        thread-safety trait.
 #pragma once
 
 #include <concepts>
+#include <functional>
 #include <string>
 
 #include "plare/concepts/segment.hpp"
@@ -63,6 +65,49 @@ concept ScoredTeacher = Teacher<T, S> && requires(const T& t, const S& s) {
 template <class T>
 inline constexpr bool is_thread_safe_teacher = requires { requires bool(T::thread_safe); };
 
+/// The callback an asynchronous teacher calls with its answer.
+using teacher_completion = std::function<void(teacher_result)>;
+
+template <class T, class S>
+concept submits_pairs = requires(T& t, const S& a, const S& b, rng g, teacher_completion done) {
+  { t.submit(a, b, std::move(g), std::move(done)) } -> std::same_as<void>;
+};
+
+/// A teacher that answers later: an HTTP VLM client with one I/O thread driving many requests
+/// (a libcurl multi handle) rather than one blocked thread per request.
+///
+/// A type T satisfies `AsyncTeacher<T, S>` if it satisfies `Teacher<T, S>` (the blocking `label`
+/// stays available, e.g. as submit-and-wait) and:
+/// 1. `t.submit(a, b, g, done)` with `const S&` a, b, a `plare::rng` g taken by value (the teacher
+///    owns it while the request is out) and a `plare::teacher_completion` done, returns `void`
+///    promptly: it starts the request and does not wait for the answer (it may block briefly for
+///    back-pressure, e.g. a full connection pool);
+/// 2. `done(result)` is called exactly once per `submit`, from any thread (possibly the I/O thread,
+///    possibly inside `submit` itself), with the label or the failure. Transport retries happen
+///    inside the teacher before `done`; a result that is given up on is a failure, never an
+///    exception and never a made-up label;
+/// 3. the caller keeps a, b and the dataset they view alive until `done` has been called; after
+///    `done` the teacher holds no reference to them;
+/// 4. `submit` is called from one thread at a time unless `is_thread_safe_teacher<T>`; the
+///    teacher's destructor waits for (or fails) every outstanding request, so no `done` runs
+///    after it returns.
+/// The labelling run keeps up to `--max-in-flight` submissions outstanding and never needs a
+/// thread per request.
+/// @code
+/// struct later_teacher {
+///   using teacher_concept = plare::teacher_tag;
+///   std::string name() const { return "later"; }
+///   template <plare::Segment S>
+///   plare::teacher_result label(const S& a, const S& b, plare::rng& g);  // blocking form
+///   template <plare::Segment S>
+///   void submit(const S& a, const S& b, plare::rng g, plare::teacher_completion done) {
+///     queue_request(a, b, std::move(g), std::move(done));  // answered by the I/O thread
+///   }
+/// };
+/// @endcode
+template <class T, class S>
+concept AsyncTeacher = Teacher<T, S> && submits_pairs<T, S>;
+
 /// Entry-point check: one plain sentence per missing requirement instead of a note tree.
 template <class T, class S>
 consteval bool check_teacher() {
@@ -74,6 +119,15 @@ consteval bool check_teacher() {
   static_assert(labels_pairs<T, S>,
                 "plare: Teacher requirement failed: add `plare::teacher_result label(const S&, const S&, "
                 "plare::rng&)`");
+  return true;
+}
+
+template <class T, class S>
+consteval bool check_async_teacher() {
+  static_assert(check_teacher<T, S>());
+  static_assert(submits_pairs<T, S>,
+                "plare: AsyncTeacher requirement failed: add `void submit(const S&, const S&, plare::rng, "
+                "plare::teacher_completion)`");
   return true;
 }
 

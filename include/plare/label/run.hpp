@@ -1,0 +1,543 @@
+// SPDX-License-Identifier: MIT
+/// @file label/run.hpp
+/// @brief The labelling run: N pairs from a dataset asked of a teacher, every answer written to
+///        a label store as it arrives, resumable after any crash, with many requests in flight.
+///
+/// What PLARE's loop lacked (algorithm.md D.3): it kept answers in memory until the end, died on
+/// the third failure of any call and always restarted from pair 0. Here
+/// - every finished request (label or failure) is a durable store record before it counts;
+/// - a rerun with the same settings asks only the pairs that have no record (and, with
+///   `retry_failed`, the pairs whose latest record is a failure); different settings are refused;
+/// - a failure is a record, never a label, and never stops the run;
+/// - pair k's segments and the teacher's randomness come from streams of the seed indexed by k
+///   (and the attempt), so neither order, concurrency nor restarts change any answer.
+#pragma once
+
+#if !defined(PLARE_HAS_IO)
+#error "plare/label/run.hpp needs the plare::io CMake target (nlohmann-json)"
+#endif
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <concepts>
+#include <condition_variable>
+#include <cstdio>
+#include <deque>
+#include <exception>
+#include <functional>
+#include <future>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "plare/concepts/frame_selector.hpp"
+#include "plare/concepts/teacher.hpp"
+#include "plare/core/preference.hpp"
+#include "plare/core/sampling.hpp"
+#include "plare/label/store.hpp"
+
+PLARE_BEGIN_NAMESPACE
+
+// ------------------------------------------------------------------------------------------
+// pair samplers
+
+template <class P, class Scalar>
+concept PairSampler = requires(const P& p, const trajectory_dataset<Scalar>& ds, index k) {
+  { p.name() } -> std::convertible_to<std::string>;
+  { p.pair(ds, k) } -> std::same_as<pair_ref>;
+};
+
+/// Pair k is two segments drawn (as CPL draws them, `sample_segments`) from stream k of `seed`:
+/// any pair can be produced alone, so a resumed or concurrent run sees the same pairs, and
+/// raising N later keeps the first N pairs.
+struct uniform_pair_sampler {
+  index segment_length = 64;
+  std::uint64_t seed = 0;
+
+  std::string name() const {
+    return "uniform(length=" + std::to_string(segment_length) + ",seed=" + std::to_string(seed) + ")";
+  }
+  template <Real Scalar>
+  pair_ref pair(const trajectory_dataset<Scalar>& ds, index k) const {
+    rng g = rng::stream(seed ^ 0x5A17E5A3D0C0FFEEull, static_cast<std::uint64_t>(k));
+    const auto s = sample_segments(ds, 2, segment_length, g);
+    return {s[0], s[1]};
+  }
+};
+
+/// A given list of pairs (e.g. CPL's fixed layout from `sample_cpl_pairs`); its name carries a
+/// checksum of the list so a store cannot be resumed with other pairs.
+struct fixed_pair_sampler {
+  std::vector<pair_ref> pairs;
+
+  std::string name() const {
+    std::vector<std::int64_t> flat;
+    flat.reserve(pairs.size() * 6);
+    for (const auto& p : pairs)
+      for (const auto* s : {&p.first, &p.second})
+        flat.insert(flat.end(), {static_cast<std::int64_t>(s->episode), static_cast<std::int64_t>(s->start),
+                                 static_cast<std::int64_t>(s->length)});
+    char buf[16];
+    std::snprintf(buf, sizeof buf, "%08x", detail::crc32c(flat.data(), flat.size() * sizeof(std::int64_t)));
+    return "fixed(n=" + std::to_string(pairs.size()) + ",crc32c=" + buf + ")";
+  }
+  template <Real Scalar>
+  pair_ref pair(const trajectory_dataset<Scalar>&, index k) const {
+    if (k < 0 || k >= static_cast<index>(pairs.size()))
+      throw config_error("pairs", "pair " + std::to_string(k) + " requested, the fixed list has " +
+                                      std::to_string(pairs.size()));
+    return pairs[static_cast<std::size_t>(k)];
+  }
+};
+
+// ------------------------------------------------------------------------------------------
+// options, progress, results
+
+struct label_run_options {
+  std::filesystem::path store;  ///< the label store (created if missing, resumed if present)
+  index pairs = 0;              ///< N
+  std::uint64_t seed = 0;       ///< the teacher's randomness: stream k of this seed for pair k
+  index max_in_flight = 1;      ///< requests outstanding at once (1 for a teacher that is neither
+                                ///< thread-safe nor asynchronous, whatever is asked)
+  bool retry_failed = false;    ///< ask again, once, every pair whose latest record is a failure
+  durability store_durability = durability::sync;
+  std::string dataset_path;     ///< recorded in the settings (not compared: the data are fingerprinted)
+  /// Further settings that must match on resume (e.g. the CLI's teacher options).
+  nlohmann::json extra_settings = nlohmann::json::object();
+};
+
+/// Counts at a moment of the run; `labelled` and `failed` are over all N pairs.
+struct label_run_progress {
+  index total = 0;         ///< N
+  index labelled = 0;      ///< pairs with a label
+  index failed = 0;        ///< pairs whose latest record is a failure
+  index asked = 0;         ///< requests finished in this run
+  index retried = 0;       ///< of those, retries of failed pairs
+  index to_ask = 0;        ///< requests this run set out to make
+  index in_flight = 0;
+  double elapsed_seconds = 0;
+};
+
+struct label_run_callbacks {
+  /// After each record is durable, on the thread that called `run_labelling`, in the order the
+  /// store acknowledged them.
+  std::function<void(const store_record&)> on_record;
+  std::function<void(const label_run_progress&)> on_progress;
+};
+
+struct label_run_summary {
+  index pairs = 0;
+  index labelled = 0;          ///< pairs with a label at the end (resumed + new)
+  index failed = 0;            ///< pairs whose latest record is a failure at the end
+  index unasked = 0;           ///< pairs with no record (0 unless the run was stopped)
+  index resumed_labels = 0;    ///< labels found in the store at start
+  index resumed_failures = 0;  ///< failures found at start
+  index asked = 0;             ///< requests made by this run
+  index new_labels = 0, new_failures = 0;
+  index retried = 0, retried_ok = 0;
+  std::uint64_t truncated_bytes = 0;  ///< torn tail removed at open
+  std::string mode;                   ///< "serial", "threads(K)" or "async(K)"
+  label_counts counts;
+  double seconds = 0;
+};
+
+struct label_run_result {
+  preference_dataset preferences;  ///< the labelled pairs, in pair order
+  label_run_summary summary;
+  /// The latest record per pair (index k), empty for pairs never answered.
+  std::vector<std::optional<store_record>> latest;
+};
+
+// ------------------------------------------------------------------------------------------
+
+namespace detail {
+
+/// The teacher's generator for pair k, attempt a: attempt 0 is `rng::stream(seed, k)` exactly;
+/// a retry gets an independent stream, so a seeded failure is not bound to repeat.
+inline rng pair_stream(std::uint64_t seed, index k, int attempt) {
+  std::uint64_t s = seed;
+  if (attempt > 0) {
+    std::uint64_t x = static_cast<std::uint64_t>(attempt) * 0xD1B54A32D192ED03ull;
+    s ^= splitmix64(x);
+  }
+  return rng::stream(s, static_cast<std::uint64_t>(k));
+}
+
+inline std::string hex32(std::uint32_t v) {
+  char buf[16];
+  std::snprintf(buf, sizeof buf, "%08x", v);
+  return buf;
+}
+
+template <Real Scalar>
+nlohmann::json dataset_settings(const trajectory_dataset<Scalar>& ds, const std::string& path) {
+  const auto raw = const_cast<trajectory_dataset<Scalar>&>(ds).raw();
+  std::uint32_t c = 0;
+  auto add = [&c](const auto& v) { c = crc32c_update(c, v.data(), v.size() * sizeof(v[0])); };
+  add(*raw.observations);
+  add(*raw.actions);
+  add(*raw.rewards);
+  add(*raw.offsets);
+  nlohmann::json j;
+  j["path"] = path;
+  j["episodes"] = ds.episode_count();
+  j["steps"] = ds.step_count();
+  j["observation_dim"] = ds.observation_dim();
+  j["action_dim"] = ds.action_dim();
+  j["scalar"] = sizeof(Scalar) == 4 ? "float32" : "float64";
+  j["crc32c"] = hex32(c);
+  return j;
+}
+
+/// Leaves that differ between `a` (the store) and `b` (this run), as "key: old vs new" lines.
+inline void diff_settings(const nlohmann::json& a, const nlohmann::json& b, const std::string& prefix,
+                          std::vector<std::pair<std::string, std::string>>& out) {
+  if (a.is_object() && b.is_object()) {
+    std::map<std::string, int> keys;
+    for (auto it = a.begin(); it != a.end(); ++it) keys[it.key()] |= 1;
+    for (auto it = b.begin(); it != b.end(); ++it) keys[it.key()] |= 2;
+    for (const auto& [k, where] : keys) {
+      const std::string key = prefix.empty() ? k : prefix + "." + k;
+      if (key == "dataset.path") continue;  // informational: moving the data is fine
+      if (where != 3)
+        out.push_back({key, (where & 1 ? a[k].dump() : std::string("(absent)")) + " in the store, " +
+                                (where & 2 ? b[k].dump() : std::string("(absent)")) + " now"});
+      else
+        diff_settings(a[k], b[k], key, out);
+    }
+    return;
+  }
+  if (a != b) out.push_back({prefix, a.dump() + " in the store, " + b.dump() + " now"});
+}
+
+inline std::int64_t unix_ms_now() {
+  return std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::system_clock::now().time_since_epoch())
+      .count();
+}
+
+}  // namespace detail
+
+/// The settings a run records in its store header and compares on resume.
+template <Real Scalar, class Sampler, FrameSelector F, class T>
+nlohmann::json label_run_settings(const trajectory_dataset<Scalar>& ds, const Sampler& sampler, const F& frames,
+                                  const T& teacher, const label_run_options& opt) {
+  nlohmann::json s;
+  s["dataset"] = detail::dataset_settings(ds, opt.dataset_path);
+  s["sampler"] = std::string(sampler.name());
+  s["frame_selector"] = std::string(frames.name());
+  s["teacher"] = std::string(teacher.name());
+  s["seed"] = opt.seed;
+  s["pairs"] = opt.pairs;
+  if (!opt.extra_settings.empty()) s["extra"] = opt.extra_settings;
+  return s;
+}
+
+/// Labels pairs 0..N-1 of `sampler` with `teacher`, resuming the store at `opt.store`.
+///
+/// Concurrency: an `AsyncTeacher` gets up to `max_in_flight` submissions outstanding from this
+/// thread; a thread-safe teacher gets `max_in_flight` worker threads calling `label`; any other
+/// teacher is called serially. In every case the store has one writer thread and this thread
+/// alone updates the counts and calls the callbacks.
+///
+/// @throws config_error if the store was made with other settings (naming each that differs),
+///         format_error / store_corruption if the store is damaged or inconsistent with the
+///         sampler, the store's write error if a record could not be made durable.
+template <Real Scalar, class Sampler, FrameSelector F, class T>
+  requires PairSampler<Sampler, Scalar> && Teacher<T, segment_view<Scalar>>
+label_run_result run_labelling(const trajectory_dataset<Scalar>& ds, const Sampler& sampler, const F& frames,
+                               T& teacher, const label_run_options& opt, const label_run_callbacks& cb = {}) {
+  using seg = segment_view<Scalar>;
+  detail::require(opt.pairs > 0, "pairs", "must be positive, got " + std::to_string(opt.pairs));
+  detail::require(opt.max_in_flight >= 1, "max-in-flight", "must be >= 1, got " + std::to_string(opt.max_in_flight));
+  detail::require(!opt.store.empty(), "store", "a label store path is needed");
+  const auto t0 = std::chrono::steady_clock::now();
+  const auto settings = label_run_settings(ds, sampler, frames, teacher, opt);
+
+  label_store store = label_store::open_or_create(opt.store, settings, opt.store_durability);
+  {
+    std::vector<std::pair<std::string, std::string>> diffs;
+    detail::diff_settings(store.settings(), settings, "", diffs);
+    if (!diffs.empty()) {
+      std::string what = "the label store " + opt.store.string() + " was made with other settings:";
+      for (const auto& [k, v] : diffs) what += "\n  " + k + ": " + v;
+      what += "\nresume with the store's settings, or label into a new store";
+      throw config_error(diffs.front().first, what);
+    }
+  }
+
+  const auto N = static_cast<std::size_t>(opt.pairs);
+  label_run_result out;
+  out.latest.resize(N);
+  std::vector<int> next_attempt(N, 0);
+  label_run_summary& sum = out.summary;
+  sum.pairs = opt.pairs;
+  sum.truncated_bytes = store.truncated_bytes();
+  const std::string file = opt.store.string();
+  const auto& old = store.contents();
+  for (std::size_t i = 0; i < old.records.size(); ++i) {
+    const auto& r = old.records[i];
+    const std::string where = "record at byte offset " + std::to_string(old.offsets[i]);
+    if (r.pair_index < 0 || r.pair_index >= opt.pairs)
+      throw format_error(file, "pair", where + ": pair " + std::to_string(r.pair_index) + " is outside [0, " +
+                                           std::to_string(opt.pairs) + ")");
+    const auto k = static_cast<std::size_t>(r.pair_index);
+    if (!(r.pair == sampler.pair(ds, r.pair_index)))
+      throw format_error(file, "pair", where + ": pair " + std::to_string(k) + " is not the pair the sampler gives");
+    if (r.attempt != next_attempt[k] || (out.latest[k] && out.latest[k]->result.ok()))
+      throw format_error(file, "attempt", where + ": pair " + std::to_string(k) + " attempt " +
+                                              std::to_string(r.attempt) + " out of sequence (expected " +
+                                              std::to_string(next_attempt[k]) + ", or none after a label)");
+    next_attempt[k] = r.attempt + 1;
+    out.latest[k] = r;
+  }
+
+  label_run_progress prog;
+  prog.total = opt.pairs;
+  for (const auto& l : out.latest)
+    if (l) (l->result.ok() ? prog.labelled : prog.failed) += 1;
+  sum.resumed_labels = prog.labelled;
+  sum.resumed_failures = prog.failed;
+
+  // the work: never-asked pairs, then (when asked) failed ones
+  struct work_item {
+    index k;
+    int attempt;
+    pair_ref pair;
+  };
+  std::vector<work_item> work;
+  for (std::size_t k = 0; k < N; ++k) {
+    const auto& l = out.latest[k];
+    if (!l || (opt.retry_failed && !l->result.ok()))
+      work.push_back({static_cast<index>(k), next_attempt[k], sampler.pair(ds, static_cast<index>(k))});
+  }
+  prog.to_ask = static_cast<index>(work.size());
+  // segment views live here until their request is finished (an async teacher reads them later)
+  std::deque<std::pair<seg, seg>> views;
+  for (const auto& w : work) views.emplace_back(seg(ds, w.pair.first), seg(ds, w.pair.second));
+
+  const std::string teacher_name = teacher.name();
+  auto make_record = [&](const work_item& w, teacher_result r, double measured) {
+    store_record rec;
+    rec.pair_index = w.k;
+    rec.attempt = w.attempt;
+    rec.pair = w.pair;
+    if (r.latency_seconds <= 0) r.latency_seconds = measured;
+    rec.result = std::move(r);
+    rec.teacher = teacher_name;
+    rec.unix_ms = detail::unix_ms_now();
+    return rec;
+  };
+  auto call_teacher = [&](std::size_t i) {
+    const auto& w = work[i];
+    rng g = detail::pair_stream(opt.seed, w.k, w.attempt);
+    const auto c0 = std::chrono::steady_clock::now();
+    teacher_result r;
+    try {
+      r = teacher.label(views[i].first, views[i].second, g);
+    } catch (const std::exception& e) {
+      r = teacher_result::failure(std::string("teacher threw: ") + e.what());
+    }
+    return make_record(w, std::move(r),
+                       std::chrono::duration<double>(std::chrono::steady_clock::now() - c0).count());
+  };
+
+  // durable records come back here; only this thread consumes them
+  struct event {
+    store_record rec;
+    std::exception_ptr err;
+  };
+  std::mutex m;
+  std::condition_variable cv;
+  std::deque<event> events;
+  std::exception_ptr failure;
+  // requests asked but not yet durable, which is what a crash can lose: kept <= max_in_flight
+  std::size_t outstanding = 0;  // guarded by m
+  auto to_store = [&](store_record rec) {
+    auto shared = std::make_shared<store_record>(std::move(rec));
+    auto acknowledged = [&, shared](std::uint64_t, std::exception_ptr e) {
+      std::lock_guard lk(m);
+      events.push_back({std::move(*shared), e});
+      --outstanding;
+      cv.notify_all();
+    };
+    try {
+      store.append_async(*shared, acknowledged);
+    } catch (...) {
+      acknowledged(0, std::current_exception());
+    }
+  };
+  // the blocking form for worker threads: returns once the record is durable
+  auto to_store_and_wait = [&](store_record rec) {
+    std::promise<void> p;
+    auto f = p.get_future();
+    auto shared = std::make_shared<store_record>(std::move(rec));
+    auto acknowledged = [&, shared](std::uint64_t, std::exception_ptr e) {
+      {
+        std::lock_guard lk(m);
+        events.push_back({std::move(*shared), e});
+        --outstanding;
+        cv.notify_all();
+      }
+      p.set_value();
+    };
+    try {
+      store.append_async(*shared, acknowledged);
+    } catch (...) {
+      acknowledged(0, std::current_exception());
+    }
+    f.wait();
+  };
+  auto consume = [&](event& e) {
+    if (e.err) {
+      if (!failure) failure = e.err;
+      return;
+    }
+    const auto k = static_cast<std::size_t>(e.rec.pair_index);
+    const bool was_failed = out.latest[k].has_value();
+    if (was_failed) --prog.failed, ++prog.retried;
+    ++prog.asked;
+    if (e.rec.result.ok()) {
+      ++prog.labelled;
+      ++sum.new_labels;
+      if (was_failed) ++sum.retried_ok;
+    } else {
+      ++prog.failed;
+      ++sum.new_failures;
+    }
+    out.latest[k] = e.rec;
+    prog.elapsed_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    // a callback that throws stops the run: nothing new is asked, what is in flight is still
+    // recorded, then the exception comes out of run_labelling
+    try {
+      if (cb.on_record) cb.on_record(e.rec);
+      if (cb.on_progress) cb.on_progress(prog);
+    } catch (...) {
+      if (!failure) failure = std::current_exception();
+    }
+  };
+  auto drain_until = [&](auto&& done_pred) {
+    std::unique_lock lk(m);
+    for (;;) {
+      while (!events.empty()) {
+        event e = std::move(events.front());
+        events.pop_front();
+        lk.unlock();
+        consume(e);
+        lk.lock();
+      }
+      if (done_pred()) return;
+      cv.wait(lk);
+    }
+  };
+
+  if (cb.on_progress) cb.on_progress(prog);
+  const auto K = static_cast<std::size_t>(opt.max_in_flight);
+  std::atomic<bool> stop{false};
+  if constexpr (AsyncTeacher<T, seg>) {
+    sum.mode = "async(" + std::to_string(K) + ")";
+    std::size_t next = 0;  // guarded by m
+    std::unique_lock lk(m);
+    auto can_submit = [&] { return next < work.size() && outstanding < K && !failure; };
+    for (;;) {
+      while (can_submit()) {
+        const std::size_t i = next++;
+        ++outstanding;
+        lk.unlock();
+        const auto c0 = std::chrono::steady_clock::now();
+        auto done = [&, i, c0](teacher_result r) {
+          const double dt = std::chrono::duration<double>(std::chrono::steady_clock::now() - c0).count();
+          to_store(make_record(work[i], std::move(r), dt));  // `outstanding` drops when durable
+        };
+        try {
+          teacher.submit(views[i].first, views[i].second, detail::pair_stream(opt.seed, work[i].k, work[i].attempt),
+                         done);
+        } catch (const std::exception& e) {
+          done(teacher_result::failure(std::string("teacher threw: ") + e.what()));
+        }
+        lk.lock();
+      }
+      while (!events.empty()) {
+        event e = std::move(events.front());
+        events.pop_front();
+        lk.unlock();
+        consume(e);
+        lk.lock();
+      }
+      if (!can_submit() && outstanding == 0) break;
+      cv.wait(lk, [&] { return !events.empty() || can_submit() || outstanding == 0; });
+    }
+    lk.unlock();
+  } else if constexpr (is_thread_safe_teacher<T>) {
+    const std::size_t threads = std::min(K, work.size());
+    sum.mode = "threads(" + std::to_string(std::max<std::size_t>(threads, 1)) + ")";
+    std::atomic<std::size_t> next{0};
+    std::atomic<std::size_t> finished{0};
+    std::vector<std::thread> pool;
+    for (std::size_t t = 0; t < threads; ++t)
+      pool.emplace_back([&] {
+        for (;;) {
+          if (stop.load()) break;
+          const std::size_t i = next.fetch_add(1);
+          if (i >= work.size()) break;
+          {
+            std::lock_guard lk(m);
+            ++outstanding;
+          }
+          to_store_and_wait(call_teacher(i));
+        }
+        finished.fetch_add(1);
+        std::lock_guard lk(m);
+        cv.notify_all();
+      });
+    drain_until([&] {
+      if (failure) stop.store(true);
+      return finished.load() == threads;
+    });
+    for (auto& th : pool) th.join();
+  } else {
+    sum.mode = "serial";
+    for (std::size_t i = 0; i < work.size() && !failure; ++i) {
+      {
+        std::lock_guard lk(m);
+        ++outstanding;
+      }
+      to_store(call_teacher(i));
+      // one outstanding request: wait for its acknowledgement before the next
+      std::size_t seen = static_cast<std::size_t>(prog.asked);
+      drain_until([&] { return failure || static_cast<std::size_t>(prog.asked) > seen; });
+    }
+  }
+  try {
+    store.flush();
+  } catch (...) {
+    if (!failure) failure = std::current_exception();
+  }
+  drain_until([&] { return true; });
+  if (failure) std::rethrow_exception(failure);
+
+  for (std::size_t k = 0; k < N; ++k) {
+    const auto& l = out.latest[k];
+    if (!l) {
+      ++sum.unasked;
+      continue;
+    }
+    if (!l->result.ok()) continue;
+    out.preferences.records.push_back({l->pair, *l->result.value, l->teacher, l->result.raw});
+  }
+  out.preferences.source_dataset = opt.dataset_path;
+  out.preferences.settings_json = settings.dump();
+  sum.counts = out.preferences.counts();
+  sum.labelled = prog.labelled;
+  sum.failed = prog.failed;
+  sum.asked = prog.asked;
+  sum.retried = prog.retried;
+  sum.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return out;
+}
+
+PLARE_END_NAMESPACE

@@ -1,0 +1,26 @@
+# label store, labelling runs, the asynchronous-teacher concept, the kill -9 test
+if(NOT TARGET plare::io)
+  message(STATUS "label tests skipped: they need plare::io")
+  return()
+endif()
+
+plare_add_test(test_label_store
+  SOURCES store_test.cpp async_teacher_concept_test.cpp
+  LINKS plare::io
+  LABELS fast)
+
+plare_add_test(test_label_run
+  SOURCES run_test.cpp
+  LINKS plare::io
+  TIMEOUT 120)
+
+# the kill test runs this driver as a child process and SIGKILLs it
+add_executable(label_kill_driver kill_driver.cpp)
+target_link_libraries(label_kill_driver PRIVATE plare::core plare::io plare_dev_flags)
+target_compile_definitions(label_kill_driver PRIVATE PLARE_TEST_BINARY_DIR="${CMAKE_CURRENT_BINARY_DIR}")
+plare_add_test(test_label_kill
+  SOURCES kill_test.cpp
+  LINKS plare::io
+  TIMEOUT 180)
+add_dependencies(test_label_kill label_kill_driver)
+target_compile_definitions(test_label_kill PRIVATE PLARE_LABEL_KILL_DRIVER="$<TARGET_FILE:label_kill_driver>")

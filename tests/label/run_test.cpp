@@ -1,0 +1,210 @@
+// SPDX-License-Identifier: MIT
+// Labelling runs in-process: order independence across serial / threads / async, resume,
+// refused settings, failures kept and retried, a stop in the middle.
+#include <doctest/doctest.h>
+
+#include <atomic>
+#include <map>
+#include <plare/label/run.hpp>
+#include <plare/label/slow_teacher.hpp>
+#include <set>
+
+#include "label_test_util.hpp"
+
+namespace {
+
+using seg = plare::segment_view<float>;
+
+/// Wraps a slow teacher and hides what the test wants hidden, to force each concurrency path.
+template <bool ThreadSafe>
+struct sync_wrapper {
+  using teacher_concept = plare::teacher_tag;
+  static constexpr bool thread_safe = ThreadSafe;
+  plare::slow_teacher<>* inner;
+  std::string name() const { return inner->name(); }
+  plare::teacher_result label(const seg& a, const seg& b, plare::rng& g) { return inner->label(a, b, g); }
+};
+
+plare::slow_teacher_options slow(double delay, double fail) {
+  plare::slow_teacher_options o;
+  o.delay_seconds = delay;
+  o.failure_rate = fail;
+  return o;
+}
+
+plare::label_run_options options(const std::filesystem::path& store, plare::index n, plare::index k) {
+  plare::label_run_options o;
+  o.store = store;
+  o.pairs = n;
+  o.seed = 42;
+  o.max_in_flight = k;
+  o.dataset_path = "random_dataset(30,40,7)";
+  return o;
+}
+
+const auto ds = plare_test::random_dataset(30, 40, 7);
+const plare::uniform_pair_sampler sampler{8, 3};
+const plare_test::three_frames frames;
+
+/// (ok, label code, raw) per pair, for comparing runs.
+std::vector<std::tuple<bool, int, std::string>> answers(const plare::label_run_result& r) {
+  std::vector<std::tuple<bool, int, std::string>> out;
+  for (const auto& l : r.latest) {
+    REQUIRE(l.has_value());
+    out.emplace_back(l->result.ok(), l->result.ok() ? l->result.value->code() : 99, l->result.raw);
+  }
+  return out;
+}
+
+}  // namespace
+
+TEST_CASE("serial, thread-pool and async runs give the same answers for every pair") {
+  plare_test::temp_dir dir("modes");
+  const plare::index N = 120;
+  plare::slow_teacher<> t_async(slow(0.004, 0.2));
+  plare::slow_teacher<> t_inner(slow(0.004, 0.2));
+  sync_wrapper<false> t_serial{&t_inner};
+  sync_wrapper<true> t_threads{&t_inner};
+
+  const auto a = plare::run_labelling(ds, sampler, frames, t_serial, options(dir.path / "serial", N, 8));
+  const auto b = plare::run_labelling(ds, sampler, frames, t_threads, options(dir.path / "threads", N, 8));
+  const auto c = plare::run_labelling(ds, sampler, frames, t_async, options(dir.path / "async", N, 16));
+  CHECK(a.summary.mode == "serial");
+  CHECK(b.summary.mode == "threads(8)");
+  CHECK(c.summary.mode == "async(16)");
+  CHECK(answers(a) == answers(b));
+  CHECK(answers(a) == answers(c));
+  CHECK(a.summary.labelled + a.summary.failed == N);
+  CHECK(a.summary.failed > 5);  // seeded failures at 20%
+  CHECK(a.summary.failed < 45);
+  CHECK(a.preferences.size() == a.summary.labelled);
+  CHECK(t_async.calls() == N);
+  CHECK(t_inner.calls() == 2 * N);
+  // labels agree with the return order of the two segments
+  for (const auto& r : a.preferences.records) {
+    const double ra = seg(ds, r.pair.first).rewards().sum(), rb = seg(ds, r.pair.second).rewards().sum();
+    CHECK(r.value == (rb > ra ? plare::label::second() : plare::label::first()));
+  }
+}
+
+TEST_CASE("many in flight really overlap: 64 requests of 50 ms take far less than 3.2 s") {
+  plare_test::temp_dir dir("overlap");
+  plare::slow_teacher<> t(slow(0.05, 0.0));
+  const auto r = plare::run_labelling(ds, sampler, frames, t, options(dir.path / "s", 64, 16));
+  CHECK(r.summary.labelled == 64);
+  CHECK(r.summary.seconds < 1.0);
+}
+
+TEST_CASE("a stopped run resumes where it stopped and asks nothing twice") {
+  plare_test::temp_dir dir("resume");
+  const plare::index N = 100;
+  const auto store = dir.path / "s";
+  plare::slow_teacher<> t1(slow(0.002, 0.0));
+  plare::label_run_callbacks stop_early;
+  int seen = 0;
+  stop_early.on_record = [&](const plare::store_record&) {
+    if (++seen == 30) throw std::runtime_error("stop requested");
+  };
+  CHECK_THROWS_WITH(plare::run_labelling(ds, sampler, frames, t1, options(store, N, 4), stop_early),
+                    "stop requested");
+  const auto partial = plare::read_label_store(store).records.size();
+  CHECK(partial >= 30);
+  CHECK(partial <= 34);  // the requests in flight when it stopped are still recorded
+  CHECK(t1.calls() == static_cast<long long>(partial));
+
+  plare::slow_teacher<> t2(slow(0.002, 0.0));
+  const auto r = plare::run_labelling(ds, sampler, frames, t2, options(store, N, 4));
+  CHECK(t2.calls() == N - static_cast<long long>(partial));
+  CHECK(r.summary.resumed_labels == static_cast<plare::index>(partial));
+  CHECK(r.summary.labelled == N);
+  CHECK(r.preferences.size() == N);
+
+  // a third run asks nothing
+  plare::slow_teacher<> t3(slow(0.002, 0.0));
+  const auto again = plare::run_labelling(ds, sampler, frames, t3, options(store, N, 4));
+  CHECK(t3.calls() == 0);
+  CHECK(again.summary.asked == 0);
+  CHECK(again.preferences.size() == N);
+
+  // and the result equals one uninterrupted run
+  plare::slow_teacher<> t4(slow(0.0, 0.0));
+  const auto whole = plare::run_labelling(ds, sampler, frames, t4, options(dir.path / "whole", N, 4));
+  CHECK(answers(whole) == answers(again));
+}
+
+TEST_CASE("failures are kept, not counted as labels, and retried only with retry_failed") {
+  plare_test::temp_dir dir("retry");
+  const plare::index N = 80;
+  const auto store = dir.path / "s";
+  plare::slow_teacher<> t(slow(0.0, 0.3));
+  const auto first = plare::run_labelling(ds, sampler, frames, t, options(store, N, 4));
+  REQUIRE(first.summary.failed > 0);
+  CHECK(first.preferences.size() == first.summary.labelled);
+  CHECK(first.summary.labelled + first.summary.failed == N);
+  for (const auto& l : first.latest)
+    if (!l->result.ok()) CHECK(l->result.error.find("503") != std::string::npos);
+
+  const auto calls0 = t.calls();
+  const auto no_retry = plare::run_labelling(ds, sampler, frames, t, options(store, N, 4));
+  CHECK(t.calls() == calls0);
+  CHECK(no_retry.summary.failed == first.summary.failed);
+
+  auto o = options(store, N, 4);
+  o.retry_failed = true;
+  const auto retry = plare::run_labelling(ds, sampler, frames, t, o);
+  CHECK(t.calls() == calls0 + first.summary.failed);
+  CHECK(retry.summary.retried == first.summary.failed);
+  CHECK(retry.summary.retried_ok + retry.summary.failed == first.summary.failed);
+  CHECK(retry.summary.labelled == first.summary.labelled + retry.summary.retried_ok);
+  // retries draw afresh: at 30% most of them succeed
+  CHECK(retry.summary.retried_ok > 0);
+  // the store keeps both the failure and the retry's record
+  const auto c = plare::read_label_store(store);
+  CHECK(c.records.size() == static_cast<std::size_t>(N + first.summary.failed));
+  for (const auto& r : c.records)
+    if (r.attempt == 1) CHECK(!first.latest[static_cast<std::size_t>(r.pair_index)]->result.ok());
+}
+
+TEST_CASE("different settings are refused, naming the setting and both values") {
+  plare_test::temp_dir dir("mismatch");
+  const auto store = dir.path / "s";
+  plare::slow_teacher<> t(slow(0.0, 0.0));
+  plare::run_labelling(ds, sampler, frames, t, options(store, 20, 2));
+
+  auto o = options(store, 20, 2);
+  o.seed = 43;
+  try {
+    plare::run_labelling(ds, sampler, frames, t, o);
+    FAIL("a different seed was accepted");
+  } catch (const plare::config_error& e) {
+    CHECK(e.option() == "seed");
+    CHECK(std::string(e.what()).find("seed: 42 in the store, 43 now") != std::string::npos);
+  }
+  CHECK_THROWS_WITH_AS(plare::run_labelling(ds, sampler, frames, t, options(store, 21, 2)),
+                       doctest::Contains("pairs: 20 in the store, 21 now"), plare::config_error);
+  CHECK_THROWS_WITH_AS(plare::run_labelling(ds, plare::uniform_pair_sampler{9, 3}, frames, t, options(store, 20, 2)),
+                       doctest::Contains("sampler: \"uniform(length=8,seed=3)\" in the store, "
+                                         "\"uniform(length=9,seed=3)\" now"),
+                       plare::config_error);
+  plare::slow_teacher<> other(slow(0.0, 0.5));
+  CHECK_THROWS_WITH_AS(plare::run_labelling(ds, sampler, frames, other, options(store, 20, 2)),
+                       doctest::Contains("teacher:"), plare::config_error);
+  const auto ds2 = plare_test::random_dataset(30, 40, 8);  // same shape, other data
+  CHECK_THROWS_WITH_AS(plare::run_labelling(ds2, sampler, frames, t, options(store, 20, 2)),
+                       doctest::Contains("dataset.crc32c"), plare::config_error);
+  // concurrency and the dataset's path are not settings
+  auto moved = options(store, 20, 7);
+  moved.dataset_path = "/elsewhere";
+  CHECK(plare::run_labelling(ds, sampler, frames, t, moved).summary.labelled == 20);
+}
+
+TEST_CASE("a fixed pair list (CPL's layout) is a sampler too") {
+  plare_test::temp_dir dir("fixed");
+  plare::rng g(5);
+  const plare::fixed_pair_sampler fixed{plare::sample_cpl_pairs(ds, 30, 8, g)};
+  plare::slow_teacher<> t(slow(0.0, 0.0));
+  const auto r = plare::run_labelling(ds, fixed, frames, t, options(dir.path / "s", 30, 3));
+  REQUIRE(r.preferences.size() == 30);
+  for (std::size_t i = 0; i < 30; ++i) CHECK(r.preferences.records[i].pair == fixed.pairs[i]);
+  CHECK_THROWS_AS(plare::run_labelling(ds, fixed, frames, t, options(dir.path / "s2", 31, 3)), plare::config_error);
+}

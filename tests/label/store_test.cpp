@@ -1,0 +1,198 @@
+// SPDX-License-Identifier: MIT
+// The label store: round trip, torn tails, corruption with offsets, the writer lock, concurrency.
+#include <doctest/doctest.h>
+
+#include <fstream>
+#include <plare/label/crc32c.hpp>
+#include <plare/label/store.hpp>
+#include <set>
+#include <thread>
+
+#include "label_test_util.hpp"
+
+namespace {
+
+plare::store_record make_record(plare::index k, bool ok) {
+  plare::store_record r;
+  r.pair_index = k;
+  r.attempt = 0;
+  r.pair = {{k % 7, k % 5, 8}, {(k + 3) % 7, (k * 3) % 5, 8}};
+  r.result = ok ? plare::teacher_result::success(k % 2 ? plare::label::second() : plare::label::first(),
+                                                 "analysis of pair " + std::to_string(k) + " \xce\xbb\n")
+                : plare::teacher_result::failure("HTTP 503 for pair " + std::to_string(k));
+  r.result.latency_seconds = 0.25 * static_cast<double>(k);
+  r.result.input_tokens = ok ? 1000 + k : -1;
+  r.result.output_tokens = ok ? 10 : -1;
+  r.teacher = "test-teacher(x=1)";
+  r.unix_ms = 1700000000000 + k;
+  return r;
+}
+
+std::string slurp(const std::filesystem::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
+void spit(const std::filesystem::path& p, const std::string& s) {
+  std::ofstream out(p, std::ios::binary | std::ios::trunc);
+  out.write(s.data(), static_cast<std::streamsize>(s.size()));
+}
+
+const nlohmann::json settings = {{"seed", 7}, {"teacher", "test"}};
+
+}  // namespace
+
+TEST_CASE("crc32c matches the standard check value") {
+  CHECK(plare::detail::crc32c("123456789") == 0xE3069283u);
+  CHECK(plare::detail::crc32c("") == 0u);
+  // incremental == one shot, across the 8-byte fast path boundary
+  const std::string s = "The quick brown fox jumps over the lazy dog, twice over.";
+  for (std::size_t cut = 0; cut <= s.size(); ++cut)
+    CHECK(plare::detail::crc32c_update(plare::detail::crc32c(s.data(), cut), s.data() + cut, s.size() - cut) ==
+          plare::detail::crc32c(s));
+}
+
+TEST_CASE("records round-trip with every field") {
+  plare_test::temp_dir dir("roundtrip");
+  const auto path = dir.path / "labels.store";
+  {
+    auto store = plare::label_store::open_or_create(path, settings);
+    CHECK(store.contents().records.empty());
+    for (int k = 0; k < 20; ++k) store.append(make_record(k, k % 3 != 0));
+  }
+  const auto c = plare::read_label_store(path);
+  CHECK(c.settings == settings);
+  CHECK(c.torn_bytes == 0);
+  REQUIRE(c.records.size() == 20);
+  for (int k = 0; k < 20; ++k) {
+    const auto want = make_record(k, k % 3 != 0);
+    const auto& got = c.records[static_cast<std::size_t>(k)];
+    CHECK(got.pair_index == want.pair_index);
+    CHECK(got.pair == want.pair);
+    CHECK(got.result.ok() == want.result.ok());
+    if (want.result.ok()) CHECK(*got.result.value == *want.result.value);
+    CHECK(got.result.error == want.result.error);
+    CHECK(got.result.raw == want.result.raw);
+    CHECK(got.result.latency_seconds == want.result.latency_seconds);
+    CHECK(got.result.input_tokens == want.result.input_tokens);
+    CHECK(got.result.output_tokens == want.result.output_tokens);
+    CHECK(got.teacher == want.teacher);
+    CHECK(got.unix_ms == want.unix_ms);
+  }
+  // reopening keeps everything and appends after it
+  {
+    auto store = plare::label_store::open(path);
+    CHECK(store.contents().records.size() == 20);
+    store.append(make_record(20, true));
+  }
+  CHECK(plare::read_label_store(path).records.size() == 21);
+}
+
+TEST_CASE("a torn last record is ignored on read and truncated away on reopen") {
+  plare_test::temp_dir dir("torn");
+  const auto path = dir.path / "labels.store";
+  {
+    auto store = plare::label_store::open_or_create(path, settings);
+    for (int k = 0; k < 5; ++k) store.append(make_record(k, true));
+  }
+  const std::string whole = slurp(path);
+  const auto before = plare::read_label_store(path);
+  const auto last = before.offsets.back();
+  // every possible cut inside the last frame (header or payload) is a torn tail
+  for (std::uint64_t cut = last + 1; cut < whole.size(); cut += 7) {
+    spit(path, whole.substr(0, cut));
+    const auto c = plare::read_label_store(path);
+    REQUIRE(c.records.size() == 4);
+    CHECK(c.valid_bytes == last);
+    CHECK(c.torn_bytes == cut - last);
+  }
+  // a zero-filled tail (size grew, data never landed) is torn too
+  spit(path, whole + std::string(100, '\0'));
+  CHECK(plare::read_label_store(path).records.size() == 5);
+  CHECK(plare::read_label_store(path).torn_bytes == 100);
+
+  spit(path, whole.substr(0, whole.size() - 3));
+  {
+    auto store = plare::label_store::open(path);
+    CHECK(store.truncated_bytes() == whole.size() - 3 - last);
+    CHECK(store.contents().records.size() == 4);
+    store.append(make_record(99, false));
+  }
+  const auto after = plare::read_label_store(path);
+  CHECK(after.torn_bytes == 0);
+  REQUIRE(after.records.size() == 5);
+  CHECK(after.records.back().pair_index == 99);
+  CHECK(after.offsets.back() == last);
+}
+
+TEST_CASE("a corrupted byte anywhere before the tail is an error naming its frame's offset") {
+  plare_test::temp_dir dir("corrupt");
+  const auto path = dir.path / "labels.store";
+  {
+    auto store = plare::label_store::open_or_create(path, settings);
+    for (int k = 0; k < 10; ++k) store.append(make_record(k, k != 4));
+  }
+  const std::string whole = slurp(path);
+  const auto c = plare::read_label_store(path);
+  int checked = 0;
+  // flip one byte at a time in records 2..9 (header fields and payloads), including the last record
+  for (std::size_t i = 2; i < c.offsets.size(); ++i) {
+    const auto begin = c.offsets[i];
+    const auto end = i + 1 < c.offsets.size() ? c.offsets[i + 1] : whole.size();
+    for (auto at : {begin, begin + 4, begin + 5, begin + 9, begin + 13, begin + 16, (begin + end) / 2, end - 1}) {
+      std::string bad = whole;
+      bad[at] = static_cast<char>(bad[at] ^ 0x20);
+      spit(path, bad);
+      bool thrown = false;
+      try {
+        plare::read_label_store(path);
+      } catch (const plare::store_corruption& e) {
+        thrown = true;
+        CHECK(e.offset() == begin);
+        CHECK(std::string(e.what()).find("byte offset " + std::to_string(begin)) != std::string::npos);
+        CHECK(std::string(e.what()).find(path.string()) != std::string::npos);
+      }
+      CHECK_MESSAGE(thrown, "flipped byte at offset " << at << " was not reported");
+      // opening for append refuses as well, and does not truncate anything
+      CHECK_THROWS_AS(plare::label_store::open(path), plare::store_corruption);
+      CHECK(slurp(path) == bad);
+      ++checked;
+    }
+  }
+  CHECK(checked == 64);
+}
+
+TEST_CASE("not a store, a missing store, a second writer") {
+  plare_test::temp_dir dir("misc");
+  const auto path = dir.path / "labels.store";
+  CHECK_THROWS_AS(plare::read_label_store(path), plare::format_error);
+  spit(path, "hello, world");
+  CHECK_THROWS_WITH_AS(plare::read_label_store(path), doctest::Contains("not a plare label store"),
+                       plare::format_error);
+  std::filesystem::remove(path);
+  auto a = plare::label_store::open_or_create(path, settings);
+  CHECK_THROWS_WITH_AS(plare::label_store::open(path), doctest::Contains("open for writing by another process"),
+                       plare::error);
+}
+
+TEST_CASE("concurrent appends from many threads: each record exactly once, group-committed") {
+  plare_test::temp_dir dir("concurrent");
+  const auto path = dir.path / "labels.store";
+  const int threads = 8, per = 100;
+  std::uint64_t appended = 0;
+  {
+    auto store = plare::label_store::open_or_create(path, settings);
+    std::vector<std::thread> pool;
+    for (int t = 0; t < threads; ++t)
+      pool.emplace_back([&, t] {
+        for (int i = 0; i < per; ++i) store.append(make_record(t * per + i, (i % 5) != 0));
+      });
+    for (auto& th : pool) th.join();
+    appended = store.appended();
+  }
+  CHECK(appended == threads * per);
+  const auto c = plare::read_label_store(path);
+  REQUIRE(c.records.size() == threads * per);
+  std::set<plare::index> seen;
+  for (const auto& r : c.records) CHECK(seen.insert(r.pair_index).second);
+  CHECK(seen.size() == threads * per);
+}
