@@ -1,0 +1,228 @@
+// SPDX-License-Identifier: MIT
+/// @file io/dataset_io.hpp
+/// @brief Trajectory and preference datasets on disk.
+///
+/// Trajectory dataset directory (format "plare.trajectories", version 1):
+///   manifest.json        sizes, dimensions, task, generator settings, success rate
+///   observations.npy     (steps, observation_dim) float32 or float64
+///   actions.npy          (steps, action_dim)
+///   rewards.npy          (steps,)             when the dataset has rewards
+///   states.npy           (steps, state_dim)   float64, when it has simulator states
+///   success.npy          (steps,) uint8       the task's success rule after each step
+///   episode_starts.npy   (episodes + 1,) int64 offsets into the step arrays
+///   <extra>.npy          (steps, rows)        named extras, e.g. observations_full
+/// Preference dataset directory (format "plare.preferences", version 1):
+///   manifest.json        pairs, label counts, source dataset, labelling settings
+///   pairs.npy            (pairs, 6) int64: episode, start, length of the first then second segment
+///   labels.npy           (pairs,) int8: 0 first preferred, 1 second, -1 equal (PLARE's vlm_label)
+///   annotations.jsonl    one {"teacher": ..., "raw": ...} object per pair, in order
+/// (steps, dim) C-order arrays have exactly the bytes of plare's dim x steps column-major
+/// storage, so loading is one read per array and numpy sees the natural layout.
+#pragma once
+
+#include <filesystem>
+#include <fstream>
+#include <span>
+#include <string>
+
+#include "plare/core/dataset.hpp"
+#include "plare/core/preference.hpp"
+#include "plare/io/manifest.hpp"
+#include "plare/io/npy.hpp"
+
+PLARE_BEGIN_NAMESPACE
+namespace io {
+
+inline constexpr int trajectories_format_version = 1;
+inline constexpr int preferences_format_version = 1;
+
+/// Writes `ds` into directory `dir` (created if needed). Arrays first, manifest last: a
+/// directory with a manifest is complete.
+template <Real Scalar>
+void save_dataset(const std::filesystem::path& dir, const trajectory_dataset<Scalar>& ds) {
+  namespace fs = std::filesystem;
+  fs::create_directories(dir);
+  const auto T = static_cast<std::int64_t>(ds.step_count());
+  auto put = [&](const std::string& name, auto span, std::vector<std::int64_t> shape) {
+    write_npy(dir / (name + ".npy"), span, shape);
+  };
+  put("observations", std::span<const Scalar>(ds.observations().data(), static_cast<std::size_t>(ds.observations().size())),
+      {T, ds.observation_dim()});
+  put("actions", std::span<const Scalar>(ds.actions().data(), static_cast<std::size_t>(ds.actions().size())),
+      {T, ds.action_dim()});
+  if (ds.has_rewards())
+    put("rewards", std::span<const Scalar>(ds.rewards().data(), static_cast<std::size_t>(T)), {T});
+  if (ds.has_states())
+    put("states", std::span<const double>(ds.states().data(), static_cast<std::size_t>(ds.states().size())),
+        {T, ds.state_dim()});
+  put("success", std::span<const std::uint8_t>(ds.step_success()), {T});
+  std::vector<std::int64_t> offsets(ds.episode_offsets().begin(), ds.episode_offsets().end());
+  put("episode_starts", std::span<const std::int64_t>(offsets), {static_cast<std::int64_t>(offsets.size())});
+  json extras = json::object();
+  for (const auto& [name, m] : ds.extras()) {
+    if (m.cols() != ds.step_count())
+      throw format_error((dir / (name + ".npy")).string(), name, "extra array has " + std::to_string(m.cols()) +
+                                                                    " columns for " + std::to_string(T) + " steps");
+    put(name, std::span<const Scalar>(m.data(), static_cast<std::size_t>(m.size())), {T, m.rows()});
+    extras[name] = {{"file", name + ".npy"}, {"rows", m.rows()}};
+  }
+  json generator;
+  try {
+    generator = json::parse(ds.generator_json);
+  } catch (const json::parse_error&) {
+    generator = ds.generator_json;
+  }
+  write_manifest(dir, {{"format", "plare.trajectories"},
+                       {"format_version", trajectories_format_version},
+                       {"task", ds.task},
+                       {"scalar", std::is_same_v<Scalar, float> ? "float32" : "float64"},
+                       {"episodes", ds.episode_count()},
+                       {"steps", ds.step_count()},
+                       {"observation_dim", ds.observation_dim()},
+                       {"action_dim", ds.action_dim()},
+                       {"state_dim", ds.state_dim()},
+                       {"has_rewards", ds.has_rewards()},
+                       {"success_rate", ds.success_rate()},
+                       {"extras", extras},
+                       {"generator", generator}});
+}
+
+/// Reads the dataset in `dir`, converting its arrays to Scalar. Every inconsistency (a missing
+/// or truncated file, a dimension that disagrees with the manifest, offsets that do not cover
+/// the steps) is a format_error naming the file and the field.
+template <Real Scalar>
+trajectory_dataset<Scalar> load_dataset(const std::filesystem::path& dir) {
+  const json m = read_manifest(dir, "plare.trajectories", trajectories_format_version);
+  const std::string mf = (dir / "manifest.json").string();
+  const auto T = get_field<std::int64_t>(m, mf, "steps");
+  const auto E = get_field<std::int64_t>(m, mf, "episodes");
+  const auto D = get_field<std::int64_t>(m, mf, "observation_dim");
+  const auto A = get_field<std::int64_t>(m, mf, "action_dim");
+  const auto S = get_field<std::int64_t>(m, mf, "state_dim");
+  const bool has_rewards = get_field<bool>(m, mf, "has_rewards");
+  if (T < 0) throw format_error(mf, "steps", "is negative (" + std::to_string(T) + ")");
+  if (E < 0) throw format_error(mf, "episodes", "is negative (" + std::to_string(E) + ")");
+  if (D <= 0) throw format_error(mf, "observation_dim", "must be positive, is " + std::to_string(D));
+  if (A <= 0) throw format_error(mf, "action_dim", "must be positive, is " + std::to_string(A));
+  if (S < 0) throw format_error(mf, "state_dim", "is negative (" + std::to_string(S) + ")");
+
+  trajectory_dataset<Scalar> ds(D, A, S, has_rewards);
+  auto raw = ds.raw();
+  *raw.observations = read_npy<Scalar>(dir / "observations.npy", "observations", {T, D}).data;
+  *raw.actions = read_npy<Scalar>(dir / "actions.npy", "actions", {T, A}).data;
+  if (has_rewards) *raw.rewards = read_npy<Scalar>(dir / "rewards.npy", "rewards", {T}).data;
+  if (S > 0) *raw.states = read_npy<double>(dir / "states.npy", "states", {T, S}).data;
+  *raw.step_success = read_npy<std::uint8_t>(dir / "success.npy", "success", {T}).data;
+  const auto starts = read_npy<std::int64_t>(dir / "episode_starts.npy", "episode_starts", {E + 1}).data;
+  const std::string sf = (dir / "episode_starts.npy").string();
+  if (starts.front() != 0) throw format_error(sf, "episode_starts", "must start at 0, starts at " + std::to_string(starts.front()));
+  if (starts.back() != T)
+    throw format_error(sf, "episode_starts", "ends at " + std::to_string(starts.back()) + ", the manifest has " +
+                                                 std::to_string(T) + " steps");
+  raw.offsets->assign(starts.begin(), starts.end());
+  raw.episode_success->clear();
+  for (std::size_t e = 0; e + 1 < starts.size(); ++e) {
+    if (starts[e + 1] <= starts[e])
+      throw format_error(sf, "episode_starts", "episode " + std::to_string(e) + " is empty or negative");
+    bool any = false;
+    for (auto t = starts[e]; t < starts[e + 1]; ++t) any = any || (*raw.step_success)[static_cast<std::size_t>(t)];
+    raw.episode_success->push_back(any ? 1 : 0);
+  }
+  if (m.contains("extras")) {
+    for (const auto& [name, info] : m["extras"].items()) {
+      const auto rows = get_field<std::int64_t>(info, mf, "rows");
+      auto arr = read_npy<Scalar>(dir / (name + ".npy"), name, {T, rows});
+      ds.extras()[name] = Eigen::Map<const matrix<Scalar>>(arr.data.data(), rows, T);
+    }
+  }
+  ds.task = m.value("task", std::string());
+  ds.generator_json = m.contains("generator") ? m["generator"].dump() : "{}";
+  return ds;
+}
+
+/// Writes a preference dataset into directory `dir`.
+inline void save_preferences(const std::filesystem::path& dir, const preference_dataset& p) {
+  std::filesystem::create_directories(dir);
+  const auto N = static_cast<std::int64_t>(p.records.size());
+  std::vector<std::int64_t> pairs;
+  std::vector<std::int8_t> labels;
+  pairs.reserve(static_cast<std::size_t>(N) * 6);
+  for (const auto& r : p.records) {
+    for (const auto& s : {r.pair.first, r.pair.second}) {
+      pairs.push_back(s.episode);
+      pairs.push_back(s.start);
+      pairs.push_back(s.length);
+    }
+    labels.push_back(r.value.code());
+  }
+  write_npy(dir / "pairs.npy", std::span<const std::int64_t>(pairs), {N, 6});
+  write_npy(dir / "labels.npy", std::span<const std::int8_t>(labels), {N});
+  {
+    const auto file = dir / "annotations.jsonl";
+    auto tmp = file;
+    tmp += ".tmp";
+    std::ofstream out(tmp, std::ios::trunc);
+    for (const auto& r : p.records) out << json{{"teacher", r.teacher}, {"raw", r.raw}}.dump() << '\n';
+    out.flush();
+    if (!out) throw format_error(file.string(), "", "write failed");
+    out.close();
+    std::filesystem::rename(tmp, file);
+  }
+  const auto c = p.counts();
+  json settings;
+  try {
+    settings = json::parse(p.settings_json);
+  } catch (const json::parse_error&) {
+    settings = p.settings_json;
+  }
+  write_manifest(dir, {{"format", "plare.preferences"},
+                       {"format_version", preferences_format_version},
+                       {"pairs", N},
+                       {"counts", {{"first", c.first}, {"second", c.second}, {"equal", c.equal}}},
+                       {"source_dataset", p.source_dataset},
+                       {"settings", settings}});
+}
+
+/// Reads the preference dataset in `dir`.
+inline preference_dataset load_preferences(const std::filesystem::path& dir) {
+  const json m = read_manifest(dir, "plare.preferences", preferences_format_version);
+  const std::string mf = (dir / "manifest.json").string();
+  const auto N = get_field<std::int64_t>(m, mf, "pairs");
+  if (N < 0) throw format_error(mf, "pairs", "is negative (" + std::to_string(N) + ")");
+  const auto pairs = read_npy<std::int64_t>(dir / "pairs.npy", "pairs", {N, 6}).data;
+  const auto labels = read_npy<std::int64_t>(dir / "labels.npy", "labels", {N}).data;
+  preference_dataset p;
+  p.source_dataset = m.value("source_dataset", std::string());
+  p.settings_json = m.contains("settings") ? m["settings"].dump() : "{}";
+  p.records.resize(static_cast<std::size_t>(N));
+  const std::string lf = (dir / "labels.npy").string();
+  for (std::size_t i = 0; i < p.records.size(); ++i) {
+    auto& r = p.records[i];
+    const auto* q = pairs.data() + 6 * i;
+    r.pair = {{q[0], q[1], q[2]}, {q[3], q[4], q[5]}};
+    r.value = label::from_code(static_cast<int>(labels[i]), lf + " [" + std::to_string(i) + "]");
+  }
+  const auto af = dir / "annotations.jsonl";
+  if (std::filesystem::exists(af)) {
+    std::ifstream in(af);
+    std::string line;
+    std::size_t i = 0;
+    for (; std::getline(in, line); ++i) {
+      if (i >= p.records.size())
+        throw format_error(af.string(), "annotations", "has more lines than the " + std::to_string(N) + " pairs");
+      try {
+        const json a = json::parse(line);
+        p.records[i].teacher = a.value("teacher", std::string());
+        p.records[i].raw = a.value("raw", std::string());
+      } catch (const json::exception& e) {
+        throw format_error(af.string(), "annotations", "line " + std::to_string(i + 1) + ": " + e.what());
+      }
+    }
+    if (i != p.records.size())
+      throw format_error(af.string(), "annotations", "has " + std::to_string(i) + " lines for " + std::to_string(N) + " pairs");
+  }
+  return p;
+}
+
+}  // namespace io
+PLARE_END_NAMESPACE

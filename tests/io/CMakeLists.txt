@@ -1,0 +1,13 @@
+if(NOT TARGET plare::io)
+  return()
+endif()
+# numpy from Debian (python3-numpy) checks that what we write is what numpy reads, and back.
+find_program(PLARE_SYSTEM_PYTHON NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)
+set(_numpy "")
+if(PLARE_SYSTEM_PYTHON)
+  execute_process(COMMAND ${PLARE_SYSTEM_PYTHON} -c "import numpy" RESULT_VARIABLE _np OUTPUT_QUIET ERROR_QUIET)
+  if(_np EQUAL 0)
+    set(_numpy "PLARE_NUMPY_PYTHON=${PLARE_SYSTEM_PYTHON}")
+  endif()
+endif()
+plare_add_test(test_io SOURCES npy_test.cpp dataset_io_test.cpp LINKS plare::io LABELS fast ENVIRONMENT ${_numpy})

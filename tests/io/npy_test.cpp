@@ -1,0 +1,93 @@
+// SPDX-License-Identifier: MIT
+#include <doctest/doctest.h>
+
+#include <cstdlib>
+#include <fstream>
+#include <plare/io/npy.hpp>
+#include <plare/io/xtensor.hpp>
+#include <xtensor/xnpy.hpp>
+
+#include "io_test_util.hpp"
+
+namespace fs = std::filesystem;
+
+TEST_CASE("npy header bytes are numpy's format 1.0, 64-byte aligned") {
+  plare_test::temp_dir d("npyhdr");
+  std::vector<float> v = {1, 2, 3, 4, 5, 6};
+  plare::io::write_npy(d.path / "a.npy", std::span<const float>(v), {2, 3});
+  std::ifstream in(d.path / "a.npy", std::ios::binary);
+  std::string bytes((std::istreambuf_iterator<char>(in)), {});
+  REQUIRE(bytes.size() >= 10);
+  CHECK(bytes.substr(0, 6) == "\x93NUMPY");
+  CHECK(bytes[6] == 1);
+  CHECK(bytes[7] == 0);
+  const std::size_t hlen = static_cast<unsigned char>(bytes[8]) | (static_cast<unsigned char>(bytes[9]) << 8);
+  CHECK((10 + hlen) % 64 == 0);
+  const std::string header = bytes.substr(10, hlen);
+  CHECK(header.find("'descr': '<f4'") != std::string::npos);
+  CHECK(header.find("'fortran_order': False") != std::string::npos);
+  CHECK(header.find("'shape': (2, 3)") != std::string::npos);
+  CHECK(header.back() == '\n');
+  CHECK(bytes.size() == 10 + hlen + 6 * 4);
+}
+
+TEST_CASE("npy round trip, with f4 -> f8 conversion and xtensor reading our files") {
+  plare_test::temp_dir d("npyrt");
+  std::vector<float> v = {1.5f, -2.0f, 3.25f};
+  plare::io::write_npy(d.path / "v.npy", std::span<const float>(v), {3});
+  auto back = plare::io::read_npy<double>(d.path / "v.npy", "v", {3});
+  CHECK(back.data == std::vector<double>{1.5, -2.0, 3.25});
+  auto xa = xt::load_npy<float>((d.path / "v.npy").string());
+  CHECK(xa(2) == 3.25f);
+  auto xb = plare::io::load_xarray<float>(d.path / "v.npy");
+  CHECK(xb.shape()[0] == 3);
+  CHECK(xb(1) == -2.0f);
+}
+
+TEST_CASE("npy errors name the file and the field") {
+  plare_test::temp_dir d("npyerr");
+  std::vector<double> v(12, 1.0);
+  const auto f = d.path / "obs.npy";
+  plare::io::write_npy(f, std::span<const double>(v), {4, 3});
+  CHECK_THROWS_WITH_AS(plare::io::read_npy<double>(f, "observations", {4, 5}),
+                       doctest::Contains("field 'observations': dimension mismatch: shape (4, 3), expected (4, 5)"),
+                       plare::format_error);
+  CHECK_THROWS_WITH_AS(plare::io::read_npy<std::int64_t>(f, "labels"), doctest::Contains("cannot be read as integer"),
+                       plare::format_error);
+  CHECK_THROWS_WITH_AS(plare::io::read_npy<double>(d.path / "nope.npy", "actions"),
+                       doctest::Contains("nope.npy: field 'actions': file is missing"), plare::format_error);
+  fs::resize_file(f, fs::file_size(f) - 5);
+  try {
+    (void)plare::io::read_npy<double>(f, "observations");
+    FAIL("no error for a truncated file");
+  } catch (const plare::format_error& e) {
+    CHECK(e.file() == f.string());
+    CHECK(e.field() == "observations");
+    CHECK(std::string(e.what()).find("truncated: the header promises 96 data bytes for shape (4, 3), the file has 91") !=
+          std::string::npos);
+  }
+  std::ofstream(d.path / "junk.npy") << "hello";
+  CHECK_THROWS_WITH_AS(plare::io::read_npy<double>(d.path / "junk.npy", "x"), doctest::Contains("bad magic"), plare::format_error);
+}
+
+TEST_CASE("numpy reads our arrays and we read numpy's") {
+  const std::string py = plare_test::numpy_python();
+  if (py.empty()) {
+    MESSAGE("python3-numpy not found: skipped (header bytes are checked above)");
+    return;
+  }
+  plare_test::temp_dir d("numpy");
+  std::vector<float> v = {0.5f, 1.5f, 2.5f, 3.5f, 4.5f, 5.5f};
+  plare::io::write_npy(d.path / "ours.npy", std::span<const float>(v), {3, 2});
+  const std::string script =
+      "import numpy as np, sys; a = np.load(sys.argv[1] + '/ours.npy'); "
+      "assert a.dtype == np.float32 and a.shape == (3, 2) and a[2, 1] == 5.5 and a[1, 0] == 2.5, (a.dtype, a); "
+      "np.save(sys.argv[1] + '/theirs.npy', np.arange(10, dtype=np.int64).reshape(2, 5)); "
+      "np.save(sys.argv[1] + '/theirs_f.npy', np.linspace(0, 1, 5).astype(np.float32))";
+  const std::string cmd = py + " -c \"" + script + "\" " + d.path.string();
+  REQUIRE(std::system(cmd.c_str()) == 0);
+  auto t = plare::io::read_npy<std::int64_t>(d.path / "theirs.npy", "t", {2, 5});
+  CHECK(t.data[7] == 7);
+  auto tf = plare::io::read_npy<double>(d.path / "theirs_f.npy", "tf", {5});
+  CHECK(tf.data[2] == doctest::Approx(0.5));
+}
