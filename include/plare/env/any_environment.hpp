@@ -154,7 +154,7 @@ class task_registry {
   bool contains(const std::string& name) const { return tasks_.count(name) != 0; }
   std::string names() const {
     std::string s;
-    for (const auto& [k, v] : tasks_) s += (s.empty() ? "" : ", ") + k;
+    for (const auto& [k, v] : tasks_) { if (!s.empty()) s += ", "; s += k; }
     return s;
   }
   const std::map<std::string, task_info>& all() const noexcept { return tasks_; }

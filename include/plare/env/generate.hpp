@@ -48,7 +48,7 @@ trajectory_dataset<Scalar> generate_dataset(const task_info& task, any_environme
     auto it = task.policies.find(name);
     if (it == task.policies.end()) {
       std::string known;
-      for (const auto& [k, v] : task.policies) known += (known.empty() ? "" : ", ") + k;
+      for (const auto& [k, v] : task.policies) { if (!known.empty()) known += ", "; known += k; }
       throw config_error("policy", "task '" + task.name + "' has no scripted policy '" + name + "' (known: " + known + ")");
     }
     policies.push_back(it->second(env));

@@ -61,7 +61,7 @@ constexpr dtype dtype_of() {
 }
 inline std::string shape_string(const std::vector<std::int64_t>& s) {
   std::string r = "(";
-  for (std::size_t i = 0; i < s.size(); ++i) r += (i ? ", " : "") + std::to_string(s[i]);
+  for (std::size_t i = 0; i < s.size(); ++i) { if (i) r += ", "; r += std::to_string(s[i]); }
   if (s.size() == 1) r += ",";
   return r + ")";
 }
