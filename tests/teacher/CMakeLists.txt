@@ -1,0 +1,1 @@
+plare_add_test(test_teacher SOURCES oracle_test.cpp noisy_test.cpp LABELS fast)
