@@ -137,6 +137,8 @@ struct task_info {
   /// generated episodes succeed (CPL's datasets: ~50%).
   double default_noise = 0.3;
   double default_epsilon = 0.0;
+  /// The scripted policies behaviour episodes are drawn from by default, with probabilities.
+  std::vector<std::pair<std::string, double>> default_mix{{"expert", 1.0}};
 };
 
 /// Tasks by name. `find` names the known tasks when a name is unknown.

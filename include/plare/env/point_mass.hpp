@@ -157,6 +157,7 @@ inline void register_point_mass(task_registry& registry) {
   };
   t.default_noise = 0.3;
   t.default_epsilon = 0.0;
+  t.default_mix = {{"expert", 0.5}, {"biased", 0.5}};
   registry.add(std::move(t));
 }
 

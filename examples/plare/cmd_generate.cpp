@@ -1,0 +1,83 @@
+// SPDX-License-Identifier: MIT
+// `plare generate`: behaviour data for a task, written in plare's dataset format.
+#include <plare/env/generate.hpp>
+#include <plare/io/dataset_io.hpp>
+
+#include "cli.hpp"
+#include "options.hpp"
+#include "tasks.hpp"
+
+namespace {
+
+struct generate_options {
+  std::string task;
+  long long episodes = 0;
+  std::uint64_t seed = 0;
+  std::string out;
+  double noise = -1;    // < 0: the task's default
+  double epsilon = -1;  // < 0: the task's default
+  std::string mix;      // empty: the task's default
+  long long episode_length = 0;
+  std::string dtype = "float32";
+};
+
+plare_cli::summary run(const generate_options& o) {
+  const auto& task = plare_cli::tasks().find(o.task);
+  plare::task_options topt;
+  topt.episode_length = o.episode_length;
+  auto env = task.make_environment(topt);
+  plare::behaviour_options b;
+  b.episodes = o.episodes;
+  b.noise = o.noise >= 0 ? o.noise : task.default_noise;
+  b.epsilon = o.epsilon >= 0 ? o.epsilon : task.default_epsilon;
+  b.mix = o.mix.empty() ? task.default_mix : plare_cli::parse_mix(o.mix);
+  plare::rng g(o.seed);
+  plare_cli::progress bar("generate " + o.task, o.episodes);
+  auto on_episode = [&](plare::index e) { bar.update(e + 1); };
+  nlohmann::json mix = nlohmann::json::object();
+  for (const auto& [k, w] : b.mix) mix[k] = w;
+  const nlohmann::json gen = {{"task", o.task},       {"episodes", o.episodes}, {"seed", o.seed},
+                              {"noise", b.noise},      {"epsilon", b.epsilon},   {"mix", mix},
+                              {"episode_length", env.max_episode_steps()},      {"plare_version", PLARE_VERSION_STRING}};
+  double success = 0;
+  plare::index steps = 0;
+  if (o.dtype == "float32") {
+    auto ds = plare::generate_dataset<float>(task, env, b, g, on_episode);
+    ds.generator_json = gen.dump();
+    bar.finish();
+    plare::io::save_dataset(o.out, ds);
+    success = ds.success_rate();
+    steps = ds.step_count();
+  } else {
+    auto ds = plare::generate_dataset<double>(task, env, b, g, on_episode);
+    ds.generator_json = gen.dump();
+    bar.finish();
+    plare::io::save_dataset(o.out, ds);
+    success = ds.success_rate();
+    steps = ds.step_count();
+  }
+  plare_cli::say("wrote " + o.out + ": " + std::to_string(o.episodes) + " episodes, " + std::to_string(steps) +
+                 " steps, episode success " + std::to_string(100.0 * success).substr(0, 5) + "%");
+  return {{"command", "generate"}, {"task", o.task}, {"out", o.out}, {"episodes", o.episodes},
+          {"steps", steps},        {"success_rate", success}};
+}
+
+plare_cli::registrar reg{{"generate", "generate behaviour data for a task (scripted policies with action noise)",
+                          [](CLI::App& app) {
+                            auto o = std::make_shared<generate_options>();
+                            app.add_option("--task", o->task, "task name (" + plare_cli::tasks().names() + ")")->required();
+                            app.add_option("--episodes", o->episodes, "number of episodes")->required()->check(CLI::PositiveNumber);
+                            app.add_option("--seed", o->seed, "random seed")->required();
+                            app.add_option("--out", o->out, "output dataset directory")->required();
+                            app.add_option("--noise", o->noise, "std of Gaussian action noise (default: the task's)")
+                                ->check(CLI::NonNegativeNumber);
+                            app.add_option("--epsilon", o->epsilon, "probability of a random action per step (default: the task's)")
+                                ->check(CLI::Range(0.0, 1.0));
+                            app.add_option("--mix", o->mix, "behaviour policies and weights, e.g. expert=0.5,biased=0.5");
+                            app.add_option("--episode-length", o->episode_length, "steps per episode (default: the task's)")
+                                ->check(CLI::PositiveNumber);
+                            app.add_option("--dtype", o->dtype, "observation/action storage type")
+                                ->check(CLI::IsMember({"float32", "float64"}));
+                            return [o] { return run(*o); };
+                          }}};
+}  // namespace

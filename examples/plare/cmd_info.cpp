@@ -1,0 +1,66 @@
+// SPDX-License-Identifier: MIT
+// `plare info`: what a dataset (trajectories or preferences) holds.
+#include <filesystem>
+#include <plare/io/dataset_io.hpp>
+
+#include "cli.hpp"
+
+namespace {
+
+std::uintmax_t directory_bytes(const std::filesystem::path& dir) {
+  std::uintmax_t n = 0;
+  for (const auto& e : std::filesystem::directory_iterator(dir))
+    if (e.is_regular_file()) n += e.file_size();
+  return n;
+}
+
+plare_cli::summary run(const std::string& path) {
+  namespace fs = std::filesystem;
+  const fs::path dir(path);
+  const auto manifest = dir / "manifest.json";
+  if (!fs::exists(manifest)) throw plare::format_error(manifest.string(), "", "file is missing (not a plare dataset)");
+  std::ifstream in(manifest);
+  std::string format;
+  try {
+    format = nlohmann::json::parse(in).value("format", "");
+  } catch (const nlohmann::json::exception& e) {
+    throw plare::format_error(manifest.string(), "", std::string("not valid JSON: ") + e.what());
+  }
+  const auto bytes = directory_bytes(dir);
+  if (format == "plare.preferences") {
+    const auto p = plare::io::load_preferences(dir);
+    const auto c = p.counts();
+    plare_cli::say(path + ": preference dataset, " + std::to_string(p.size()) + " pairs (first " +
+                   std::to_string(c.first) + ", second " + std::to_string(c.second) + ", equal " +
+                   std::to_string(c.equal) + "), source " + p.source_dataset + ", " + std::to_string(bytes) + " bytes");
+    return {{"command", "info"}, {"format", format}, {"pairs", p.size()}, {"first", c.first}, {"second", c.second},
+            {"equal", c.equal},  {"source_dataset", p.source_dataset}, {"bytes", bytes}};
+  }
+  const auto ds = plare::io::load_dataset<double>(dir);
+  plare_cli::say(path + ": " + (ds.task.empty() ? std::string("?") : ds.task) + ", " + std::to_string(ds.episode_count()) +
+                 " episodes, " + std::to_string(ds.step_count()) + " steps, observation " +
+                 std::to_string(ds.observation_dim()) + ", action " + std::to_string(ds.action_dim()) + ", state " +
+                 std::to_string(ds.state_dim()) + ", success " + std::to_string(100.0 * ds.success_rate()).substr(0, 5) +
+                 "%, " + std::to_string(bytes) + " bytes");
+  nlohmann::json extras = nlohmann::json::array();
+  for (const auto& [k, v] : ds.extras()) extras.push_back(k);
+  return {{"command", "info"},
+          {"format", "plare.trajectories"},
+          {"task", ds.task},
+          {"episodes", ds.episode_count()},
+          {"steps", ds.step_count()},
+          {"observation_dim", ds.observation_dim()},
+          {"action_dim", ds.action_dim()},
+          {"state_dim", ds.state_dim()},
+          {"has_rewards", ds.has_rewards()},
+          {"success_rate", ds.success_rate()},
+          {"extras", extras},
+          {"bytes", bytes}};
+}
+
+plare_cli::registrar reg{{"info", "describe a trajectory or preference dataset", [](CLI::App& app) {
+                            auto path = std::make_shared<std::string>();
+                            app.add_option("--dataset", *path, "dataset directory")->required();
+                            return [path] { return run(*path); };
+                          }}};
+}  // namespace
