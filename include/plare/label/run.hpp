@@ -215,6 +215,18 @@ inline void diff_settings(const nlohmann::json& a, const nlohmann::json& b, cons
   if (a != b) out.push_back({prefix, a.dump() + " in the store, " + b.dump() + " now"});
 }
 
+/// Thread-safe at compile time (`static constexpr bool thread_safe`), or at run time for a
+/// type-erased teacher (`bool thread_safe() const`, as `any_teacher` has).
+template <class T>
+bool thread_safe_now(const T& t) {
+  if constexpr (is_thread_safe_teacher<T>)
+    return true;
+  else if constexpr (requires { { t.thread_safe() } -> std::convertible_to<bool>; })
+    return t.thread_safe();
+  else
+    return false;
+}
+
 inline std::int64_t unix_ms_now() {
   return std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::system_clock::now().time_since_epoch())
       .count();
@@ -240,8 +252,10 @@ nlohmann::json label_run_settings(const trajectory_dataset<Scalar>& ds, const Sa
 /// Labels pairs 0..N-1 of `sampler` with `teacher`, resuming the store at `opt.store`.
 ///
 /// Concurrency: an `AsyncTeacher` gets up to `max_in_flight` submissions outstanding from this
-/// thread; a thread-safe teacher gets `max_in_flight` worker threads calling `label`; any other
-/// teacher is called serially. In every case the store has one writer thread and this thread
+/// thread; a thread-safe teacher (at compile time, or `any_teacher` wrapping one) gets
+/// `max_in_flight` worker threads calling `label`; any other teacher is called serially. "In
+/// flight" counts a request until its record is durable, so a crash loses at most
+/// `max_in_flight` answers. In every case the store has one writer thread and this thread
 /// alone updates the counts and calls the callbacks.
 ///
 /// @throws config_error if the store was made with other settings (naming each that differs),
@@ -472,7 +486,7 @@ label_run_result run_labelling(const trajectory_dataset<Scalar>& ds, const Sampl
       cv.wait(lk, [&] { return !events.empty() || can_submit() || outstanding == 0; });
     }
     lk.unlock();
-  } else if constexpr (is_thread_safe_teacher<T>) {
+  } else if (detail::thread_safe_now(teacher)) {
     const std::size_t threads = std::min(K, work.size());
     sum.mode = "threads(" + std::to_string(std::max<std::size_t>(threads, 1)) + ")";
     std::atomic<std::size_t> next{0};
