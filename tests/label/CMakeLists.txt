@@ -24,3 +24,13 @@ plare_add_test(test_label_kill
   TIMEOUT 180)
 add_dependencies(test_label_kill label_kill_driver)
 target_compile_definitions(test_label_kill PRIVATE PLARE_LABEL_KILL_DRIVER="$<TARGET_FILE:label_kill_driver>")
+
+# `plare label` end to end (the program is built by examples/)
+if(PLARE_BUILD_EXAMPLES)
+  plare_add_test(test_label_cli
+    SOURCES cli_test.cpp
+    LINKS plare::io
+    TIMEOUT 120)
+  add_dependencies(test_label_cli plare_cli)
+  target_compile_definitions(test_label_cli PRIVATE PLARE_CLI="$<TARGET_FILE:plare_cli>")
+endif()

@@ -1,0 +1,132 @@
+// SPDX-License-Identifier: MIT
+// `plare label` as a user runs it: a run with simulated VLM latency and failures, a resume
+// that asks nothing, --retry-failed, a refused change of settings, a kill -9 and a resume.
+#include <doctest/doctest.h>
+#include <fcntl.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <plare/io/dataset_io.hpp>
+#include <plare/label/store.hpp>
+#include <sstream>
+#include <thread>
+
+#include "label_test_util.hpp"
+
+namespace {
+
+struct outcome {
+  int status = -1;  ///< exit code, or -signal
+  std::string out, err;
+  nlohmann::json json() const {
+    const auto nl = out.find_last_of('\n', out.size() - 2);
+    return nlohmann::json::parse(out.substr(nl == std::string::npos ? 0 : nl + 1));
+  }
+};
+
+/// Runs plare with `args`; kills it with SIGKILL after `kill_after_ms` if > 0.
+outcome run_plare(const std::filesystem::path& dir, std::vector<std::string> args, int kill_after_ms = 0) {
+  args.insert(args.begin(), PLARE_CLI);
+  std::vector<char*> argv;
+  for (auto& a : args) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  const auto out = dir / "stdout.txt", err = dir / "stderr.txt";
+  const pid_t pid = ::fork();
+  REQUIRE(pid >= 0);
+  if (pid == 0) {
+    ::dup2(::open(out.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644), 1);
+    ::dup2(::open(err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644), 2);
+    if (::chdir(dir.c_str()) != 0) ::_exit(126);
+    ::execv(argv[0], argv.data());
+    ::_exit(127);
+  }
+  if (kill_after_ms > 0) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(kill_after_ms));
+    ::kill(pid, SIGKILL);
+  }
+  int st = 0;
+  ::waitpid(pid, &st, 0);
+  outcome o;
+  o.status = WIFEXITED(st) ? WEXITSTATUS(st) : -WTERMSIG(st);
+  auto slurp = [](const std::filesystem::path& p) {
+    std::ifstream in(p);
+    std::stringstream s;
+    s << in.rdbuf();
+    return s.str();
+  };
+  o.out = slurp(out);
+  o.err = slurp(err);
+  return o;
+}
+
+}  // namespace
+
+TEST_CASE("plare label: resume, retry failures, refuse other settings, survive kill -9") {
+  plare_test::temp_dir dir("cli");
+  REQUIRE(run_plare(dir.path, {"generate", "--task", "point-mass", "--episodes", "30", "--seed", "1", "--out", "ds",
+                           "--quiet"})
+              .status == 0);
+  const std::vector<std::string> label = {"label", "--dataset", "ds", "--pairs", "200", "--segment-length", "16",
+                                          "--teacher", "noisy", "--flip", "0.1", "--seed", "4", "--out", "prefs",
+                                          "--simulate-latency", "0.02", "--simulate-failures", "0.2",
+                                          "--max-in-flight", "8", "--json", "--quiet"};
+  auto with = [&](std::vector<std::string> extra) {
+    auto a = label;
+    a.insert(a.end(), extra.begin(), extra.end());
+    return a;
+  };
+
+  // killed part-way, then resumed
+  const auto killed = run_plare(dir.path, label, 250);
+  CHECK(killed.status == -SIGKILL);
+  const auto partial = plare::read_label_store(dir.path / "prefs.labels").records.size();
+  CHECK(partial > 0);
+  CHECK(partial < 200);
+
+  const auto first = run_plare(dir.path, label);
+  REQUIRE_MESSAGE(first.status == 0, first.err);
+  const auto j1 = first.json();
+  CHECK(j1["resumed_labels"].get<int>() + j1["resumed_failures"].get<int>() == static_cast<int>(partial));
+  CHECK(j1["asked"].get<int>() == 200 - static_cast<int>(partial));
+  CHECK(j1["labels"].get<int>() + j1["failures"].get<int>() == 200);
+  CHECK(j1["failures"].get<int>() > 0);  // 20% simulated failures
+  CHECK(j1["agreement_with_return"].get<double>() > 0.8);
+  CHECK(j1["first"].get<int>() + j1["second"].get<int>() + j1["equal"].get<int>() == j1["labels"].get<int>());
+  CHECK(plare::io::load_preferences(dir.path / "prefs").size() == j1["labels"].get<int>());
+
+  // the same command again asks nothing
+  const auto again = run_plare(dir.path, label);
+  REQUIRE(again.status == 0);
+  CHECK(again.json()["asked"] == 0);
+  CHECK(again.json()["labels"] == j1["labels"]);
+
+  // --retry-failed asks exactly the failed pairs once
+  const auto retry = run_plare(dir.path, with({"--retry-failed"}));
+  REQUIRE(retry.status == 0);
+  const auto j3 = retry.json();
+  CHECK(j3["asked"] == j1["failures"]);
+  CHECK(j3["retried"] == j1["failures"]);
+  CHECK(j3["labels"].get<int>() == j1["labels"].get<int>() + j3["retried_ok"].get<int>());
+  CHECK(plare::io::load_preferences(dir.path / "prefs").size() == j3["labels"].get<int>());
+
+  // another seed (or another noise setting) on the same store is refused, naming the setting
+  auto other = label;
+  other[std::find(other.begin(), other.end(), "--seed") - other.begin() + 1] = "5";
+  const auto refused = run_plare(dir.path, other);
+  CHECK(refused.status == 2);
+  CHECK(refused.err.find("seed: 4 in the store, 5 now") != std::string::npos);
+  auto noisier = label;
+  noisier[std::find(noisier.begin(), noisier.end(), "--flip") - noisier.begin() + 1] = "0.3";
+  const auto refused2 = run_plare(dir.path, noisier);
+  CHECK(refused2.status == 2);
+  CHECK(refused2.err.find("flip: 0.1 in the store, 0.3 now") != std::string::npos);
+  // a store path of one's own choosing starts afresh
+  other.insert(other.end(), {"--store", "other.labels"});
+  const auto fresh = run_plare(dir.path, other);
+  CHECK(fresh.status == 0);
+  CHECK(fresh.json()["asked"] == 200);
+}
