@@ -516,6 +516,14 @@ class label_store {
           err = std::current_exception();
         }
       }
+      {
+        // counts first, so `appended()` already includes a record when its append returns
+        std::lock_guard g(m_);
+        if (err)
+          failed_ = err;
+        else
+          done_ok_ += batch.size();
+      }
       for (std::size_t i = 0; i < batch.size(); ++i) {
         if (!batch[i].done) continue;
         try {
@@ -525,9 +533,7 @@ class label_store {
         }
       }
       lk.lock();
-      if (err) failed_ = err;
-      else done_ok_ += batch.size();
-      done_ += batch.size();
+      done_ += batch.size();  // `flush` returns only after the completions ran
       batch.clear();
       idle_cv_.notify_all();
     }
