@@ -30,12 +30,12 @@ function(plare_add_test name)
   endif()
 endfunction()
 
-# plare_compile_fail(<name> <source> <regex> [LINKS <targets...>])
+# plare_compile_fail(<name> <source> <regex> [LINKS <targets...>] [OK_LINKS <targets...>])
 # Builds <source> twice: with PLARE_SHOULD_COMPILE (must succeed: the file is otherwise fine) and
 # without (must fail, and the compiler output must match <regex>: the failure is the intended
 # one, with the message we promise).
 function(plare_compile_fail name source regex)
-  cmake_parse_arguments(CF "" "" "LINKS" ${ARGN})
+  cmake_parse_arguments(CF "" "" "LINKS;OK_LINKS" ${ARGN})
   foreach(kind ok ko)
     add_executable(${name}_${kind} EXCLUDE_FROM_ALL ${source})
     target_link_libraries(${name}_${kind} PRIVATE plare::core ${CF_LINKS})
@@ -44,6 +44,7 @@ function(plare_compile_fail name source regex)
     set_tests_properties(compile_fail.${name}.${kind} PROPERTIES RESOURCE_LOCK build_tree LABELS compile)
   endforeach()
   target_compile_definitions(${name}_ok PRIVATE PLARE_SHOULD_COMPILE)
+  target_link_libraries(${name}_ok PRIVATE ${CF_OK_LINKS})
   # ko: the build must fail (WILL_FAIL); message: its output must carry our sentence.
   set_tests_properties(compile_fail.${name}.ko PROPERTIES WILL_FAIL TRUE)
   add_test(NAME compile_fail.${name}.message

@@ -1,0 +1,25 @@
+#!/usr/bin/env bash
+# Installs plare's build and test dependencies from Debian 12's packages (idempotent: does
+# nothing when they are all present). Run as root.
+set -euo pipefail
+packages=(
+  build-essential cmake pkg-config ccache
+  libeigen3-dev                       # plare::core
+  libxtensor-dev xtl-dev nlohmann-json3-dev   # plare::io
+  libstb-dev                          # plare::image
+  libmujoco-dev libosmesa6-dev        # plare::mujoco (headless rendering through OSMesa)
+  libcurl4-openssl-dev                # plare::http
+  libcpp-httplib-dev                  # loopback fake VLM server in the tests
+  doctest-dev libbenchmark-dev libcli11-dev
+  python3-numpy                       # the tests check that numpy reads what we write
+)
+missing=()
+for p in "${packages[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if [ ${#missing[@]} -gt 0 ]; then
+  echo "installing: ${missing[*]}"
+  export DEBIAN_FRONTEND=noninteractive
+  apt-get update -qq
+  apt-get install -y -qq --no-install-recommends "${missing[@]}"
+fi

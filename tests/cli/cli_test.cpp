@@ -1,0 +1,116 @@
+// SPDX-License-Identifier: MIT
+// The plare program as a user runs it: real processes, real files.
+#include <doctest/doctest.h>
+#include <sys/wait.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <random>
+#include <string>
+
+namespace fs = std::filesystem;
+
+namespace {
+struct run_result {
+  int code = -1;
+  std::string out;  // stdout
+  std::string err;  // stderr
+};
+
+run_result run(const std::string& args) {
+  const fs::path dir = fs::path(PLARE_TEST_BINARY_DIR);
+  const auto o = dir / "cli_out.txt", e = dir / "cli_err.txt";
+  const std::string cmd = std::string(PLARE_CLI_PATH) + " " + args + " > " + o.string() + " 2> " + e.string();
+  const int status = std::system(cmd.c_str());
+  run_result r;
+  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  auto slurp = [](const fs::path& p) {
+    std::ifstream in(p);
+    return std::string((std::istreambuf_iterator<char>(in)), {});
+  };
+  r.out = slurp(o);
+  r.err = slurp(e);
+  return r;
+}
+
+std::string slurp_binary(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  return std::string((std::istreambuf_iterator<char>(in)), {});
+}
+
+nlohmann::json last_json_line(const std::string& out) {
+  auto end = out.find_last_not_of('\n');
+  auto start = out.rfind('\n', end);
+  return nlohmann::json::parse(out.substr(start == std::string::npos ? 0 : start + 1, end - (start == std::string::npos ? 0 : start + 1) + 1));
+}
+
+struct temp_dir {
+  fs::path path;
+  temp_dir() {
+    path = fs::path(PLARE_TEST_BINARY_DIR) / ("cli_" + std::to_string(std::random_device{}()));
+    fs::create_directories(path);
+  }
+  ~temp_dir() { fs::remove_all(path); }
+};
+}  // namespace
+
+TEST_CASE("help and bad usage") {
+  auto h = run("--help");
+  CHECK(h.code == 0);
+  CHECK(h.out.find("generate") != std::string::npos);
+  CHECK(h.out.find("label") != std::string::npos);
+  auto gh = run("generate --help");
+  CHECK(gh.code == 0);
+  CHECK(gh.out.find("--episodes") != std::string::npos);
+  auto none = run("");
+  CHECK(none.code == 2);
+  auto missing = run("generate --task point-mass --seed 1");
+  CHECK(missing.code == 2);
+  CHECK(missing.err.find("--episodes is required") != std::string::npos);
+  auto unknown = run("generate --task moon-landing --episodes 1 --seed 1 --out x");
+  CHECK(unknown.code == 2);
+  CHECK(unknown.err.find("unknown task 'moon-landing'") != std::string::npos);
+  auto bad_file = run("info --dataset /nonexistent/dir");
+  CHECK(bad_file.code == 1);
+  CHECK(bad_file.err.find("/nonexistent/dir/manifest.json") != std::string::npos);
+}
+
+TEST_CASE("generate, info and label: --json summaries and bit-for-bit determinism") {
+  temp_dir d;
+  const std::string a = (d.path / "a").string(), b = (d.path / "b").string();
+  auto ga = run("generate --task point-mass --episodes 30 --seed 4 --out " + a + " --json");
+  REQUIRE(ga.code == 0);
+  const auto j = last_json_line(ga.out);
+  CHECK(j["episodes"] == 30);
+  CHECK(j["steps"] == 30 * 50);
+  REQUIRE(run("generate --task point-mass --episodes 30 --seed 4 --out " + b).code == 0);
+  for (const char* f : {"observations.npy", "actions.npy", "rewards.npy", "states.npy", "success.npy", "episode_starts.npy",
+                        "manifest.json"}) {
+    CAPTURE(f);
+    CHECK(slurp_binary(fs::path(a) / f) == slurp_binary(fs::path(b) / f));
+  }
+  auto info = run("info --dataset " + a + " --json");
+  REQUIRE(info.code == 0);
+  CHECK(last_json_line(info.out)["observation_dim"] == 4);
+
+  const std::string la = (d.path / "la").string(), lb = (d.path / "lb").string();
+  const std::string label_args = " --pairs 300 --segment-length 20 --teacher noisy --temperature 1 --equal-threshold 0.1 --seed 3";
+  auto l1 = run("label --dataset " + a + label_args + " --out " + la + " --json");
+  REQUIRE(l1.code == 0);
+  const auto lj = last_json_line(l1.out);
+  CHECK(lj["labels"] == 300);
+  CHECK(lj["first"].get<int>() + lj["second"].get<int>() + lj["equal"].get<int>() == 300);
+  REQUIRE(run("label --dataset " + a + label_args + " --out " + lb).code == 0);
+  for (const char* f : {"pairs.npy", "labels.npy", "annotations.jsonl", "manifest.json"}) {
+    CAPTURE(f);
+    CHECK(slurp_binary(fs::path(la) / f) == slurp_binary(fs::path(lb) / f));
+  }
+  auto other_seed = run("label --dataset " + a + " --pairs 300 --segment-length 20 --teacher noisy --temperature 1 --seed 4 --out " + lb);
+  REQUIRE(other_seed.code == 0);
+  CHECK(slurp_binary(fs::path(la) / "pairs.npy") != slurp_binary(fs::path(lb) / "pairs.npy"));
+  auto too_long = run("label --dataset " + a + " --pairs 10 --seed 1 --out " + lb);
+  CHECK(too_long.code == 2);
+  CHECK(too_long.err.find("segments of 64 steps do not fit in any episode (longest has 50 steps)") != std::string::npos);
+}

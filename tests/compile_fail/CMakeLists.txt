@@ -1,0 +1,14 @@
+# Misuse must fail to compile with a sentence that names the concept and the missing
+# requirement. Each file builds with PLARE_SHOULD_COMPILE (the otherwise-correct program) and
+# without it (the misuse).
+plare_compile_fail(teacher_missing_label teacher_missing_label.cpp
+  "Teacher requirement failed: add `plare::teacher_result label")
+plare_compile_fail(environment_missing_step environment_missing_step.cpp
+  "Environment requirement failed: add `reset")
+plare_compile_fail(frame_selector_untagged frame_selector_untagged.cpp
+  "FrameSelector requirement failed: add `using frame_selector_concept")
+# a component header without its component target: a one-line #error naming the target
+if(TARGET plare::io)
+  plare_compile_fail(component_without_target component_without_target.cpp
+    "plare/io/\\*.hpp needs the plare::io CMake target" OK_LINKS plare::io)
+endif()

@@ -1,0 +1,5 @@
+cmake_minimum_required(VERSION 3.25)
+project(plare_find_package_consumer LANGUAGES CXX)
+find_package(plare 0.1 CONFIG REQUIRED COMPONENTS core io)
+add_executable(consumer ../consumer.cpp)
+target_link_libraries(consumer PRIVATE plare::core plare::io)
