@@ -1,6 +1,6 @@
 if(NOT TARGET plare_cli)
   return()
 endif()
-plare_add_test(test_cli SOURCES cli_test.cpp LINKS plare::io TIMEOUT 120)
+plare_add_test(test_cli SOURCES cli_test.cpp LINKS plare::io LABELS fast TIMEOUT 120)
 target_compile_definitions(test_cli PRIVATE PLARE_CLI_PATH="$<TARGET_FILE:plare_cli>")
 add_dependencies(test_cli plare_cli)

@@ -5,6 +5,8 @@
 #include <plare/concepts.hpp>
 #include <plare/core/segment.hpp>
 #include <plare/env/any_environment.hpp>
+#include <plare/filter/label_filters.hpp>
+#include <plare/select/frames.hpp>
 
 namespace {
 using seg = plare::segment_view<float>;
@@ -48,7 +50,43 @@ struct env_without_step {
   const plare::vector<double>& reset(plare::rng&) { return obs; }
   const plare::vector<double>& observation() const { return obs; }
 };
+struct untagged_frames {
+  std::vector<plare::index> select(plare::index) const { return {0}; }
+  std::string name() const { return "u"; }
+};
+struct frames_wrong_return {
+  using frame_selector_concept = plare::frame_selector_tag;
+  std::vector<int> select(plare::index) const { return {0}; }
+  std::string name() const { return "w"; }
+};
+struct filter_without_target {
+  using label_filter_concept = plare::label_filter_tag;
+  bool keep(plare::label) const { return true; }
+  double weight(plare::label) const { return 1; }
+  std::string name() const { return "f"; }
+};
+struct segment_without_actions {
+  using scalar_type = float;
+  plare::index length() const { return 1; }
+  Eigen::MatrixXf observations() const { return {}; }
+  Eigen::MatrixXf rewards() const { return {}; }
+  Eigen::MatrixXd states() const { return {}; }
+};
+struct int_segment {
+  using scalar_type = int;
+  plare::index length() const { return 1; }
+  Eigen::MatrixXi observations() const { return {}; }
+  Eigen::MatrixXi actions() const { return {}; }
+  Eigen::MatrixXi rewards() const { return {}; }
+  Eigen::MatrixXd states() const { return {}; }
+};
 }  // namespace
+
+static_assert(!plare::FrameSelector<untagged_frames>);
+static_assert(!plare::FrameSelector<frames_wrong_return>);
+static_assert(!plare::LabelFilter<filter_without_target>);
+static_assert(!plare::Segment<segment_without_actions>);
+static_assert(!plare::Segment<int_segment>);
 
 static_assert(plare::Teacher<good_teacher, seg>);
 static_assert(plare::check_teacher<good_teacher, seg>());
