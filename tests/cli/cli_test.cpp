@@ -107,9 +107,14 @@ TEST_CASE("generate, info and label: --json summaries and bit-for-bit determinis
     CAPTURE(f);
     CHECK(slurp_binary(fs::path(la) / f) == slurp_binary(fs::path(lb) / f));
   }
-  auto other_seed = run("label --dataset " + a + " --pairs 300 --segment-length 20 --teacher noisy --temperature 1 --seed 4 --out " + lb);
+  // lb's label store was made with seed 3: another seed there is refused, a new output is fine
+  auto refused = run("label --dataset " + a + " --pairs 300 --segment-length 20 --teacher noisy --temperature 1 --seed 4 --out " + lb);
+  CHECK(refused.code == 2);
+  CHECK(refused.err.find("seed: 3 in the store, 4 now") != std::string::npos);
+  const std::string lc = (d.path / "lc").string();
+  auto other_seed = run("label --dataset " + a + " --pairs 300 --segment-length 20 --teacher noisy --temperature 1 --seed 4 --out " + lc);
   REQUIRE(other_seed.code == 0);
-  CHECK(slurp_binary(fs::path(la) / "pairs.npy") != slurp_binary(fs::path(lb) / "pairs.npy"));
+  CHECK(slurp_binary(fs::path(la) / "pairs.npy") != slurp_binary(fs::path(lc) / "pairs.npy"));
   auto too_long = run("label --dataset " + a + " --pairs 10 --seed 1 --out " + lb);
   CHECK(too_long.code == 2);
   CHECK(too_long.err.find("segments of 64 steps do not fit in any episode (longest has 50 steps)") != std::string::npos);
