@@ -1,6 +1,7 @@
 // SPDX-License-Identifier: MIT
 // `plare label`: sample segment pairs and label them with a teacher, through a crash-safe label
 // store: resumed by default, many requests in flight, failures kept and retried on request.
+#include <csignal>
 #include <plare/io/dataset_io.hpp>
 #include <plare/label/run.hpp>
 #include <plare/label/slow_teacher.hpp>
@@ -23,6 +24,7 @@ struct label_options {
   std::string out;
   std::string store;  ///< default: OUT.labels
   long long max_in_flight = 8;
+  long long max_failures_in_a_row = 50;
   bool retry_failed = false;
   bool no_sync = false;
   std::string frames = "plare";
@@ -61,6 +63,12 @@ plare::label_run_result label_with(const plare::trajectory_dataset<double>& ds, 
   return plare::run_labelling(ds, *fixed, frames, teacher, opt, cb);
 }
 
+volatile std::sig_atomic_t interrupted = 0;
+extern "C" void on_sigint(int) {
+  interrupted = 1;
+  std::signal(SIGINT, SIG_DFL);
+}
+
 std::string pct(double x) { return std::to_string(100.0 * x).substr(0, 5) + "%"; }
 
 plare_cli::summary run(const label_options& o) {
@@ -88,13 +96,21 @@ plare_cli::summary run(const label_options& o) {
   opt.seed = o.seed;
   opt.max_in_flight = o.max_in_flight;
   opt.retry_failed = o.retry_failed;
+  opt.max_failures_in_a_row = o.max_failures_in_a_row;
   opt.store_durability = o.no_sync ? plare::durability::process_crash : plare::durability::sync;
   opt.dataset_path = o.dataset;
   opt.extra_settings = {{"teacher_options", teacher_settings}, {"layout", o.layout}};
 
   std::unique_ptr<plare_cli::progress> bar;
   plare::label_run_callbacks cb;
+  // Ctrl-C: stop asking, record what is in flight (already paid for), then exit; a second
+  // Ctrl-C kills at once (the store is crash-safe either way)
+  interrupted = 0;
+  std::signal(SIGINT, on_sigint);
   cb.on_progress = [&](const plare::label_run_progress& p) {
+    if (interrupted)
+      throw plare::error("plare: interrupted; every answer so far is in " + opt.store.string() +
+                         ", rerun the same command to continue");
     if (!bar) bar = std::make_unique<plare_cli::progress>("label", std::max<long long>(p.to_ask, 1));
     bar->update(p.asked, "labelled " + std::to_string(p.labelled) + "/" + std::to_string(p.total) + " failed " +
                              std::to_string(p.failed) + " retried " + std::to_string(p.retried));
@@ -112,6 +128,7 @@ plare_cli::summary run(const label_options& o) {
   } else {
     res = label_with(ds, u, f, frames, teacher, opt, cb);
   }
+  std::signal(SIGINT, SIG_DFL);
   if (bar) bar->finish();
   const auto& s = res.summary;
 
@@ -183,6 +200,9 @@ plare_cli::registrar reg{{"label", "label segment pairs with a teacher (resumabl
                             app.add_option("--max-in-flight", o->max_in_flight,
                                            "requests outstanding at once (thread-safe or asynchronous teachers)")
                                 ->check(CLI::PositiveNumber);
+                            app.add_option("--max-failures-in-a-row", o->max_failures_in_a_row,
+                                           "stop after this many failed requests in a row (0: never)")
+                                ->check(CLI::NonNegativeNumber);
                             app.add_flag("--retry-failed", o->retry_failed, "ask again the pairs whose last answer was a failure");
                             app.add_flag("--no-sync", o->no_sync,
                                          "do not fdatasync the store (survives a killed process, not a power cut)");

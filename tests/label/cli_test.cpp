@@ -28,8 +28,9 @@ struct outcome {
   }
 };
 
-/// Runs plare with `args`; kills it with SIGKILL after `kill_after_ms` if > 0.
-outcome run_plare(const std::filesystem::path& dir, std::vector<std::string> args, int kill_after_ms = 0) {
+/// Runs plare with `args`; sends `sig` after `kill_after_ms` if > 0.
+outcome run_plare(const std::filesystem::path& dir, std::vector<std::string> args, int kill_after_ms = 0,
+                  int sig = SIGKILL) {
   args.insert(args.begin(), PLARE_CLI);
   std::vector<char*> argv;
   for (auto& a : args) argv.push_back(a.data());
@@ -46,7 +47,7 @@ outcome run_plare(const std::filesystem::path& dir, std::vector<std::string> arg
   }
   if (kill_after_ms > 0) {
     std::this_thread::sleep_for(std::chrono::milliseconds(kill_after_ms));
-    ::kill(pid, SIGKILL);
+    ::kill(pid, sig);
   }
   int st = 0;
   ::waitpid(pid, &st, 0);
@@ -112,6 +113,19 @@ TEST_CASE("plare label: resume, retry failures, refuse other settings, survive k
   CHECK(j3["retried"] == j1["failures"]);
   CHECK(j3["labels"].get<int>() == j1["labels"].get<int>() + j3["retried_ok"].get<int>());
   CHECK(plare::io::load_preferences(dir.path / "prefs").size() == j3["labels"].get<int>());
+
+  // Ctrl-C stops asking, records what was in flight, exits 1; the same command then finishes
+  auto longer = label;
+  longer[std::find(longer.begin(), longer.end(), "--out") - longer.begin() + 1] = "prefs_int";
+  const auto interrupted = run_plare(dir.path, longer, 200, SIGINT);
+  CHECK(interrupted.status == 1);
+  CHECK(interrupted.err.find("interrupted; every answer so far is in prefs_int.labels") != std::string::npos);
+  const auto stopped_at = plare::read_label_store(dir.path / "prefs_int.labels").records.size();
+  CHECK(stopped_at > 0);
+  CHECK(stopped_at < 200);
+  const auto finished = run_plare(dir.path, longer);
+  REQUIRE(finished.status == 0);
+  CHECK(finished.json()["asked"].get<std::size_t>() == 200 - stopped_at);
 
   // another seed (or another noise setting) on the same store is refused, naming the setting
   auto other = label;

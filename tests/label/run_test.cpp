@@ -208,3 +208,22 @@ TEST_CASE("a fixed pair list (CPL's layout) is a sampler too") {
   for (std::size_t i = 0; i < 30; ++i) CHECK(r.preferences.records[i].pair == fixed.pairs[i]);
   CHECK_THROWS_AS(plare::run_labelling(ds, fixed, frames, t, options(dir.path / "s2", 31, 3)), plare::config_error);
 }
+
+TEST_CASE("a teacher that fails everything stops the run after max_failures_in_a_row") {
+  plare_test::temp_dir dir("broken");
+  plare::slow_teacher<> t(slow(0.0, 1.0));
+  auto o = options(dir.path / "s", 200, 4);
+  o.max_failures_in_a_row = 10;
+  CHECK_THROWS_WITH_AS(plare::run_labelling(ds, sampler, frames, t, o),
+                       doctest::Contains("after 10 failed requests in a row"), plare::error);
+  const auto c = plare::read_label_store(o.store);
+  CHECK(c.records.size() >= 10);
+  CHECK(c.records.size() <= 18);  // plus what was in flight or answered but not yet seen
+  CHECK(t.calls() == static_cast<long long>(c.records.size()));
+  // successes reset the count: 30% failures never trip a limit of 10 on 200 pairs... by chance
+  // only with probability ~ 200 * 0.3^10 = 1e-3; with this seed it does not
+  plare::slow_teacher<> flaky(slow(0.0, 0.3));
+  auto o2 = options(dir.path / "s2", 200, 4);
+  o2.max_failures_in_a_row = 10;
+  CHECK(plare::run_labelling(ds, sampler, frames, flaky, o2).summary.labelled > 100);
+}

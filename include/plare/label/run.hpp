@@ -105,6 +105,10 @@ struct label_run_options {
   index max_in_flight = 1;      ///< requests outstanding at once (1 for a teacher that is neither
                                 ///< thread-safe nor asynchronous, whatever is asked)
   bool retry_failed = false;    ///< ask again, once, every pair whose latest record is a failure
+  /// Stop (with an error naming the last failure) once this many requests in a row have failed:
+  /// a teacher that fails everything (a bad API key, a daily quota) should not be asked N times.
+  /// 0: never stop.
+  index max_failures_in_a_row = 0;
   durability store_durability = durability::sync;
   std::string dataset_path;     ///< recorded in the settings (not compared: the data are fingerprinted)
   /// Further settings that must match on resume (e.g. the CLI's teacher options).
@@ -406,6 +410,7 @@ label_run_result run_labelling(const trajectory_dataset<Scalar>& ds, const Sampl
     }
     f.wait();
   };
+  index failures_in_a_row = 0;
   auto consume = [&](event& e) {
     if (e.err) {
       if (!failure) failure = e.err;
@@ -419,9 +424,15 @@ label_run_result run_labelling(const trajectory_dataset<Scalar>& ds, const Sampl
       ++prog.labelled;
       ++sum.new_labels;
       if (was_failed) ++sum.retried_ok;
+      failures_in_a_row = 0;
     } else {
       ++prog.failed;
       ++sum.new_failures;
+      if (opt.max_failures_in_a_row > 0 && ++failures_in_a_row >= opt.max_failures_in_a_row && !failure)
+        failure = std::make_exception_ptr(error(
+            "plare: stopped labelling after " + std::to_string(failures_in_a_row) +
+            " failed requests in a row (the teacher looks broken); the last: " + e.rec.result.error +
+            ". Every answer so far is in " + opt.store.string() + "; fix the teacher and rerun with --retry-failed"));
     }
     out.latest[k] = e.rec;
     prog.elapsed_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -458,6 +469,14 @@ label_run_result run_labelling(const trajectory_dataset<Scalar>& ds, const Sampl
     std::unique_lock lk(m);
     auto can_submit = [&] { return next < work.size() && outstanding < K && !failure; };
     for (;;) {
+      // answers first: a stop (a callback's exception, a failure limit) takes effect before more is sent
+      while (!events.empty()) {
+        event e = std::move(events.front());
+        events.pop_front();
+        lk.unlock();
+        consume(e);
+        lk.lock();
+      }
       while (can_submit()) {
         const std::size_t i = next++;
         ++outstanding;
@@ -473,13 +492,6 @@ label_run_result run_labelling(const trajectory_dataset<Scalar>& ds, const Sampl
         } catch (const std::exception& e) {
           done(teacher_result::failure(std::string("teacher threw: ") + e.what()));
         }
-        lk.lock();
-      }
-      while (!events.empty()) {
-        event e = std::move(events.front());
-        events.pop_front();
-        lk.unlock();
-        consume(e);
         lk.lock();
       }
       if (!can_submit() && outstanding == 0) break;
