@@ -10,7 +10,7 @@ plare_add_test(test_label_store
   LABELS fast)
 
 plare_add_test(test_label_run
-  SOURCES run_test.cpp
+  SOURCES run_test.cpp store_concurrency_test.cpp
   LINKS plare::io
   TIMEOUT 120)
 

@@ -5,8 +5,6 @@
 #include <fstream>
 #include <plare/label/crc32c.hpp>
 #include <plare/label/store.hpp>
-#include <set>
-#include <thread>
 
 #include "label_test_util.hpp"
 
@@ -91,7 +89,8 @@ TEST_CASE("a torn last record is ignored on read and truncated away on reopen") 
   plare_test::temp_dir dir("torn");
   const auto path = dir.path / "labels.store";
   {
-    auto store = plare::label_store::open_or_create(path, settings);
+    // no fsync needed to test the format
+    auto store = plare::label_store::open_or_create(path, settings, plare::durability::process_crash);
     for (int k = 0; k < 5; ++k) store.append(make_record(k, true));
   }
   const std::string whole = slurp(path);
@@ -128,7 +127,7 @@ TEST_CASE("a corrupted byte anywhere before the tail is an error naming its fram
   plare_test::temp_dir dir("corrupt");
   const auto path = dir.path / "labels.store";
   {
-    auto store = plare::label_store::open_or_create(path, settings);
+    auto store = plare::label_store::open_or_create(path, settings, plare::durability::process_crash);
     for (int k = 0; k < 10; ++k) store.append(make_record(k, k != 4));
   }
   const std::string whole = slurp(path);
@@ -172,27 +171,4 @@ TEST_CASE("not a store, a missing store, a second writer") {
   auto a = plare::label_store::open_or_create(path, settings);
   CHECK_THROWS_WITH_AS(plare::label_store::open(path), doctest::Contains("open for writing by another process"),
                        plare::error);
-}
-
-TEST_CASE("concurrent appends from many threads: each record exactly once, group-committed") {
-  plare_test::temp_dir dir("concurrent");
-  const auto path = dir.path / "labels.store";
-  const int threads = 8, per = 100;
-  std::uint64_t appended = 0;
-  {
-    auto store = plare::label_store::open_or_create(path, settings);
-    std::vector<std::thread> pool;
-    for (int t = 0; t < threads; ++t)
-      pool.emplace_back([&, t] {
-        for (int i = 0; i < per; ++i) store.append(make_record(t * per + i, (i % 5) != 0));
-      });
-    for (auto& th : pool) th.join();
-    appended = store.appended();
-  }
-  CHECK(appended == threads * per);
-  const auto c = plare::read_label_store(path);
-  REQUIRE(c.records.size() == threads * per);
-  std::set<plare::index> seen;
-  for (const auto& r : c.records) CHECK(seen.insert(r.pair_index).second);
-  CHECK(seen.size() == threads * per);
 }

@@ -1,0 +1,45 @@
+// SPDX-License-Identifier: MIT
+// The label store under concurrent appends (fsync-bound, so not in the `fast` set).
+#include <doctest/doctest.h>
+
+#include <plare/label/store.hpp>
+#include <set>
+#include <thread>
+
+#include "label_test_util.hpp"
+
+namespace {
+plare::store_record make_record(plare::index k, bool ok) {
+  plare::store_record r;
+  r.pair_index = k;
+  r.pair = {{k % 7, k % 5, 8}, {(k + 3) % 7, (k * 3) % 5, 8}};
+  r.result = ok ? plare::teacher_result::success(plare::label::second(), "raw " + std::to_string(k))
+                : plare::teacher_result::failure("HTTP 503 for pair " + std::to_string(k));
+  r.teacher = "test-teacher";
+  return r;
+}
+const nlohmann::json settings = {{"seed", 7}};
+}  // namespace
+
+TEST_CASE("concurrent appends from many threads: each record exactly once, group-committed") {
+  plare_test::temp_dir dir("concurrent");
+  const auto path = dir.path / "labels.store";
+  const int threads = 8, per = 100;
+  std::uint64_t appended = 0;
+  {
+    auto store = plare::label_store::open_or_create(path, settings);
+    std::vector<std::thread> pool;
+    for (int t = 0; t < threads; ++t)
+      pool.emplace_back([&, t] {
+        for (int i = 0; i < per; ++i) store.append(make_record(t * per + i, (i % 5) != 0));
+      });
+    for (auto& th : pool) th.join();
+    appended = store.appended();
+  }
+  CHECK(appended == threads * per);
+  const auto c = plare::read_label_store(path);
+  REQUIRE(c.records.size() == threads * per);
+  std::set<plare::index> seen;
+  for (const auto& r : c.records) CHECK(seen.insert(r.pair_index).second);
+  CHECK(seen.size() == threads * per);
+}
