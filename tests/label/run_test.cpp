@@ -180,8 +180,6 @@ TEST_CASE("different settings are refused, naming the setting and both values") 
     CHECK(e.option() == "seed");
     CHECK(std::string(e.what()).find("seed: 42 in the store, 43 now") != std::string::npos);
   }
-  CHECK_THROWS_WITH_AS(plare::run_labelling(ds, sampler, frames, t, options(store, 21, 2)),
-                       doctest::Contains("pairs: 20 in the store, 21 now"), plare::config_error);
   CHECK_THROWS_WITH_AS(plare::run_labelling(ds, plare::uniform_pair_sampler{9, 3}, frames, t, options(store, 20, 2)),
                        doctest::Contains("sampler: \"uniform(length=8,seed=3)\" in the store, "
                                          "\"uniform(length=9,seed=3)\" now"),
@@ -226,4 +224,28 @@ TEST_CASE("a teacher that fails everything stops the run after max_failures_in_a
   auto o2 = options(dir.path / "s2", 200, 4);
   o2.max_failures_in_a_row = 10;
   CHECK(plare::run_labelling(ds, sampler, frames, flaky, o2).summary.labelled > 100);
+}
+
+TEST_CASE("N is not a setting: a larger N asks only the new pairs, a smaller one returns the first N") {
+  plare_test::temp_dir dir("grow");
+  const auto store = dir.path / "s";
+  plare::slow_teacher<> t(slow(0.0, 0.0));
+  const auto small = plare::run_labelling(ds, sampler, frames, t, options(store, 30, 2));
+  CHECK(t.calls() == 30);
+  const auto big = plare::run_labelling(ds, sampler, frames, t, options(store, 50, 2));
+  CHECK(t.calls() == 50);
+  CHECK(big.summary.resumed_labels == 30);
+  CHECK(big.preferences.size() == 50);
+  for (std::size_t i = 0; i < 30; ++i) CHECK(big.preferences.records[i].pair == small.preferences.records[i].pair);
+  const auto fewer = plare::run_labelling(ds, sampler, frames, t, options(store, 10, 2));
+  CHECK(t.calls() == 50);
+  CHECK(fewer.preferences.size() == 10);
+  CHECK(fewer.summary.beyond == 40);
+  // CPL's layout depends on N, and its sampler's name says so: refused
+  plare::rng g1(5), g2(5);
+  const plare::fixed_pair_sampler f30{plare::sample_cpl_pairs(ds, 30, 8, g1)};
+  const plare::fixed_pair_sampler f40{plare::sample_cpl_pairs(ds, 40, 8, g2)};
+  plare::run_labelling(ds, f30, frames, t, options(dir.path / "cpl", 30, 2));
+  CHECK_THROWS_WITH_AS(plare::run_labelling(ds, f40, frames, t, options(dir.path / "cpl", 40, 2)),
+                       doctest::Contains("sampler: \"fixed(n=30"), plare::config_error);
 }

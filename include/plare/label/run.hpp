@@ -7,7 +7,8 @@
 /// the third failure of any call and always restarted from pair 0. Here
 /// - every finished request (label or failure) is a durable store record before it counts;
 /// - a rerun with the same settings asks only the pairs that have no record (and, with
-///   `retry_failed`, the pairs whose latest record is a failure); different settings are refused;
+///   `retry_failed`, the pairs whose latest record is a failure); different settings are refused
+///   (N is not a setting: a larger N labels more pairs, a smaller one returns the first N);
 /// - a failure is a record, never a label, and never stops the run;
 /// - pair k's segments and the teacher's randomness come from streams of the seed indexed by k
 ///   (and the attempt), so neither order, concurrency nor restarts change any answer.
@@ -53,8 +54,8 @@ concept PairSampler = requires(const P& p, const trajectory_dataset<Scalar>& ds,
 };
 
 /// Pair k is two segments drawn (as CPL draws them, `sample_segments`) from stream k of `seed`:
-/// any pair can be produced alone, so a resumed or concurrent run sees the same pairs, and
-/// raising N later keeps the first N pairs.
+/// any pair can be produced alone, so a resumed or concurrent run sees the same pairs, and a
+/// later run with a larger N keeps the first N pairs and asks only the new ones.
 struct uniform_pair_sampler {
   index segment_length = 64;
   std::uint64_t seed = 0;
@@ -144,6 +145,7 @@ struct label_run_summary {
   index asked = 0;             ///< requests made by this run
   index new_labels = 0, new_failures = 0;
   index retried = 0, retried_ok = 0;
+  index beyond = 0;                   ///< records for pairs >= N (from a run with a larger N)
   std::uint64_t truncated_bytes = 0;  ///< torn tail removed at open
   std::string mode;                   ///< "serial", "threads(K)" or "async(K)"
   label_counts counts;
@@ -207,7 +209,9 @@ inline void diff_settings(const nlohmann::json& a, const nlohmann::json& b, cons
     for (auto it = b.begin(); it != b.end(); ++it) keys[it.key()] |= 2;
     for (const auto& [k, where] : keys) {
       const std::string key = prefix.empty() ? k : prefix + "." + k;
-      if (key == "dataset.path") continue;  // informational: moving the data is fine
+      // informational: moving the data is fine, and N may grow or shrink (pair k does not
+      // depend on N; a sampler whose pairs do, like CPL's layout, carries N in its name)
+      if (key == "dataset.path" || key == "pairs") continue;
       if (where != 3)
         out.push_back({key, (where & 1 ? a[k].dump() : std::string("(absent)")) + " in the store, " +
                                 (where & 2 ? b[k].dump() : std::string("(absent)")) + " now"});
@@ -300,9 +304,11 @@ label_run_result run_labelling(const trajectory_dataset<Scalar>& ds, const Sampl
   for (std::size_t i = 0; i < old.records.size(); ++i) {
     const auto& r = old.records[i];
     const std::string where = "record at byte offset " + std::to_string(old.offsets[i]);
-    if (r.pair_index < 0 || r.pair_index >= opt.pairs)
-      throw format_error(file, "pair", where + ": pair " + std::to_string(r.pair_index) + " is outside [0, " +
-                                           std::to_string(opt.pairs) + ")");
+    if (r.pair_index < 0) throw format_error(file, "pair", where + ": negative pair " + std::to_string(r.pair_index));
+    if (r.pair_index >= opt.pairs) {  // labelled by a run with a larger N: kept, not part of this one
+      ++sum.beyond;
+      continue;
+    }
     const auto k = static_cast<std::size_t>(r.pair_index);
     if (!(r.pair == sampler.pair(ds, r.pair_index)))
       throw format_error(file, "pair", where + ": pair " + std::to_string(k) + " is not the pair the sampler gives");
