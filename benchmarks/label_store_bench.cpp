@@ -90,8 +90,11 @@ void BM_labelling_loop_instant_teacher(benchmark::State& state) {
     plare::trajectory_dataset<float> d(4, 2, 0, true);
     plare::rng g(1);
     for (int e = 0; e < 200; ++e) {
-      Eigen::MatrixXf obs = Eigen::MatrixXf::Random(4, 100), act = Eigen::MatrixXf::Random(2, 100);
-      Eigen::VectorXf rew = Eigen::VectorXf::Random(100);
+      Eigen::MatrixXf obs(4, 100), act(2, 100);
+      Eigen::VectorXf rew(100);
+      for (auto* m : {&obs, &act})
+        for (Eigen::Index i = 0; i < m->size(); ++i) (*m)(i) = static_cast<float>(plare::uniform(g, -1, 1));
+      for (Eigen::Index i = 0; i < rew.size(); ++i) rew(i) = static_cast<float>(plare::uniform01(g));
       d.add_episode(obs, act, rew, Eigen::MatrixXd(0, 100), std::vector<std::uint8_t>(100, 0));
     }
     return d;

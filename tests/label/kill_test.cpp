@@ -104,7 +104,9 @@ TEST_CASE("kill -9 at random moments: nothing acknowledged lost, nothing asked t
     const auto c = plare::read_label_store(store);  // throws on corruption: the test fails
     std::map<std::pair<int, int>, int> count;
     for (const auto& r : c.records) count[{static_cast<int>(r.pair_index), r.attempt}]++;
-    for (const auto& [key, n] : count) CHECK_MESSAGE(n == 1, "pair " << key.first << " attempt " << key.second << " recorded " << n << " times");
+    for (const auto& entry : count)  // no structured bindings: clang 14 cannot capture them in doctest's lambdas
+      CHECK_MESSAGE(entry.second == 1, "pair " << entry.first.first << " attempt " << entry.first.second << " recorded "
+                                               << entry.second << " times");
     std::size_t acked = 0;
     for (const auto& w : read_lines(acks)) {
       REQUIRE(w.size() == 3);
@@ -176,7 +178,8 @@ TEST_CASE("kill -9 at random moments: nothing acknowledged lost, nothing asked t
   for (const auto& r : c.records)
     if (r.result.ok()) labels_per_pair[static_cast<int>(r.pair_index)]++;
   CHECK(labels_per_pair.size() == N);
-  for (const auto& [k, n] : labels_per_pair) CHECK_MESSAGE(n == 1, "pair " << k << " has " << n << " labels");
+  for (const auto& entry : labels_per_pair)
+    CHECK_MESSAGE(entry.second == 1, "pair " << entry.first << " has " << entry.second << " labels");
 
   // ---- the teacher's calls: per run, only pairs without a record (or failed, when retrying)
   std::map<int, std::multiset<int>> asked;  // run -> pairs
