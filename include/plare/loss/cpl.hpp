@@ -1,0 +1,244 @@
+// SPDX-License-Identifier: MIT
+/// @file loss/cpl.hpp
+/// @brief Contrastive Preference Learning's loss exactly as CPL computes it (algorithm.md A.2-A.4):
+///        `cpl_loss` (pairs, biased logistic loss, soft labels, weights) and `cpl_score_loss`
+///        (the dense score variant: all pairs of a batch ranked by a score).
+///
+/// The per-pair arithmetic (B pairs, not B*L steps) runs in double for both scalar types: it is
+/// negligible next to the network and it keeps the float loss equal to the double one to float
+/// precision even when segment scores reach 1e4.
+#pragma once
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "plare/concepts/loss.hpp"
+#include "plare/core/error.hpp"
+#include "plare/core/types.hpp"
+
+PLARE_BEGIN_NAMESPACE
+
+namespace detail {
+/// log(1 + e^x) without overflow for large x or loss of precision for very negative x.
+inline double softplus(double x) noexcept {
+  return x > 0 ? x + std::log1p(std::exp(-x)) : std::log1p(std::exp(x));
+}
+/// 1 / (1 + e^-x), evaluated on the side where the exponential cannot overflow.
+inline double sigmoid(double x) noexcept {
+  if (x >= 0) return 1.0 / (1.0 + std::exp(-x));
+  const double z = std::exp(x);
+  return z / (1.0 + z);
+}
+inline void require_finite_positive(double v, const char* option) {
+  require(std::isfinite(v) && v > 0, option, "must be positive and finite, got " + std::to_string(v));
+}
+}  // namespace detail
+
+/// Settings of the CPL losses.
+struct cpl_options {
+  /// Temperature alpha: a segment's score is alpha * sum_t gamma^t log pi(a_t|s_t).
+  double alpha = 0.1;
+  /// Contrastive bias lambda in (0, 1]: the non-preferred score enters as lambda * A. lambda < 1
+  /// favours in-distribution solutions (CPL issue #12); CPL and PLARE use 0.5.
+  double contrastive_bias = 0.5;
+  /// Per-step discount gamma in (0, 1]. CPL's code uses none (gamma = 1, the default); the
+  /// paper's equation writes gamma^t.
+  double discount = 1.0;
+
+  /// @throws config_error naming `alpha`, `bias` (lambda) or `discount`.
+  void validate() const {
+    detail::require_finite_positive(alpha, "alpha");
+    detail::require(contrastive_bias > 0 && contrastive_bias <= 1, "bias",
+                    "the contrastive bias lambda must lie in (0, 1], got " + std::to_string(contrastive_bias));
+    detail::require(discount > 0 && discount <= 1, "discount",
+                    "must lie in (0, 1], got " + std::to_string(discount));
+  }
+};
+
+namespace detail {
+/// A(sigma_k) = alpha * sum_t gamma^t logp(t, k) for each column k of the L x K `logp`.
+template <Real S>
+void segment_scores(const cpl_options& o, const const_matrix_ref<S>& logp, std::vector<double>& out) {
+  out.assign(static_cast<std::size_t>(logp.cols()), 0.0);
+  for (index k = 0; k < logp.cols(); ++k) {
+    double s = 0, d = 1;
+    for (index t = 0; t < logp.rows(); ++t) {
+      s += d * static_cast<double>(logp(t, k));
+      d *= o.discount;
+    }
+    out[static_cast<std::size_t>(k)] = o.alpha * s;
+  }
+}
+/// d_logp(t, k) = dA_k * alpha * gamma^t.
+template <Real S>
+void scatter_score_gradient(const cpl_options& o, const std::vector<double>& d_score, matrix_ref<S>& d_logp) {
+  for (index k = 0; k < d_logp.cols(); ++k) {
+    double d = o.alpha * d_score[static_cast<std::size_t>(k)];
+    for (index t = 0; t < d_logp.rows(); ++t) {
+      d_logp(t, k) = static_cast<S>(d);
+      d *= o.discount;
+    }
+  }
+}
+template <Real S>
+void check_pair_batch(const const_matrix_ref<S>& logp, std::size_t ny, std::size_t nw) {
+  require(logp.cols() % 2 == 0 && logp.cols() > 0, "logp",
+          "needs 2B columns (B first segments, then B second segments), got " + std::to_string(logp.cols()));
+  const auto b = static_cast<std::size_t>(logp.cols() / 2);
+  require(ny == b, "labels", "has " + std::to_string(ny) + " targets for " + std::to_string(b) + " pairs");
+  require(nw == b, "weights", "has " + std::to_string(nw) + " weights for " + std::to_string(b) + " pairs");
+}
+}  // namespace detail
+
+/// CPL's pairwise loss (`biased_bce_with_logits`); models `PreferenceLoss`.
+///
+/// For pair k with scores A1 (column k) and A2 (column B + k), target y (1: second preferred):
+///   l_k = y * softplus(-(A2 - lambda A1)) + (1 - y) * softplus(-(A1 - lambda A2)),
+/// and the loss is (1/B) sum_k w_k l_k: weight-0 pairs (PLARE's `ignore_unsure`) stay in the
+/// denominator. y = 0.5 is CPL's soft 50/50 label. No logit clipping, no label smoothing.
+class cpl_loss {
+ public:
+  using preference_loss_concept = preference_loss_tag;
+
+  /// @throws config_error for a bad option.
+  explicit cpl_loss(cpl_options o = {}) : o_(o) { o_.validate(); }
+  const cpl_options& options() const noexcept { return o_; }
+
+  float value_and_gradient(const_matrix_ref<float> logp, std::span<const float> y, std::span<const float> w,
+                           matrix_ref<float> d_logp) const {
+    return static_cast<float>(impl(logp, y, w, &d_logp));
+  }
+  double value_and_gradient(const_matrix_ref<double> logp, std::span<const double> y, std::span<const double> w,
+                            matrix_ref<double> d_logp) const {
+    return impl(logp, y, w, &d_logp);
+  }
+  double value(const_matrix_ref<float> logp, std::span<const float> y, std::span<const float> w) const {
+    return impl<float>(logp, y, w, nullptr);
+  }
+  double value(const_matrix_ref<double> logp, std::span<const double> y, std::span<const double> w) const {
+    return impl<double>(logp, y, w, nullptr);
+  }
+
+  /// CPL's logged preference accuracy: mean_k [ [A2 > A1] == round(y_k) ], with the unbiased
+  /// comparison (lambda not applied) and torch's round-half-to-even, so y = 0.5 counts as
+  /// "first preferred". Weights are ignored, as in CPL.
+  double accuracy(const_matrix_ref<float> logp, std::span<const float> y) const { return acc(logp, y); }
+  double accuracy(const_matrix_ref<double> logp, std::span<const double> y) const { return acc(logp, y); }
+
+ private:
+  template <Real S>
+  double impl(const const_matrix_ref<S>& logp, std::span<const S> y, std::span<const S> w,
+              matrix_ref<S>* d_logp) const {
+    detail::check_pair_batch(logp, y.size(), w.size());
+    if (d_logp)
+      detail::require(d_logp->rows() == logp.rows() && d_logp->cols() == logp.cols(), "d_logp",
+                      "must have the shape of logp");
+    const index b = logp.cols() / 2;
+    detail::segment_scores(o_, logp, scores_);
+    d_scores_.assign(scores_.size(), 0.0);
+    const double lam = o_.contrastive_bias;
+    double total = 0;
+    for (index k = 0; k < b; ++k) {
+      const auto i1 = static_cast<std::size_t>(k), i2 = static_cast<std::size_t>(b + k);
+      const double a1 = scores_[i1], a2 = scores_[i2];
+      const double yk = static_cast<double>(y[i1]), wk = static_cast<double>(w[i1]);
+      const double u1 = a2 - lam * a1;  // logit of "second preferred"
+      const double u2 = a1 - lam * a2;  // logit of "first preferred"
+      total += wk * (yk * detail::softplus(-u1) + (1 - yk) * detail::softplus(-u2));
+      // d softplus(-u)/du = -sigmoid(-u)
+      const double s1 = detail::sigmoid(-u1), s2 = detail::sigmoid(-u2);
+      const double scale = wk / static_cast<double>(b);
+      d_scores_[i2] = scale * (-yk * s1 + (1 - yk) * lam * s2);
+      d_scores_[i1] = scale * (yk * lam * s1 - (1 - yk) * s2);
+    }
+    if (d_logp) detail::scatter_score_gradient(o_, d_scores_, *d_logp);
+    return total / static_cast<double>(b);
+  }
+  template <Real S>
+  double acc(const const_matrix_ref<S>& logp, std::span<const S> y) const {
+    detail::check_pair_batch(logp, y.size(), y.size());
+    const index b = logp.cols() / 2;
+    detail::segment_scores(o_, logp, scores_);
+    index hits = 0;
+    for (index k = 0; k < b; ++k) {
+      const bool second_better = scores_[static_cast<std::size_t>(b + k)] > scores_[static_cast<std::size_t>(k)];
+      // round half to even on [0, 1]: only y > 0.5 rounds to 1
+      const bool target_second = static_cast<double>(y[static_cast<std::size_t>(k)]) > 0.5;
+      hits += second_better == target_second ? 1 : 0;
+    }
+    return static_cast<double>(hits) / static_cast<double>(b);
+  }
+
+  cpl_options o_;
+  // per-pair scratch, reused across calls (sized B or 2B: no allocation once shapes are stable)
+  mutable std::vector<double> scores_, d_scores_;
+};
+
+static_assert(PreferenceLoss<cpl_loss, float>);
+static_assert(PreferenceLoss<cpl_loss, double>);
+
+/// CPL's dense score variant (`biased_bce_with_scores`, algorithm.md A.4): one batch of B
+/// segments (logp is L x B), each with a scalar teacher score. Segments are sorted ascending by
+/// score (stable, so ties keep batch order); every pair i < j of the sorted order counts with j
+/// preferred: loss = mean over the B(B-1)/2 pairs of softplus(-(A_j - lambda A_i)).
+class cpl_score_loss {
+ public:
+  explicit cpl_score_loss(cpl_options o = {}) : o_(o) { o_.validate(); }
+  const cpl_options& options() const noexcept { return o_; }
+
+  float value_and_gradient(const_matrix_ref<float> logp, std::span<const double> scores,
+                           matrix_ref<float> d_logp) const {
+    return static_cast<float>(impl(logp, scores, &d_logp));
+  }
+  double value_and_gradient(const_matrix_ref<double> logp, std::span<const double> scores,
+                            matrix_ref<double> d_logp) const {
+    return impl(logp, scores, &d_logp);
+  }
+  double value(const_matrix_ref<double> logp, std::span<const double> scores) const {
+    return impl<double>(logp, scores, nullptr);
+  }
+
+ private:
+  template <Real S>
+  double impl(const const_matrix_ref<S>& logp, std::span<const double> scores, matrix_ref<S>* d_logp) const {
+    const index b = logp.cols();
+    detail::require(b >= 2, "logp", "the score variant needs at least 2 segments, got " + std::to_string(b));
+    detail::require(static_cast<index>(scores.size()) == b, "scores",
+                    "has " + std::to_string(scores.size()) + " scores for " + std::to_string(b) + " segments");
+    if (d_logp)
+      detail::require(d_logp->rows() == logp.rows() && d_logp->cols() == logp.cols(), "d_logp",
+                      "must have the shape of logp");
+    detail::segment_scores(o_, logp, a_);
+    order_.resize(static_cast<std::size_t>(b));
+    std::iota(order_.begin(), order_.end(), index{0});
+    std::stable_sort(order_.begin(), order_.end(), [&](index p, index q) {
+      return scores[static_cast<std::size_t>(p)] < scores[static_cast<std::size_t>(q)];
+    });
+    d_a_.assign(static_cast<std::size_t>(b), 0.0);
+    const double lam = o_.contrastive_bias;
+    const double npairs = static_cast<double>(b) * static_cast<double>(b - 1) / 2.0;
+    double total = 0;
+    for (index i = 0; i < b; ++i)
+      for (index j = i + 1; j < b; ++j) {
+        const auto si = static_cast<std::size_t>(order_[static_cast<std::size_t>(i)]);
+        const auto sj = static_cast<std::size_t>(order_[static_cast<std::size_t>(j)]);
+        const double u = a_[sj] - lam * a_[si];
+        total += detail::softplus(-u);
+        const double s = detail::sigmoid(-u) / npairs;
+        d_a_[sj] -= s;
+        d_a_[si] += lam * s;
+      }
+    if (d_logp) detail::scatter_score_gradient(o_, d_a_, *d_logp);
+    return total / npairs;
+  }
+
+  cpl_options o_;
+  mutable std::vector<double> a_, d_a_;
+  mutable std::vector<index> order_;
+};
+
+PLARE_END_NAMESPACE
