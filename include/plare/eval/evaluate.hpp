@@ -1,0 +1,137 @@
+// SPDX-License-Identifier: MIT
+/// @file eval/evaluate.hpp
+/// @brief Policy evaluation on any `Environment` (algorithm.md B.4): success rate over N seeded
+///        episodes, an episode succeeding if success holds at any step; and CPL's reporting
+///        protocol (per-seed moving average over a window, valid mode, mean over seeds, max over
+///        time).
+#pragma once
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "plare/concepts/environment.hpp"
+#include "plare/concepts/policy.hpp"
+#include "plare/core/error.hpp"
+#include "plare/core/rng.hpp"
+#include "plare/env/any_environment.hpp"
+
+PLARE_BEGIN_NAMESPACE
+
+struct evaluation_result {
+  index episodes = 0;
+  double success_rate = 0;  ///< fraction of episodes with success at some step
+  double mean_return = 0;   ///< mean undiscounted episode return
+  std::vector<std::uint8_t> success;  ///< per episode
+};
+
+/// Runs `episodes` episodes of `env`; episode e resets from `rng::stream(seed, e)`, so results
+/// do not depend on the order or number of earlier episodes. `act(obs, action)` maps the
+/// current observation (length D) to an action (length A); `begin_episode()` is called before
+/// each episode. An episode runs until `done` (at most `max_episode_steps()`).
+template <Environment E, class Act, class Begin>
+evaluation_result evaluate_episodes(E& env, Act&& act, Begin&& begin_episode, index episodes, std::uint64_t seed) {
+  detail::require(episodes > 0, "episodes", "must be positive, got " + std::to_string(episodes));
+  evaluation_result r;
+  r.episodes = episodes;
+  vector<double> a(env.action_dim());
+  double total_return = 0;
+  index wins = 0;
+  for (index e = 0; e < episodes; ++e) {
+    rng g = rng::stream(seed, static_cast<std::uint64_t>(e));
+    begin_episode();
+    env.reset(g);
+    bool success = false;
+    for (index t = 0; t < env.max_episode_steps(); ++t) {
+      act(env.observation(), a);
+      const step_result s = env.step(a);
+      total_return += s.reward;
+      success = success || s.success;
+      if (s.done) break;
+    }
+    r.success.push_back(success ? 1 : 0);
+    wins += success ? 1 : 0;
+  }
+  r.success_rate = static_cast<double>(wins) / static_cast<double>(episodes);
+  r.mean_return = total_return / static_cast<double>(episodes);
+  return r;
+}
+
+/// Evaluates a `Policy` (evaluation mode: dropout off, deterministic, actions clamped).
+template <Policy P, Environment E>
+evaluation_result evaluate_policy(const P& policy, E& env, index episodes, std::uint64_t seed) {
+  using S = typename P::scalar_type;
+  detail::require(policy.observation_dim() == env.observation_dim(), "policy",
+                  "observation_dim " + std::to_string(policy.observation_dim()) + " does not match the environment's " +
+                      std::to_string(env.observation_dim()));
+  detail::require(policy.action_dim() == env.action_dim(), "policy",
+                  "action_dim " + std::to_string(policy.action_dim()) + " does not match the environment's " +
+                      std::to_string(env.action_dim()));
+  matrix<S> o(env.observation_dim(), 1), out(env.action_dim(), 1);
+  return evaluate_episodes(
+      env,
+      [&](const vector<double>& obs, vector<double>& a) {
+        o.col(0) = obs.template cast<S>();
+        policy.act(o, out);
+        a = out.col(0).template cast<double>();
+      },
+      [] {}, episodes, seed);
+}
+
+/// Evaluates a scripted policy (an expert, a random policy).
+template <Environment E>
+evaluation_result evaluate_scripted(scripted_policy& p, E& env, index episodes, std::uint64_t seed) {
+  return evaluate_episodes(
+      env, [&](const vector<double>& obs, vector<double>& a) { p.act(obs, a); }, [&] { p.reset(); }, episodes,
+      seed);
+}
+
+/// CPL's reported number: "max average over a window of evaluation points".
+struct report_summary {
+  double max_mean = 0;       ///< max over time of the across-seed mean of the smoothed curves
+  double std_at_max = 0;     ///< across-seed standard deviation (population, numpy's default) there
+  index argmax = 0;          ///< index into `mean_curve`; eval point argmax + window - 1 ends the window
+  std::vector<double> mean_curve;
+};
+
+/// `curves[seed][i]` is the metric at evaluation point i (equal lengths >= window). Each seed's
+/// curve is smoothed by a moving average over `window` consecutive points in valid mode (only
+/// full windows), the smoothed curves are averaged across seeds, and the max over time is
+/// reported with the across-seed std at that point (algorithm.md B.4; the paper: window 8).
+inline report_summary cpl_report(const std::vector<std::vector<double>>& curves, index window = 8) {
+  detail::require(!curves.empty(), "curves", "no seeds");
+  detail::require(window > 0, "window", "must be positive, got " + std::to_string(window));
+  const auto n = static_cast<index>(curves.front().size());
+  for (const auto& c : curves)
+    detail::require(static_cast<index>(c.size()) == n, "curves", "seeds have different numbers of evaluation points");
+  detail::require(n >= window, "window",
+                  "is " + std::to_string(window) + " but there are only " + std::to_string(n) + " evaluation points");
+  const index m = n - window + 1;
+  std::vector<std::vector<double>> smooth(curves.size(), std::vector<double>(static_cast<std::size_t>(m)));
+  for (std::size_t s = 0; s < curves.size(); ++s)
+    for (index i = 0; i < m; ++i) {
+      double sum = 0;
+      for (index j = 0; j < window; ++j) sum += curves[s][static_cast<std::size_t>(i + j)];
+      smooth[s][static_cast<std::size_t>(i)] = sum / static_cast<double>(window);
+    }
+  report_summary r;
+  r.mean_curve.assign(static_cast<std::size_t>(m), 0.0);
+  for (index i = 0; i < m; ++i) {
+    double sum = 0;
+    for (const auto& c : smooth) sum += c[static_cast<std::size_t>(i)];
+    r.mean_curve[static_cast<std::size_t>(i)] = sum / static_cast<double>(smooth.size());
+  }
+  r.argmax = static_cast<index>(std::max_element(r.mean_curve.begin(), r.mean_curve.end()) - r.mean_curve.begin());
+  r.max_mean = r.mean_curve[static_cast<std::size_t>(r.argmax)];
+  double var = 0;
+  for (const auto& c : smooth) {
+    const double d = c[static_cast<std::size_t>(r.argmax)] - r.max_mean;
+    var += d * d;
+  }
+  r.std_at_max = std::sqrt(var / static_cast<double>(smooth.size()));
+  return r;
+}
+
+PLARE_END_NAMESPACE
