@@ -162,12 +162,13 @@ class mlp_policy {
     for (index l = last; l >= 0; --l) {
       matrix<Scalar>& dz = d_[static_cast<std::size_t>(l)];
       if (l < last) {
-        // dz_l = dh_l * mask where the ReLU was active (relu(z * m) > 0 implies m > 0)
+        // dz_l = dh_l * mask where the ReLU was active. h = relu(z * m) >= 0, so sign(h) is the
+        // 0/1 ReLU derivative: branch-free and vectorised (a select with a compare mispredicts)
         const matrix<Scalar>& h = h_[static_cast<std::size_t>(l)];
         if (config_.dropout > 0)
-          dz.array() = (h.array() > Scalar(0)).select(dz.array() * mask_[static_cast<std::size_t>(l)].array(), Scalar(0));
+          dz.array() *= h.array().sign() * mask_[static_cast<std::size_t>(l)].array();
         else
-          dz.array() = (h.array() > Scalar(0)).select(dz.array(), Scalar(0));
+          dz.array() *= h.array().sign();
       }
       map dw(grad.data() + w_off(l), out_dim(l), in_dim(l));
       vector_map db(grad.data() + b_off(l), out_dim(l));
@@ -175,7 +176,7 @@ class mlp_policy {
         dw.noalias() = dz * input().transpose();
       else
         dw.noalias() = dz * h_[static_cast<std::size_t>(l) - 1].transpose();
-      db.noalias() = dz.rowwise().sum();
+      db.noalias() = dz * ones_;  // a GEMV: Eigen's rowwise().sum() over columns is strided and slow
       if (l > 0) d_[static_cast<std::size_t>(l) - 1].noalias() = weight(l).transpose() * dz;
     }
   }
@@ -208,6 +209,7 @@ class mlp_policy {
       if (d_[l].rows() != r || d_[l].cols() != n) d_[l].resize(r, n);
     }
     if (y_.rows() != action_dim() || y_.cols() != n) y_.resize(action_dim(), n);
+    if (ones_.size() != n) ones_ = vector<Scalar>::Ones(n);
   }
 
   /// Inverted dropout: each entry is 0 with probability p, else 1/(1-p). One 64-bit draw gives
@@ -257,6 +259,7 @@ class mlp_policy {
   std::vector<matrix<Scalar>> mask_;  ///< dropout masks (empty when p = 0)
   std::vector<matrix<Scalar>> d_;     ///< backward scratch per layer (dz_l)
   matrix<Scalar> y_;
+  vector<Scalar> ones_;  ///< N ones: bias gradients as one GEMV
   const Scalar* x_data_ = nullptr;
   index x_rows_ = 0, x_cols_ = 0, x_stride_ = 0;
 };
