@@ -1,0 +1,131 @@
+// SPDX-License-Identifier: MIT
+// Checkpoints: bit-exact resume, shape / version / scalar errors naming file and field.
+#include <doctest/doctest.h>
+
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <plare/train/checkpoint.hpp>
+
+#include "learn_test_util.hpp"
+
+namespace fs = std::filesystem;
+
+namespace {
+plare::train_config small_config() {
+  plare::train_config c;
+  c.hidden = {16, 8};
+  c.dropout = 0.25;
+  c.batch = 8;
+  c.steps = 30;
+  c.bc_steps = 10;
+  c.warmup_steps = 15;
+  c.lr = 1e-3;
+  c.seed = 77;
+  return c;
+}
+fs::path scratch(const std::string& name) {
+  const fs::path p = fs::path(PLARE_TEST_BINARY_DIR) / "checkpoint_test" / name;
+  fs::remove_all(p);
+  fs::create_directories(p.parent_path());
+  return p;
+}
+template <class T, class U>
+bool same_bits(const T& a, const U& b) {
+  return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(a[0])) == 0;
+}
+}  // namespace
+
+TEST_CASE("checkpoint: a run stopped at step k and resumed from disk equals an unbroken run (memcmp)") {
+  const auto ds = plare_test::point_mass_data<float>(20, 3);
+  const auto pairs = plare::make_training_pairs(plare_test::oracle_labels(ds, 40, 8, 4));
+  plare::trainer<float> full(small_config(), ds, pairs);
+  full.run();
+  for (plare::index k : {4, 10, 17}) {
+    CAPTURE(k);
+    const auto dir = scratch("resume" + std::to_string(k));
+    {
+      auto c = small_config();
+      c.steps = k;  // a run that stops at k
+      plare::trainer<float> first(c, ds, pairs);
+      plare::checkpoint_every<float> saver(1000, dir, {{"note", "test"}});
+      first.run(saver);
+      CHECK(saver.saved == k);
+    }
+    auto c = plare::read_checkpoint_config(dir);
+    CHECK(c.steps == k);
+    CHECK(c.seed == 77);
+    c.steps = small_config().steps;  // extend to the full length
+    plare::trainer<float> resumed(c, ds, pairs);
+    plare::load_checkpoint(dir, resumed);
+    CHECK(resumed.step() == k);
+    resumed.run();
+    CHECK(same_bits(full.policy().parameters(), resumed.policy().parameters()));
+    CHECK(same_bits(full.optimizer().first_moment(), resumed.optimizer().first_moment()));
+    CHECK(same_bits(full.optimizer().second_moment(), resumed.optimizer().second_moment()));
+    const auto manifest = plare::read_checkpoint_manifest(dir);
+    CHECK(manifest["extra"]["note"] == "test");
+    CHECK(manifest["phase"] == (k < 10 ? "bc" : "cpl"));
+  }
+}
+
+TEST_CASE("checkpoint: load_policy gives the trained policy") {
+  const auto ds = plare_test::point_mass_data<double>(10, 5);
+  const auto pairs = plare::make_training_pairs(plare_test::oracle_labels(ds, 20, 8, 6));
+  auto c = small_config();
+  c.steps = 5;
+  plare::trainer<double> t(c, ds, pairs);
+  t.run();
+  const auto dir = scratch("policy");
+  plare::save_checkpoint(dir, t);
+  const auto p = plare::load_policy<double>(dir);
+  CHECK(same_bits(p.parameters(), t.policy().parameters()));
+  CHECK_THROWS_WITH_AS(plare::load_policy<float>(dir), doctest::Contains("scalar"), plare::format_error);
+}
+
+TEST_CASE("checkpoint: another shape, version or truncated file is an error naming file and field") {
+  const auto ds = plare_test::point_mass_data<float>(10, 7);
+  const auto pairs = plare::make_training_pairs(plare_test::oracle_labels(ds, 20, 8, 8));
+  auto c = small_config();
+  c.steps = 3;
+  plare::trainer<float> t(c, ds, pairs);
+  t.run();
+  const auto dir = scratch("errors");
+  plare::save_checkpoint(dir, t);
+
+  auto other = c;
+  other.hidden = {16, 16};
+  plare::trainer<float> wrong_shape(other, ds, pairs);
+  try {
+    plare::load_checkpoint(dir, wrong_shape);
+    FAIL("loaded into another shape");
+  } catch (const plare::format_error& e) {
+    CHECK(e.field() == "hidden");
+    CHECK(e.file().find("manifest.json") != std::string::npos);
+  }
+
+  // a manifest of a future version
+  auto j = plare::read_checkpoint_manifest(dir);
+  j["format_version"] = 99;
+  plare::io::write_manifest(dir, j);
+  try {
+    plare::load_policy<float>(dir);
+    FAIL("loaded a future version");
+  } catch (const plare::format_error& e) {
+    CHECK(e.field() == "format_version");
+  }
+  j["format_version"] = 1;
+  plare::io::write_manifest(dir, j);
+
+  // parameters.npy of the wrong length
+  std::vector<float> shorter(10, 0.0f);
+  plare::io::write_npy(dir / "parameters.npy", std::span<const float>(shorter), {10});
+  try {
+    plare::load_policy<float>(dir);
+    FAIL("loaded a short parameter file");
+  } catch (const plare::format_error& e) {
+    CHECK(e.field() == "parameters");
+    CHECK(e.file().find("parameters.npy") != std::string::npos);
+  }
+  CHECK_THROWS_AS(plare::load_policy<float>(scratch("missing")), plare::format_error);
+}
