@@ -38,7 +38,7 @@ bool same_bits(const T& a, const U& b) {
 
 TEST_CASE("checkpoint: a run stopped at step k and resumed from disk equals an unbroken run (memcmp)") {
   const auto ds = plare_test::point_mass_data<float>(20, 3);
-  const auto pairs = plare::make_training_pairs(plare_test::oracle_labels(ds, 40, 8, 4));
+  const auto pairs = plare::make_training_pairs(plare_test::oracle_labels(ds, 40, 8, 4), plare::soft_equal{});
   plare::trainer<float> full(small_config(), ds, pairs);
   full.run();
   for (plare::index k : {4, 10, 17}) {
@@ -71,7 +71,7 @@ TEST_CASE("checkpoint: a run stopped at step k and resumed from disk equals an u
 
 TEST_CASE("checkpoint: load_policy gives the trained policy") {
   const auto ds = plare_test::point_mass_data<double>(10, 5);
-  const auto pairs = plare::make_training_pairs(plare_test::oracle_labels(ds, 20, 8, 6));
+  const auto pairs = plare::make_training_pairs(plare_test::oracle_labels(ds, 20, 8, 6), plare::soft_equal{});
   auto c = small_config();
   c.steps = 5;
   plare::trainer<double> t(c, ds, pairs);
@@ -85,7 +85,7 @@ TEST_CASE("checkpoint: load_policy gives the trained policy") {
 
 TEST_CASE("checkpoint: another shape, version or truncated file is an error naming file and field") {
   const auto ds = plare_test::point_mass_data<float>(10, 7);
-  const auto pairs = plare::make_training_pairs(plare_test::oracle_labels(ds, 20, 8, 8));
+  const auto pairs = plare::make_training_pairs(plare_test::oracle_labels(ds, 20, 8, 8), plare::soft_equal{});
   auto c = small_config();
   c.steps = 3;
   plare::trainer<float> t(c, ds, pairs);

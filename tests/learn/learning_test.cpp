@@ -44,7 +44,7 @@ plare::train_config config(plare::algorithm algo, std::uint64_t seed) {
 
 double train_and_measure(plare::algorithm algo, std::uint64_t seed, const plare::trajectory_dataset<float>& ds,
                          const plare::preference_dataset& prefs, const plare::trajectory_dataset<float>& test) {
-  plare::trainer<float> t(config(algo, seed), ds, plare::make_training_pairs(prefs));
+  plare::trainer<float> t(config(algo, seed), ds, plare::make_training_pairs(prefs, plare::soft_equal{}));
   t.run();
   return held_out_error(t.policy(), test);
 }

@@ -24,7 +24,7 @@ plare::train_config tiny_config() {
 }
 struct fixture {
   plare::trajectory_dataset<float> ds = plare_test::point_mass_data<float>(30, 1);
-  std::vector<plare::training_pair> pairs = plare::make_training_pairs(plare_test::oracle_labels(ds, 60, 8, 2));
+  std::vector<plare::training_pair> pairs = plare::make_training_pairs(plare_test::oracle_labels(ds, 60, 8, 2), plare::soft_equal{});
 };
 bool same_bits(std::span<const float> a, std::span<const float> b) {
   return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size_bytes()) == 0;
@@ -44,7 +44,7 @@ TEST_CASE("pair_batch: one contiguous copy per segment, CPL's layout, actions cl
     CHECK(b.obs.middleCols((4 + k) * L, L) == s2.observations());
     const plare::matrix<float> a2 = s2.actions().cwiseMax(-(1 - 1e-5f)).cwiseMin(1 - 1e-5f);
     CHECK(b.act.middleCols((4 + k) * L, L) == a2);
-    CHECK(b.y[static_cast<std::size_t>(k)] == static_cast<float>(p.target));
+    CHECK(b.y[static_cast<std::size_t>(k)] == static_cast<float>(p.y));
   }
   CHECK(b.act.cwiseAbs().maxCoeff() < 1.0f);
 }

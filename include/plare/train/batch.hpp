@@ -1,7 +1,6 @@
 // SPDX-License-Identifier: MIT
 /// @file train/batch.hpp
-/// @brief Training pairs (labels through a `LabelFilter`), the epoch sampler and the batch
-///        gather: B labelled pairs into D x (2*B*L) observation and A x (2*B*L) action matrices.
+/// @brief The epoch sampler and the batch gather: B labelled pairs into D x (2*B*L) observation and A x (2*B*L) action matrices.
 ///
 /// Batch layout (core/types.hpp): column k*L + t is step t of segment k; segments 0..B-1 are the
 /// first members of the pairs, B..2B-1 the second members. Each segment is contiguous in the
@@ -16,40 +15,14 @@
 #include <string>
 #include <vector>
 
-#include "plare/concepts/label_filter.hpp"
 #include "plare/core/dataset.hpp"
 #include "plare/core/error.hpp"
 #include "plare/core/preference.hpp"
 #include "plare/core/rng.hpp"
+#include "plare/filter/label_filters.hpp"
 #include "plare/loss/likelihood.hpp"
 
 PLARE_BEGIN_NAMESPACE
-
-/// A labelled pair as the losses see it: target y in [0, 1] (1: second preferred) and weight.
-struct training_pair {
-  pair_ref pair;
-  double target = 0.5;
-  double weight = 1.0;
-};
-
-/// The training pairs of `prefs` under filter `f`: pairs with `!f.keep(label)` are dropped (they
-/// serve neither loss), the others get `f.target` and `f.weight`.
-template <LabelFilter F>
-std::vector<training_pair> make_training_pairs(const preference_dataset& prefs, const F& f) {
-  std::vector<training_pair> out;
-  out.reserve(prefs.records.size());
-  for (const auto& r : prefs.records)
-    if (f.keep(r.value)) out.push_back({r.pair, static_cast<double>(f.target(r.value)), static_cast<double>(f.weight(r.value))});
-  return out;
-}
-
-/// Without a filter: CPL's default, an equal label is a soft 50/50 target with weight 1.
-inline std::vector<training_pair> make_training_pairs(const preference_dataset& prefs) {
-  std::vector<training_pair> out;
-  out.reserve(prefs.records.size());
-  for (const auto& r : prefs.records) out.push_back({r.pair, r.value.y(), 1.0});
-  return out;
-}
 
 /// Epochs of random permutations of [0, n), cut into batches of B; the tail of an epoch that
 /// does not fill a batch is skipped, so every batch has the same shape. The permutation of epoch
@@ -134,7 +107,7 @@ class pair_batch {
                             " steps; all segments must have the same length (" + std::to_string(l_) + ")");
         begins_.push_back(ds.episode(s->episode).begin + s->start);
       }
-      const double y = pairs[i].target, w = pairs[i].weight;
+      const double y = pairs[i].y, w = pairs[i].weight;
       detail::require(y >= 0 && y <= 1, "labels", "pair " + std::to_string(i) + " has target " + std::to_string(y) + " outside [0, 1]");
       detail::require(w >= 0, "labels", "pair " + std::to_string(i) + " has a negative weight");
     }
@@ -168,7 +141,7 @@ class pair_batch {
         std::memcpy(obs.data() + slot * d * l_, src_obs + begin * d, seg_obs * sizeof(S));
         std::memcpy(act.data() + slot * a * l_, src_act + begin * a, seg_act * sizeof(S));
       }
-      y[static_cast<std::size_t>(k)] = static_cast<S>((*pairs_)[p].target);
+      y[static_cast<std::size_t>(k)] = static_cast<S>((*pairs_)[p].y);
       w[static_cast<std::size_t>(k)] = static_cast<S>((*pairs_)[p].weight);
     }
   }
