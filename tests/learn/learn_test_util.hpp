@@ -6,6 +6,7 @@
 #include <plare/core/sampling.hpp>
 #include <plare/env/generate.hpp>
 #include <plare/env/point_mass.hpp>
+#include <plare/teacher/oracle.hpp>
 #include <plare/train/batch.hpp>
 #include <vector>
 
@@ -26,31 +27,19 @@ plare::trajectory_dataset<S> point_mass_data(plare::index episodes, std::uint64_
   return plare::generate_dataset<S>(task, env, opt, g);
 }
 
-/// The oracle's score of a segment: agreement with the expert, -sum_t |a_t - expert(s_t)|^2.
-template <plare::Real S>
-double expert_agreement(const plare::trajectory_dataset<S>& ds, const plare::segment_ref& s) {
-  const plare::index begin = ds.episode(s.episode).begin + s.start;
-  double score = 0;
-  plare::vector<double> e(2);
-  for (plare::index t = 0; t < s.length; ++t) {
-    const plare::vector<double> o = ds.observations().col(begin + t).template cast<double>();
-    plare::point_mass_expert(o, e);
-    score -= (ds.actions().col(begin + t).template cast<double>() - e).squaredNorm();
-  }
-  return score;
-}
-
-/// `count` CPL-layout pairs of `length`-step segments labelled by the oracle; a fraction `flip`
+/// `count` CPL-layout pairs of `length`-step segments labelled by the oracle (agreement with the expert); a fraction `flip`
 /// of the labels (chosen at random) is inverted.
 template <plare::Real S>
 plare::preference_dataset oracle_labels(const plare::trajectory_dataset<S>& ds, plare::index count,
                                         plare::index length, std::uint64_t seed, double flip = 0.0) {
+  // the lead's oracle: score = agreement with the scripted expert, -sum_t |a_t - expert(s_t)|^2
+  const auto expert = [](plare::const_vector_ref<double> o, plare::vector_ref<double> a) { plare::point_mass_expert(o, a); };
+  const plare::oracle_teacher oracle(plare::reference_agreement{expert, std::string("expert")});
   plare::rng g(seed);
   plare::preference_dataset p;
   for (const auto& pair : plare::sample_cpl_pairs(ds, count, length, g)) {
-    const double a = expert_agreement(ds, pair.first), b = expert_agreement(ds, pair.second);
-    plare::label l = b > a ? plare::label::second() : plare::label::first();
-    if (a == b) l = plare::label::equal();
+    const plare::segment_view<S> a(ds, pair.first), b(ds, pair.second);
+    plare::label l = *oracle.label(a, b, g).value;
     if (flip > 0 && plare::bernoulli(g, flip) && !l.is_equal())
       l = l == plare::label::first() ? plare::label::second() : plare::label::first();
     p.records.push_back({pair, l, "oracle", ""});

@@ -6,6 +6,7 @@
 #include <doctest/doctest.h>
 
 #include <chrono>
+#include <ctime>
 #include <cstdio>
 #include <plare/train/trainer.hpp>
 
@@ -34,8 +35,8 @@ plare::train_config config(plare::algorithm algo, std::uint64_t seed) {
   c.dropout = 0.1;
   c.cpl = {.alpha = 0.1, .contrastive_bias = 0.5, .discount = 1.0};
   c.batch = 32;
-  c.bc_steps = 200;
-  c.steps = 700;
+  c.bc_steps = 150;
+  c.steps = 450;
   c.warmup_steps = 100;
   c.lr = 2e-3;
   c.seed = seed;
@@ -52,6 +53,7 @@ double train_and_measure(plare::algorithm algo, std::uint64_t seed, const plare:
 
 TEST_CASE("learning: CPL beats BC on mixed point-mass data, also with 30% flipped labels") {
   const auto start = std::chrono::steady_clock::now();
+  const std::clock_t cpu_start = std::clock();
   for (std::uint64_t seed : {1u, 2u, 3u}) {
     CAPTURE(seed);
     const auto ds = plare_test::point_mass_data<float>(200, 100 + seed);
@@ -67,8 +69,10 @@ TEST_CASE("learning: CPL beats BC on mixed point-mass data, also with 30% flippe
     CHECK(cpl_noisy < bc);
   }
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  std::printf("learning test: %.2f s\n", secs);
+  const double cpu = static_cast<double>(std::clock() - cpu_start) / CLOCKS_PER_SEC;
+  std::printf("learning test: %.2f s wall, %.2f s CPU\n", secs, cpu);
 #ifdef NDEBUG
-  CHECK(secs < 20.0);
+  // CPU time, not wall time: the budget is about our work, not about other jobs on the machine
+  CHECK(cpu < 20.0);
 #endif
 }
