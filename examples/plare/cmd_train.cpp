@@ -1,0 +1,209 @@
+// SPDX-License-Identifier: MIT
+// `plare train`: CPL or BC on a trajectory dataset and its preference labels, with CPL's
+// two-phase schedule, a progress bar, checkpoints in OUT/checkpoint (resumed when present) and
+// an optional evaluation of the trained policy on the dataset's task.
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <plare/eval/evaluate.hpp>
+#include <plare/filter/label_filters.hpp>
+#include <plare/io/dataset_io.hpp>
+#include <plare/train/checkpoint.hpp>
+
+#include "cli.hpp"
+#include "tasks.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+
+struct train_options {
+  std::string dataset, labels, out;
+  std::string algo = "cpl";
+  std::string filter = "soft-equal";
+  std::string hidden = "512,512";
+  std::string bc_data = "all";
+  double dropout = 0.25, alpha = 0.1, bias = 0.5, discount = 1.0, bc_coeff = 0.0, lr = 1e-4, weight_decay = 0.0;
+  long long bc_steps = 2000, steps = 5000, batch = 32, warmup = 10000, checkpoint_every = 1000;
+  long long eval_episodes = 25;
+  std::uint64_t seed = 0;
+};
+
+std::vector<plare::index> parse_sizes(const std::string& text, const char* option) {
+  std::vector<plare::index> out;
+  std::size_t pos = 0;
+  if (text.empty()) throw plare::config_error(option, "the list of hidden layer sizes is empty");
+  while (pos <= text.size()) {
+    const auto comma = text.find(',', pos);
+    const std::string item = text.substr(pos, comma == std::string::npos ? std::string::npos : comma - pos);
+    try {
+      std::size_t used = 0;
+      const long long v = std::stoll(item, &used);
+      if (used != item.size() || v <= 0) throw std::invalid_argument("bad");
+      out.push_back(static_cast<plare::index>(v));
+    } catch (const std::exception&) {
+      throw plare::config_error(option, "'" + item + "' in '" + text + "' is not a positive layer size");
+    }
+    if (comma == std::string::npos) break;
+    pos = comma + 1;
+  }
+  return out;
+}
+
+std::vector<plare::training_pair> filtered_pairs(const plare::preference_dataset& prefs, const std::string& filter) {
+  if (filter == "ignore-equal") return plare::make_training_pairs(prefs, plare::ignore_equal{});
+  if (filter == "drop-equal") return plare::make_training_pairs(prefs, plare::drop_equal{});
+  return plare::make_training_pairs(prefs, plare::soft_equal{});
+}
+
+/// The configuration without `steps`, which a resumed run may extend.
+nlohmann::json resumable_part(const plare::train_config& c) {
+  auto j = plare::config_to_json(c);
+  j.erase("steps");
+  return j;
+}
+
+plare_cli::summary run(const train_options& o) {
+  plare::train_config c;
+  c.algo = o.algo == "bc" ? plare::algorithm::bc : plare::algorithm::cpl;
+  c.hidden = parse_sizes(o.hidden, "--hidden");
+  c.dropout = o.dropout;
+  c.cpl = {.alpha = o.alpha, .contrastive_bias = o.bias, .discount = o.discount};
+  c.bc_coeff = o.bc_coeff;
+  c.bc_on = o.bc_data == "pos" ? plare::bc_data::preferred : plare::bc_data::all;
+  c.bc_steps = o.bc_steps;
+  c.steps = o.steps;
+  c.batch = o.batch;
+  c.lr = o.lr;
+  c.weight_decay = o.weight_decay;
+  c.warmup_steps = o.warmup;
+  c.seed = o.seed;
+  try {
+    c.validate();
+  } catch (const plare::config_error& e) {  // name the command-line flag
+    std::string flag = "--" + e.option(), what = e.what();
+    for (auto& ch : flag)
+      if (ch == '_') ch = '-';
+    const std::string prefix = "plare: invalid " + e.option() + ": ";
+    if (what.rfind(prefix, 0) == 0) what = what.substr(prefix.size());
+    throw plare::config_error(flag, what);
+  }
+
+  const auto ds = plare::io::load_dataset<float>(o.dataset);
+  const auto prefs = plare::io::load_preferences(o.labels);
+  prefs.validate_against(ds);
+  const auto pairs = filtered_pairs(prefs, o.filter);
+  if (pairs.empty()) throw plare::config_error("--filter", o.filter + " leaves no training pairs in " + o.labels);
+  if (c.batch > static_cast<plare::index>(pairs.size()))
+    throw plare::config_error("--batch", std::to_string(c.batch) + " pairs per batch is more than the " +
+                                             std::to_string(pairs.size()) + " training pairs in " + o.labels +
+                                             " (after --filter " + o.filter + ")");
+
+  const fs::path ckpt = fs::path(o.out) / "checkpoint";
+  bool resumed = false;
+  plare::index resumed_from = 0;
+  if (fs::exists(ckpt / "manifest.json")) {
+    const auto stored = plare::read_checkpoint_config(ckpt);
+    if (resumable_part(stored) != resumable_part(c))
+      throw plare::config_error("--out", o.out + " holds a checkpoint of another configuration (" +
+                                             resumable_part(stored).dump() + "); use another --out directory");
+    resumed = true;
+  }
+  plare::trainer<float> t(c, ds, pairs);
+  const nlohmann::json extra = {{"dataset", o.dataset}, {"labels", o.labels}, {"filter", o.filter}, {"task", ds.task}};
+  if (resumed) {
+    plare::load_checkpoint(ckpt, t);
+    resumed_from = t.step();
+    plare_cli::say("resuming " + o.out + " at step " + std::to_string(resumed_from) + " of " + std::to_string(c.steps));
+  }
+
+  plare_cli::progress bar("train " + o.algo, static_cast<long long>(c.steps));
+  plare::step_stats last;
+  double loss_avg = 0, acc_avg = 0;
+  struct progress_cb {
+    plare_cli::progress* bar;
+    plare::step_stats* last;
+    double *loss, *acc;
+    void on_step(const plare::step_stats& s) {
+      *last = s;
+      // exponential averages: a readable bar, not one batch's noise
+      *loss = s.step == 0 ? s.loss : 0.98 * *loss + 0.02 * s.loss;
+      *acc = s.step == 0 ? s.accuracy : 0.98 * *acc + 0.02 * s.accuracy;
+      char text[96];
+      std::snprintf(text, sizeof text, "%s loss %.4f acc %.3f", s.bc_phase ? "bc " : "cpl", *loss, *acc);
+      bar->update(static_cast<long long>(s.step) + 1, text);
+    }
+  } cb{&bar, &last, &loss_avg, &acc_avg};
+  plare::checkpoint_every<float> saver(o.checkpoint_every, ckpt, extra);
+  const auto start = std::chrono::steady_clock::now();
+  const plare::index ran = t.run(cb, saver);
+  const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  bar.finish();
+  if (ran == 0 && !fs::exists(ckpt / "manifest.json")) plare::save_checkpoint(ckpt, t, extra);
+
+  nlohmann::json s = {{"command", "train"},
+                      {"out", o.out},
+                      {"checkpoint", ckpt.string()},
+                      {"algo", o.algo},
+                      {"filter", o.filter},
+                      {"pairs", t.pair_count()},
+                      {"steps", t.step()},
+                      {"resumed_from", resumed ? nlohmann::json(resumed_from) : nlohmann::json(nullptr)},
+                      {"seconds", secs},
+                      {"steps_per_second", secs > 0 ? static_cast<double>(ran) / secs : 0.0},
+                      {"config", plare::config_to_json(c)}};
+  if (ran > 0) {
+    s["final_loss"] = last.loss;
+    s["final_accuracy"] = last.accuracy;
+    s["loss_average"] = loss_avg;
+    s["accuracy_average"] = acc_avg;
+  }
+  plare_cli::say("trained " + o.algo + " for " + std::to_string(ran) + " steps (" + std::to_string(t.step()) + " total) on " +
+                 std::to_string(t.pair_count()) + " pairs in " + std::to_string(secs).substr(0, 6) + " s; checkpoint " +
+                 ckpt.string());
+  if (o.eval_episodes > 0 && plare_cli::tasks().contains(ds.task)) {
+    const auto& task = plare_cli::tasks().find(ds.task);
+    auto env = task.make_environment({});
+    const auto r = plare::evaluate_policy(t.policy(), env, o.eval_episodes, o.seed);
+    plare_cli::say("success rate on " + ds.task + ": " + std::to_string(100.0 * r.success_rate).substr(0, 5) + "% over " +
+                   std::to_string(o.eval_episodes) + " episodes");
+    s["eval"] = {{"task", ds.task}, {"episodes", o.eval_episodes}, {"success_rate", r.success_rate}, {"mean_return", r.mean_return}};
+  }
+  return s;
+}
+
+plare_cli::registrar reg{
+    {"train", "train a policy with CPL or BC on a dataset and its preference labels", [](CLI::App& app) {
+       auto o = std::make_shared<train_options>();
+       app.add_option("--dataset", o->dataset, "trajectory dataset directory")->required();
+       app.add_option("--labels", o->labels, "preference dataset directory (plare label)")->required();
+       app.add_option("--algo", o->algo, "cpl or bc")->required()->check(CLI::IsMember({"cpl", "bc"}));
+       app.add_option("--filter", o->filter, "equal labels: soft-equal (CPL, y = 0.5), ignore-equal (PLARE, weight 0), drop-equal")
+           ->check(CLI::IsMember({"ignore-equal", "drop-equal", "soft-equal"}))
+           ->capture_default_str();
+       app.add_option("--hidden", o->hidden, "hidden layer sizes")->capture_default_str();
+       app.add_option("--dropout", o->dropout, "dropout probability in [0, 1)")->capture_default_str();
+       app.add_option("--alpha", o->alpha, "CPL temperature alpha")->capture_default_str();
+       app.add_option("--bias", o->bias, "CPL contrastive bias lambda in (0, 1]")->capture_default_str();
+       app.add_option("--discount", o->discount, "per-step discount gamma in (0, 1] (CPL: 1)")->capture_default_str();
+       app.add_option("--bc-coeff", o->bc_coeff, "weight of BC in the CPL phase (CPL-BC)")->capture_default_str();
+       app.add_option("--bc-data", o->bc_data, "BC on all segments or the preferred ones (pos)")
+           ->check(CLI::IsMember({"all", "pos"}))
+           ->capture_default_str();
+       app.add_option("--bc-steps", o->bc_steps,
+                      "BC-only steps before CPL (0: no BC phase and, as in CPL, no learning-rate warm-up)")
+           ->capture_default_str();
+       app.add_option("--steps", o->steps, "total number of updates")->capture_default_str();
+       app.add_option("--batch", o->batch, "pairs per batch")->capture_default_str();
+       app.add_option("--lr", o->lr, "Adam learning rate")->capture_default_str();
+       app.add_option("--weight-decay", o->weight_decay, "Adam L2 weight decay")->capture_default_str();
+       app.add_option("--warmup", o->warmup, "linear learning-rate warm-up steps after the BC phase")->capture_default_str();
+       app.add_option("--checkpoint-every", o->checkpoint_every, "steps between checkpoints")->capture_default_str();
+       app.add_option("--eval-episodes", o->eval_episodes,
+                      "evaluate on the dataset's task after training (0: skip)")->capture_default_str();
+       app.add_option("--seed", o->seed, "random seed")->capture_default_str();
+       app.add_option("--out", o->out, "output directory (its checkpoint/ is resumed when present)")->required();
+       return [o] { return run(*o); };
+     }}};
+
+}  // namespace
