@@ -1,0 +1,96 @@
+// SPDX-License-Identifier: MIT
+// `plare train` and `plare eval` as a user runs them: real processes, real files.
+#include <doctest/doctest.h>
+#include <sys/wait.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <string>
+
+namespace fs = std::filesystem;
+
+namespace {
+struct result {
+  int code = -1;
+  std::string out, err;
+};
+const fs::path work = fs::path(PLARE_TEST_BINARY_DIR) / "cli_train_test";
+
+std::string slurp(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  return std::string((std::istreambuf_iterator<char>(in)), {});
+}
+result plare(const std::string& args) {
+  const auto o = work / "out.txt", e = work / "err.txt";
+  const std::string cmd = "cd " + work.string() + " && " + PLARE_CLI_PATH + " " + args + " > " + o.string() + " 2> " + e.string();
+  const int status = std::system(cmd.c_str());
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, slurp(o), slurp(e)};
+}
+nlohmann::json last_line(const std::string& out) {
+  const auto end = out.find_last_not_of('\n');
+  const auto start = out.rfind('\n', end);
+  const auto from = start == std::string::npos ? 0 : start + 1;
+  return nlohmann::json::parse(out.substr(from, end - from + 1));
+}
+const std::string common =
+    "--dataset data --labels labels --hidden 32,32 --dropout 0.1 --bc-steps 40 --warmup 40 --lr 2e-3 --batch 16 "
+    "--seed 3 --eval-episodes 10 --quiet";
+}  // namespace
+
+TEST_CASE("plare train / eval: CPL and BC on point-mass labels, resume, errors naming the flag") {
+  fs::remove_all(work);
+  fs::create_directories(work);
+  REQUIRE(plare("generate --task point-mass --episodes 60 --seed 1 --mix expert=0.5,biased=0.5 --out data --quiet").code == 0);
+  REQUIRE(plare("label --dataset data --pairs 300 --segment-length 16 --layout cpl --seed 2 --teacher oracle --score expert "
+                "--out labels --quiet").code == 0);
+
+  const auto cpl = plare("train " + common + " --algo cpl --steps 100 --out cpl --json");
+  REQUIRE(cpl.code == 0);
+  const auto s = last_line(cpl.out);
+  CHECK(s["command"] == "train");
+  CHECK(s["steps"] == 100);
+  CHECK(s["pairs"] == 300);
+  CHECK(s["resumed_from"].is_null());
+  CHECK(s["eval"]["episodes"] == 10);
+  CHECK(fs::exists(work / "cpl" / "checkpoint" / "manifest.json"));
+
+  // stopped at 60 and resumed to 100 == the unbroken run, byte for byte
+  REQUIRE(plare("train " + common + " --algo cpl --steps 60 --out part").code == 0);
+  const auto resumed = plare("train " + common + " --algo cpl --steps 100 --out part --json");
+  REQUIRE(resumed.code == 0);
+  CHECK(last_line(resumed.out)["resumed_from"] == 60);
+  CHECK(slurp(work / "part/checkpoint/parameters.npy") == slurp(work / "cpl/checkpoint/parameters.npy"));
+  CHECK(slurp(work / "part/checkpoint/adam_m.npy") == slurp(work / "cpl/checkpoint/adam_m.npy"));
+
+  // another configuration in the same --out is refused
+  const auto clash = plare("train " + common + " --algo cpl --steps 100 --bias 0.7 --out part");
+  CHECK(clash.code == 2);
+  CHECK(clash.err.find("--out") != std::string::npos);
+
+  REQUIRE(plare("train " + common + " --algo bc --steps 100 --out bc").code == 0);
+  for (const std::string p : {"expert", "random", "cpl", "bc/checkpoint"}) {
+    CAPTURE(p);
+    const auto e = plare("eval --task point-mass --policy " + p + " --episodes 10 --seed 4 --json");
+    REQUIRE(e.code == 0);
+    const auto j = last_line(e.out);
+    CHECK(j["episodes"] == 10);
+    if (p == "expert") CHECK(j["success_rate"] == 1.0);
+    if (p == "random") CHECK(j["success_rate"] == 0.0);
+  }
+
+  struct bad {
+    std::string args, flag;
+  };
+  for (const auto& b : {bad{"--bias 0", "--bias"}, bad{"--dropout -0.5", "--dropout"}, bad{"--hidden ''", "--hidden"},
+                        bad{"--batch 301", "--batch"}}) {
+    CAPTURE(b.args);
+    const auto r = plare("train --dataset data --labels labels --algo cpl --steps 5 --out bad " + b.args);
+    CHECK(r.code == 2);
+    CHECK(r.err.find("invalid " + b.flag) != std::string::npos);
+  }
+  const auto missing = plare("eval --task point-mass --policy no-such-policy");
+  CHECK(missing.code == 2);
+  CHECK(missing.err.find("--policy") != std::string::npos);
+}
