@@ -35,18 +35,18 @@ class bc_loss {
  private:
   template <Real S>
   double impl(const const_matrix_ref<S>& logp, std::span<const S> y, matrix_ref<S>& d_logp) const {
-    detail::require(logp.cols() % 2 == 0 && logp.cols() > 0, "logp",
-                    "needs 2B columns, got " + std::to_string(logp.cols()));
-    detail::require(d_logp.rows() == logp.rows() && d_logp.cols() == logp.cols(), "d_logp",
-                    "must have the shape of logp");
+    if (!(logp.cols() % 2 == 0 && logp.cols() > 0)) [[unlikely]]
+      throw config_error("logp", "needs 2B columns, got " + std::to_string(logp.cols()));
+    if (!(d_logp.rows() == logp.rows() && d_logp.cols() == logp.cols())) [[unlikely]]
+      throw config_error("d_logp", "must have the shape of logp");
     const index b = logp.cols() / 2;
     if (data_ == bc_data::all) {
       const double n = static_cast<double>(logp.size());
       d_logp.setConstant(static_cast<S>(-1.0 / n));
       return -static_cast<double>(logp.template cast<double>().sum()) / n;
     }
-    detail::require(static_cast<index>(y.size()) == b, "labels",
-                    "has " + std::to_string(y.size()) + " targets for " + std::to_string(b) + " pairs");
+    if (!(static_cast<index>(y.size()) == b)) [[unlikely]]
+      throw config_error("labels", "has " + std::to_string(y.size()) + " targets for " + std::to_string(b) + " pairs");
     index count = 0;
     for (index k = 0; k < b; ++k) {
       const double yk = static_cast<double>(y[static_cast<std::size_t>(k)]);

@@ -52,10 +52,10 @@ struct cpl_options {
   /// @throws config_error naming `alpha`, `bias` (lambda) or `discount`.
   void validate() const {
     detail::require_finite_positive(alpha, "alpha");
-    detail::require(contrastive_bias > 0 && contrastive_bias <= 1, "bias",
-                    "the contrastive bias lambda must lie in (0, 1], got " + std::to_string(contrastive_bias));
-    detail::require(discount > 0 && discount <= 1, "discount",
-                    "must lie in (0, 1], got " + std::to_string(discount));
+    if (!(contrastive_bias > 0 && contrastive_bias <= 1)) [[unlikely]]
+      throw config_error("bias", "the contrastive bias lambda must lie in (0, 1], got " + std::to_string(contrastive_bias));
+    if (!(discount > 0 && discount <= 1)) [[unlikely]]
+      throw config_error("discount", "must lie in (0, 1], got " + std::to_string(discount));
   }
 };
 
@@ -86,11 +86,14 @@ void scatter_score_gradient(const cpl_options& o, const std::vector<double>& d_s
 }
 template <Real S>
 void check_pair_batch(const const_matrix_ref<S>& logp, std::size_t ny, std::size_t nw) {
-  require(logp.cols() % 2 == 0 && logp.cols() > 0, "logp",
-          "needs 2B columns (B first segments, then B second segments), got " + std::to_string(logp.cols()));
+  if (logp.cols() % 2 != 0 || logp.cols() == 0) [[unlikely]]
+    throw config_error("logp", "needs 2B columns (B first segments, then B second segments), got " +
+                                   std::to_string(logp.cols()));
   const auto b = static_cast<std::size_t>(logp.cols() / 2);
-  require(ny == b, "labels", "has " + std::to_string(ny) + " targets for " + std::to_string(b) + " pairs");
-  require(nw == b, "weights", "has " + std::to_string(nw) + " weights for " + std::to_string(b) + " pairs");
+  if (ny != b) [[unlikely]]
+    throw config_error("labels", "has " + std::to_string(ny) + " targets for " + std::to_string(b) + " pairs");
+  if (nw != b) [[unlikely]]
+    throw config_error("weights", "has " + std::to_string(nw) + " weights for " + std::to_string(b) + " pairs");
 }
 }  // namespace detail
 
@@ -135,8 +138,8 @@ class cpl_loss {
               matrix_ref<S>* d_logp) const {
     detail::check_pair_batch(logp, y.size(), w.size());
     if (d_logp)
-      detail::require(d_logp->rows() == logp.rows() && d_logp->cols() == logp.cols(), "d_logp",
-                      "must have the shape of logp");
+      if (!(d_logp->rows() == logp.rows() && d_logp->cols() == logp.cols())) [[unlikely]]
+        throw config_error("d_logp", "must have the shape of logp");
     const index b = logp.cols() / 2;
     detail::segment_scores(o_, logp, scores_);
     d_scores_.assign(scores_.size(), 0.0);
@@ -206,12 +209,13 @@ class cpl_score_loss {
   template <Real S>
   double impl(const const_matrix_ref<S>& logp, std::span<const double> scores, matrix_ref<S>* d_logp) const {
     const index b = logp.cols();
-    detail::require(b >= 2, "logp", "the score variant needs at least 2 segments, got " + std::to_string(b));
-    detail::require(static_cast<index>(scores.size()) == b, "scores",
-                    "has " + std::to_string(scores.size()) + " scores for " + std::to_string(b) + " segments");
+    if (!(b >= 2)) [[unlikely]]
+      throw config_error("logp", "the score variant needs at least 2 segments, got " + std::to_string(b));
+    if (!(static_cast<index>(scores.size()) == b)) [[unlikely]]
+      throw config_error("scores", "has " + std::to_string(scores.size()) + " scores for " + std::to_string(b) + " segments");
     if (d_logp)
-      detail::require(d_logp->rows() == logp.rows() && d_logp->cols() == logp.cols(), "d_logp",
-                      "must have the shape of logp");
+      if (!(d_logp->rows() == logp.rows() && d_logp->cols() == logp.cols())) [[unlikely]]
+        throw config_error("d_logp", "must have the shape of logp");
     detail::segment_scores(o_, logp, a_);
     order_.resize(static_cast<std::size_t>(b));
     std::iota(order_.begin(), order_.end(), index{0});

@@ -21,11 +21,11 @@ inline constexpr double action_clip_eps = 1e-5;
 template <Real S>
 void squared_error_log_likelihood(const_matrix_ref<S> mu, const_matrix_ref<S> a, matrix<S>& diff,
                                   matrix_ref<S> logp) {
-  detail::require(mu.rows() == a.rows() && mu.cols() == a.cols(), "actions",
-                  "means are " + std::to_string(mu.rows()) + "x" + std::to_string(mu.cols()) + ", actions " +
-                      std::to_string(a.rows()) + "x" + std::to_string(a.cols()));
-  detail::require(logp.size() == mu.cols(), "logp",
-                  "has " + std::to_string(logp.size()) + " entries for " + std::to_string(mu.cols()) + " steps");
+  if (!(mu.rows() == a.rows() && mu.cols() == a.cols())) [[unlikely]]
+    throw config_error("actions", "means are " + std::to_string(mu.rows()) + "x" + std::to_string(mu.cols()) + ", actions " +
+        std::to_string(a.rows()) + "x" + std::to_string(a.cols()));
+  if (!(logp.size() == mu.cols())) [[unlikely]]
+    throw config_error("logp", "has " + std::to_string(logp.size()) + " entries for " + std::to_string(mu.cols()) + " steps");
   if (diff.rows() != mu.rows() || diff.cols() != mu.cols()) diff.resize(mu.rows(), mu.cols());
   diff.noalias() = mu - a;
   // a batch's logp buffer is contiguous; a strided Ref (a block) is handled column by column
@@ -40,8 +40,8 @@ void squared_error_log_likelihood(const_matrix_ref<S> mu, const_matrix_ref<S> a,
 /// Chain rule through the log-likelihood: d_mu(:, c) = -2 * d_logp(c) * diff(:, c).
 template <Real S>
 void squared_error_backward(const matrix<S>& diff, const_matrix_ref<S> d_logp, matrix<S>& d_mu) {
-  detail::require(d_logp.size() == diff.cols(), "d_logp",
-                  "has " + std::to_string(d_logp.size()) + " entries for " + std::to_string(diff.cols()) + " steps");
+  if (!(d_logp.size() == diff.cols())) [[unlikely]]
+    throw config_error("d_logp", "has " + std::to_string(d_logp.size()) + " entries for " + std::to_string(diff.cols()) + " steps");
   if (d_mu.rows() != diff.rows() || d_mu.cols() != diff.cols()) d_mu.resize(diff.rows(), diff.cols());
   for (index c = 0; c < diff.cols(); ++c) {
     const S s = S(-2) * d_logp(c % d_logp.rows(), c / d_logp.rows());

@@ -33,13 +33,17 @@ struct mlp_config {
 
   /// @throws config_error naming the option (`observation_dim`, `action_dim`, `hidden`, `dropout`).
   void validate() const {
-    detail::require(observation_dim > 0, "observation_dim", "must be positive, got " + std::to_string(observation_dim));
-    detail::require(action_dim > 0, "action_dim", "must be positive, got " + std::to_string(action_dim));
-    detail::require(!hidden.empty(), "hidden", "the list of hidden layer sizes is empty (the policy needs at least one hidden layer)");
+    if (!(observation_dim > 0)) [[unlikely]]
+      throw config_error("observation_dim", "must be positive, got " + std::to_string(observation_dim));
+    if (!(action_dim > 0)) [[unlikely]]
+      throw config_error("action_dim", "must be positive, got " + std::to_string(action_dim));
+    if (!(!hidden.empty())) [[unlikely]]
+      throw config_error("hidden", "the list of hidden layer sizes is empty (the policy needs at least one hidden layer)");
     for (index h : hidden)
-      detail::require(h > 0, "hidden", "layer sizes must be positive, got " + std::to_string(h));
-    detail::require(dropout >= 0.0 && dropout < 1.0, "dropout",
-                    "must lie in [0, 1), got " + std::to_string(dropout));
+      if (!(h > 0)) [[unlikely]]
+        throw config_error("hidden", "layer sizes must be positive, got " + std::to_string(h));
+    if (!(dropout >= 0.0 && dropout < 1.0)) [[unlikely]]
+      throw config_error("dropout", "must lie in [0, 1), got " + std::to_string(dropout));
   }
 };
 
@@ -103,9 +107,9 @@ class mlp_policy {
   /// may be called concurrently); training never calls it.
   void act(const_matrix_ref<Scalar> obs, matrix_ref<Scalar> out) const {
     check_input(obs, "observations");
-    detail::require(out.rows() == action_dim() && out.cols() == obs.cols(), "actions",
-                    "output is " + std::to_string(out.rows()) + "x" + std::to_string(out.cols()) + ", expected " +
-                        std::to_string(action_dim()) + "x" + std::to_string(obs.cols()));
+    if (!(out.rows() == action_dim() && out.cols() == obs.cols())) [[unlikely]]
+      throw config_error("actions", "output is " + std::to_string(out.rows()) + "x" + std::to_string(out.cols()) + ", expected " +
+          std::to_string(action_dim()) + "x" + std::to_string(obs.cols()));
     matrix<Scalar> a = obs, b;
     for (index l = 0; l + 1 < layer_count(); ++l) {
       b.resize(out_dim(l), obs.cols());
@@ -142,20 +146,20 @@ class mlp_policy {
   /// Training-mode forward pass with the current `masks()` (no randomness).
   const matrix<Scalar>& forward_fixed_masks(const_matrix_ref<Scalar> x) {
     check_input(x, "observations");
-    detail::require(!h_.empty() && h_[0].cols() == x.cols(), "masks",
-                    "call prepare(" + std::to_string(x.cols()) + ") before forward_fixed_masks");
+    if (!(!h_.empty() && h_[0].cols() == x.cols())) [[unlikely]]
+      throw config_error("masks", "call prepare(" + std::to_string(x.cols()) + ") before forward_fixed_masks");
     return forward_with_masks(x);
   }
 
   /// Backward pass of the last training forward pass: takes dLoss/dmeans (A x N) and writes
   /// dLoss/dparameters into `grad` (laid out like `parameters()`; overwritten, not added to).
   void backward(const_matrix_ref<Scalar> d_out, std::span<Scalar> grad) {
-    detail::require(d_out.rows() == action_dim() && d_out.cols() == y_.cols(), "d_out",
-                    "gradient is " + std::to_string(d_out.rows()) + "x" + std::to_string(d_out.cols()) +
-                        ", the last forward pass gave " + std::to_string(y_.rows()) + "x" + std::to_string(y_.cols()));
-    detail::require(static_cast<index>(grad.size()) == parameter_count(), "grad",
-                    "has " + std::to_string(grad.size()) + " entries, the policy has " +
-                        std::to_string(parameter_count()) + " parameters");
+    if (!(d_out.rows() == action_dim() && d_out.cols() == y_.cols())) [[unlikely]]
+      throw config_error("d_out", "gradient is " + std::to_string(d_out.rows()) + "x" + std::to_string(d_out.cols()) +
+          ", the last forward pass gave " + std::to_string(y_.rows()) + "x" + std::to_string(y_.cols()));
+    if (!(static_cast<index>(grad.size()) == parameter_count())) [[unlikely]]
+      throw config_error("grad", "has " + std::to_string(grad.size()) + " entries, the policy has " +
+          std::to_string(parameter_count()) + " parameters");
     const index last = layer_count() - 1;
     matrix<Scalar>& dz_out = d_[static_cast<std::size_t>(last)];
     dz_out.array() = d_out.array() * (Scalar(1) - y_.array().square());
@@ -193,9 +197,9 @@ class mlp_policy {
   input_map input() const noexcept { return {x_data_, x_rows_, x_cols_, Eigen::OuterStride<>(x_stride_)}; }
 
   void check_input(const const_matrix_ref<Scalar>& x, const char* what) const {
-    detail::require(x.rows() == observation_dim(), what,
-                    "have " + std::to_string(x.rows()) + " rows, the policy's observation_dim is " +
-                        std::to_string(observation_dim()));
+    if (!(x.rows() == observation_dim())) [[unlikely]]
+      throw config_error(what, "have " + std::to_string(x.rows()) + " rows, the policy's observation_dim is " +
+          std::to_string(observation_dim()));
   }
 
   void ensure_shapes(index n) {

@@ -26,12 +26,16 @@ struct adam_options {
 
   /// @throws config_error naming `lr`, `beta1`, `beta2`, `eps` or `weight_decay`.
   void validate() const {
-    detail::require(std::isfinite(learning_rate) && learning_rate >= 0, "lr",
-                    "must be finite and >= 0, got " + std::to_string(learning_rate));
-    detail::require(beta1 >= 0 && beta1 < 1, "beta1", "must lie in [0, 1), got " + std::to_string(beta1));
-    detail::require(beta2 >= 0 && beta2 < 1, "beta2", "must lie in [0, 1), got " + std::to_string(beta2));
-    detail::require(eps >= 0, "eps", "must be >= 0, got " + std::to_string(eps));
-    detail::require(weight_decay >= 0, "weight_decay", "must be >= 0, got " + std::to_string(weight_decay));
+    if (!(std::isfinite(learning_rate) && learning_rate >= 0)) [[unlikely]]
+      throw config_error("lr", "must be finite and >= 0, got " + std::to_string(learning_rate));
+    if (!(beta1 >= 0 && beta1 < 1)) [[unlikely]]
+      throw config_error("beta1", "must lie in [0, 1), got " + std::to_string(beta1));
+    if (!(beta2 >= 0 && beta2 < 1)) [[unlikely]]
+      throw config_error("beta2", "must lie in [0, 1), got " + std::to_string(beta2));
+    if (!(eps >= 0)) [[unlikely]]
+      throw config_error("eps", "must be >= 0, got " + std::to_string(eps));
+    if (!(weight_decay >= 0)) [[unlikely]]
+      throw config_error("weight_decay", "must be >= 0, got " + std::to_string(weight_decay));
   }
 };
 
@@ -51,7 +55,8 @@ class adam {
   const adam_options& options() const noexcept { return o_; }
   double learning_rate() const noexcept { return o_.learning_rate; }
   void set_learning_rate(double lr) {
-    detail::require(std::isfinite(lr) && lr >= 0, "lr", "must be finite and >= 0, got " + std::to_string(lr));
+    if (!(std::isfinite(lr) && lr >= 0)) [[unlikely]]
+      throw config_error("lr", "must be finite and >= 0, got " + std::to_string(lr));
     o_.learning_rate = lr;
   }
   /// Forgets the moments and the step count (CPL recreates Adam at the end of the BC phase).
@@ -62,11 +67,12 @@ class adam {
   }
 
   void step(std::span<S> params, std::span<const S> grad) {
-    detail::require(params.size() == grad.size(), "grad",
-                    "has " + std::to_string(grad.size()) + " entries for " + std::to_string(params.size()) +
-                        " parameters");
+    if (!(params.size() == grad.size())) [[unlikely]]
+      throw config_error("grad", "has " + std::to_string(grad.size()) + " entries for " + std::to_string(params.size()) +
+          " parameters");
     if (m_.size() != params.size()) {
-      detail::require(t_ == 0, "params", "the parameter count changed between steps");
+      if (!(t_ == 0)) [[unlikely]]
+        throw config_error("params", "the parameter count changed between steps");
       m_.assign(params.size(), S(0));
       v_.assign(params.size(), S(0));
     }
@@ -98,8 +104,10 @@ class adam {
   const std::vector<S>& second_moment() const noexcept { return v_; }
   /// Restores a saved state; `m` and `v` have equal sizes (both empty when t = 0).
   void restore(std::int64_t t, std::vector<S> m, std::vector<S> v) {
-    detail::require(t >= 0, "adam.step", "must be >= 0, got " + std::to_string(t));
-    detail::require(m.size() == v.size(), "adam.moments", "first and second moments differ in size");
+    if (!(t >= 0)) [[unlikely]]
+      throw config_error("adam.step", "must be >= 0, got " + std::to_string(t));
+    if (!(m.size() == v.size())) [[unlikely]]
+      throw config_error("adam.moments", "first and second moments differ in size");
     t_ = t;
     m_ = std::move(m);
     v_ = std::move(v);

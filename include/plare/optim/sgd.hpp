@@ -21,10 +21,12 @@ struct sgd_options {
   double weight_decay = 0.0;
 
   void validate() const {
-    detail::require(std::isfinite(learning_rate) && learning_rate >= 0, "lr",
-                    "must be finite and >= 0, got " + std::to_string(learning_rate));
-    detail::require(momentum >= 0 && momentum < 1, "momentum", "must lie in [0, 1), got " + std::to_string(momentum));
-    detail::require(weight_decay >= 0, "weight_decay", "must be >= 0, got " + std::to_string(weight_decay));
+    if (!(std::isfinite(learning_rate) && learning_rate >= 0)) [[unlikely]]
+      throw config_error("lr", "must be finite and >= 0, got " + std::to_string(learning_rate));
+    if (!(momentum >= 0 && momentum < 1)) [[unlikely]]
+      throw config_error("momentum", "must lie in [0, 1), got " + std::to_string(momentum));
+    if (!(weight_decay >= 0)) [[unlikely]]
+      throw config_error("weight_decay", "must be >= 0, got " + std::to_string(weight_decay));
   }
 };
 
@@ -39,15 +41,16 @@ class sgd {
   const sgd_options& options() const noexcept { return o_; }
   double learning_rate() const noexcept { return o_.learning_rate; }
   void set_learning_rate(double lr) {
-    detail::require(std::isfinite(lr) && lr >= 0, "lr", "must be finite and >= 0, got " + std::to_string(lr));
+    if (!(std::isfinite(lr) && lr >= 0)) [[unlikely]]
+      throw config_error("lr", "must be finite and >= 0, got " + std::to_string(lr));
     o_.learning_rate = lr;
   }
   void reset() noexcept { buf_.clear(); }
 
   void step(std::span<S> params, std::span<const S> grad) {
-    detail::require(params.size() == grad.size(), "grad",
-                    "has " + std::to_string(grad.size()) + " entries for " + std::to_string(params.size()) +
-                        " parameters");
+    if (!(params.size() == grad.size())) [[unlikely]]
+      throw config_error("grad", "has " + std::to_string(grad.size()) + " entries for " + std::to_string(params.size()) +
+          " parameters");
     const S lr = static_cast<S>(o_.learning_rate), mu = static_cast<S>(o_.momentum),
             wd = static_cast<S>(o_.weight_decay);
     const bool first = buf_.size() != params.size();

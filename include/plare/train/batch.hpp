@@ -33,11 +33,13 @@ class epoch_sampler {
   epoch_sampler() = default;
   /// @throws config_error `batch` if B is not in [1, n].
   epoch_sampler(index n, index batch, std::uint64_t seed) : n_(n), b_(batch), seed_(seed) {
-    detail::require(n > 0, "pairs", "there are no training pairs");
-    detail::require(batch > 0, "batch", "must be positive, got " + std::to_string(batch));
-    detail::require(batch <= n, "batch",
-                    std::to_string(batch) + " pairs per batch is more than the " + std::to_string(n) +
-                        " training pairs in the dataset");
+    if (!(n > 0)) [[unlikely]]
+      throw config_error("pairs", "there are no training pairs");
+    if (!(batch > 0)) [[unlikely]]
+      throw config_error("batch", "must be positive, got " + std::to_string(batch));
+    if (!(batch <= n)) [[unlikely]]
+      throw config_error("batch", std::to_string(batch) + " pairs per batch is more than the " + std::to_string(n) +
+          " training pairs in the dataset");
     perm_.resize(static_cast<std::size_t>(n));
     shuffle();
   }
@@ -55,7 +57,8 @@ class epoch_sampler {
   std::int64_t epoch() const noexcept { return epoch_; }
   index cursor() const noexcept { return cursor_; }
   void restore(std::int64_t epoch, index cursor) {
-    detail::require(epoch >= 0 && cursor >= 0 && cursor <= n_, "sampler", "state out of range");
+    if (!(epoch >= 0 && cursor >= 0 && cursor <= n_)) [[unlikely]]
+      throw config_error("sampler", "state out of range");
     epoch_ = epoch;
     cursor_ = cursor;
     shuffle();
@@ -87,11 +90,13 @@ class pair_batch {
   ///         `batch` exceeds their number.
   pair_batch(const trajectory_dataset<S>& ds, const std::vector<training_pair>& pairs, index batch)
       : ds_(&ds), pairs_(&pairs), b_(batch) {
-    detail::require(!pairs.empty(), "labels", "there are no training pairs (all were filtered out?)");
-    detail::require(batch > 0, "batch", "must be positive, got " + std::to_string(batch));
-    detail::require(batch <= static_cast<index>(pairs.size()), "batch",
-                    std::to_string(batch) + " pairs per batch is more than the " + std::to_string(pairs.size()) +
-                        " training pairs in the dataset");
+    if (!(!pairs.empty())) [[unlikely]]
+      throw config_error("labels", "there are no training pairs (all were filtered out?)");
+    if (!(batch > 0)) [[unlikely]]
+      throw config_error("batch", "must be positive, got " + std::to_string(batch));
+    if (!(batch <= static_cast<index>(pairs.size()))) [[unlikely]]
+      throw config_error("batch", std::to_string(batch) + " pairs per batch is more than the " + std::to_string(pairs.size()) +
+          " training pairs in the dataset");
     l_ = pairs.front().pair.first.length;
     begins_.reserve(2 * pairs.size());
     for (std::size_t i = 0; i < pairs.size(); ++i) {
@@ -102,14 +107,16 @@ class pair_batch {
         } catch (const config_error& e) {
           throw config_error("labels", "pair " + std::to_string(i) + ": " + e.what());
         }
-        detail::require(s->length == l_, "labels",
-                        "pair " + std::to_string(i) + " has a segment of " + std::to_string(s->length) +
-                            " steps; all segments must have the same length (" + std::to_string(l_) + ")");
+        if (!(s->length == l_)) [[unlikely]]
+          throw config_error("labels", "pair " + std::to_string(i) + " has a segment of " + std::to_string(s->length) +
+              " steps; all segments must have the same length (" + std::to_string(l_) + ")");
         begins_.push_back(ds.episode(s->episode).begin + s->start);
       }
       const double y = pairs[i].y, w = pairs[i].weight;
-      detail::require(y >= 0 && y <= 1, "labels", "pair " + std::to_string(i) + " has target " + std::to_string(y) + " outside [0, 1]");
-      detail::require(w >= 0, "labels", "pair " + std::to_string(i) + " has a negative weight");
+      if (!(y >= 0 && y <= 1)) [[unlikely]]
+        throw config_error("labels", "pair " + std::to_string(i) + " has target " + std::to_string(y) + " outside [0, 1]");
+      if (!(w >= 0)) [[unlikely]]
+        throw config_error("labels", "pair " + std::to_string(i) + " has a negative weight");
     }
     clipped_.resize(static_cast<std::size_t>(ds.actions().size()));
     Eigen::Map<matrix<S>> c(clipped_.data(), ds.action_dim(), ds.step_count());
@@ -128,7 +135,8 @@ class pair_batch {
 
   /// Fills `obs`, `act`, `y`, `w` with the pairs `idx` (B indices into the training pairs).
   void gather(std::span<const index> idx) {
-    detail::require(static_cast<index>(idx.size()) == b_, "batch", "gather needs exactly B indices");
+    if (!(static_cast<index>(idx.size()) == b_)) [[unlikely]]
+      throw config_error("batch", "gather needs exactly B indices");
     const index d = ds_->observation_dim(), a = ds_->action_dim();
     const S* src_obs = ds_->observations().data();
     const S* src_act = clipped_.data();

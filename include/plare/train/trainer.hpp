@@ -64,13 +64,20 @@ struct train_config {
     m.hidden = hidden;
     m.dropout = dropout;
     m.validate();
-    detail::require(bc_coeff >= 0, "bc_coeff", "must be >= 0, got " + std::to_string(bc_coeff));
-    detail::require(bc_steps >= 0, "bc_steps", "must be >= 0, got " + std::to_string(bc_steps));
-    detail::require(steps >= 0, "steps", "must be >= 0, got " + std::to_string(steps));
-    detail::require(batch > 0, "batch", "must be positive, got " + std::to_string(batch));
-    detail::require(std::isfinite(lr) && lr > 0, "lr", "must be positive, got " + std::to_string(lr));
-    detail::require(weight_decay >= 0, "weight_decay", "must be >= 0");
-    detail::require(warmup_steps >= 0, "warmup_steps", "must be >= 0");
+    if (!(bc_coeff >= 0)) [[unlikely]]
+      throw config_error("bc_coeff", "must be >= 0, got " + std::to_string(bc_coeff));
+    if (!(bc_steps >= 0)) [[unlikely]]
+      throw config_error("bc_steps", "must be >= 0, got " + std::to_string(bc_steps));
+    if (!(steps >= 0)) [[unlikely]]
+      throw config_error("steps", "must be >= 0, got " + std::to_string(steps));
+    if (!(batch > 0)) [[unlikely]]
+      throw config_error("batch", "must be positive, got " + std::to_string(batch));
+    if (!(std::isfinite(lr) && lr > 0)) [[unlikely]]
+      throw config_error("lr", "must be positive, got " + std::to_string(lr));
+    if (!(weight_decay >= 0)) [[unlikely]]
+      throw config_error("weight_decay", "must be >= 0");
+    if (!(warmup_steps >= 0)) [[unlikely]]
+      throw config_error("warmup_steps", "must be >= 0");
   }
 };
 
@@ -197,7 +204,8 @@ class trainer {
     return {step_, dropout_rng_.state(), sampler_.epoch(), sampler_.cursor()};
   }
   void restore(const trainer_state& s) {
-    detail::require(s.step >= 0, "step", "must be >= 0");
+    if (!(s.step >= 0)) [[unlikely]]
+      throw config_error("step", "must be >= 0");
     step_ = s.step;
     dropout_rng_.set_state(s.dropout_rng);
     sampler_.restore(s.sampler_epoch, s.sampler_cursor);

@@ -1,0 +1,77 @@
+// SPDX-License-Identifier: MIT
+// A training step with stable shapes allocates nothing: no operator new (std containers,
+// strings) and no Eigen heap allocation (EIGEN_RUNTIME_NO_MALLOC, checked by our eigen_assert).
+// Replacing the global operator new/delete pair with malloc/free is correct; GCC 12 cannot see
+// that the pair is replaced together and warns at every inlined std::allocator call.
+#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
+
+#include <atomic>
+#include <cstdlib>
+#include <new>
+
+namespace {
+std::atomic<long> eigen_mallocs{0};
+std::atomic<long> news{0};
+}  // namespace
+inline void plare_test_eigen_violation() { ++eigen_mallocs; }
+
+#define EIGEN_RUNTIME_NO_MALLOC
+#define eigen_assert(x)                      \
+  do {                                       \
+    if (!(x)) ::plare_test_eigen_violation(); \
+  } while (false)
+
+#include <doctest/doctest.h>
+
+#include <plare/train/trainer.hpp>
+
+#include "learn_test_util.hpp"
+
+void* operator new(std::size_t n) {
+  ++news;
+  if (void* p = std::malloc(n ? n : 1)) return p;
+  throw std::bad_alloc();
+}
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+
+TEST_CASE("a training step with stable shapes allocates nothing (BC phase, CPL phase, switch)") {
+  const auto ds = plare_test::point_mass_data<float>(20, 1);
+  const auto pairs = plare::make_training_pairs(plare_test::oracle_labels(ds, 40, 8, 2), plare::soft_equal{});
+  plare::train_config c;
+  c.hidden = {32, 32};
+  c.dropout = 0.25;
+  c.batch = 8;
+  c.steps = 30;
+  c.bc_steps = 10;
+  c.warmup_steps = 10;
+  c.bc_coeff = 0.5;
+  c.seed = 1;
+  plare::trainer<float> t(c, ds, pairs);
+  t.train_step();  // the first step sizes the buffers and Adam's moments
+  t.train_step();
+  Eigen::internal::set_is_malloc_allowed(false);
+  const long new_before = news.load(), eigen_before = eigen_mallocs.load();
+  while (!t.done()) {
+    // the first CPL step sizes the loss's per-pair scratch, and Adam's moments are reallocated
+    // after the reset at the phase switch: three vectors, once
+    if (t.step() == c.bc_steps) {
+      Eigen::internal::set_is_malloc_allowed(true);
+      const long n0 = news.load();
+      t.train_step();
+      const long n1 = news.load();
+      CHECK(n1 - n0 <= 3);
+      Eigen::internal::set_is_malloc_allowed(false);
+      continue;
+    }
+    const long n0 = news.load(), e0 = eigen_mallocs.load();
+    t.train_step();
+    const long n1 = news.load(), e1 = eigen_mallocs.load();  // before doctest's own allocations
+    CAPTURE(t.step());
+    CHECK(n1 == n0);
+    CHECK(e1 == e0);
+  }
+  Eigen::internal::set_is_malloc_allowed(true);
+  CHECK(eigen_mallocs.load() == eigen_before);
+  (void)new_before;
+}
