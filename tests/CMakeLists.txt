@@ -9,3 +9,7 @@ foreach(dir IN LISTS _areas)
     add_subdirectory(${dir})
   endif()
 endforeach()
+
+# the sanitizer pass builds and runs only these (`cmake --build . --target plare_fast_tests`)
+get_property(_fast GLOBAL PROPERTY PLARE_FAST_TESTS)
+add_custom_target(plare_fast_tests DEPENDS ${_fast})
