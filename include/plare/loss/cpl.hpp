@@ -103,6 +103,8 @@ void check_pair_batch(const const_matrix_ref<S>& logp, std::size_t ny, std::size
 ///   l_k = y * softplus(-(A2 - lambda A1)) + (1 - y) * softplus(-(A1 - lambda A2)),
 /// and the loss is (1/B) sum_k w_k l_k: weight-0 pairs (PLARE's `ignore_unsure`) stay in the
 /// denominator. y = 0.5 is CPL's soft 50/50 label. No logit clipping, no label smoothing.
+/// The object keeps per-pair scratch between calls (no allocation per step), so one instance
+/// must not be used from two threads at once; copies are independent.
 class cpl_loss {
  public:
   using preference_loss_concept = preference_loss_tag;
