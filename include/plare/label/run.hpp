@@ -506,7 +506,7 @@ label_run_result run_labelling(const trajectory_dataset<Scalar>& ds, const Sampl
     lk.unlock();
   } else if (detail::thread_safe_now(teacher)) {
     const std::size_t threads = std::min(K, work.size());
-    sum.mode = "threads(" + std::to_string(std::max<std::size_t>(threads, 1)) + ")";
+    sum.mode = "threads(" + std::to_string(K) + ")";
     std::atomic<std::size_t> next{0};
     std::atomic<std::size_t> finished{0};
     std::vector<std::thread> pool;
