@@ -9,6 +9,10 @@ plare_add_test(test_label_store
   LINKS plare::io
   LABELS fast)
 
+# an AsyncTeacher whose submit misses the completion: the check says what to add
+plare_compile_fail(async_teacher_missing_submit async_teacher_missing_submit.cpp
+  "AsyncTeacher requirement failed: add `void submit")
+
 plare_add_test(test_label_run
   SOURCES run_test.cpp store_concurrency_test.cpp
   LINKS plare::io
