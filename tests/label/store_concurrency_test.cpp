@@ -3,6 +3,7 @@
 #include <doctest/doctest.h>
 
 #include <plare/label/store.hpp>
+#include <atomic>
 #include <set>
 #include <thread>
 
@@ -42,4 +43,43 @@ TEST_CASE("concurrent appends from many threads: each record exactly once, group
   std::set<plare::index> seen;
   for (const auto& r : c.records) CHECK(seen.insert(r.pair_index).second);
   CHECK(seen.size() == threads * per);
+}
+
+TEST_CASE("runs creating the same store at once: one file, no acknowledged record lost") {
+  for (int round = 0; round < 5; ++round) {
+    plare_test::temp_dir dir("create_race");
+    const auto path = dir.path / "labels.store";
+    std::atomic<int> go{0};
+    std::vector<int> appended(8, 0);
+    std::vector<std::thread> pool;
+    for (int t = 0; t < 8; ++t)
+      pool.emplace_back([&, t] {
+        go.fetch_add(1);
+        while (go.load() < 8) {
+        }
+        try {
+          auto store = plare::label_store::open_or_create(path, {{"creator", t}});
+          store.append(make_record(t, true));
+          appended[static_cast<std::size_t>(t)] = 1;
+        } catch (const plare::error& e) {
+          // the lock is held by another instance: refused, nothing written
+          CHECK_MESSAGE(std::string(e.what()).find("open for writing by another process") != std::string::npos, e.what());
+        }
+      });
+    for (auto& th : pool) th.join();
+    const auto c = plare::read_label_store(path);
+    std::set<plare::index> present;
+    for (const auto& r : c.records) present.insert(r.pair_index);
+    int acked = 0;
+    for (int t = 0; t < 8; ++t)
+      if (appended[static_cast<std::size_t>(t)]) {
+        ++acked;
+        CHECK_MESSAGE(present.count(t) == 1, "record of thread " << t << " lost");
+      }
+    CHECK(acked >= 1);
+    CHECK(c.records.size() == static_cast<std::size_t>(acked));
+    int leftovers = 0;
+    for (const auto& e : std::filesystem::directory_iterator(dir.path)) leftovers += e.path() != path;
+    CHECK(leftovers == 0);  // no temporary files left behind
+  }
 }

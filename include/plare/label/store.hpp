@@ -41,6 +41,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <cerrno>
 #include <chrono>
 #include <condition_variable>
@@ -464,11 +465,15 @@ class label_store {
     writer_ = std::thread([this] { writer_loop(); });
   }
 
-  /// Writes magic + header into `path.tmp`, syncs, renames: a store either exists whole or not at all.
+  /// Writes magic + header into a private temporary file, syncs it, then `link`s it into place:
+  /// a store either exists whole or not at all, and of two runs creating the same store at once
+  /// one wins and the other opens the winner's (a `rename` would let the second replace the
+  /// first's file under it).
   static void create_file(const std::filesystem::path& path, const nlohmann::json& settings) {
     const std::string file = path.string();
     auto tmp = path;
-    tmp += ".creating";
+    static std::atomic<unsigned> counter{0};  // unique per process and call: threads may race too
+    tmp += ".creating." + std::to_string(::getpid()) + "." + std::to_string(counter.fetch_add(1));
     std::string data(detail::store_magic, sizeof(detail::store_magic));
     nlohmann::json h;
     h["type"] = "header";
@@ -484,8 +489,11 @@ class label_store {
       detail::write_all(fd.get(), data.data(), data.size(), 0, tmp.string());
       detail::sync_fd(fd.get(), tmp.string());
     }
-    if (::rename(tmp.c_str(), path.c_str()) != 0)
-      throw format_error(file, "", "cannot rename " + tmp.string() + ": " + detail::errno_text());
+    const int linked = ::link(tmp.c_str(), path.c_str());
+    const int link_errno = errno;
+    ::unlink(tmp.c_str());
+    if (linked != 0 && link_errno != EEXIST)
+      throw format_error(file, "", "cannot create label store: " + std::string(std::strerror(link_errno)));
     detail::sync_parent_dir(path);
   }
 
