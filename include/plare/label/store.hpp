@@ -489,8 +489,13 @@ class label_store {
       detail::write_all(fd.get(), data.data(), data.size(), 0, tmp.string());
       detail::sync_fd(fd.get(), tmp.string());
     }
-    const int linked = ::link(tmp.c_str(), path.c_str());
-    const int link_errno = errno;
+    int linked = ::link(tmp.c_str(), path.c_str());
+    int link_errno = errno;
+    if (linked != 0 && (link_errno == EPERM || link_errno == EOPNOTSUPP) && !std::filesystem::exists(path)) {
+      // a filesystem without hard links (FAT, some network mounts): rename, racy only there
+      linked = ::rename(tmp.c_str(), path.c_str());
+      link_errno = errno;
+    }
     ::unlink(tmp.c_str());
     if (linked != 0 && link_errno != EEXIST)
       throw format_error(file, "", "cannot create label store: " + std::string(std::strerror(link_errno)));
