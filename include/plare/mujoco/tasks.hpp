@@ -1,0 +1,43 @@
+// SPDX-License-Identifier: MIT
+/// @file mujoco/tasks.hpp
+/// @brief Registers the MuJoCo tasks ("drawer-open") in a `plare::task_registry`.
+#pragma once
+
+#if !defined(PLARE_HAS_MUJOCO)
+#error "plare/mujoco/tasks.hpp needs the plare::mujoco CMake target (it defines PLARE_HAS_MUJOCO)"
+#endif
+
+#include <utility>
+
+#include "plare/env/any_environment.hpp"
+#include "plare/mujoco/drawer_open.hpp"
+
+PLARE_BEGIN_NAMESPACE
+namespace mujoco {
+
+/// Behaviour-data defaults of drawer-open for `plare generate`: expert with Gaussian action noise
+/// `drawer_open_default_noise` plus epsilon-random actions, measured to give 40-60% episode
+/// success at 250 steps with randomisation on (see tests/mujoco and the note).
+inline constexpr double drawer_open_default_noise = 0.3;
+inline constexpr double drawer_open_default_epsilon = 0.0;
+
+/// Adds "drawer-open" (scripted policy "expert") to `registry`.
+inline void register_tasks(task_registry& registry) {
+  task_info t;
+  t.name = drawer_open_task::name;
+  t.description = drawer_open_task::description;
+  t.make_environment = [](const task_options& o) {
+    sawyer_config c;
+    if (o.episode_length > 0) c.episode_length = o.episode_length;
+    return any_environment(drawer_open_env(c));
+  };
+  t.policies["expert"] = [](const any_environment&) {
+    return scripted_policy{[](const_vector_ref<double> obs, vector_ref<double> a) { drawer_open_expert(obs, a); }};
+  };
+  t.default_noise = drawer_open_default_noise;
+  t.default_epsilon = drawer_open_default_epsilon;
+  registry.add(std::move(t));
+}
+
+}  // namespace mujoco
+PLARE_END_NAMESPACE
