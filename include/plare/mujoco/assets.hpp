@@ -18,11 +18,13 @@
 /// ctrl in [-1, 1]; open pad gap 8.8 cm, closed gap 1.8 cm. Only the palm, claws and pads collide
 /// (contype/conaffinity bit 1), like the original.
 ///
-/// The weld (solref 0.06 s, damping ratio 1/3) has the stiffness of MetaWorld's (0.02 s, ratio 1:
-/// timeconst x ratio is the same, so the hand pushes objects and rests on surfaces the same way)
-/// with a third of its damping: MuJoCo's mocap bodies have zero velocity, so the weld damping acts
-/// on the hand's absolute velocity and at full speed (0.8 m/s) the original trails the mocap by
-/// ~2.6 cm; ours by ~0.6 cm (tests/mujoco checks <= 1 cm).
+/// The weld (solref 0.05 s, damping ratio 0.3) is 1.8 times as stiff as MetaWorld's (0.02 s,
+/// ratio 1; MuJoCo's stiffness goes as 1 / (timeconst x ratio)^2) with far less damping. MuJoCo's
+/// mocap bodies have zero velocity, so the weld damping acts on the hand's absolute velocity: at
+/// full speed (0.8 m/s) MetaWorld's weld trails the mocap by ~2.6 cm, ours by < 0.5 cm (tests
+/// check <= 1 cm), while the hand still rests on a surface it is pushed into ~1 cm deep, as the
+/// original's does. The upper-arm roll is sprung and damped so that the arm's one redundant
+/// degree of freedom (the elbow swivel) does not wander.
 #pragma once
 
 #if !defined(PLARE_HAS_MUJOCO)
@@ -118,7 +120,7 @@ inline constexpr std::string_view sawyer_world = R"(
           <geom type="capsule" fromto="-0.085 0 0 0.085 0 0" size="0.07" class="plr_arm_dark"/>
           <body name="plr_link2" pos="0 0 0">
             <inertial pos="0 0.107 0.198" mass="3.0" diaginertia="0.05 0.05 0.006"/>
-            <joint name="plr_j2" axis="0 0.4755 0.8797" range="-3.05 3.05"/>
+            <joint name="plr_j2" axis="0 0.4755 0.8797" range="-3.05 3.05" stiffness="30" damping="40"/>
             <geom type="capsule" fromto="0 0 0 0 0.214 0.396" size="0.06"/>
             <body name="plr_link3" pos="0 0.214 0.396">
               <inertial pos="0 0 0" mass="2.5" diaginertia="0.01 0.01 0.01"/>
@@ -172,7 +174,7 @@ inline constexpr std::string_view sawyer_world = R"(
 
 inline constexpr std::string_view sawyer_tail = R"(
   <equality>
-    <weld name="plr_hand_weld" body1="plr_mocap" body2="plr_hand" solref="0.06 0.333"/>
+    <weld name="plr_hand_weld" body1="plr_mocap" body2="plr_hand" solref="0.05 0.3"/>
   </equality>
   <actuator>
     <position name="plr_r_servo" joint="plr_r_close" kp="400" ctrllimited="true" ctrlrange="-1 1"/>
