@@ -18,7 +18,7 @@ namespace mujoco {
 /// Behaviour-data defaults of drawer-open for `plare generate`: expert with Gaussian action noise
 /// `drawer_open_default_noise` plus epsilon-random actions, measured to give 40-60% episode
 /// success at 250 steps with randomisation on (see tests/mujoco and the note).
-inline constexpr double drawer_open_default_noise = 0.3;
+inline constexpr double drawer_open_default_noise = 1.3;
 inline constexpr double drawer_open_default_epsilon = 0.0;
 
 /// Adds "drawer-open" (scripted policy "expert") to `registry`.
