@@ -137,6 +137,8 @@ struct task_info {
   /// generated episodes succeed (CPL's datasets: ~50%).
   double default_noise = 0.3;
   double default_epsilon = 0.0;
+  /// The scripted policies behaviour episodes are drawn from by default, with probabilities.
+  std::vector<std::pair<std::string, double>> default_mix{{"expert", 1.0}};
 };
 
 /// Tasks by name. `find` names the known tasks when a name is unknown.
@@ -154,7 +156,7 @@ class task_registry {
   bool contains(const std::string& name) const { return tasks_.count(name) != 0; }
   std::string names() const {
     std::string s;
-    for (const auto& [k, v] : tasks_) s += (s.empty() ? "" : ", ") + k;
+    for (const auto& [k, v] : tasks_) { if (!s.empty()) s += ", "; s += k; }
     return s;
   }
   const std::map<std::string, task_info>& all() const noexcept { return tasks_; }
