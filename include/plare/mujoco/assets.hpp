@@ -39,14 +39,14 @@
 PLARE_BEGIN_NAMESPACE
 namespace mujoco {
 
-/// The corner camera `plr_corner` every Sawyer task renders from: at (1.1, 0.15, 0.7), looking at
-/// (-0.1, 0.7, 0.05) (forward (-0.816, 0.374, -0.442)), fovy 45, upright (image up has world +z,
+/// The corner camera `plr_corner` every Sawyer task renders from: at (0.9, 0.3, 0.62), looking at
+/// (-0.02, 0.72, 0.06) (forward (-0.796, 0.363, -0.484)), fovy 42, upright (image up has world +z,
 /// image right is +y: the robot is on the left, the far end of the table on the right).
 /// It sees the robot on the left and the drawer from its +x side, so the drawer slides out
 /// sideways in the image (towards the left) rather than towards the camera.
 inline constexpr std::string_view corner_camera_xml = R"(
-    <camera name="plr_corner" mode="fixed" pos="1.1 0.15 0.7" fovy="45"
-            xyaxes="0.4167 0.9091 0  -0.4016 0.1841 0.8971"/>
+    <camera name="plr_corner" mode="fixed" pos="0.9 0.3 0.62" fovy="42"
+            xyaxes="0.4153 0.9097 0  -0.4407 0.2012 0.8748"/>
 )";
 
 namespace detail {
