@@ -2,6 +2,7 @@
 #include <doctest/doctest.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <plare/mujoco/tasks.hpp>
 #include <vector>
 
@@ -160,10 +161,12 @@ TEST_CASE("drawer-open: success exactly at the stop, reward by tasks.md at const
 }
 
 TEST_CASE("drawer-open: the expert succeeds, random actions do not") {
-  // 100 episodes each in the issue's note; 20 here for time
-  const double expert = plare_test::success_rate(true, 20, 2024);
-  const double random = plare_test::success_rate(false, 20, 2024);
-  MESSAGE("expert success " << expert << ", random " << random << " (20 episodes of 250 steps)");
+  // 20 episodes each here for time; PLARE_MUJOCO_EPISODES=100 gives the issue's figures
+  const char* env_n = std::getenv("PLARE_MUJOCO_EPISODES");
+  const int n = env_n ? std::max(1, std::atoi(env_n)) : 20;
+  const double expert = plare_test::success_rate(true, n, 2024);
+  const double random = plare_test::success_rate(false, n, 2024);
+  MESSAGE("expert success " << expert << ", random " << random << " (" << n << " episodes of 250 steps)");
   CHECK(expert >= 0.9);
   CHECK(random <= 0.1);
 }

@@ -57,7 +57,6 @@ inline constexpr std::string_view sawyer_head = R"(
   <size njmax="1000" nconmax="300"/>
   <visual>
     <global offwidth="640" offheight="640"/>
-    <quality shadowsize="2048"/>
     <headlight ambient="0.35 0.35 0.35" diffuse="0.5 0.5 0.5" specular="0.1 0.1 0.1"/>
   </visual>
   <asset>
@@ -92,7 +91,8 @@ inline constexpr std::string_view sawyer_head = R"(
 )";
 
 inline constexpr std::string_view sawyer_world = R"(
-    <light name="plr_key" pos="0.6 -0.4 2.2" dir="-0.3 0.4 -1" directional="true" diffuse="0.55 0.55 0.55" castshadow="true"/>
+    <!-- no shadows: under llvmpipe they triple the time of a frame (50 vs 17 ms at 200x200) -->
+    <light name="plr_key" pos="0.6 -0.4 2.2" dir="-0.3 0.4 -1" directional="true" diffuse="0.55 0.55 0.55" castshadow="false"/>
     <geom name="plr_floor" type="plane" pos="0 0 -0.913" size="3 3 0.1" material="plr_floor_mat" contype="0" conaffinity="1"/>
 
     <!-- table: top at z = 0, x in [-0.7, 0.7], y in [0.2, 1.0], 12 cm retaining walls -->
