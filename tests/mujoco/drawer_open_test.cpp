@@ -253,3 +253,30 @@ TEST_CASE("drawer-open: the task registry builds it behind any_environment") {
   CHECK(success);
   CHECK(static_cast<plare::index>(env.save_state().size()) == env.state_dim());
 }
+
+TEST_CASE("drawer-open: behaviour data at the task's default noise succeed about half the time") {
+  plare::task_registry r;
+  plare::mujoco::register_tasks(r);
+  const auto& t = r.find("drawer-open");
+  auto env = t.make_environment({});
+  auto pol = t.policies.at("expert")(env);
+  plare::rng g(99);
+  Eigen::Vector4d a;
+  const int episodes = 40;  // 300 in the note (47.7-51.7%); 40 here, so the bounds are loose
+  int ok = 0;
+  for (int e = 0; e < episodes; ++e) {
+    env.reset(g);
+    bool success = false, done = false;
+    while (!done) {
+      pol.act(env.observation(), a);
+      for (int i = 0; i < 4; ++i) a[i] = std::clamp(a[i] + t.default_noise * plare::normal(g), -1.0, 1.0);
+      const auto res = env.step(a);
+      success = success || res.success;
+      done = res.done;
+    }
+    ok += success;
+  }
+  MESSAGE("episode success at noise " << t.default_noise << ": " << ok << "/" << episodes);
+  CHECK(ok >= episodes / 4);
+  CHECK(ok <= 3 * episodes / 4);
+}

@@ -15,10 +15,11 @@
 PLARE_BEGIN_NAMESPACE
 namespace mujoco {
 
-/// Behaviour-data defaults of drawer-open for `plare generate`: expert with Gaussian action noise
-/// `drawer_open_default_noise` plus epsilon-random actions, measured to give 40-60% episode
-/// success at 250 steps with randomisation on (see tests/mujoco and the note).
-inline constexpr double drawer_open_default_noise = 1.3;
+/// Behaviour-data defaults of drawer-open for `plare generate`: the expert with Gaussian action
+/// noise of std 1.4 (then clipped to [-1, 1]), no epsilon-random actions. Measured with
+/// `plare generate --task drawer-open --episodes 300` (250 steps, randomisation on): episode
+/// success 51.7% (seed 1) and 47.7% (seed 2); noise 1.3 gives 57.0% and 55.7%, 0.3 gives 100%.
+inline constexpr double drawer_open_default_noise = 1.4;
 inline constexpr double drawer_open_default_epsilon = 0.0;
 
 /// Adds "drawer-open" (scripted policy "expert") to `registry`.
