@@ -14,6 +14,7 @@
 
 #include <mujoco/mujoco.h>
 
+#include <cstdio>
 #include <cstring>
 #include <memory>
 #include <string>
@@ -45,6 +46,14 @@ using model_ptr = std::unique_ptr<mjModel, detail::model_deleter>;
 /// Owns an mjData (one per thread and per environment).
 using data_ptr = std::unique_ptr<mjData, detail::data_deleter>;
 
+/// MuJoCo's default warning handler prints to stdout (and appends to MUJOCO_LOG.TXT), which
+/// would corrupt a program's one-line JSON output; plare sends warnings to stderr instead,
+/// unless the application installed its own handler.
+inline void warning_to_stderr(const char* msg) { std::fprintf(stderr, "MuJoCo warning: %s\n", msg); }
+inline void install_warning_handler() {
+  if (!mju_user_warning) mju_user_warning = warning_to_stderr;
+}
+
 /// Throws unless the MuJoCo library loaded at run time is the one the headers describe: a
 /// mismatched libmujoco.so gives silently wrong struct layouts otherwise.
 inline void check_version() {
@@ -58,6 +67,7 @@ inline void check_version() {
 /// file name inside the VFS). A broken model throws `plare::error` carrying MuJoCo's own message.
 inline model_ptr load_model_from_string(std::string_view xml, const std::string& name = "model.xml") {
   check_version();
+  install_warning_handler();
   std::unique_ptr<mjVFS, detail::vfs_deleter> vfs(new mjVFS);
   mj_defaultVFS(vfs.get());
   if (mj_makeEmptyFileVFS(vfs.get(), name.c_str(), static_cast<int>(xml.size())) != 0)
