@@ -1,4 +1,6 @@
 if(NOT TARGET plare::image)
   return()
 endif()
-plare_add_test(test_image SOURCES png_test.cpp LINKS plare::image LABELS fast)
+file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/header_png.cpp.in "#include <plare/image/png.hpp>\n")
+configure_file(${CMAKE_CURRENT_BINARY_DIR}/header_png.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/header_png.cpp COPYONLY)
+plare_add_test(test_image SOURCES png_test.cpp ${CMAKE_CURRENT_BINARY_DIR}/header_png.cpp LINKS plare::image LABELS fast)

@@ -6,8 +6,18 @@ set(_links plare::mujoco)
 if(TARGET plare::image)
   list(APPEND _links plare::image)
 endif()
+# each public header compiles on its own (one generated translation unit per header)
+file(GLOB _headers CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/include/plare/mujoco/*.hpp)
+set(_header_tus)
+foreach(h IN LISTS _headers)
+  get_filename_component(stem ${h} NAME_WE)
+  set(tu ${CMAKE_CURRENT_BINARY_DIR}/header_${stem}.cpp)
+  file(WRITE ${tu}.in "#include <plare/mujoco/${stem}.hpp>\n")
+  configure_file(${tu}.in ${tu} COPYONLY)
+  list(APPEND _header_tus ${tu})
+endforeach()
 plare_add_test(test_mujoco
-  SOURCES model_test.cpp drawer_open_test.cpp dynamics_test.cpp render_test.cpp
+  SOURCES model_test.cpp drawer_open_test.cpp dynamics_test.cpp render_test.cpp ${_header_tus}
   LINKS ${_links}
   LABELS mujoco
   TIMEOUT 120)
