@@ -122,6 +122,7 @@ class sawyer_env {
     apply_gravity_compensation();
     hand_reset(hand_init);
     settled_ = save_physics();
+    mj_kinematics(m, data_.get());  // positions of the settled state itself
     init_tcp_ = tcp();
     refresh_observation(true);
   }
