@@ -226,6 +226,7 @@ TEST_CASE("drawer-open: the task registry builds it behind any_environment") {
   const auto& t = r.find("drawer-open");
   CHECK(t.description == "open the drawer");
   CHECK(t.policies.count("expert") == 1);
+  CHECK(t.policies.count("reach") == 1);
   plare::task_options o;
   o.episode_length = 100;
   auto env = t.make_environment(o);
@@ -279,4 +280,22 @@ TEST_CASE("drawer-open: behaviour data at the task's default noise succeed about
   MESSAGE("episode success at noise " << t.default_noise << ": " << ok << "/" << episodes);
   CHECK(ok >= episodes / 4);
   CHECK(ok <= 3 * episodes / 4);
+}
+
+TEST_CASE("drawer-open: the reach policy gets to the handle and leaves the drawer closed") {
+  drawer_open_env env;
+  plare::rng g(31);
+  Eigen::Vector4d a;
+  for (int e = 0; e < 3; ++e) {
+    env.reset(g);
+    bool success = false;
+    for (int t = 0; t < 250; ++t) {
+      plare::mujoco::drawer_open_reach(env.observation(), a);
+      success = env.step(a).success || success;
+    }
+    const auto& o = env.observation();
+    CHECK_FALSE(success);
+    CHECK(std::abs(env.task().opening(env.data())) < 0.01);
+    CHECK(std::hypot(o[0] - o[4], o[1] - o[5]) < 0.03);  // it did reach the handle
+  }
 }

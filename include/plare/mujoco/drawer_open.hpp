@@ -8,6 +8,7 @@
 #error "plare/mujoco/drawer_open.hpp needs the plare::mujoco CMake target (it defines PLARE_HAS_MUJOCO)"
 #endif
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <string>
@@ -120,6 +121,19 @@ inline void drawer_open_expert(const_vector_ref<double> obs, vector_ref<double> 
   action[1] = std::clamp(p * (ty - hy), -1.0, 1.0);
   action[2] = std::clamp(p * (tz - hz), -1.0, 1.0);
   action[3] = -1.0;
+}
+
+/// A plausible but wrong behaviour for preference data: the expert's approach, then it hovers
+/// at the handle instead of pulling (the drawer stays closed).
+inline void drawer_open_reach(const_vector_ref<double> obs, vector_ref<double> action) {
+  drawer_open_expert(obs, action);
+  const double hx = obs[0], hy = obs[1], hz = obs[2];
+  const double dx = obs[4], dy = obs[5], dz = obs[6] - 0.02;
+  if (std::hypot(hx - dx, hy - dy) <= 0.06 && std::abs(hz - dz) <= 0.04) {
+    action[0] = std::clamp(4.0 * (dx - hx), -1.0, 1.0);
+    action[1] = std::clamp(4.0 * (dy - hy), -1.0, 1.0);
+    action[2] = std::clamp(4.0 * (dz - hz), -1.0, 1.0);
+  }
 }
 
 }  // namespace mujoco

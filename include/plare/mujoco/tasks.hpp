@@ -22,7 +22,8 @@ namespace mujoco {
 inline constexpr double drawer_open_default_noise = 1.4;
 inline constexpr double drawer_open_default_epsilon = 0.0;
 
-/// Adds "drawer-open" (scripted policy "expert") to `registry`.
+/// Adds "drawer-open" (scripted policies "expert" and "reach": approach, then hover at the
+/// handle) to `registry`. The default behaviour mix is the expert alone.
 inline void register_tasks(task_registry& registry) {
   task_info t;
   t.name = drawer_open_task::name;
@@ -34,6 +35,9 @@ inline void register_tasks(task_registry& registry) {
   };
   t.policies["expert"] = [](const any_environment&) {
     return scripted_policy{[](const_vector_ref<double> obs, vector_ref<double> a) { drawer_open_expert(obs, a); }};
+  };
+  t.policies["reach"] = [](const any_environment&) {
+    return scripted_policy{[](const_vector_ref<double> obs, vector_ref<double> a) { drawer_open_reach(obs, a); }};
   };
   t.default_noise = drawer_open_default_noise;
   t.default_epsilon = drawer_open_default_epsilon;
