@@ -299,3 +299,28 @@ TEST_CASE("drawer-open: the reach policy gets to the handle and leaves the drawe
     CHECK(std::hypot(o[0] - o[4], o[1] - o[5]) < 0.03);  // it did reach the handle
   }
 }
+
+namespace {
+/// drawer-open with the optional task hooks, counting their calls.
+struct hooked_task : plare::mujoco::drawer_open_task {
+  int resets = 0, steps = 0;
+  double last_time = -1;
+  void after_reset(mjModel*, mjData*) { ++resets; }
+  void after_step(mjModel*, mjData* d) {
+    ++steps;
+    last_time = d->time;
+  }
+};
+}  // namespace
+
+TEST_CASE("sawyer base: the optional after_reset / after_step task hooks are called") {
+  plare::mujoco::sawyer_env<hooked_task> env;
+  static_assert(plare::StatefulEnvironment<plare::mujoco::sawyer_env<hooked_task>>);
+  plare::rng g(1);
+  env.reset(g);
+  CHECK(env.task().resets == 1);
+  CHECK(env.task().steps == 0);
+  for (int t = 0; t < 3; ++t) env.step(Eigen::Vector4d(0, 0, 0, 0));
+  CHECK(env.task().steps == 3);
+  CHECK(env.task().last_time == env.data()->time);
+}

@@ -95,15 +95,6 @@ inline constexpr std::string_view sawyer_world = R"(
     <light name="plr_key" pos="0.6 -0.4 2.2" dir="-0.3 0.4 -1" directional="true" diffuse="0.55 0.55 0.55" castshadow="false"/>
     <geom name="plr_floor" type="plane" pos="0 0 -0.913" size="3 3 0.1" material="plr_floor_mat" contype="0" conaffinity="1"/>
 
-    <!-- table: top at z = 0, x in [-0.7, 0.7], y in [0.2, 1.0], 12 cm retaining walls -->
-    <body name="plr_table" pos="0 0.6 0">
-      <geom name="plr_table_top" class="plr_table" type="box" pos="0 0 -0.46" size="0.7 0.4 0.46"/>
-      <geom name="plr_wall_near" class="plr_table" type="box" pos="0 -0.39 0.06" size="0.7 0.01 0.06" rgba="0.45 0.33 0.23 1"/>
-      <geom name="plr_wall_far" class="plr_table" type="box" pos="0 0.39 0.06" size="0.7 0.01 0.06" rgba="0.45 0.33 0.23 1"/>
-      <geom name="plr_wall_left" class="plr_table" type="box" pos="-0.69 0 0.06" size="0.01 0.38 0.06" rgba="0.45 0.33 0.23 1"/>
-      <geom name="plr_wall_right" class="plr_table" type="box" pos="0.69 0 0.06" size="0.01 0.38 0.06" rgba="0.45 0.33 0.23 1"/>
-    </body>
-
     <!-- the arm: shoulder S = (0, 0.08, 0.32), elbow E = (0, 0.294, 0.716), wrist W = (0, 0.6, 0.32) at qpos 0 -->
     <body name="plr_pedestal" pos="0 0 0">
       <geom class="plr_arm_dark" type="cylinder" pos="0 0 -0.46" size="0.12 0.45"/>
@@ -184,10 +175,26 @@ inline constexpr std::string_view sawyer_tail = R"(
 
 }  // namespace detail
 
-/// The MJCF of a Sawyer task: the shared robot, table and camera plus the task's own worldbody
-/// elements (`objects`, placed in the world) and top-level sections (`extra`, e.g. sensors).
+/// The plain table of drawer-open, door-open and plate-slide (tasks.md 1.8, basic_scene): top at
+/// z = 0, x in [-0.7, 0.7], y in [0.2, 1.0], 12 cm retaining walls. Table geoms collide with
+/// objects and the gripper but not with each other (contype 0, conaffinity 1).
+inline constexpr std::string_view plain_table_xml = R"(
+    <!-- table: top at z = 0, x in [-0.7, 0.7], y in [0.2, 1.0], 12 cm retaining walls -->
+    <body name="plr_table" pos="0 0.6 0">
+      <geom name="plr_table_top" class="plr_table" type="box" pos="0 0 -0.46" size="0.7 0.4 0.46"/>
+      <geom name="plr_wall_near" class="plr_table" type="box" pos="0 -0.39 0.06" size="0.7 0.01 0.06" rgba="0.45 0.33 0.23 1"/>
+      <geom name="plr_wall_far" class="plr_table" type="box" pos="0 0.39 0.06" size="0.7 0.01 0.06" rgba="0.45 0.33 0.23 1"/>
+      <geom name="plr_wall_left" class="plr_table" type="box" pos="-0.69 0 0.06" size="0.01 0.38 0.06" rgba="0.45 0.33 0.23 1"/>
+      <geom name="plr_wall_right" class="plr_table" type="box" pos="0.69 0 0.06" size="0.01 0.38 0.06" rgba="0.45 0.33 0.23 1"/>
+    </body>
+
+)";
+
+/// The MJCF of a Sawyer task: the shared robot and camera, a table (`table`: worldbody elements;
+/// sweep-into brings its table with a hole), the task's own worldbody elements (`objects`) and
+/// top-level sections (`extra`, e.g. sensors).
 inline std::string sawyer_model_xml(std::string_view model_name, std::string_view objects,
-                                    std::string_view extra = {}) {
+                                    std::string_view extra = {}, std::string_view table = plain_table_xml) {
   std::string x;
   x.reserve(16384);
   x += "<mujoco model=\"";
@@ -196,6 +203,7 @@ inline std::string sawyer_model_xml(std::string_view model_name, std::string_vie
   x += detail::sawyer_head;
   x += "  <worldbody>";
   x += detail::sawyer_world;
+  x += table;
   x += corner_camera_xml;
   x += objects;
   x += "  </worldbody>";

@@ -22,6 +22,9 @@
 ///   void object(const mjModel*, const mjData*, double* pos, double* quat) const;
 ///   std::array<double, 3> goal() const;
 ///   task_evaluation evaluate(const sawyer_frame&) const;
+/// and optionally (detected with requires-expressions):
+///   void after_reset(mjModel*, mjData*);   // after the hand reset (e.g. settle an object)
+///   void after_step(mjModel*, mjData*);    // after the substeps (e.g. rewrite a goal site)
 #pragma once
 
 #if !defined(PLARE_HAS_MUJOCO)
@@ -71,6 +74,8 @@ struct sawyer_frame {
   std::array<double, 3> goal;
   double gripper = 0;              ///< obs 3
   std::array<double, 4> action{};
+  const mjModel* model = nullptr;  ///< for task rewards that need more (contacts, joint angles)
+  const mjData* data = nullptr;
 };
 
 struct task_evaluation {
@@ -147,6 +152,7 @@ class sawyer_env {
                                hand_high[i]);
       hand_reset(target);
     }
+    if constexpr (requires { task_.after_reset(model_.get(), data_.get()); }) task_.after_reset(model_.get(), data_.get());
     mj_kinematics(model_.get(), data_.get());
     t_ = 0;
     refresh_observation(true);
@@ -176,6 +182,7 @@ class sawyer_env {
       apply_gravity_compensation();
       return {0.0, false, done};
     }
+    if constexpr (requires { task_.after_step(model_.get(), d); }) task_.after_step(model_.get(), d);
     mj_kinematics(m, d);  // positions of the new state, so observations match a restored state
     refresh_observation(false);
     const task_evaluation ev = task_.evaluate(frame(act));
@@ -362,6 +369,8 @@ class sawyer_env {
     f.goal = task_.goal();
     f.gripper = full_[3];
     f.action = action;
+    f.model = model_.get();
+    f.data = data_.get();
     return f;
   }
   /// Writes the current 18-dim frame; `reset_prev` copies it into the previous-frame block too.
