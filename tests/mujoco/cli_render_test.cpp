@@ -7,6 +7,8 @@
 #include <filesystem>
 #include <plare/image/png.hpp>
 #include <plare/io/dataset_io.hpp>
+#include <plare/mujoco/tasks.hpp>
+#include <span>
 #include <string>
 
 namespace fs = std::filesystem;
@@ -32,6 +34,26 @@ TEST_CASE("plare render: a dataset step re-rendered from its stored state") {
   CHECK(ds.step_count() == 500);
   CHECK(ds.extras().count("observations_full") == 1);
   CHECK(ds.success_rate() == 1.0);  // the noiseless expert
+  {
+    // the stored states reproduce the stored observations and rewards exactly (float64 data)
+    plare::task_registry r;
+    plare::mujoco::register_tasks(r);
+    auto env = r.find("drawer-open").make_environment({});
+    REQUIRE(env.state_dim() == ds.state_dim());
+    const auto span = ds.episode(1);
+    bool same = true;
+    for (plare::index t = 0; t < span.length; t += 7) {
+      const auto col = ds.states().col(span.begin + t);
+      env.restore_state(std::span<const double>(col.data(), static_cast<std::size_t>(col.size())));
+      same = same && env.observation() == ds.observations().col(span.begin + t);
+      if (t + 1 < span.length) {
+        const auto res = env.step(ds.actions().col(span.begin + t));
+        same = same && res.reward == ds.rewards()(0, span.begin + t);
+        same = same && env.observation() == ds.observations().col(span.begin + t + 1);
+      }
+    }
+    CHECK(same);
+  }
   const auto first = dir / "first.png", last = dir / "last.png";
   if (run("render --dataset " + ds_dir.string() + " --episode 1 --step 0 --out " + first.string()) != 0) {
     MESSAGE("plare render failed (no GL context here?): skipped");
