@@ -191,14 +191,15 @@ void load_checkpoint(const std::filesystem::path& dir, trainer<S>& t) {
                                                std::to_string(t.pair_count()) + " pairs (other labels or filter?)");
   detail::read_parameters(dir, t.policy());
   const auto adam_step = io::get_field<std::int64_t>(j, file, "adam_step");
-  const std::int64_t moments = adam_step > 0 ? t.policy().parameter_count() : -1;
-  auto m = io::read_npy<S>(dir / "adam_m.npy", "adam_m", {moments});
-  auto v = io::read_npy<S>(dir / "adam_v.npy", "adam_v", {moments});
-  if (adam_step > 0 && (static_cast<index>(m.data.size()) != t.policy().parameter_count()))
-    throw format_error((dir / "adam_m.npy").string(), "adam_m", "size does not match the parameters");
-  if (m.data.size() != v.data.size())
-    throw format_error((dir / "adam_v.npy").string(), "adam_v", "size differs from adam_m.npy");
-  t.optimizer().restore(adam_step, std::move(m.data), std::move(v.data));
+  if (adam_step > 0) {
+    const std::int64_t n = t.policy().parameter_count();
+    auto m = io::read_npy<S>(dir / "adam_m.npy", "adam_m", {n});
+    auto v = io::read_npy<S>(dir / "adam_v.npy", "adam_v", {n});
+    t.optimizer().restore(adam_step, std::move(m.data), std::move(v.data));
+  } else {
+    // right after a reset the moments are empty ((0,) arrays): nothing to read
+    t.optimizer().restore(0, {}, {});
+  }
   t.optimizer().set_learning_rate(io::get_field<double>(j, file, "adam_lr"));
   trainer_state st;
   st.step = io::get_field<index>(j, file, "step");
