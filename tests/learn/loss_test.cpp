@@ -208,3 +208,19 @@ TEST_CASE("squared-error log-likelihood and its backward pass") {
   plare::clip_actions<double>(clipped);
   CHECK(clipped(1, 2) == doctest::Approx(1.0 - 1e-5).epsilon(1e-15));
 }
+
+TEST_CASE("cpl_score_loss: no overflow or NaN at |segment score| = 1e4; float agrees with double") {
+  const plare::cpl_score_loss loss({.alpha = 1.0, .contrastive_bias = 0.5, .discount = 1.0});
+  md logp(1, 3);
+  logp << -1e4, 0.0, -5e3;
+  const std::vector<double> scores{1.0, 0.0, 0.5};  // the worst segment ranked best
+  md d(1, 3);
+  const double v = loss.value_and_gradient(logp, scores, d);
+  CHECK(std::isfinite(v));
+  CHECK(v > 1e3);
+  CHECK(d.allFinite());
+  plare::matrix<float> lf = logp.cast<float>(), df(1, 3);
+  const float vf = loss.value_and_gradient(lf, scores, df);
+  CHECK(static_cast<double>(vf) == doctest::Approx(v).epsilon(1e-6));
+  CHECK(df.allFinite());
+}

@@ -147,3 +147,19 @@ TEST_CASE("mlp_policy: the gradient has to have the parameters' size") {
   std::vector<double> grad(3);
   CHECK_THROWS_AS(p.backward(plare::matrix<double>::Ones(2, 4), grad), plare::config_error);
 }
+
+TEST_CASE("mlp_policy: float and double agree given the same parameters") {
+  plare::rng g1(13), g2(13);
+  plare::mlp_policy<double> pd(small_config(0.0), g1);
+  plare::mlp_policy<float> pf(small_config(0.0), g2);
+  plare::rng g(14);
+  const plare::matrix<double> x = random_matrix(3, 6, g);
+  plare::matrix<double> yd(2, 6);
+  plare::matrix<float> yf(2, 6);
+  pd.act(x, yd);
+  pf.act(x.cast<float>(), yf);
+  CHECK((yd - yf.cast<double>()).cwiseAbs().maxCoeff() < 1e-5);
+  // the same normals, cast: initial weights differ only by float rounding
+  for (std::size_t i = 0; i < pd.parameters().size(); ++i)
+    CHECK(static_cast<float>(pd.parameters()[i]) == pf.parameters()[i]);
+}
