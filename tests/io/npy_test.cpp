@@ -91,3 +91,15 @@ TEST_CASE("numpy reads our arrays and we read numpy's") {
   auto tf = plare::io::read_npy<double>(d.path / "theirs_f.npy", "tf", {5});
   CHECK(tf.data[2] == doctest::Approx(0.5));
 }
+
+TEST_CASE("empty arrays round-trip") {
+  plare_test::temp_dir d("npyempty");
+  std::vector<double> none;
+  plare::io::write_npy(d.path / "e.npy", std::span<const double>(none), {0});
+  auto back = plare::io::read_npy<double>(d.path / "e.npy", "e", {0});
+  CHECK(back.data.empty());
+  CHECK(back.shape == std::vector<std::int64_t>{0});
+  std::vector<float> none2;
+  plare::io::write_npy(d.path / "e2.npy", std::span<const float>(none2), {0, 35});
+  CHECK(plare::io::read_npy<double>(d.path / "e2.npy", "e2", {0, 35}).data.empty());
+}

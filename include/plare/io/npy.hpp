@@ -194,6 +194,7 @@ namespace detail {
 template <class T, class U>
 void convert_into(std::vector<T>& out, const char* bytes, std::size_t n) {
   out.resize(n);
+  if (n == 0) return;  // an empty array: no bytes to copy (and memcpy from null is undefined)
   if constexpr (std::is_same_v<T, U>) {
     std::memcpy(out.data(), bytes, n * sizeof(T));
   } else {
@@ -238,8 +239,10 @@ npy_array<T> read_npy(const std::filesystem::path& file, const std::string& fiel
                                         " data bytes for shape " + detail::shape_string(h.shape) + ", the file has " +
                                         std::to_string(size > h.data_offset ? size - h.data_offset : 0));
   std::vector<char> raw(bytes);
-  in.seekg(static_cast<std::streamoff>(h.data_offset));
-  in.read(raw.data(), static_cast<std::streamsize>(bytes));
+  if (bytes > 0) {
+    in.seekg(static_cast<std::streamoff>(h.data_offset));
+    in.read(raw.data(), static_cast<std::streamsize>(bytes));
+  }
   npy_array<T> out;
   out.shape = h.shape;
   switch (h.type) {
