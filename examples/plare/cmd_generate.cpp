@@ -39,23 +39,16 @@ plare_cli::summary run(const generate_options& o) {
   const nlohmann::json gen = {{"task", o.task},       {"episodes", o.episodes}, {"seed", o.seed},
                               {"noise", b.noise},      {"epsilon", b.epsilon},   {"mix", mix},
                               {"episode_length", env.max_episode_steps()},      {"plare_version", PLARE_VERSION_STRING}};
-  double success = 0;
-  plare::index steps = 0;
-  if (o.dtype == "float32") {
-    auto ds = plare::generate_dataset<float>(task, env, b, g, on_episode);
+  // one body for both storage types: generate, stamp the settings, save
+  auto generate_and_save = [&]<class Scalar>() {
+    auto ds = plare::generate_dataset<Scalar>(task, env, b, g, on_episode);
     ds.generator_json = gen.dump();
     bar.finish();
     plare::io::save_dataset(o.out, ds);
-    success = ds.success_rate();
-    steps = ds.step_count();
-  } else {
-    auto ds = plare::generate_dataset<double>(task, env, b, g, on_episode);
-    ds.generator_json = gen.dump();
-    bar.finish();
-    plare::io::save_dataset(o.out, ds);
-    success = ds.success_rate();
-    steps = ds.step_count();
-  }
+    return std::pair{ds.success_rate(), ds.step_count()};
+  };
+  const auto [success, steps] =
+      o.dtype == "float32" ? generate_and_save.operator()<float>() : generate_and_save.operator()<double>();
   plare_cli::say("wrote " + o.out + ": " + std::to_string(o.episodes) + " episodes, " + std::to_string(steps) +
                  " steps, episode success " + std::to_string(100.0 * success).substr(0, 5) + "%");
   return {{"command", "generate"}, {"task", o.task}, {"out", o.out}, {"episodes", o.episodes},

@@ -42,20 +42,11 @@ plare_cli::summary run(const std::string& path) {
                  std::to_string(ds.observation_dim()) + ", action " + std::to_string(ds.action_dim()) + ", state " +
                  std::to_string(ds.state_dim()) + ", success " + std::to_string(100.0 * ds.success_rate()).substr(0, 5) +
                  "%, " + std::to_string(bytes) + " bytes");
-  nlohmann::json extras = nlohmann::json::array();
-  for (const auto& [k, v] : ds.extras()) extras.push_back(k);
-  return {{"command", "info"},
-          {"format", "plare.trajectories"},
-          {"task", ds.task},
-          {"episodes", ds.episode_count()},
-          {"steps", ds.step_count()},
-          {"observation_dim", ds.observation_dim()},
-          {"action_dim", ds.action_dim()},
-          {"state_dim", ds.state_dim()},
-          {"has_rewards", ds.has_rewards()},
-          {"success_rate", ds.success_rate()},
-          {"extras", extras},
-          {"bytes", bytes}};
+  auto summary = plare::io::describe_dataset(ds);
+  summary["command"] = "info";
+  summary["format"] = "plare.trajectories";
+  summary["bytes"] = bytes;
+  return summary;
 }
 
 plare_cli::registrar reg{{"info", "describe a trajectory or preference dataset", [](CLI::App& app) {

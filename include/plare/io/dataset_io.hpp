@@ -36,6 +36,22 @@ namespace io {
 inline constexpr int trajectories_format_version = 1;
 inline constexpr int preferences_format_version = 1;
 
+/// Sizes, dimensions, task and success rate of `ds`: what its manifest and `plare info` report.
+template <Real Scalar>
+json describe_dataset(const trajectory_dataset<Scalar>& ds) {
+  json extras = json::array();
+  for (const auto& [name, m] : ds.extras()) extras.push_back(name);
+  return {{"task", ds.task},
+          {"episodes", ds.episode_count()},
+          {"steps", ds.step_count()},
+          {"observation_dim", ds.observation_dim()},
+          {"action_dim", ds.action_dim()},
+          {"state_dim", ds.state_dim()},
+          {"has_rewards", ds.has_rewards()},
+          {"success_rate", ds.success_rate()},
+          {"extra_arrays", extras}};
+}
+
 /// Writes `ds` into directory `dir` (created if needed). Arrays first, manifest last: a
 /// directory with a manifest is complete.
 template <Real Scalar>
@@ -72,19 +88,13 @@ void save_dataset(const std::filesystem::path& dir, const trajectory_dataset<Sca
   } catch (const json::parse_error&) {
     generator = ds.generator_json;
   }
-  write_manifest(dir, {{"format", "plare.trajectories"},
-                       {"format_version", trajectories_format_version},
-                       {"task", ds.task},
-                       {"scalar", std::is_same_v<Scalar, float> ? "float32" : "float64"},
-                       {"episodes", ds.episode_count()},
-                       {"steps", ds.step_count()},
-                       {"observation_dim", ds.observation_dim()},
-                       {"action_dim", ds.action_dim()},
-                       {"state_dim", ds.state_dim()},
-                       {"has_rewards", ds.has_rewards()},
-                       {"success_rate", ds.success_rate()},
-                       {"extras", extras},
-                       {"generator", generator}});
+  json m = describe_dataset(ds);
+  m["format"] = "plare.trajectories";
+  m["format_version"] = trajectories_format_version;
+  m["scalar"] = std::is_same_v<Scalar, float> ? "float32" : "float64";
+  m["extras"] = extras;
+  m["generator"] = generator;
+  write_manifest(dir, m);
 }
 
 /// Reads the dataset in `dir`, converting its arrays to Scalar. Every inconsistency (a missing
