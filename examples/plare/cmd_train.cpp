@@ -5,6 +5,8 @@
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
+#include <memory>
 #include <plare/eval/evaluate.hpp>
 #include <plare/filter/label_filters.hpp>
 #include <plare/io/dataset_io.hpp>
@@ -26,6 +28,7 @@ struct train_options {
   double dropout = 0.25, alpha = 0.1, bias = 0.5, discount = 1.0, bc_coeff = 0.0, lr = 1e-4, weight_decay = 0.0;
   long long bc_steps = 2000, steps = 5000, batch = 32, warmup = 10000, checkpoint_every = 1000;
   long long eval_episodes = 25;
+  long long eval_every = 0;  ///< 0: evaluate only at the end
   std::uint64_t seed = 0;
 };
 
@@ -62,6 +65,57 @@ nlohmann::json resumable_part(const plare::train_config& c) {
   j.erase("steps");
   return j;
 }
+
+/// CPL's evaluation schedule (algorithm.md B.4): with --eval-every K, the policy is evaluated at
+/// step 0 and every K updates on E fresh seeded episodes of the dataset's task, and each point is
+/// appended to OUT/evaluations.jsonl, which `plare report` reads. A resumed run keeps the points
+/// up to its checkpoint and recomputes the rest (evaluation is deterministic, so they are equal).
+class evaluation_log {
+ public:
+  evaluation_log(const train_options& o, const std::string& task, fs::path file, plare::index resumed_from)
+      : every_(o.eval_every), episodes_(o.eval_episodes), seed_(o.seed ^ 0xE7A1u), file_(std::move(file)) {
+    if (every_ <= 0) return;
+    if (!plare_cli::tasks().contains(task))
+      throw plare::config_error("--eval-every", "the dataset's task '" + task + "' is not one this program can run");
+    if (episodes_ <= 0) throw plare::config_error("--eval-episodes", "must be positive with --eval-every");
+    env_ = std::make_unique<plare::any_environment>(plare_cli::tasks().find(task).make_environment({}));
+    fs::create_directories(file_.parent_path());
+    std::vector<std::string> kept;
+    if (resumed_from > 0 && fs::exists(file_)) {
+      std::ifstream in(file_);
+      for (std::string line; std::getline(in, line);)
+        if (!line.empty() && nlohmann::json::parse(line).at("step").get<plare::index>() <= resumed_from) kept.push_back(line);
+    }
+    std::ofstream out(file_, std::ios::trunc);
+    for (const auto& l : kept) out << l << '\n';
+    if (!out) throw plare::format_error(file_.string(), "", "cannot write");
+  }
+
+  template <class Trainer>
+  void on_begin(Trainer& t) {
+    if (every_ > 0 && t.step() == 0) record(t, 0);
+  }
+  template <class Trainer>
+  void on_step(Trainer& t, const plare::step_stats& st) {
+    if (every_ > 0 && (st.step + 1) % every_ == 0) record(t, st.step + 1);
+  }
+
+ private:
+  template <class Trainer>
+  void record(Trainer& t, plare::index step) {
+    const auto r = plare::evaluate_policy(t.policy(), *env_, episodes_, seed_);
+    std::ofstream out(file_, std::ios::app);
+    out << nlohmann::json{{"step", step}, {"episodes", episodes_}, {"success_rate", r.success_rate},
+                          {"mean_return", r.mean_return}}.dump()
+        << '\n';
+    if (!out) throw plare::format_error(file_.string(), "", "cannot append an evaluation");
+  }
+
+  plare::index every_, episodes_;
+  std::uint64_t seed_;
+  fs::path file_;
+  std::unique_ptr<plare::any_environment> env_;
+};
 
 plare_cli::summary run(const train_options& o) {
   plare::train_config c;
@@ -135,8 +189,9 @@ plare_cli::summary run(const train_options& o) {
     }
   } cb{&bar, &last, &loss_avg, &acc_avg};
   plare::checkpoint_every<float> saver(o.checkpoint_every, ckpt, extra);
+  evaluation_log evals(o, ds.task, fs::path(o.out) / "evaluations.jsonl", resumed_from);
   const auto start = std::chrono::steady_clock::now();
-  const plare::index ran = t.run(cb, saver);
+  const plare::index ran = t.run(cb, saver, evals);
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   bar.finish();
   if (ran == 0 && !fs::exists(ckpt / "manifest.json")) plare::save_checkpoint(ckpt, t, extra);
@@ -199,6 +254,9 @@ plare_cli::registrar reg{
        app.add_option("--weight-decay", o->weight_decay, "Adam L2 weight decay")->capture_default_str();
        app.add_option("--warmup", o->warmup, "linear learning-rate warm-up steps after the BC phase")->capture_default_str();
        app.add_option("--checkpoint-every", o->checkpoint_every, "steps between checkpoints")->capture_default_str();
+       app.add_option("--eval-every", o->eval_every,
+                      "evaluate at step 0 and every K updates into OUT/evaluations.jsonl (plare report reads it)")
+           ->check(CLI::NonNegativeNumber);
        app.add_option("--eval-episodes", o->eval_episodes,
                       "evaluate on the dataset's task after training (0: skip)")->capture_default_str();
        app.add_option("--seed", o->seed, "random seed")->capture_default_str();
