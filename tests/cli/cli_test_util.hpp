@@ -1,0 +1,64 @@
+// SPDX-License-Identifier: MIT
+// Running the plare program from tests: real processes, real files.
+#pragma once
+
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <random>
+#include <string>
+
+namespace plare_cli_test {
+namespace fs = std::filesystem;
+
+
+struct run_result {
+  int code = -1;
+  std::string out;  // stdout
+  std::string err;  // stderr
+};
+
+inline run_result run(const std::string& args) {
+  const fs::path dir = fs::path(PLARE_TEST_BINARY_DIR);
+  // per-process capture files: test executables of this folder run in parallel under ctest -j
+  const std::string tag = std::to_string(::getpid());
+  const auto o = dir / ("cli_out_" + tag + ".txt"), e = dir / ("cli_err_" + tag + ".txt");
+  const std::string cmd = std::string(PLARE_CLI_PATH) + " " + args + " > " + o.string() + " 2> " + e.string();
+  const int status = std::system(cmd.c_str());
+  run_result r;
+  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  auto slurp = [](const fs::path& p) {
+    std::ifstream in(p);
+    return std::string((std::istreambuf_iterator<char>(in)), {});
+  };
+  r.out = slurp(o);
+  r.err = slurp(e);
+  fs::remove(o);
+  fs::remove(e);
+  return r;
+}
+
+inline std::string slurp_binary(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  return std::string((std::istreambuf_iterator<char>(in)), {});
+}
+
+inline nlohmann::json last_json_line(const std::string& out) {
+  auto end = out.find_last_not_of('\n');
+  auto start = out.rfind('\n', end);
+  return nlohmann::json::parse(out.substr(start == std::string::npos ? 0 : start + 1, end - (start == std::string::npos ? 0 : start + 1) + 1));
+}
+
+struct temp_dir {
+  fs::path path;
+  temp_dir() {
+    path = fs::path(PLARE_TEST_BINARY_DIR) / ("cli_" + std::to_string(std::random_device{}()));
+    fs::create_directories(path);
+  }
+  ~temp_dir() { fs::remove_all(path); }
+};
+}  // namespace plare_cli_test
