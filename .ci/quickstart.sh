@@ -6,13 +6,9 @@
 # both policies' success rates. A small network (64, 64) keeps it to about a minute on 2 cores.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-bash .ci/install-deps.sh
+source .ci/lib.sh
 build=${PLARE_BUILD_DIR:-build/release}
-mkdir -p "$build"
-launcher=()
-command -v ccache >/dev/null && launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache)
-cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=Release "${launcher[@]}" > "$build/configure.log" 2>&1 \
-  || { cat "$build/configure.log"; exit 1; }
+plare_configure "$build" -DCMAKE_BUILD_TYPE=Release
 cmake --build "$build" -j"$(nproc)" --target plare_cli
 plare="$build/bin/plare"
 out=${PLARE_QUICKSTART_DIR:-out/quickstart}

@@ -5,14 +5,10 @@
 # (reached through xtensor's npy header), which is not our code.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-bash .ci/install-deps.sh
+source .ci/lib.sh
 build=${PLARE_SANITIZE_BUILD_DIR:-build/sanitize}
-mkdir -p "$build"
-launcher=()
-command -v ccache >/dev/null && launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache)
-cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g" \
-  -DPLARE_SANITIZE=ON -DPLARE_WERROR=OFF -DPLARE_BUILD_BENCHMARKS=OFF -DPLARE_BUILD_EXAMPLES=ON "${launcher[@]}" > "$build/configure.log" 2>&1 \
-  || { cat "$build/configure.log"; exit 1; }
+plare_configure "$build" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g" \
+  -DPLARE_SANITIZE=ON -DPLARE_WERROR=OFF -DPLARE_BUILD_BENCHMARKS=OFF -DPLARE_BUILD_EXAMPLES=ON
 cmake --build "$build" -j"$(nproc)" --target plare_fast_tests
 cd "$build"
 export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
