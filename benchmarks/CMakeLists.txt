@@ -13,6 +13,9 @@ foreach(src IN LISTS PLARE_BENCH_SOURCES)
   add_executable(bench_${stem} ${src})
   target_link_libraries(bench_${stem} PRIVATE plare::core benchmark::benchmark_main plare_dev_flags)
   target_compile_options(bench_${stem} PRIVATE -O3 -march=native -DNDEBUG)
+  # GCC 12's AVX-512 headers self-initialise their _mm512_undefined_* values (`__m512 __Y = __Y;`),
+  # which -Wmaybe-uninitialized reports at every inlined Eigen kernel under -march=native
+  target_compile_options(bench_${stem} PRIVATE $<$<CXX_COMPILER_ID:GNU>:-Wno-maybe-uninitialized>)
   if(TARGET OpenMP::OpenMP_CXX)
     target_link_libraries(bench_${stem} PRIVATE OpenMP::OpenMP_CXX)
   endif()
