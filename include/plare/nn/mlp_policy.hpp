@@ -8,6 +8,18 @@
 /// loop; a batch is a D x N column-major matrix and each layer is one GEMM written with
 /// `noalias()`; activations, masks and backward scratch are members that are resized only when
 /// N changes, so a training step with stable shapes allocates nothing.
+///
+/// The training passes work on tiles of `tile_columns` columns, split over threads
+/// (core/parallel.hpp): per tile, each hidden layer's GEMM is followed at once by one fused
+/// pass (bias + dropout + ReLU) over the tile while it is still in L2, and the N = 4 output
+/// layer reads its input tile from cache. Dropout masks drawn in `forward_train` are not
+/// written out: entry i of layer l keeps iff the upper 32 bits of splitmix64(key_l, i) are at
+/// least p 2^32, with one 64-bit key per layer drawn from the caller's `rng`, so each thread
+/// computes its tile's mask bits in the pass (counter-based, vectorisable, the same masks for
+/// any thread count). `masks()` writes them out on request. Backward needs no mask either:
+/// h = relu(z m) > 0 implies m = 1/(1-p), so dz = dh / (1-p) where h > 0 and 0 elsewhere.
+/// `detail`-free reference maths (plain Eigen, fixed masks) lives in tests/perf and agrees
+/// with these passes to 1e-12 in double.
 #pragma once
 
 #include <algorithm>
@@ -18,11 +30,23 @@
 
 #include "plare/concepts/policy.hpp"
 #include "plare/core/error.hpp"
+#include "plare/core/parallel.hpp"
 #include "plare/core/rng.hpp"
 #include "plare/core/types.hpp"
 #include "plare/nn/init.hpp"
 
 PLARE_BEGIN_NAMESPACE
+
+namespace detail {
+/// Upper 32 bits of splitmix64's output number i of the stream seeded with `key`: the dropout
+/// draw of mask entry i (a counter-based generator, so any tile can compute its own entries).
+constexpr std::uint64_t dropout_bits(std::uint64_t key, std::uint64_t i) noexcept {
+  std::uint64_t z = key + (i + 1) * 0x9E3779B97F4A7C15ull;
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+  return (z ^ (z >> 31)) >> 32;
+}
+}  // namespace detail
 
 /// Shape and regularisation of an `mlp_policy`.
 struct mlp_config {
@@ -79,6 +103,7 @@ class mlp_policy {
     const auto nh = config_.hidden.size();
     h_.resize(nh);
     mask_.resize(nh);
+    keys_.resize(nh);
     d_.resize(nh + 1);
   }
 
@@ -103,51 +128,79 @@ class mlp_policy {
   const_vector_map bias(index l) const noexcept { return {params_.data() + b_off(l), out_dim(l)}; }
 
   /// Evaluation mode (dropout off): the deterministic action mu(s), clamped to [-1, 1], for each
-  /// column of the D x N `obs` into the A x N `out`. Allocates its own scratch (it is const and
-  /// may be called concurrently); training never calls it.
+  /// column of the D x N `obs` into the A x N `out`. It is const and may be called concurrently;
+  /// up to `act_stack_entries` hidden activations (e.g. one column of 512-wide layers, the
+  /// 10 Hz controller's call) live on the stack, so that path allocates nothing.
   void act(const_matrix_ref<Scalar> obs, matrix_ref<Scalar> out) const {
     check_input(obs, "observations");
     if (!(out.rows() == action_dim() && out.cols() == obs.cols())) [[unlikely]]
       throw config_error("actions", "output is " + std::to_string(out.rows()) + "x" + std::to_string(out.cols()) + ", expected " +
           std::to_string(action_dim()) + "x" + std::to_string(obs.cols()));
-    matrix<Scalar> a = obs, b;
-    for (index l = 0; l + 1 < layer_count(); ++l) {
-      b.resize(out_dim(l), obs.cols());
-      b.noalias() = weight(l) * a;
-      b.colwise() += bias(l);
-      a = b.cwiseMax(Scalar(0));
+    const index widest = *std::max_element(config_.hidden.begin(), config_.hidden.end());
+    if (widest * obs.cols() <= act_stack_entries) {
+      alignas(64) Scalar a[act_stack_entries], b[act_stack_entries];
+      eval_layers(obs, out, a, b);
+    } else {
+      std::vector<Scalar> a(static_cast<std::size_t>(widest * obs.cols())), b(a.size());
+      eval_layers(obs, out, a.data(), b.data());
     }
-    const index last = layer_count() - 1;
-    out.noalias() = weight(last) * a;
-    out.colwise() += bias(last);
-    out = out.array().tanh().cwiseMax(Scalar(-1)).cwiseMin(Scalar(1)).matrix();
   }
+  /// Hidden activations `act` keeps on the stack (two buffers of this many scalars).
+  static constexpr index act_stack_entries = 2048;
+  /// Columns per tile of the training passes (a 512 x 256 float tile is 512 KiB: fits in L2).
+  static constexpr index tile_columns = 256;
 
-  /// Training-mode forward pass on the D x N `x`: draws fresh inverted-dropout masks from `g`
-  /// (in bulk, into preallocated buffers), keeps what `backward` needs and returns the A x N
-  /// means. `x` must stay alive and unchanged until `backward` (it is not copied).
+  /// Training-mode forward pass on the D x N `x`: draws one key per hidden layer from `g` for
+  /// fresh inverted-dropout masks (see the file comment), keeps what `backward` needs and
+  /// returns the A x N means. `x` must stay alive and unchanged until `backward` (it is not
+  /// copied).
   const matrix<Scalar>& forward_train(const_matrix_ref<Scalar> x, rng& g) {
     check_input(x, "observations");
     ensure_shapes(x.cols());
-    if (config_.dropout > 0)
-      for (auto& m : mask_) fill_mask(m, g);
+    if (config_.dropout > 0) {
+      for (auto& k : keys_) k = g();
+      mode_ = mask_mode::drawn;
+      masks_written_ = false;
+    }
     return forward_with_masks(x);
   }
 
-  /// The dropout masks of the last (or next) training forward pass, one hidden_l x N matrix of
-  /// 0 or 1/(1-p) per hidden layer. Tests fix them and call `forward_fixed_masks`.
-  std::vector<matrix<Scalar>>& masks() noexcept { return mask_; }
+  /// The dropout masks of the last training forward pass (written out on this call) or of the
+  /// next `forward_fixed_masks`: one hidden_l x N matrix of 0 or 1/(1-p) per hidden layer.
+  /// Tests fix them and call `forward_fixed_masks`.
+  std::vector<matrix<Scalar>>& masks() {
+    if (mode_ == mask_mode::drawn && !masks_written_) {
+      for (std::size_t l = 0; l < mask_.size(); ++l) {
+        matrix<Scalar>& m = mask_[l];
+        m.resize(h_[l].rows(), h_[l].cols());
+        const auto thr = threshold();
+        const Scalar keep = keep_scale();
+        for (index i = 0; i < m.size(); ++i)
+          m.data()[i] = detail::dropout_bits(keys_[l], static_cast<std::uint64_t>(i)) < thr ? Scalar(0) : keep;
+      }
+      masks_written_ = true;
+    }
+    return mask_;
+  }
   /// Prepares the buffers (masks included, filled with 1/(1-p)) for batches of N columns.
   void prepare(index n) {
     ensure_shapes(n);
-    if (config_.dropout > 0)
-      for (auto& m : mask_) m.setConstant(keep_scale());
+    if (config_.dropout > 0) {
+      for (std::size_t l = 0; l < mask_.size(); ++l) mask_[l].setConstant(h_[l].rows(), n, keep_scale());
+      mode_ = mask_mode::fixed;
+    }
   }
   /// Training-mode forward pass with the current `masks()` (no randomness).
   const matrix<Scalar>& forward_fixed_masks(const_matrix_ref<Scalar> x) {
     check_input(x, "observations");
     if (!(!h_.empty() && h_[0].cols() == x.cols())) [[unlikely]]
       throw config_error("masks", "call prepare(" + std::to_string(x.cols()) + ") before forward_fixed_masks");
+    if (config_.dropout > 0) {
+      for (const auto& m : mask_)
+        if (!(m.cols() == x.cols())) [[unlikely]]
+          throw config_error("masks", "call prepare(" + std::to_string(x.cols()) + ") before forward_fixed_masks");
+      mode_ = mask_mode::fixed;
+    }
     return forward_with_masks(x);
   }
 
@@ -160,28 +213,15 @@ class mlp_policy {
     if (!(static_cast<index>(grad.size()) == parameter_count())) [[unlikely]]
       throw config_error("grad", "has " + std::to_string(grad.size()) + " entries, the policy has " +
           std::to_string(parameter_count()) + " parameters");
-    const index last = layer_count() - 1;
-    matrix<Scalar>& dz_out = d_[static_cast<std::size_t>(last)];
-    dz_out.array() = d_out.array() * (Scalar(1) - y_.array().square());
-    for (index l = last; l >= 0; --l) {
-      matrix<Scalar>& dz = d_[static_cast<std::size_t>(l)];
-      if (l < last) {
-        // dz_l = dh_l * mask where the ReLU was active. h = relu(z * m) >= 0, so sign(h) is the
-        // 0/1 ReLU derivative: branch-free and vectorised (a select with a compare mispredicts)
-        const matrix<Scalar>& h = h_[static_cast<std::size_t>(l)];
-        if (config_.dropout > 0)
-          dz.array() *= h.array().sign() * mask_[static_cast<std::size_t>(l)].array();
-        else
-          dz.array() *= h.array().sign();
-      }
-      map dw(grad.data() + w_off(l), out_dim(l), in_dim(l));
-      vector_map db(grad.data() + b_off(l), out_dim(l));
+    // 1. per tile: dz of every layer, top down (each dz tile feeds the next GEMM from cache)
+    for_tiles(y_.cols(), [&](index c0, index w) { backward_tile(d_out, c0, w); });
+    // 2. weight and bias gradients: reductions over all N columns, one GEMM per layer with its
+    //    output split over threads (no partial sums, so no reduction order depends on threads)
+    for (index l = 0; l < layer_count(); ++l) {
       if (l == 0)
-        dw.noalias() = dz * input().transpose();
+        weight_gradient(l, input(), grad);
       else
-        dw.noalias() = dz * h_[static_cast<std::size_t>(l) - 1].transpose();
-      db.noalias() = dz * ones_;  // a GEMV: Eigen's rowwise().sum() over columns is strided and slow
-      if (l > 0) d_[static_cast<std::size_t>(l) - 1].noalias() = weight(l).transpose() * dz;
+        weight_gradient(l, h_[static_cast<std::size_t>(l) - 1], grad);
     }
   }
 
@@ -190,10 +230,14 @@ class mlp_policy {
 
  private:
   using input_map = Eigen::Map<const matrix<Scalar>, 0, Eigen::OuterStride<>>;
+  /// Where the dropout masks of the last forward pass come from.
+  enum class mask_mode { none, fixed, drawn };
 
   std::size_t w_off(index l) const noexcept { return static_cast<std::size_t>(w_off_[static_cast<std::size_t>(l)]); }
   std::size_t b_off(index l) const noexcept { return static_cast<std::size_t>(b_off_[static_cast<std::size_t>(l)]); }
   Scalar keep_scale() const noexcept { return static_cast<Scalar>(1.0 / (1.0 - config_.dropout)); }
+  /// An entry is dropped iff its 32-bit draw is below p 2^32.
+  std::uint64_t threshold() const noexcept { return static_cast<std::uint64_t>(config_.dropout * 4294967296.0); }
   input_map input() const noexcept { return {x_data_, x_rows_, x_cols_, Eigen::OuterStride<>(x_stride_)}; }
 
   void check_input(const const_matrix_ref<Scalar>& x, const char* what) const {
@@ -206,7 +250,6 @@ class mlp_policy {
     for (std::size_t l = 0; l < h_.size(); ++l) {
       const index r = out_dim(static_cast<index>(l));
       if (h_[l].rows() != r || h_[l].cols() != n) h_[l].resize(r, n);
-      if (config_.dropout > 0 && (mask_[l].rows() != r || mask_[l].cols() != n)) mask_[l].resize(r, n);
     }
     for (std::size_t l = 0; l < d_.size(); ++l) {
       const index r = out_dim(static_cast<index>(l));
@@ -216,20 +259,34 @@ class mlp_policy {
     if (ones_.size() != n) ones_ = vector<Scalar>::Ones(n);
   }
 
-  /// Inverted dropout: each entry is 0 with probability p, else 1/(1-p). One 64-bit draw gives
-  /// two entries (32-bit thresholds), in column-major order: deterministic given `g`.
-  void fill_mask(matrix<Scalar>& m, rng& g) const {
-    const auto threshold = static_cast<std::uint64_t>(config_.dropout * 4294967296.0);
-    const Scalar keep = keep_scale();
-    Scalar* p = m.data();
-    const index n = m.size();
-    index i = 0;
-    for (; i + 1 < n; i += 2) {
-      const std::uint64_t u = g();
-      p[i] = (u & 0xFFFFFFFFull) < threshold ? Scalar(0) : keep;
-      p[i + 1] = (u >> 32) < threshold ? Scalar(0) : keep;
+  /// Runs `f(first_column, width)` over the tiles of N columns, the tiles split over threads.
+  template <class F>
+  static void for_tiles(index n, F&& f) {
+    const index tiles = (n + tile_columns - 1) / tile_columns;
+    detail::parallel_ranges(tiles, [&](index t0, index t1) {
+      for (index t = t0; t < t1; ++t) {
+        const index c0 = t * tile_columns;
+        f(c0, std::min(tile_columns, n - c0));
+      }
+    });
+  }
+
+  /// Evaluation-mode layers on caller-provided scratch (`a`, `b`: widest hidden x N each).
+  void eval_layers(const const_matrix_ref<Scalar>& obs, matrix_ref<Scalar>& out, Scalar* a, Scalar* b) const {
+    const index n = obs.cols(), last = layer_count() - 1;
+    for (index l = 0; l < last; ++l) {
+      map z(b, out_dim(l), n);
+      if (l == 0)
+        z.noalias() = weight(0) * obs;
+      else
+        z.noalias() = weight(l) * const_map(a, in_dim(l), n);
+      z.colwise() += bias(l);
+      z = z.cwiseMax(Scalar(0));
+      std::swap(a, b);
     }
-    if (i < n) p[i] = (g() & 0xFFFFFFFFull) < threshold ? Scalar(0) : keep;
+    out.noalias() = weight(last) * const_map(a, in_dim(last), n);
+    out.colwise() += bias(last);
+    out = out.array().tanh().cwiseMax(Scalar(-1)).cwiseMin(Scalar(1)).matrix();
   }
 
   const matrix<Scalar>& forward_with_masks(const_matrix_ref<Scalar> x) {
@@ -237,30 +294,111 @@ class mlp_policy {
     x_rows_ = x.rows();
     x_cols_ = x.cols();
     x_stride_ = x.outerStride();
+    if (config_.dropout == 0) mode_ = mask_mode::none;
+    for_tiles(x.cols(), [&](index c0, index w) { forward_tile(c0, w); });
+    return y_;
+  }
+
+  void forward_tile(index c0, index w) {
     const index last = layer_count() - 1;
     for (index l = 0; l < last; ++l) {
-      matrix<Scalar>& h = h_[static_cast<std::size_t>(l)];
+      auto z = h_[static_cast<std::size_t>(l)].middleCols(c0, w);
       if (l == 0)
-        h.noalias() = weight(0) * input();
+        z.noalias() = weight(0) * input().middleCols(c0, w);
       else
-        h.noalias() = weight(l) * h_[static_cast<std::size_t>(l) - 1];
-      h.colwise() += bias(l);
-      if (config_.dropout > 0)
-        h.array() = (h.array() * mask_[static_cast<std::size_t>(l)].array()).max(Scalar(0));
-      else
-        h.array() = h.array().max(Scalar(0));
+        z.noalias() = weight(l) * h_[static_cast<std::size_t>(l) - 1].middleCols(c0, w);
+      activate(l, c0, w);
     }
-    y_.noalias() = weight(last) * h_[static_cast<std::size_t>(last) - 1];
-    y_.colwise() += bias(last);
-    y_.array() = y_.array().tanh();
-    return y_;
+    auto y = y_.middleCols(c0, w);
+    y.noalias() = weight(last) * h_[static_cast<std::size_t>(last) - 1].middleCols(c0, w);
+    y.colwise() += bias(last);
+    y.array() = y.array().tanh();
+  }
+
+  /// h = relu((z + b) * m) in place over columns [c0, c0 + w) of hidden layer l: one pass.
+  void activate(index l, index c0, index w) {
+    const auto li = static_cast<std::size_t>(l);
+    const index r = out_dim(l);
+    const Scalar* b = params_.data() + b_off(l);
+    Scalar* h = h_[li].data() + c0 * r;
+    if (mode_ == mask_mode::none) {
+      for (index c = 0; c < w; ++c, h += r)
+        for (index i = 0; i < r; ++i) h[i] = std::max(h[i] + b[i], Scalar(0));
+    } else if (mode_ == mask_mode::fixed) {
+      const Scalar* m = mask_[li].data() + c0 * r;
+      for (index c = 0; c < w; ++c, h += r, m += r)
+        for (index i = 0; i < r; ++i) h[i] = std::max((h[i] + b[i]) * m[i], Scalar(0));
+    } else {
+      const std::uint64_t key = keys_[li], thr = threshold();
+      const Scalar keep = keep_scale();
+      auto e = static_cast<std::uint64_t>(c0 * r);  // global index of the entry, column-major
+      for (index c = 0; c < w; ++c, h += r, e += static_cast<std::uint64_t>(r))
+        for (index i = 0; i < r; ++i) {
+          const Scalar m = detail::dropout_bits(key, e + static_cast<std::uint64_t>(i)) < thr ? Scalar(0) : keep;
+          h[i] = std::max((h[i] + b[i]) * m, Scalar(0));
+        }
+    }
+  }
+
+  void backward_tile(const const_matrix_ref<Scalar>& d_out, index c0, index w) {
+    const index last = layer_count() - 1;
+    auto dz_out = d_[static_cast<std::size_t>(last)].middleCols(c0, w);
+    dz_out.array() = d_out.middleCols(c0, w).array() * (Scalar(1) - y_.middleCols(c0, w).array().square());
+    for (index l = last; l > 0; --l) {
+      const auto lp = static_cast<std::size_t>(l) - 1;
+      auto dh = d_[lp].middleCols(c0, w);
+      dh.noalias() = weight(l).transpose() * d_[static_cast<std::size_t>(l)].middleCols(c0, w);
+      relu_backward(static_cast<index>(lp), c0, w);
+    }
+  }
+
+  /// dz = dh * dh/dz of relu(z m) in place over columns [c0, c0 + w) of hidden layer l.
+  void relu_backward(index l, index c0, index w) {
+    const auto li = static_cast<std::size_t>(l);
+    const index r = out_dim(l), count = w * r;
+    Scalar* d = d_[li].data() + c0 * r;
+    const Scalar* h = h_[li].data() + c0 * r;
+    if (mode_ == mask_mode::none) {
+      // sign(h) is the 0/1 ReLU derivative (h >= 0): branch-free and vectorised
+      for (index i = 0; i < count; ++i) d[i] *= h[i] > Scalar(0) ? Scalar(1) : Scalar(0);
+    } else if (mode_ == mask_mode::fixed) {
+      const Scalar* m = mask_[li].data() + c0 * r;
+      for (index i = 0; i < count; ++i) d[i] *= (h[i] > Scalar(0) ? Scalar(1) : Scalar(0)) * m[i];
+    } else {
+      // drawn masks are 0 or keep, and h > 0 only where m = keep: no mask to read
+      const Scalar keep = keep_scale();
+      for (index i = 0; i < count; ++i) d[i] *= h[i] > Scalar(0) ? keep : Scalar(0);
+    }
+  }
+
+  /// dW_l = dz_l in^T and db_l = dz_l 1, the larger output dimension split over threads.
+  template <class In>
+  void weight_gradient(index l, const In& in, std::span<Scalar> grad) const {
+    map dw(grad.data() + w_off(l), out_dim(l), in_dim(l));
+    vector_map db(grad.data() + b_off(l), out_dim(l));
+    const matrix<Scalar>& dz = d_[static_cast<std::size_t>(l)];
+    if (out_dim(l) >= in_dim(l)) {
+      detail::parallel_ranges(out_dim(l), [&](index b, index e) {
+        dw.middleRows(b, e - b).noalias() = dz.middleRows(b, e - b) * in.transpose();
+        // a GEMV: Eigen's rowwise().sum() over columns is strided and slow
+        db.segment(b, e - b).noalias() = dz.middleRows(b, e - b) * ones_;
+      });
+    } else {
+      detail::parallel_ranges(in_dim(l), [&](index b, index e) {
+        dw.middleCols(b, e - b).noalias() = dz * in.middleRows(b, e - b).transpose();
+      });
+      db.noalias() = dz * ones_;
+    }
   }
 
   mlp_config config_;
   std::vector<index> sizes_, w_off_, b_off_;
   vector<Scalar> params_;
   std::vector<matrix<Scalar>> h_;     ///< post-activation of each hidden layer
-  std::vector<matrix<Scalar>> mask_;  ///< dropout masks (empty when p = 0)
+  std::vector<matrix<Scalar>> mask_;  ///< fixed dropout masks, or drawn ones written out by `masks()`
+  std::vector<std::uint64_t> keys_;   ///< per hidden layer: the key of the drawn masks
+  mask_mode mode_ = mask_mode::none;
+  bool masks_written_ = false;
   std::vector<matrix<Scalar>> d_;     ///< backward scratch per layer (dz_l)
   matrix<Scalar> y_;
   vector<Scalar> ones_;  ///< N ones: bias gradients as one GEMV

@@ -1,0 +1,55 @@
+// SPDX-License-Identifier: MIT
+/// @file core/parallel.hpp
+/// @brief A static parallel-for over index ranges for the training hot path (issue 4).
+///
+/// plare never forces flags on its users: built with `-fopenmp` the loop runs on
+/// `Eigen::nbThreads()` threads (set it with `Eigen::setNbThreads` or `OMP_NUM_THREADS`),
+/// without it the loop is a plain sequential call. Each thread gets one contiguous range, the
+/// same ranges for the same thread count, so results are reproducible for a fixed thread count.
+///
+/// Why not Eigen's own parallel GEMM: at the training step's shapes its fine-grained spin-wait
+/// synchronisation is 5x slower than one thread on a shared (oversubscribed) 2-core machine for
+/// the weight-gradient products (K = 12288); one coarse split per call does not have that problem,
+/// and Eigen runs single-threaded inside our parallel region.
+#pragma once
+
+#include <algorithm>
+
+#include "plare/core/types.hpp"
+
+PLARE_BEGIN_NAMESPACE
+
+namespace detail {
+
+/// Threads the hot path uses: Eigen's setting when built with OpenMP, else 1.
+inline int thread_count() noexcept {
+#ifdef _OPENMP
+  return std::max(1, Eigen::nbThreads());
+#else
+  return 1;
+#endif
+}
+
+/// Calls `f(begin, end)` on contiguous, near-equal parts of [0, n), one per thread (at most
+/// `max_parts` parts, none empty). `f` must not throw.
+template <class F>
+void parallel_ranges(index n, F&& f, int max_parts = 1 << 30) {
+  const int parts = static_cast<int>(std::min<index>({static_cast<index>(thread_count()), n, static_cast<index>(max_parts)}));
+  if (parts <= 1) {
+    if (n > 0) f(index{0}, n);
+    return;
+  }
+#ifdef _OPENMP
+  _Pragma("omp parallel for schedule(static, 1) num_threads(parts)")
+  for (int t = 0; t < parts; ++t) {
+    const index b = n * t / parts, e = n * (t + 1) / parts;
+    f(b, e);
+  }
+#else
+  f(index{0}, n);
+#endif
+}
+
+}  // namespace detail
+
+PLARE_END_NAMESPACE
