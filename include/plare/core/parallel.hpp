@@ -1,6 +1,6 @@
 // SPDX-License-Identifier: MIT
 /// @file core/parallel.hpp
-/// @brief A static parallel-for over index ranges for the training hot path (issue 4).
+/// @brief Parallel loops for the training hot path (issue 4): static ranges and dynamic items.
 ///
 /// plare never forces flags on its users: built with `-fopenmp` the loop runs on
 /// `Eigen::nbThreads()` threads (set it with `Eigen::setNbThreads` or `OMP_NUM_THREADS`),
@@ -47,6 +47,23 @@ void parallel_ranges(index n, F&& f, int max_parts = 1 << 30) {
   }
 #else
   f(index{0}, n);
+#endif
+}
+
+/// Calls `f(i)` for each i in [0, n), items handed out one at a time to whichever thread is
+/// free: the items must be independent (then the result does not depend on which thread ran
+/// which item), and on a shared machine a descheduled thread does not hold the others up.
+/// `f` must not throw.
+template <class F>
+void parallel_items(index n, F&& f) {
+  const int threads = static_cast<int>(std::min<index>(static_cast<index>(thread_count()), n));
+  if (threads <= 1) {
+    for (index i = 0; i < n; ++i) f(i);
+    return;
+  }
+#ifdef _OPENMP
+  _Pragma("omp parallel for schedule(dynamic, 1) num_threads(threads)")
+  for (index i = 0; i < n; ++i) f(i);
 #endif
 }
 

@@ -259,15 +259,14 @@ class mlp_policy {
     if (ones_.size() != n) ones_ = vector<Scalar>::Ones(n);
   }
 
-  /// Runs `f(first_column, width)` over the tiles of N columns, the tiles split over threads.
+  /// Runs `f(first_column, width)` over the tiles of N columns, tiles handed out to free threads
+  /// (tiles are independent: the same result whichever thread runs which).
   template <class F>
   static void for_tiles(index n, F&& f) {
     const index tiles = (n + tile_columns - 1) / tile_columns;
-    detail::parallel_ranges(tiles, [&](index t0, index t1) {
-      for (index t = t0; t < t1; ++t) {
-        const index c0 = t * tile_columns;
-        f(c0, std::min(tile_columns, n - c0));
-      }
+    detail::parallel_items(tiles, [&](index t) {
+      const index c0 = t * tile_columns;
+      f(c0, std::min(tile_columns, n - c0));
     });
   }
 

@@ -1,0 +1,264 @@
+// SPDX-License-Identifier: MIT
+// The optimised training passes (tiled, fused, split over threads, counter-based dropout masks)
+// agree with plain reference maths written out here: whole-matrix Eigen expressions, fixed masks,
+// double, to 1e-12 relative (issue 4). The reference is deliberately naive so that a faster
+// mlp_policy, likelihood or loss can never silently change the maths.
+#include <doctest/doctest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#include <plare/loss/cpl.hpp>
+#include <plare/loss/likelihood.hpp>
+#include <plare/nn/mlp_policy.hpp>
+
+namespace {
+
+using mat = plare::matrix<double>;
+using plare::index;
+
+mat random_matrix(index r, index c, plare::rng& g, double scale = 1.0) {
+  mat m(r, c);
+  for (index i = 0; i < m.size(); ++i) m.data()[i] = scale * plare::normal(g);
+  return m;
+}
+
+/// max |a - b| / max |b|: a norm-wise relative error (elementwise would blow up at zeros).
+double rel_err(const mat& a, const mat& b) {
+  REQUIRE(a.rows() == b.rows());
+  REQUIRE(a.cols() == b.cols());
+  const double scale = std::max(b.cwiseAbs().maxCoeff(), 1e-300);
+  return (a - b).cwiseAbs().maxCoeff() / scale;
+}
+
+plare::mlp_config config(double dropout) {
+  plare::mlp_config c;
+  c.observation_dim = 35;  // the paper's input and output, narrower hidden layers (speed)
+  c.action_dim = 4;
+  c.hidden = {64, 48};
+  c.dropout = dropout;
+  return c;
+}
+
+/// The reference network: z = W a + b, h = max(z .* m, 0), y = tanh(W h + b); backward by the
+/// chain rule on whole matrices.
+struct reference {
+  const plare::mlp_policy<double>& p;
+  std::vector<mat> masks;  ///< empty: no dropout
+  std::vector<mat> h;
+  mat y;
+
+  const mat& forward(const mat& x) {
+    h.clear();
+    mat a = x;
+    const index last = p.layer_count() - 1;
+    for (index l = 0; l < last; ++l) {
+      mat z = p.weight(l) * a;
+      z.colwise() += p.bias(l);
+      if (!masks.empty()) z.array() *= masks[static_cast<std::size_t>(l)].array();
+      a = z.cwiseMax(0.0);
+      h.push_back(a);
+    }
+    y = p.weight(last) * a;
+    y.colwise() += p.bias(last);
+    y = y.array().tanh().matrix();
+    return y;
+  }
+  /// dLoss/dparameters laid out like `parameters()`, one block per layer: weight then bias.
+  std::vector<mat> backward(const mat& x, const mat& d_out) const {
+    std::vector<mat> out;
+    const index last = p.layer_count() - 1;
+    mat dz = (d_out.array() * (1.0 - y.array().square())).matrix();
+    std::vector<mat> blocks(static_cast<std::size_t>(2 * p.layer_count()));
+    for (index l = last; l >= 0; --l) {
+      const mat& in = l == 0 ? x : h[static_cast<std::size_t>(l) - 1];
+      blocks[static_cast<std::size_t>(2 * l)] = dz * in.transpose();
+      blocks[static_cast<std::size_t>(2 * l + 1)] = dz.rowwise().sum();
+      if (l > 0) {
+        mat dh = p.weight(l).transpose() * dz;
+        const mat& hl = h[static_cast<std::size_t>(l) - 1];
+        mat dmask = (hl.array() > 0.0).cast<double>().matrix();
+        if (!masks.empty()) dmask.array() *= masks[static_cast<std::size_t>(l) - 1].array();
+        dz = (dh.array() * dmask.array()).matrix();
+      }
+    }
+    return blocks;
+  }
+};
+
+/// Splits a flat gradient into the same per-layer blocks as `reference::backward`.
+std::vector<mat> split(const plare::mlp_policy<double>& p, const std::vector<double>& grad) {
+  std::vector<mat> blocks;
+  std::size_t off = 0;
+  for (index l = 0; l < p.layer_count(); ++l) {
+    const index r = p.out_dim(l), c = p.in_dim(l);
+    blocks.push_back(Eigen::Map<const mat>(grad.data() + off, r, c));
+    off += static_cast<std::size_t>(r * c);
+    blocks.push_back(Eigen::Map<const mat>(grad.data() + off, r, 1));
+    off += static_cast<std::size_t>(r);
+  }
+  REQUIRE(off == grad.size());
+  return blocks;
+}
+
+void check_blocks(const std::vector<mat>& got, const std::vector<mat>& want) {
+  REQUIRE(got.size() == want.size());
+  for (std::size_t i = 0; i < got.size(); ++i) {
+    CAPTURE(i);
+    CHECK(rel_err(got[i], want[i]) < 1e-12);
+  }
+}
+
+/// Several tiles and a ragged last one.
+constexpr index columns = 3 * plare::mlp_policy<double>::tile_columns + 37;
+
+struct threads_fixture {
+  threads_fixture() {
+#ifdef _OPENMP
+    Eigen::setNbThreads(2);
+#endif
+  }
+};
+
+}  // namespace
+
+TEST_CASE_FIXTURE(threads_fixture, "fast path == reference: fixed dropout masks, forward and backward (double)") {
+  for (double p_drop : {0.0, 0.25}) {
+    CAPTURE(p_drop);
+    plare::rng g(31);
+    plare::mlp_policy<double> p(config(p_drop), g);
+    for (auto& v : p.parameters()) v += 0.05 * plare::normal(g);  // non-zero biases
+    const mat x = random_matrix(35, columns, g);
+    const mat d_out = random_matrix(4, columns, g);
+    p.prepare(columns);
+    reference ref{p, {}, {}, {}};
+    if (p_drop > 0)
+      for (auto& m : p.masks()) {
+        for (index i = 0; i < m.size(); ++i) m.data()[i] = plare::uniform01(g) < p_drop ? 0.0 : 1.0 / (1 - p_drop);
+        ref.masks.push_back(m);
+      }
+    const mat y = p.forward_fixed_masks(x);
+    CHECK(rel_err(y, ref.forward(x)) < 1e-12);
+    std::vector<double> grad(static_cast<std::size_t>(p.parameter_count()));
+    p.backward(d_out, grad);
+    check_blocks(split(p, grad), ref.backward(x, d_out));
+  }
+}
+
+TEST_CASE_FIXTURE(threads_fixture, "fast path == reference: masks drawn in the pass, written out by masks()") {
+  plare::rng g(32);
+  plare::mlp_policy<double> p(config(0.25), g);
+  for (auto& v : p.parameters()) v += 0.05 * plare::normal(g);
+  const mat x = random_matrix(35, columns, g);
+  const mat d_out = random_matrix(4, columns, g);
+  plare::rng d(5);
+  const mat y = p.forward_train(x, d);
+  std::vector<double> grad(static_cast<std::size_t>(p.parameter_count()));
+  p.backward(d_out, grad);
+  reference ref{p, p.masks(), {}, {}};
+  double zeros = 0, total = 0;
+  for (const mat& m : ref.masks) {
+    REQUIRE(m.cols() == columns);
+    for (index i = 0; i < m.size(); ++i) {
+      const double v = m.data()[i];
+      CHECK((v == 0.0 || v == 1.0 / 0.75));
+      zeros += v == 0.0 ? 1 : 0;
+    }
+    total += static_cast<double>(m.size());
+  }
+  CHECK(zeros / total == doctest::Approx(0.25).epsilon(0.03));
+  CHECK(rel_err(y, ref.forward(x)) < 1e-12);
+  check_blocks(split(p, grad), ref.backward(x, d_out));
+  // the written-out masks drive forward_fixed_masks to the same means, bit for bit
+  const mat y_fixed = p.forward_fixed_masks(x);
+  CHECK(y_fixed == y);
+  // a new draw gives new masks; the same generator state the same ones
+  plare::rng d2(5);
+  CHECK(p.forward_train(x, d2) == y);
+  CHECK(p.forward_train(x, d2) != y);
+}
+
+TEST_CASE_FIXTURE(threads_fixture, "fast path == reference: eval-mode act, one column and a batch") {
+  plare::rng g(33);
+  plare::mlp_policy<double> p(config(0.25), g);
+  for (auto& v : p.parameters()) v += 0.05 * plare::normal(g);
+  for (index n : {index{1}, index{2}, columns}) {
+    CAPTURE(n);
+    const mat x = random_matrix(35, n, g);
+    mat a(4, n);
+    p.act(x, a);
+    reference ref{p, {}, {}, {}};
+    CHECK(rel_err(a, ref.forward(x).cwiseMax(-1.0).cwiseMin(1.0)) < 1e-12);
+  }
+}
+
+TEST_CASE_FIXTURE(threads_fixture, "fast path == reference: likelihood + CPL loss + policy, the full gradient") {
+  // B = 6 pairs of L = 50 steps: 600 columns (3 tiles); the reference writes CPL's loss out
+  // per pair (algorithm.md A.2-A.3) with the squared-error log-likelihood of A.1
+  constexpr index b = 6, len = 50, n = 2 * b * len;
+  plare::rng g(34);
+  plare::mlp_policy<double> p(config(0.25), g);
+  for (auto& v : p.parameters()) v += 0.05 * plare::normal(g);
+  const mat x = random_matrix(35, n, g);
+  const mat act = random_matrix(4, n, g, 0.5).array().tanh().matrix();
+  std::vector<double> y{0, 1, 0.5, 1, 0, 1}, w{1, 1, 1, 0, 1, 0.5};
+  plare::cpl_options o;
+  o.alpha = 0.1;
+  o.contrastive_bias = 0.5;
+
+  p.prepare(n);
+  reference ref{p, {}, {}, {}};
+  for (auto& m : p.masks()) {
+    for (index i = 0; i < m.size(); ++i) m.data()[i] = plare::uniform01(g) < 0.25 ? 0.0 : 1.0 / 0.75;
+    ref.masks.push_back(m);
+  }
+  // optimised chain, as the trainer runs it
+  const mat mu = p.forward_fixed_masks(x);
+  mat diff, logp(len, 2 * b), d_logp(len, 2 * b), d_mu;
+  plare::squared_error_log_likelihood<double>(mu, act, diff, logp);
+  const plare::cpl_loss loss(o);
+  const double value = loss.value_and_gradient(logp, y, w, d_logp);
+  plare::squared_error_backward<double>(diff, d_logp, d_mu);
+  std::vector<double> grad(static_cast<std::size_t>(p.parameter_count()));
+  p.backward(d_mu, grad);
+
+  // reference chain
+  const mat& mu_ref = ref.forward(x);
+  std::vector<double> score(2 * b, 0.0);
+  for (index c = 0; c < n; ++c) score[static_cast<std::size_t>(c / len)] += -o.alpha * (mu_ref.col(c) - act.col(c)).squaredNorm();
+  double total = 0;
+  std::vector<double> d_score(2 * b, 0.0);
+  const double lam = o.contrastive_bias;
+  for (index k = 0; k < b; ++k) {
+    const auto i1 = static_cast<std::size_t>(k), i2 = static_cast<std::size_t>(b + k);
+    const double u1 = score[i2] - lam * score[i1], u2 = score[i1] - lam * score[i2];
+    const auto sp = [](double u) { return std::log1p(std::exp(-std::abs(u))) + std::max(-u, 0.0); };  // softplus(-u)
+    const auto sg = [](double u) { return 1.0 / (1.0 + std::exp(u)); };                                  // sigmoid(-u)
+    total += w[i1] * (y[i1] * sp(u1) + (1 - y[i1]) * sp(u2));
+    const double s = w[i1] / b;
+    d_score[i2] += s * (-y[i1] * sg(u1) + (1 - y[i1]) * lam * sg(u2));
+    d_score[i1] += s * (y[i1] * lam * sg(u1) - (1 - y[i1]) * sg(u2));
+  }
+  CHECK(std::abs(value - total / b) <= 1e-12 * std::abs(total / b));
+  mat d_mu_ref(4, n);
+  for (index c = 0; c < n; ++c)
+    d_mu_ref.col(c) = -2.0 * o.alpha * d_score[static_cast<std::size_t>(c / len)] * (mu_ref.col(c) - act.col(c));
+  CHECK(rel_err(d_mu, d_mu_ref) < 1e-12);
+  check_blocks(split(p, grad), ref.backward(x, d_mu_ref));
+}
+
+#ifdef _OPENMP
+TEST_CASE("the forward pass does not depend on the thread count; drawn masks neither") {
+  plare::rng g(35);
+  plare::mlp_policy<float> p(config(0.25), g);
+  const plare::matrix<float> x = random_matrix(35, columns, g).cast<float>();
+  Eigen::setNbThreads(1);
+  plare::rng d1(9);
+  const plare::matrix<float> y1 = p.forward_train(x, d1);
+  Eigen::setNbThreads(2);
+  plare::rng d2(9);
+  const plare::matrix<float> y2 = p.forward_train(x, d2);
+  CHECK(y1 == y2);
+}
+#endif
