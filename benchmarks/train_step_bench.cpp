@@ -3,9 +3,11 @@
 //
 // Shapes (algorithm.md A and B): 96 pairs x 64 steps = 12288 columns of 35-dim observations,
 // MLP 35-512-512-4 with dropout 0.25 (Linear -> Dropout -> ReLU, Tanh out), Adam lr 1e-4, float.
-// BM_gemm_roof is the dominant layer's product (512x512 times 512x12288); BM_train_step_paper
-// measures the roof once in its own setup (best of a few products, same binary, same threads)
-// and reports its achieved GFLOP/s and the fraction of that roof as counters.
+// BM_gemm_roof is the dominant layer's product (512x512 times 512x12288) on its own;
+// BM_train_step_paper, BM_mlp_forward and BM_mlp_backward run the same product after each timed
+// iteration (timer paused: `roof_probe`) and report their achieved GFLOP/s, that interleaved
+// roof and their fraction of it as counters, so the fraction is a ratio measured in one run at
+// the same moments even when the machine is shared.
 //
 // Threads: 2 (Eigen::setNbThreads; Eigen's GEMM is parallel when built with -fopenmp, and so are
 // plare's element-wise passes). Override with PLARE_BENCH_THREADS.
@@ -48,25 +50,31 @@ plare::matrix<float> random_matrix(plare::index r, plare::index c, plare::rng& g
   return m;
 }
 
-/// Best-of-5 GFLOP/s of the roof product, measured once per process (shared by all benchmarks).
-double roof_gflops() {
-  static const double value = [] {
-    set_threads();
+/// The roof product, run once after every timed iteration with the timer paused: on a shared
+/// machine the load drifts within seconds, so the roof is measured at the same moments as the
+/// step it is compared with (a roof measured once in setup can be 2x off either way).
+struct roof_probe {
+  plare::matrix<float> a, b, c;
+  double seconds = 0;
+  long runs = 0;
+  roof_probe() {
     plare::rng g(3);
-    const plare::matrix<float> a = random_matrix(hidden, hidden, g), b = random_matrix(hidden, columns, g);
-    plare::matrix<float> c(hidden, columns);
-    double best = 1e30;
-    for (int r = 0; r < 6; ++r) {
-      const auto t0 = std::chrono::steady_clock::now();
-      c.noalias() = a * b;
-      benchmark::DoNotOptimize(c.data());
-      const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-      if (r > 0) best = std::min(best, s);  // the first one warms pages and caches
-    }
-    return roof_flops / best * 1e-9;
-  }();
-  return value;
-}
+    a = random_matrix(hidden, hidden, g);
+    b = random_matrix(hidden, columns, g);
+    c.resize(hidden, columns);
+    c.noalias() = a * b;  // touch the pages
+  }
+  void run(benchmark::State& state) {
+    state.PauseTiming();
+    const auto t0 = std::chrono::steady_clock::now();
+    c.noalias() = a * b;
+    benchmark::DoNotOptimize(c.data());
+    seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    ++runs;
+    state.ResumeTiming();
+  }
+  double gflops() const { return roof_flops * static_cast<double>(runs) / seconds * 1e-9; }
+};
 
 /// A dataset of 400 episodes of 100 steps (random data: speed does not depend on the values)
 /// and 5000 pairs of 64-step segments with random labels.
@@ -119,26 +127,27 @@ plare::mlp_policy<float> paper_policy(plare::rng& g) {
   return plare::mlp_policy<float>(m, g);
 }
 
-void add_rate_counters(benchmark::State& state, double flops_per_iter) {
-  const double roof = roof_gflops();
+void add_rate_counters(benchmark::State& state, double flops_per_iter, const roof_probe& roof) {
+  const double r = roof.gflops();
   const auto its = static_cast<double>(state.iterations());
   state.counters["GFLOP/s"] = benchmark::Counter(flops_per_iter * its * 1e-9, benchmark::Counter::kIsRate);
-  state.counters["roof_GFLOP/s"] = roof;
+  state.counters["roof_GFLOP/s"] = r;
   // rate / roof: flops / (roof * time)
-  state.counters["frac_roof"] = benchmark::Counter(flops_per_iter * its * 1e-9 / roof, benchmark::Counter::kIsRate);
+  state.counters["frac_roof"] = benchmark::Counter(flops_per_iter * its * 1e-9 / r, benchmark::Counter::kIsRate);
 }
 
 void BM_train_step_paper(benchmark::State& state) {
   set_threads();
-  (void)roof_gflops();
   static const paper_data data;
   plare::trainer<float> t(paper_config(), data.ds, data.pairs);
+  roof_probe roof;
   t.train_step();  // sizes buffers and Adam's moments
   for (auto _ : state) {
     const plare::step_stats st = t.train_step();
     benchmark::DoNotOptimize(st.loss);
+    roof.run(state);
   }
-  add_rate_counters(state, step_flops());
+  add_rate_counters(state, step_flops(), roof);
   state.counters["steps/s"] = benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
 }
 BENCHMARK(BM_train_step_paper)->Unit(benchmark::kMillisecond)->UseRealTime();
@@ -180,8 +189,12 @@ void BM_mlp_forward(benchmark::State& state) {
   const plare::matrix<float> x = random_matrix(obs_dim, columns, g);
   plare::rng d(6);
   p.forward_train(x, d);
-  for (auto _ : state) benchmark::DoNotOptimize(p.forward_train(x, d).data());
-  add_rate_counters(state, forward_flops());
+  roof_probe roof;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(p.forward_train(x, d).data());
+    roof.run(state);
+  }
+  add_rate_counters(state, forward_flops(), roof);
 }
 BENCHMARK(BM_mlp_forward)->Unit(benchmark::kMillisecond)->UseRealTime();
 
@@ -194,11 +207,13 @@ void BM_mlp_backward(benchmark::State& state) {
   std::vector<float> grad(static_cast<std::size_t>(p.parameter_count()));
   plare::rng d(6);
   p.forward_train(x, d);
+  roof_probe roof;
   for (auto _ : state) {
     p.backward(dy, grad);
     benchmark::DoNotOptimize(grad.data());
+    roof.run(state);
   }
-  add_rate_counters(state, step_flops() - forward_flops());
+  add_rate_counters(state, step_flops() - forward_flops(), roof);
 }
 BENCHMARK(BM_mlp_backward)->Unit(benchmark::kMillisecond)->UseRealTime();
 
