@@ -11,6 +11,9 @@
 /// synchronisation is 5x slower than one thread on a shared (oversubscribed) 2-core machine for
 /// the weight-gradient products (K = 12288); one coarse split per call does not have that problem,
 /// and Eigen runs single-threaded inside our parallel region.
+///
+/// Build every translation unit of a program with the same `-fopenmp` setting: these inline
+/// functions differ with and without it, and the linker keeps one of the two.
 #pragma once
 
 #include <algorithm>
