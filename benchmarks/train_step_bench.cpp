@@ -232,4 +232,47 @@ void BM_policy_act(benchmark::State& state) {
 }
 BENCHMARK(BM_policy_act)->Unit(benchmark::kMicrosecond);
 
+/// cpp-style 4.8's sweep: forward and backward at batch sizes 1, 64, 256, float and double.
+template <class S>
+void BM_mlp_forward_batch(benchmark::State& state) {
+  set_threads();
+  plare::rng g(5);
+  plare::mlp_config m;
+  m.observation_dim = obs_dim;
+  m.action_dim = act_dim;
+  m.hidden = {hidden, hidden};
+  m.dropout = 0.25;
+  plare::mlp_policy<S> p(m, g);
+  const plare::matrix<S> x = random_matrix(obs_dim, state.range(0), g).template cast<S>();
+  plare::rng d(6);
+  for (auto _ : state) benchmark::DoNotOptimize(p.forward_train(x, d).data());
+  state.SetItemsProcessed(state.iterations() * state.range(0));
+}
+BENCHMARK_TEMPLATE(BM_mlp_forward_batch, float)->Arg(1)->Arg(64)->Arg(256);
+BENCHMARK_TEMPLATE(BM_mlp_forward_batch, double)->Arg(1)->Arg(64)->Arg(256);
+
+template <class S>
+void BM_mlp_backward_batch(benchmark::State& state) {
+  set_threads();
+  plare::rng g(5);
+  plare::mlp_config m;
+  m.observation_dim = obs_dim;
+  m.action_dim = act_dim;
+  m.hidden = {hidden, hidden};
+  m.dropout = 0.25;
+  plare::mlp_policy<S> p(m, g);
+  const plare::matrix<S> x = random_matrix(obs_dim, state.range(0), g).template cast<S>();
+  const plare::matrix<S> dy = random_matrix(act_dim, state.range(0), g).template cast<S>();
+  std::vector<S> grad(static_cast<std::size_t>(p.parameter_count()));
+  plare::rng d(6);
+  p.forward_train(x, d);
+  for (auto _ : state) {
+    p.backward(dy, grad);
+    benchmark::DoNotOptimize(grad.data());
+  }
+  state.SetItemsProcessed(state.iterations() * state.range(0));
+}
+BENCHMARK_TEMPLATE(BM_mlp_backward_batch, float)->Arg(1)->Arg(64)->Arg(256);
+BENCHMARK_TEMPLATE(BM_mlp_backward_batch, double)->Arg(1)->Arg(64)->Arg(256);
+
 }  // namespace
