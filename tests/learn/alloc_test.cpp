@@ -1,39 +1,13 @@
 // SPDX-License-Identifier: MIT
 // A training step with stable shapes allocates nothing: no operator new (std containers,
 // strings) and no Eigen heap allocation (EIGEN_RUNTIME_NO_MALLOC, checked by our eigen_assert).
-// Replacing the global operator new/delete pair with malloc/free is correct; GCC 12 cannot see
-// that the pair is replaced together and warns at every inlined std::allocator call.
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
-
-#include <atomic>
-#include <cstdlib>
-#include <new>
-
-namespace {
-std::atomic<long> eigen_mallocs{0};
-std::atomic<long> news{0};
-}  // namespace
-inline void plare_test_eigen_violation() { ++eigen_mallocs; }
-
-#define EIGEN_RUNTIME_NO_MALLOC
-#define eigen_assert(x)                      \
-  do {                                       \
-    if (!(x)) ::plare_test_eigen_violation(); \
-  } while (false)
+#include "../alloc_counter.hpp"  // first: it sets Eigen macros
 
 #include <doctest/doctest.h>
 
 #include <plare/train/trainer.hpp>
 
 #include "learn_test_util.hpp"
-
-void* operator new(std::size_t n) {
-  ++news;
-  if (void* p = std::malloc(n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
 
 TEST_CASE("a training step with stable shapes allocates nothing (BC phase, CPL phase, switch)") {
   const auto ds = plare_test::point_mass_data<float>(20, 1);

@@ -1,37 +1,11 @@
 // SPDX-License-Identifier: MIT
 // Eval-mode `act` on one observation (the 10 Hz controller's call) allocates nothing: no
 // operator new and no Eigen heap allocation (EIGEN_RUNTIME_NO_MALLOC, checked by eigen_assert).
-// Replacing the global operator new/delete pair with malloc/free is correct; GCC 12 cannot see
-// that the pair is replaced together and warns at every inlined std::allocator call.
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
-
-#include <atomic>
-#include <cstdlib>
-#include <new>
-
-namespace {
-std::atomic<long> eigen_mallocs{0};
-std::atomic<long> news{0};
-}  // namespace
-inline void plare_test_eigen_violation() { ++eigen_mallocs; }
-
-#define EIGEN_RUNTIME_NO_MALLOC
-#define eigen_assert(x)                       \
-  do {                                        \
-    if (!(x)) ::plare_test_eigen_violation(); \
-  } while (false)
+#include "../alloc_counter.hpp"  // first: it sets Eigen macros
 
 #include <doctest/doctest.h>
 
 #include <plare/nn/mlp_policy.hpp>
-
-void* operator new(std::size_t n) {
-  ++news;
-  if (void* p = std::malloc(n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
 
 TEST_CASE("act on one observation at the paper's shapes allocates nothing") {
   plare::rng g(1);
