@@ -451,16 +451,20 @@ label_run_result run_labelling(const trajectory_dataset<Scalar>& ds, const Sampl
       if (!failure) failure = std::current_exception();
     }
   };
+  // consumes every queued answer; `lk` holds `m` and is released while each one is consumed
+  auto consume_queued = [&](std::unique_lock<std::mutex>& lk) {
+    while (!events.empty()) {
+      event e = std::move(events.front());
+      events.pop_front();
+      lk.unlock();
+      consume(e);
+      lk.lock();
+    }
+  };
   auto drain_until = [&](auto&& done_pred) {
     std::unique_lock lk(m);
     for (;;) {
-      while (!events.empty()) {
-        event e = std::move(events.front());
-        events.pop_front();
-        lk.unlock();
-        consume(e);
-        lk.lock();
-      }
+      consume_queued(lk);
       if (done_pred()) return;
       cv.wait(lk);
     }
@@ -476,13 +480,7 @@ label_run_result run_labelling(const trajectory_dataset<Scalar>& ds, const Sampl
     auto can_submit = [&] { return next < work.size() && outstanding < K && !failure; };
     for (;;) {
       // answers first: a stop (a callback's exception, a failure limit) takes effect before more is sent
-      while (!events.empty()) {
-        event e = std::move(events.front());
-        events.pop_front();
-        lk.unlock();
-        consume(e);
-        lk.lock();
-      }
+      consume_queued(lk);
       while (can_submit()) {
         const std::size_t i = next++;
         ++outstanding;
