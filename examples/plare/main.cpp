@@ -93,9 +93,9 @@ int main(int argc, char** argv) {
     summary s = run();
     if (options().json) std::cout << s.dump() << std::endl;
     return 0;
-  } catch (const plare::config_error& e) {
+  } catch (const plare::error& e) {
     std::cerr << e.what() << '\n';
-    return 2;
+    return plare::exit_code(e.kind());
   } catch (const std::exception& e) {
     std::cerr << e.what() << '\n';
     return 1;
