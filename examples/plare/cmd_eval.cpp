@@ -46,7 +46,7 @@ plare_cli::summary run(const eval_options& o) {
     if (!fs::exists(dir)) {
       std::string known = "random";
       for (const auto& [k, v] : task.policies) known += ", " + k;
-      throw plare::config_error("--policy", "'" + o.policy + "' is neither a policy of task " + o.task + " (" + known +
+      throw plare::usage_error("--policy", "'" + o.policy + "' is neither a policy of task " + o.task + " (" + known +
                                                 ") nor a checkpoint directory");
     }
     kind = "checkpoint";

@@ -18,13 +18,13 @@ plare_cli::summary run(const std::string& path) {
   namespace fs = std::filesystem;
   const fs::path dir(path);
   const auto manifest = dir / "manifest.json";
-  if (!fs::exists(manifest)) throw plare::format_error(manifest.string(), "", "file is missing (not a plare dataset)");
+  if (!fs::exists(manifest)) throw plare::data_error(manifest.string(), "", "file is missing (not a plare dataset)");
   std::ifstream in(manifest);
   std::string format;
   try {
     format = nlohmann::json::parse(in).value("format", "");
   } catch (const nlohmann::json::exception& e) {
-    throw plare::format_error(manifest.string(), "", std::string("not valid JSON: ") + e.what());
+    throw plare::data_error(manifest.string(), "", std::string("not valid JSON: ") + e.what());
   }
   const auto bytes = directory_bytes(dir);
   if (format == "plare.preferences") {

@@ -23,22 +23,22 @@ struct render_options {
 plare_cli::summary run(const render_options& o) {
   const auto ds = plare::io::load_dataset<double>(o.dataset);
   if (ds.task.empty())
-    throw plare::format_error(o.dataset + "/manifest.json", "task", "is empty: the dataset does not say which task made it");
+    throw plare::data_error(o.dataset + "/manifest.json", "task", "is empty: the dataset does not say which task made it");
   if (!ds.has_states())
-    throw plare::format_error(o.dataset + "/manifest.json", "state_dim",
+    throw plare::data_error(o.dataset + "/manifest.json", "state_dim",
                               "is 0: the dataset has no simulator states to render from");
   if (o.episode < 0 || o.episode >= ds.episode_count())
-    throw plare::config_error("--episode", std::to_string(o.episode) + " is out of range: the dataset has " +
+    throw plare::usage_error("--episode", std::to_string(o.episode) + " is out of range: the dataset has " +
                                                std::to_string(ds.episode_count()) + " episodes");
   const auto span = ds.episode(o.episode);
   if (o.step < 0 || o.step >= span.length)
-    throw plare::config_error("--step", std::to_string(o.step) + " is out of range: episode " +
+    throw plare::usage_error("--step", std::to_string(o.step) + " is out of range: episode " +
                                             std::to_string(o.episode) + " has " + std::to_string(span.length) + " steps");
   const auto& task = plare_cli::tasks().find(ds.task);
   auto env = task.make_environment({});
-  if (!env.renderable()) throw plare::config_error("--dataset", "task '" + ds.task + "' does not render");
+  if (!env.renderable()) throw plare::usage_error("--dataset", "task '" + ds.task + "' does not render");
   if (!env.stateful() || env.state_dim() != ds.state_dim())
-    throw plare::format_error(o.dataset + "/states.npy", "states",
+    throw plare::data_error(o.dataset + "/states.npy", "states",
                               "rows are " + std::to_string(ds.state_dim()) + ", task '" + ds.task + "' saves " +
                                   std::to_string(env.state_dim()) + " (made by another version of the task?)");
   const auto col = ds.states().col(span.begin + o.step);

@@ -19,7 +19,7 @@ struct report_options {
 std::pair<std::vector<plare::index>, std::vector<double>> read_curve(const std::string& run, const std::string& metric) {
   const fs::path file = fs::path(run) / "evaluations.jsonl";
   if (!fs::exists(file))
-    throw plare::format_error(file.string(), "", "file is missing (train with --eval-every K to make it)");
+    throw plare::data_error(file.string(), "", "file is missing (train with --eval-every K to make it)");
   std::ifstream in(file);
   std::vector<plare::index> steps;
   std::vector<double> values;
@@ -32,7 +32,7 @@ std::pair<std::vector<plare::index>, std::vector<double>> read_curve(const std::
       steps.push_back(j.at("step").get<plare::index>());
       values.push_back(j.at(metric).get<double>());
     } catch (const nlohmann::json::exception& e) {
-      throw plare::format_error(file.string(), metric, "line " + std::to_string(line_no) + ": " + e.what());
+      throw plare::data_error(file.string(), metric, "line " + std::to_string(line_no) + ": " + e.what());
     }
   }
   return {steps, values};
@@ -47,7 +47,7 @@ plare_cli::summary run(const report_options& o) {
     // runs stopped at different points are compared over their common evaluation points
     const auto n = std::min(steps.size(), s.size());
     if (!std::equal(s.begin(), s.begin() + static_cast<std::ptrdiff_t>(n), steps.begin()))
-      throw plare::config_error("--runs", r + " was evaluated at other steps than " + o.runs.front());
+      throw plare::usage_error("--runs", r + " was evaluated at other steps than " + o.runs.front());
     steps.resize(n);
     for (auto& c : curves) c.resize(n);
     v.resize(n);

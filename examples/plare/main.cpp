@@ -1,6 +1,7 @@
 // SPDX-License-Identifier: MIT
 // The `plare` program: subcommand dispatch, --json summaries, progress bars, error handling.
-// Exit codes: 0 ok, 1 runtime failure (a bad file, a failed run), 2 bad usage.
+// Exit codes: 0 ok, 2 bad usage (an option), 1 a bad file or a failed run, 3 an internal error
+// (a bug): plare::exit_code of the error's kind, for every subcommand.
 #include <unistd.h>
 
 #include <algorithm>
@@ -70,12 +71,18 @@ int main(int argc, char** argv) {
   auto& cmds = registry();
   std::sort(cmds.begin(), cmds.end(), [](const command& a, const command& b) { return a.name < b.name; });
   std::function<summary()> run;
-  for (auto& c : cmds) {
-    CLI::App* sub = app.add_subcommand(c.name, c.help);
-    sub->add_flag("--json", options().json, "print a one-line JSON summary as the last line of output");
-    sub->add_flag("--quiet", options().quiet, "no progress bar");
-    auto runner = c.setup(*sub);
-    sub->callback([&run, runner] { run = runner; });
+  try {
+    // declaring options can fail too: a registered part whose option clashes is an internal error
+    for (auto& c : cmds) {
+      CLI::App* sub = app.add_subcommand(c.name, c.help);
+      sub->add_flag("--json", options().json, "print a one-line JSON summary as the last line of output");
+      sub->add_flag("--quiet", options().quiet, "no progress bar");
+      auto runner = c.setup(*sub);
+      sub->callback([&run, runner] { run = runner; });
+    }
+  } catch (const plare::error& e) {
+    std::cerr << e.what() << '\n';
+    return plare::exit_code(e.kind());
   }
   try {
     app.parse(argc, argv);
@@ -96,8 +103,8 @@ int main(int argc, char** argv) {
   } catch (const plare::error& e) {
     std::cerr << e.what() << '\n';
     return plare::exit_code(e.kind());
-  } catch (const std::exception& e) {
-    std::cerr << e.what() << '\n';
+  } catch (const std::exception& e) {  // not plare's (the standard library's, a dependency's)
+    std::cerr << "plare: " << e.what() << '\n';
     return 1;
   }
 }

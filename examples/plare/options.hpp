@@ -16,7 +16,7 @@ inline std::vector<std::pair<std::string, double>> parse_mix(const std::string& 
   while (pos <= text.size()) {
     const auto comma = text.find(',', pos);
     const std::string item = text.substr(pos, comma == std::string::npos ? std::string::npos : comma - pos);
-    if (item.empty()) throw plare::config_error("--mix", "empty entry in '" + text + "'");
+    if (item.empty()) throw plare::usage_error("--mix", "empty entry in '" + text + "'");
     const auto eq = item.find('=');
     double w = 1.0;
     if (eq != std::string::npos) {
@@ -25,7 +25,7 @@ inline std::vector<std::pair<std::string, double>> parse_mix(const std::string& 
         w = std::stod(item.substr(eq + 1), &used);
         if (used != item.size() - eq - 1) throw std::invalid_argument("trailing");
       } catch (const std::exception&) {
-        throw plare::config_error("--mix", "weight '" + item.substr(eq + 1) + "' of '" + item.substr(0, eq) + "' is not a number");
+        throw plare::usage_error("--mix", "weight '" + item.substr(eq + 1) + "' of '" + item.substr(0, eq) + "' is not a number");
       }
     }
     out.emplace_back(item.substr(0, eq), w);

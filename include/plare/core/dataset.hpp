@@ -75,18 +75,23 @@ class trajectory_dataset {
                    const std::vector<std::uint8_t>& step_success) {
     const index T = obs.cols();
     detail::require(T > 0, "episode", "an episode needs at least one step");
-    detail::require(obs.rows() == obs_dim_, "observations", "episode has " + std::to_string(obs.rows()) +
-                    " rows, dataset observation_dim is " + std::to_string(obs_dim_));
-    detail::require(act.rows() == act_dim_ && act.cols() == T, "actions",
-                    "episode actions are " + std::to_string(act.rows()) + "x" + std::to_string(act.cols()) +
-                    ", expected " + std::to_string(act_dim_) + "x" + std::to_string(T));
-    detail::require(!has_rewards_ || rewards.size() == T, "rewards",
-                    "episode has " + std::to_string(rewards.size()) + " rewards for " + std::to_string(T) + " steps");
-    detail::require(state_dim_ == 0 || (states.rows() == state_dim_ && states.cols() == T), "states",
-                    "episode states are " + std::to_string(states.rows()) + "x" + std::to_string(states.cols()) +
-                    ", expected " + std::to_string(state_dim_) + "x" + std::to_string(T));
-    detail::require(static_cast<index>(step_success.size()) == T, "success",
-                    "episode has " + std::to_string(step_success.size()) + " success flags for " + std::to_string(T) + " steps");
+    detail::require(obs.rows() == obs_dim_, "observations", [&] {
+      return "episode has " + std::to_string(obs.rows()) + " rows, dataset observation_dim is " + std::to_string(obs_dim_);
+    });
+    detail::require(act.rows() == act_dim_ && act.cols() == T, "actions", [&] {
+      return "episode actions are " + std::to_string(act.rows()) + "x" + std::to_string(act.cols()) + ", expected " +
+             std::to_string(act_dim_) + "x" + std::to_string(T);
+    });
+    detail::require(!has_rewards_ || rewards.size() == T, "rewards", [&] {
+      return "episode has " + std::to_string(rewards.size()) + " rewards for " + std::to_string(T) + " steps";
+    });
+    detail::require(state_dim_ == 0 || (states.rows() == state_dim_ && states.cols() == T), "states", [&] {
+      return "episode states are " + std::to_string(states.rows()) + "x" + std::to_string(states.cols()) + ", expected " +
+             std::to_string(state_dim_) + "x" + std::to_string(T);
+    });
+    detail::require(static_cast<index>(step_success.size()) == T, "success", [&] {
+      return "episode has " + std::to_string(step_success.size()) + " success flags for " + std::to_string(T) + " steps";
+    });
     append(obs_, obs);
     append(act_, act);
     if (has_rewards_) append(rew_, rewards);
@@ -162,7 +167,7 @@ class trajectory_dataset {
   }
   void check_episode(index e) const {
     if (e < 0 || e >= episode_count())
-      throw config_error("episode", "index " + std::to_string(e) + " is out of range [0, " +
+      throw usage_error("episode", "index " + std::to_string(e) + " is out of range [0, " +
                                         std::to_string(episode_count()) + ")");
   }
 

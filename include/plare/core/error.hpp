@@ -11,7 +11,8 @@
 ///
 /// A failed operation that is none of these (a network error, a full disk) is a plain
 /// `plare::error` and exits 1. Messages start with "plare: " once: code that adds context to a
-/// caught error uses `with_context`, which keeps the type and prepends to the text after the prefix.
+/// caught error throws a new one built from the caught one's `reason()` (the text without
+/// "plare: " and without the option or file part), never from `what()`.
 /// `config_error` and `format_error` are the names of release 0.1, kept as aliases.
 #pragma once
 
@@ -54,11 +55,14 @@ class error : public std::runtime_error {
 class usage_error : public error {
  public:
   usage_error(std::string option, const std::string& what)
-      : error("invalid " + option + ": " + what, error_kind::usage), option_(std::move(option)) {}
+      : error("invalid " + option + ": " + what, error_kind::usage), option_(std::move(option)), reason_(what) {}
   const std::string& option() const noexcept { return option_; }
+  /// What is wrong with the option, without "plare: invalid <option>: ".
+  const std::string& reason() const noexcept { return reason_; }
 
  private:
   std::string option_;
+  std::string reason_;
 };
 
 /// A file on disk is missing, truncated, corrupt or inconsistent; `file()` and `field()` name
@@ -69,13 +73,17 @@ class data_error : public error {
       : error(file + (field.empty() ? std::string() : ": field '" + field + "'") + ": " + what,
               error_kind::data),
         file_(std::move(file)),
-        field_(std::move(field)) {}
+        field_(std::move(field)),
+        reason_(what) {}
   const std::string& file() const noexcept { return file_; }
   const std::string& field() const noexcept { return field_; }
+  /// What is wrong, without "plare: <file>: field '<field>': ".
+  const std::string& reason() const noexcept { return reason_; }
 
  private:
   std::string file_;
   std::string field_;
+  std::string reason_;
 };
 
 /// A broken invariant inside plare: a bug to report, never the user's input.

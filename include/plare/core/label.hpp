@@ -47,7 +47,7 @@ struct label {
     if (code == 0) return first();
     if (code == 1) return second();
     if (code == -1) return equal();
-    throw format_error(where, "label", "value " + std::to_string(code) + " is not 0, 1 or -1");
+    throw data_error(where, "label", "value " + std::to_string(code) + " is not 0, 1 or -1");
   }
 
   friend constexpr bool operator==(label, label) = default;

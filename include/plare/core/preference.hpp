@@ -53,16 +53,13 @@ struct preference_dataset {
   }
 
   /// Checks every pair against `ds`: episode in range, segment inside its episode.
+  /// @throws data_error naming `file` (the preference dataset's path) and `pairs[k]`.
   template <Real Scalar>
-  void validate_against(const trajectory_dataset<Scalar>& ds) const {
-    for (std::size_t i = 0; i < records.size(); ++i) {
-      try {
-        validate_segment(ds, records[i].pair.first);
-        validate_segment(ds, records[i].pair.second);
-      } catch (const config_error& e) {
-        throw config_error("pairs[" + std::to_string(i) + "]", e.what());
-      }
-    }
+  void validate_against(const trajectory_dataset<Scalar>& ds, const std::string& file = "preference dataset") const {
+    for (std::size_t i = 0; i < records.size(); ++i)
+      for (const auto* s : {&records[i].pair.first, &records[i].pair.second})
+        if (auto p = detail::check_segment_ref(ds, *s)) [[unlikely]]
+          throw data_error(file, "pairs[" + std::to_string(i) + "]", p.what);
   }
 };
 

@@ -16,12 +16,13 @@ PLARE_BEGIN_NAMESPACE
 /// with probability proportional to its number of valid starts, then a uniform start; with
 /// replacement; segments never cross an episode end. Episodes shorter than `length` are never
 /// picked. Deterministic given `g`.
-/// @throws config_error if no episode has `length` steps.
+/// @throws usage_error if no episode has `length` steps.
 template <Real Scalar>
 std::vector<segment_ref> sample_segments(const trajectory_dataset<Scalar>& ds, index count,
                                          index length, rng& g) {
-  detail::require(count >= 0, "count", "must be >= 0, got " + std::to_string(count));
-  detail::require(length > 0, "segment_length", "must be positive, got " + std::to_string(length));
+  // lazy messages: the uniform pair sampler calls this once per pair
+  detail::require(count >= 0, "count", [&] { return "must be >= 0, got " + std::to_string(count); });
+  detail::require(length > 0, "segment_length", [&] { return "must be positive, got " + std::to_string(length); });
   // cumulative valid-start counts, one per episode
   std::vector<index> cum(static_cast<std::size_t>(ds.episode_count()));
   index total = 0, longest = 0;
@@ -32,7 +33,7 @@ std::vector<segment_ref> sample_segments(const trajectory_dataset<Scalar>& ds, i
     cum[static_cast<std::size_t>(e)] = total;
   }
   if (total == 0)
-    throw config_error("segment_length", "segments of " + std::to_string(length) +
+    throw usage_error("segment_length", "segments of " + std::to_string(length) +
                                              " steps do not fit in any episode (longest has " +
                                              std::to_string(longest) + " steps)");
   std::vector<segment_ref> out;
@@ -60,7 +61,7 @@ std::vector<pair_ref> sample_uniform_pairs(const trajectory_dataset<Scalar>& ds,
 }
 
 /// CPL's fixed comparison layout: 2N segments, segment i compared with segment i + N.
-/// @throws config_error if the number of segments is odd.
+/// @throws usage_error if the number of segments is odd.
 inline std::vector<pair_ref> cpl_fixed_pairs(const std::vector<segment_ref>& segments) {
   detail::require(segments.size() % 2 == 0, "segments",
                   "CPL's layout pairs i with i + N and needs an even count, got " +

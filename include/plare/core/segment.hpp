@@ -6,6 +6,7 @@
 
 #include <string>
 
+#include "plare/concepts/segment.hpp"
 #include "plare/core/dataset.hpp"
 
 PLARE_BEGIN_NAMESPACE
@@ -32,21 +33,34 @@ inline std::string describe(const segment_ref& s) {
 }
 }  // namespace detail
 
-/// Throws config_error unless `s` lies inside its episode of `ds`.
+namespace detail {
+/// What is wrong with `s` in `ds` (the field, the reason), or nothing: the message is built only
+/// for a bad segment, since segment views are made per batch.
+struct segment_problem {
+  const char* field = nullptr;
+  std::string what;
+  explicit operator bool() const noexcept { return field != nullptr; }
+};
+template <Real Scalar>
+segment_problem check_segment_ref(const trajectory_dataset<Scalar>& ds, const segment_ref& s) {
+  if (s.episode < 0 || s.episode >= ds.episode_count()) [[unlikely]]
+    return {"segment.episode", describe(s) + ": the dataset has " + std::to_string(ds.episode_count()) + " episodes"};
+  const index T = ds.episode(s.episode).length;
+  if (s.length <= 0) [[unlikely]]
+    return {"segment.length", describe(s) + ": length must be positive"};
+  if (s.length > T) [[unlikely]]
+    return {"segment.length", describe(s) + " is longer than its episode (" + std::to_string(T) + " steps)"};
+  if (s.start < 0 || s.start + s.length > T) [[unlikely]]
+    return {"segment.start", describe(s) + " runs past the end of its episode (" + std::to_string(T) + " steps)"};
+  return {};
+}
+}  // namespace detail
+
+/// Throws usage_error unless `s` lies inside its episode of `ds`.
 template <Real Scalar>
 void validate_segment(const trajectory_dataset<Scalar>& ds, const segment_ref& s) {
-  if (s.episode < 0 || s.episode >= ds.episode_count())
-    throw config_error("segment.episode", detail::describe(s) + ": the dataset has " +
-                                              std::to_string(ds.episode_count()) + " episodes");
-  const index T = ds.episode(s.episode).length;
-  if (s.length <= 0)
-    throw config_error("segment.length", detail::describe(s) + ": length must be positive");
-  if (s.length > T)
-    throw config_error("segment.length", detail::describe(s) + " is longer than its episode (" +
-                                             std::to_string(T) + " steps)");
-  if (s.start < 0 || s.start + s.length > T)
-    throw config_error("segment.start", detail::describe(s) + " runs past the end of its episode (" +
-                                            std::to_string(T) + " steps)");
+  if (auto p = detail::check_segment_ref(ds, s)) [[unlikely]]
+    throw usage_error(p.field, p.what);
 }
 
 /// A non-owning view of L consecutive steps of one episode; models `Segment`.
@@ -54,11 +68,12 @@ void validate_segment(const trajectory_dataset<Scalar>& ds, const segment_ref& s
 template <Real Scalar>
 class segment_view {
  public:
+  using segment_concept = segment_tag;
   using scalar_type = Scalar;
   using const_map = Eigen::Map<const matrix<Scalar>>;
   using const_state_map = Eigen::Map<const matrix<double>>;
 
-  /// @throws config_error if `ref` does not lie inside its episode.
+  /// @throws usage_error if `ref` does not lie inside its episode.
   segment_view(const trajectory_dataset<Scalar>& ds, segment_ref ref) : ds_(&ds), ref_(ref) {
     validate_segment(ds, ref);
     begin_ = ds.episode(ref.episode).begin + ref.start;

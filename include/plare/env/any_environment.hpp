@@ -150,7 +150,7 @@ class task_registry {
   }
   const task_info& find(const std::string& name) const {
     auto it = tasks_.find(name);
-    if (it == tasks_.end()) throw config_error("task", "unknown task '" + name + "' (known: " + names() + ")");
+    if (it == tasks_.end()) throw usage_error("task", "unknown task '" + name + "' (known: " + names() + ")");
     return it->second;
   }
   bool contains(const std::string& name) const { return tasks_.count(name) != 0; }

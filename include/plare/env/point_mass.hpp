@@ -69,7 +69,7 @@ class point_mass_env {
 
   step_result step(const_vector_ref<double> a) {
     if (a.size() != act_dim)
-      throw config_error("action", "point-mass actions have 2 components, got " + std::to_string(a.size()));
+      throw usage_error("action", "point-mass actions have 2 components, got " + std::to_string(a.size()));
     for (int i = 0; i < 2; ++i) {
       const double ai = std::isfinite(a[i]) ? std::clamp(a[i], -1.0, 1.0) : 0.0;
       p_[i] = std::clamp(p_[i] + cfg_.speed * ai, -1.0, 1.0);
@@ -89,7 +89,7 @@ class point_mass_env {
   std::vector<double> save_state() const { return {p_[0], p_[1], goal_[0], goal_[1], static_cast<double>(t_)}; }
   void restore_state(std::span<const double> s) {
     if (s.size() != 5)
-      throw config_error("state", "point-mass states have 5 values, got " + std::to_string(s.size()));
+      throw usage_error("state", "point-mass states have 5 values, got " + std::to_string(s.size()));
     p_ = {s[0], s[1]};
     goal_ = {s[2], s[3]};
     t_ = static_cast<index>(s[4]);
@@ -99,7 +99,7 @@ class point_mass_env {
   // --- RenderableEnvironment: a top view, goal as a green disc, point as a red disc.
   rgb_image render(int width, int height) const {
     if (width <= 0 || height <= 0)
-      throw config_error("render size", std::to_string(width) + "x" + std::to_string(height) + " is not positive");
+      throw usage_error("render size", std::to_string(width) + "x" + std::to_string(height) + " is not positive");
     rgb_image img(width, height, 235);
     auto disc = [&](const std::array<double, 2>& c, double radius, std::uint8_t r, std::uint8_t gr, std::uint8_t b) {
       const double cx = (c[0] + 1.0) * 0.5 * width, cy = (1.0 - c[1]) * 0.5 * height;  // +y is up

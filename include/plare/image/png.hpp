@@ -28,7 +28,7 @@ namespace detail {
 inline void check_image(const rgb_image& img, const std::string& where) {
   if (img.width <= 0 || img.height <= 0 ||
       img.pixels.size() != static_cast<std::size_t>(img.width) * static_cast<std::size_t>(img.height) * 3)
-    throw config_error("image", where + ": " + std::to_string(img.width) + "x" + std::to_string(img.height) +
+    throw usage_error("image", where + ": " + std::to_string(img.width) + "x" + std::to_string(img.height) +
                                     " image with " + std::to_string(img.pixels.size()) + " bytes is inconsistent");
 }
 struct stbi_free_deleter {
@@ -55,7 +55,7 @@ inline rgb_image decode_png(const std::uint8_t* data, std::size_t size, const st
   int w = 0, h = 0, n = 0;
   std::unique_ptr<unsigned char, detail::stbi_free_deleter> px(
       stbi_load_from_memory(data, static_cast<int>(size), &w, &h, &n, 3));
-  if (!px) throw format_error(name, "", std::string("not a readable image: ") + stbi_failure_reason());
+  if (!px) throw data_error(name, "", std::string("not a readable image: ") + stbi_failure_reason());
   rgb_image img(w, h);
   std::memcpy(img.pixels.data(), px.get(), img.pixels.size());
   return img;
@@ -68,15 +68,15 @@ inline rgb_image decode_png(const std::vector<std::uint8_t>& bytes, const std::s
 inline void write_png(const std::string& path, const rgb_image& img) {
   const auto bytes = encode_png(img);
   std::ofstream f(path, std::ios::binary);
-  if (!f) throw format_error(path, "", "cannot open for writing");
+  if (!f) throw error(path + ": cannot open for writing");
   f.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
-  if (!f) throw format_error(path, "", "write failed");
+  if (!f) throw error(path + ": write failed");
 }
 
 /// Reads a PNG file.
 inline rgb_image read_png(const std::string& path) {
   std::ifstream f(path, std::ios::binary);
-  if (!f) throw format_error(path, "", "cannot open for reading");
+  if (!f) throw data_error(path, "", "cannot open for reading");
   std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
   return decode_png(bytes, path);
 }

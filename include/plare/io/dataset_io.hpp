@@ -77,7 +77,7 @@ void save_dataset(const std::filesystem::path& dir, const trajectory_dataset<Sca
   json extras = json::object();
   for (const auto& [name, m] : ds.extras()) {
     if (m.cols() != ds.step_count())
-      throw format_error((dir / (name + ".npy")).string(), name, "extra array has " + std::to_string(m.cols()) +
+      throw data_error((dir / (name + ".npy")).string(), name, "extra array has " + std::to_string(m.cols()) +
                                                                     " columns for " + std::to_string(T) + " steps");
     put(name, std::span<const Scalar>(m.data(), static_cast<std::size_t>(m.size())), {T, m.rows()});
     extras[name] = {{"file", name + ".npy"}, {"rows", m.rows()}};
@@ -99,7 +99,7 @@ void save_dataset(const std::filesystem::path& dir, const trajectory_dataset<Sca
 
 /// Reads the dataset in `dir`, converting its arrays to Scalar. Every inconsistency (a missing
 /// or truncated file, a dimension that disagrees with the manifest, offsets that do not cover
-/// the steps) is a format_error naming the file and the field.
+/// the steps) is a data_error naming the file and the field.
 template <Real Scalar>
 trajectory_dataset<Scalar> load_dataset(const std::filesystem::path& dir) {
   const json m = read_manifest(dir, "plare.trajectories", trajectories_format_version);
@@ -110,11 +110,11 @@ trajectory_dataset<Scalar> load_dataset(const std::filesystem::path& dir) {
   const auto A = get_field<std::int64_t>(m, mf, "action_dim");
   const auto S = get_field<std::int64_t>(m, mf, "state_dim");
   const bool has_rewards = get_field<bool>(m, mf, "has_rewards");
-  if (T < 0) throw format_error(mf, "steps", "is negative (" + std::to_string(T) + ")");
-  if (E < 0) throw format_error(mf, "episodes", "is negative (" + std::to_string(E) + ")");
-  if (D <= 0) throw format_error(mf, "observation_dim", "must be positive, is " + std::to_string(D));
-  if (A <= 0) throw format_error(mf, "action_dim", "must be positive, is " + std::to_string(A));
-  if (S < 0) throw format_error(mf, "state_dim", "is negative (" + std::to_string(S) + ")");
+  if (T < 0) throw data_error(mf, "steps", "is negative (" + std::to_string(T) + ")");
+  if (E < 0) throw data_error(mf, "episodes", "is negative (" + std::to_string(E) + ")");
+  if (D <= 0) throw data_error(mf, "observation_dim", "must be positive, is " + std::to_string(D));
+  if (A <= 0) throw data_error(mf, "action_dim", "must be positive, is " + std::to_string(A));
+  if (S < 0) throw data_error(mf, "state_dim", "is negative (" + std::to_string(S) + ")");
 
   trajectory_dataset<Scalar> ds(D, A, S, has_rewards);
   auto raw = ds.raw();
@@ -125,15 +125,15 @@ trajectory_dataset<Scalar> load_dataset(const std::filesystem::path& dir) {
   *raw.step_success = read_npy<std::uint8_t>(dir / "success.npy", "success", {T}).data;
   const auto starts = read_npy<std::int64_t>(dir / "episode_starts.npy", "episode_starts", {E + 1}).data;
   const std::string sf = (dir / "episode_starts.npy").string();
-  if (starts.front() != 0) throw format_error(sf, "episode_starts", "must start at 0, starts at " + std::to_string(starts.front()));
+  if (starts.front() != 0) throw data_error(sf, "episode_starts", "must start at 0, starts at " + std::to_string(starts.front()));
   if (starts.back() != T)
-    throw format_error(sf, "episode_starts", "ends at " + std::to_string(starts.back()) + ", the manifest has " +
+    throw data_error(sf, "episode_starts", "ends at " + std::to_string(starts.back()) + ", the manifest has " +
                                                  std::to_string(T) + " steps");
   raw.offsets->assign(starts.begin(), starts.end());
   raw.episode_success->clear();
   for (std::size_t e = 0; e + 1 < starts.size(); ++e) {
     if (starts[e + 1] <= starts[e])
-      throw format_error(sf, "episode_starts", "episode " + std::to_string(e) + " is empty or negative");
+      throw data_error(sf, "episode_starts", "episode " + std::to_string(e) + " is empty or negative");
     bool any = false;
     for (auto t = starts[e]; t < starts[e + 1]; ++t) any = any || (*raw.step_success)[static_cast<std::size_t>(t)];
     raw.episode_success->push_back(any ? 1 : 0);
@@ -174,7 +174,7 @@ inline void save_preferences(const std::filesystem::path& dir, const preference_
     std::ofstream out(tmp, std::ios::trunc);
     for (const auto& r : p.records) out << json{{"teacher", r.teacher}, {"raw", r.raw}}.dump() << '\n';
     out.flush();
-    if (!out) throw format_error(file.string(), "", "write failed");
+    if (!out) throw error(file.string() + ": write failed");
     out.close();
     std::filesystem::rename(tmp, file);
   }
@@ -198,7 +198,7 @@ inline preference_dataset load_preferences(const std::filesystem::path& dir) {
   const json m = read_manifest(dir, "plare.preferences", preferences_format_version);
   const std::string mf = (dir / "manifest.json").string();
   const auto N = get_field<std::int64_t>(m, mf, "pairs");
-  if (N < 0) throw format_error(mf, "pairs", "is negative (" + std::to_string(N) + ")");
+  if (N < 0) throw data_error(mf, "pairs", "is negative (" + std::to_string(N) + ")");
   const auto pairs = read_npy<std::int64_t>(dir / "pairs.npy", "pairs", {N, 6}).data;
   const auto labels = read_npy<std::int64_t>(dir / "labels.npy", "labels", {N}).data;
   preference_dataset p;
@@ -219,17 +219,17 @@ inline preference_dataset load_preferences(const std::filesystem::path& dir) {
     std::size_t i = 0;
     for (; std::getline(in, line); ++i) {
       if (i >= p.records.size())
-        throw format_error(af.string(), "annotations", "has more lines than the " + std::to_string(N) + " pairs");
+        throw data_error(af.string(), "annotations", "has more lines than the " + std::to_string(N) + " pairs");
       try {
         const json a = json::parse(line);
         p.records[i].teacher = a.value("teacher", std::string());
         p.records[i].raw = a.value("raw", std::string());
       } catch (const json::exception& e) {
-        throw format_error(af.string(), "annotations", "line " + std::to_string(i + 1) + ": " + e.what());
+        throw data_error(af.string(), "annotations", "line " + std::to_string(i + 1) + ": " + e.what());
       }
     }
     if (i != p.records.size())
-      throw format_error(af.string(), "annotations", "has " + std::to_string(i) + " lines for " + std::to_string(N) + " pairs");
+      throw data_error(af.string(), "annotations", "has " + std::to_string(i) + " lines for " + std::to_string(N) + " pairs");
   }
   return p;
 }

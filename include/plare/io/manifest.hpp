@@ -28,10 +28,10 @@ inline void write_manifest(const std::filesystem::path& dir, const json& j) {
   tmp += ".tmp";
   {
     std::ofstream out(tmp, std::ios::trunc);
-    if (!out) throw format_error(file.string(), "", "cannot open for writing");
+    if (!out) throw error(file.string() + ": cannot open for writing");
     out << j.dump(2) << '\n';
     out.flush();
-    if (!out) throw format_error(file.string(), "", "write failed (disk full?)");
+    if (!out) throw error(file.string() + ": write failed (disk full?)");
   }
   std::filesystem::rename(tmp, file);
 }
@@ -40,25 +40,25 @@ inline void write_manifest(const std::filesystem::path& dir, const json& j) {
 inline json read_manifest(const std::filesystem::path& dir, const std::string& format, int max_version) {
   const auto file = dir / "manifest.json";
   const std::string name = file.string();
-  if (!std::filesystem::exists(dir)) throw format_error(dir.string(), "", "directory does not exist");
-  if (!std::filesystem::exists(file)) throw format_error(name, "", "file is missing");
+  if (!std::filesystem::exists(dir)) throw data_error(dir.string(), "", "directory does not exist");
+  if (!std::filesystem::exists(file)) throw data_error(name, "", "file is missing");
   std::ifstream in(file);
   json j;
   try {
     j = json::parse(in);
   } catch (const json::parse_error& e) {
-    throw format_error(name, "", std::string("not valid JSON: ") + e.what());
+    throw data_error(name, "", std::string("not valid JSON: ") + e.what());
   }
-  if (!j.is_object()) throw format_error(name, "", "not a JSON object");
+  if (!j.is_object()) throw data_error(name, "", "not a JSON object");
   if (!j.contains("format") || !j["format"].is_string())
-    throw format_error(name, "format", "missing (expected \"" + format + "\")");
+    throw data_error(name, "format", "missing (expected \"" + format + "\")");
   if (j["format"] != format)
-    throw format_error(name, "format", "is \"" + j["format"].get<std::string>() + "\", expected \"" + format + "\"");
+    throw data_error(name, "format", "is \"" + j["format"].get<std::string>() + "\", expected \"" + format + "\"");
   if (!j.contains("format_version") || !j["format_version"].is_number_integer())
-    throw format_error(name, "format_version", "missing or not an integer");
+    throw data_error(name, "format_version", "missing or not an integer");
   const int v = j["format_version"].get<int>();
   if (v < 1 || v > max_version)
-    throw format_error(name, "format_version", "unknown version " + std::to_string(v) + " (this plare reads 1.." +
+    throw data_error(name, "format_version", "unknown version " + std::to_string(v) + " (this plare reads 1.." +
                                                    std::to_string(max_version) + ")");
   return j;
 }
@@ -66,11 +66,11 @@ inline json read_manifest(const std::filesystem::path& dir, const std::string& f
 /// `j[field]` as T; a missing field or a wrong type is a format error naming both.
 template <class T>
 T get_field(const json& j, const std::string& file, const std::string& field) {
-  if (!j.contains(field)) throw format_error(file, field, "missing");
+  if (!j.contains(field)) throw data_error(file, field, "missing");
   try {
     return j.at(field).get<T>();
   } catch (const json::exception&) {
-    throw format_error(file, field, "has the wrong type (value " + j.at(field).dump() + ")");
+    throw data_error(file, field, "has the wrong type (value " + j.at(field).dump() + ")");
   }
 }
 

@@ -86,7 +86,7 @@ void write_npy(const std::filesystem::path& file, std::span<const T> data, const
   std::int64_t n = 1;
   for (auto d : shape) n *= d;
   if (n != static_cast<std::int64_t>(data.size()))
-    throw format_error(file.string(), "", "shape " + detail::shape_string(shape) + " does not hold " +
+    throw data_error(file.string(), "", "shape " + detail::shape_string(shape) + " does not hold " +
                                               std::to_string(data.size()) + " elements");
   std::string header = "{'descr': '" + std::string(detail::descr(detail::dtype_of<T>())) +
                        "', 'fortran_order': False, 'shape': " + detail::shape_string(shape) + ", }";
@@ -94,12 +94,12 @@ void write_npy(const std::filesystem::path& file, std::span<const T> data, const
   const std::size_t unpadded = 10 + header.size() + 1;
   header.append((64 - unpadded % 64) % 64, ' ');
   header.push_back('\n');
-  if (header.size() > 65535) throw format_error(file.string(), "", "npy header too long");
+  if (header.size() > 65535) throw data_error(file.string(), "", "npy header too long");
   auto tmp = file;
   tmp += ".tmp";
   {
     std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) throw format_error(file.string(), "", "cannot open for writing");
+    if (!out) throw error(file.string() + ": cannot open for writing");
     const char magic[8] = {'\x93', 'N', 'U', 'M', 'P', 'Y', 1, 0};
     out.write(magic, 8);
     const auto len = static_cast<std::uint16_t>(header.size());
@@ -108,7 +108,7 @@ void write_npy(const std::filesystem::path& file, std::span<const T> data, const
     out.write(header.data(), static_cast<std::streamsize>(header.size()));
     out.write(reinterpret_cast<const char*>(data.data()), static_cast<std::streamsize>(data.size_bytes()));
     out.flush();
-    if (!out) throw format_error(file.string(), "", "write failed (disk full?)");
+    if (!out) throw error(file.string() + ": write failed (disk full?)");
   }
   std::filesystem::rename(tmp, file);
 }
@@ -117,32 +117,32 @@ void write_npy(const std::filesystem::path& file, std::span<const T> data, const
 inline npy_header read_npy_header(std::istream& in, const std::string& file, const std::string& field) {
   char magic[8];
   if (!in.read(magic, 8) || std::memcmp(magic, "\x93NUMPY", 6) != 0)
-    throw format_error(file, field, "not an npy file (bad magic bytes)");
+    throw data_error(file, field, "not an npy file (bad magic bytes)");
   const int major = static_cast<unsigned char>(magic[6]);
   std::size_t header_len = 0, prefix = 0;
   if (major == 1) {
     unsigned char b[2];
-    if (!in.read(reinterpret_cast<char*>(b), 2)) throw format_error(file, field, "truncated npy header");
+    if (!in.read(reinterpret_cast<char*>(b), 2)) throw data_error(file, field, "truncated npy header");
     header_len = b[0] | (static_cast<std::size_t>(b[1]) << 8);
     prefix = 10;
   } else if (major == 2 || major == 3) {
     unsigned char b[4];
-    if (!in.read(reinterpret_cast<char*>(b), 4)) throw format_error(file, field, "truncated npy header");
+    if (!in.read(reinterpret_cast<char*>(b), 4)) throw data_error(file, field, "truncated npy header");
     header_len = b[0] | (static_cast<std::size_t>(b[1]) << 8) | (static_cast<std::size_t>(b[2]) << 16) |
                  (static_cast<std::size_t>(b[3]) << 24);
     prefix = 12;
   } else {
-    throw format_error(file, field, "unsupported npy version " + std::to_string(major));
+    throw data_error(file, field, "unsupported npy version " + std::to_string(major));
   }
   std::string h(header_len, '\0');
-  if (!in.read(h.data(), static_cast<std::streamsize>(header_len))) throw format_error(file, field, "truncated npy header");
+  if (!in.read(h.data(), static_cast<std::streamsize>(header_len))) throw data_error(file, field, "truncated npy header");
   npy_header out;
   out.data_offset = prefix + header_len;
   auto value_of = [&](const std::string& key) -> std::string {
     const auto k = h.find("'" + key + "'");
-    if (k == std::string::npos) throw format_error(file, field, "npy header has no '" + key + "'");
+    if (k == std::string::npos) throw data_error(file, field, "npy header has no '" + key + "'");
     auto c = h.find(':', k);
-    if (c == std::string::npos) throw format_error(file, field, "malformed npy header");
+    if (c == std::string::npos) throw data_error(file, field, "malformed npy header");
     ++c;
     while (c < h.size() && h[c] == ' ') ++c;
     return h.substr(c);
@@ -150,7 +150,7 @@ inline npy_header read_npy_header(std::istream& in, const std::string& file, con
   {
     const std::string v = value_of("descr");
     const auto q = v.find('\'', 1);
-    if (v.empty() || v[0] != '\'' || q == std::string::npos) throw format_error(file, field, "malformed npy descr");
+    if (v.empty() || v[0] != '\'' || q == std::string::npos) throw data_error(file, field, "malformed npy descr");
     const std::string d = v.substr(1, q - 1);
     bool found = false;
     for (dtype t : {dtype::f4, dtype::f8, dtype::i1, dtype::u1, dtype::i4, dtype::i8, dtype::b1}) {
@@ -160,13 +160,13 @@ inline npy_header read_npy_header(std::istream& in, const std::string& file, con
         found = true;
       }
     }
-    if (!found) throw format_error(file, field, "unsupported dtype '" + d + "' (plare reads <f4 <f8 <i8 <i4 |i1 |u1 |b1)");
+    if (!found) throw data_error(file, field, "unsupported dtype '" + d + "' (plare reads <f4 <f8 <i8 <i4 |i1 |u1 |b1)");
   }
   if (value_of("fortran_order").rfind("False", 0) != 0)
-    throw format_error(file, field, "Fortran-ordered arrays are not supported; save with C order");
+    throw data_error(file, field, "Fortran-ordered arrays are not supported; save with C order");
   {
     const std::string v = value_of("shape");
-    if (v.empty() || v[0] != '(') throw format_error(file, field, "malformed npy shape");
+    if (v.empty() || v[0] != '(') throw data_error(file, field, "malformed npy shape");
     const auto close = v.find(')');
     std::string inner = v.substr(1, close - 1);
     std::size_t pos = 0;
@@ -175,7 +175,7 @@ inline npy_header read_npy_header(std::istream& in, const std::string& file, con
       if (pos >= inner.size()) break;
       std::size_t end = pos;
       while (end < inner.size() && inner[end] >= '0' && inner[end] <= '9') ++end;
-      if (end == pos) throw format_error(file, field, "malformed npy shape '" + inner + "'");
+      if (end == pos) throw data_error(file, field, "malformed npy shape '" + inner + "'");
       out.shape.push_back(std::stoll(inner.substr(pos, end - pos)));
       pos = end;
     }
@@ -215,27 +215,27 @@ template <class T>
 npy_array<T> read_npy(const std::filesystem::path& file, const std::string& field,
                       const std::vector<std::int64_t>& expected = {}) {
   const std::string name = file.string();
-  if (!std::filesystem::exists(file)) throw format_error(name, field, "file is missing");
+  if (!std::filesystem::exists(file)) throw data_error(name, field, "file is missing");
   std::ifstream in(file, std::ios::binary);
-  if (!in) throw format_error(name, field, "cannot open");
+  if (!in) throw data_error(name, field, "cannot open");
   const npy_header h = read_npy_header(in, name, field);
   if (!expected.empty()) {
     bool ok = expected.size() == h.shape.size();
     for (std::size_t i = 0; ok && i < expected.size(); ++i) ok = expected[i] < 0 || expected[i] == h.shape[i];
     if (!ok)
-      throw format_error(name, field, "dimension mismatch: shape " + detail::shape_string(h.shape) +
+      throw data_error(name, field, "dimension mismatch: shape " + detail::shape_string(h.shape) +
                                           ", expected " + detail::shape_string(expected) + " (-1: any)");
   }
   constexpr bool want_float = std::is_floating_point_v<T>;
   const bool file_float = h.type == dtype::f4 || h.type == dtype::f8;
   if (want_float != file_float)
-    throw format_error(name, field, std::string("dtype ") + detail::descr(h.type) + " cannot be read as " +
+    throw data_error(name, field, std::string("dtype ") + detail::descr(h.type) + " cannot be read as " +
                                         (want_float ? "floating point" : "integer"));
   const auto n = static_cast<std::size_t>(h.element_count());
   const std::size_t bytes = n * detail::item_size(h.type);
   const auto size = static_cast<std::size_t>(std::filesystem::file_size(file));
   if (size < h.data_offset + bytes)
-    throw format_error(name, field, "truncated: the header promises " + std::to_string(bytes) +
+    throw data_error(name, field, "truncated: the header promises " + std::to_string(bytes) +
                                         " data bytes for shape " + detail::shape_string(h.shape) + ", the file has " +
                                         std::to_string(size > h.data_offset ? size - h.data_offset : 0));
   std::vector<char> raw(bytes);

@@ -85,10 +85,10 @@ enum class durability {
 };
 
 /// A corrupted store: `offset()` is the byte offset of the damaged frame, `size()` its extent.
-class store_corruption : public format_error {
+class store_corruption : public data_error {
  public:
   store_corruption(const std::string& file, std::uint64_t offset, std::uint64_t size, const std::string& what)
-      : format_error(file, "record", "corrupted frame at byte offset " + std::to_string(offset) +
+      : data_error(file, "record", "corrupted frame at byte offset " + std::to_string(offset) +
                                          (size ? " (bytes " + std::to_string(offset) + ".." +
                                                      std::to_string(offset + size - 1) + ")"
                                                : std::string()) +
@@ -130,7 +130,7 @@ inline std::uint32_t get_u32(const char* p) noexcept {
 /// Appends one frame around `payload` to `out`.
 inline void append_frame(std::string& out, const std::string& payload) {
   if (payload.size() > max_payload)
-    throw error("plare: label store record of " + std::to_string(payload.size()) +
+    throw error("label store record of " + std::to_string(payload.size()) +
                 " bytes is larger than the " + std::to_string(max_payload) + "-byte limit");
   const auto start = out.size();
   put_u32(out, frame_magic);
@@ -167,8 +167,14 @@ inline nlohmann::json record_to_json(const store_record& r) {
   return j;
 }
 
+/// A record that parses as JSON but is not a valid record; caught by `parse_store`, which names
+/// the file and offset (so the message gets its context once).
+struct bad_record : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
 inline segment_ref segment_from_json(const nlohmann::json& j) {
-  if (!j.is_array() || j.size() != 3) throw std::runtime_error("a segment is [episode, start, length]");
+  if (!j.is_array() || j.size() != 3) throw bad_record("a segment is [episode, start, length]");
   return {j[0].get<index>(), j[1].get<index>(), j[2].get<index>()};
 }
 
@@ -184,7 +190,7 @@ inline store_record record_from_json(const nlohmann::json& j) {
   else if (type == "failure")
     r.result.error = j.at("error").get<std::string>();
   else
-    throw std::runtime_error("unknown record type '" + type + "'");
+    throw bad_record("unknown record type '" + type + "'");
   r.teacher = j.value("teacher", std::string());
   r.result.raw = j.value("raw", std::string());
   r.result.latency_seconds = j.value("latency_s", 0.0);
@@ -225,7 +231,7 @@ inline void write_all(int fd, const char* p, std::size_t n, std::uint64_t offset
     const ssize_t w = ::pwrite(fd, p, n, static_cast<off_t>(offset));
     if (w < 0) {
       if (errno == EINTR) continue;
-      throw format_error(file, "", "write failed at byte offset " + std::to_string(offset) + ": " + errno_text());
+      throw error(file + ": write failed at byte offset " + std::to_string(offset) + ": " + errno_text());
     }
     p += w;
     n -= static_cast<std::size_t>(w);
@@ -236,7 +242,7 @@ inline void write_all(int fd, const char* p, std::size_t n, std::uint64_t offset
 inline void sync_fd(int fd, const std::string& file) {
   while (::fdatasync(fd) != 0) {
     if (errno == EINTR) continue;
-    throw format_error(file, "", std::string("fdatasync failed: ") + errno_text());
+    throw error(file + ": fdatasync failed: " + errno_text());
   }
 }
 
@@ -250,14 +256,14 @@ inline void sync_parent_dir(const std::filesystem::path& path) {
 
 inline std::string read_whole(int fd, const std::string& file) {
   struct stat st {};
-  if (::fstat(fd, &st) != 0) throw format_error(file, "", "cannot stat: " + errno_text());
+  if (::fstat(fd, &st) != 0) throw data_error(file, "", "cannot stat: " + errno_text());
   std::string data(static_cast<std::size_t>(st.st_size), '\0');
   std::size_t got = 0;
   while (got < data.size()) {
     const ssize_t r = ::pread(fd, data.data() + got, data.size() - got, static_cast<off_t>(got));
     if (r < 0) {
       if (errno == EINTR) continue;
-      throw format_error(file, "", "read failed: " + errno_text());
+      throw data_error(file, "", "read failed: " + errno_text());
     }
     if (r == 0) break;
     got += static_cast<std::size_t>(r);
@@ -271,7 +277,7 @@ inline store_contents parse_store(const std::string& data, const std::string& fi
   store_contents out;
   if (data.size() < sizeof(store_magic) ||
       std::memcmp(data.data(), store_magic, sizeof(store_magic)) != 0)
-    throw format_error(file, "magic", "not a plare label store (the file does not start with \"PLRLOG01\")");
+    throw data_error(file, "magic", "not a plare label store (the file does not start with \"PLRLOG01\")");
   std::uint64_t p = sizeof(store_magic);
   const std::uint64_t size = data.size();
   bool have_header = false;
@@ -313,25 +319,27 @@ inline store_contents parse_store(const std::string& data, const std::string& fi
     try {
       const auto type = j.at("type").get<std::string>();
       if (!have_header) {
-        if (type != "header") throw std::runtime_error("the first record is not the header");
+        if (type != "header") throw bad_record("the first record is not the header");
         if (j.value("format", 0) != 1)
-          throw std::runtime_error("store format " + j.value("format", nlohmann::json()).dump() +
+          throw bad_record("store format " + j.value("format", nlohmann::json()).dump() +
                                    " is not 1 (written by a newer plare?)");
         out.settings = j.at("settings");
         have_header = true;
       } else {
-        if (type == "header") throw std::runtime_error("a second header record");
+        if (type == "header") throw bad_record("a second header record");
         out.records.push_back(record_from_json(j));
         out.offsets.push_back(p);
         ++n;
       }
-    } catch (const std::exception& e) {
+    } catch (const error& e) {  // e.g. a label code: its text without a second "plare: "
+      throw store_corruption(file, p, frame_header_size + len, "bad record: " + std::string(e.message()));
+    } catch (const std::exception& e) {  // bad_record, or nlohmann's type and key errors
       throw store_corruption(file, p, frame_header_size + len, std::string("bad record: ") + e.what());
     }
     p += frame_header_size + len;
   }
   if (!have_header)
-    throw format_error(file, "header", "the store has no complete header record (" + std::to_string(size) +
+    throw data_error(file, "header", "the store has no complete header record (" + std::to_string(size) +
                                            " bytes); it was never finished being created");
   out.valid_bytes = p;
   out.torn_bytes = size - p;
@@ -341,10 +349,10 @@ inline store_contents parse_store(const std::string& data, const std::string& fi
 }  // namespace detail
 
 /// Reads a store without modifying it (a torn tail is reported in `torn_bytes`, not removed).
-/// @throws format_error if the file is missing or not a store, store_corruption if damaged.
+/// @throws data_error if the file is missing or not a store, store_corruption if damaged.
 inline store_contents read_label_store(const std::filesystem::path& path) {
   detail::unique_fd fd(::open(path.c_str(), O_RDONLY | O_CLOEXEC));
-  if (fd.get() < 0) throw format_error(path.string(), "", "cannot open label store: " + detail::errno_text());
+  if (fd.get() < 0) throw data_error(path.string(), "", "cannot open label store: " + detail::errno_text());
   return detail::parse_store(detail::read_whole(fd.get(), path.string()), path.string());
 }
 
@@ -369,7 +377,7 @@ class label_store {
     return label_store(path, d);
   }
 
-  /// Opens an existing store for appending. @throws format_error if it does not exist.
+  /// Opens an existing store for appending. @throws data_error if it does not exist.
   static label_store open(const std::filesystem::path& path, durability d = durability::sync) {
     return label_store(path, d);
   }
@@ -393,7 +401,7 @@ class label_store {
     frame.reserve(payload.size() + detail::frame_header_size);
     detail::append_frame(frame, payload);
     std::lock_guard lk(m_);
-    if (closed_) throw error("plare: label store " + path_.string() + " is closed");
+    if (closed_) throw error("label store " + path_.string() + " is closed");
     if (failed_) std::rethrow_exception(failed_);
     queue_.push_back({std::move(frame), std::move(done)});
     ++queued_;
@@ -449,16 +457,16 @@ class label_store {
   label_store(const std::filesystem::path& path, durability d) : path_(path), durability_(d) {
     const std::string file = path.string();
     fd_ = detail::unique_fd(::open(path.c_str(), O_RDWR | O_CLOEXEC));
-    if (fd_.get() < 0) throw format_error(file, "", "cannot open label store: " + detail::errno_text());
+    if (fd_.get() < 0) throw data_error(file, "", "cannot open label store: " + detail::errno_text());
     if (::flock(fd_.get(), LOCK_EX | LOCK_NB) != 0)
-      throw error("plare: label store " + file + " is open for writing by another process (" +
+      throw error("label store " + file + " is open for writing by another process (" +
                   detail::errno_text() + ")");
     contents_ = detail::parse_store(detail::read_whole(fd_.get(), file), file);
     end_ = contents_.valid_bytes;
     if (contents_.torn_bytes > 0) {
       // drop the torn tail so new frames follow the last intact one
       if (::ftruncate(fd_.get(), static_cast<off_t>(end_)) != 0)
-        throw format_error(file, "", "cannot truncate the torn tail: " + detail::errno_text());
+        throw error(file + ": cannot truncate the torn tail: " + detail::errno_text());
       detail::sync_fd(fd_.get(), file);
       truncated_ = contents_.torn_bytes;
     }
@@ -485,7 +493,7 @@ class label_store {
     detail::append_frame(data, detail::dump_json(h));
     {
       detail::unique_fd fd(::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644));
-      if (fd.get() < 0) throw format_error(tmp.string(), "", "cannot create label store: " + detail::errno_text());
+      if (fd.get() < 0) throw error(tmp.string() + ": cannot create label store: " + detail::errno_text());
       detail::write_all(fd.get(), data.data(), data.size(), 0, tmp.string());
       detail::sync_fd(fd.get(), tmp.string());
     }
@@ -498,7 +506,7 @@ class label_store {
     }
     ::unlink(tmp.c_str());
     if (linked != 0 && link_errno != EEXIST)
-      throw format_error(file, "", "cannot create label store: " + std::string(std::strerror(link_errno)));
+      throw error(file + ": cannot create label store: " + std::string(std::strerror(link_errno)));
     detail::sync_parent_dir(path);
   }
 

@@ -36,9 +36,9 @@ class bc_loss {
   template <Real S>
   double impl(const const_matrix_ref<S>& logp, std::span<const S> y, matrix_ref<S>& d_logp) const {
     if (!(logp.cols() % 2 == 0 && logp.cols() > 0)) [[unlikely]]
-      throw config_error("logp", "needs 2B columns, got " + std::to_string(logp.cols()));
+      throw usage_error("logp", "needs 2B columns, got " + std::to_string(logp.cols()));
     if (!(d_logp.rows() == logp.rows() && d_logp.cols() == logp.cols())) [[unlikely]]
-      throw config_error("d_logp", "must have the shape of logp");
+      throw usage_error("d_logp", "must have the shape of logp");
     const index b = logp.cols() / 2;
     if (data_ == bc_data::all) {
       const double n = static_cast<double>(logp.size());
@@ -46,7 +46,7 @@ class bc_loss {
       return -static_cast<double>(logp.template cast<double>().sum()) / n;
     }
     if (!(static_cast<index>(y.size()) == b)) [[unlikely]]
-      throw config_error("labels", "has " + std::to_string(y.size()) + " targets for " + std::to_string(b) + " pairs");
+      throw usage_error("labels", "has " + std::to_string(y.size()) + " targets for " + std::to_string(b) + " pairs");
     index count = 0;
     for (index k = 0; k < b; ++k) {
       const double yk = static_cast<double>(y[static_cast<std::size_t>(k)]);

@@ -49,13 +49,13 @@ struct cpl_options {
   /// paper's equation writes gamma^t.
   double discount = 1.0;
 
-  /// @throws config_error naming `alpha`, `bias` (lambda) or `discount`.
+  /// @throws usage_error naming `alpha`, `bias` (lambda) or `discount`.
   void validate() const {
     detail::require_finite_positive(alpha, "alpha");
     if (!(contrastive_bias > 0 && contrastive_bias <= 1)) [[unlikely]]
-      throw config_error("bias", "the contrastive bias lambda must lie in (0, 1], got " + std::to_string(contrastive_bias));
+      throw usage_error("bias", "the contrastive bias lambda must lie in (0, 1], got " + std::to_string(contrastive_bias));
     if (!(discount > 0 && discount <= 1)) [[unlikely]]
-      throw config_error("discount", "must lie in (0, 1], got " + std::to_string(discount));
+      throw usage_error("discount", "must lie in (0, 1], got " + std::to_string(discount));
   }
 };
 
@@ -87,13 +87,13 @@ void scatter_score_gradient(const cpl_options& o, const std::vector<double>& d_s
 template <Real S>
 void check_pair_batch(const const_matrix_ref<S>& logp, std::size_t ny, std::size_t nw) {
   if (logp.cols() % 2 != 0 || logp.cols() == 0) [[unlikely]]
-    throw config_error("logp", "needs 2B columns (B first segments, then B second segments), got " +
+    throw usage_error("logp", "needs 2B columns (B first segments, then B second segments), got " +
                                    std::to_string(logp.cols()));
   const auto b = static_cast<std::size_t>(logp.cols() / 2);
   if (ny != b) [[unlikely]]
-    throw config_error("labels", "has " + std::to_string(ny) + " targets for " + std::to_string(b) + " pairs");
+    throw usage_error("labels", "has " + std::to_string(ny) + " targets for " + std::to_string(b) + " pairs");
   if (nw != b) [[unlikely]]
-    throw config_error("weights", "has " + std::to_string(nw) + " weights for " + std::to_string(b) + " pairs");
+    throw usage_error("weights", "has " + std::to_string(nw) + " weights for " + std::to_string(b) + " pairs");
 }
 }  // namespace detail
 
@@ -109,7 +109,7 @@ class cpl_loss {
  public:
   using preference_loss_concept = preference_loss_tag;
 
-  /// @throws config_error for a bad option.
+  /// @throws usage_error for a bad option.
   explicit cpl_loss(cpl_options o = {}) : o_(o) { o_.validate(); }
   const cpl_options& options() const noexcept { return o_; }
 
@@ -141,7 +141,7 @@ class cpl_loss {
     detail::check_pair_batch(logp, y.size(), w.size());
     if (d_logp)
       if (!(d_logp->rows() == logp.rows() && d_logp->cols() == logp.cols())) [[unlikely]]
-        throw config_error("d_logp", "must have the shape of logp");
+        throw usage_error("d_logp", "must have the shape of logp");
     const index b = logp.cols() / 2;
     detail::segment_scores(o_, logp, scores_);
     d_scores_.assign(scores_.size(), 0.0);
@@ -212,12 +212,12 @@ class cpl_score_loss {
   double impl(const const_matrix_ref<S>& logp, std::span<const double> scores, matrix_ref<S>* d_logp) const {
     const index b = logp.cols();
     if (!(b >= 2)) [[unlikely]]
-      throw config_error("logp", "the score variant needs at least 2 segments, got " + std::to_string(b));
+      throw usage_error("logp", "the score variant needs at least 2 segments, got " + std::to_string(b));
     if (!(static_cast<index>(scores.size()) == b)) [[unlikely]]
-      throw config_error("scores", "has " + std::to_string(scores.size()) + " scores for " + std::to_string(b) + " segments");
+      throw usage_error("scores", "has " + std::to_string(scores.size()) + " scores for " + std::to_string(b) + " segments");
     if (d_logp)
       if (!(d_logp->rows() == logp.rows() && d_logp->cols() == logp.cols())) [[unlikely]]
-        throw config_error("d_logp", "must have the shape of logp");
+        throw usage_error("d_logp", "must have the shape of logp");
     detail::segment_scores(o_, logp, a_);
     order_.resize(static_cast<std::size_t>(b));
     std::iota(order_.begin(), order_.end(), index{0});

@@ -144,7 +144,7 @@ class offscreen_renderer {
   /// `camera` (a model camera id; -1 is MuJoCo's free camera) at width x height.
   rgb_image render(const mjData* d, int camera, int width, int height) {
     if (width <= 0 || height <= 0)
-      throw config_error("render size", std::to_string(width) + "x" + std::to_string(height) + " is not positive");
+      throw usage_error("render size", std::to_string(width) + "x" + std::to_string(height) + " is not positive");
     if (width > con_.offWidth || height > con_.offHeight) {
       // the offscreen buffer is sized from the model at context creation: grow and rebuild
       model_->vis.global.offwidth = std::max(width, con_.offWidth);
@@ -153,7 +153,7 @@ class offscreen_renderer {
       mjr_freeContext(&con_);
       build_context();
       if (width > con_.offWidth || height > con_.offHeight)
-        throw config_error("render size", std::to_string(width) + "x" + std::to_string(height) +
+        throw usage_error("render size", std::to_string(width) + "x" + std::to_string(height) +
                                               " exceeds the GL framebuffer limit");
     } else {
       make_current(con_.offWidth, con_.offHeight);

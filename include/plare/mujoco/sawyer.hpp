@@ -161,7 +161,7 @@ class sawyer_env {
 
   step_result step(const_vector_ref<double> a) {
     if (a.size() != act_dim)
-      throw config_error("action", std::string(Task::name) + " actions have 4 components, got " + std::to_string(a.size()));
+      throw usage_error("action", std::string(Task::name) + " actions have 4 components, got " + std::to_string(a.size()));
     std::array<double, 4> act;
     for (int i = 0; i < 4; ++i) act[i] = std::isfinite(a[i]) ? std::clamp(a[i], -1.0, 1.0) : 0.0;
     mjData* d = data_.get();
@@ -232,13 +232,13 @@ class sawyer_env {
   }
   void restore_state(std::span<const double> s) {
     if (static_cast<index>(s.size()) != state_dim())
-      throw config_error("state", std::string(Task::name) + " states have " + std::to_string(state_dim()) +
+      throw usage_error("state", std::string(Task::name) + " states have " + std::to_string(state_dim()) +
                                       " values, got " + std::to_string(s.size()));
     const mjModel* m = model_.get();
     mjData* d = data_.get();
     const double* p = s.data();
     const double step = *p++;
-    if (!(step >= 0) || step != std::floor(step)) throw config_error("state", "step count is not a non-negative integer");
+    if (!(step >= 0) || step != std::floor(step)) throw usage_error("state", "step count is not a non-negative integer");
     t_ = static_cast<index>(step);
     d->time = *p++;
     auto take = [&p](mjtNum* dst, int n) {

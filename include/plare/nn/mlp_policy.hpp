@@ -55,19 +55,19 @@ struct mlp_config {
   std::vector<index> hidden{512, 512};  ///< hidden layer widths, input to output
   double dropout = 0.0;                 ///< drop probability p in [0, 1), training mode only
 
-  /// @throws config_error naming the option (`observation_dim`, `action_dim`, `hidden`, `dropout`).
+  /// @throws usage_error naming the option (`observation_dim`, `action_dim`, `hidden`, `dropout`).
   void validate() const {
     if (!(observation_dim > 0)) [[unlikely]]
-      throw config_error("observation_dim", "must be positive, got " + std::to_string(observation_dim));
+      throw usage_error("observation_dim", "must be positive, got " + std::to_string(observation_dim));
     if (!(action_dim > 0)) [[unlikely]]
-      throw config_error("action_dim", "must be positive, got " + std::to_string(action_dim));
-    if (!(!hidden.empty())) [[unlikely]]
-      throw config_error("hidden", "the list of hidden layer sizes is empty (the policy needs at least one hidden layer)");
+      throw usage_error("action_dim", "must be positive, got " + std::to_string(action_dim));
+    if (hidden.empty()) [[unlikely]]
+      throw usage_error("hidden", "the list of hidden layer sizes is empty (the policy needs at least one hidden layer)");
     for (index h : hidden)
       if (!(h > 0)) [[unlikely]]
-        throw config_error("hidden", "layer sizes must be positive, got " + std::to_string(h));
+        throw usage_error("hidden", "layer sizes must be positive, got " + std::to_string(h));
     if (!(dropout >= 0.0 && dropout < 1.0)) [[unlikely]]
-      throw config_error("dropout", "must lie in [0, 1), got " + std::to_string(dropout));
+      throw usage_error("dropout", "must lie in [0, 1), got " + std::to_string(dropout));
   }
 };
 
@@ -84,7 +84,7 @@ class mlp_policy {
 
   /// Builds the network and initialises it from `g`: orthogonal weights (gain 1, every layer,
   /// the output layer too) and zero biases, layer by layer from the input.
-  /// @throws config_error for a bad configuration.
+  /// @throws usage_error for a bad configuration.
   mlp_policy(mlp_config config, rng& g) : config_(std::move(config)) {
     config_.validate();
     sizes_.push_back(config_.observation_dim);
@@ -134,7 +134,7 @@ class mlp_policy {
   void act(const_matrix_ref<Scalar> obs, matrix_ref<Scalar> out) const {
     check_input(obs, "observations");
     if (!(out.rows() == action_dim() && out.cols() == obs.cols())) [[unlikely]]
-      throw config_error("actions", "output is " + std::to_string(out.rows()) + "x" + std::to_string(out.cols()) + ", expected " +
+      throw usage_error("actions", "output is " + std::to_string(out.rows()) + "x" + std::to_string(out.cols()) + ", expected " +
           std::to_string(action_dim()) + "x" + std::to_string(obs.cols()));
     const index widest = *std::max_element(config_.hidden.begin(), config_.hidden.end());
     if (widest * obs.cols() <= act_stack_entries) {
@@ -193,12 +193,12 @@ class mlp_policy {
   /// Training-mode forward pass with the current `masks()` (no randomness).
   const matrix<Scalar>& forward_fixed_masks(const_matrix_ref<Scalar> x) {
     check_input(x, "observations");
-    if (!(!h_.empty() && h_[0].cols() == x.cols())) [[unlikely]]
-      throw config_error("masks", "call prepare(" + std::to_string(x.cols()) + ") before forward_fixed_masks");
+    if (h_.empty() || h_[0].cols() != x.cols()) [[unlikely]]
+      throw usage_error("masks", "call prepare(" + std::to_string(x.cols()) + ") before forward_fixed_masks");
     if (config_.dropout > 0) {
       for (const auto& m : mask_)
         if (!(m.cols() == x.cols())) [[unlikely]]
-          throw config_error("masks", "call prepare(" + std::to_string(x.cols()) + ") before forward_fixed_masks");
+          throw usage_error("masks", "call prepare(" + std::to_string(x.cols()) + ") before forward_fixed_masks");
       mode_ = mask_mode::fixed;
     }
     return forward_with_masks(x);
@@ -208,10 +208,10 @@ class mlp_policy {
   /// dLoss/dparameters into `grad` (laid out like `parameters()`; overwritten, not added to).
   void backward(const_matrix_ref<Scalar> d_out, std::span<Scalar> grad) {
     if (!(d_out.rows() == action_dim() && d_out.cols() == y_.cols())) [[unlikely]]
-      throw config_error("d_out", "gradient is " + std::to_string(d_out.rows()) + "x" + std::to_string(d_out.cols()) +
+      throw usage_error("d_out", "gradient is " + std::to_string(d_out.rows()) + "x" + std::to_string(d_out.cols()) +
           ", the last forward pass gave " + std::to_string(y_.rows()) + "x" + std::to_string(y_.cols()));
     if (!(static_cast<index>(grad.size()) == parameter_count())) [[unlikely]]
-      throw config_error("grad", "has " + std::to_string(grad.size()) + " entries, the policy has " +
+      throw usage_error("grad", "has " + std::to_string(grad.size()) + " entries, the policy has " +
           std::to_string(parameter_count()) + " parameters");
     // 1. per tile: dz of every layer, top down (each dz tile feeds the next GEMM from cache)
     for_tiles(y_.cols(), [&](index c0, index w) { backward_tile(d_out, c0, w); });
@@ -242,7 +242,7 @@ class mlp_policy {
 
   void check_input(const const_matrix_ref<Scalar>& x, const char* what) const {
     if (!(x.rows() == observation_dim())) [[unlikely]]
-      throw config_error(what, "have " + std::to_string(x.rows()) + " rows, the policy's observation_dim is " +
+      throw usage_error(what, "have " + std::to_string(x.rows()) + " rows, the policy's observation_dim is " +
           std::to_string(observation_dim()));
   }
 

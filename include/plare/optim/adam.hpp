@@ -24,18 +24,18 @@ struct adam_options {
   double eps = 1e-8;
   double weight_decay = 0.0;  ///< L2 penalty added to the gradient (Adam, not AdamW)
 
-  /// @throws config_error naming `lr`, `beta1`, `beta2`, `eps` or `weight_decay`.
+  /// @throws usage_error naming `lr`, `beta1`, `beta2`, `eps` or `weight_decay`.
   void validate() const {
     if (!(std::isfinite(learning_rate) && learning_rate >= 0)) [[unlikely]]
-      throw config_error("lr", "must be finite and >= 0, got " + std::to_string(learning_rate));
+      throw usage_error("lr", "must be finite and >= 0, got " + std::to_string(learning_rate));
     if (!(beta1 >= 0 && beta1 < 1)) [[unlikely]]
-      throw config_error("beta1", "must lie in [0, 1), got " + std::to_string(beta1));
+      throw usage_error("beta1", "must lie in [0, 1), got " + std::to_string(beta1));
     if (!(beta2 >= 0 && beta2 < 1)) [[unlikely]]
-      throw config_error("beta2", "must lie in [0, 1), got " + std::to_string(beta2));
+      throw usage_error("beta2", "must lie in [0, 1), got " + std::to_string(beta2));
     if (!(eps >= 0)) [[unlikely]]
-      throw config_error("eps", "must be >= 0, got " + std::to_string(eps));
+      throw usage_error("eps", "must be >= 0, got " + std::to_string(eps));
     if (!(weight_decay >= 0)) [[unlikely]]
-      throw config_error("weight_decay", "must be >= 0, got " + std::to_string(weight_decay));
+      throw usage_error("weight_decay", "must be >= 0, got " + std::to_string(weight_decay));
   }
 };
 
@@ -56,7 +56,7 @@ class adam {
   double learning_rate() const noexcept { return o_.learning_rate; }
   void set_learning_rate(double lr) {
     if (!(std::isfinite(lr) && lr >= 0)) [[unlikely]]
-      throw config_error("lr", "must be finite and >= 0, got " + std::to_string(lr));
+      throw usage_error("lr", "must be finite and >= 0, got " + std::to_string(lr));
     o_.learning_rate = lr;
   }
   /// Forgets the moments and the step count (CPL recreates Adam at the end of the BC phase).
@@ -68,11 +68,11 @@ class adam {
 
   void step(std::span<S> params, std::span<const S> grad) {
     if (!(params.size() == grad.size())) [[unlikely]]
-      throw config_error("grad", "has " + std::to_string(grad.size()) + " entries for " + std::to_string(params.size()) +
+      throw usage_error("grad", "has " + std::to_string(grad.size()) + " entries for " + std::to_string(params.size()) +
           " parameters");
     if (m_.size() != params.size()) {
       if (!(t_ == 0)) [[unlikely]]
-        throw config_error("params", "the parameter count changed between steps");
+        throw usage_error("params", "the parameter count changed between steps");
       m_.assign(params.size(), S(0));
       v_.assign(params.size(), S(0));
     }
@@ -105,9 +105,9 @@ class adam {
   /// Restores a saved state; `m` and `v` have equal sizes (both empty when t = 0).
   void restore(std::int64_t t, std::vector<S> m, std::vector<S> v) {
     if (!(t >= 0)) [[unlikely]]
-      throw config_error("adam.step", "must be >= 0, got " + std::to_string(t));
+      throw usage_error("adam.step", "must be >= 0, got " + std::to_string(t));
     if (!(m.size() == v.size())) [[unlikely]]
-      throw config_error("adam.moments", "first and second moments differ in size");
+      throw usage_error("adam.moments", "first and second moments differ in size");
     t_ = t;
     m_ = std::move(m);
     v_ = std::move(v);

@@ -22,11 +22,11 @@ struct sgd_options {
 
   void validate() const {
     if (!(std::isfinite(learning_rate) && learning_rate >= 0)) [[unlikely]]
-      throw config_error("lr", "must be finite and >= 0, got " + std::to_string(learning_rate));
+      throw usage_error("lr", "must be finite and >= 0, got " + std::to_string(learning_rate));
     if (!(momentum >= 0 && momentum < 1)) [[unlikely]]
-      throw config_error("momentum", "must lie in [0, 1), got " + std::to_string(momentum));
+      throw usage_error("momentum", "must lie in [0, 1), got " + std::to_string(momentum));
     if (!(weight_decay >= 0)) [[unlikely]]
-      throw config_error("weight_decay", "must be >= 0, got " + std::to_string(weight_decay));
+      throw usage_error("weight_decay", "must be >= 0, got " + std::to_string(weight_decay));
   }
 };
 
@@ -42,14 +42,14 @@ class sgd {
   double learning_rate() const noexcept { return o_.learning_rate; }
   void set_learning_rate(double lr) {
     if (!(std::isfinite(lr) && lr >= 0)) [[unlikely]]
-      throw config_error("lr", "must be finite and >= 0, got " + std::to_string(lr));
+      throw usage_error("lr", "must be finite and >= 0, got " + std::to_string(lr));
     o_.learning_rate = lr;
   }
   void reset() noexcept { buf_.clear(); }
 
   void step(std::span<S> params, std::span<const S> grad) {
     if (!(params.size() == grad.size())) [[unlikely]]
-      throw config_error("grad", "has " + std::to_string(grad.size()) + " entries for " + std::to_string(params.size()) +
+      throw usage_error("grad", "has " + std::to_string(grad.size()) + " entries for " + std::to_string(params.size()) +
           " parameters");
     const S lr = static_cast<S>(o_.learning_rate), mu = static_cast<S>(o_.momentum),
             wd = static_cast<S>(o_.weight_decay);

@@ -20,7 +20,7 @@ PLARE_BEGIN_NAMESPACE
 
 namespace detail {
 inline void check_length(index length) {
-  if (length <= 0) throw config_error("segment_length", "must be positive to select frames, got " + std::to_string(length));
+  if (length <= 0) throw usage_error("segment_length", "must be positive to select frames, got " + std::to_string(length));
 }
 inline std::vector<index> ascending_unique(std::vector<index> v) {
   std::sort(v.begin(), v.end());
@@ -85,7 +85,7 @@ struct given_frames {
     detail::check_length(length);
     for (auto s : steps)
       if (s < 0 || s >= length)
-        throw config_error("frames", "frame " + std::to_string(s) + " is outside a segment of " + std::to_string(length) + " steps");
+        throw usage_error("frames", "frame " + std::to_string(s) + " is outside a segment of " + std::to_string(length) + " steps");
     return detail::ascending_unique(steps);
   }
   std::string name() const {
@@ -110,7 +110,7 @@ struct subset_frames {
     std::vector<index> out;
     for (auto p : picks) {
       if (p < 0 || p >= static_cast<index>(all.size()))
-        throw config_error("frames", "subset position " + std::to_string(p) + " is outside the " +
+        throw usage_error("frames", "subset position " + std::to_string(p) + " is outside the " +
                                          std::to_string(all.size()) + " frames of " + inner.name());
       out.push_back(all[static_cast<std::size_t>(p)]);
     }

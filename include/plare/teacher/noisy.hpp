@@ -134,7 +134,7 @@ inline double expected_accuracy(std::span<const double> d, const noise_model& m)
 /// Finds the equal threshold and temperature at which a noisy teacher with the given `flip` and
 /// `position_bias` reaches `target_accuracy` and `target_equal_rate` in expectation on pairs
 /// whose true score differences are `differences`. Deterministic (no sampling).
-/// @throws config_error naming `accuracy` or `equal_rate` when the target cannot be reached.
+/// @throws usage_error naming `accuracy` or `equal_rate` when the target cannot be reached.
 inline noise_model calibrate_noise(std::span<const double> differences, double target_accuracy,
                                    double target_equal_rate, double flip = 0.0, double position_bias = 0.0) {
   detail::require(!differences.empty(), "pairs", "calibration needs at least one pair");
@@ -156,7 +156,7 @@ inline noise_model calibrate_noise(std::span<const double> differences, double t
     // halfway between the k-th smallest |d| and the next: exactly k pairs fall under it
     const double lo = mag[k - 1], hi = k < mag.size() ? mag[k] : mag[k - 1] * 2 + 1;
     if (hi <= lo)
-      throw config_error("equal_rate", "cannot be hit exactly: " + std::to_string(k) +
+      throw usage_error("equal_rate", "cannot be hit exactly: " + std::to_string(k) +
                                            " pairs share the score difference " + std::to_string(lo));
     m.equal_threshold = 0.5 * (lo + hi);
   }
@@ -166,7 +166,7 @@ inline noise_model calibrate_noise(std::span<const double> differences, double t
   if (scale == 0) scale = 1;
   const double worst = [&] { auto t = m; t.temperature = scale * 1e12; return detail::expected_accuracy(differences, t); }();
   if (target_accuracy > best + 1e-12 || target_accuracy < worst - 1e-12)
-    throw config_error("accuracy", std::to_string(target_accuracy) + " is outside the reachable range [" +
+    throw usage_error("accuracy", std::to_string(target_accuracy) + " is outside the reachable range [" +
                                        std::to_string(worst) + ", " + std::to_string(best) +
                                        "] for this flip and position bias");
   double lo = std::log(scale * 1e-12), hi = std::log(scale * 1e12);

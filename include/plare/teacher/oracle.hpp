@@ -22,7 +22,7 @@ struct partial_return {
   template <Segment S>
   double operator()(const S& s) const {
     if (s.rewards().cols() != s.length())
-      throw config_error("score", "the partial-return score needs per-step rewards, and the dataset has none");
+      throw usage_error("score", "the partial-return score needs per-step rewards, and the dataset has none");
     return static_cast<double>(s.rewards().sum());
   }
   std::string name() const { return "return"; }

@@ -31,14 +31,14 @@ PLARE_BEGIN_NAMESPACE
 class epoch_sampler {
  public:
   epoch_sampler() = default;
-  /// @throws config_error `batch` if B is not in [1, n].
+  /// @throws usage_error `batch` if B is not in [1, n].
   epoch_sampler(index n, index batch, std::uint64_t seed) : n_(n), b_(batch), seed_(seed) {
     if (!(n > 0)) [[unlikely]]
-      throw config_error("pairs", "there are no training pairs");
+      throw usage_error("pairs", "there are no training pairs");
     if (!(batch > 0)) [[unlikely]]
-      throw config_error("batch", "must be positive, got " + std::to_string(batch));
+      throw usage_error("batch", "must be positive, got " + std::to_string(batch));
     if (!(batch <= n)) [[unlikely]]
-      throw config_error("batch", std::to_string(batch) + " pairs per batch is more than the " + std::to_string(n) +
+      throw usage_error("batch", std::to_string(batch) + " pairs per batch is more than the " + std::to_string(n) +
           " training pairs in the dataset");
     perm_.resize(static_cast<std::size_t>(n));
     shuffle();
@@ -58,7 +58,7 @@ class epoch_sampler {
   index cursor() const noexcept { return cursor_; }
   void restore(std::int64_t epoch, index cursor) {
     if (!(epoch >= 0 && cursor >= 0 && cursor <= n_)) [[unlikely]]
-      throw config_error("sampler", "state out of range");
+      throw usage_error("sampler", "state out of range");
     epoch_ = epoch;
     cursor_ = cursor;
     shuffle();
@@ -86,37 +86,34 @@ class epoch_sampler {
 template <Real S>
 class pair_batch {
  public:
-  /// @throws config_error if pairs are empty, of differing lengths, outside their episodes, or
+  /// @throws usage_error if pairs are empty, of differing lengths, outside their episodes, or
   ///         `batch` exceeds their number.
   pair_batch(const trajectory_dataset<S>& ds, const std::vector<training_pair>& pairs, index batch)
       : ds_(&ds), pairs_(&pairs), b_(batch) {
-    if (!(!pairs.empty())) [[unlikely]]
-      throw config_error("labels", "there are no training pairs (all were filtered out?)");
+    if (pairs.empty()) [[unlikely]]
+      throw usage_error("labels", "there are no training pairs (all were filtered out?)");
     if (!(batch > 0)) [[unlikely]]
-      throw config_error("batch", "must be positive, got " + std::to_string(batch));
+      throw usage_error("batch", "must be positive, got " + std::to_string(batch));
     if (!(batch <= static_cast<index>(pairs.size()))) [[unlikely]]
-      throw config_error("batch", std::to_string(batch) + " pairs per batch is more than the " + std::to_string(pairs.size()) +
+      throw usage_error("batch", std::to_string(batch) + " pairs per batch is more than the " + std::to_string(pairs.size()) +
           " training pairs in the dataset");
     l_ = pairs.front().pair.first.length;
     begins_.reserve(2 * pairs.size());
     for (std::size_t i = 0; i < pairs.size(); ++i) {
       const auto& p = pairs[i].pair;
       for (const segment_ref* s : {&p.first, &p.second}) {
-        try {
-          validate_segment(ds, *s);
-        } catch (const config_error& e) {
-          throw config_error("labels", "pair " + std::to_string(i) + ": " + e.what());
-        }
+        if (auto bad = detail::check_segment_ref(ds, *s)) [[unlikely]]
+          throw usage_error("labels", "pair " + std::to_string(i) + ": " + bad.what);
         if (!(s->length == l_)) [[unlikely]]
-          throw config_error("labels", "pair " + std::to_string(i) + " has a segment of " + std::to_string(s->length) +
+          throw usage_error("labels", "pair " + std::to_string(i) + " has a segment of " + std::to_string(s->length) +
               " steps; all segments must have the same length (" + std::to_string(l_) + ")");
         begins_.push_back(ds.episode(s->episode).begin + s->start);
       }
       const double y = pairs[i].y, w = pairs[i].weight;
       if (!(y >= 0 && y <= 1)) [[unlikely]]
-        throw config_error("labels", "pair " + std::to_string(i) + " has target " + std::to_string(y) + " outside [0, 1]");
+        throw usage_error("labels", "pair " + std::to_string(i) + " has target " + std::to_string(y) + " outside [0, 1]");
       if (!(w >= 0)) [[unlikely]]
-        throw config_error("labels", "pair " + std::to_string(i) + " has a negative weight");
+        throw usage_error("labels", "pair " + std::to_string(i) + " has a negative weight");
     }
     clipped_.resize(static_cast<std::size_t>(ds.actions().size()));
     Eigen::Map<matrix<S>> c(clipped_.data(), ds.action_dim(), ds.step_count());
@@ -136,7 +133,7 @@ class pair_batch {
   /// Fills `obs`, `act`, `y`, `w` with the pairs `idx` (B indices into the training pairs).
   void gather(std::span<const index> idx) {
     if (!(static_cast<index>(idx.size()) == b_)) [[unlikely]]
-      throw config_error("batch", "gather needs exactly B indices");
+      throw usage_error("batch", "gather needs exactly B indices");
     const index d = ds_->observation_dim(), a = ds_->action_dim();
     const S* src_obs = ds_->observations().data();
     const S* src_act = clipped_.data();

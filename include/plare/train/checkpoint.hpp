@@ -12,7 +12,7 @@
 ///   adam_v.npy        (P,) Adam's second moments
 /// Arrays are written first and the manifest last, each atomically, into `<dir>.tmp`, which then
 /// replaces `<dir>`: a directory with a manifest is a complete checkpoint. Loading a checkpoint
-/// of another shape, scalar type or version is a format_error naming the file and the field.
+/// of another shape, scalar type or version is a data_error naming the file and the field.
 #pragma once
 
 #if !defined(PLARE_HAS_IO)
@@ -71,7 +71,7 @@ inline io::json config_to_json(const train_config& c) {
 inline train_config config_from_json(const io::json& j, const std::string& file) {
   train_config c;
   const auto algo = io::get_field<std::string>(j, file, "algo");
-  if (algo != "cpl" && algo != "bc") throw format_error(file, "config.algo", "is \"" + algo + "\", expected cpl or bc");
+  if (algo != "cpl" && algo != "bc") throw data_error(file, "config.algo", "is \"" + algo + "\", expected cpl or bc");
   c.algo = algo == "cpl" ? algorithm::cpl : algorithm::bc;
   c.hidden = io::get_field<std::vector<index>>(j, file, "hidden");
   c.dropout = io::get_field<double>(j, file, "dropout");
@@ -81,7 +81,7 @@ inline train_config config_from_json(const io::json& j, const std::string& file)
   c.bc_coeff = io::get_field<double>(j, file, "bc_coeff");
   const auto data = io::get_field<std::string>(j, file, "bc_data");
   if (data != "all" && data != "preferred")
-    throw format_error(file, "config.bc_data", "is \"" + data + "\", expected all or preferred");
+    throw data_error(file, "config.bc_data", "is \"" + data + "\", expected all or preferred");
   c.bc_on = data == "all" ? bc_data::all : bc_data::preferred;
   c.bc_steps = io::get_field<index>(j, file, "bc_steps");
   c.steps = io::get_field<index>(j, file, "steps");
@@ -151,17 +151,17 @@ template <Real S>
 void check_checkpoint_shape(const io::json& j, const std::string& file, const mlp_policy<S>& p) {
   const auto scalar = io::get_field<std::string>(j, file, "scalar");
   if (scalar != scalar_name<S>())
-    throw format_error(file, "scalar", "the checkpoint holds " + scalar + " parameters, this program uses " +
+    throw data_error(file, "scalar", "the checkpoint holds " + scalar + " parameters, this program uses " +
                                            scalar_name<S>());
   auto check = [&](const char* field, index have, index want) {
     if (have != want)
-      throw format_error(file, field, "is " + std::to_string(have) + ", expected " + std::to_string(want));
+      throw data_error(file, field, "is " + std::to_string(have) + ", expected " + std::to_string(want));
   };
   check("observation_dim", io::get_field<index>(j, file, "observation_dim"), p.observation_dim());
   check("action_dim", io::get_field<index>(j, file, "action_dim"), p.action_dim());
   const auto hidden = io::get_field<std::vector<index>>(j, file, "hidden");
   if (hidden != p.config().hidden)
-    throw format_error(file, "hidden", "the checkpoint's hidden sizes are " + join_sizes(hidden) + ", expected " +
+    throw data_error(file, "hidden", "the checkpoint's hidden sizes are " + join_sizes(hidden) + ", expected " +
                                            join_sizes(p.config().hidden));
   check("parameter_count", io::get_field<index>(j, file, "parameter_count"), p.parameter_count());
 }
@@ -175,7 +175,7 @@ void read_parameters(const std::filesystem::path& dir, mlp_policy<S>& p) {
 /// Restores weights, Adam state, step, RNG and sampler states into `t`, which must have been
 /// built with the checkpoint's configuration on the same data (see `read_checkpoint_config`).
 /// A resumed run then equals an unbroken one bit for bit.
-/// @throws format_error naming the file and field on any mismatch.
+/// @throws data_error naming the file and field on any mismatch.
 template <Real S>
 void load_checkpoint(const std::filesystem::path& dir, trainer<S>& t) {
   const io::json j = read_checkpoint_manifest(dir);
@@ -183,11 +183,11 @@ void load_checkpoint(const std::filesystem::path& dir, trainer<S>& t) {
   detail::check_checkpoint_shape(j, file, t.policy());
   const auto seg = io::get_field<index>(j, file, "segment_length");
   if (seg != t.segment_length())
-    throw format_error(file, "segment_length", "is " + std::to_string(seg) + ", the training data's is " +
+    throw data_error(file, "segment_length", "is " + std::to_string(seg) + ", the training data's is " +
                                                    std::to_string(t.segment_length()));
   const auto pairs = io::get_field<index>(j, file, "pair_count");
   if (pairs != t.pair_count())
-    throw format_error(file, "pair_count", "is " + std::to_string(pairs) + ", the training data has " +
+    throw data_error(file, "pair_count", "is " + std::to_string(pairs) + ", the training data has " +
                                                std::to_string(t.pair_count()) + " pairs (other labels or filter?)");
   detail::read_parameters(dir, t.policy());
   const auto adam_step = io::get_field<std::int64_t>(j, file, "adam_step");
@@ -221,8 +221,8 @@ mlp_policy<S> load_policy(const std::filesystem::path& dir) {
   c.dropout = io::get_field<double>(j, file, "dropout");
   try {
     c.validate();
-  } catch (const config_error& e) {
-    throw format_error(file, e.option(), e.what());
+  } catch (const usage_error& e) {
+    throw data_error(file, e.option(), e.reason());
   }
   rng g(0);  // weights are overwritten
   mlp_policy<S> p(c, g);
