@@ -55,3 +55,23 @@ function(plare_compile_fail name source regex)
   set_tests_properties(compile_fail.${name}.message PROPERTIES
     PASS_REGULAR_EXPRESSION "${regex}" RESOURCE_LOCK build_tree LABELS compile)
 endfunction()
+
+# plare_compile_fail_messages(<name> <source> MESSAGES <regex...> [FORBID <regex...>] [LINKS <targets...>])
+# One source with several misuses (each behind PLARE_SHOULD_COMPILE): built with the macro it
+# must compile; without it the build must fail with every one of MESSAGES in its output (one
+# compile pins them all) and none of FORBID (e.g. "no matching function": the checks come first).
+function(plare_compile_fail_messages name source)
+  cmake_parse_arguments(CF "" "" "MESSAGES;FORBID;LINKS" ${ARGN})
+  foreach(kind ok ko)
+    add_executable(${name}_${kind} EXCLUDE_FROM_ALL ${source})
+    target_link_libraries(${name}_${kind} PRIVATE plare::core ${CF_LINKS})
+  endforeach()
+  target_compile_definitions(${name}_ok PRIVATE PLARE_SHOULD_COMPILE)
+  add_test(NAME compile_fail.${name}.ok COMMAND ${CMAKE_COMMAND} --build ${CMAKE_BINARY_DIR} --target ${name}_ok)
+  string(REPLACE ";" "\\;" messages "${CF_MESSAGES}")
+  string(REPLACE ";" "\\;" forbid "${CF_FORBID}")
+  add_test(NAME compile_fail.${name}.messages
+           COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${CMAKE_BINARY_DIR} -DTARGET=${name}_ko "-DMESSAGES=${messages}"
+                   "-DFORBID=${forbid}" -P ${PROJECT_SOURCE_DIR}/cmake/plare_check_compile_messages.cmake)
+  set_tests_properties(compile_fail.${name}.ok compile_fail.${name}.messages PROPERTIES RESOURCE_LOCK build_tree LABELS compile)
+endfunction()

@@ -8,6 +8,7 @@
 #include "plare/concepts/label_filter.hpp"
 #include "plare/concepts/loss.hpp"
 #include "plare/concepts/optimizer.hpp"
+#include "plare/concepts/pair_sampler.hpp"
 #include "plare/concepts/policy.hpp"
 #include "plare/concepts/segment.hpp"
 #include "plare/concepts/teacher.hpp"

@@ -12,3 +12,18 @@ if(TARGET plare::io)
   plare_compile_fail(component_without_target component_without_target.cpp
     "plare/io/\\*.hpp needs the plare::io CMake target" OK_LINKS plare::io)
 endif()
+# the entry points themselves (run_labelling, make_training_pairs, trainer, evaluate_policy):
+# one build, every concept's sentence, and no "no matching function"
+if(TARGET plare::io)
+  plare_compile_fail_messages(entry_points entry_points.cpp
+    MESSAGES "Teacher requirement failed: add `plare::teacher_result label"
+             "PairSampler requirement failed: add `using pair_sampler_concept = plare::pair_sampler_tag;`"
+             "FrameSelector requirement failed: add `std::vector<plare::index> select"
+             "LabelFilter requirement failed: add `bool keep"
+             "PreferenceLoss requirement failed: add `using preference_loss_concept = plare::preference_loss_tag;`"
+             "Optimizer requirement failed: add `void reset"
+             "Policy requirement failed: add `void act"
+             "Environment requirement failed: add `reset"
+    FORBID "no matching function"
+    LINKS plare::io)
+endif()

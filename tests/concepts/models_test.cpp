@@ -3,6 +3,7 @@
 #include <doctest/doctest.h>
 
 #include <plare/concepts.hpp>
+#include <plare/concepts/pair_sampler.hpp>
 #include <plare/core/segment.hpp>
 #include <plare/env/any_environment.hpp>
 #include <plare/filter/label_filters.hpp>
@@ -66,6 +67,7 @@ struct filter_without_target {
   std::string name() const { return "f"; }
 };
 struct segment_without_actions {
+  using segment_concept = plare::segment_tag;
   using scalar_type = float;
   plare::index length() const { return 1; }
   Eigen::MatrixXf observations() const { return {}; }
@@ -73,6 +75,7 @@ struct segment_without_actions {
   Eigen::MatrixXd states() const { return {}; }
 };
 struct int_segment {
+  using segment_concept = plare::segment_tag;
   using scalar_type = int;
   plare::index length() const { return 1; }
   Eigen::MatrixXi observations() const { return {}; }
@@ -80,7 +83,59 @@ struct int_segment {
   Eigen::MatrixXi rewards() const { return {}; }
   Eigen::MatrixXd states() const { return {}; }
 };
+struct untagged_segment {  // all members, no tag: not a Segment by accident
+  using scalar_type = float;
+  plare::index length() const { return 1; }
+  Eigen::MatrixXf observations() const { return {}; }
+  Eigen::MatrixXf actions() const { return {}; }
+  Eigen::MatrixXf rewards() const { return {}; }
+  Eigen::MatrixXd states() const { return {}; }
+};
+struct tagged_segment : untagged_segment {
+  using segment_concept = plare::segment_tag;
+};
+struct good_sampler {
+  using pair_sampler_concept = plare::pair_sampler_tag;
+  std::string name() const { return "s"; }
+  plare::pair_ref pair(const plare::trajectory_dataset<float>&, plare::index) const { return {}; }
+};
+struct untagged_sampler {
+  std::string name() const { return "s"; }
+  plare::pair_ref pair(const plare::trajectory_dataset<float>&, plare::index) const { return {}; }
+};
+struct good_loss {
+  using preference_loss_concept = plare::preference_loss_tag;
+  float value_and_gradient(plare::const_matrix_ref<float>, std::span<const float>, std::span<const float>,
+                           plare::matrix_ref<float>) const { return 0; }
+};
+struct untagged_loss {
+  float value_and_gradient(plare::const_matrix_ref<float>, std::span<const float>, std::span<const float>,
+                           plare::matrix_ref<float>) const { return 0; }
+};
+struct good_optimizer {
+  using optimizer_concept = plare::optimizer_tag;
+  void step(std::span<float>, std::span<const float>) {}
+  void reset() {}
+  void set_learning_rate(double) {}
+};
+struct optimizer_without_reset {
+  using optimizer_concept = plare::optimizer_tag;
+  void step(std::span<float>, std::span<const float>) {}
+  void set_learning_rate(double) {}
+};
 }  // namespace
+
+static_assert(!plare::Segment<untagged_segment>);
+static_assert(plare::Segment<tagged_segment> && plare::check_segment<tagged_segment>());
+static_assert(plare::Segment<plare::segment_view<float>> && plare::Segment<plare::segment_view<double>>);
+static_assert(plare::PairSampler<good_sampler, float> && plare::check_pair_sampler<good_sampler, float>());
+static_assert(!plare::PairSampler<good_sampler, double>);  // pairs of float datasets only
+static_assert(!plare::PairSampler<untagged_sampler, float>);
+static_assert(plare::PreferenceLoss<good_loss, float> && plare::check_preference_loss<good_loss, float>());
+static_assert(!plare::PreferenceLoss<untagged_loss, float>);
+static_assert(plare::Optimizer<good_optimizer, float> && plare::check_optimizer<good_optimizer, float>());
+static_assert(!plare::Optimizer<optimizer_without_reset, float>);
+static_assert(plare::check_label_filter<plare::ignore_equal>());
 
 static_assert(!plare::FrameSelector<untagged_frames>);
 static_assert(!plare::FrameSelector<frames_wrong_return>);

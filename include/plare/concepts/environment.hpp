@@ -23,6 +23,7 @@ struct step_result {
   bool done = false;     ///< the episode ended (horizon reached or terminal)
 };
 
+namespace detail {
 template <class E>
 concept opts_into_environment = requires { typename E::environment_concept; } &&
                                 std::derived_from<typename E::environment_concept, environment_tag>;
@@ -38,6 +39,7 @@ concept steps = requires(E& e, const E& ce, rng& g, const_vector_ref<double> a) 
   { e.step(a) } -> std::same_as<step_result>;
   { ce.observation() } -> std::convertible_to<const vector<double>&>;
 };
+}  // namespace detail
 
 /// A type E satisfies `Environment` if:
 /// 1. `E::environment_concept` names `plare::environment_tag`;
@@ -48,7 +50,7 @@ concept steps = requires(E& e, const E& ce, rng& g, const_vector_ref<double> a) 
 ///    success and done (done after max_episode_steps() steps at the latest).
 /// @see RenderableEnvironment, StatefulEnvironment
 template <class E>
-concept Environment = opts_into_environment<E> && has_environment_dims<E> && steps<E>;
+concept Environment = detail::opts_into_environment<E> && detail::has_environment_dims<E> && detail::steps<E>;
 
 /// An `Environment` that renders its current state: `e.render(width, height)` -> `rgb_image`.
 template <class E>
@@ -67,12 +69,12 @@ concept StatefulEnvironment = Environment<E> && requires(E& e, const E& ce, std:
 
 template <class E>
 consteval bool check_environment() {
-  static_assert(opts_into_environment<E>,
+  static_assert(detail::opts_into_environment<E>,
                 "plare: Environment requirement failed: add `using environment_concept = plare::environment_tag;`");
-  static_assert(has_environment_dims<E>,
+  static_assert(detail::has_environment_dims<E>,
                 "plare: Environment requirement failed: add `observation_dim()`, `action_dim()` and "
                 "`max_episode_steps()`");
-  static_assert(steps<E>,
+  static_assert(detail::steps<E>,
                 "plare: Environment requirement failed: add `reset(plare::rng&)`, `observation()` and "
                 "`plare::step_result step(plare::const_vector_ref<double>)`");
   return true;

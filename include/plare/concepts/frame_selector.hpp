@@ -13,6 +13,7 @@ PLARE_BEGIN_NAMESPACE
 
 struct frame_selector_tag {};
 
+namespace detail {
 template <class F>
 concept opts_into_frame_selector = requires { typename F::frame_selector_concept; } &&
                                    std::derived_from<typename F::frame_selector_concept, frame_selector_tag>;
@@ -20,6 +21,11 @@ template <class F>
 concept selects_frames = requires(const F& f, index length) {
   { f.select(length) } -> std::same_as<std::vector<index>>;
 };
+template <class F>
+concept names_frame_selector = requires(const F& f) {
+  { f.name() } -> std::convertible_to<std::string>;
+};
+}  // namespace detail
 
 /// A type F satisfies `FrameSelector` if:
 /// 1. `F::frame_selector_concept` names `plare::frame_selector_tag`;
@@ -28,16 +34,16 @@ concept selects_frames = requires(const F& f, index length) {
 ///    reproducible and resumable);
 /// 3. `f.name()` describes it (stored with the labels).
 template <class F>
-concept FrameSelector = opts_into_frame_selector<F> && selects_frames<F> && requires(const F& f) {
-  { f.name() } -> std::convertible_to<std::string>;
-};
+concept FrameSelector = detail::opts_into_frame_selector<F> && detail::selects_frames<F> && detail::names_frame_selector<F>;
 
 template <class F>
 consteval bool check_frame_selector() {
-  static_assert(opts_into_frame_selector<F>,
+  static_assert(detail::opts_into_frame_selector<F>,
                 "plare: FrameSelector requirement failed: add `using frame_selector_concept = plare::frame_selector_tag;`");
-  static_assert(selects_frames<F>,
+  static_assert(detail::selects_frames<F>,
                 "plare: FrameSelector requirement failed: add `std::vector<plare::index> select(plare::index length) const`");
+  static_assert(detail::names_frame_selector<F>,
+                "plare: FrameSelector requirement failed: add `std::string name() const`");
   return true;
 }
 

@@ -13,6 +13,7 @@ PLARE_BEGIN_NAMESPACE
 
 struct policy_tag {};
 
+namespace detail {
 template <class P>
 concept opts_into_policy = requires { typename P::policy_concept; } &&
                            std::derived_from<typename P::policy_concept, policy_tag>;
@@ -29,6 +30,7 @@ concept acts = has_policy_dims<P> &&
                         matrix_ref<typename P::scalar_type> out) {
                  { p.act(obs, out) };
                };
+}  // namespace detail
 
 /// A type P satisfies `Policy` if:
 /// 1. `P::policy_concept` names `plare::policy_tag`;
@@ -37,7 +39,7 @@ concept acts = has_policy_dims<P> &&
 ///    the D x N `obs` into the A x N `out`: no dropout, no noise, actions in [-1, 1].
 /// @see DifferentiablePolicy
 template <class P>
-concept Policy = opts_into_policy<P> && acts<P>;
+concept Policy = detail::opts_into_policy<P> && detail::acts<P>;
 
 /// A `Policy` trained by gradient: its parameters are one contiguous vector.
 /// 1. `p.parameters()` gives a `std::span<scalar_type>` over all parameters;
@@ -56,12 +58,12 @@ concept DifferentiablePolicy =
 
 template <class P>
 consteval bool check_policy() {
-  static_assert(opts_into_policy<P>,
+  static_assert(detail::opts_into_policy<P>,
                 "plare: Policy requirement failed: add `using policy_concept = plare::policy_tag;`");
-  static_assert(has_policy_dims<P>,
+  static_assert(detail::has_policy_dims<P>,
                 "plare: Policy requirement failed: add `scalar_type` (float or double), "
                 "`observation_dim()` and `action_dim()`");
-  static_assert(acts<P>,
+  static_assert(detail::acts<P>,
                 "plare: Policy requirement failed: add `void act(plare::const_matrix_ref<S> obs, "
                 "plare::matrix_ref<S> actions) const`");
   return true;

@@ -18,6 +18,7 @@ PLARE_BEGIN_NAMESPACE
 /// `label` member becomes a teacher by accident, and the cheap check decides first.
 struct teacher_tag {};
 
+namespace detail {
 template <class T>
 concept opts_into_teacher = requires { typename T::teacher_concept; } &&
                             std::derived_from<typename T::teacher_concept, teacher_tag>;
@@ -29,6 +30,7 @@ template <class T, class S>
 concept labels_pairs = requires(T& t, const S& a, const S& b, rng& g) {
   { t.label(a, b, g) } -> std::same_as<teacher_result>;
 };
+}  // namespace detail
 
 /// A type T satisfies `Teacher<T, S>` for a `Segment` S if:
 /// 1. `T::teacher_concept` names `plare::teacher_tag` (or a type derived from it);
@@ -51,7 +53,7 @@ concept labels_pairs = requires(T& t, const S& a, const S& b, rng& g) {
 /// from several threads at once (see `is_thread_safe_teacher`).
 /// @see ScoredTeacher
 template <class T, class S>
-concept Teacher = Segment<S> && opts_into_teacher<T> && names_itself<T> && labels_pairs<T, S>;
+concept Teacher = Segment<S> && detail::opts_into_teacher<T> && detail::names_itself<T> && detail::labels_pairs<T, S>;
 
 /// A teacher that labels by comparing a per-segment score: `t.score(s)` (higher is better) and
 /// `t.tolerance()` (scores closer than this are equal). The noisy teacher wraps these.
@@ -68,10 +70,12 @@ inline constexpr bool is_thread_safe_teacher = requires { requires bool(T::threa
 /// The callback an asynchronous teacher calls with its answer.
 using teacher_completion = std::function<void(teacher_result)>;
 
+namespace detail {
 template <class T, class S>
 concept submits_pairs = requires(T& t, const S& a, const S& b, rng g, teacher_completion done) {
   { t.submit(a, b, std::move(g), std::move(done)) } -> std::same_as<void>;
 };
+}  // namespace detail
 
 /// A teacher that answers later: an HTTP VLM client with one I/O thread driving many requests
 /// (a libcurl multi handle) rather than one blocked thread per request.
@@ -106,17 +110,17 @@ concept submits_pairs = requires(T& t, const S& a, const S& b, rng g, teacher_co
 /// };
 /// @endcode
 template <class T, class S>
-concept AsyncTeacher = Teacher<T, S> && submits_pairs<T, S>;
+concept AsyncTeacher = Teacher<T, S> && detail::submits_pairs<T, S>;
 
 /// Entry-point check: one plain sentence per missing requirement instead of a note tree.
 template <class T, class S>
 consteval bool check_teacher() {
-  static_assert(Segment<S>, "plare: Teacher requirement failed: the segment type is not a plare::Segment");
-  static_assert(opts_into_teacher<T>,
+  static_assert(check_segment<S>());
+  static_assert(detail::opts_into_teacher<T>,
                 "plare: Teacher requirement failed: add `using teacher_concept = plare::teacher_tag;`");
-  static_assert(names_itself<T>,
+  static_assert(detail::names_itself<T>,
                 "plare: Teacher requirement failed: add `std::string name() const`");
-  static_assert(labels_pairs<T, S>,
+  static_assert(detail::labels_pairs<T, S>,
                 "plare: Teacher requirement failed: add `plare::teacher_result label(const S&, const S&, "
                 "plare::rng&)`");
   return true;
@@ -125,7 +129,7 @@ consteval bool check_teacher() {
 template <class T, class S>
 consteval bool check_async_teacher() {
   static_assert(check_teacher<T, S>());
-  static_assert(submits_pairs<T, S>,
+  static_assert(detail::submits_pairs<T, S>,
                 "plare: AsyncTeacher requirement failed: add `void submit(const S&, const S&, plare::rng, "
                 "plare::teacher_completion)`");
   return true;

@@ -40,6 +40,9 @@ template <Real Scalar = double, class OnEpisode = void (*)(index)>
 trajectory_dataset<Scalar> generate_dataset(const task_info& task, any_environment& env,
                                             const behaviour_options& opt, rng& g,
                                             OnEpisode on_episode = [](index) {}) {
+  static_assert(Real<Scalar>, "plare: generate_dataset requirement failed: the storage type must be float or double");
+  static_assert(std::is_invocable_v<OnEpisode&, index>,
+                "plare: generate_dataset requirement failed: `on_episode` must be callable as `on_episode(plare::index)`");
   opt.validate();
   std::vector<scripted_policy> policies;
   std::vector<double> cum;
@@ -49,7 +52,7 @@ trajectory_dataset<Scalar> generate_dataset(const task_info& task, any_environme
     if (it == task.policies.end()) {
       std::string known;
       for (const auto& [k, v] : task.policies) { if (!known.empty()) known += ", "; known += k; }
-      throw config_error("policy", "task '" + task.name + "' has no scripted policy '" + name + "' (known: " + known + ")");
+      throw usage_error("policy", "task '" + task.name + "' has no scripted policy '" + name + "' (known: " + known + ")");
     }
     policies.push_back(it->second(env));
     total += w;

@@ -31,9 +31,26 @@ struct evaluation_result {
 /// do not depend on the order or number of earlier episodes. `act(obs, action)` maps the
 /// current observation (length D) to an action (length A); `begin_episode()` is called before
 /// each episode. An episode runs until `done` (at most `max_episode_steps()`).
+namespace detail {
 template <Environment E, class Act, class Begin>
+evaluation_result evaluate_episodes_impl(E& env, Act&& act, Begin&& begin_episode, index episodes, std::uint64_t seed);
+template <Policy P, Environment E>
+evaluation_result evaluate_policy_impl(const P& policy, E& env, index episodes, std::uint64_t seed);
+}  // namespace detail
+
+template <class E, class Act, class Begin>
 evaluation_result evaluate_episodes(E& env, Act&& act, Begin&& begin_episode, index episodes, std::uint64_t seed) {
-  detail::require(episodes > 0, "episodes", "must be positive, got " + std::to_string(episodes));
+  static_assert(check_environment<E>());
+  if constexpr (Environment<E>)
+    return detail::evaluate_episodes_impl(env, std::forward<Act>(act), std::forward<Begin>(begin_episode), episodes, seed);
+  else
+    return {};  // not reached: the check failed
+}
+
+template <Environment E, class Act, class Begin>
+evaluation_result detail::evaluate_episodes_impl(E& env, Act&& act, Begin&& begin_episode, index episodes,
+                                                 std::uint64_t seed) {
+  detail::require(episodes > 0, "episodes", [&] { return "must be positive, got " + std::to_string(episodes); });
   evaluation_result r;
   r.episodes = episodes;
   vector<double> a(env.action_dim());
@@ -59,9 +76,20 @@ evaluation_result evaluate_episodes(E& env, Act&& act, Begin&& begin_episode, in
   return r;
 }
 
-/// Evaluates a `Policy` (evaluation mode: dropout off, deterministic, actions clamped).
-template <Policy P, Environment E>
+/// Evaluates a `Policy` (evaluation mode: dropout off, deterministic, actions clamped) on an
+/// `Environment`; a type that is neither gets one sentence saying what to add.
+template <class P, class E>
 evaluation_result evaluate_policy(const P& policy, E& env, index episodes, std::uint64_t seed) {
+  static_assert(check_policy<P>());
+  static_assert(check_environment<E>());
+  if constexpr (Policy<P> && Environment<E>)
+    return detail::evaluate_policy_impl(policy, env, episodes, seed);
+  else
+    return {};  // not reached: a check failed
+}
+
+template <Policy P, Environment E>
+evaluation_result detail::evaluate_policy_impl(const P& policy, E& env, index episodes, std::uint64_t seed) {
   using S = typename P::scalar_type;
   detail::require(policy.observation_dim() == env.observation_dim(), "policy",
                   "observation_dim " + std::to_string(policy.observation_dim()) + " does not match the environment's " +

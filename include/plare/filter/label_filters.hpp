@@ -52,8 +52,9 @@ struct training_pair {
 };
 
 /// The pairs of `prefs` that `filter` keeps, with its targets and weights, in dataset order.
-template <LabelFilter F>
+template <class F>
 std::vector<training_pair> make_training_pairs(const preference_dataset& prefs, const F& filter) {
+  static_assert(check_label_filter<F>());
   std::vector<training_pair> out;
   out.reserve(prefs.records.size());
   for (const auto& r : prefs.records)

@@ -37,6 +37,7 @@
 #include <vector>
 
 #include "plare/concepts/frame_selector.hpp"
+#include "plare/concepts/pair_sampler.hpp"
 #include "plare/concepts/teacher.hpp"
 #include "plare/core/preference.hpp"
 #include "plare/core/sampling.hpp"
@@ -47,16 +48,11 @@ PLARE_BEGIN_NAMESPACE
 // ------------------------------------------------------------------------------------------
 // pair samplers
 
-template <class P, class Scalar>
-concept PairSampler = requires(const P& p, const trajectory_dataset<Scalar>& ds, index k) {
-  { p.name() } -> std::convertible_to<std::string>;
-  { p.pair(ds, k) } -> std::same_as<pair_ref>;
-};
-
 /// Pair k is two segments drawn (as CPL draws them, `sample_segments`) from stream k of `seed`:
 /// any pair can be produced alone, so a resumed or concurrent run sees the same pairs, and a
 /// later run with a larger N keeps the first N pairs and asks only the new ones.
 struct uniform_pair_sampler {
+  using pair_sampler_concept = pair_sampler_tag;
   index segment_length = 64;
   std::uint64_t seed = 0;
 
@@ -74,6 +70,7 @@ struct uniform_pair_sampler {
 /// A given list of pairs (e.g. CPL's fixed layout from `sample_cpl_pairs`); its name carries a
 /// checksum of the list so a store cannot be resumed with other pairs.
 struct fixed_pair_sampler {
+  using pair_sampler_concept = pair_sampler_tag;
   std::vector<pair_ref> pairs;
 
   std::string name() const {
@@ -90,8 +87,8 @@ struct fixed_pair_sampler {
   template <Real Scalar>
   pair_ref pair(const trajectory_dataset<Scalar>&, index k) const {
     if (k < 0 || k >= static_cast<index>(pairs.size()))
-      throw config_error("pairs", "pair " + std::to_string(k) + " requested, the fixed list has " +
-                                      std::to_string(pairs.size()));
+      throw usage_error("pairs", "pair " + std::to_string(k) + " requested, the fixed list has " +
+                                     std::to_string(pairs.size()));
     return pairs[static_cast<std::size_t>(k)];
   }
 };
@@ -257,6 +254,13 @@ nlohmann::json label_run_settings(const trajectory_dataset<Scalar>& ds, const Sa
   return s;
 }
 
+namespace detail {
+template <Real Scalar, class Sampler, FrameSelector F, class T>
+  requires PairSampler<Sampler, Scalar> && Teacher<T, segment_view<Scalar>>
+label_run_result run_labelling_impl(const trajectory_dataset<Scalar>& ds, const Sampler& sampler, const F& frames,
+                                    T& teacher, const label_run_options& opt, const label_run_callbacks& cb);
+}  // namespace detail
+
 /// Labels pairs 0..N-1 of `sampler` with `teacher`, resuming the store at `opt.store`.
 ///
 /// Concurrency: an `AsyncTeacher` gets up to `max_in_flight` submissions outstanding from this
@@ -266,19 +270,35 @@ nlohmann::json label_run_settings(const trajectory_dataset<Scalar>& ds, const Sa
 /// `max_in_flight` answers. In every case the store has one writer thread and this thread
 /// alone updates the counts and calls the callbacks.
 ///
-/// @throws config_error if the store was made with other settings (naming each that differs),
-///         format_error / store_corruption if the store is damaged or inconsistent with the
+/// @throws usage_error if the store was made with other settings (naming each that differs),
+///         data_error / store_corruption if the store is damaged or inconsistent with the
 ///         sampler, the store's write error if a record could not be made durable.
-template <Real Scalar, class Sampler, FrameSelector F, class T>
-  requires PairSampler<Sampler, Scalar> && Teacher<T, segment_view<Scalar>>
+///
+/// Unconstrained on purpose: a sampler, frame selector or teacher that misses a requirement
+/// gets one `static_assert` sentence saying what to add (cpp-style 4.5), not a note tree.
+template <Real Scalar, class Sampler, class F, class T>
 label_run_result run_labelling(const trajectory_dataset<Scalar>& ds, const Sampler& sampler, const F& frames,
                                T& teacher, const label_run_options& opt, const label_run_callbacks& cb = {}) {
+  static_assert(check_pair_sampler<Sampler, Scalar>());
+  static_assert(check_frame_selector<F>());
+  static_assert(check_teacher<T, segment_view<Scalar>>());
+  if constexpr (PairSampler<Sampler, Scalar> && FrameSelector<F> && Teacher<T, segment_view<Scalar>>)
+    return detail::run_labelling_impl(ds, sampler, frames, teacher, opt, cb);
+  else
+    return {};  // not reached: a check above failed
+}
+
+namespace detail {
+template <Real Scalar, class Sampler, FrameSelector F, class T>
+  requires PairSampler<Sampler, Scalar> && Teacher<T, segment_view<Scalar>>
+label_run_result run_labelling_impl(const trajectory_dataset<Scalar>& ds, const Sampler& sampler, const F& frames,
+                                    T& teacher, const label_run_options& opt, const label_run_callbacks& cb) {
   using seg = segment_view<Scalar>;
   detail::require(opt.pairs > 0, "pairs", "must be positive, got " + std::to_string(opt.pairs));
   detail::require(opt.max_in_flight >= 1, "max-in-flight", "must be >= 1, got " + std::to_string(opt.max_in_flight));
   detail::require(!opt.store.empty(), "store", "a label store path is needed");
   const auto t0 = std::chrono::steady_clock::now();
-  const auto settings = label_run_settings(ds, sampler, frames, teacher, opt);
+  const auto settings = plare::label_run_settings(ds, sampler, frames, teacher, opt);
 
   label_store store = label_store::open_or_create(opt.store, settings, opt.store_durability);
   {
@@ -288,7 +308,7 @@ label_run_result run_labelling(const trajectory_dataset<Scalar>& ds, const Sampl
       std::string what = "the label store " + opt.store.string() + " was made with other settings:";
       for (const auto& [k, v] : diffs) what += "\n  " + k + ": " + v;
       what += "\nresume with the store's settings, or label into a new store";
-      throw config_error(diffs.front().first, what);
+      throw usage_error(diffs.front().first, what);
     }
   }
 
@@ -304,16 +324,16 @@ label_run_result run_labelling(const trajectory_dataset<Scalar>& ds, const Sampl
   for (std::size_t i = 0; i < old.records.size(); ++i) {
     const auto& r = old.records[i];
     const std::string where = "record at byte offset " + std::to_string(old.offsets[i]);
-    if (r.pair_index < 0) throw format_error(file, "pair", where + ": negative pair " + std::to_string(r.pair_index));
+    if (r.pair_index < 0) throw data_error(file, "pair", where + ": negative pair " + std::to_string(r.pair_index));
     if (r.pair_index >= opt.pairs) {  // labelled by a run with a larger N: kept, not part of this one
       ++sum.beyond;
       continue;
     }
     const auto k = static_cast<std::size_t>(r.pair_index);
     if (!(r.pair == sampler.pair(ds, r.pair_index)))
-      throw format_error(file, "pair", where + ": pair " + std::to_string(k) + " is not the pair the sampler gives");
+      throw data_error(file, "pair", where + ": pair " + std::to_string(k) + " is not the pair the sampler gives");
     if (r.attempt != next_attempt[k] || (out.latest[k] && out.latest[k]->result.ok()))
-      throw format_error(file, "attempt", where + ": pair " + std::to_string(k) + " attempt " +
+      throw data_error(file, "attempt", where + ": pair " + std::to_string(k) + " attempt " +
                                               std::to_string(r.attempt) + " out of sequence (expected " +
                                               std::to_string(next_attempt[k]) + ", or none after a label)");
     next_attempt[k] = r.attempt + 1;
@@ -436,7 +456,7 @@ label_run_result run_labelling(const trajectory_dataset<Scalar>& ds, const Sampl
       ++sum.new_failures;
       if (opt.max_failures_in_a_row > 0 && ++failures_in_a_row >= opt.max_failures_in_a_row && !failure)
         failure = std::make_exception_ptr(error(
-            "plare: stopped labelling after " + std::to_string(failures_in_a_row) +
+            "stopped labelling after " + std::to_string(failures_in_a_row) +
             " failed requests in a row (the teacher looks broken); the last: " + e.rec.result.error +
             ". Every answer so far is in " + opt.store.string() + "; fix the teacher and rerun with --retry-failed"));
     }
@@ -569,5 +589,6 @@ label_run_result run_labelling(const trajectory_dataset<Scalar>& ds, const Sampl
   sum.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return out;
 }
+}  // namespace detail
 
 PLARE_END_NAMESPACE

@@ -17,9 +17,13 @@ class any_teacher {
  public:
   using teacher_concept = teacher_tag;
 
+  /// Any `Teacher<T, S>`; a type that is not one gets the check's sentence saying what to add.
   template <class T>
-    requires(!std::same_as<std::remove_cvref_t<T>, any_teacher> && Teacher<T, S>)
-  explicit any_teacher(T t) : impl_(std::make_shared<model<T>>(std::move(t))) {}
+    requires(!std::same_as<std::remove_cvref_t<T>, any_teacher>)
+  explicit any_teacher(T t) {
+    static_assert(check_teacher<T, S>());
+    if constexpr (Teacher<T, S>) impl_ = std::make_shared<model<T>>(std::move(t));
+  }
 
   std::string name() const { return impl_->name(); }
   teacher_result label(const S& a, const S& b, rng& g) const { return impl_->label(a, b, g); }

@@ -30,6 +30,8 @@
 #include "plare/loss/cpl.hpp"
 #include "plare/loss/likelihood.hpp"
 #include "plare/nn/mlp_policy.hpp"
+#include "plare/concepts/loss.hpp"
+#include "plare/concepts/optimizer.hpp"
 #include "plare/optim/adam.hpp"
 #include "plare/train/batch.hpp"
 
@@ -55,7 +57,7 @@ struct train_config {
   index warmup_steps = 10000;   ///< linear warm-up after the BC phase (0: none)
   std::uint64_t seed = 0;
 
-  /// @throws config_error naming the option.
+  /// @throws usage_error naming the option.
   void validate() const {
     cpl.validate();
     mlp_config m;
@@ -65,19 +67,19 @@ struct train_config {
     m.dropout = dropout;
     m.validate();
     if (!(bc_coeff >= 0)) [[unlikely]]
-      throw config_error("bc_coeff", "must be >= 0, got " + std::to_string(bc_coeff));
+      throw usage_error("bc_coeff", "must be >= 0, got " + std::to_string(bc_coeff));
     if (!(bc_steps >= 0)) [[unlikely]]
-      throw config_error("bc_steps", "must be >= 0, got " + std::to_string(bc_steps));
+      throw usage_error("bc_steps", "must be >= 0, got " + std::to_string(bc_steps));
     if (!(steps >= 0)) [[unlikely]]
-      throw config_error("steps", "must be >= 0, got " + std::to_string(steps));
+      throw usage_error("steps", "must be >= 0, got " + std::to_string(steps));
     if (!(batch > 0)) [[unlikely]]
-      throw config_error("batch", "must be positive, got " + std::to_string(batch));
+      throw usage_error("batch", "must be positive, got " + std::to_string(batch));
     if (!(std::isfinite(lr) && lr > 0)) [[unlikely]]
-      throw config_error("lr", "must be positive, got " + std::to_string(lr));
+      throw usage_error("lr", "must be positive, got " + std::to_string(lr));
     if (!(weight_decay >= 0)) [[unlikely]]
-      throw config_error("weight_decay", "must be >= 0");
+      throw usage_error("weight_decay", "must be >= 0");
     if (!(warmup_steps >= 0)) [[unlikely]]
-      throw config_error("warmup_steps", "must be >= 0");
+      throw usage_error("warmup_steps", "must be >= 0");
   }
 };
 
@@ -102,21 +104,59 @@ struct trainer_state {
 
 /// Trains an `mlp_policy<S>` on labelled pairs of a trajectory dataset. The dataset and the
 /// pairs must outlive the trainer. Same seed, same data: the same weights bit for bit.
-template <Real S>
+///
+/// `Loss` (a `PreferenceLoss`) is the loss of the preference phase and `Optimizer` (an
+/// `Optimizer`) makes the updates; the defaults are CPL's loss and Adam, built from the config
+/// (`cfg.cpl`, `cfg.lr`, `cfg.weight_decay`). Any others, e.g. `any_preference_loss<S>` and
+/// `any_optimizer<S>` from the registries, are passed to the constructor. The BC phase and the
+/// logged accuracy stay CPL's (`bc_loss`, `cpl_loss::accuracy`).
+template <Real S, class Loss = cpl_loss, class Optimizer = adam<S>>
 class trainer {
+  // a wrong type fails here, with one sentence, instead of deep inside train_step
+  static_assert(check_preference_loss<Loss, S>());
+  static_assert(check_optimizer<Optimizer, S>());
+
  public:
-  /// @throws config_error for a bad configuration, empty or inconsistent pairs, or a batch
+  using loss_type = Loss;
+  using optimizer_type = Optimizer;
+
+  /// CPL's loss and Adam from the configuration.
+  /// @throws usage_error for a bad configuration, empty or inconsistent pairs, or a batch
   ///         larger than the number of pairs.
   trainer(train_config cfg, const trajectory_dataset<S>& ds, std::vector<training_pair> pairs)
+    requires(std::same_as<Loss, cpl_loss> && std::same_as<Optimizer, adam<S>>)
       : cfg_((cfg.validate(), std::move(cfg))),
         pairs_(std::move(pairs)),
         batch_(ds, pairs_, cfg_.batch),
         sampler_(static_cast<index>(pairs_.size()), cfg_.batch, cfg_.seed ^ 0x5A3B1E5D0C9F7A21ull),
         policy_(make_policy(ds, cfg_)),
         opt_(adam_options{.learning_rate = cfg_.lr, .weight_decay = cfg_.weight_decay}),
+        loss_(cfg_.cpl),
         cpl_(cfg_.cpl),
         bc_(cfg_.bc_on),
         dropout_rng_(rng::stream(cfg_.seed, 1)) {
+    allocate(ds);
+  }
+
+  /// A given preference loss and optimizer; the optimizer's learning rate is set from the
+  /// schedule (`cfg.lr`, warm-up) before every update.
+  trainer(train_config cfg, const trajectory_dataset<S>& ds, std::vector<training_pair> pairs, Loss loss,
+          Optimizer optimizer)
+      : cfg_((cfg.validate(), std::move(cfg))),
+        pairs_(std::move(pairs)),
+        batch_(ds, pairs_, cfg_.batch),
+        sampler_(static_cast<index>(pairs_.size()), cfg_.batch, cfg_.seed ^ 0x5A3B1E5D0C9F7A21ull),
+        policy_(make_policy(ds, cfg_)),
+        opt_(std::move(optimizer)),
+        loss_(std::move(loss)),
+        cpl_(cfg_.cpl),
+        bc_(cfg_.bc_on),
+        dropout_rng_(rng::stream(cfg_.seed, 1)) {
+    allocate(ds);
+  }
+
+ private:
+  void allocate(const trajectory_dataset<S>& ds) {
     const index n = 2 * batch_.batch_size() * batch_.segment_length();
     logp_.resize(batch_.segment_length(), 2 * batch_.batch_size());
     d_logp_.resize(logp_.rows(), logp_.cols());
@@ -125,6 +165,7 @@ class trainer {
     grad_.resize(static_cast<std::size_t>(policy_.parameter_count()));
   }
 
+ public:
   // the batch gatherer and the policy keep pointers into the trainer's members
   trainer(const trainer&) = delete;
   trainer& operator=(const trainer&) = delete;
@@ -132,8 +173,9 @@ class trainer {
   const train_config& config() const noexcept { return cfg_; }
   mlp_policy<S>& policy() noexcept { return policy_; }
   const mlp_policy<S>& policy() const noexcept { return policy_; }
-  adam<S>& optimizer() noexcept { return opt_; }
-  const adam<S>& optimizer() const noexcept { return opt_; }
+  Optimizer& optimizer() noexcept { return opt_; }
+  const Optimizer& optimizer() const noexcept { return opt_; }
+  const Loss& loss() const noexcept { return loss_; }
   index step() const noexcept { return step_; }
   bool done() const noexcept { return step_ >= cfg_.steps; }
   /// The phase of the next step: "bc" or "cpl".
@@ -164,7 +206,7 @@ class trainer {
       st.loss = st.bc_loss;
       d_logp_ = d_bc_;
     } else {
-      st.cpl_loss = cpl_.value_and_gradient(logp_, y, w, d_logp_);
+      st.cpl_loss = loss_.value_and_gradient(logp_, y, w, d_logp_);
       st.loss = st.cpl_loss;
       if (cfg_.bc_coeff > 0) {
         st.loss += cfg_.bc_coeff * st.bc_loss;
@@ -205,7 +247,7 @@ class trainer {
   }
   void restore(const trainer_state& s) {
     if (!(s.step >= 0)) [[unlikely]]
-      throw config_error("step", "must be >= 0");
+      throw usage_error("step", "must be >= 0");
     step_ = s.step;
     dropout_rng_.set_state(s.dropout_rng);
     sampler_.restore(s.sampler_epoch, s.sampler_cursor);
@@ -252,8 +294,9 @@ class trainer {
   pair_batch<S> batch_;
   epoch_sampler sampler_;
   mlp_policy<S> policy_;
-  adam<S> opt_;
-  cpl_loss cpl_;
+  Optimizer opt_;
+  Loss loss_;
+  cpl_loss cpl_;  ///< CPL's logged accuracy
   bc_loss bc_;
   rng dropout_rng_;
   index step_ = 0;

@@ -1,0 +1,23 @@
+# cmake -DBUILD_DIR=... -DTARGET=... -DMESSAGES=a;b -DFORBID=c -P plare_check_compile_messages.cmake
+# Builds TARGET, which must fail, and checks its output for every regex of MESSAGES and none of FORBID.
+execute_process(COMMAND ${CMAKE_COMMAND} --build ${BUILD_DIR} --target ${TARGET}
+                RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
+set(all "${out}${err}")
+if(rc EQUAL 0)
+  message(FATAL_ERROR "${TARGET} compiled, but it must not")
+endif()
+set(missing "")
+foreach(m IN LISTS MESSAGES)
+  if(NOT all MATCHES "${m}")
+    list(APPEND missing "${m}")
+  endif()
+endforeach()
+foreach(f IN LISTS FORBID)
+  if(all MATCHES "${f}")
+    message(FATAL_ERROR "the compiler output of ${TARGET} contains '${f}':\n${all}")
+  endif()
+endforeach()
+if(missing)
+  message(FATAL_ERROR "the compiler output of ${TARGET} lacks: ${missing}\n${all}")
+endif()
+message(STATUS "${TARGET}: the build fails with every expected message")
