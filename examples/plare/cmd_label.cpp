@@ -5,13 +5,12 @@
 #include <plare/io/dataset_io.hpp>
 #include <plare/label/run.hpp>
 #include <plare/label/slow_teacher.hpp>
-#include <plare/select/frames.hpp>
 #include <plare/teacher/noisy.hpp>
 #include <plare/teacher/oracle.hpp>
 
 #include "cli.hpp"
+#include "components.hpp"
 #include "tasks.hpp"
-#include "teachers.hpp"
 
 namespace {
 
@@ -30,38 +29,10 @@ struct label_options {
   std::string frames = "plare";
   double simulate_latency = 0;   ///< > 0: answer through a slow teacher (a stand-in remote VLM)
   double simulate_failures = 0;
-  plare_cli::teacher_options teacher;
+  std::string teacher = "oracle";
+  plare_cli::registry_options teacher_options;  ///< every registered teacher's typed options
+  plare_cli::registry_options frame_options;    ///< every registered frame selector's
 };
-
-/// A frame selector picked by name at run time.
-struct named_frames {
-  using frame_selector_concept = plare::frame_selector_tag;
-  std::string label;
-  std::function<std::vector<plare::index>(plare::index)> f;
-  std::string name() const { return label; }
-  std::vector<plare::index> select(plare::index L) const { return f(L); }
-};
-
-named_frames make_frames(const std::string& which) {
-  if (which == "plare") {
-    auto s = plare::plare_frames();
-    return {s.name(), [s](plare::index L) { return s.select(L); }};
-  }
-  if (which == "first-middle-last") {
-    plare::first_middle_last s;
-    return {s.name(), [s](plare::index L) { return s.select(L); }};
-  }
-  plare::all_frames s;
-  return {s.name(), [s](plare::index L) { return s.select(L); }};
-}
-
-template <class T>
-plare::label_run_result label_with(const plare::trajectory_dataset<double>& ds, const plare::uniform_pair_sampler* uniform,
-                                   const plare::fixed_pair_sampler* fixed, const named_frames& frames, T& teacher,
-                                   const plare::label_run_options& opt, const plare::label_run_callbacks& cb) {
-  if (uniform) return plare::run_labelling(ds, *uniform, frames, teacher, opt, cb);
-  return plare::run_labelling(ds, *fixed, frames, teacher, opt, cb);
-}
 
 volatile std::sig_atomic_t interrupted = 0;
 extern "C" void on_sigint(int) {
@@ -73,22 +44,24 @@ std::string pct(double x) { return std::to_string(100.0 * x).substr(0, 5) + "%";
 
 plare_cli::summary run(const label_options& o) {
   const auto ds = plare::io::load_dataset<double>(o.dataset);
-  // uniform: pair k from stream k of the seed (any pair alone, so resuming needs no replay);
-  // cpl: CPL's fixed layout, segment i against i + N, drawn once from the seed
-  std::optional<plare::uniform_pair_sampler> uniform;
-  std::optional<plare::fixed_pair_sampler> fixed;
-  if (o.layout == "cpl") {
-    plare::rng g(o.seed);
-    fixed.emplace(plare::fixed_pair_sampler{plare::sample_cpl_pairs(ds, o.pairs, o.segment_length, g)});
-  } else {
-    uniform.emplace(plare::uniform_pair_sampler{o.segment_length, o.seed});
-    uniform->pair(ds, 0);  // fails now, with the dataset's message, if segments do not fit
-  }
-  const auto frames = make_frames(o.frames);
+  // the options of the chosen parts, checked before any work
+  const auto teacher_given = o.teacher_options.given(plare_cli::teachers(), o.teacher);
+  const auto frames_given = o.frame_options.given(plare_cli::frame_selectors(), o.frames);
+  const auto sampler = [&] {
+    try {
+      return plare_cli::make_from(plare_cli::pair_samplers(), o.layout, {},
+                                  plare::pair_sampler_context<double>{ds, o.pairs, o.segment_length, o.seed});
+    } catch (const plare::usage_error& e) {  // the library's option name -> the flag
+      if (e.option() == "segment_length") throw plare::usage_error("--segment-length", e.reason());
+      throw;
+    }
+  }();
+  const auto frames = plare_cli::make_from(plare_cli::frame_selectors(), o.frames, frames_given);
   frames.select(o.segment_length);
 
   nlohmann::json teacher_settings = nlohmann::json::object();
-  auto teacher = plare_cli::make_teacher(o.teacher, ds, o.segment_length, o.seed, plare_cli::tasks(), teacher_settings);
+  auto teacher = plare_cli::make_from(plare_cli::teachers(), o.teacher, teacher_given,
+                                      plare::teacher_context{ds, o.segment_length, o.seed, plare_cli::tasks(), teacher_settings});
 
   plare::label_run_options opt;
   opt.store = o.store.empty() ? o.out + ".labels" : o.store;
@@ -109,7 +82,7 @@ plare_cli::summary run(const label_options& o) {
   std::signal(SIGINT, on_sigint);
   cb.on_progress = [&](const plare::label_run_progress& p) {
     if (interrupted)
-      throw plare::error("plare: interrupted; every answer so far is in " + opt.store.string() +
+      throw plare::error("interrupted; every answer so far is in " + opt.store.string() +
                          ", rerun the same command to continue");
     if (!bar) bar = std::make_unique<plare_cli::progress>("label", std::max<long long>(p.to_ask, 1));
     bar->update(p.asked, "labelled " + std::to_string(p.labelled) + "/" + std::to_string(p.total) + " failed " +
@@ -117,16 +90,14 @@ plare_cli::summary run(const label_options& o) {
   };
 
   plare::label_run_result res;
-  const auto* u = uniform ? &*uniform : nullptr;
-  const auto* f = fixed ? &*fixed : nullptr;
   if (o.simulate_latency > 0 || o.simulate_failures > 0) {
     plare::slow_teacher_options so;
     so.delay_seconds = o.simulate_latency;
     so.failure_rate = o.simulate_failures;
-    plare::slow_teacher<plare::any_teacher<plare_cli::segment>> slow(so, std::move(teacher));
-    res = label_with(ds, u, f, frames, slow, opt, cb);
+    plare::slow_teacher<plare::any_teacher<plare::teacher_segment>> slow(so, std::move(teacher));
+    res = plare::run_labelling(ds, sampler, frames, slow, opt, cb);
   } else {
-    res = label_with(ds, u, f, frames, teacher, opt, cb);
+    res = plare::run_labelling(ds, sampler, frames, teacher, opt, cb);
   }
   std::signal(SIGINT, SIG_DFL);
   if (bar) bar->finish();
@@ -139,8 +110,8 @@ plare_cli::summary run(const label_options& o) {
   const bool truth = ds.has_rewards();
   if (truth)
     for (const auto& r : res.preferences.records) {
-      const double ra = plare::partial_return{}(plare_cli::segment(ds, r.pair.first));
-      const double rb = plare::partial_return{}(plare_cli::segment(ds, r.pair.second));
+      const double ra = plare::partial_return{}(plare::teacher_segment(ds, r.pair.first));
+      const double rb = plare::partial_return{}(plare::teacher_segment(ds, r.pair.second));
       agree.add(r.value, plare::oracle_teacher<plare::partial_return>::compare(ra, rb, 0.0));
     }
   const std::string teacher_name = res.latest.empty() || !res.latest.front() ? std::string() : res.latest.front()->teacher;
@@ -190,8 +161,10 @@ plare_cli::registrar reg{{"label", "label segment pairs with a teacher (resumabl
                             app.add_option("--pairs", o->pairs, "number of pairs to label")->required()->check(CLI::PositiveNumber);
                             app.add_option("--segment-length", o->segment_length, "steps per segment (PLARE: 64)")
                                 ->check(CLI::PositiveNumber);
-                            app.add_option("--layout", o->layout, "uniform random pairs, or cpl (segment i vs i + N)")
-                                ->check(CLI::IsMember({"uniform", "cpl"}));
+                            app.add_option("--layout", o->layout,
+                                           "pair sampler: " + plare_cli::describe_entries(plare_cli::pair_samplers()))
+                                ->check(CLI::IsMember(plare_cli::entry_names(plare_cli::pair_samplers())))
+                                ->capture_default_str();
                             app.add_option("--seed", o->seed, "random seed")->required();
                             app.add_option("--out", o->out, "output preference dataset directory")->required();
                             app.add_option("--store", o->store,
@@ -206,15 +179,23 @@ plare_cli::registrar reg{{"label", "label segment pairs with a teacher (resumabl
                             app.add_flag("--retry-failed", o->retry_failed, "ask again the pairs whose last answer was a failure");
                             app.add_flag("--no-sync", o->no_sync,
                                          "do not fdatasync the store (survives a killed process, not a power cut)");
-                            app.add_option("--frames", o->frames, "frames a VLM is shown, recorded with the labels")
-                                ->check(CLI::IsMember({"plare", "first-middle-last", "all"}));
+                            app.add_option("--frames", o->frames,
+                                           "frames a VLM is shown, recorded with the labels: " +
+                                               plare_cli::describe_entries(plare_cli::frame_selectors()))
+                                ->check(CLI::IsMember(plare_cli::entry_names(plare_cli::frame_selectors())))
+                                ->capture_default_str();
                             app.add_option("--simulate-latency", o->simulate_latency,
                                            "answer after this many seconds, like a remote VLM (testing)")
                                 ->check(CLI::NonNegativeNumber);
                             app.add_option("--simulate-failures", o->simulate_failures,
                                            "fail this share of requests like an overloaded VLM (testing)")
                                 ->check(CLI::Range(0.0, 1.0));
-                            plare_cli::add_teacher_options(app, o->teacher);
+                            app.add_option("--teacher", o->teacher, plare_cli::describe_entries(plare_cli::teachers()))
+                                ->check(CLI::IsMember(plare_cli::entry_names(plare_cli::teachers())))
+                                ->capture_default_str();
+                            // each registered part's typed options become options of this command
+                            o->teacher_options.declare(app, plare_cli::teachers(), "--teacher");
+                            o->frame_options.declare(app, plare_cli::frame_selectors(), "--frames");
                             return [o] { return run(*o); };
                           }}};
 }  // namespace

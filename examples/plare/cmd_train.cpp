@@ -2,17 +2,18 @@
 // `plare train`: CPL or BC on a trajectory dataset and its preference labels, with CPL's
 // two-phase schedule, a progress bar, checkpoints in OUT/checkpoint (resumed when present) and
 // an optional evaluation of the trained policy on the dataset's task.
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <memory>
 #include <plare/eval/evaluate.hpp>
-#include <plare/filter/label_filters.hpp>
 #include <plare/io/dataset_io.hpp>
 #include <plare/train/checkpoint.hpp>
 
 #include "cli.hpp"
+#include "components.hpp"
 #include "tasks.hpp"
 
 namespace {
@@ -35,7 +36,7 @@ struct train_options {
 std::vector<plare::index> parse_sizes(const std::string& text, const char* option) {
   std::vector<plare::index> out;
   std::size_t pos = 0;
-  if (text.empty()) throw plare::config_error(option, "the list of hidden layer sizes is empty");
+  if (text.empty()) throw plare::usage_error(option, "the list of hidden layer sizes is empty");
   while (pos <= text.size()) {
     const auto comma = text.find(',', pos);
     const std::string item = text.substr(pos, comma == std::string::npos ? std::string::npos : comma - pos);
@@ -45,18 +46,12 @@ std::vector<plare::index> parse_sizes(const std::string& text, const char* optio
       if (used != item.size() || v <= 0) throw std::invalid_argument("bad");
       out.push_back(static_cast<plare::index>(v));
     } catch (const std::exception&) {
-      throw plare::config_error(option, "'" + item + "' in '" + text + "' is not a positive layer size");
+      throw plare::usage_error(option, "'" + item + "' in '" + text + "' is not a positive layer size");
     }
     if (comma == std::string::npos) break;
     pos = comma + 1;
   }
   return out;
-}
-
-std::vector<plare::training_pair> filtered_pairs(const plare::preference_dataset& prefs, const std::string& filter) {
-  if (filter == "ignore-equal") return plare::make_training_pairs(prefs, plare::ignore_equal{});
-  if (filter == "drop-equal") return plare::make_training_pairs(prefs, plare::drop_equal{});
-  return plare::make_training_pairs(prefs, plare::soft_equal{});
 }
 
 /// The configuration without `steps`, which a resumed run may extend.
@@ -76,19 +71,27 @@ class evaluation_log {
       : every_(o.eval_every), episodes_(o.eval_episodes), seed_(o.seed ^ 0xE7A1u), file_(std::move(file)) {
     if (every_ <= 0) return;
     if (!plare_cli::tasks().contains(task))
-      throw plare::config_error("--eval-every", "the dataset's task '" + task + "' is not one this program can run");
-    if (episodes_ <= 0) throw plare::config_error("--eval-episodes", "must be positive with --eval-every");
+      throw plare::usage_error("--eval-every", "the dataset's task '" + task + "' is not one this program can run");
+    if (episodes_ <= 0) throw plare::usage_error("--eval-episodes", "must be positive with --eval-every");
     env_ = std::make_unique<plare::any_environment>(plare_cli::tasks().find(task).make_environment({}));
     fs::create_directories(file_.parent_path());
     std::vector<std::string> kept;
     if (resumed_from > 0 && fs::exists(file_)) {
       std::ifstream in(file_);
       for (std::string line; std::getline(in, line);)
-        if (!line.empty() && nlohmann::json::parse(line).at("step").get<plare::index>() <= resumed_from) kept.push_back(line);
+        if (!line.empty() && step_of(line) <= resumed_from) kept.push_back(line);
     }
     std::ofstream out(file_, std::ios::trunc);
     for (const auto& l : kept) out << l << '\n';
-    if (!out) throw plare::format_error(file_.string(), "", "cannot write");
+    if (!out) throw plare::error(file_.string() + ": cannot write");
+  }
+
+  plare::index step_of(const std::string& line) const {
+    try {
+      return nlohmann::json::parse(line).at("step").get<plare::index>();
+    } catch (const std::exception& e) {
+      throw plare::data_error(file_.string(), "step", std::string("a line is not an evaluation point: ") + e.what());
+    }
   }
 
   template <class Trainer>
@@ -108,7 +111,7 @@ class evaluation_log {
     out << nlohmann::json{{"step", step}, {"episodes", episodes_}, {"success_rate", r.success_rate},
                           {"mean_return", r.mean_return}}.dump()
         << '\n';
-    if (!out) throw plare::format_error(file_.string(), "", "cannot append an evaluation");
+    if (!out) throw plare::error(file_.string() + ": cannot append an evaluation");
   }
 
   plare::index every_, episodes_;
@@ -134,22 +137,20 @@ plare_cli::summary run(const train_options& o) {
   c.seed = o.seed;
   try {
     c.validate();
-  } catch (const plare::config_error& e) {  // name the command-line flag
-    std::string flag = "--" + e.option(), what = e.what();
-    for (auto& ch : flag)
-      if (ch == '_') ch = '-';
-    const std::string prefix = "plare: invalid " + e.option() + ": ";
-    if (what.rfind(prefix, 0) == 0) what = what.substr(prefix.size());
-    throw plare::config_error(flag, what);
+  } catch (const plare::usage_error& e) {  // name the command-line flag: bc_steps -> --bc-steps
+    std::string flag = "--" + e.option();
+    std::replace(flag.begin(), flag.end(), '_', '-');
+    throw plare::usage_error(flag, e.reason());
   }
 
   const auto ds = plare::io::load_dataset<float>(o.dataset);
   const auto prefs = plare::io::load_preferences(o.labels);
-  prefs.validate_against(ds);
-  const auto pairs = filtered_pairs(prefs, o.filter);
-  if (pairs.empty()) throw plare::config_error("--filter", o.filter + " leaves no training pairs in " + o.labels);
+  prefs.validate_against(ds, o.labels);
+  const auto pairs =
+      plare::make_training_pairs(prefs, plare_cli::make_from(plare_cli::label_filters(), o.filter, plare::option_values{}));
+  if (pairs.empty()) throw plare::usage_error("--filter", o.filter + " leaves no training pairs in " + o.labels);
   if (c.batch > static_cast<plare::index>(pairs.size()))
-    throw plare::config_error("--batch", std::to_string(c.batch) + " pairs per batch is more than the " +
+    throw plare::usage_error("--batch", std::to_string(c.batch) + " pairs per batch is more than the " +
                                              std::to_string(pairs.size()) + " training pairs in " + o.labels +
                                              " (after --filter " + o.filter + ")");
 
@@ -159,11 +160,21 @@ plare_cli::summary run(const train_options& o) {
   if (fs::exists(ckpt / "manifest.json")) {
     const auto stored = plare::read_checkpoint_config(ckpt);
     if (resumable_part(stored) != resumable_part(c))
-      throw plare::config_error("--out", o.out + " holds a checkpoint of another configuration (" +
+      throw plare::usage_error("--out", o.out + " holds a checkpoint of another configuration (" +
                                              resumable_part(stored).dump() + "); use another --out directory");
     resumed = true;
   }
-  plare::trainer<float> t(c, ds, pairs);
+  // what the trainer finds wrong with the pairs is a property of the labels file
+  auto make_trainer = [&] {
+    try {
+      return std::make_unique<plare::trainer<float>>(c, ds, pairs);
+    } catch (const plare::usage_error& e) {
+      if (e.option() == "labels") throw plare::data_error(o.labels, "pairs", e.reason());
+      throw;
+    }
+  };
+  const auto trainer_ptr = make_trainer();
+  plare::trainer<float>& t = *trainer_ptr;
   const nlohmann::json extra = {{"dataset", o.dataset}, {"labels", o.labels}, {"filter", o.filter}, {"task", ds.task}};
   if (resumed) {
     plare::load_checkpoint(ckpt, t);
@@ -233,8 +244,9 @@ plare_cli::registrar reg{
        app.add_option("--dataset", o->dataset, "trajectory dataset directory")->required();
        app.add_option("--labels", o->labels, "preference dataset directory (plare label)")->required();
        app.add_option("--algo", o->algo, "cpl or bc")->required()->check(CLI::IsMember({"cpl", "bc"}));
-       app.add_option("--filter", o->filter, "equal labels: soft-equal (CPL, y = 0.5), ignore-equal (PLARE, weight 0), drop-equal")
-           ->check(CLI::IsMember({"ignore-equal", "drop-equal", "soft-equal"}))
+       app.add_option("--filter", o->filter, "what training does with equal labels: " +
+                                                 plare_cli::describe_entries(plare_cli::label_filters()))
+           ->check(CLI::IsMember(plare_cli::entry_names(plare_cli::label_filters())))
            ->capture_default_str();
        app.add_option("--hidden", o->hidden, "hidden layer sizes")->capture_default_str();
        app.add_option("--dropout", o->dropout, "dropout probability in [0, 1)")->capture_default_str();

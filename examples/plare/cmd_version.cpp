@@ -20,7 +20,25 @@ plare_cli::registrar reg{{"version", "print the plare version and the components
 #endif
                               plare_cli::say(std::string("plare ") + PLARE_VERSION_STRING + " (" +
                                              components.dump() + ")");
-                              return {{"version", PLARE_VERSION_STRING}, {"components", components}};
+                              // how the numbers were built: FMA and wider vectors round differently
+                              const nlohmann::json build = {
+#ifdef __FMA__
+                                  {"fma", true},
+#else
+                                  {"fma", false},
+#endif
+#ifdef __AVX2__
+                                  {"avx2", true},
+#else
+                                  {"avx2", false},
+#endif
+#ifdef _OPENMP
+                                  {"openmp", true},
+#else
+                                  {"openmp", false},
+#endif
+                              };
+                              return {{"version", PLARE_VERSION_STRING}, {"components", components}, {"build", build}};
                             };
                           }}};
 }  // namespace

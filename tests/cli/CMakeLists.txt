@@ -7,3 +7,17 @@ foreach(t test_cli test_cli_train)
   target_compile_definitions(${t} PRIVATE PLARE_CLI_PATH="$<TARGET_FILE:plare_cli>")
   add_dependencies(${t} plare_cli)
 endforeach()
+
+# the program plus a teacher registered in a test file: registries and exit codes end to end
+add_executable(plare_with_coin ${PLARE_CLI_MAIN} coin_teacher.cpp)
+target_link_libraries(plare_with_coin PRIVATE plare_cli_objects)
+target_include_directories(plare_with_coin PRIVATE ${PROJECT_SOURCE_DIR}/examples/plare)
+plare_add_test(test_cli_components SOURCES components_test.cpp LINKS plare::io TIMEOUT 120)
+target_compile_definitions(test_cli_components PRIVATE PLARE_CLI_PATH="$<TARGET_FILE:plare_cli>"
+                                                       PLARE_CLI_WITH_COIN="$<TARGET_FILE:plare_with_coin>")
+add_dependencies(test_cli_components plare_cli plare_with_coin)
+
+# the same seeds give the datasets, labels, weights and success rates recorded before issue 11
+plare_add_test(test_cli_regression SOURCES regression_test.cpp LINKS plare::io TIMEOUT 120)
+target_compile_definitions(test_cli_regression PRIVATE PLARE_CLI_PATH="$<TARGET_FILE:plare_cli>")
+add_dependencies(test_cli_regression plare_cli)

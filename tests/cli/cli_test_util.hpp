@@ -22,12 +22,13 @@ struct run_result {
   std::string err;  // stderr
 };
 
-inline run_result run(const std::string& args) {
+/// Runs `program args`, capturing its output.
+inline run_result run_program(const std::string& program, const std::string& args) {
   const fs::path dir = fs::path(PLARE_TEST_BINARY_DIR);
   // per-process capture files: test executables of this folder run in parallel under ctest -j
   const std::string tag = std::to_string(::getpid());
   const auto o = dir / ("cli_out_" + tag + ".txt"), e = dir / ("cli_err_" + tag + ".txt");
-  const std::string cmd = std::string(PLARE_CLI_PATH) + " " + args + " > " + o.string() + " 2> " + e.string();
+  const std::string cmd = program + " " + args + " > " + o.string() + " 2> " + e.string();
   const int status = std::system(cmd.c_str());
   run_result r;
   r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
@@ -41,6 +42,9 @@ inline run_result run(const std::string& args) {
   fs::remove(e);
   return r;
 }
+
+/// Runs the plare program.
+inline run_result run(const std::string& args) { return run_program(PLARE_CLI_PATH, args); }
 
 inline std::string slurp_binary(const fs::path& p) {
   std::ifstream in(p, std::ios::binary);

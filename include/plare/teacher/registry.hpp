@@ -1,0 +1,150 @@
+// SPDX-License-Identifier: MIT
+/// @file teacher/registry.hpp
+/// @brief The teacher registry: teachers by name, each a factory with typed options, as the task
+///        registry is for environments. The `plare` program declares `plare label`'s teacher
+///        options from these, so a new teacher is one file with its factory and one `add` line.
+///
+/// @code
+/// plare::teacher_registry teachers = plare::builtin_teachers();
+/// nlohmann::json settings;
+/// plare::teacher_context ctx{ds, 64, seed, tasks, settings};
+/// auto t = teachers.make("noisy", {{"accuracy", 0.7002}, {"equal-rate", 0.0303}}, ctx);
+/// @endcode
+#pragma once
+
+#if !defined(PLARE_HAS_IO)
+#error "plare/teacher/registry.hpp needs the plare::io CMake target (nlohmann-json)"
+#endif
+
+#include <functional>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <span>
+#include <string>
+#include <utility>
+
+#include "plare/core/registry.hpp"
+#include "plare/core/sampling.hpp"
+#include "plare/env/any_environment.hpp"
+#include "plare/teacher/any_teacher.hpp"
+#include "plare/teacher/noisy.hpp"
+#include "plare/teacher/oracle.hpp"
+
+PLARE_BEGIN_NAMESPACE
+
+/// The segments registered teachers label: views into a double dataset (as `plare label` loads).
+using teacher_segment = segment_view<double>;
+
+/// What a teacher factory gets beside its options.
+struct teacher_context {
+  const trajectory_dataset<double>& dataset;  ///< the data being labelled (calibration samples it)
+  index segment_length;
+  std::uint64_t seed;                         ///< the run's seed (calibration uses its own stream of it)
+  const task_registry& tasks;                 ///< for scores that need the task (its expert)
+  /// The factory writes everything that defines the teacher here; it is stored with the labels
+  /// and compared when a store is resumed.
+  nlohmann::json& settings;
+};
+
+using teacher_registry = registry<any_teacher<teacher_segment>(const teacher_context&)>;
+
+/// A per-segment score chosen at run time (the oracle's callable).
+struct any_score {
+  std::function<double(const teacher_segment&)> f;
+  std::string label;
+  double operator()(const teacher_segment& s) const { return f(s); }
+  std::string name() const { return label; }
+};
+
+namespace detail {
+/// The oracle score named by option `score`: "return" or "expert" (agreement with the task's
+/// scripted expert).
+inline any_score make_score(const std::string& which, const teacher_context& c) {
+  if (which == "return") {
+    if (!c.dataset.has_rewards()) throw usage_error("score", "return needs a dataset with rewards");
+    return {[](const teacher_segment& s) { return partial_return{}(s); }, "return"};
+  }
+  if (c.dataset.task.empty())
+    throw usage_error("score", "expert needs the dataset's task name, and its manifest has none");
+  const auto& task = c.tasks.find(c.dataset.task);
+  auto env = std::make_shared<any_environment>(task.make_environment({}));
+  auto expert = std::make_shared<scripted_policy>(task.policies.at("expert")(*env));
+  auto ref = [expert](const_vector_ref<double> obs, vector_ref<double> a) { expert->act(obs, a); };
+  return {[ref](const teacher_segment& s) { return reference_agreement<decltype(ref)>{ref, "expert"}(s); },
+          "agreement(expert)"};
+}
+
+inline std::vector<option_spec> oracle_options() {
+  return {text_option("score", "oracle score: return (sum of true rewards) or expert (agreement with the task's expert)",
+                      "return", {"return", "expert"}),
+          real_option("tolerance", "score differences up to this are equal", 0.0, 0.0)};
+}
+}  // namespace detail
+
+/// The ground-truth oracle: options score, tolerance.
+inline teacher_registry::entry oracle_teacher_entry() {
+  return {"oracle", "ground truth: compares the true score of the two segments", detail::oracle_options(),
+          [](const option_values& o, const teacher_context& c) {
+            oracle_teacher<any_score> oracle(detail::make_score(o.text("score"), c), o.real("tolerance"));
+            c.settings["teacher"] = "oracle";
+            c.settings["score"] = o.text("score");
+            c.settings["tolerance"] = o.real("tolerance");
+            return any_teacher<teacher_segment>(std::move(oracle));
+          }};
+}
+
+/// The noisy teacher over the oracle (VLM-like errors), optionally calibrated to a target
+/// accuracy and equal rate on pairs drawn from their own stream of the seed.
+inline teacher_registry::entry noisy_teacher_entry() {
+  auto opts = detail::oracle_options();
+  opts.push_back(real_option("accuracy", "calibrate to this accuracy on non-equal labels (e.g. 0.7002)", std::nullopt, 0, 1));
+  opts.push_back(real_option("equal-rate", "calibrate to this share of equal labels (e.g. 0.0303)", std::nullopt, 0, 1));
+  opts.push_back(real_option("temperature", "Bradley-Terry temperature on the score difference", 0.0, 0.0));
+  opts.push_back(real_option("equal-threshold", "|score difference| below this is equal", 0.0, 0.0));
+  opts.push_back(real_option("flip", "probability of flipping a label", 0.0, 0, 1));
+  opts.push_back(real_option("position-bias", "in [-1, 1], probability of answering first (<0) or second (>0)", 0.0, -1, 1));
+  opts.push_back(integer_option("calibration-pairs", "pairs sampled to calibrate on", 5000, 1));
+  return {"noisy", "VLM-like errors over the oracle: equal threshold, temperature, flips, position bias", std::move(opts),
+          [](const option_values& o, const teacher_context& c) {
+            oracle_teacher<any_score> oracle(detail::make_score(o.text("score"), c), o.real("tolerance"));
+            c.settings["teacher"] = "noisy";
+            c.settings["score"] = o.text("score");
+            c.settings["tolerance"] = o.real("tolerance");
+            noise_model m;
+            m.temperature = o.real("temperature");
+            m.equal_threshold = o.real("equal-threshold");
+            m.flip = o.real("flip");
+            m.position_bias = o.real("position-bias");
+            if (o.has("accuracy") != o.has("equal-rate"))
+              throw usage_error(o.has("accuracy") ? "equal-rate" : "accuracy",
+                                "calibration needs both accuracy and equal-rate");
+            if (o.has("accuracy")) {
+              // calibrate on pairs drawn from their own stream, apart from the pairs being labelled
+              const auto n = static_cast<index>(o.integer("calibration-pairs"));
+              auto g = rng::stream(c.seed, 0xCA11B4A7E);
+              const auto pairs = sample_uniform_pairs(c.dataset, n, c.segment_length, g);
+              const auto d = score_differences(oracle, c.dataset, std::span<const pair_ref>(pairs));
+              m = calibrate_noise(d, o.real("accuracy"), o.real("equal-rate"), m.flip, m.position_bias);
+              c.settings["calibrated_to"] = {
+                  {"accuracy", o.real("accuracy")}, {"equal_rate", o.real("equal-rate")}, {"pairs", n}};
+            }
+            c.settings["noise"] = {{"temperature", m.temperature}, {"equal_threshold", m.equal_threshold},
+                                   {"flip", m.flip}, {"position_bias", m.position_bias}};
+            return any_teacher<teacher_segment>(noisy_teacher<oracle_teacher<any_score>>(std::move(oracle), m));
+          }};
+}
+
+/// Adds the shipped teachers: oracle, noisy.
+inline void register_teachers(teacher_registry& r) {
+  r.add(oracle_teacher_entry());
+  r.add(noisy_teacher_entry());
+}
+
+/// A registry holding the shipped teachers.
+inline teacher_registry builtin_teachers() {
+  teacher_registry r("teacher", "teacher");
+  register_teachers(r);
+  return r;
+}
+
+PLARE_END_NAMESPACE
