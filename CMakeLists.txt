@@ -10,6 +10,12 @@ option(PLARE_BUILD_BENCHMARKS "Build the Google Benchmark programs"      ${PROJE
 option(PLARE_INSTALL          "Add install rules"                        ${PROJECT_IS_TOP_LEVEL})
 option(PLARE_WERROR           "Warnings are errors (plare's own targets only)" OFF)
 option(PLARE_SANITIZE         "Build tests with ASan + UBSan"            OFF)
+# plare's own executables (the program, examples, tests, benchmarks) are built for the machine
+# that builds them (PLARE_NATIVE) and with OpenMP when found (PLARE_OPENMP), so what users run is
+# as fast as the benchmarks. Never applied to consumers of the headers. PLARE_NATIVE=OFF gives a
+# portable binary (see the README's Speed).
+option(PLARE_NATIVE           "Build plare's own executables with -march=native" ON)
+option(PLARE_OPENMP           "Build plare's own executables with OpenMP when found" ON)
 
 include(GNUInstallDirs)
 include(cmake/plare_components.cmake)
@@ -26,6 +32,32 @@ if(PLARE_BUILD_TESTS OR PLARE_BUILD_EXAMPLES OR PLARE_BUILD_BENCHMARKS)
       -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
     target_link_options(plare_dev_flags INTERFACE -fsanitize=address,undefined)
   endif()
+  # plare_native_flags: the instruction set; plare_fast_flags: that plus OpenMP. Every
+  # translation unit of one executable must share the OpenMP setting (core/parallel.hpp).
+  add_library(plare_native_flags INTERFACE)
+  add_library(plare_fast_flags INTERFACE)
+  target_link_libraries(plare_fast_flags INTERFACE plare_native_flags)
+  if(PLARE_NATIVE)
+    target_compile_options(plare_native_flags INTERFACE -march=native
+      # GCC 12's AVX-512 headers self-initialise their _mm512_undefined_* values
+      # (`__m512 __Y = __Y;`), which -Wmaybe-uninitialized reports at every inlined Eigen kernel
+      # under -march=native; every other warning stays an error with PLARE_WERROR.
+      $<$<CXX_COMPILER_ID:GNU>:-Wno-maybe-uninitialized>)
+    set(_plare_isa "-march=native")
+  else()
+    set(_plare_isa "portable (x86-64 baseline)")
+  endif()
+  set(_plare_omp "off")
+  if(PLARE_OPENMP)
+    find_package(OpenMP QUIET)
+    if(TARGET OpenMP::OpenMP_CXX)
+      target_link_libraries(plare_fast_flags INTERFACE OpenMP::OpenMP_CXX)
+      set(_plare_omp "on")
+    else()
+      set(_plare_omp "off (not found)")
+    endif()
+  endif()
+  message(STATUS "plare executables: ${_plare_isa}, OpenMP ${_plare_omp}")
 endif()
 
 # examples before tests: the program's own tests need its target

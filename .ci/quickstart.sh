@@ -20,7 +20,7 @@ set -x
   --accuracy 0.7002 --equal-rate 0.0303 --seed 2 --out "$out/labels"
 "$plare" info --dataset "$out/labels"
 train=(--dataset "$out/data" --labels "$out/labels" --hidden 64,64 --dropout 0.25 --steps 3000 --batch 32
-       --lr 1e-3 --seed 1 --eval-episodes 50 --quiet)
+       --lr 1e-3 --seed 1 --eval-every 0 --eval-episodes 50 --quiet)
 "$plare" train "${train[@]}" --algo cpl --filter ignore-equal --bc-steps 1000 --warmup 500 --out "$out/cpl" --json > "$out/cpl.json"
 "$plare" train "${train[@]}" --algo bc --out "$out/bc" --json > "$out/bc.json"
 set +x

@@ -10,13 +10,20 @@ if(NOT TARGET plare_doctest_main)
 endif()
 
 # plare_add_test(<name> SOURCES <files...> [LINKS <targets...>] [LABELS <labels...>]
-#                [TIMEOUT <s>] [ENVIRONMENT <k=v...>])
+#                [TIMEOUT <s>] [ENVIRONMENT <k=v...>] [NO_OPENMP])
 # One executable per area; one CTest test per executable. Label `fast`: the whole executable
-# runs in under a second, and it is part of the sanitizer pass.
+# runs in under a second, and it is part of the sanitizer pass. Tests are built as the program
+# is (plare_fast_flags: -march=native and OpenMP with PLARE_NATIVE), so they check the code users
+# run; NO_OPENMP keeps the instruction set but builds without OpenMP (the one-thread path).
 function(plare_add_test name)
-  cmake_parse_arguments(T "" "TIMEOUT" "SOURCES;LINKS;LABELS;ENVIRONMENT" ${ARGN})
+  cmake_parse_arguments(T "NO_OPENMP" "TIMEOUT" "SOURCES;LINKS;LABELS;ENVIRONMENT" ${ARGN})
   add_executable(${name} ${T_SOURCES} $<TARGET_OBJECTS:plare_doctest_main>)
-  target_link_libraries(${name} PRIVATE plare::core doctest::doctest plare_dev_flags ${T_LINKS})
+  if(T_NO_OPENMP)
+    set(_flags plare_native_flags)
+  else()
+    set(_flags plare_fast_flags)
+  endif()
+  target_link_libraries(${name} PRIVATE plare::core doctest::doctest plare_dev_flags ${_flags} ${T_LINKS})
   target_compile_definitions(${name} PRIVATE
     PLARE_TEST_SOURCE_DIR="${PROJECT_SOURCE_DIR}/tests"
     PLARE_TEST_BINARY_DIR="${CMAKE_CURRENT_BINARY_DIR}")

@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <functional>
 #include <nlohmann/json.hpp>
+#include <plare/core/build_info.hpp>
 #include <string>
 #include <vector>
 
@@ -39,6 +40,10 @@ struct global_options {
   bool quiet = false;  ///< no progress bar, even on a terminal
 };
 global_options& options();
+
+/// The build facts of `plare version` (instruction set, CPU, OpenMP, threads, precision), for
+/// every summary that reports a speed.
+nlohmann::json build_summary();
 
 /// Human output goes to stdout unless --json, which keeps stdout for the one JSON line.
 void say(const std::string& line);

@@ -20,7 +20,7 @@ plare_add_test(test_label_run
 
 # the kill test runs this driver as a child process and SIGKILLs it
 add_executable(label_kill_driver kill_driver.cpp)
-target_link_libraries(label_kill_driver PRIVATE plare::core plare::io plare_dev_flags)
+target_link_libraries(label_kill_driver PRIVATE plare::core plare::io plare_dev_flags plare_fast_flags)
 target_compile_definitions(label_kill_driver PRIVATE PLARE_TEST_BINARY_DIR="${CMAKE_CURRENT_BINARY_DIR}")
 plare_add_test(test_label_kill
   SOURCES kill_test.cpp

@@ -8,6 +8,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <vector>
 
 namespace fs = std::filesystem;
 
@@ -35,7 +36,7 @@ nlohmann::json last_line(const std::string& out) {
   return nlohmann::json::parse(out.substr(from, end - from + 1));
 }
 const std::string common =
-    "--dataset data --labels labels --hidden 32,32 --dropout 0.1 --bc-steps 40 --warmup 40 --lr 2e-3 --batch 16 "
+    "--dataset data --labels labels --hidden 32,32 --dropout 0.1 --bc-steps 40 --warmup 20 --lr 2e-3 --batch 16 "
     "--seed 3 --eval-episodes 10 --quiet";
 }  // namespace
 
@@ -86,10 +87,38 @@ TEST_CASE("plare train / eval: CPL and BC on point-mass labels, resume, errors n
   for (const auto& b : {bad{"--bias 0", "--bias"}, bad{"--dropout -0.5", "--dropout"}, bad{"--hidden ''", "--hidden"},
                         bad{"--batch 301", "--batch"}}) {
     CAPTURE(b.args);
-    const auto r = plare("train --dataset data --labels labels --algo cpl --steps 5 --out bad " + b.args);
+    const auto r = plare("train --dataset data --labels labels --algo cpl --steps 5 --bc-steps 0 --out bad " + b.args);
     CHECK(r.code == 2);
     CHECK(r.err.find("invalid " + b.flag) != std::string::npos);
   }
+  // PLARE's default schedule (200k BC + 10k warm-up) does not fit 50 steps: refused, naming
+  // --warmup and the numbers; --scale-schedule gives PLARE's proportions (20 BC, 1 warm-up)
+  const auto unfinished = plare("train --dataset data --labels labels --algo cpl --steps 50 --batch 16 --out short");
+  CHECK(unfinished.code == 2);
+  CHECK(unfinished.err.find("invalid --warmup") != std::string::npos);
+  CHECK(unfinished.err.find("210000") != std::string::npos);
+  CHECK_FALSE(fs::exists(work / "short"));
+  const auto scaled = plare("train --dataset data --labels labels --algo cpl --steps 50 --batch 16 --hidden 8 "
+                            "--scale-schedule --eval-every 25 --eval-episodes 3 --seed 9 --out short --json --quiet");
+  REQUIRE(scaled.code == 0);
+  const auto sj = last_line(scaled.out);
+  CHECK(sj["schedule"]["scaled"] == true);
+  CHECK(sj["schedule"]["bc_steps"] == 20);
+  CHECK(sj["schedule"]["warmup"] == 1);
+  CHECK(sj["filter"] == "ignore-equal");
+  CHECK(sj["config"]["batch"] == 16);
+  CHECK(sj["build"]["threads"].get<int>() >= 1);
+  CHECK(sj["steps_per_second"].get<double>() > 0);
+  // evaluation points 0, 25, 50 draw their episodes from different seeds, the final one from step 50's
+  std::vector<std::uint64_t> seeds;
+  {
+    std::ifstream in(work / "short" / "evaluations.jsonl");
+    for (std::string line; std::getline(in, line);) seeds.push_back(nlohmann::json::parse(line)["seed"].get<std::uint64_t>());
+  }
+  REQUIRE(seeds.size() == 3);
+  CHECK(seeds[0] != seeds[1]);
+  CHECK(seeds[1] != seeds[2]);
+  CHECK(sj["eval"]["seed"].get<std::uint64_t>() == seeds[2]);
   const auto missing = plare("eval --task point-mass --policy no-such-policy");
   CHECK(missing.code == 2);
   CHECK(missing.err.find("--policy") != std::string::npos);

@@ -2,6 +2,7 @@
 // Trainer: batch gather, schedule, determinism, resume, callbacks, configuration errors.
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <cstring>
 #include <plare/eval/evaluate.hpp>
 #include <plare/train/callbacks.hpp>
@@ -193,4 +194,85 @@ TEST_CASE("evaluation: success rate over seeded episodes; CPL's reporting protoc
   CHECK(r.max_mean == doctest::Approx(2.0));
   CHECK(r.std_at_max == doctest::Approx(0.5));
   CHECK_THROWS_AS(plare::cpl_report({{0, 1, 2}}, 8), plare::config_error);
+}
+
+TEST_CASE("defaults are PLARE's, and the default schedule's warm-up reaches the base rate") {
+  const plare::train_config c;
+  CHECK(c.batch == 96);
+  CHECK(c.lr == 1e-4);
+  CHECK(c.steps == 500000);
+  CHECK(c.bc_steps == 200000);
+  CHECK(c.warmup_steps == 10000);
+  CHECK(c.warmup_finishes());
+  CHECK_NOTHROW(c.validate());
+  CHECK(plare::paper::dropout("drawer-open") == 0.4);
+  CHECK(plare::paper::dropout("plate-slide") == 0.4);
+  CHECK(plare::paper::dropout("sweep-into") == 0.25);
+  CHECK(plare::paper::dropout("door-open") == 0.25);
+  fixture f;
+  auto small = c;
+  small.hidden = {8};
+  small.batch = 8;
+  const plare::trainer<float> t(small, f.ds, f.pairs);
+  // the last warm-up update is at step bc + warmup - 1; every later one runs at the base rate
+  CHECK(t.learning_rate_at(c.bc_steps + c.warmup_steps - 2) < c.lr);
+  CHECK(t.learning_rate_at(c.bc_steps + c.warmup_steps - 1) == doctest::Approx(c.lr));
+  CHECK(t.learning_rate_at(c.steps - 1) == doctest::Approx(c.lr));
+}
+
+TEST_CASE("a schedule whose warm-up cannot finish is refused with its numbers; scaling fixes it") {
+  plare::train_config c;
+  c.steps = 5000;  // 200000 BC steps + 10000 warm-up steps do not fit
+  CHECK_FALSE(c.warmup_finishes());
+  try {
+    c.validate();
+    FAIL("accepted");
+  } catch (const plare::usage_error& e) {
+    CHECK(e.option() == "warmup_steps");
+    const std::string what = e.what();
+    CHECK(what.find("210000") != std::string::npos);
+    CHECK(what.find("5000 updates") != std::string::npos);
+  }
+  c.scale_schedule(5000);  // PLARE's proportions: 40% BC, 2% warm-up
+  CHECK(c.bc_steps == 2000);
+  CHECK(c.warmup_steps == 100);
+  CHECK(c.warmup_finishes());
+  CHECK_NOTHROW(c.validate());
+  // BC alone and CPL without a BC phase have no warm-up to finish
+  plare::train_config b;
+  b.steps = 10;
+  b.algo = plare::algorithm::bc;
+  CHECK_NOTHROW(b.validate());
+  b.algo = plare::algorithm::cpl;
+  b.bc_steps = 0;
+  CHECK_NOTHROW(b.validate());
+}
+
+TEST_CASE("evaluation points draw fresh start states; the same run seed repeats them") {
+  plare::task_registry reg;
+  plare::register_point_mass(reg);
+  auto env = reg.find("point-mass").make_environment({});
+  // the first observation of each of 25 episodes at an evaluation point
+  auto starts = [&](std::uint64_t run_seed, std::uint64_t step) {
+    const std::uint64_t seed = plare::evaluation_seed(run_seed, step);
+    std::vector<double> v;
+    for (std::uint64_t e = 0; e < 25; ++e) {
+      plare::rng g = plare::rng::stream(seed, e);
+      env.reset(g);
+      const auto o = env.observation();
+      v.insert(v.end(), o.data(), o.data() + o.size());
+    }
+    return v;
+  };
+  const auto p0 = starts(1, 0), p1 = starts(1, 5000), p2 = starts(1, 10000);
+  CHECK(p0 != p1);
+  CHECK(p1 != p2);
+  CHECK(p0 != p2);
+  CHECK(starts(1, 5000) == p1);  // rerun with the same seed: the same states
+  CHECK(starts(2, 5000) != p1);  // another run seed: other states
+  // no two of the 8 points of a window share a start state
+  std::vector<double> firsts;
+  for (std::uint64_t j = 0; j < 8; ++j) firsts.push_back(starts(1, 5000 * j).front());
+  std::sort(firsts.begin(), firsts.end());
+  CHECK(std::adjacent_find(firsts.begin(), firsts.end()) == firsts.end());
 }

@@ -59,6 +59,14 @@ evaluation_result evaluate_episodes(E& env, Act&& act, Begin&& begin_episode, in
   return r;
 }
 
+/// The seed of evaluation point `point` of a run seeded `run_seed` (CPL's protocol: every point
+/// evaluates fresh episodes). Points differ from each other, the same run seed repeats them, and
+/// the training streams of the run (derived from the same seed) are not reused.
+inline std::uint64_t evaluation_seed(std::uint64_t run_seed, std::uint64_t point) noexcept {
+  rng g = rng::stream(run_seed ^ 0x45564C5345454453ull /* "EVLSEEDS" */, point);
+  return g();
+}
+
 /// Evaluates a `Policy` (evaluation mode: dropout off, deterministic, actions clamped).
 template <Policy P, Environment E>
 evaluation_result evaluate_policy(const P& policy, E& env, index episodes, std::uint64_t seed) {

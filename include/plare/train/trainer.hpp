@@ -20,6 +20,7 @@
 #include <algorithm>
 #include <cstdint>
 #include <string>
+#include <string_view>
 #include <utility>
 #include <vector>
 
@@ -39,7 +40,30 @@ enum class algorithm { cpl, bc };
 
 inline const char* to_string(algorithm a) noexcept { return a == algorithm::cpl ? "cpl" : "bc"; }
 
-/// Everything that decides a training run (stored in every checkpoint).
+/// PLARE's values (algorithm.md B.3: configs/plare.yaml and run_plare.sh) for the options a user
+/// does not choose. CPL's loop runs total_steps + 1 updates; 500k updates here give the same 101
+/// evaluation points (0, 5k, ..., 500k).
+namespace paper {
+inline constexpr index steps = 500000;
+inline constexpr index bc_steps = 200000;
+inline constexpr index warmup_steps = 10000;
+inline constexpr index batch = 96;
+inline constexpr index segment_length = 64;
+inline constexpr double lr = 1e-4;
+inline constexpr index eval_every = 5000;
+inline constexpr index eval_episodes = 25;
+inline constexpr index eval_episode_length = 250;
+
+/// PLARE's per-task dropout (run_plare.sh): 0.4 on drawer-open and plate-slide, 0.25 on
+/// sweep-into, door-open and any other task (train.py's default).
+inline double dropout(std::string_view task) noexcept {
+  return task == "drawer-open" || task == "plate-slide" ? 0.4 : 0.25;
+}
+}  // namespace paper
+
+/// Everything that decides a training run (stored in every checkpoint). The defaults are
+/// PLARE's (`paper::`), with dropout 0.25 when no task is known (`paper::dropout(task)` gives
+/// the per-task value).
 struct train_config {
   algorithm algo = algorithm::cpl;
   std::vector<index> hidden{512, 512};
@@ -47,15 +71,29 @@ struct train_config {
   cpl_options cpl{};            ///< alpha, contrastive bias lambda, discount gamma
   double bc_coeff = 0.0;        ///< CPL-BC: weight of the BC term in the CPL phase
   bc_data bc_on = bc_data::all; ///< BC on all segments or on the preferred ones
-  index bc_steps = 0;           ///< length of the BC phase (CPL: 200k of 500k)
-  index steps = 1000;           ///< number of updates
-  index batch = 96;             ///< pairs per batch
-  double lr = 1e-4;
+  index bc_steps = paper::bc_steps;  ///< length of the BC phase
+  index steps = paper::steps;        ///< number of updates
+  index batch = paper::batch;        ///< pairs per batch
+  double lr = paper::lr;
   double weight_decay = 0.0;
-  index warmup_steps = 10000;   ///< linear warm-up after the BC phase (0: none)
+  index warmup_steps = paper::warmup_steps;  ///< linear warm-up after the BC phase (0: none)
   std::uint64_t seed = 0;
 
-  /// @throws config_error naming the option.
+  /// Whether CPL's learning rate reaches its base value within `steps` (the warm-up ends with the
+  /// update of step bc_steps + warmup_steps - 1). True when there is no warm-up at all.
+  bool warmup_finishes() const noexcept {
+    return algo != algorithm::cpl || bc_steps == 0 || warmup_steps == 0 || bc_steps + warmup_steps <= steps;
+  }
+
+  /// PLARE's proportions for a run of `total` updates: the BC phase 40% (200k of 500k), the
+  /// warm-up 2% (10k of 500k), at least one step each.
+  void scale_schedule(index total) noexcept {
+    steps = total;
+    bc_steps = std::max<index>(1, (total * paper::bc_steps + paper::steps / 2) / paper::steps);
+    warmup_steps = std::max<index>(1, (total * paper::warmup_steps + paper::steps / 2) / paper::steps);
+  }
+
+  /// @throws usage_error naming the option.
   void validate() const {
     cpl.validate();
     mlp_config m;
@@ -65,19 +103,26 @@ struct train_config {
     m.dropout = dropout;
     m.validate();
     if (!(bc_coeff >= 0)) [[unlikely]]
-      throw config_error("bc_coeff", "must be >= 0, got " + std::to_string(bc_coeff));
+      throw usage_error("bc_coeff", "must be >= 0, got " + std::to_string(bc_coeff));
     if (!(bc_steps >= 0)) [[unlikely]]
-      throw config_error("bc_steps", "must be >= 0, got " + std::to_string(bc_steps));
+      throw usage_error("bc_steps", "must be >= 0, got " + std::to_string(bc_steps));
     if (!(steps >= 0)) [[unlikely]]
-      throw config_error("steps", "must be >= 0, got " + std::to_string(steps));
+      throw usage_error("steps", "must be >= 0, got " + std::to_string(steps));
     if (!(batch > 0)) [[unlikely]]
-      throw config_error("batch", "must be positive, got " + std::to_string(batch));
+      throw usage_error("batch", "must be positive, got " + std::to_string(batch));
     if (!(std::isfinite(lr) && lr > 0)) [[unlikely]]
-      throw config_error("lr", "must be positive, got " + std::to_string(lr));
+      throw usage_error("lr", "must be positive, got " + std::to_string(lr));
     if (!(weight_decay >= 0)) [[unlikely]]
-      throw config_error("weight_decay", "must be >= 0");
+      throw usage_error("weight_decay", "must be >= 0");
     if (!(warmup_steps >= 0)) [[unlikely]]
-      throw config_error("warmup_steps", "must be >= 0");
+      throw usage_error("warmup_steps", "must be >= 0");
+    if (!warmup_finishes()) [[unlikely]]
+      throw usage_error("warmup_steps",
+                        std::to_string(warmup_steps) + " warm-up steps after " + std::to_string(bc_steps) +
+                            " BC steps end at update " + std::to_string(bc_steps + warmup_steps) + ", but the run has " +
+                            std::to_string(steps) + " updates, so the learning rate would never reach " +
+                            std::to_string(lr) + "; give more steps, fewer BC or warm-up steps, or scale the "
+                            "schedule to PLARE's proportions (40% BC, 2% warm-up)");
   }
 };
 
