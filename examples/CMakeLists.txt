@@ -8,9 +8,10 @@ endif()
 file(GLOB PLARE_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/plare/*.cpp)
 list(REMOVE_ITEM PLARE_CLI_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/plare/main.cpp)
 # everything but main as one object library: the program links it, and so does a test program
-# that adds a teacher of its own with one registration line (tests/cli)
+# that adds a teacher of its own with one registration line (tests/cli); PUBLIC, so both get the
+# same flags (plare_fast_flags: -march=native, OpenMP)
 add_library(plare_cli_objects OBJECT ${PLARE_CLI_SOURCES})
-target_link_libraries(plare_cli_objects PUBLIC plare::core plare::io CLI11::CLI11 plare_dev_flags)
+target_link_libraries(plare_cli_objects PUBLIC plare::core plare::io CLI11::CLI11 plare_dev_flags plare_fast_flags)
 foreach(component image mujoco http)
   if(TARGET plare::${component})
     target_link_libraries(plare_cli_objects PUBLIC plare::${component})
