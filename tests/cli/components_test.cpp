@@ -78,7 +78,8 @@ TEST_CASE("exit code 2: bad usage names the option, in every subcommand") {
     const char* args;
     const char* says;
   };
-  const std::string train = "train --dataset " + data + " --labels " + labels + " --algo cpl --steps 2 --out " + (d.path / "t").string();
+  const std::string train =
+      "train --dataset " + data + " --labels " + labels + " --algo cpl --steps 2 --warmup 0 --out " + (d.path / "t").string();
   const std::vector<std::pair<std::string, std::string>> cases = {
       {"generate --task point-mass --episodes 0 --seed 1 --out " + (d.path / "g").string(), "--episodes"},
       {"generate --task point-mass --episodes 2 --seed 1 --mix expert=x --out " + (d.path / "g").string(), "invalid --mix"},
@@ -117,7 +118,7 @@ TEST_CASE("exit code 1: a bad file names the file and the field, in every subcom
 
   // labels that point outside the dataset they are used with: a data_error naming the labels
   // file and the pair, not a usage error, and not "plare: invalid pairs[k]: plare: ..."
-  const auto outside = run("train --dataset " + small + " --labels " + labels + " --algo cpl --steps 2 --out " + out);
+  const auto outside = run("train --dataset " + small + " --labels " + labels + " --algo cpl --steps 2 --warmup 0 --out " + out);
   CHECK(outside.code == 1);
   CHECK(outside.err.find(labels) != std::string::npos);
   CHECK(outside.err.find("field 'pairs[") != std::string::npos);
@@ -130,7 +131,7 @@ TEST_CASE("exit code 1: a bad file names the file and the field, in every subcom
     const char bad = 7;
     f.write(&bad, 1);
   }
-  const auto corrupt = run("train --dataset " + data + " --labels " + labels + " --algo cpl --steps 2 --out " + out);
+  const auto corrupt = run("train --dataset " + data + " --labels " + labels + " --algo cpl --steps 2 --warmup 0 --out " + out);
   CHECK(corrupt.code == 1);
   CHECK(corrupt.err.find("labels.npy") != std::string::npos);
   CHECK(prefixed_once(corrupt.err));

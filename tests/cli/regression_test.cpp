@@ -7,8 +7,9 @@
 // Datasets and labels are compared byte for byte. Weights and success rates are compared bit for
 // bit when the program is built as the pins were (`plare version`: isa sse2, no OpenMP, i.e.
 // -DPLARE_NATIVE=OFF -DPLARE_OPENMP=OFF); a program built with -march=native (FMA, AVX) or OpenMP
-// rounds differently, so there the weights are compared within a tolerance and the success
-// rates within 0.1.
+// rounds differently, so there the weights are compared within 1e-4 (measured: 9e-8 with
+// AVX-512, FMA and two OpenMP threads), the success rates within one episode and the returns
+// within 1e-4 relative.
 #include <doctest/doctest.h>
 
 #include <cmath>
@@ -69,7 +70,7 @@ void check_parameters(const fs::path& checkpoint, const std::string& pinned_name
   REQUIRE(a.data.size() == b.data.size());
   double worst = 0;
   for (std::size_t i = 0; i < a.data.size(); ++i) worst = std::max(worst, std::abs(a.data[i] - b.data[i]));
-  CHECK(worst < 0.05);
+  CHECK(worst < 1e-4);  // measured with -march=native (AVX-512, FMA) and OpenMP: 9e-8
 }
 }  // namespace
 
@@ -128,23 +129,29 @@ TEST_CASE("same seeds, same datasets, labels, weights and success rates as befor
       "--weight-decay 0 --checkpoint-every 1000 --eval-episodes 20 --seed 1 --json --quiet";
   struct train_case {
     std::string out, args;
-    double success;
     std::string params_crc;
+    double success, mean_return;  ///< plare eval of the checkpoint: 30 episodes, seed 7
   };
   const std::vector<train_case> trains = {
-      {"cpl_ignore", "--labels " + D + "/noisy --algo cpl --filter ignore-equal --steps 300 --bc-steps 100 --warmup 50", 0.1, "b4cf59f7"},
-      {"cpl_soft", "--labels " + D + "/noisy --algo cpl --filter soft-equal --steps 200 --bc-steps 0 --warmup 0", 0.0, "35f616d2"},
-      {"bc_drop", "--labels " + D + "/oracle --algo bc --filter drop-equal --steps 200 --bc-steps 0 --warmup 0", 0.05, "98f26156"},
+      {"cpl_ignore", "--labels " + D + "/noisy --algo cpl --filter ignore-equal --steps 300 --bc-steps 100 --warmup 50", "b4cf59f7", 0.1, 39.932685786354355},
+      {"cpl_soft", "--labels " + D + "/noisy --algo cpl --filter soft-equal --steps 200 --bc-steps 0 --warmup 0", "35f616d2", 0.0, 33.72435683618416},
+      {"bc_drop", "--labels " + D + "/oracle --algo bc --filter drop-equal --steps 200 --bc-steps 0 --warmup 0", "98f26156", 0.0, 36.62577104604737},
   };
   for (const auto& c : trains) {
     CAPTURE(c.out);
     const auto j = json_of(run("train --dataset " + D + "/pm " + c.args + T + " --out " + D + "/" + c.out));
-    if (exact_build)
-      CHECK(j["eval"]["success_rate"].get<double>() == c.success);
-    else
-      CHECK(std::abs(j["eval"]["success_rate"].get<double>() - c.success) <= 0.1);
+    CHECK(j["steps"] == (c.out == "cpl_ignore" ? 300 : 200));
     check_parameters(fs::path(D) / c.out / "checkpoint", c.out + "_parameters.npy", c.params_crc, exact_build);
+    // success rate and return of the trained policy on fixed episodes (train's own final
+    // evaluation seeds changed with issue 9, plare eval's did not)
+    const auto ev = json_of(run("eval --task point-mass --policy " + D + "/" + c.out +
+                                "/checkpoint --episodes 30 --seed 7 --json --quiet"));
+    if (exact_build) {
+      CHECK(ev["success_rate"].get<double>() == c.success);
+      CHECK(ev["mean_return"].get<double>() == c.mean_return);
+    } else {
+      CHECK(std::abs(ev["success_rate"].get<double>() - c.success) <= 0.034);  // one episode of 30
+      CHECK(std::abs(ev["mean_return"].get<double>() - c.mean_return) <= 1e-4 * std::abs(c.mean_return));
+    }
   }
-  const auto ev = json_of(run("eval --task point-mass --policy " + D + "/cpl_ignore/checkpoint --episodes 30 --seed 7 --json --quiet"));
-  if (exact_build) CHECK(ev["success_rate"].get<double>() == 0.1);
 }
