@@ -1,7 +1,7 @@
 plare_add_test(test_learn_units
   SOURCES nn_test.cpp loss_test.cpp optim_test.cpp
   LABELS fast)
-plare_add_test(test_learn_train SOURCES train_test.cpp LABELS fast)
+plare_add_test(test_learn_train SOURCES train_test.cpp registry_test.cpp LABELS fast)
 if(TARGET plare::io)
   plare_add_test(test_learn_checkpoint SOURCES checkpoint_test.cpp LINKS plare::io LABELS fast)
 endif()
