@@ -18,6 +18,7 @@ foreach(h IN LISTS _headers)
 endforeach()
 plare_add_test(test_mujoco
   SOURCES model_test.cpp drawer_open_test.cpp dynamics_test.cpp render_test.cpp ${_header_tus}
+          door_open_test.cpp plate_slide_test.cpp
   LINKS ${_links}
   LABELS mujoco
   TIMEOUT 120)

@@ -10,7 +10,9 @@
 #include <utility>
 
 #include "plare/env/any_environment.hpp"
+#include "plare/mujoco/door_open.hpp"
 #include "plare/mujoco/drawer_open.hpp"
+#include "plare/mujoco/plate_slide.hpp"
 
 PLARE_BEGIN_NAMESPACE
 namespace mujoco {
@@ -42,6 +44,8 @@ inline void register_tasks(task_registry& registry) {
   t.default_noise = drawer_open_default_noise;
   t.default_epsilon = drawer_open_default_epsilon;
   registry.add(std::move(t));
+  registry.add(door_open_task_info());
+  registry.add(plate_slide_task_info());
 }
 
 }  // namespace mujoco
