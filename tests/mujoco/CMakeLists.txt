@@ -18,10 +18,11 @@ foreach(h IN LISTS _headers)
 endforeach()
 plare_add_test(test_mujoco
   SOURCES model_test.cpp drawer_open_test.cpp dynamics_test.cpp render_test.cpp ${_header_tus}
-          door_open_test.cpp plate_slide_test.cpp
   LINKS ${_links}
   LABELS mujoco
   TIMEOUT 120)
+# door-open and plate-slide: their own executable, so that ctest runs it beside test_mujoco
+plare_add_test(test_mujoco_tasks SOURCES door_open_test.cpp plate_slide_test.cpp LINKS ${_links} LABELS mujoco TIMEOUT 120)
 
 # `plare generate` + `plare render` on drawer-open, as a user runs them
 if(TARGET plare_cli AND TARGET plare::image AND TARGET plare::io)

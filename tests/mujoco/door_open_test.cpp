@@ -4,6 +4,8 @@
 #include <doctest/doctest.h>
 
 #include <cmath>
+#include <fstream>
+#include <string>
 #include <numbers>
 #include <plare/mujoco/door_open.hpp>
 #include <plare/mujoco/tasks.hpp>
@@ -292,4 +294,42 @@ TEST_CASE("door-open: registry entry and the behaviour policies") {
     CHECK(widest < -0.6);
     CHECK(widest > -1.2);
   }
+}
+
+TEST_CASE("door-open: the VLM teachers' task description file says what the registry says") {
+  std::ifstream in(std::string(PLARE_TEST_SOURCE_DIR) + "/../examples/prompts/door-open.txt");
+  REQUIRE(in);
+  std::string line;
+  std::getline(in, line);
+  CHECK(line == plare::mujoco::door_open_task::description);
+}
+
+TEST_CASE("door-open: start and solved frames differ where the door swings, nowhere else") {
+  auto env = fixed_hand_env();
+  plare::rng g(8);
+  env.reset(g);
+  plare::rgb_image start;
+  try {
+    start = env.render();
+  } catch (const plare::error& e) {
+    MESSAGE("rendering skipped: " << e.what());
+    return;
+  }
+  Eigen::Vector4d a;
+  bool solved = false;
+  for (int t = 0; t < 250 && !solved; ++t) {
+    plare::mujoco::door_open_expert(env.observation(), a);
+    solved = env.step(a).success;
+  }
+  REQUIRE(solved);
+  const auto done = env.render();
+  const auto [x0, y0] = env.task().safe_position();
+  const double hx = x0 - 0.185, hy = y0 - 0.1;  // the hinge
+  // the middle of the swung-out door (theta about -pi/2: along -y from the hinge)
+  const double swung = plare_test::region_change(env, start, done, {hx - 0.02, hy - 0.25, 0.08}, {hx + 0.02, hy - 0.12, 0.22});
+  // the near-left corner of the table, far from door and arm
+  const double still = plare_test::region_change(env, start, done, {0.45, 0.25, 0.0}, {0.6, 0.35, 0.0});
+  MESSAGE("mean pixel change where the door swings " << swung << ", elsewhere " << still);
+  CHECK(swung > 25.0);
+  CHECK(still < 3.0);
 }

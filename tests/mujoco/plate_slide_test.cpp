@@ -4,6 +4,8 @@
 #include <doctest/doctest.h>
 
 #include <cmath>
+#include <fstream>
+#include <string>
 #include <plare/mujoco/plate_slide.hpp>
 #include <plare/mujoco/tasks.hpp>
 #include <vector>
@@ -264,4 +266,39 @@ TEST_CASE("plate-slide: registry entry and the behaviour policies") {
     CHECK((w[4] - w[36]) * w[36] < 0);  // on the other side of the goal
     CHECK(std::abs(w[4] - w[36]) > 0.1);
   }
+}
+
+TEST_CASE("plate-slide: the VLM teachers' task description file says what the registry says") {
+  std::ifstream in(std::string(PLARE_TEST_SOURCE_DIR) + "/../examples/prompts/plate-slide.txt");
+  REQUIRE(in);
+  std::string line;
+  std::getline(in, line);
+  CHECK(line == plare::mujoco::plate_slide_task::description);
+}
+
+TEST_CASE("plate-slide: start and solved frames differ where the plate was and where it went") {
+  auto env = fixed_hand_env();
+  plare::rng g(8);
+  env.reset(g);
+  plare::rgb_image start;
+  try {
+    start = env.render();
+  } catch (const plare::error& e) {
+    MESSAGE("rendering skipped: " << e.what());
+    return;
+  }
+  Eigen::Vector4d a;
+  bool solved = false;
+  for (int t = 0; t < 250 && !solved; ++t) {
+    plare::mujoco::plate_slide_expert(env.observation(), a);
+    solved = env.step(a).success;
+  }
+  REQUIRE(solved);
+  const auto done = env.render();
+  // the plate's start, now bare table
+  const double left = plare_test::region_change(env, start, done, {-0.04, 0.56, 0.0}, {0.04, 0.64, 0.03});
+  const double still = plare_test::region_change(env, start, done, {0.45, 0.25, 0.0}, {0.6, 0.35, 0.0});
+  MESSAGE("mean pixel change where the plate started " << left << ", elsewhere " << still);
+  CHECK(left > 25.0);
+  CHECK(still < 3.0);
 }

@@ -62,3 +62,38 @@ double success_rate(Policy policy, int episodes, std::uint64_t seed) {
 }
 
 }  // namespace plare_test
+
+namespace plare_test {
+
+/// Mean absolute colour difference of two frames over the image box of the world box [lo, hi],
+/// projected through the fixed camera `plr_corner` (pinhole, fovy of the model); nullopt-free:
+/// the caller renders. Used to check that a task's progress shows where it should.
+template <class Env>
+double region_change(const Env& env, const plare::rgb_image& a, const plare::rgb_image& b,
+                     const std::array<double, 3>& lo, const std::array<double, 3>& hi) {
+  const int cam = mj_name2id(env.model(), mjOBJ_CAMERA, "plr_corner");
+  const mjData* d = env.data();
+  const double* pos = d->cam_xpos + 3 * cam;
+  const double* R = d->cam_xmat + 9 * cam;  // columns: camera right, up, backwards
+  const int w = a.width, h = a.height;
+  const double f = 0.5 * h / std::tan(env.model()->cam_fovy[cam] * M_PI / 360.0);
+  double u0 = 1e9, v0 = 1e9, u1 = -1e9, v1 = -1e9;
+  for (int k = 0; k < 8; ++k) {
+    const double p[3] = {(k & 1 ? hi[0] : lo[0]) - pos[0], (k & 2 ? hi[1] : lo[1]) - pos[1],
+                         (k & 4 ? hi[2] : lo[2]) - pos[2]};
+    const double xc = p[0] * R[0] + p[1] * R[3] + p[2] * R[6];
+    const double yc = p[0] * R[1] + p[1] * R[4] + p[2] * R[7];
+    const double zc = p[0] * R[2] + p[1] * R[5] + p[2] * R[8];
+    const double u = 0.5 * w + f * xc / -zc, v = 0.5 * h - f * yc / -zc;
+    u0 = std::min(u0, u), u1 = std::max(u1, u), v0 = std::min(v0, v), v1 = std::max(v1, v);
+  }
+  auto clip = [](double x, int n) { return std::clamp(static_cast<int>(x), 0, n - 1); };
+  double s = 0;
+  int n = 0;
+  for (int v = clip(v0, h); v <= clip(v1, h); ++v)
+    for (int u = clip(u0, w); u <= clip(u1, w); ++u, ++n)
+      for (int c = 0; c < 3; ++c) s += std::abs(int(a.at(u, v)[c]) - int(b.at(u, v)[c]));
+  return n ? s / (3.0 * n) : 0.0;
+}
+
+}  // namespace plare_test

@@ -212,8 +212,11 @@ inline void door_open_partial(const_vector_ref<double> obs, vector_ref<double> a
 }
 
 /// Behaviour-data defaults of door-open for `plare generate`: the expert with Gaussian action
-/// noise of std `door_open_default_noise`, no epsilon-random actions (see door_open_task_info).
-inline constexpr double door_open_default_noise = 1.0;
+/// noise of std 2.0 (then clipped to [-1, 1]), no epsilon-random actions. Measured with
+/// `plare generate --task door-open --episodes 300` (250 steps, randomisation on): episode
+/// success 51.3% (seed 1), 43.3% (seed 2); 100 episodes at noise 0.6 / 1.0 / 1.4 / 3.0 gave 99 /
+/// 95 / 82 / 14%. The door is forgiving: once a finger is behind the bar, noise rarely undoes it.
+inline constexpr double door_open_default_noise = 2.0;
 inline constexpr double door_open_default_epsilon = 0.0;
 
 /// door-open for a `task_registry`: the environment and the scripted policies "expert",

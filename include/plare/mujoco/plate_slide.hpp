@@ -185,8 +185,10 @@ inline void plate_slide_wide(const_vector_ref<double> obs, vector_ref<double> ac
 }
 
 /// Behaviour-data defaults of plate-slide for `plare generate`: the expert with Gaussian action
-/// noise of std `plate_slide_default_noise`, no epsilon-random actions (see plate_slide_task_info).
-inline constexpr double plate_slide_default_noise = 1.0;
+/// noise of std 1.4 (then clipped to [-1, 1]), no epsilon-random actions. Measured with
+/// `plare generate --task plate-slide --episodes 300` (250 steps, randomisation on): episode
+/// success 49.0% (seed 1), 49.7% (seed 2); 100 episodes at noise 0.6 / 1.0 gave 99 / 87%.
+inline constexpr double plate_slide_default_noise = 1.4;
 inline constexpr double plate_slide_default_epsilon = 0.0;
 
 /// plate-slide for a `task_registry`: the environment and the scripted policies "expert",
