@@ -333,3 +333,22 @@ TEST_CASE("door-open: start and solved frames differ where the door swings, nowh
   CHECK(swung > 25.0);
   CHECK(still < 3.0);
 }
+
+TEST_CASE("dynamics: the free door decays like 2.23 kg with Izz ~0.15 kg m^2 on damping 2") {
+  auto env = fixed_hand_env();
+  plare::rng g(2);
+  env.reset(g);
+  const int door = mj_name2id(env.model(), mjOBJ_BODY, "plr_door");
+  CHECK(env.model()->body_mass[door] == doctest::Approx(2.23).epsilon(0.01));  // tasks.md 3.2
+  // swinging at -1 rad/s at theta = -0.3 (the hand at its reset pose, 10 cm clear): the
+  // vertical hinge sees no gravity, only its damping b = 2, so omega decays as exp(-t b / I)
+  set_angle(env, -0.3);
+  env.data()->qvel[env.task().hinge_dof()] = -1.0;
+  for (int t = 0; t < 4; ++t) env.step(Eigen::Vector4d(0, 0, 0, -1));
+  const double omega = env.data()->qvel[env.task().hinge_dof()];
+  REQUIRE(omega < 0);
+  // MuJoCo's Euler integrates damping implicitly: omega <- omega / (1 + h b / I) per substep
+  const double inertia = 0.0025 * 2.0 / (std::pow(-1.0 / omega, 1.0 / 20) - 1);  // Izz + armature 0.001
+  MESSAGE("door inertia about the hinge from its decay: " << inertia << " kg m^2");
+  CHECK(inertia == doctest::Approx(0.151).epsilon(0.02));  // tasks.md 3.2: Izz ~0.150 (derived)
+}

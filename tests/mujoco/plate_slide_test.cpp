@@ -302,3 +302,21 @@ TEST_CASE("plate-slide: start and solved frames differ where the plate was and w
   CHECK(left > 25.0);
   CHECK(still < 3.0);
 }
+
+TEST_CASE("dynamics: the free plate decays like 0.05 kg on damping 1 along both slides") {
+  auto env = fixed_hand_env();
+  plare::rng g(2);
+  env.reset(g);
+  for (int axis = 0; axis < 2; ++axis) {
+    set_plate(env, 0.0, 0.7);
+    env.data()->qvel[env.task().slide_dof(axis)] = 0.5;
+    for (int t = 0; t < 4; ++t) env.step(Eigen::Vector4d(0, 0, 0, -1));
+    const double v = env.data()->qvel[env.task().slide_dof(axis)];
+    REQUIRE(v > 0);
+    // MuJoCo's Euler integrates damping implicitly: v <- v / (1 + h b / m) per 2.5 ms substep
+    const double mass = 0.0025 * 1.0 / (std::pow(0.5 / v, 1.0 / 20) - 1);  // plate 0.05 + armature 0.001
+    CAPTURE(axis);
+    MESSAGE("plate mass from its decay along axis " << axis << ": " << mass << " kg");
+    CHECK(mass == doctest::Approx(0.051).epsilon(0.01));
+  }
+}
