@@ -183,7 +183,7 @@ inline void door_open_reach(const_vector_ref<double> obs, vector_ref<double> act
 /// broke through the 2 cm panel.
 inline void door_open_push_closed(const_vector_ref<double> obs, vector_ref<double> action) {
   const index n = obs.size();
-  const double px = obs[n - 3] + 0.115 + 0.2;   // the door's middle, 3 cm in from the handle side
+  const double px = obs[n - 3] + 0.115 + 0.2;   // 1.5 cm from the panel's middle towards its free edge
   const double face = obs[n - 2] + 0.35 - 0.01;  // the panel's front face when shut
   const double fy = face - 0.07, z = obs[6];
   const bool lined_up = std::abs(obs[0] - px) <= 0.03 && obs[1] < face - 0.015;
