@@ -21,6 +21,8 @@ plare_add_test(test_mujoco
   LINKS ${_links}
   LABELS mujoco
   TIMEOUT 120)
+# sweep-into (its own executable: it runs beside test_mujoco under ctest -j)
+plare_add_test(test_mujoco_sweep_into SOURCES sweep_into_test.cpp LINKS ${_links} LABELS mujoco TIMEOUT 120)
 
 # `plare generate` + `plare render` on drawer-open, as a user runs them
 if(TARGET plare_cli AND TARGET plare::image AND TARGET plare::io)

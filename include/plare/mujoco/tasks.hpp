@@ -11,6 +11,7 @@
 
 #include "plare/env/any_environment.hpp"
 #include "plare/mujoco/drawer_open.hpp"
+#include "plare/mujoco/sweep_into.hpp"
 
 PLARE_BEGIN_NAMESPACE
 namespace mujoco {
@@ -42,6 +43,7 @@ inline void register_tasks(task_registry& registry) {
   t.default_noise = drawer_open_default_noise;
   t.default_epsilon = drawer_open_default_epsilon;
   registry.add(std::move(t));
+  register_sweep_into(registry);
 }
 
 }  // namespace mujoco
