@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <cstdlib>
+#include <fstream>
 #include <plare/mujoco/tasks.hpp>
 #include <string>
 #include <utility>
@@ -224,7 +225,7 @@ TEST_CASE("sweep-into: success within 0.05 of the hole centre horizontally; rewa
   }
   // the hand at the cube, open, straddling it: y caging 1, xz caging 1, so grasped >= 1/2
   place_cube(env, 0.0, 0.62, 0.07);
-  const auto& o = env.full_observation();
+  const plare::vector<double> o = env.full_observation();
   const std::array<double, 3> over{o[4], o[5], o[6] + 0.2};
   for (int t = 0; t < 40; ++t) move_towards(env, over, -1);
   const std::array<double, 3> at{o[4], o[5], 0.115};  // the TCP level with the cube centre
@@ -406,4 +407,70 @@ TEST_CASE("sweep-into: the failure policies go to the cube but (almost) never ge
     CHECK(successes <= 1);
     CHECK(where >= n - 2);
   }
+}
+
+namespace {
+/// Pixel (u, v) (v = 0 the top row) of world point p through the fixed camera `cam`.
+std::array<double, 2> project(const sweep_into_env& env, int cam, const std::array<double, 3>& p, int w, int h) {
+  const mjData* d = env.data();
+  const double* pos = d->cam_xpos + 3 * cam;
+  const double* R = d->cam_xmat + 9 * cam;  // columns: camera x (right), y (up), z (backwards)
+  const double rel[3] = {p[0] - pos[0], p[1] - pos[1], p[2] - pos[2]};
+  const double xc = rel[0] * R[0] + rel[1] * R[3] + rel[2] * R[6];
+  const double yc = rel[0] * R[1] + rel[1] * R[4] + rel[2] * R[7];
+  const double zc = rel[0] * R[2] + rel[1] * R[5] + rel[2] * R[8];
+  const double f = 0.5 * h / std::tan(env.model()->cam_fovy[cam] * M_PI / 360.0);
+  return {0.5 * w + f * xc / -zc, 0.5 * h - f * yc / -zc};
+}
+bool reddish(const plare::rgb_image& img, const std::array<double, 2>& uv) {
+  const auto* px = img.at(static_cast<int>(uv[0]), static_cast<int>(uv[1]));
+  return int(px[0]) > int(px[1]) + 60 && int(px[0]) > int(px[2]) + 60;
+}
+}  // namespace
+
+TEST_CASE("sweep-into render: the cube on the table at the start, in the dark hole when solved") {
+  auto env = fixed_env();
+  plare::rng g(8);
+  env.reset(g);
+  const int W = 200, H = 200;
+  plare::rgb_image start;
+  try {
+    start = env.render(W, H);
+  } catch (const plare::error& e) {
+    MESSAGE("rendering skipped: " << e.what());
+    return;
+  }
+  const int cam = mj_name2id(env.model(), mjOBJ_CAMERA, "plr_corner");
+  REQUIRE(cam >= 0);
+  const plare::vector<double> o = env.full_observation();
+  // the cube's top face centre is red where the camera projects it; the hole's floor is dark
+  CHECK(reddish(start, project(env, cam, {o[4], o[5], o[6] + 0.02}, W, H)));
+  const auto hole = project(env, cam, {0.0, 0.86, 0.001}, W, H);
+  const auto* px = start.at(static_cast<int>(hole[0]), static_cast<int>(hole[1]));
+  CHECK(int(px[0]) + int(px[1]) + int(px[2]) < 150);
+  Eigen::Vector4d a;
+  bool solved = false;
+  for (int t = 0; t < 250 && !solved; ++t) {
+    plare::mujoco::sweep_into_expert(env.observation(), a);
+    solved = env.step(a).success;
+  }
+  REQUIRE(solved);
+  for (int t = 0; t < 15; ++t) {  // let it drop
+    plare::mujoco::sweep_into_expert(env.observation(), a);
+    env.step(a);
+  }
+  const auto done = env.render(W, H);
+  // the start position no longer shows the cube
+  CHECK_FALSE(reddish(done, project(env, cam, {o[4], o[5], o[6] + 0.02}, W, H)));
+  CHECK(done.pixels != start.pixels);
+}
+
+TEST_CASE("sweep-into: the VLM task description file matches the registry's") {
+  plare::task_registry r;
+  plare::mujoco::register_tasks(r);
+  std::ifstream in(std::string(PLARE_TEST_SOURCE_DIR) + "/../examples/prompts/sweep-into.txt");
+  REQUIRE(in.good());
+  std::string line;
+  std::getline(in, line);
+  CHECK(line == r.find("sweep-into").description);
 }

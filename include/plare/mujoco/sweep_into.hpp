@@ -272,8 +272,10 @@ inline void sweep_into_short(const_vector_ref<double> obs, vector_ref<double> ac
 }
 
 /// Behaviour-data defaults of sweep-into for `plare generate`: the expert with Gaussian action
-/// noise of std NOISE_TBD, no epsilon-random actions (see register_sweep_into).
-inline constexpr double sweep_into_default_noise = 1.0;
+/// noise of std 1.6 (then clipped to [-1, 1]), no epsilon-random actions. Measured over 100
+/// seeded episodes of 250 steps, randomisation on: episode success 50% at 1.6, 38% at 1.8, 70%
+/// at 1.5 (before the finger contact pairs), 95% at 0.6.
+inline constexpr double sweep_into_default_noise = 1.6;
 inline constexpr double sweep_into_default_epsilon = 0.0;
 
 /// Adds "sweep-into" to `registry`, with the scripted policies "expert" (tasks.md 4), "reach"
