@@ -310,6 +310,8 @@ TEST_CASE("sweep-into: save/restore replays a trajectory bit for bit, in the sam
   }
   const auto s = env.save_state();
   CHECK(static_cast<plare::index>(s.size()) == env.state_dim());
+  // 2 + qpos 16 + qvel 15 + ctrl 2 + mocap 7 + warm start 15 + previous frame 18 + o_init 3
+  CHECK(env.state_dim() == 78);
   std::vector<Eigen::Vector4d> actions;
   std::vector<plare::vector<double>> obs;
   std::vector<double> rewards;

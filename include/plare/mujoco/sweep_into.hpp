@@ -14,7 +14,6 @@
 #include <cmath>
 #include <string>
 #include <string_view>
-#include <utility>
 
 #include "plare/core/rng.hpp"
 #include "plare/core/types.hpp"
@@ -278,10 +277,10 @@ inline void sweep_into_short(const_vector_ref<double> obs, vector_ref<double> ac
 inline constexpr double sweep_into_default_noise = 1.6;
 inline constexpr double sweep_into_default_epsilon = 0.0;
 
-/// Adds "sweep-into" to `registry`, with the scripted policies "expert" (tasks.md 4), "reach"
+/// The registry entry of "sweep-into", with the scripted policies "expert" (tasks.md 4), "reach"
 /// (approach, then hover at the cube), "beside" (sweep it beside the hole) and "short" (stop in
 /// front of the hole). The default behaviour mix is the expert alone, at the default noise.
-inline void register_sweep_into(task_registry& registry) {
+inline task_info sweep_into_task_info() {
   task_info t;
   t.name = sweep_into_task::name;
   t.description = sweep_into_task::description;
@@ -299,7 +298,7 @@ inline void register_sweep_into(task_registry& registry) {
   add("short", &sweep_into_short);
   t.default_noise = sweep_into_default_noise;
   t.default_epsilon = sweep_into_default_epsilon;
-  registry.add(std::move(t));
+  return t;
 }
 
 }  // namespace mujoco

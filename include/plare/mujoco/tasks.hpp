@@ -43,7 +43,7 @@ inline void register_tasks(task_registry& registry) {
   t.default_noise = drawer_open_default_noise;
   t.default_epsilon = drawer_open_default_epsilon;
   registry.add(std::move(t));
-  register_sweep_into(registry);
+  registry.add(sweep_into_task_info());
 }
 
 }  // namespace mujoco
