@@ -13,6 +13,7 @@
 #include "plare/mujoco/door_open.hpp"
 #include "plare/mujoco/drawer_open.hpp"
 #include "plare/mujoco/plate_slide.hpp"
+#include "plare/mujoco/sweep_into.hpp"
 
 PLARE_BEGIN_NAMESPACE
 namespace mujoco {
@@ -46,6 +47,7 @@ inline void register_tasks(task_registry& registry) {
   registry.add(std::move(t));
   registry.add(door_open_task_info());
   registry.add(plate_slide_task_info());
+  registry.add(sweep_into_task_info());
 }
 
 }  // namespace mujoco
