@@ -3,6 +3,8 @@
 execute_process(COMMAND ${CMAKE_COMMAND} --build ${BUILD_DIR} --target ${TARGET}
                 RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
 set(all "${out}${err}")
+string(REPLACE "<SEP>" ";" MESSAGES "${MESSAGES}")
+string(REPLACE "<SEP>" ";" FORBID "${FORBID}")
 if(rc EQUAL 0)
   message(FATAL_ERROR "${TARGET} compiled, but it must not")
 endif()

@@ -75,8 +75,9 @@ function(plare_compile_fail_messages name source)
   endforeach()
   target_compile_definitions(${name}_ok PRIVATE PLARE_SHOULD_COMPILE)
   add_test(NAME compile_fail.${name}.ok COMMAND ${CMAKE_COMMAND} --build ${CMAKE_BINARY_DIR} --target ${name}_ok)
-  string(REPLACE ";" "\\;" messages "${CF_MESSAGES}")
-  string(REPLACE ";" "\\;" forbid "${CF_FORBID}")
+  # one -D value per list: joined with <SEP>, split again by the script
+  list(JOIN CF_MESSAGES "<SEP>" messages)
+  list(JOIN CF_FORBID "<SEP>" forbid)
   add_test(NAME compile_fail.${name}.messages
            COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${CMAKE_BINARY_DIR} -DTARGET=${name}_ko "-DMESSAGES=${messages}"
                    "-DFORBID=${forbid}" -P ${PROJECT_SOURCE_DIR}/cmake/plare_check_compile_messages.cmake)

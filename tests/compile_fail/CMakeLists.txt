@@ -17,10 +17,10 @@ endif()
 if(TARGET plare::io)
   plare_compile_fail_messages(entry_points entry_points.cpp
     MESSAGES "Teacher requirement failed: add `plare::teacher_result label"
-             "PairSampler requirement failed: add `using pair_sampler_concept = plare::pair_sampler_tag;`"
+             "PairSampler requirement failed: add `using pair_sampler_concept = plare::pair_sampler_tag"
              "FrameSelector requirement failed: add `std::vector<plare::index> select"
              "LabelFilter requirement failed: add `bool keep"
-             "PreferenceLoss requirement failed: add `using preference_loss_concept = plare::preference_loss_tag;`"
+             "PreferenceLoss requirement failed: add `using preference_loss_concept = plare::preference_loss_tag"
              "Optimizer requirement failed: add `void reset"
              "Policy requirement failed: add `void act"
              "Environment requirement failed: add `reset"
