@@ -23,6 +23,8 @@ plare_add_test(test_mujoco
   TIMEOUT 120)
 # door-open and plate-slide: their own executable, so that ctest runs it beside test_mujoco
 plare_add_test(test_mujoco_tasks SOURCES door_open_test.cpp plate_slide_test.cpp LINKS ${_links} LABELS mujoco TIMEOUT 120)
+# sweep-into (its own executable: it runs beside test_mujoco under ctest -j)
+plare_add_test(test_mujoco_sweep_into SOURCES sweep_into_test.cpp LINKS ${_links} LABELS mujoco TIMEOUT 120)
 
 # `plare generate` + `plare render` on drawer-open, as a user runs them
 if(TARGET plare_cli AND TARGET plare::image AND TARGET plare::io)
