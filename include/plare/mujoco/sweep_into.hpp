@@ -102,7 +102,9 @@ struct sweep_into_task {
   static constexpr double cube_half = 0.02;
   static constexpr double table_top = 0.05;
 
-  std::string model_xml() const { return sawyer_model_xml("plare_sweep_into", cube_xml, cube_finger_contacts_xml, hole_table_xml); }
+  std::string model_xml() const {
+    return sawyer_model_xml("plare_sweep_into", cube_xml, cube_finger_contacts_xml, hole_table_xml);
+  }
 
   void bind(const mjModel* m) {
     cube_body_ = require_id(m, mjOBJ_BODY, "plr_cube");
