@@ -105,19 +105,19 @@ TEST_CASE("dataset errors name the file and the field") {
           std::string::npos);
   }
   SUBCASE("unknown format version") {
-    auto m = plare::io::read_manifest(d.path, "plare.trajectories", 1);
+    auto m = plare::io::read_manifest(d.path, "plare.trajectories", plare::io::trajectories_format_version);
     m["format_version"] = 7;
     plare::io::write_manifest(d.path, m);
     CHECK(error_of(d.path).find("manifest.json: field 'format_version': unknown version 7") != std::string::npos);
   }
   SUBCASE("wrong format") {
-    auto m = plare::io::read_manifest(d.path, "plare.trajectories", 1);
+    auto m = plare::io::read_manifest(d.path, "plare.trajectories", plare::io::trajectories_format_version);
     m["format"] = "plare.preferences";
     plare::io::write_manifest(d.path, m);
     CHECK(error_of(d.path).find("field 'format': is \"plare.preferences\", expected \"plare.trajectories\"") != std::string::npos);
   }
   SUBCASE("missing manifest field") {
-    auto m = plare::io::read_manifest(d.path, "plare.trajectories", 1);
+    auto m = plare::io::read_manifest(d.path, "plare.trajectories", plare::io::trajectories_format_version);
     m.erase("action_dim");
     plare::io::write_manifest(d.path, m);
     CHECK(error_of(d.path).find("field 'action_dim': missing") != std::string::npos);
@@ -147,6 +147,14 @@ TEST_CASE("preference datasets round-trip and reject bad labels") {
   CHECK(q.counts().equal == 1);
   std::vector<std::int8_t> bad = {0, 3, 1};
   plare::io::write_npy(d.path / "labels.npy", std::span<const std::int8_t>(bad), {3});
+  // the manifest's checksum catches the changed file first, naming it
+  CHECK_THROWS_WITH_AS(plare::io::load_preferences(d.path),
+                       doctest::Contains("labels.npy: field 'labels': checksum mismatch"), plare::format_error);
+  // without a file list (a version-1 manifest), the label values themselves are checked
+  auto m = plare::io::read_manifest(d.path, "plare.preferences", plare::io::preferences_format_version);
+  m.erase("files");
+  m["format_version"] = 1;
+  plare::io::write_manifest(d.path, m);
   CHECK_THROWS_WITH_AS(plare::io::load_preferences(d.path), doctest::Contains("field 'label': value 3 is not 0, 1 or -1"),
                        plare::format_error);
 }

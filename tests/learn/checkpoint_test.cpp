@@ -80,7 +80,7 @@ TEST_CASE("checkpoint: load_policy gives the trained policy") {
   plare::save_checkpoint(dir, t);
   const auto p = plare::load_policy<double>(dir);
   CHECK(same_bits(p.parameters(), t.policy().parameters()));
-  CHECK_THROWS_WITH_AS(plare::load_policy<float>(dir), doctest::Contains("scalar"), plare::format_error);
+  CHECK_THROWS_WITH_AS(plare::load_policy<float>(dir), doctest::Contains("precision"), plare::format_error);
 }
 
 TEST_CASE("checkpoint: another shape, version or truncated file is an error naming file and field") {
@@ -100,7 +100,7 @@ TEST_CASE("checkpoint: another shape, version or truncated file is an error nami
     plare::load_checkpoint(dir, wrong_shape);
     FAIL("loaded into another shape");
   } catch (const plare::format_error& e) {
-    CHECK(e.field() == "hidden");
+    CHECK(e.field() == "networks.policy.hidden");
     CHECK(e.file().find("manifest.json") != std::string::npos);
   }
 
@@ -114,7 +114,7 @@ TEST_CASE("checkpoint: another shape, version or truncated file is an error nami
   } catch (const plare::format_error& e) {
     CHECK(e.field() == "format_version");
   }
-  j["format_version"] = 1;
+  j["format_version"] = plare::checkpoint_format_version;
   plare::io::write_manifest(dir, j);
 
   // parameters.npy of the wrong length

@@ -2,7 +2,12 @@
 /// @file io/dataset_io.hpp
 /// @brief Trajectory and preference datasets on disk.
 ///
-/// Trajectory dataset directory (format "plare.trajectories", version 1):
+/// Both are written through `io::artifact_writer` (io/durable.hpp): staged whole, fsynced,
+/// switched in atomically, every file listed in the manifest with its size and CRC-32C and
+/// verified on every load. Version 2 adds that list ("files"), a "generation" and the "inputs"
+/// an artifact was made from; version 1 directories are still read (without verification).
+///
+/// Trajectory dataset directory (format "plare.trajectories", version 2):
 ///   manifest.json        sizes, dimensions, task, generator settings, success rate
 ///   observations.npy     (steps, observation_dim) float32 or float64
 ///   actions.npy          (steps, action_dim)
@@ -11,8 +16,10 @@
 ///   success.npy          (steps,) uint8       the task's success rule after each step
 ///   episode_starts.npy   (episodes + 1,) int64 offsets into the step arrays
 ///   <extra>.npy          (steps, rows)        named extras, e.g. observations_full
-/// Preference dataset directory (format "plare.preferences", version 1):
-///   manifest.json        pairs, label counts, source dataset, labelling settings
+/// Preference dataset directory (format "plare.preferences", version 2):
+///   manifest.json        pairs, label counts, source dataset, labelling settings, and
+///                        "inputs": {"dataset": {"path", "digest"}}, the digest of the
+///                        trajectory dataset (states included) the pairs index into
 ///   pairs.npy            (pairs, 6) int64: episode, start, length of the first then second segment
 ///   labels.npy           (pairs,) int8: 0 first preferred, 1 second, -1 equal (PLARE's vlm_label)
 ///   annotations.jsonl    one {"teacher": ..., "raw": ...} object per pair, in order
@@ -27,14 +34,21 @@
 
 #include "plare/core/dataset.hpp"
 #include "plare/core/preference.hpp"
+#include "plare/io/durable.hpp"
 #include "plare/io/manifest.hpp"
 #include "plare/io/npy.hpp"
 
 PLARE_BEGIN_NAMESPACE
 namespace io {
 
-inline constexpr int trajectories_format_version = 1;
-inline constexpr int preferences_format_version = 1;
+inline constexpr int trajectories_format_version = 2;
+inline constexpr int preferences_format_version = 2;
+
+/// What a load saw of an artifact beside its contents: the manifest and its content digest.
+struct artifact_info {
+  json manifest;
+  std::string digest;  ///< `artifact_digest(manifest)`; empty for version 1
+};
 
 /// Sizes, dimensions, task and success rate of `ds`: what its manifest and `plare info` report.
 template <Real Scalar>
@@ -52,15 +66,19 @@ json describe_dataset(const trajectory_dataset<Scalar>& ds) {
           {"extra_arrays", extras}};
 }
 
-/// Writes `ds` into directory `dir` (created if needed). Arrays first, manifest last: a
-/// directory with a manifest is complete.
+/// Writes `ds` as the trajectory dataset `dir`, replacing any artifact there atomically (the
+/// caller decides whether replacing is allowed; see the program's output rules).
 template <Real Scalar>
-void save_dataset(const std::filesystem::path& dir, const trajectory_dataset<Scalar>& ds) {
-  namespace fs = std::filesystem;
-  fs::create_directories(dir);
+void save_dataset(const std::filesystem::path& dir, const trajectory_dataset<Scalar>& ds,
+                  file_system& fs = default_file_system()) {
+  artifact_writer w(dir, fs);
   const auto T = static_cast<std::int64_t>(ds.step_count());
   auto put = [&](const std::string& name, auto span, std::vector<std::int64_t> shape) {
-    write_npy(dir / (name + ".npy"), span, shape);
+    using E = typename decltype(span)::element_type;
+    const std::string file = (dir / (name + ".npy")).string();
+    check_npy_shape(span.size(), shape, file);
+    const std::string header = npy_header_bytes(detail::dtype_of<std::remove_cv_t<E>>(), shape, file);
+    w.add(name + ".npy", {std::string_view(header), std::string_view(reinterpret_cast<const char*>(span.data()), span.size_bytes())});
   };
   put("observations", std::span<const Scalar>(ds.observations().data(), static_cast<std::size_t>(ds.observations().size())),
       {T, ds.observation_dim()});
@@ -94,16 +112,27 @@ void save_dataset(const std::filesystem::path& dir, const trajectory_dataset<Sca
   m["scalar"] = std::is_same_v<Scalar, float> ? "float32" : "float64";
   m["extras"] = extras;
   m["generator"] = generator;
-  write_manifest(dir, m);
+  w.commit(m);
 }
 
 /// Reads the dataset in `dir`, converting its arrays to Scalar. Every inconsistency (a missing
 /// or truncated file, a dimension that disagrees with the manifest, offsets that do not cover
-/// the steps) is a format_error naming the file and the field.
+/// the steps, a size or checksum that differs from the manifest's list, a NaN or infinity in a
+/// float array) is a format_error naming the file and the field (and row and column).
+/// An interrupted write is recovered first (`recover_artifact`). `info` receives the manifest
+/// and the content digest.
 template <Real Scalar>
-trajectory_dataset<Scalar> load_dataset(const std::filesystem::path& dir) {
+trajectory_dataset<Scalar> load_dataset(const std::filesystem::path& dir, artifact_info* info = nullptr) {
+  recover_artifact(dir);
   const json m = read_manifest(dir, "plare.trajectories", trajectories_format_version);
   const std::string mf = (dir / "manifest.json").string();
+  const auto files = manifest_files(m, mf);
+  const auto entry = [&](const std::string& name) -> const file_entry* {
+    if (!files) return nullptr;
+    const auto it = files->find(name);
+    if (it == files->end()) throw format_error(mf, "files", "does not list " + name);
+    return &it->second;
+  };
   const auto T = get_field<std::int64_t>(m, mf, "steps");
   const auto E = get_field<std::int64_t>(m, mf, "episodes");
   const auto D = get_field<std::int64_t>(m, mf, "observation_dim");
@@ -118,12 +147,17 @@ trajectory_dataset<Scalar> load_dataset(const std::filesystem::path& dir) {
 
   trajectory_dataset<Scalar> ds(D, A, S, has_rewards);
   auto raw = ds.raw();
-  *raw.observations = read_npy<Scalar>(dir / "observations.npy", "observations", {T, D}).data;
-  *raw.actions = read_npy<Scalar>(dir / "actions.npy", "actions", {T, A}).data;
-  if (has_rewards) *raw.rewards = read_npy<Scalar>(dir / "rewards.npy", "rewards", {T}).data;
-  if (S > 0) *raw.states = read_npy<double>(dir / "states.npy", "states", {T, S}).data;
-  *raw.step_success = read_npy<std::uint8_t>(dir / "success.npy", "success", {T}).data;
-  const auto starts = read_npy<std::int64_t>(dir / "episode_starts.npy", "episode_starts", {E + 1}).data;
+  auto floats = [&]<class U>(std::vector<U>& into, const std::string& name, std::vector<std::int64_t> shape) {
+    into = read_npy<U>(dir / (name + ".npy"), name, shape, entry(name + ".npy")).data;
+    require_finite(into, shape.size() > 1 ? shape[1] : 0, (dir / (name + ".npy")).string(), name);
+  };
+  floats(*raw.observations, "observations", {T, D});
+  floats(*raw.actions, "actions", {T, A});
+  if (has_rewards) floats(*raw.rewards, "rewards", {T});
+  if (S > 0) floats(*raw.states, "states", {T, S});
+  *raw.step_success = read_npy<std::uint8_t>(dir / "success.npy", "success", {T}, entry("success.npy")).data;
+  const auto starts =
+      read_npy<std::int64_t>(dir / "episode_starts.npy", "episode_starts", {E + 1}, entry("episode_starts.npy")).data;
   const std::string sf = (dir / "episode_starts.npy").string();
   if (starts.front() != 0) throw format_error(sf, "episode_starts", "must start at 0, starts at " + std::to_string(starts.front()));
   if (starts.back() != T)
@@ -141,18 +175,23 @@ trajectory_dataset<Scalar> load_dataset(const std::filesystem::path& dir) {
   if (m.contains("extras")) {
     for (const auto& [name, info] : m["extras"].items()) {
       const auto rows = get_field<std::int64_t>(info, mf, "rows");
-      auto arr = read_npy<Scalar>(dir / (name + ".npy"), name, {T, rows});
+      std::vector<Scalar> data;
+      floats(data, name, {T, rows});
+      npy_array<Scalar> arr{std::move(data), {T, rows}};
       ds.extras()[name] = Eigen::Map<const matrix<Scalar>>(arr.data.data(), rows, T);
     }
   }
   ds.task = m.value("task", std::string());
   ds.generator_json = m.contains("generator") ? m["generator"].dump() : "{}";
+  if (info) *info = {m, artifact_digest(m)};
   return ds;
 }
 
-/// Writes a preference dataset into directory `dir`.
-inline void save_preferences(const std::filesystem::path& dir, const preference_dataset& p) {
-  std::filesystem::create_directories(dir);
+/// Writes a preference dataset as the artifact `dir`, replacing any there atomically. `inputs`
+/// is recorded as the manifest's "inputs" (the program records the source dataset's digest).
+inline void save_preferences(const std::filesystem::path& dir, const preference_dataset& p,
+                             const json& inputs = json::object(), file_system& fs = default_file_system()) {
+  artifact_writer w(dir, fs);
   const auto N = static_cast<std::int64_t>(p.records.size());
   std::vector<std::int64_t> pairs;
   std::vector<std::int8_t> labels;
@@ -165,18 +204,18 @@ inline void save_preferences(const std::filesystem::path& dir, const preference_
     }
     labels.push_back(r.value.code());
   }
-  write_npy(dir / "pairs.npy", std::span<const std::int64_t>(pairs), {N, 6});
-  write_npy(dir / "labels.npy", std::span<const std::int8_t>(labels), {N});
+  auto put = [&](const std::string& name, auto span, std::vector<std::int64_t> shape) {
+    using E = typename decltype(span)::element_type;
+    const std::string header = npy_header_bytes(detail::dtype_of<std::remove_cv_t<E>>(), shape, (dir / name).string());
+    w.add(name, {std::string_view(header), std::string_view(reinterpret_cast<const char*>(span.data()), span.size_bytes())});
+  };
+  put("pairs.npy", std::span<const std::int64_t>(pairs), {N, 6});
+  put("labels.npy", std::span<const std::int8_t>(labels), {N});
   {
-    const auto file = dir / "annotations.jsonl";
-    auto tmp = file;
-    tmp += ".tmp";
-    std::ofstream out(tmp, std::ios::trunc);
-    for (const auto& r : p.records) out << json{{"teacher", r.teacher}, {"raw", r.raw}}.dump() << '\n';
-    out.flush();
-    if (!out) throw format_error(file.string(), "", "write failed");
-    out.close();
-    std::filesystem::rename(tmp, file);
+    std::string lines;
+    for (const auto& r : p.records)
+      lines += json{{"teacher", r.teacher}, {"raw", r.raw}}.dump(-1, ' ', false, json::error_handler_t::replace) + '\n';
+    w.add("annotations.jsonl", lines);
   }
   const auto c = p.counts();
   json settings;
@@ -185,22 +224,32 @@ inline void save_preferences(const std::filesystem::path& dir, const preference_
   } catch (const json::parse_error&) {
     settings = p.settings_json;
   }
-  write_manifest(dir, {{"format", "plare.preferences"},
-                       {"format_version", preferences_format_version},
-                       {"pairs", N},
-                       {"counts", {{"first", c.first}, {"second", c.second}, {"equal", c.equal}}},
-                       {"source_dataset", p.source_dataset},
-                       {"settings", settings}});
+  w.commit({{"format", "plare.preferences"},
+            {"format_version", preferences_format_version},
+            {"pairs", N},
+            {"counts", {{"first", c.first}, {"second", c.second}, {"equal", c.equal}}},
+            {"source_dataset", p.source_dataset},
+            {"settings", settings},
+            {"inputs", inputs}});
 }
 
 /// Reads the preference dataset in `dir`.
-inline preference_dataset load_preferences(const std::filesystem::path& dir) {
+/// Files are verified against the manifest's list; `info` receives the manifest and digest.
+inline preference_dataset load_preferences(const std::filesystem::path& dir, artifact_info* info = nullptr) {
+  recover_artifact(dir);
   const json m = read_manifest(dir, "plare.preferences", preferences_format_version);
   const std::string mf = (dir / "manifest.json").string();
+  const auto files = manifest_files(m, mf);
+  const auto entry = [&](const std::string& name) -> const file_entry* {
+    if (!files) return nullptr;
+    const auto it = files->find(name);
+    if (it == files->end()) throw format_error(mf, "files", "does not list " + name);
+    return &it->second;
+  };
   const auto N = get_field<std::int64_t>(m, mf, "pairs");
   if (N < 0) throw format_error(mf, "pairs", "is negative (" + std::to_string(N) + ")");
-  const auto pairs = read_npy<std::int64_t>(dir / "pairs.npy", "pairs", {N, 6}).data;
-  const auto labels = read_npy<std::int64_t>(dir / "labels.npy", "labels", {N}).data;
+  const auto pairs = read_npy<std::int64_t>(dir / "pairs.npy", "pairs", {N, 6}, entry("pairs.npy")).data;
+  const auto labels = read_npy<std::int64_t>(dir / "labels.npy", "labels", {N}, entry("labels.npy")).data;
   preference_dataset p;
   p.source_dataset = m.value("source_dataset", std::string());
   p.settings_json = m.contains("settings") ? m["settings"].dump() : "{}";
@@ -213,6 +262,7 @@ inline preference_dataset load_preferences(const std::filesystem::path& dir) {
     r.value = label::from_code(static_cast<int>(labels[i]), lf + " [" + std::to_string(i) + "]");
   }
   const auto af = dir / "annotations.jsonl";
+  if (files) verify_file(af, "annotations", *entry("annotations.jsonl"));
   if (std::filesystem::exists(af)) {
     std::ifstream in(af);
     std::string line;
@@ -231,6 +281,7 @@ inline preference_dataset load_preferences(const std::filesystem::path& dir) {
     if (i != p.records.size())
       throw format_error(af.string(), "annotations", "has " + std::to_string(i) + " lines for " + std::to_string(N) + " pairs");
   }
+  if (info) *info = {m, artifact_digest(m)};
   return p;
 }
 

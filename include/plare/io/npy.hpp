@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "plare/core/error.hpp"
+#include "plare/io/durable.hpp"
 
 PLARE_BEGIN_NAMESPACE
 namespace io {
@@ -79,32 +80,41 @@ struct npy_header {
   }
 };
 
-/// Writes `data` (C order, shape `shape`) to `file` atomically: a temporary file renamed into
-/// place, so a crash never leaves a half-written array under the real name.
-template <class T>
-void write_npy(const std::filesystem::path& file, std::span<const T> data, const std::vector<std::int64_t>& shape) {
-  std::int64_t n = 1;
-  for (auto d : shape) n *= d;
-  if (n != static_cast<std::int64_t>(data.size()))
-    throw format_error(file.string(), "", "shape " + detail::shape_string(shape) + " does not hold " +
-                                              std::to_string(data.size()) + " elements");
-  std::string header = "{'descr': '" + std::string(detail::descr(detail::dtype_of<T>())) +
+/// The bytes of an npy header (magic, version 1.0, length, dict padded to 64) for `shape`.
+inline std::string npy_header_bytes(dtype t, const std::vector<std::int64_t>& shape, const std::string& file) {
+  std::string header = "{'descr': '" + std::string(detail::descr(t)) +
                        "', 'fortran_order': False, 'shape': " + detail::shape_string(shape) + ", }";
   // magic(6) + version(2) + header length(2) + header + '\n', padded to a multiple of 64
   const std::size_t unpadded = 10 + header.size() + 1;
   header.append((64 - unpadded % 64) % 64, ' ');
   header.push_back('\n');
-  if (header.size() > 65535) throw format_error(file.string(), "", "npy header too long");
+  if (header.size() > 65535) throw format_error(file, "", "npy header too long");
+  const auto len = static_cast<std::uint16_t>(header.size());
+  std::string out = {'\x93', 'N', 'U', 'M', 'P', 'Y', 1, 0, static_cast<char>(len & 0xff), static_cast<char>(len >> 8)};
+  return out + header;
+}
+
+/// Checks that `shape` holds `n` elements. @throws format_error naming `file`.
+inline void check_npy_shape(std::size_t n, const std::vector<std::int64_t>& shape, const std::string& file) {
+  std::int64_t want = 1;
+  for (auto d : shape) want *= d;
+  if (want != static_cast<std::int64_t>(n))
+    throw format_error(file, "", "shape " + detail::shape_string(shape) + " does not hold " + std::to_string(n) +
+                                     " elements");
+}
+
+/// Writes `data` (C order, shape `shape`) to `file` atomically: a temporary file renamed into
+/// place, so a crash never leaves a half-written array under the real name. (Artifacts are
+/// written through `io::artifact_writer` instead, which also fsyncs and checksums.)
+template <class T>
+void write_npy(const std::filesystem::path& file, std::span<const T> data, const std::vector<std::int64_t>& shape) {
+  check_npy_shape(data.size(), shape, file.string());
+  const std::string header = npy_header_bytes(detail::dtype_of<T>(), shape, file.string());
   auto tmp = file;
   tmp += ".tmp";
   {
     std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
     if (!out) throw format_error(file.string(), "", "cannot open for writing");
-    const char magic[8] = {'\x93', 'N', 'U', 'M', 'P', 'Y', 1, 0};
-    out.write(magic, 8);
-    const auto len = static_cast<std::uint16_t>(header.size());
-    const char lenb[2] = {static_cast<char>(len & 0xff), static_cast<char>(len >> 8)};
-    out.write(lenb, 2);
     out.write(header.data(), static_cast<std::streamsize>(header.size()));
     out.write(reinterpret_cast<const char*>(data.data()), static_cast<std::streamsize>(data.size_bytes()));
     out.flush();
@@ -210,10 +220,11 @@ void convert_into(std::vector<T>& out, const char* bytes, std::size_t n) {
 /// Reads `file` as an array of T. Floating types convert between f4 and f8; integer types
 /// accept any integer or bool file. `expected` (optional) is the shape the caller needs, -1 for
 /// "any": a mismatch names the field and both shapes. A file shorter than its header promises
-/// is reported as truncated with both byte counts.
+/// is reported as truncated with both byte counts. With `check` (the manifest's entry for the
+/// file), its size and CRC-32C are verified too, after the structural checks.
 template <class T>
 npy_array<T> read_npy(const std::filesystem::path& file, const std::string& field,
-                      const std::vector<std::int64_t>& expected = {}) {
+                      const std::vector<std::int64_t>& expected = {}, const file_entry* check = nullptr) {
   const std::string name = file.string();
   if (!std::filesystem::exists(file)) throw format_error(name, field, "file is missing");
   std::ifstream in(file, std::ios::binary);
@@ -231,6 +242,9 @@ npy_array<T> read_npy(const std::filesystem::path& file, const std::string& fiel
   if (want_float != file_float)
     throw format_error(name, field, std::string("dtype ") + detail::descr(h.type) + " cannot be read as " +
                                         (want_float ? "floating point" : "integer"));
+  for (auto d : h.shape)
+    if (d < 0 || (d > 0 && static_cast<std::uint64_t>(d) > (std::uint64_t{1} << 40)))
+      throw format_error(name, field, "implausible dimension " + std::to_string(d) + " in shape " + detail::shape_string(h.shape));
   const auto n = static_cast<std::size_t>(h.element_count());
   const std::size_t bytes = n * detail::item_size(h.type);
   const auto size = static_cast<std::size_t>(std::filesystem::file_size(file));
@@ -253,6 +267,7 @@ npy_array<T> read_npy(const std::filesystem::path& file, const std::string& fiel
     case dtype::i4: detail::convert_into<T, std::int32_t>(out.data, raw.data(), n); break;
     case dtype::i8: detail::convert_into<T, std::int64_t>(out.data, raw.data(), n); break;
   }
+  if (check) verify_file(file, field, *check);
   return out;
 }
 

@@ -2,17 +2,22 @@
 /// @file train/checkpoint.hpp
 /// @brief Training checkpoints on disk, and loading a trained policy for evaluation.
 ///
-/// Checkpoint directory (format "plare.checkpoint", version 1):
-///   manifest.json     scalar type, dimensions, hidden sizes, parameter count, step, schedule
-///                     phase, Adam step count and learning rate, RNG and sampler states, the
-///                     full training configuration, and caller metadata ("extra": data paths)
-///   parameters.npy    (P,) float32 or float64: the policy's flat parameter vector, layer by
-///                     layer, each weight column-major (out x in) then its bias
+/// Checkpoint directory (format "plare.checkpoint", version 2), one artifact written through
+/// `io::artifact_writer` (staged, fsynced, switched in atomically, files checksummed):
+///   manifest.json     "precision" (float32, float64; room for bf16), the step, schedule phase,
+///                     RNG and sampler states, the training configuration, "networks" (one
+///                     entry per network: kind, dimensions, hidden sizes, parameter count, its
+///                     files and optimizer state; today "policy", with room for the baselines'
+///                     actor, critics, targets and reward model), "inputs" (digests of the
+///                     dataset, the labels and the configuration, compared on resume), caller
+///                     metadata ("extra") and the "files" list with sizes and CRC-32C
+///   parameters.npy    (P,) the policy's flat parameter vector, layer by layer, each weight
+///                     column-major (out x in) then its bias
 ///   adam_m.npy        (P,) Adam's first moments  ((0,) before the first step after a reset)
 ///   adam_v.npy        (P,) Adam's second moments
-/// Arrays are written first and the manifest last, each atomically, into `<dir>.tmp`, which then
-/// replaces `<dir>`: a directory with a manifest is a complete checkpoint. Loading a checkpoint
-/// of another shape, scalar type or version is a format_error naming the file and the field.
+/// Version 1 (the same arrays, the policy's fields at the top level, no file list) is still read.
+/// Loading a checkpoint of another shape, precision or version, with a damaged or non-finite
+/// array, is a format_error naming the file and the field.
 #pragma once
 
 #if !defined(PLARE_HAS_IO)
@@ -23,6 +28,7 @@
 #include <string>
 #include <vector>
 
+#include "plare/io/durable.hpp"
 #include "plare/io/manifest.hpp"
 #include "plare/io/npy.hpp"
 #include "plare/nn/mlp_policy.hpp"
@@ -31,7 +37,7 @@
 PLARE_BEGIN_NAMESPACE
 
 inline constexpr const char* checkpoint_format = "plare.checkpoint";
-inline constexpr int checkpoint_format_version = 1;
+inline constexpr int checkpoint_format_version = 2;
 
 namespace detail {
 template <Real S>
@@ -93,49 +99,59 @@ inline train_config config_from_json(const io::json& j, const std::string& file)
   return c;
 }
 
-/// Writes the complete state of `t` into `dir` (replacing an existing checkpoint there).
-/// `extra` is stored as the manifest's "extra" object (e.g. the dataset and label paths).
+/// Writes the complete state of `t` as the checkpoint `dir`, replacing one there atomically.
+/// `extra` is stored as the manifest's "extra" object (e.g. the dataset and label paths);
+/// `inputs` as its "inputs" (digests of what the run was made from, compared on resume).
 template <Real S>
-void save_checkpoint(const std::filesystem::path& dir, const trainer<S>& t, const io::json& extra = io::json::object()) {
-  namespace fs = std::filesystem;
-  fs::path tmp = dir;
-  tmp += ".tmp";
-  fs::remove_all(tmp);
-  fs::create_directories(tmp);
+void save_checkpoint(const std::filesystem::path& dir, const trainer<S>& t, const io::json& extra = io::json::object(),
+                     const io::json& inputs = io::json::object(), io::file_system& fs = io::default_file_system()) {
+  io::artifact_writer w(dir, fs);
   const auto& p = t.policy();
   const auto n = static_cast<std::int64_t>(p.parameter_count());
-  io::write_npy(tmp / "parameters.npy", std::span<const S>(p.parameters()), {n});
-  const auto& m = t.optimizer().first_moment();
-  const auto& v = t.optimizer().second_moment();
-  io::write_npy(tmp / "adam_m.npy", std::span<const S>(m), {static_cast<std::int64_t>(m.size())});
-  io::write_npy(tmp / "adam_v.npy", std::span<const S>(v), {static_cast<std::int64_t>(v.size())});
+  auto put = [&](const std::string& name, std::span<const S> v) {
+    const std::vector<std::int64_t> shape{static_cast<std::int64_t>(v.size())};
+    const std::string header = io::npy_header_bytes(io::detail::dtype_of<S>(), shape, (dir / name).string());
+    w.add(name, {std::string_view(header),
+                 std::string_view(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(S))});
+  };
+  put("parameters.npy", p.parameters());
+  put("adam_m.npy", t.optimizer().first_moment());
+  put("adam_v.npy", t.optimizer().second_moment());
   const trainer_state st = t.state();
+  io::json policy = {{"kind", "mlp_gaussian"},
+                     {"observation_dim", p.observation_dim()},
+                     {"action_dim", p.action_dim()},
+                     {"hidden", p.config().hidden},
+                     {"dropout", p.config().dropout},
+                     {"parameter_count", n},
+                     {"parameters", "parameters.npy"},
+                     {"optimizer",
+                      {{"kind", "adam"},
+                       {"step", t.optimizer().step_count()},
+                       {"lr", t.optimizer().learning_rate()},
+                       {"first_moment", "adam_m.npy"},
+                       {"second_moment", "adam_v.npy"}}}};
   io::json j = {{"format", checkpoint_format},
                 {"format_version", checkpoint_format_version},
-                {"scalar", detail::scalar_name<S>()},
-                {"observation_dim", p.observation_dim()},
-                {"action_dim", p.action_dim()},
-                {"hidden", p.config().hidden},
-                {"dropout", p.config().dropout},
-                {"parameter_count", n},
+                {"precision", detail::scalar_name<S>()},
+                {"networks", {{"policy", policy}}},
                 {"step", st.step},
                 {"phase", t.phase()},
-                {"adam_step", t.optimizer().step_count()},
-                {"adam_lr", t.optimizer().learning_rate()},
                 {"dropout_rng", st.dropout_rng},
                 {"sampler_epoch", st.sampler_epoch},
                 {"sampler_cursor", st.sampler_cursor},
                 {"segment_length", t.segment_length()},
                 {"pair_count", t.pair_count()},
                 {"config", config_to_json(t.config())},
+                {"inputs", inputs},
                 {"extra", extra}};
-  io::write_manifest(tmp, j);
-  fs::remove_all(dir);
-  fs::rename(tmp, dir);
+  w.commit(j);
 }
 
-/// Reads a checkpoint's manifest (format and version checked).
+/// Reads a checkpoint's manifest (format and version checked), after recovering an interrupted
+/// write (`io::recover_artifact`).
 inline io::json read_checkpoint_manifest(const std::filesystem::path& dir) {
+  io::recover_artifact(dir);
   return io::read_manifest(dir, checkpoint_format, checkpoint_format_version);
 }
 
@@ -147,28 +163,75 @@ inline train_config read_checkpoint_config(const std::filesystem::path& dir) {
 }
 
 namespace detail {
+/// The policy network's description in a manifest of either version, and the prefix its fields
+/// have in error messages.
+struct policy_view {
+  io::json j;
+  std::string prefix;
+  int version = 2;
+};
+inline policy_view policy_of(const io::json& m, const std::string& file) {
+  const int version = m.value("format_version", 1);
+  if (version == 1) {
+    io::json p = m;
+    p["optimizer"] = {{"step", m.value("adam_step", std::int64_t{0})}, {"lr", m.value("adam_lr", 0.0)},
+                      {"first_moment", "adam_m.npy"}, {"second_moment", "adam_v.npy"}};
+    p["parameters"] = "parameters.npy";
+    return {p, "", 1};
+  }
+  const auto nets = io::get_field<io::json>(m, file, "networks");
+  if (!nets.is_object() || !nets.contains("policy"))
+    throw format_error(file, "networks", "has no \"policy\" network (networks: " + nets.dump() + ")");
+  return {nets["policy"], "networks.policy.", 2};
+}
+inline std::string precision_of(const io::json& m, const std::string& file) {
+  return io::get_field<std::string>(m, file, m.value("format_version", 1) == 1 ? "scalar" : "precision");
+}
+
 template <Real S>
-void check_checkpoint_shape(const io::json& j, const std::string& file, const mlp_policy<S>& p) {
-  const auto scalar = io::get_field<std::string>(j, file, "scalar");
+void check_checkpoint_shape(const io::json& m, const std::string& file, const mlp_policy<S>& p) {
+  const auto scalar = precision_of(m, file);
   if (scalar != scalar_name<S>())
-    throw format_error(file, "scalar", "the checkpoint holds " + scalar + " parameters, this program uses " +
-                                           scalar_name<S>());
-  auto check = [&](const char* field, index have, index want) {
+    throw format_error(file, m.value("format_version", 1) == 1 ? "scalar" : "precision",
+                       "the checkpoint holds " + scalar + " parameters, this program uses " + scalar_name<S>());
+  const auto pv = policy_of(m, file);
+  const auto& j = pv.j;
+  auto check = [&](const std::string& field, index have, index want) {
     if (have != want)
-      throw format_error(file, field, "is " + std::to_string(have) + ", expected " + std::to_string(want));
+      throw format_error(file, pv.prefix + field, "is " + std::to_string(have) + ", expected " + std::to_string(want));
   };
   check("observation_dim", io::get_field<index>(j, file, "observation_dim"), p.observation_dim());
   check("action_dim", io::get_field<index>(j, file, "action_dim"), p.action_dim());
   const auto hidden = io::get_field<std::vector<index>>(j, file, "hidden");
   if (hidden != p.config().hidden)
-    throw format_error(file, "hidden", "the checkpoint's hidden sizes are " + join_sizes(hidden) + ", expected " +
-                                           join_sizes(p.config().hidden));
+    throw format_error(file, pv.prefix + "hidden", "the checkpoint's hidden sizes are " + join_sizes(hidden) + ", expected " +
+                                                       join_sizes(p.config().hidden));
   check("parameter_count", io::get_field<index>(j, file, "parameter_count"), p.parameter_count());
 }
+
+/// Reads array `name` (a file listed in the manifest when it has a list), checked finite.
 template <Real S>
-void read_parameters(const std::filesystem::path& dir, mlp_policy<S>& p) {
-  const auto a = io::read_npy<S>(dir / "parameters.npy", "parameters", {p.parameter_count()});
-  std::copy(a.data.begin(), a.data.end(), p.parameters().begin());
+std::vector<S> read_checkpoint_array(const std::filesystem::path& dir, const io::json& m, const std::string& name,
+                                     const std::string& field, std::int64_t n) {
+  const std::string mf = (dir / "manifest.json").string();
+  const auto files = io::manifest_files(m, mf);
+  const io::file_entry* e = nullptr;
+  if (files) {
+    const auto it = files->find(name);
+    if (it == files->end()) throw format_error(mf, "files", "does not list " + name);
+    e = &it->second;
+  }
+  auto a = io::read_npy<S>(dir / name, field, {n}, e).data;
+  io::require_finite(a, 0, (dir / name).string(), field);
+  return a;
+}
+
+template <Real S>
+void read_parameters(const std::filesystem::path& dir, const io::json& m, mlp_policy<S>& p) {
+  const auto pv = policy_of(m, (dir / "manifest.json").string());
+  const auto a = read_checkpoint_array<S>(dir, m, pv.j.value("parameters", "parameters.npy"), "parameters",
+                                          p.parameter_count());
+  std::copy(a.begin(), a.end(), p.parameters().begin());
 }
 }  // namespace detail
 
@@ -189,18 +252,20 @@ void load_checkpoint(const std::filesystem::path& dir, trainer<S>& t) {
   if (pairs != t.pair_count())
     throw format_error(file, "pair_count", "is " + std::to_string(pairs) + ", the training data has " +
                                                std::to_string(t.pair_count()) + " pairs (other labels or filter?)");
-  detail::read_parameters(dir, t.policy());
-  const auto adam_step = io::get_field<std::int64_t>(j, file, "adam_step");
+  detail::read_parameters(dir, j, t.policy());
+  const auto pv = detail::policy_of(j, file);
+  const auto opt = io::get_field<io::json>(pv.j, file, "optimizer");
+  const auto adam_step = io::get_field<std::int64_t>(opt, file, "step");
   if (adam_step > 0) {
     const std::int64_t n = t.policy().parameter_count();
-    auto m = io::read_npy<S>(dir / "adam_m.npy", "adam_m", {n});
-    auto v = io::read_npy<S>(dir / "adam_v.npy", "adam_v", {n});
-    t.optimizer().restore(adam_step, std::move(m.data), std::move(v.data));
+    auto m = detail::read_checkpoint_array<S>(dir, j, opt.value("first_moment", "adam_m.npy"), "adam_m", n);
+    auto v = detail::read_checkpoint_array<S>(dir, j, opt.value("second_moment", "adam_v.npy"), "adam_v", n);
+    t.optimizer().restore(adam_step, std::move(m), std::move(v));
   } else {
     // right after a reset the moments are empty ((0,) arrays): nothing to read
     t.optimizer().restore(0, {}, {});
   }
-  t.optimizer().set_learning_rate(io::get_field<double>(j, file, "adam_lr"));
+  t.optimizer().set_learning_rate(io::get_field<double>(opt, file, "lr"));
   trainer_state st;
   st.step = io::get_field<index>(j, file, "step");
   st.dropout_rng = io::get_field<rng::state_type>(j, file, "dropout_rng");
@@ -214,33 +279,36 @@ template <Real S>
 mlp_policy<S> load_policy(const std::filesystem::path& dir) {
   const io::json j = read_checkpoint_manifest(dir);
   const std::string file = (dir / "manifest.json").string();
+  const auto pv = detail::policy_of(j, file);
   mlp_config c;
-  c.observation_dim = io::get_field<index>(j, file, "observation_dim");
-  c.action_dim = io::get_field<index>(j, file, "action_dim");
-  c.hidden = io::get_field<std::vector<index>>(j, file, "hidden");
-  c.dropout = io::get_field<double>(j, file, "dropout");
+  c.observation_dim = io::get_field<index>(pv.j, file, "observation_dim");
+  c.action_dim = io::get_field<index>(pv.j, file, "action_dim");
+  c.hidden = io::get_field<std::vector<index>>(pv.j, file, "hidden");
+  c.dropout = io::get_field<double>(pv.j, file, "dropout");
   try {
     c.validate();
   } catch (const config_error& e) {
-    throw format_error(file, e.option(), e.what());
+    throw format_error(file, pv.prefix + e.option(), e.what());
   }
   rng g(0);  // weights are overwritten
   mlp_policy<S> p(c, g);
   detail::check_checkpoint_shape(j, file, p);
-  detail::read_parameters(dir, p);
+  detail::read_parameters(dir, j, p);
   return p;
 }
 
 /// Callback: saves a checkpoint into `dir` every `every` updates and at the end of the run.
 template <Real S>
 struct checkpoint_every {
-  checkpoint_every(index every_, std::filesystem::path dir_, io::json extra_ = io::json::object())
-      : every(every_), dir(std::move(dir_)), extra(std::move(extra_)) {
+  checkpoint_every(index every_, std::filesystem::path dir_, io::json extra_ = io::json::object(),
+                   io::json inputs_ = io::json::object())
+      : every(every_), dir(std::move(dir_)), extra(std::move(extra_)), inputs(std::move(inputs_)) {
     detail::require(every > 0, "checkpoint_every", "must be positive");
   }
   index every;
   std::filesystem::path dir;
   io::json extra;
+  io::json inputs;
   index saved = 0;
   void on_step(trainer<S>& t, const step_stats& st) {
     if ((st.step + 1) % every == 0) save(t);
@@ -251,7 +319,7 @@ struct checkpoint_every {
 
  private:
   void save(trainer<S>& t) {
-    save_checkpoint(dir, t, extra);
+    save_checkpoint(dir, t, extra, inputs);
     saved = t.step();
   }
 };
