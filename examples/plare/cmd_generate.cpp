@@ -4,6 +4,7 @@
 #include <plare/io/dataset_io.hpp>
 
 #include "cli.hpp"
+#include "guards.hpp"
 #include "options.hpp"
 #include "tasks.hpp"
 
@@ -19,6 +20,7 @@ struct generate_options {
   std::string mix;      // empty: the task's default
   long long episode_length = 0;
   std::string dtype = "float32";
+  bool force = false;
 };
 
 plare_cli::summary run(const generate_options& o) {
@@ -26,6 +28,12 @@ plare_cli::summary run(const generate_options& o) {
   plare::task_options topt;
   topt.episode_length = o.episode_length;
   auto env = task.make_environment(topt);
+  // before any episode: the output free (or --force), locked, and the arrays fitting in memory
+  const auto claimed = plare_cli::claim_output(o.out, "plare.trajectories", false, o.force);
+  plare_cli::require_memory(static_cast<double>(o.episodes) * static_cast<double>(env.max_episode_steps()) *
+                                static_cast<double>(env.observation_dim() + env.state_dim() + 8) * 8.0 * 2.0,
+                            "--episodes", std::to_string(o.episodes) + " episodes of up to " +
+                                              std::to_string(env.max_episode_steps()) + " steps");
   plare::behaviour_options b;
   b.episodes = o.episodes;
   b.noise = o.noise >= 0 ? o.noise : task.default_noise;
@@ -69,6 +77,7 @@ plare_cli::registrar reg{{"generate", "generate behaviour data for a task (scrip
                             app.add_option("--mix", o->mix, "behaviour policies and weights, e.g. expert=0.5,biased=0.5");
                             app.add_option("--episode-length", o->episode_length, "steps per episode (default: the task's)")
                                 ->check(CLI::PositiveNumber);
+                            app.add_flag("--force", o->force, "replace an existing --out (atomically)");
                             app.add_option("--dtype", o->dtype, "observation/action storage type")
                                 ->check(CLI::IsMember({"float32", "float64"}));
                             return [o] { return run(*o); };

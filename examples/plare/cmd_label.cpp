@@ -10,6 +10,7 @@
 #include <plare/teacher/oracle.hpp>
 
 #include "cli.hpp"
+#include "guards.hpp"
 #include "tasks.hpp"
 #include "teachers.hpp"
 
@@ -30,6 +31,7 @@ struct label_options {
   std::string frames = "plare";
   double simulate_latency = 0;   ///< > 0: answer through a slow teacher (a stand-in remote VLM)
   double simulate_failures = 0;
+  bool force = false;
   plare_cli::teacher_options teacher;
 };
 
@@ -72,7 +74,12 @@ extern "C" void on_sigint(int) {
 std::string pct(double x) { return std::to_string(100.0 * x).substr(0, 5) + "%"; }
 
 plare_cli::summary run(const label_options& o) {
-  const auto ds = plare::io::load_dataset<double>(o.dataset);
+  // before any pair is asked (answers cost money): the output is new or a preference dataset
+  // this command rewrites from its store, locked; the store path is writable and encodable
+  const auto claimed = plare_cli::claim_output(o.out, "plare.preferences", true, o.force);
+  plare_cli::require_writable_path(o.store.empty() ? o.out + ".labels" : o.store, "--store");
+  plare::io::artifact_info ds_info;
+  const auto ds = plare::io::load_dataset<double>(o.dataset, &ds_info);
   // uniform: pair k from stream k of the seed (any pair alone, so resuming needs no replay);
   // cpl: CPL's fixed layout, segment i against i + N, drawn once from the seed
   std::optional<plare::uniform_pair_sampler> uniform;
@@ -132,7 +139,7 @@ plare_cli::summary run(const label_options& o) {
   if (bar) bar->finish();
   const auto& s = res.summary;
 
-  plare::io::save_preferences(o.out, res.preferences);
+  plare::io::save_preferences(o.out, res.preferences, {{"dataset", {{"path", o.dataset}, {"digest", ds_info.digest}}}});
 
   const auto c = res.preferences.counts();
   plare::agreement agree;
@@ -203,6 +210,8 @@ plare_cli::registrar reg{{"label", "label segment pairs with a teacher (resumabl
                             app.add_option("--max-failures-in-a-row", o->max_failures_in_a_row,
                                            "stop after this many failed requests in a row (0: never)")
                                 ->check(CLI::NonNegativeNumber);
+                            app.add_flag("--force", o->force,
+                                         "replace an --out that is not a preference dataset (the label store is kept)");
                             app.add_flag("--retry-failed", o->retry_failed, "ask again the pairs whose last answer was a failure");
                             app.add_flag("--no-sync", o->no_sync,
                                          "do not fdatasync the store (survives a killed process, not a power cut)");

@@ -11,8 +11,10 @@
 #include <plare/filter/label_filters.hpp>
 #include <plare/io/dataset_io.hpp>
 #include <plare/train/checkpoint.hpp>
+#include <plare/train/guard.hpp>
 
 #include "cli.hpp"
+#include "guards.hpp"
 #include "tasks.hpp"
 
 namespace {
@@ -30,6 +32,7 @@ struct train_options {
   long long eval_episodes = 25;
   long long eval_every = 0;  ///< 0: evaluate only at the end
   std::uint64_t seed = 0;
+  bool force = false;  ///< replace whatever is at --out instead of resuming or refusing
 };
 
 std::vector<plare::index> parse_sizes(const std::string& text, const char* option) {
@@ -80,15 +83,25 @@ class evaluation_log {
     if (episodes_ <= 0) throw plare::config_error("--eval-episodes", "must be positive with --eval-every");
     env_ = std::make_unique<plare::any_environment>(plare_cli::tasks().find(task).make_environment({}));
     fs::create_directories(file_.parent_path());
-    std::vector<std::string> kept;
+    // an appended log: on resume cut it back after the last point at or before the checkpoint
+    // (later points, and a line a kill cut short, are recomputed), never rewritten from the start
+    std::uint64_t keep = 0;
     if (resumed_from > 0 && fs::exists(file_)) {
-      std::ifstream in(file_);
-      for (std::string line; std::getline(in, line);)
-        if (!line.empty() && nlohmann::json::parse(line).at("step").get<plare::index>() <= resumed_from) kept.push_back(line);
+      std::ifstream in(file_, std::ios::binary);
+      std::uint64_t offset = 0;
+      for (std::string line; std::getline(in, line);) {
+        const bool whole = !in.eof();
+        offset += line.size() + (whole ? 1 : 0);
+        if (!whole) break;
+        try {
+          if (nlohmann::json::parse(line).at("step").get<plare::index>() > resumed_from) break;
+        } catch (const std::exception&) {
+          break;
+        }
+        keep = offset;
+      }
     }
-    std::ofstream out(file_, std::ios::trunc);
-    for (const auto& l : kept) out << l << '\n';
-    if (!out) throw plare::format_error(file_.string(), "", "cannot write");
+    plare::io::truncate_log(file_, keep);
   }
 
   template <class Trainer>
@@ -104,11 +117,8 @@ class evaluation_log {
   template <class Trainer>
   void record(Trainer& t, plare::index step) {
     const auto r = plare::evaluate_policy(t.policy(), *env_, episodes_, seed_);
-    std::ofstream out(file_, std::ios::app);
-    out << nlohmann::json{{"step", step}, {"episodes", episodes_}, {"success_rate", r.success_rate},
-                          {"mean_return", r.mean_return}}.dump()
-        << '\n';
-    if (!out) throw plare::format_error(file_.string(), "", "cannot append an evaluation");
+    plare::io::append_log_line(file_, nlohmann::json{{"step", step}, {"episodes", episodes_}, {"success_rate", r.success_rate},
+                                                     {"mean_return", r.mean_return}}.dump());
   }
 
   plare::index every_, episodes_;
@@ -143,8 +153,15 @@ plare_cli::summary run(const train_options& o) {
     throw plare::config_error(flag, what);
   }
 
-  const auto ds = plare::io::load_dataset<float>(o.dataset);
-  const auto prefs = plare::io::load_preferences(o.labels);
+  // the output first (rules, lock), then the inputs, each bound to the other
+  const auto claimed = plare_cli::claim_output(o.out, "plare.run", true, o.force);
+  plare::stop_on_signal signals;  // from here on SIGINT/SIGTERM end the run with a checkpoint
+  plare::io::artifact_info ds_info, labels_info;
+  const auto ds = plare::io::load_dataset<float>(o.dataset, &ds_info);
+  const auto prefs = plare::io::load_preferences(o.labels, &labels_info);
+  plare_cli::require_same_input(labels_info.manifest.value("/inputs/dataset/digest"_json_pointer, nlohmann::json()),
+                                ds_info.digest, (fs::path(o.labels) / "manifest.json").string(), "inputs.dataset.digest",
+                                "the labels were made from another dataset than --dataset " + o.dataset);
   prefs.validate_against(ds);
   const auto pairs = filtered_pairs(prefs, o.filter);
   if (pairs.empty()) throw plare::config_error("--filter", o.filter + " leaves no training pairs in " + o.labels);
@@ -156,11 +173,32 @@ plare_cli::summary run(const train_options& o) {
   const fs::path ckpt = fs::path(o.out) / "checkpoint";
   bool resumed = false;
   plare::index resumed_from = 0;
-  if (fs::exists(ckpt / "manifest.json")) {
+  const nlohmann::json inputs = {{"dataset", ds_info.digest}, {"labels", labels_info.digest},
+                                 {"config", plare::io::json_digest(resumable_part(c))}, {"filter", o.filter}};
+  // a run folder says what it is from its start (run.json), so a folder killed before its first
+  // checkpoint is still recognised as one
+  if (!fs::exists(fs::path(o.out) / "run.json")) {
+    fs::create_directories(o.out);
+    plare::io::write_file_atomic(fs::path(o.out) / "run.json",
+                                 nlohmann::json{{"format", "plare.run"}, {"format_version", 1}, {"algo", o.algo},
+                                                {"dataset", o.dataset}, {"labels", o.labels}}.dump(2) + "\n");
+  }
+  if (plare::io::recover_artifact(ckpt); fs::exists(ckpt)) {
+    // a checkpoint that exists is never ignored: it loads, or the run stops saying why
+    const auto stored_manifest = plare::read_checkpoint_manifest(ckpt);
+    const std::string mf = (ckpt / "manifest.json").string();
     const auto stored = plare::read_checkpoint_config(ckpt);
     if (resumable_part(stored) != resumable_part(c))
       throw plare::config_error("--out", o.out + " holds a checkpoint of another configuration (" +
-                                             resumable_part(stored).dump() + "); use another --out directory");
+                                             resumable_part(stored).dump() + "); use another --out directory, or --force");
+    const auto rec = stored_manifest.value("inputs", nlohmann::json::object());
+    plare_cli::require_same_input(rec.value("dataset", nlohmann::json()), ds_info.digest, mf, "inputs.dataset",
+                                  "the checkpoint was trained on another dataset than --dataset " + o.dataset);
+    plare_cli::require_same_input(rec.value("labels", nlohmann::json()), labels_info.digest, mf, "inputs.labels",
+                                  "the checkpoint was trained on other labels than --labels " + o.labels);
+    if (rec.contains("filter") && rec["filter"] != o.filter)
+      throw plare::usage_error("--filter", o.out + " was trained with --filter " + rec["filter"].get<std::string>() +
+                                               "; resume with it, or use another --out, or --force");
     resumed = true;
   }
   plare::trainer<float> t(c, ds, pairs);
@@ -188,13 +226,20 @@ plare_cli::summary run(const train_options& o) {
       bar->update(static_cast<long long>(s.step) + 1, text);
     }
   } cb{&bar, &last, &loss_avg, &acc_avg};
-  plare::checkpoint_every<float> saver(o.checkpoint_every, ckpt, extra);
+  plare::checkpoint_every<float> saver(o.checkpoint_every, ckpt, extra, inputs);
   evaluation_log evals(o, ds.task, fs::path(o.out) / "evaluations.jsonl", resumed_from);
+  // the finiteness guard runs before the saver: a diverged step is never checkpointed;
+  // SIGINT/SIGTERM stop after the current step, and the saver's on_end writes the checkpoint
+  plare::stop_on_non_finite<float> finite;
   const auto start = std::chrono::steady_clock::now();
-  const plare::index ran = t.run(cb, saver, evals);
+  const plare::index ran = t.run(finite, cb, saver, evals, signals);
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   bar.finish();
-  if (ran == 0 && !fs::exists(ckpt / "manifest.json")) plare::save_checkpoint(ckpt, t, extra);
+  if (ran == 0 && !fs::exists(ckpt)) plare::save_checkpoint(ckpt, t, extra, inputs);
+  if (signals.signal() != 0)
+    throw plare::error(std::string(signals.signal() == SIGINT ? "interrupted (SIGINT)" : "terminated (SIGTERM)") +
+                       " at step " + std::to_string(t.step()) + " of " + std::to_string(c.steps) + "; checkpoint written to " +
+                       ckpt.string() + ", rerun the same command to continue");
 
   nlohmann::json s = {{"command", "train"},
                       {"out", o.out},
@@ -261,6 +306,7 @@ plare_cli::registrar reg{
                       "evaluate on the dataset's task after training (0: skip)")->capture_default_str();
        app.add_option("--seed", o->seed, "random seed")->capture_default_str();
        app.add_option("--out", o->out, "output directory (its checkpoint/ is resumed when present)")->required();
+       app.add_flag("--force", o->force, "replace whatever is at --out instead of resuming it or refusing");
        return [o] { return run(*o); };
      }}};
 

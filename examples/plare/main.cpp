@@ -1,13 +1,21 @@
 // SPDX-License-Identifier: MIT
 // The `plare` program: subcommand dispatch, --json summaries, progress bars, error handling.
-// Exit codes: 0 ok, 1 runtime failure (a bad file, a failed run), 2 bad usage.
+// Exit codes (core/error.hpp): 0 ok, 1 a bad file or a failed operation, 2 bad usage, 3 an
+// internal error. With --json a failure's last line on stdout is
+// {"error": message, "kind": ..., "exit_code": ..., "file": ..., "field": ..., "option": ...}.
 #include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
+#include <csignal>
+#include <cstdlib>
+#include <filesystem>
 #include <iostream>
+#include <new>
 #include <plare/config.hpp>
 #include <plare/core/error.hpp>
+#include <plare/io/durable.hpp>
 
 #include "cli.hpp"
 
@@ -59,9 +67,57 @@ void progress::finish() {
   }
 }
 
+namespace {
+
+/// Numbers given on the command line: floating options finite, unsigned ones not negative
+/// (CLI11 would wrap "--seed -1" to 2^64 - 1). One check for every subcommand's options.
+void check_numeric_options(const CLI::App& sub) {
+  for (const CLI::Option* opt : sub.get_options()) {
+    const std::string type = opt->get_type_name();
+    for (const std::string& v : opt->results()) {
+      const std::string name = opt->get_name();
+      if (type == "FLOAT" || type.rfind("FLOAT", 0) == 0) {
+        char* end = nullptr;
+        errno = 0;
+        const double d = std::strtod(v.c_str(), &end);
+        if (end != v.c_str() && !std::isfinite(d))
+          throw plare::usage_error(name, "must be a finite number, not '" + v + "'");
+      } else if (type == "UINT" || type == "INT") {
+        const auto first = v.find_first_not_of(" \t");
+        if (type == "UINT" && first != std::string::npos && v[first] == '-')
+          throw plare::usage_error(name, "must be a non-negative integer (0 to 2^64 - 1), not '" + v + "'");
+      }
+    }
+  }
+}
+
+/// The --json failure line.
+std::string error_json(const std::string& message, plare::error_kind kind, const std::string& file,
+                       const std::string& field, const std::string& option) {
+  const char* kinds[] = {"failure", "usage", "data", "internal"};
+  nlohmann::json j = {{"error", message},
+                      {"kind", kinds[static_cast<int>(kind)]},
+                      {"exit_code", plare::exit_code(kind)},
+                      {"file", file.empty() ? nlohmann::json(nullptr) : nlohmann::json(file)},
+                      {"field", field.empty() ? nlohmann::json(nullptr) : nlohmann::json(field)}};
+  if (!option.empty()) j["option"] = option;
+  return j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
+}
+
+bool json_requested(int argc, char** argv) {
+  for (int i = 1; i < argc; ++i)
+    if (std::string(argv[i]) == "--json") return true;
+  return plare_cli::options().json;
+}
+
+}  // namespace
+
 }  // namespace plare_cli
 
 int main(int argc, char** argv) {
+  // a write past `ulimit -f` then fails with EFBIG and a message, instead of killing us
+  std::signal(SIGXFSZ, SIG_IGN);
+  plare::io::on_recovery([](const std::string& line) { plare_cli::say(line); });
   using namespace plare_cli;
   CLI::App app{"plare " PLARE_VERSION_STRING
                ": policy learning from VLM preference feedback without reward modelling"};
@@ -87,17 +143,33 @@ int main(int argc, char** argv) {
     return app.exit(e);
   } catch (const CLI::ParseError& e) {
     std::cerr << "plare: " << e.what() << "\n(run 'plare --help' or 'plare <command> --help')\n";
+    if (json_requested(argc, argv))
+      std::cout << error_json(std::string("plare: ") + e.what(), plare::error_kind::usage, "", "", "") << std::endl;
     return 2;
   }
+  const bool json = json_requested(argc, argv);
+  auto fail = [json](const std::string& what, plare::error_kind kind, const std::string& file = {},
+                     const std::string& field = {}, const std::string& option = {}) {
+    std::cerr << what << '\n';
+    if (json) std::cout << error_json(what, kind, file, field, option) << std::endl;
+    return plare::exit_code(kind);
+  };
   try {
+    for (const CLI::App* sub : app.get_subcommands()) check_numeric_options(*sub);
     summary s = run();
     if (options().json) std::cout << s.dump() << std::endl;
     return 0;
+  } catch (const plare::data_error& e) {
+    return fail(e.what(), e.kind(), e.file(), e.field());
+  } catch (const plare::usage_error& e) {
+    return fail(e.what(), e.kind(), "", "", e.option());
   } catch (const plare::error& e) {
-    std::cerr << e.what() << '\n';
-    return plare::exit_code(e.kind());
+    return fail(e.what(), e.kind());
+  } catch (const std::bad_alloc&) {
+    return fail("plare: out of memory (a size option too large for this machine?)", plare::error_kind::failure);
+  } catch (const std::filesystem::filesystem_error& e) {
+    return fail(std::string("plare: ") + e.what(), plare::error_kind::failure, e.path1().string());
   } catch (const std::exception& e) {
-    std::cerr << e.what() << '\n';
-    return 1;
+    return fail(std::string("plare: internal error: ") + e.what(), plare::error_kind::internal);
   }
 }

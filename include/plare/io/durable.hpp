@@ -270,7 +270,11 @@ struct lock_holder {
   int fd = -1;
   std::filesystem::path file;
   ~lock_holder() {
-    if (fd >= 0) ::close(fd);
+    if (fd < 0) return;
+    // unlinked while still locked: a process that opened the same inode and locks it after us
+    // sees that the path no longer names its inode and starts again (see `try_acquire`)
+    ::unlink(file.c_str());
+    ::close(fd);
   }
 };
 inline std::mutex& lock_mutex() {
@@ -303,13 +307,24 @@ class artifact_lock {
       return l;
     }
     auto h = std::make_shared<detail::lock_holder>();
-    h->file = file;
-    h->fd = ::open(file.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
-    if (h->fd < 0) throw data_error(file.string(), "", "cannot create the lock file: " + detail::errno_string(errno));
-    if (::flock(h->fd, LOCK_EX | LOCK_NB) != 0) {
-      if (errno == EWOULDBLOCK) return l;
-      throw data_error(file.string(), "", "cannot lock: " + detail::errno_string(errno));
+    for (int attempt = 0;; ++attempt) {
+      const int fd = ::open(file.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+      if (fd < 0) throw data_error(file.string(), "", "cannot create the lock file: " + detail::errno_string(errno));
+      if (::flock(fd, LOCK_EX | LOCK_NB) != 0) {
+        const int e = errno;
+        ::close(fd);
+        if (e == EWOULDBLOCK) return l;
+        throw data_error(file.string(), "", "cannot lock: " + detail::errno_string(e));
+      }
+      struct stat a {}, b {};
+      if (::fstat(fd, &a) == 0 && ::stat(file.c_str(), &b) == 0 && a.st_ino == b.st_ino && a.st_dev == b.st_dev) {
+        h->fd = fd;
+        break;
+      }
+      ::close(fd);  // the previous holder removed that file while we opened it: take the new one
+      if (attempt > 100) throw data_error(file.string(), "", "cannot lock: the lock file keeps changing");
     }
+    h->file = file;
     // informational: who holds it
     const std::string pid = std::to_string(::getpid()) + "\n";
     if (::ftruncate(h->fd, 0) == 0) (void)!::pwrite(h->fd, pid.data(), pid.size(), 0);
@@ -545,6 +560,29 @@ class artifact_writer {
   std::map<std::string, file_entry> files_;
   nlohmann::json manifest_;
 };
+
+/// Replaces the single file `file` with `data` atomically and durably: a sibling temporary file
+/// written and fsynced, renamed over `file`, the directory fsynced. No temporary file is left on
+/// failure.
+inline void write_file_atomic(const std::filesystem::path& file, const std::string& data,
+                              file_system& fs = default_file_system()) {
+  auto tmp = file;
+  tmp += ".plare-tmp-" + std::to_string(::getpid());
+  std::error_code ec;
+  std::filesystem::remove(tmp, ec);
+  const int fd = fs.create(tmp);
+  try {
+    fs.write(fd, data.data(), data.size(), tmp);
+    fs.sync(fd, tmp);
+    fs.close(fd, tmp);
+    fs.rename(tmp, file);
+  } catch (...) {
+    std::filesystem::remove(tmp, ec);
+    throw;
+  }
+  auto dir = file.parent_path();
+  fs.sync_dir(dir.empty() ? std::filesystem::path(".") : dir);
+}
 
 /// Appends `line` + '\n' to a log file and fsyncs it. Logs are only ever appended; a resumed
 /// run cuts a log back to a byte offset (`truncate_log`), never rewrites it from the start.

@@ -1,0 +1,259 @@
+// SPDX-License-Identifier: MIT
+// The program's durability rules as a careless or hostile user meets them (issue 15): output
+// refusal and --force, one writer per output, checksums and input binding, NaN in data and in
+// options, a diverging run stopping with its last good checkpoint, SIGTERM writing a checkpoint,
+// a full disk (prlimit --fsize) leaving the old artifact and no temporary files, and the --json
+// error line. Real processes, real files.
+#include <doctest/doctest.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <plare/io/dataset_io.hpp>
+#include <thread>
+
+#include "cli_test_util.hpp"
+
+using namespace plare_cli_test;
+
+namespace {
+
+const std::string small_train =
+    " --hidden 16,16 --dropout 0 --bc-steps 5 --warmup 5 --batch 8 --seed 3 --eval-episodes 0 --quiet";
+
+/// Names beside `dir` that the commit protocol leaves only while it works.
+std::vector<std::string> leftovers(const fs::path& dir) {
+  std::vector<std::string> out;
+  for (const auto& e : fs::directory_iterator(dir))
+    if (e.path().filename().string().find(".plare-") != std::string::npos) out.push_back(e.path().filename().string());
+  return out;
+}
+
+pid_t spawn_plare(const std::string& args, const fs::path& log) {
+  const pid_t pid = ::fork();
+  REQUIRE(pid >= 0);
+  if (pid == 0) {
+    const std::string cmd = "exec " + std::string(PLARE_CLI_PATH) + " " + args + " > " + log.string() + " 2>&1";
+    ::execl("/bin/sh", "sh", "-c", cmd.c_str(), static_cast<char*>(nullptr));
+    ::_exit(127);
+  }
+  return pid;
+}
+
+int wait_code(pid_t pid) {
+  int status = 0;
+  REQUIRE(::waitpid(pid, &status, 0) == pid);
+  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+}
+
+}  // namespace
+
+TEST_CASE("output rules: a new path or the same kind being resumed; anything else refused; --force replaces") {
+  temp_dir d;
+  const std::string data = (d.path / "data").string(), labels = (d.path / "labels").string();
+  REQUIRE(run("generate --task point-mass --episodes 12 --seed 1 --out " + data + " --quiet").code == 0);
+  const auto before = slurp_binary(fs::path(data) / "observations.npy");
+  // generate onto an existing dataset: refused, the dataset untouched
+  auto again = run("generate --task point-mass --episodes 12 --seed 2 --out " + data);
+  CHECK(again.code == 2);
+  CHECK(again.err.find("exists and is a trajectory dataset") != std::string::npos);
+  CHECK(again.err.find("--force") != std::string::npos);
+  CHECK(slurp_binary(fs::path(data) / "observations.npy") == before);
+  // label --out onto the trajectory dataset: refused before any pair is asked
+  auto onto = run("label --dataset " + data + " --pairs 20 --segment-length 10 --teacher oracle --seed 1 --out " + data);
+  CHECK(onto.code == 2);
+  CHECK(onto.err.find(data + " exists and is a trajectory dataset") != std::string::npos);
+  CHECK(!fs::exists(data + ".labels"));
+  // a directory of something else is refused too
+  fs::create_directories(d.path / "mine");
+  std::ofstream(d.path / "mine" / "notes.txt") << "mine";
+  auto other = run("generate --task point-mass --episodes 3 --seed 1 --out " + (d.path / "mine").string());
+  CHECK(other.code == 2);
+  CHECK(other.err.find("is a directory that is not a plare artifact") != std::string::npos);
+  CHECK(fs::exists(d.path / "mine" / "notes.txt"));
+  // --force replaces, atomically: the new dataset, nothing left beside it
+  REQUIRE(run("generate --task point-mass --episodes 12 --seed 2 --out " + data + " --force --quiet").code == 0);
+  CHECK(slurp_binary(fs::path(data) / "observations.npy") != before);
+  CHECK(leftovers(d.path).empty());
+  // label resumes its own preference dataset; train refuses a dataset as its run folder
+  REQUIRE(run("label --dataset " + data + " --pairs 40 --segment-length 10 --teacher oracle --seed 1 --out " + labels + " --quiet").code == 0);
+  REQUIRE(run("label --dataset " + data + " --pairs 40 --segment-length 10 --teacher oracle --seed 1 --out " + labels + " --quiet").code == 0);
+  auto train_onto = run("train --dataset " + data + " --labels " + labels + " --algo bc --steps 3" + small_train + " --out " + data);
+  CHECK(train_onto.code == 2);
+  CHECK(train_onto.err.find("exists and is a trajectory dataset") != std::string::npos);
+}
+
+TEST_CASE("checksums and input binding: a changed file is named; labels and checkpoints of other inputs are refused") {
+  temp_dir d;
+  const std::string a = (d.path / "a").string(), b = (d.path / "b").string(), la = (d.path / "la").string();
+  REQUIRE(run("generate --task point-mass --episodes 12 --seed 1 --out " + a + " --quiet").code == 0);
+  REQUIRE(run("generate --task point-mass --episodes 12 --seed 5 --out " + b + " --quiet").code == 0);
+  REQUIRE(run("label --dataset " + a + " --pairs 40 --segment-length 10 --teacher oracle --seed 1 --out " + la + " --quiet").code == 0);
+  // labels of dataset a with dataset b
+  auto wrong = run("train --dataset " + b + " --labels " + la + " --algo bc --steps 3" + small_train + " --out " +
+                   (d.path / "r1").string() + " --json");
+  CHECK(wrong.code == 1);
+  const auto j = last_json_line(wrong.out);
+  CHECK(j["field"] == "inputs.dataset.digest");
+  CHECK(j["file"].get<std::string>().find("la/manifest.json") != std::string::npos);
+  CHECK(j["error"].get<std::string>().find("the labels were made from another dataset") != std::string::npos);
+  // a checkpoint resumed with other labels
+  const std::string lb = (d.path / "lb").string(), run_dir = (d.path / "r2").string();
+  REQUIRE(run("label --dataset " + a + " --pairs 40 --segment-length 10 --teacher oracle --seed 2 --out " + lb + " --quiet").code == 0);
+  REQUIRE(run("train --dataset " + a + " --labels " + la + " --algo bc --steps 3" + small_train + " --out " + run_dir).code == 0);
+  auto other_labels = run("train --dataset " + a + " --labels " + lb + " --algo bc --steps 6" + small_train + " --out " + run_dir);
+  CHECK(other_labels.code == 1);
+  CHECK(other_labels.err.find("field 'inputs.labels': the checkpoint was trained on other labels") != std::string::npos);
+  // a flipped byte in a dataset array, and in the checkpoint's parameters
+  {
+    std::fstream f(fs::path(a) / "states.npy", std::ios::in | std::ios::out | std::ios::binary);
+    f.seekp(300);
+    f.put('\x7f');
+  }
+  auto flipped = run("info --dataset " + a);
+  CHECK(flipped.code == 1);
+  CHECK(flipped.err.find("states.npy: field 'states': checksum mismatch") != std::string::npos);
+  {
+    std::fstream f(fs::path(run_dir) / "checkpoint" / "parameters.npy", std::ios::in | std::ios::out | std::ios::binary);
+    f.seekp(140);
+    f.put('\x7f');
+  }
+  auto bad_ckpt = run("eval --task point-mass --policy " + run_dir + "/checkpoint --episodes 2 --seed 1");
+  CHECK(bad_ckpt.code == 1);
+  CHECK(bad_ckpt.err.find("parameters.npy: field 'parameters': checksum mismatch") != std::string::npos);
+  // a checkpoint that exists is never silently ignored: without its manifest the run stops
+  fs::remove(fs::path(run_dir) / "checkpoint" / "manifest.json");
+  auto no_manifest = run("train --dataset " + a + " --labels " + la + " --algo bc --steps 6" + small_train + " --out " + run_dir);
+  CHECK(no_manifest.code == 1);
+  CHECK(no_manifest.err.find("checkpoint/manifest.json") != std::string::npos);
+}
+
+TEST_CASE("NaN in data and in options is refused, naming file, row and column or the option") {
+  temp_dir d;
+  const std::string data = (d.path / "data").string();
+  REQUIRE(run("generate --task point-mass --episodes 6 --seed 1 --out " + data + " --quiet").code == 0);
+  auto ds = plare::io::load_dataset<float>(data);
+  (*ds.raw().actions)[static_cast<std::size_t>(9 * ds.action_dim() + 1)] = std::nanf("");
+  plare::io::save_dataset(data, ds);
+  auto info = run("info --dataset " + data + " --json");
+  CHECK(info.code == 1);
+  const auto j = last_json_line(info.out);
+  CHECK(j["field"] == "actions");
+  CHECK(j["error"].get<std::string>().find("non-finite value nan at row 9, column 1") != std::string::npos);
+  for (const std::string bad : {"--noise nan", "--noise inf", "--epsilon nan"}) {
+    CAPTURE(bad);
+    auto r = run("generate --task point-mass --episodes 2 --seed 1 --out " + (d.path / "x").string() + " " + bad);
+    CHECK(r.code == 2);
+    CHECK(r.err.find("must be a finite number") != std::string::npos);
+  }
+  auto seed = run("generate --task point-mass --episodes 2 --seed -1 --out " + (d.path / "x").string() + " --json");
+  CHECK(seed.code == 2);
+  CHECK(last_json_line(seed.out)["option"] == "--seed");
+  CHECK(!fs::exists(d.path / "x"));
+  auto acc = run("label --dataset " + data + " --pairs 5 --segment-length 5 --teacher noisy --accuracy nan --seed 1 --out " +
+                 (d.path / "l").string());
+  CHECK(acc.code == 2);
+}
+
+TEST_CASE("the --json error line: error, file, field; exit codes 2 usage, 1 data") {
+  auto missing = run("info --dataset /nonexistent/dir --json");
+  CHECK(missing.code == 1);
+  const auto j = last_json_line(missing.out);
+  CHECK(j["error"].get<std::string>().find("/nonexistent/dir") != std::string::npos);
+  CHECK(j.contains("file"));
+  CHECK(j.contains("field"));
+  CHECK(j["kind"] == "data");
+  CHECK(j["exit_code"] == 1);
+  auto usage = run("generate --task point-mass --seed 1 --json");
+  CHECK(usage.code == 2);
+  const auto u = last_json_line(usage.out);
+  CHECK(u["kind"] == "usage");
+  CHECK(u["error"].get<std::string>().find("--episodes is required") != std::string::npos);
+}
+
+TEST_CASE("training stops at the first non-finite loss with step and batch, keeping the last good checkpoint") {
+  temp_dir d;
+  const std::string data = (d.path / "data").string(), labels = (d.path / "labels").string(), out = (d.path / "run").string();
+  REQUIRE(run("generate --task point-mass --episodes 20 --seed 1 --out " + data + " --quiet").code == 0);
+  REQUIRE(run("label --dataset " + data + " --pairs 60 --segment-length 10 --teacher oracle --seed 1 --out " + labels + " --quiet").code == 0);
+  auto r = run("train --dataset " + data + " --labels " + labels + " --algo bc --steps 50 --lr 1e30 --checkpoint-every 1" +
+               small_train + " --out " + out + " --json");
+  CHECK(r.code == 1);
+  const auto j = last_json_line(r.out);
+  const std::string e = j["error"].get<std::string>();
+  CHECK(e.find("training diverged at step ") != std::string::npos);
+  CHECK(e.find("batch of pairs ") != std::string::npos);
+  const auto step_at = std::stoll(e.substr(e.find("at step ") + 8));
+  const auto m = plare::io::read_manifest(fs::path(out) / "checkpoint", "plare.checkpoint", 2);
+  CHECK(m["step"].get<long long>() == step_at);  // the state before the diverged update
+  auto p = plare::io::read_npy<float>(fs::path(out) / "checkpoint" / "parameters.npy", "parameters");
+  for (float x : p.data) REQUIRE(std::isfinite(x));
+}
+
+TEST_CASE("SIGTERM during training writes a checkpoint and says where; the rerun continues from it") {
+  temp_dir d;
+  const std::string data = (d.path / "data").string(), labels = (d.path / "labels").string(), out = (d.path / "run").string();
+  REQUIRE(run("generate --task point-mass --episodes 20 --seed 1 --out " + data + " --quiet").code == 0);
+  REQUIRE(run("label --dataset " + data + " --pairs 60 --segment-length 10 --teacher oracle --seed 1 --out " + labels + " --quiet").code == 0);
+  const std::string args = "train --dataset " + data + " --labels " + labels +
+                           " --algo cpl --steps 2000000 --checkpoint-every 1000000 --lr 1e-3" + small_train + " --out " + out;
+  const auto log = d.path / "term.log";
+  const pid_t pid = spawn_plare(args, log);
+  // wait until training runs (the run folder exists), then a little more
+  for (int i = 0; i < 200 && !fs::exists(fs::path(out) / "run.json"); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  ::kill(pid, SIGTERM);
+  const int code = wait_code(pid);
+  const auto text = slurp_binary(log);
+  CHECK(code == 1);
+  CHECK(text.find("terminated (SIGTERM) at step ") != std::string::npos);
+  CHECK(text.find("checkpoint written to " + out + "/checkpoint") != std::string::npos);
+  const auto m = plare::io::read_manifest(fs::path(out) / "checkpoint", "plare.checkpoint", 2);
+  const auto step = m["step"].get<long long>();
+  CHECK(step > 0);
+  CHECK(text.find("at step " + std::to_string(step) + " ") != std::string::npos);
+  // the same command (fewer steps, so it ends) resumes from there
+  auto again = run("train --dataset " + data + " --labels " + labels + " --algo cpl --steps " + std::to_string(step + 3) +
+                   " --checkpoint-every 1000000 --lr 1e-3" + small_train + " --out " + out + " --json");
+  REQUIRE(again.code == 0);
+  CHECK(last_json_line(again.out)["resumed_from"] == step);
+}
+
+TEST_CASE("one writer per output: a second train on the same --out is refused while the first runs") {
+  temp_dir d;
+  const std::string data = (d.path / "data").string(), labels = (d.path / "labels").string(), out = (d.path / "run").string();
+  REQUIRE(run("generate --task point-mass --episodes 20 --seed 1 --out " + data + " --quiet").code == 0);
+  REQUIRE(run("label --dataset " + data + " --pairs 60 --segment-length 10 --teacher oracle --seed 1 --out " + labels + " --quiet").code == 0);
+  const std::string args = "train --dataset " + data + " --labels " + labels + " --algo cpl --steps 2000000 --checkpoint-every 1000000" +
+                           small_train + " --out " + out;
+  const pid_t pid = spawn_plare(args, d.path / "first.log");
+  for (int i = 0; i < 200 && !fs::exists(fs::path(out) / "run.json"); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  auto second = run(args);
+  CHECK(second.code == 2);
+  CHECK(second.err.find("is being written by another process (pid ") != std::string::npos);
+  ::kill(pid, SIGKILL);
+  wait_code(pid);
+}
+
+TEST_CASE("a full disk (prlimit --fsize) fails the write cleanly: the old artifact intact, no temporary files") {
+  if (std::system("command -v prlimit > /dev/null 2>&1") != 0) {
+    MESSAGE("prlimit not found (util-linux): skipped");
+    return;
+  }
+  temp_dir d;
+  const std::string data = (d.path / "data").string();
+  REQUIRE(run("generate --task point-mass --episodes 12 --seed 1 --out " + data + " --quiet").code == 0);
+  const auto before = slurp_binary(fs::path(data) / "observations.npy");
+  const auto manifest = slurp_binary(fs::path(data) / "manifest.json");
+  // files of at most 20 kB: the 400-episode arrays do not fit
+  auto r = run("--version > /dev/null; prlimit --fsize=20000 " + std::string(PLARE_CLI_PATH) +
+               " generate --task point-mass --episodes 400 --seed 2 --force --quiet --out " + data);
+  CHECK(r.code == 1);
+  CHECK(r.err.find("File too large") != std::string::npos);
+  CHECK(slurp_binary(fs::path(data) / "observations.npy") == before);
+  CHECK(slurp_binary(fs::path(data) / "manifest.json") == manifest);
+  CHECK(leftovers(d.path).empty());
+  CHECK(run("info --dataset " + data).code == 0);
+}

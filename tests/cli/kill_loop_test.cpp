@@ -1,0 +1,161 @@
+// SPDX-License-Identifier: MIT
+// kill -9 at random moments of the program's writers, again and again (issue 15):
+// - `plare train --checkpoint-every 1`: resumed after every kill, the step count never goes
+//   back, and the final weights and Adam moments equal an unbroken run's bit for bit;
+// - `plare generate --force` and `plare label`'s final write onto an existing artifact: after
+//   every kill the artifact loads (verified) and is the old version or the new one, never a mix.
+// Labelled `slow` (tens of seconds): `.ci/slow.sh` runs it. PLARE_KILL_SEED replays a schedule.
+#include <doctest/doctest.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <plare/core/rng.hpp>
+#include <plare/io/dataset_io.hpp>
+#include <plare/train/checkpoint.hpp>
+#include <thread>
+
+#include "cli_test_util.hpp"
+
+using namespace plare_cli_test;
+
+namespace {
+
+constexpr int kills_wanted = 30;
+
+std::uint64_t kill_seed() {
+  const char* s = std::getenv("PLARE_KILL_SEED");
+  return s ? std::strtoull(s, nullptr, 10) : 20261215;
+}
+
+pid_t spawn_plare(const std::string& args) {
+  const pid_t pid = ::fork();
+  REQUIRE(pid >= 0);
+  if (pid == 0) {
+    const std::string cmd = "exec " + std::string(PLARE_CLI_PATH) + " " + args + " > /dev/null 2>&1";
+    ::execl("/bin/sh", "sh", "-c", cmd.c_str(), static_cast<char*>(nullptr));
+    ::_exit(127);
+  }
+  return pid;
+}
+
+/// Runs `args`, SIGKILLs it after `delay_us`; true if the kill landed (it was still running).
+bool run_and_kill(const std::string& args, long delay_us) {
+  const pid_t pid = spawn_plare(args);
+  std::this_thread::sleep_for(std::chrono::microseconds(delay_us));
+  ::kill(pid, SIGKILL);
+  int status = 0;
+  REQUIRE(::waitpid(pid, &status, 0) == pid);
+  if (WIFSIGNALED(status) && WTERMSIG(status) == SIGKILL) return true;
+  REQUIRE_MESSAGE((WIFEXITED(status) && WEXITSTATUS(status) == 0), "a run that was not killed failed: " << args);
+  return false;
+}
+
+std::size_t stage_dirs(const fs::path& dir) {
+  std::size_t n = 0;
+  for (const auto& e : fs::directory_iterator(dir))
+    if (e.path().filename().string().find(".plare-stage-") != std::string::npos) ++n;
+  return n;
+}
+
+}  // namespace
+
+TEST_CASE("kill -9 loop: plare train --checkpoint-every 1 resumes to the unbroken run's weights, bit for bit") {
+  temp_dir d;
+  const std::string data = (d.path / "data").string(), labels = (d.path / "labels").string();
+  REQUIRE(run("generate --task point-mass --episodes 20 --seed 1 --out " + data + " --quiet").code == 0);
+  REQUIRE(run("label --dataset " + data + " --pairs 80 --segment-length 10 --teacher oracle --seed 1 --out " + labels +
+              " --quiet").code == 0);
+  const std::string common = "train --dataset " + data + " --labels " + labels +
+                             " --algo cpl --hidden 16,16 --dropout 0.1 --bc-steps 10 --warmup 10 --batch 8 --lr 1e-3 "
+                             "--seed 3 --eval-episodes 0 --checkpoint-every 1 --quiet";
+  const fs::path out = d.path / "run", ckpt = out / "checkpoint";
+  plare::rng g(kill_seed());
+  MESSAGE("kill schedule seed " << kill_seed() << " (PLARE_KILL_SEED replays another)");
+  // many steps, so the killed runs never finish; the run then ends at the step it reached + 25
+  const std::string endless = common + " --steps 100000000 --out " + out.string();
+  int kills = 0, attempts = 0;
+  long long last_step = 0;
+  while (kills < kills_wanted && attempts < 3 * kills_wanted) {
+    ++attempts;
+    const auto delay = static_cast<long>(plare::uniform(g, 0.0, 350000.0));
+    if (run_and_kill(endless, delay)) ++kills;
+    if (fs::exists(ckpt)) {
+      const auto m = plare::read_checkpoint_manifest(ckpt);  // recovers, verifies the format
+      const auto step = m["step"].get<long long>();
+      CHECK_MESSAGE(step >= last_step, "kill " << kills << ": the checkpoint went back from step " << last_step << " to " << step);
+      last_step = step;
+    }
+  }
+  CHECK(kills >= kills_wanted);
+  const long long final_steps = last_step + 25;
+  const auto finish = run(common + " --steps " + std::to_string(final_steps) + " --out " + out.string() + " --json");
+  REQUIRE(finish.code == 0);
+  CHECK(last_json_line(finish.out)["resumed_from"] == last_step);
+  const auto ref = run(common + " --steps " + std::to_string(final_steps) + " --out " + (d.path / "ref").string());
+  REQUIRE(ref.code == 0);
+  for (const char* f : {"parameters.npy", "adam_m.npy", "adam_v.npy"}) {
+    CAPTURE(f);
+    CHECK(slurp_binary(ckpt / f) == slurp_binary(d.path / "ref" / "checkpoint" / f));
+  }
+  CHECK(stage_dirs(out) == 0);
+  MESSAGE("train: " << kills << " kills in " << attempts << " runs, reached step " << last_step << " before finishing");
+}
+
+TEST_CASE("kill -9 loop: plare generate --force onto a dataset leaves the old one or the new one, never a mix") {
+  temp_dir d;
+  const fs::path out = d.path / "data";
+  auto args = [&](int seed) {
+    return "generate --task point-mass --episodes 300 --seed " + std::to_string(seed) + " --force --quiet --out " + out.string();
+  };
+  REQUIRE(run(args(2)).code == 0);
+  const auto second = plare::io::load_dataset<float>(out).observations();
+  REQUIRE(run(args(1)).code == 0);
+  const auto first = plare::io::load_dataset<float>(out).observations();
+  plare::rng g(kill_seed() + 1);
+  int kills = 0, attempts = 0, saw_first = 0, saw_second = 0;
+  while (kills < kills_wanted && attempts < 4 * kills_wanted) {
+    const int seed = 1 + attempts % 2;
+    ++attempts;
+    if (run_and_kill(args(seed), static_cast<long>(plare::uniform(g, 0.0, 120000.0)))) ++kills;
+    const auto now = plare::io::load_dataset<float>(out).observations();  // recovers, verifies every file
+    const bool is_first = now == first, is_second = now == second;
+    CHECK_MESSAGE((is_first || is_second), "after kill " << kills << " the dataset is neither version");
+    saw_first += is_first;
+    saw_second += is_second;
+    CHECK(stage_dirs(d.path) == 0);
+  }
+  CHECK(kills >= kills_wanted);
+  MESSAGE("generate: " << kills << " kills in " << attempts << " runs; old version seen " << saw_first << ", new " << saw_second);
+}
+
+TEST_CASE("kill -9 loop: plare label's final write leaves the old preference dataset or the new one") {
+  temp_dir d;
+  const std::string data = (d.path / "data").string();
+  const fs::path out = d.path / "labels";
+  REQUIRE(run("generate --task point-mass --episodes 200 --seed 1 --out " + data + " --quiet").code == 0);
+  auto args = [&](int pairs) {
+    return "label --dataset " + data + " --pairs " + std::to_string(pairs) +
+           " --segment-length 10 --teacher oracle --seed 1 --no-sync --quiet --out " + out.string();
+  };
+  // the store answers every pair from here on: the runs only rewrite the preference dataset
+  REQUIRE(run(args(3000)).code == 0);
+  const auto big = slurp_binary(out / "pairs.npy");
+  REQUIRE(run(args(1500)).code == 0);
+  const auto small = slurp_binary(out / "pairs.npy");
+  plare::rng g(kill_seed() + 2);
+  int kills = 0, attempts = 0;
+  while (kills < kills_wanted && attempts < 4 * kills_wanted) {
+    const int pairs = attempts % 2 ? 1500 : 3000;
+    ++attempts;
+    if (run_and_kill(args(pairs), static_cast<long>(plare::uniform(g, 0.0, 150000.0)))) ++kills;
+    const auto p = plare::io::load_preferences(out);  // recovers, verifies every file
+    const auto now = slurp_binary(out / "pairs.npy");
+    CHECK_MESSAGE((now == big || now == small), "after kill " << kills << " pairs.npy is neither version");
+    CHECK((p.size() == 3000 || p.size() == 1500));
+    CHECK(stage_dirs(d.path) == 0);
+  }
+  CHECK(kills >= kills_wanted);
+  MESSAGE("label: " << kills << " kills in " << attempts << " runs");
+}
