@@ -82,9 +82,9 @@ void check_numeric_options(const CLI::App& sub) {
         const double d = std::strtod(v.c_str(), &end);
         if (end != v.c_str() && !std::isfinite(d))
           throw plare::usage_error(name, "must be a finite number, not '" + v + "'");
-      } else if (type == "UINT" || type == "INT") {
+      } else if (type.rfind("UINT", 0) == 0) {
         const auto first = v.find_first_not_of(" \t");
-        if (type == "UINT" && first != std::string::npos && v[first] == '-')
+        if (first != std::string::npos && v[first] == '-')
           throw plare::usage_error(name, "must be a non-negative integer (0 to 2^64 - 1), not '" + v + "'");
       }
     }

@@ -5,6 +5,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <plare/train/checkpoint.hpp>
 
 #include "learn_test_util.hpp"
@@ -128,4 +129,57 @@ TEST_CASE("checkpoint: another shape, version or truncated file is an error nami
     CHECK(e.file().find("parameters.npy") != std::string::npos);
   }
   CHECK_THROWS_AS(plare::load_policy<float>(scratch("missing")), plare::format_error);
+}
+
+TEST_CASE("checkpoint format 1 (policy fields at the top level, no file list) is still read") {
+  const auto ds = plare_test::point_mass_data<float>(10, 7);
+  const auto pairs = plare::make_training_pairs(plare_test::oracle_labels(ds, 20, 8, 8), plare::soft_equal{});
+  auto c = small_config();
+  c.steps = 12;
+  plare::trainer<float> t(c, ds, pairs);
+  t.run();
+  const auto dir = scratch("v1");
+  plare::save_checkpoint(dir, t);
+  // rewrite the manifest as release 0.1 wrote it
+  auto j = plare::read_checkpoint_manifest(dir);
+  CHECK(j["format_version"] == 2);
+  CHECK(j["precision"] == "float32");
+  const auto net = j["networks"]["policy"];
+  plare::io::json v1 = j;
+  for (const char* k : {"networks", "precision", "files", "generation", "inputs"}) v1.erase(k);
+  v1["format_version"] = 1;
+  v1["scalar"] = "float32";
+  for (const char* k : {"observation_dim", "action_dim", "hidden", "dropout", "parameter_count"}) v1[k] = net[k];
+  v1["adam_step"] = net["optimizer"]["step"];
+  v1["adam_lr"] = net["optimizer"]["lr"];
+  plare::io::write_manifest(dir, v1);
+  plare::trainer<float> resumed(c, ds, pairs);
+  plare::load_checkpoint(dir, resumed);
+  CHECK(resumed.step() == 12);
+  CHECK(same_bits(resumed.policy().parameters(), t.policy().parameters()));
+  CHECK(same_bits(resumed.optimizer().first_moment(), t.optimizer().first_moment()));
+  CHECK(same_bits(plare::load_policy<float>(dir).parameters(), t.policy().parameters()));
+}
+
+TEST_CASE("checkpoint: a flipped byte or a NaN in the parameters names the file") {
+  const auto ds = plare_test::point_mass_data<float>(10, 7);
+  const auto pairs = plare::make_training_pairs(plare_test::oracle_labels(ds, 20, 8, 8), plare::soft_equal{});
+  auto c = small_config();
+  c.steps = 3;
+  plare::trainer<float> t(c, ds, pairs);
+  t.run();
+  const auto dir = scratch("flip");
+  plare::save_checkpoint(dir, t);
+  {
+    std::fstream f(dir / "adam_v.npy", std::ios::in | std::ios::out | std::ios::binary);
+    f.seekp(100);
+    f.put('\x55');
+  }
+  plare::trainer<float> r(c, ds, pairs);
+  CHECK_THROWS_WITH_AS(plare::load_checkpoint(dir, r), doctest::Contains("adam_v.npy: field 'adam_v': checksum mismatch"),
+                       plare::data_error);
+  // a NaN written with a matching checksum (a diverged run saved by other code) is still refused
+  t.policy().parameters()[5] = std::numeric_limits<float>::quiet_NaN();
+  plare::save_checkpoint(dir, t);
+  CHECK_THROWS_WITH_AS(plare::load_policy<float>(dir), doctest::Contains("non-finite value nan at row 5"), plare::data_error);
 }

@@ -1,0 +1,11 @@
+#!/usr/bin/env bash
+# The `slow` test tier: kill -9 loops at random moments of plare train, generate and label
+# (about a minute on 2 cores). Reuses the Release build of .ci/test.sh.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+source .ci/lib.sh
+build=${PLARE_BUILD_DIR:-build/release}
+plare_configure "$build" -DCMAKE_BUILD_TYPE=Release -DPLARE_WERROR=ON -DPLARE_BUILD_BENCHMARKS=ON
+cmake --build "$build" -j"$(nproc)"
+cd "$build"
+ctest --output-on-failure --no-tests=error --timeout 600 -L slow "$@"
