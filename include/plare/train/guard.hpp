@@ -11,6 +11,7 @@
 
 #include <csignal>
 #include <cmath>
+#include <cstdio>
 #include <string>
 
 #include "plare/core/error.hpp"
@@ -52,8 +53,10 @@ struct stop_on_non_finite {
         loss_ok ? "weight " + std::to_string(bad) + " became " + std::to_string(p[bad]) + " (a non-finite gradient)"
                 : "the loss is " + std::to_string(st.loss) + " (cpl " + std::to_string(st.cpl_loss) + ", bc " +
                       std::to_string(st.bc_loss) + ")";
+    char lr[32];
+    std::snprintf(lr, sizeof lr, "%g", st.lr);
     throw training_diverged(st.step, "training diverged at step " + std::to_string(st.step) + " (" +
-                                         (st.bc_phase ? "bc" : "cpl") + " phase, lr " + std::to_string(st.lr) + ", " +
+                                         (st.bc_phase ? "bc" : "cpl") + " phase, lr " + lr + ", " +
                                          batch + "): " + what +
                                          "; stopped before saving it, the last checkpoint is the last good state "
                                          "(try a lower --lr)");
