@@ -78,6 +78,7 @@ plare_cli::summary run(const label_options& o) {
   // this command rewrites from its store, locked; the store path is writable and encodable
   const auto claimed = plare_cli::claim_output(o.out, "plare.preferences", true, o.force);
   plare_cli::require_writable_path(o.store.empty() ? o.out + ".labels" : o.store, "--store");
+  plare_cli::require_memory(1024.0 * static_cast<double>(o.pairs), "--pairs", std::to_string(o.pairs) + " pairs");
   plare::io::artifact_info ds_info;
   const auto ds = plare::io::load_dataset<double>(o.dataset, &ds_info);
   // uniform: pair k from stream k of the seed (any pair alone, so resuming needs no replay);

@@ -2,6 +2,7 @@
 // `plare train`: CPL or BC on a trajectory dataset and its preference labels, with CPL's
 // two-phase schedule, a progress bar, checkpoints in OUT/checkpoint (resumed when present) and
 // an optional evaluation of the trained policy on the dataset's task.
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -163,6 +164,18 @@ plare_cli::summary run(const train_options& o) {
                                 ds_info.digest, (fs::path(o.labels) / "manifest.json").string(), "inputs.dataset.digest",
                                 "the labels were made from another dataset than --dataset " + o.dataset);
   prefs.validate_against(ds);
+  {
+    // weights, gradients, two Adam moments and the activations of a batch, before allocating them
+    double params = 0, widest = static_cast<double>(ds.observation_dim());
+    plare::index in = ds.observation_dim();
+    for (plare::index h : c.hidden) {
+      params += static_cast<double>(in + 1) * static_cast<double>(h);
+      widest = std::max(widest, static_cast<double>(h));
+      in = h;
+    }
+    params += static_cast<double>(in + 1) * static_cast<double>(2 * ds.action_dim());
+    plare_cli::require_memory(4.0 * sizeof(float) * params, "--hidden", "a network of " + o.hidden);
+  }
   const auto pairs = filtered_pairs(prefs, o.filter);
   if (pairs.empty()) throw plare::config_error("--filter", o.filter + " leaves no training pairs in " + o.labels);
   if (c.batch > static_cast<plare::index>(pairs.size()))

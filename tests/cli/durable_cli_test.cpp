@@ -106,15 +106,7 @@ TEST_CASE("checksums and input binding: a changed file is named; labels and chec
   auto other_labels = run("train --dataset " + a + " --labels " + lb + " --algo bc --steps 6" + small_train + " --out " + run_dir);
   CHECK(other_labels.code == 1);
   CHECK(other_labels.err.find("field 'inputs.labels': the checkpoint was trained on other labels") != std::string::npos);
-  // a flipped byte in a dataset array, and in the checkpoint's parameters
-  {
-    std::fstream f(fs::path(a) / "states.npy", std::ios::in | std::ios::out | std::ios::binary);
-    f.seekp(300);
-    f.put('\x7f');
-  }
-  auto flipped = run("info --dataset " + a);
-  CHECK(flipped.code == 1);
-  CHECK(flipped.err.find("states.npy: field 'states': checksum mismatch") != std::string::npos);
+  // a flipped byte in the checkpoint's parameters
   {
     std::fstream f(fs::path(run_dir) / "checkpoint" / "parameters.npy", std::ios::in | std::ios::out | std::ios::binary);
     f.seekp(140);
@@ -127,7 +119,16 @@ TEST_CASE("checksums and input binding: a changed file is named; labels and chec
   fs::remove(fs::path(run_dir) / "checkpoint" / "manifest.json");
   auto no_manifest = run("train --dataset " + a + " --labels " + la + " --algo bc --steps 6" + small_train + " --out " + run_dir);
   CHECK(no_manifest.code == 1);
-  CHECK(no_manifest.err.find("checkpoint/manifest.json") != std::string::npos);
+  CHECK(no_manifest.err.find("checkpoint/manifest.json: file is missing") != std::string::npos);
+  // a flipped byte in a dataset array
+  {
+    std::fstream f(fs::path(a) / "states.npy", std::ios::in | std::ios::out | std::ios::binary);
+    f.seekp(300);
+    f.put('\x7f');
+  }
+  auto flipped = run("info --dataset " + a);
+  CHECK(flipped.code == 1);
+  CHECK(flipped.err.find("states.npy: field 'states': checksum mismatch") != std::string::npos);
 }
 
 TEST_CASE("NaN in data and in options is refused, naming file, row and column or the option") {
@@ -146,7 +147,8 @@ TEST_CASE("NaN in data and in options is refused, naming file, row and column or
     CAPTURE(bad);
     auto r = run("generate --task point-mass --episodes 2 --seed 1 --out " + (d.path / "x").string() + " " + bad);
     CHECK(r.code == 2);
-    CHECK(r.err.find("must be a finite number") != std::string::npos);
+    // NaN passes CLI11's range checks and is caught by ours; CLI11 itself refuses inf as out of range
+    CHECK((r.err.find("must be a finite number") != std::string::npos || r.err.find("not in range") != std::string::npos));
   }
   auto seed = run("generate --task point-mass --episodes 2 --seed -1 --out " + (d.path / "x").string() + " --json");
   CHECK(seed.code == 2);
