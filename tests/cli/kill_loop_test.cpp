@@ -11,6 +11,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <fstream>
 #include <plare/core/rng.hpp>
 #include <plare/io/dataset_io.hpp>
 #include <plare/train/checkpoint.hpp>
@@ -52,6 +53,41 @@ bool run_and_kill(const std::string& args, long delay_us) {
   return false;
 }
 
+/// Eigen's == needs equal sizes (datasets of other seeds have other step counts).
+template <class M>
+bool same(const M& a, const M& b) {
+  return a.rows() == b.rows() && a.cols() == b.cols() && a == b;
+}
+
+/// The step of the checkpoint in `ckpt`, -1 if none (read without recovering: a writer may run).
+long long checkpoint_step(const fs::path& ckpt) {
+  try {
+    std::ifstream in(ckpt / "manifest.json");
+    if (!in) return -1;
+    return nlohmann::json::parse(in).at("step").get<long long>();
+  } catch (const std::exception&) {
+    return -1;
+  }
+}
+
+/// Runs `args` and SIGKILLs it at a random moment: half the time within `startup_us` of the
+/// start (loading, recovery, the first commit), half the time a random 0-40 ms after the
+/// checkpoint in `ckpt` has moved past `after` (inside the checkpoint writes of a running
+/// training). True if the kill landed.
+bool run_and_kill_training(const std::string& args, plare::rng& g, const fs::path& ckpt, long long after, double startup_us) {
+  const pid_t pid = spawn_plare(args);
+  if (plare::bernoulli(g, 0.5)) {
+    std::this_thread::sleep_for(std::chrono::microseconds(static_cast<long>(plare::uniform(g, 0.0, startup_us))));
+  } else {
+    for (int i = 0; i < 20000 && checkpoint_step(ckpt) <= after; ++i) std::this_thread::sleep_for(std::chrono::microseconds(500));
+    std::this_thread::sleep_for(std::chrono::microseconds(static_cast<long>(plare::uniform(g, 0.0, 40000.0))));
+  }
+  ::kill(pid, SIGKILL);
+  int status = 0;
+  REQUIRE(::waitpid(pid, &status, 0) == pid);
+  return WIFSIGNALED(status) && WTERMSIG(status) == SIGKILL;
+}
+
 std::size_t stage_dirs(const fs::path& dir) {
   std::size_t n = 0;
   for (const auto& e : fs::directory_iterator(dir))
@@ -79,8 +115,7 @@ TEST_CASE("kill -9 loop: plare train --checkpoint-every 1 resumes to the unbroke
   long long last_step = 0;
   while (kills < kills_wanted && attempts < 3 * kills_wanted) {
     ++attempts;
-    const auto delay = static_cast<long>(plare::uniform(g, 0.0, 350000.0));
-    if (run_and_kill(endless, delay)) ++kills;
+    if (run_and_kill_training(endless, g, ckpt, last_step, 400000.0)) ++kills;
     if (fs::exists(ckpt)) {
       const auto m = plare::read_checkpoint_manifest(ckpt);  // recovers, verifies the format
       const auto step = m["step"].get<long long>();
@@ -120,7 +155,7 @@ TEST_CASE("kill -9 loop: plare generate --force onto a dataset leaves the old on
     ++attempts;
     if (run_and_kill(args(seed), static_cast<long>(plare::uniform(g, 0.0, 120000.0)))) ++kills;
     const auto now = plare::io::load_dataset<float>(out).observations();  // recovers, verifies every file
-    const bool is_first = now == first, is_second = now == second;
+    const bool is_first = same(now, first), is_second = same(now, second);
     CHECK_MESSAGE((is_first || is_second), "after kill " << kills << " the dataset is neither version");
     saw_first += is_first;
     saw_second += is_second;
