@@ -41,18 +41,6 @@ pid_t spawn_plare(const std::string& args) {
   return pid;
 }
 
-/// Runs `args`, SIGKILLs it after `delay_us`; true if the kill landed (it was still running).
-bool run_and_kill(const std::string& args, long delay_us) {
-  const pid_t pid = spawn_plare(args);
-  std::this_thread::sleep_for(std::chrono::microseconds(delay_us));
-  ::kill(pid, SIGKILL);
-  int status = 0;
-  REQUIRE(::waitpid(pid, &status, 0) == pid);
-  if (WIFSIGNALED(status) && WTERMSIG(status) == SIGKILL) return true;
-  REQUIRE_MESSAGE((WIFEXITED(status) && WEXITSTATUS(status) == 0), "a run that was not killed failed: " << args);
-  return false;
-}
-
 /// Eigen's == needs equal sizes (datasets of other seeds have other step counts).
 template <class M>
 bool same(const M& a, const M& b) {
@@ -86,6 +74,35 @@ bool run_and_kill_training(const std::string& args, plare::rng& g, const fs::pat
   int status = 0;
   REQUIRE(::waitpid(pid, &status, 0) == pid);
   return WIFSIGNALED(status) && WTERMSIG(status) == SIGKILL;
+}
+
+std::size_t stage_dirs(const fs::path& dir);
+
+/// Runs `args` and SIGKILLs it: half the time at a random moment within `startup_us`, half the
+/// time a random 0-`commit_us` after a staging directory appears beside the output in `parent`
+/// (inside the commit). True if the kill landed.
+bool run_and_kill_commit(const std::string& args, plare::rng& g, const fs::path& parent, double startup_us,
+                         double commit_us) {
+  const pid_t pid = spawn_plare(args);
+  if (plare::bernoulli(g, 0.5)) {
+    std::this_thread::sleep_for(std::chrono::microseconds(static_cast<long>(plare::uniform(g, 0.0, startup_us))));
+  } else {
+    for (int i = 0; i < 40000 && stage_dirs(parent) == 0; ++i) {
+      int status = 0;
+      if (::waitpid(pid, &status, WNOHANG) == pid) {  // finished before we saw its stage
+        REQUIRE_MESSAGE((WIFEXITED(status) && WEXITSTATUS(status) == 0), "a run that was not killed failed: " << args);
+        return false;
+      }
+      std::this_thread::sleep_for(std::chrono::microseconds(250));
+    }
+    std::this_thread::sleep_for(std::chrono::microseconds(static_cast<long>(plare::uniform(g, 0.0, commit_us))));
+  }
+  ::kill(pid, SIGKILL);
+  int status = 0;
+  REQUIRE(::waitpid(pid, &status, 0) == pid);
+  if (WIFSIGNALED(status) && WTERMSIG(status) == SIGKILL) return true;
+  REQUIRE_MESSAGE((WIFEXITED(status) && WEXITSTATUS(status) == 0), "a run that was not killed failed: " << args);
+  return false;
 }
 
 std::size_t stage_dirs(const fs::path& dir) {
@@ -153,7 +170,7 @@ TEST_CASE("kill -9 loop: plare generate --force onto a dataset leaves the old on
   while (kills < kills_wanted && attempts < 4 * kills_wanted) {
     const int seed = 1 + attempts % 2;
     ++attempts;
-    if (run_and_kill(args(seed), static_cast<long>(plare::uniform(g, 0.0, 120000.0)))) ++kills;
+    if (run_and_kill_commit(args(seed), g, d.path, 300000.0, 30000.0)) ++kills;
     const auto now = plare::io::load_dataset<float>(out).observations();  // recovers, verifies every file
     const bool is_first = same(now, first), is_second = same(now, second);
     CHECK_MESSAGE((is_first || is_second), "after kill " << kills << " the dataset is neither version");
@@ -184,7 +201,7 @@ TEST_CASE("kill -9 loop: plare label's final write leaves the old preference dat
   while (kills < kills_wanted && attempts < 4 * kills_wanted) {
     const int pairs = attempts % 2 ? 1500 : 3000;
     ++attempts;
-    if (run_and_kill(args(pairs), static_cast<long>(plare::uniform(g, 0.0, 150000.0)))) ++kills;
+    if (run_and_kill_commit(args(pairs), g, d.path, 300000.0, 30000.0)) ++kills;
     const auto p = plare::io::load_preferences(out);  // recovers, verifies every file
     const auto now = slurp_binary(out / "pairs.npy");
     CHECK_MESSAGE((now == big || now == small), "after kill " << kills << " pairs.npy is neither version");
