@@ -159,12 +159,13 @@ TEST_CASE("kill -9 loop: plare generate --force onto a dataset leaves the old on
   temp_dir d;
   const fs::path out = d.path / "data";
   auto args = [&](int seed) {
-    return "generate --task point-mass --episodes 300 --seed " + std::to_string(seed) + " --force --quiet --out " + out.string();
+    return "generate --task point-mass --episodes 300 --noise 0.3 --seed " + std::to_string(seed) + " --force --quiet --out " + out.string();
   };
   REQUIRE(run(args(2)).code == 0);
   const auto second = plare::io::load_dataset<float>(out).observations();
   REQUIRE(run(args(1)).code == 0);
   const auto first = plare::io::load_dataset<float>(out).observations();
+  REQUIRE(!same(first, second));  // the seeds give different data, so a mix would show
   plare::rng g(kill_seed() + 1);
   int kills = 0, attempts = 0, saw_first = 0, saw_second = 0;
   while (kills < kills_wanted && attempts < 4 * kills_wanted) {
