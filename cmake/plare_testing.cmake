@@ -10,13 +10,20 @@ if(NOT TARGET plare_doctest_main)
 endif()
 
 # plare_add_test(<name> SOURCES <files...> [LINKS <targets...>] [LABELS <labels...>]
-#                [TIMEOUT <s>] [ENVIRONMENT <k=v...>])
+#                [TIMEOUT <s>] [ENVIRONMENT <k=v...>] [NO_OPENMP])
 # One executable per area; one CTest test per executable. Label `fast`: the whole executable
-# runs in under a second, and it is part of the sanitizer pass.
+# runs in under a second, and it is part of the sanitizer pass. Tests are built as the program
+# is (plare_fast_flags: -march=native and OpenMP with PLARE_NATIVE), so they check the code users
+# run; NO_OPENMP keeps the instruction set but builds without OpenMP (the one-thread path).
 function(plare_add_test name)
-  cmake_parse_arguments(T "" "TIMEOUT" "SOURCES;LINKS;LABELS;ENVIRONMENT" ${ARGN})
+  cmake_parse_arguments(T "NO_OPENMP" "TIMEOUT" "SOURCES;LINKS;LABELS;ENVIRONMENT" ${ARGN})
   add_executable(${name} ${T_SOURCES} $<TARGET_OBJECTS:plare_doctest_main>)
-  target_link_libraries(${name} PRIVATE plare::core doctest::doctest plare_dev_flags ${T_LINKS})
+  if(T_NO_OPENMP)
+    set(_flags plare_native_flags)
+  else()
+    set(_flags plare_fast_flags)
+  endif()
+  target_link_libraries(${name} PRIVATE plare::core doctest::doctest plare_dev_flags ${_flags} ${T_LINKS})
   target_compile_definitions(${name} PRIVATE
     PLARE_TEST_SOURCE_DIR="${PROJECT_SOURCE_DIR}/tests"
     PLARE_TEST_BINARY_DIR="${CMAKE_CURRENT_BINARY_DIR}")
@@ -54,4 +61,24 @@ function(plare_compile_fail name source regex)
            COMMAND ${CMAKE_COMMAND} --build ${CMAKE_BINARY_DIR} --target ${name}_ko)
   set_tests_properties(compile_fail.${name}.message PROPERTIES
     PASS_REGULAR_EXPRESSION "${regex}" RESOURCE_LOCK build_tree LABELS compile)
+endfunction()
+
+# plare_compile_fail_messages(<name> <source> MESSAGES <regex...> [FORBID <regex...>] [LINKS <targets...>])
+# One source with several misuses (each behind PLARE_SHOULD_COMPILE): built with the macro it
+# must compile; without it the build must fail with every one of MESSAGES in its output (one
+# compile pins them all) and none of FORBID (e.g. "no matching function": the checks come first).
+function(plare_compile_fail_messages name source)
+  cmake_parse_arguments(CF "" "" "MESSAGES;FORBID;LINKS" ${ARGN})
+  foreach(kind ok ko)
+    add_executable(${name}_${kind} EXCLUDE_FROM_ALL ${source})
+    target_link_libraries(${name}_${kind} PRIVATE plare::core ${CF_LINKS})
+  endforeach()
+  target_compile_definitions(${name}_ok PRIVATE PLARE_SHOULD_COMPILE)
+  add_test(NAME compile_fail.${name}.ok COMMAND ${CMAKE_COMMAND} --build ${CMAKE_BINARY_DIR} --target ${name}_ok)
+  string(REPLACE ";" "\\;" messages "${CF_MESSAGES}")
+  string(REPLACE ";" "\\;" forbid "${CF_FORBID}")
+  add_test(NAME compile_fail.${name}.messages
+           COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${CMAKE_BINARY_DIR} -DTARGET=${name}_ko "-DMESSAGES=${messages}"
+                   "-DFORBID=${forbid}" -P ${PROJECT_SOURCE_DIR}/cmake/plare_check_compile_messages.cmake)
+  set_tests_properties(compile_fail.${name}.ok compile_fail.${name}.messages PROPERTIES RESOURCE_LOCK build_tree LABELS compile)
 endfunction()

@@ -126,12 +126,18 @@ int main(int argc, char** argv) {
   auto& cmds = registry();
   std::sort(cmds.begin(), cmds.end(), [](const command& a, const command& b) { return a.name < b.name; });
   std::function<summary()> run;
-  for (auto& c : cmds) {
-    CLI::App* sub = app.add_subcommand(c.name, c.help);
-    sub->add_flag("--json", options().json, "print a one-line JSON summary as the last line of output");
-    sub->add_flag("--quiet", options().quiet, "no progress bar");
-    auto runner = c.setup(*sub);
-    sub->callback([&run, runner] { run = runner; });
+  try {
+    // declaring options can fail too: a registered part whose option clashes is an internal error
+    for (auto& c : cmds) {
+      CLI::App* sub = app.add_subcommand(c.name, c.help);
+      sub->add_flag("--json", options().json, "print a one-line JSON summary as the last line of output");
+      sub->add_flag("--quiet", options().quiet, "no progress bar");
+      auto runner = c.setup(*sub);
+      sub->callback([&run, runner] { run = runner; });
+    }
+  } catch (const plare::error& e) {
+    std::cerr << e.what() << '\n';
+    return plare::exit_code(e.kind());
   }
   try {
     app.parse(argc, argv);
@@ -169,7 +175,7 @@ int main(int argc, char** argv) {
     return fail("plare: out of memory (a size option too large for this machine?)", plare::error_kind::failure);
   } catch (const std::filesystem::filesystem_error& e) {
     return fail(std::string("plare: ") + e.what(), plare::error_kind::failure, e.path1().string());
-  } catch (const std::exception& e) {
-    return fail(std::string("plare: internal error: ") + e.what(), plare::error_kind::internal);
+  } catch (const std::exception& e) {  // not plare's (the standard library's, a dependency's)
+    return fail(std::string("plare: ") + e.what(), plare::error_kind::failure);
   }
 }

@@ -77,7 +77,7 @@ inline io::json config_to_json(const train_config& c) {
 inline train_config config_from_json(const io::json& j, const std::string& file) {
   train_config c;
   const auto algo = io::get_field<std::string>(j, file, "algo");
-  if (algo != "cpl" && algo != "bc") throw format_error(file, "config.algo", "is \"" + algo + "\", expected cpl or bc");
+  if (algo != "cpl" && algo != "bc") throw data_error(file, "config.algo", "is \"" + algo + "\", expected cpl or bc");
   c.algo = algo == "cpl" ? algorithm::cpl : algorithm::bc;
   c.hidden = io::get_field<std::vector<index>>(j, file, "hidden");
   c.dropout = io::get_field<double>(j, file, "dropout");
@@ -87,7 +87,7 @@ inline train_config config_from_json(const io::json& j, const std::string& file)
   c.bc_coeff = io::get_field<double>(j, file, "bc_coeff");
   const auto data = io::get_field<std::string>(j, file, "bc_data");
   if (data != "all" && data != "preferred")
-    throw format_error(file, "config.bc_data", "is \"" + data + "\", expected all or preferred");
+    throw data_error(file, "config.bc_data", "is \"" + data + "\", expected all or preferred");
   c.bc_on = data == "all" ? bc_data::all : bc_data::preferred;
   c.bc_steps = io::get_field<index>(j, file, "bc_steps");
   c.steps = io::get_field<index>(j, file, "steps");
@@ -181,7 +181,7 @@ inline policy_view policy_of(const io::json& m, const std::string& file) {
   }
   const auto nets = io::get_field<io::json>(m, file, "networks");
   if (!nets.is_object() || !nets.contains("policy"))
-    throw format_error(file, "networks", "has no \"policy\" network (networks: " + nets.dump() + ")");
+    throw data_error(file, "networks", "has no \"policy\" network (networks: " + nets.dump() + ")");
   return {nets["policy"], "networks.policy.", 2};
 }
 inline std::string precision_of(const io::json& m, const std::string& file) {
@@ -192,19 +192,19 @@ template <Real S>
 void check_checkpoint_shape(const io::json& m, const std::string& file, const mlp_policy<S>& p) {
   const auto scalar = precision_of(m, file);
   if (scalar != scalar_name<S>())
-    throw format_error(file, m.value("format_version", 1) == 1 ? "scalar" : "precision",
+    throw data_error(file, m.value("format_version", 1) == 1 ? "scalar" : "precision",
                        "the checkpoint holds " + scalar + " parameters, this program uses " + scalar_name<S>());
   const auto pv = policy_of(m, file);
   const auto& j = pv.j;
   auto check = [&](const std::string& field, index have, index want) {
     if (have != want)
-      throw format_error(file, pv.prefix + field, "is " + std::to_string(have) + ", expected " + std::to_string(want));
+      throw data_error(file, pv.prefix + field, "is " + std::to_string(have) + ", expected " + std::to_string(want));
   };
   check("observation_dim", io::get_field<index>(j, file, "observation_dim"), p.observation_dim());
   check("action_dim", io::get_field<index>(j, file, "action_dim"), p.action_dim());
   const auto hidden = io::get_field<std::vector<index>>(j, file, "hidden");
   if (hidden != p.config().hidden)
-    throw format_error(file, pv.prefix + "hidden", "the checkpoint's hidden sizes are " + join_sizes(hidden) + ", expected " +
+    throw data_error(file, pv.prefix + "hidden", "the checkpoint's hidden sizes are " + join_sizes(hidden) + ", expected " +
                                                        join_sizes(p.config().hidden));
   check("parameter_count", io::get_field<index>(j, file, "parameter_count"), p.parameter_count());
 }
@@ -218,7 +218,7 @@ std::vector<S> read_checkpoint_array(const std::filesystem::path& dir, const io:
   const io::file_entry* e = nullptr;
   if (files) {
     const auto it = files->find(name);
-    if (it == files->end()) throw format_error(mf, "files", "does not list " + name);
+    if (it == files->end()) throw data_error(mf, "files", "does not list " + name);
     e = &it->second;
   }
   auto a = io::read_npy<S>(dir / name, field, {n}, e).data;
@@ -238,7 +238,7 @@ void read_parameters(const std::filesystem::path& dir, const io::json& m, mlp_po
 /// Restores weights, Adam state, step, RNG and sampler states into `t`, which must have been
 /// built with the checkpoint's configuration on the same data (see `read_checkpoint_config`).
 /// A resumed run then equals an unbroken one bit for bit.
-/// @throws format_error naming the file and field on any mismatch.
+/// @throws data_error naming the file and field on any mismatch.
 template <Real S>
 void load_checkpoint(const std::filesystem::path& dir, trainer<S>& t) {
   const io::json j = read_checkpoint_manifest(dir);
@@ -246,11 +246,11 @@ void load_checkpoint(const std::filesystem::path& dir, trainer<S>& t) {
   detail::check_checkpoint_shape(j, file, t.policy());
   const auto seg = io::get_field<index>(j, file, "segment_length");
   if (seg != t.segment_length())
-    throw format_error(file, "segment_length", "is " + std::to_string(seg) + ", the training data's is " +
+    throw data_error(file, "segment_length", "is " + std::to_string(seg) + ", the training data's is " +
                                                    std::to_string(t.segment_length()));
   const auto pairs = io::get_field<index>(j, file, "pair_count");
   if (pairs != t.pair_count())
-    throw format_error(file, "pair_count", "is " + std::to_string(pairs) + ", the training data has " +
+    throw data_error(file, "pair_count", "is " + std::to_string(pairs) + ", the training data has " +
                                                std::to_string(t.pair_count()) + " pairs (other labels or filter?)");
   detail::read_parameters(dir, j, t.policy());
   const auto pv = detail::policy_of(j, file);
@@ -287,8 +287,8 @@ mlp_policy<S> load_policy(const std::filesystem::path& dir) {
   c.dropout = io::get_field<double>(pv.j, file, "dropout");
   try {
     c.validate();
-  } catch (const config_error& e) {
-    throw format_error(file, pv.prefix + e.option(), e.what());
+  } catch (const usage_error& e) {
+    throw data_error(file, pv.prefix + e.option(), e.reason());
   }
   rng g(0);  // weights are overwritten
   mlp_policy<S> p(c, g);

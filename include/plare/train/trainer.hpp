@@ -20,6 +20,7 @@
 #include <algorithm>
 #include <cstdint>
 #include <string>
+#include <string_view>
 #include <utility>
 #include <vector>
 
@@ -30,6 +31,8 @@
 #include "plare/loss/cpl.hpp"
 #include "plare/loss/likelihood.hpp"
 #include "plare/nn/mlp_policy.hpp"
+#include "plare/concepts/loss.hpp"
+#include "plare/concepts/optimizer.hpp"
 #include "plare/optim/adam.hpp"
 #include "plare/train/batch.hpp"
 
@@ -39,7 +42,30 @@ enum class algorithm { cpl, bc };
 
 inline const char* to_string(algorithm a) noexcept { return a == algorithm::cpl ? "cpl" : "bc"; }
 
-/// Everything that decides a training run (stored in every checkpoint).
+/// PLARE's values (algorithm.md B.3: configs/plare.yaml and run_plare.sh) for the options a user
+/// does not choose. CPL's loop runs total_steps + 1 updates; 500k updates here give the same 101
+/// evaluation points (0, 5k, ..., 500k).
+namespace paper {
+inline constexpr index steps = 500000;
+inline constexpr index bc_steps = 200000;
+inline constexpr index warmup_steps = 10000;
+inline constexpr index batch = 96;
+inline constexpr index segment_length = 64;
+inline constexpr double lr = 1e-4;
+inline constexpr index eval_every = 5000;
+inline constexpr index eval_episodes = 25;
+inline constexpr index eval_episode_length = 250;
+
+/// PLARE's per-task dropout (run_plare.sh): 0.4 on drawer-open and plate-slide, 0.25 on
+/// sweep-into, door-open and any other task (train.py's default).
+inline double dropout(std::string_view task) noexcept {
+  return task == "drawer-open" || task == "plate-slide" ? 0.4 : 0.25;
+}
+}  // namespace paper
+
+/// Everything that decides a training run (stored in every checkpoint). The defaults are
+/// PLARE's (`paper::`), with dropout 0.25 when no task is known (`paper::dropout(task)` gives
+/// the per-task value).
 struct train_config {
   algorithm algo = algorithm::cpl;
   std::vector<index> hidden{512, 512};
@@ -47,15 +73,29 @@ struct train_config {
   cpl_options cpl{};            ///< alpha, contrastive bias lambda, discount gamma
   double bc_coeff = 0.0;        ///< CPL-BC: weight of the BC term in the CPL phase
   bc_data bc_on = bc_data::all; ///< BC on all segments or on the preferred ones
-  index bc_steps = 0;           ///< length of the BC phase (CPL: 200k of 500k)
-  index steps = 1000;           ///< number of updates
-  index batch = 96;             ///< pairs per batch
-  double lr = 1e-4;
+  index bc_steps = paper::bc_steps;  ///< length of the BC phase
+  index steps = paper::steps;        ///< number of updates
+  index batch = paper::batch;        ///< pairs per batch
+  double lr = paper::lr;
   double weight_decay = 0.0;
-  index warmup_steps = 10000;   ///< linear warm-up after the BC phase (0: none)
+  index warmup_steps = paper::warmup_steps;  ///< linear warm-up after the BC phase (0: none)
   std::uint64_t seed = 0;
 
-  /// @throws config_error naming the option.
+  /// Whether CPL's learning rate reaches its base value within `steps` (the warm-up ends with the
+  /// update of step bc_steps + warmup_steps - 1). True when there is no warm-up at all.
+  bool warmup_finishes() const noexcept {
+    return algo != algorithm::cpl || bc_steps == 0 || warmup_steps == 0 || bc_steps + warmup_steps <= steps;
+  }
+
+  /// PLARE's proportions for a run of `total` updates: the BC phase 40% (200k of 500k), the
+  /// warm-up 2% (10k of 500k), at least one step each.
+  void scale_schedule(index total) noexcept {
+    steps = total;
+    bc_steps = std::max<index>(1, (total * paper::bc_steps + paper::steps / 2) / paper::steps);
+    warmup_steps = std::max<index>(1, (total * paper::warmup_steps + paper::steps / 2) / paper::steps);
+  }
+
+  /// @throws usage_error naming the option.
   void validate() const {
     cpl.validate();
     mlp_config m;
@@ -65,19 +105,26 @@ struct train_config {
     m.dropout = dropout;
     m.validate();
     if (!(bc_coeff >= 0)) [[unlikely]]
-      throw config_error("bc_coeff", "must be >= 0, got " + std::to_string(bc_coeff));
+      throw usage_error("bc_coeff", "must be >= 0, got " + std::to_string(bc_coeff));
     if (!(bc_steps >= 0)) [[unlikely]]
-      throw config_error("bc_steps", "must be >= 0, got " + std::to_string(bc_steps));
+      throw usage_error("bc_steps", "must be >= 0, got " + std::to_string(bc_steps));
     if (!(steps >= 0)) [[unlikely]]
-      throw config_error("steps", "must be >= 0, got " + std::to_string(steps));
+      throw usage_error("steps", "must be >= 0, got " + std::to_string(steps));
     if (!(batch > 0)) [[unlikely]]
-      throw config_error("batch", "must be positive, got " + std::to_string(batch));
+      throw usage_error("batch", "must be positive, got " + std::to_string(batch));
     if (!(std::isfinite(lr) && lr > 0)) [[unlikely]]
-      throw config_error("lr", "must be positive, got " + std::to_string(lr));
+      throw usage_error("lr", "must be positive, got " + std::to_string(lr));
     if (!(weight_decay >= 0)) [[unlikely]]
-      throw config_error("weight_decay", "must be >= 0");
+      throw usage_error("weight_decay", "must be >= 0");
     if (!(warmup_steps >= 0)) [[unlikely]]
-      throw config_error("warmup_steps", "must be >= 0");
+      throw usage_error("warmup_steps", "must be >= 0");
+    if (!warmup_finishes()) [[unlikely]]
+      throw usage_error("warmup_steps",
+                        std::to_string(warmup_steps) + " warm-up steps after " + std::to_string(bc_steps) +
+                            " BC steps end at update " + std::to_string(bc_steps + warmup_steps) + ", but the run has " +
+                            std::to_string(steps) + " updates, so the learning rate would never reach " +
+                            std::to_string(lr) + "; give more steps, fewer BC or warm-up steps, or scale the "
+                            "schedule to PLARE's proportions (40% BC, 2% warm-up)");
   }
 };
 
@@ -102,21 +149,59 @@ struct trainer_state {
 
 /// Trains an `mlp_policy<S>` on labelled pairs of a trajectory dataset. The dataset and the
 /// pairs must outlive the trainer. Same seed, same data: the same weights bit for bit.
-template <Real S>
+///
+/// `Loss` (a `PreferenceLoss`) is the loss of the preference phase and `Optimizer` (an
+/// `Optimizer`) makes the updates; the defaults are CPL's loss and Adam, built from the config
+/// (`cfg.cpl`, `cfg.lr`, `cfg.weight_decay`). Any others, e.g. `any_preference_loss<S>` and
+/// `any_optimizer<S>` from the registries, are passed to the constructor. The BC phase and the
+/// logged accuracy stay CPL's (`bc_loss`, `cpl_loss::accuracy`).
+template <Real S, class Loss = cpl_loss, class Optimizer = adam<S>>
 class trainer {
+  // a wrong type fails here, with one sentence, instead of deep inside train_step
+  static_assert(check_preference_loss<Loss, S>());
+  static_assert(check_optimizer<Optimizer, S>());
+
  public:
-  /// @throws config_error for a bad configuration, empty or inconsistent pairs, or a batch
+  using loss_type = Loss;
+  using optimizer_type = Optimizer;
+
+  /// CPL's loss and Adam from the configuration.
+  /// @throws usage_error for a bad configuration, empty or inconsistent pairs, or a batch
   ///         larger than the number of pairs.
   trainer(train_config cfg, const trajectory_dataset<S>& ds, std::vector<training_pair> pairs)
+    requires(std::same_as<Loss, cpl_loss> && std::same_as<Optimizer, adam<S>>)
       : cfg_((cfg.validate(), std::move(cfg))),
         pairs_(std::move(pairs)),
         batch_(ds, pairs_, cfg_.batch),
         sampler_(static_cast<index>(pairs_.size()), cfg_.batch, cfg_.seed ^ 0x5A3B1E5D0C9F7A21ull),
         policy_(make_policy(ds, cfg_)),
         opt_(adam_options{.learning_rate = cfg_.lr, .weight_decay = cfg_.weight_decay}),
+        loss_(cfg_.cpl),
         cpl_(cfg_.cpl),
         bc_(cfg_.bc_on),
         dropout_rng_(rng::stream(cfg_.seed, 1)) {
+    allocate(ds);
+  }
+
+  /// A given preference loss and optimizer; the optimizer's learning rate is set from the
+  /// schedule (`cfg.lr`, warm-up) before every update.
+  trainer(train_config cfg, const trajectory_dataset<S>& ds, std::vector<training_pair> pairs, Loss loss,
+          Optimizer optimizer)
+      : cfg_((cfg.validate(), std::move(cfg))),
+        pairs_(std::move(pairs)),
+        batch_(ds, pairs_, cfg_.batch),
+        sampler_(static_cast<index>(pairs_.size()), cfg_.batch, cfg_.seed ^ 0x5A3B1E5D0C9F7A21ull),
+        policy_(make_policy(ds, cfg_)),
+        opt_(std::move(optimizer)),
+        loss_(std::move(loss)),
+        cpl_(cfg_.cpl),
+        bc_(cfg_.bc_on),
+        dropout_rng_(rng::stream(cfg_.seed, 1)) {
+    allocate(ds);
+  }
+
+ private:
+  void allocate(const trajectory_dataset<S>& ds) {
     const index n = 2 * batch_.batch_size() * batch_.segment_length();
     logp_.resize(batch_.segment_length(), 2 * batch_.batch_size());
     d_logp_.resize(logp_.rows(), logp_.cols());
@@ -125,6 +210,7 @@ class trainer {
     grad_.resize(static_cast<std::size_t>(policy_.parameter_count()));
   }
 
+ public:
   // the batch gatherer and the policy keep pointers into the trainer's members
   trainer(const trainer&) = delete;
   trainer& operator=(const trainer&) = delete;
@@ -132,8 +218,9 @@ class trainer {
   const train_config& config() const noexcept { return cfg_; }
   mlp_policy<S>& policy() noexcept { return policy_; }
   const mlp_policy<S>& policy() const noexcept { return policy_; }
-  adam<S>& optimizer() noexcept { return opt_; }
-  const adam<S>& optimizer() const noexcept { return opt_; }
+  Optimizer& optimizer() noexcept { return opt_; }
+  const Optimizer& optimizer() const noexcept { return opt_; }
+  const Loss& loss() const noexcept { return loss_; }
   index step() const noexcept { return step_; }
   bool done() const noexcept { return step_ >= cfg_.steps; }
   /// The phase of the next step: "bc" or "cpl".
@@ -164,7 +251,7 @@ class trainer {
       st.loss = st.bc_loss;
       d_logp_ = d_bc_;
     } else {
-      st.cpl_loss = cpl_.value_and_gradient(logp_, y, w, d_logp_);
+      st.cpl_loss = loss_.value_and_gradient(logp_, y, w, d_logp_);
       st.loss = st.cpl_loss;
       if (cfg_.bc_coeff > 0) {
         st.loss += cfg_.bc_coeff * st.bc_loss;
@@ -205,7 +292,7 @@ class trainer {
   }
   void restore(const trainer_state& s) {
     if (!(s.step >= 0)) [[unlikely]]
-      throw config_error("step", "must be >= 0");
+      throw usage_error("step", "must be >= 0");
     step_ = s.step;
     dropout_rng_.set_state(s.dropout_rng);
     sampler_.restore(s.sampler_epoch, s.sampler_cursor);
@@ -252,8 +339,9 @@ class trainer {
   pair_batch<S> batch_;
   epoch_sampler sampler_;
   mlp_policy<S> policy_;
-  adam<S> opt_;
-  cpl_loss cpl_;
+  Optimizer opt_;
+  Loss loss_;
+  cpl_loss cpl_;  ///< CPL's logged accuracy
   bc_loss bc_;
   rng dropout_rng_;
   index step_ = 0;
