@@ -200,7 +200,7 @@ TEST_CASE("SIGTERM during training writes a checkpoint and says where; the rerun
   REQUIRE(run("generate --task point-mass --episodes 20 --seed 1 --out " + data + " --quiet").code == 0);
   REQUIRE(run("label --dataset " + data + " --pairs 60 --segment-length 10 --teacher oracle --seed 1 --out " + labels + " --quiet").code == 0);
   const std::string args = "train --dataset " + data + " --labels " + labels +
-                           " --algo cpl --steps 2000000 --checkpoint-every 1000000 --lr 1e-3" + small_train + " --out " + out;
+                           " --algo bc --steps 2000000 --checkpoint-every 1000000 --lr 1e-3" + small_train + " --out " + out;
   const auto log = d.path / "term.log";
   const pid_t pid = spawn_plare(args, log);
   // wait until training runs (the run folder exists), then a little more
@@ -217,7 +217,7 @@ TEST_CASE("SIGTERM during training writes a checkpoint and says where; the rerun
   CHECK(step > 0);
   CHECK(text.find("at step " + std::to_string(step) + " ") != std::string::npos);
   // the same command (fewer steps, so it ends) resumes from there
-  auto again = run("train --dataset " + data + " --labels " + labels + " --algo cpl --steps " + std::to_string(step + 3) +
+  auto again = run("train --dataset " + data + " --labels " + labels + " --algo bc --steps " + std::to_string(step + 3) +
                    " --checkpoint-every 1000000 --lr 1e-3" + small_train + " --out " + out + " --json");
   REQUIRE(again.code == 0);
   CHECK(last_json_line(again.out)["resumed_from"] == step);
