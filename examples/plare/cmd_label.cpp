@@ -9,6 +9,7 @@
 #include <plare/teacher/oracle.hpp>
 
 #include "cli.hpp"
+#include "guards.hpp"
 #include "components.hpp"
 #include "tasks.hpp"
 
@@ -32,6 +33,7 @@ struct label_options {
   std::string teacher = "oracle";
   plare_cli::registry_options teacher_options;  ///< every registered teacher's typed options
   plare_cli::registry_options frame_options;    ///< every registered frame selector's
+  bool force = false;
 };
 
 volatile std::sig_atomic_t interrupted = 0;
@@ -43,7 +45,13 @@ extern "C" void on_sigint(int) {
 std::string pct(double x) { return std::to_string(100.0 * x).substr(0, 5) + "%"; }
 
 plare_cli::summary run(const label_options& o) {
-  const auto ds = plare::io::load_dataset<double>(o.dataset);
+  // before any pair is asked (answers cost money): the output is new or a preference dataset
+  // this command rewrites from its store, locked; the store path is writable and encodable
+  const auto claimed = plare_cli::claim_output(o.out, "plare.preferences", true, o.force);
+  plare_cli::require_writable_path(o.store.empty() ? o.out + ".labels" : o.store, "--store");
+  plare_cli::require_memory(1024.0 * static_cast<double>(o.pairs), "--pairs", std::to_string(o.pairs) + " pairs");
+  plare::io::artifact_info ds_info;
+  const auto ds = plare::io::load_dataset<double>(o.dataset, &ds_info);
   // the options of the chosen parts, checked before any work
   const auto teacher_given = o.teacher_options.given(plare_cli::teachers(), o.teacher);
   const auto frames_given = o.frame_options.given(plare_cli::frame_selectors(), o.frames);
@@ -103,7 +111,7 @@ plare_cli::summary run(const label_options& o) {
   if (bar) bar->finish();
   const auto& s = res.summary;
 
-  plare::io::save_preferences(o.out, res.preferences);
+  plare::io::save_preferences(o.out, res.preferences, {{"dataset", {{"path", o.dataset}, {"digest", ds_info.digest}}}});
 
   const auto c = res.preferences.counts();
   plare::agreement agree;
@@ -176,6 +184,8 @@ plare_cli::registrar reg{{"label", "label segment pairs with a teacher (resumabl
                             app.add_option("--max-failures-in-a-row", o->max_failures_in_a_row,
                                            "stop after this many failed requests in a row (0: never)")
                                 ->check(CLI::NonNegativeNumber);
+                            app.add_flag("--force", o->force,
+                                         "replace an --out that is not a preference dataset (the label store is kept)");
                             app.add_flag("--retry-failed", o->retry_failed, "ask again the pairs whose last answer was a failure");
                             app.add_flag("--no-sync", o->no_sync,
                                          "do not fdatasync the store (survives a killed process, not a power cut)");
