@@ -2,3 +2,33 @@ if(NOT TARGET plare::http)
   return()
 endif()
 plare_add_test(test_http SOURCES curl_test.cpp LINKS plare::http LABELS fast)
+
+# the Gemini teacher: golden request/response checks (no network), then the loopback fake
+if(NOT TARGET plare::image OR NOT TARGET plare::io)
+  return()
+endif()
+find_package(PkgConfig QUIET)
+if(PkgConfig_FOUND)
+  pkg_check_modules(HTTPLIB QUIET IMPORTED_TARGET cpp-httplib)
+endif()
+plare_add_test(test_gemini_golden SOURCES gemini_golden_test.cpp LINKS plare::http plare::image plare::io LABELS fast)
+target_compile_definitions(test_gemini_golden PRIVATE PLARE_PROMPTS_DIR="${PROJECT_SOURCE_DIR}/examples/prompts")
+if(NOT TARGET PkgConfig::HTTPLIB)
+  message(STATUS "Gemini fake-server tests skipped: cpp-httplib (libcpp-httplib-dev) not found")
+  return()
+endif()
+plare_add_test(test_gemini_fake SOURCES gemini_fake_test.cpp LINKS plare::http plare::image plare::io PkgConfig::HTTPLIB
+  TIMEOUT 120)
+target_compile_definitions(test_gemini_fake PRIVATE PLARE_PROMPTS_DIR="${PROJECT_SOURCE_DIR}/examples/prompts")
+if(TARGET plare::mujoco)
+  # 300 drawer-open pairs through the fake with faults, and kill -9 mid-run
+  add_executable(gemini_kill_driver gemini_kill_driver.cpp)
+  target_link_libraries(gemini_kill_driver PRIVATE plare::core plare::io plare::http plare::image plare::mujoco plare_dev_flags)
+  plare_add_test(test_gemini_run SOURCES gemini_run_test.cpp
+    LINKS plare::http plare::image plare::io plare::mujoco PkgConfig::HTTPLIB
+    LABELS mujoco TIMEOUT 180)
+  add_dependencies(test_gemini_run gemini_kill_driver)
+  target_compile_definitions(test_gemini_run PRIVATE
+    PLARE_PROMPTS_DIR="${PROJECT_SOURCE_DIR}/examples/prompts"
+    PLARE_GEMINI_KILL_DRIVER="$<TARGET_FILE:gemini_kill_driver>")
+endif()

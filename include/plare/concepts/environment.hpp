@@ -6,6 +6,8 @@
 
 #include <concepts>
 #include <span>
+#include <string>
+#include <string_view>
 #include <vector>
 
 #include "plare/core/image.hpp"
@@ -50,10 +52,15 @@ concept steps = requires(E& e, const E& ce, rng& g, const_vector_ref<double> a) 
 template <class E>
 concept Environment = opts_into_environment<E> && has_environment_dims<E> && steps<E>;
 
-/// An `Environment` that renders its current state: `e.render(width, height)` -> `rgb_image`.
+/// An `Environment` that renders its current state: `e.render(width, height)` -> `rgb_image`
+/// from its default view, `e.render(width, height, camera)` from the camera named `camera`
+/// (a `std::string_view`; empty means the default view; an unknown name throws `usage_error`
+/// naming the known ones), and `e.cameras()` lists the names.
 template <class E>
-concept RenderableEnvironment = Environment<E> && requires(E& e, int w, int h) {
+concept RenderableEnvironment = Environment<E> && requires(E& e, const E& ce, int w, int h, std::string_view camera) {
   { e.render(w, h) } -> std::same_as<rgb_image>;
+  { e.render(w, h, camera) } -> std::same_as<rgb_image>;
+  { ce.cameras() } -> std::convertible_to<std::vector<std::string>>;
 };
 
 /// An `Environment` whose full state can be saved and restored for exact replay:

@@ -14,6 +14,7 @@
 #include <memory>
 #include <span>
 #include <string>
+#include <string_view>
 #include <utility>
 #include <vector>
 
@@ -39,7 +40,11 @@ class any_environment {
   const vector<double>& observation() const { return impl_->observation(); }
 
   bool renderable() const { return impl_->renderable(); }
-  rgb_image render(int width, int height) { return impl_->render(width, height); }
+  rgb_image render(int width, int height) { return impl_->render(width, height, {}); }
+  /// From the camera named `camera` (empty: the default view).
+  rgb_image render(int width, int height, std::string_view camera) { return impl_->render(width, height, camera); }
+  /// The camera names `render` takes (empty if the environment does not render).
+  std::vector<std::string> cameras() const { return impl_->cameras(); }
   bool stateful() const { return impl_->stateful(); }
   index state_dim() const { return impl_->state_dim(); }
   std::vector<double> save_state() const { return impl_->save_state(); }
@@ -66,7 +71,8 @@ class any_environment {
     virtual step_result step(const_vector_ref<double>) = 0;
     virtual const vector<double>& observation() const = 0;
     virtual bool renderable() const = 0;
-    virtual rgb_image render(int, int) = 0;
+    virtual rgb_image render(int, int, std::string_view) = 0;
+    virtual std::vector<std::string> cameras() const = 0;
     virtual bool stateful() const = 0;
     virtual index state_dim() const = 0;
     virtual std::vector<double> save_state() const = 0;
@@ -84,9 +90,13 @@ class any_environment {
     step_result step(const_vector_ref<double> a) override { return env.step(a); }
     const vector<double>& observation() const override { return env.observation(); }
     bool renderable() const override { return RenderableEnvironment<E>; }
-    rgb_image render(int w, int h) override {
-      if constexpr (RenderableEnvironment<E>) return env.render(w, h);
+    rgb_image render(int w, int h, std::string_view camera) override {
+      if constexpr (RenderableEnvironment<E>) return camera.empty() ? env.render(w, h) : env.render(w, h, camera);
       else throw error("plare: this environment does not render");
+    }
+    std::vector<std::string> cameras() const override {
+      if constexpr (RenderableEnvironment<E>) return env.cameras();
+      else return {};
     }
     bool stateful() const override { return StatefulEnvironment<E>; }
     index state_dim() const override {

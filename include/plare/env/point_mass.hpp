@@ -17,6 +17,7 @@
 #include <cmath>
 #include <span>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "plare/concepts/environment.hpp"
@@ -97,6 +98,13 @@ class point_mass_env {
   }
 
   // --- RenderableEnvironment: a top view, goal as a green disc, point as a red disc.
+  /// One camera, "top" (also the empty name).
+  std::vector<std::string> cameras() const { return {"top"}; }
+  rgb_image render(int width, int height, std::string_view camera) const {
+    if (!camera.empty() && camera != "top")
+      throw usage_error("camera", "unknown camera '" + std::string(camera) + "' (point-mass has: top)");
+    return render(width, height);
+  }
   rgb_image render(int width, int height) const {
     if (width <= 0 || height <= 0)
       throw config_error("render size", std::to_string(width) + "x" + std::to_string(height) + " is not positive");

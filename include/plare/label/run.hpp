@@ -40,6 +40,7 @@
 #include "plare/concepts/teacher.hpp"
 #include "plare/core/preference.hpp"
 #include "plare/core/sampling.hpp"
+#include "plare/label/frames.hpp"
 #include "plare/label/store.hpp"
 
 PLARE_BEGIN_NAMESPACE
@@ -257,28 +258,132 @@ nlohmann::json label_run_settings(const trajectory_dataset<Scalar>& ds, const Sa
   return s;
 }
 
-/// Labels pairs 0..N-1 of `sampler` with `teacher`, resuming the store at `opt.store`.
-///
-/// Concurrency: an `AsyncTeacher` gets up to `max_in_flight` submissions outstanding from this
-/// thread; a thread-safe teacher (at compile time, or `any_teacher` wrapping one) gets
-/// `max_in_flight` worker threads calling `label`; any other teacher is called serially. "In
-/// flight" counts a request until its record is durable, so a crash loses at most
-/// `max_in_flight` answers. In every case the store has one writer thread and this thread
-/// alone updates the counts and calls the callbacks.
-///
-/// @throws config_error if the store was made with other settings (naming each that differs),
-///         format_error / store_corruption if the store is damaged or inconsistent with the
-///         sampler, the store's write error if a record could not be made durable.
-template <Real Scalar, class Sampler, FrameSelector F, class T>
-  requires PairSampler<Sampler, Scalar> && Teacher<T, segment_view<Scalar>>
-label_run_result run_labelling(const trajectory_dataset<Scalar>& ds, const Sampler& sampler, const F& frames,
-                               T& teacher, const label_run_options& opt, const label_run_callbacks& cb = {}) {
-  using seg = segment_view<Scalar>;
-  detail::require(opt.pairs > 0, "pairs", "must be positive, got " + std::to_string(opt.pairs));
-  detail::require(opt.max_in_flight >= 1, "max-in-flight", "must be >= 1, got " + std::to_string(opt.max_in_flight));
-  detail::require(!opt.store.empty(), "store", "a label store path is needed");
+namespace detail {
+
+/// The segments of every work item, made up front: views are cheap and need no thread.
+template <Real Scalar>
+class view_source {
+ public:
+  using segment_type = segment_view<Scalar>;
+  view_source(const trajectory_dataset<Scalar>& ds) : ds_(&ds) {}
+  void start(const std::vector<pair_ref>& pairs) {
+    for (const auto& p : pairs) views_.emplace_back(segment_type(*ds_, p.first), segment_type(*ds_, p.second));
+  }
+  std::pair<segment_type, segment_type>& get(std::size_t i) { return views_[i]; }
+  void release(std::size_t) noexcept {}
+  std::string mode_suffix() const { return {}; }
+
+ private:
+  const trajectory_dataset<Scalar>* ds_;
+  std::deque<std::pair<segment_type, segment_type>> views_;
+};
+
+/// Renders the selected frames of every work item on `threads()` worker threads, each with its
+/// own renderer (GL contexts are per thread), at most `window` items ahead of the highest item
+/// asked for, so images are ready before the network wants them and memory stays bounded. A
+/// finished item is released (its frames freed). If the teacher has `prepare(rendered_segment&)
+/// const`, it runs here too (e.g. composing and PNG-encoding what it sends).
+template <Real Scalar, class Renderer, FrameSelector F, class T>
+class render_source {
+ public:
+  using segment_type = rendered_segment<Scalar>;
+  render_source(const trajectory_dataset<Scalar>& ds, const Renderer& r, const F& frames, const T& teacher,
+                std::size_t window)
+      : ds_(&ds), renderer_(&r), frames_(&frames), teacher_(&teacher), window_(std::max<std::size_t>(window, 1)) {}
+  render_source(const render_source&) = delete;
+  ~render_source() {
+    {
+      std::lock_guard lk(m_);
+      stop_ = true;
+    }
+    cv_.notify_all();
+    for (auto& t : threads_) t.join();
+  }
+
+  void start(const std::vector<pair_ref>& pairs) {
+    pairs_ = pairs;
+    slots_.resize(pairs.size());
+    errors_.resize(pairs.size());
+    const auto n = std::min<std::size_t>(static_cast<std::size_t>(std::max<index>(renderer_->threads(), 1)),
+                                         std::max<std::size_t>(pairs.size(), 1));
+    for (std::size_t t = 0; t < n; ++t) threads_.emplace_back([this] { loop(); });
+  }
+
+  /// Blocks until item i is rendered; rethrows its rendering error.
+  std::pair<segment_type, segment_type>& get(std::size_t i) {
+    std::unique_lock lk(m_);
+    if (i + 1 > asked_) {
+      asked_ = i + 1;
+      cv_.notify_all();
+    }
+    cv_.wait(lk, [&] { return slots_[i] != nullptr || errors_[i] != nullptr; });
+    if (errors_[i]) std::rethrow_exception(errors_[i]);
+    return *slots_[i];
+  }
+  void release(std::size_t i) {
+    std::unique_ptr<std::pair<segment_type, segment_type>> gone;
+    std::lock_guard lk(m_);
+    gone = std::move(slots_[i]);
+  }
+  std::string mode_suffix() const { return ", render(" + std::to_string(threads_.size()) + ")"; }
+
+ private:
+  void loop() {
+    std::optional<decltype(renderer_->make_worker())> worker;
+    for (;;) {
+      std::size_t i;
+      {
+        std::unique_lock lk(m_);
+        cv_.wait(lk, [&] { return stop_ || next_ >= pairs_.size() || next_ < asked_ + window_; });
+        if (stop_ || next_ >= pairs_.size()) return;
+        i = next_++;
+      }
+      std::unique_ptr<std::pair<segment_type, segment_type>> item;
+      std::exception_ptr err;
+      try {
+        if (!worker) worker.emplace(renderer_->make_worker());
+        auto one = [&](const segment_ref& ref) {
+          segment_view<Scalar> v(*ds_, ref);
+          auto steps = frames_->select(v.length());
+          auto images = (*worker)(v, steps);
+          segment_type s(v, std::move(steps), std::move(images));
+          if constexpr (requires { teacher_->prepare(s); }) teacher_->prepare(s);
+          return s;
+        };
+        auto a = one(pairs_[i].first);
+        auto b = one(pairs_[i].second);
+        item = std::make_unique<std::pair<segment_type, segment_type>>(std::move(a), std::move(b));
+      } catch (...) {
+        err = std::current_exception();
+      }
+      std::lock_guard lk(m_);
+      slots_[i] = std::move(item);
+      errors_[i] = err;
+      cv_.notify_all();
+    }
+  }
+
+  const trajectory_dataset<Scalar>* ds_;
+  const Renderer* renderer_;
+  const F* frames_;
+  const T* teacher_;
+  std::size_t window_;
+  std::vector<pair_ref> pairs_;
+  std::vector<std::unique_ptr<std::pair<segment_type, segment_type>>> slots_;
+  std::vector<std::exception_ptr> errors_;
+  std::mutex m_;
+  std::condition_variable cv_;
+  std::size_t next_ = 0, asked_ = 0;
+  bool stop_ = false;
+  std::vector<std::thread> threads_;
+};
+
+template <Real Scalar, class Sampler, class T, class Source>
+label_run_result run_labelling_with(const trajectory_dataset<Scalar>& ds, const Sampler& sampler, T& teacher,
+                                    const label_run_options& opt, const label_run_callbacks& cb,
+                                    const nlohmann::json& settings, Source& source) {
+  using seg = typename Source::segment_type;
   const auto t0 = std::chrono::steady_clock::now();
-  const auto settings = label_run_settings(ds, sampler, frames, teacher, opt);
 
   label_store store = label_store::open_or_create(opt.store, settings, opt.store_durability);
   {
@@ -340,9 +445,13 @@ label_run_result run_labelling(const trajectory_dataset<Scalar>& ds, const Sampl
       work.push_back({static_cast<index>(k), next_attempt[k], sampler.pair(ds, static_cast<index>(k))});
   }
   prog.to_ask = static_cast<index>(work.size());
-  // segment views live here until their request is finished (an async teacher reads them later)
-  std::deque<std::pair<seg, seg>> views;
-  for (const auto& w : work) views.emplace_back(seg(ds, w.pair.first), seg(ds, w.pair.second));
+  // segments live in the source until their request is finished (an async teacher reads them later)
+  {
+    std::vector<pair_ref> pairs;
+    pairs.reserve(work.size());
+    for (const auto& w : work) pairs.push_back(w.pair);
+    source.start(pairs);
+  }
 
   const std::string teacher_name = teacher.name();
   auto make_record = [&](const work_item& w, teacher_result r, double measured) {
@@ -362,10 +471,12 @@ label_run_result run_labelling(const trajectory_dataset<Scalar>& ds, const Sampl
     const auto c0 = std::chrono::steady_clock::now();
     teacher_result r;
     try {
-      r = teacher.label(views[i].first, views[i].second, g);
+      auto& v = source.get(i);
+      r = teacher.label(v.first, v.second, g);
     } catch (const std::exception& e) {
       r = teacher_result::failure(std::string("teacher threw: ") + e.what());
     }
+    source.release(i);
     return make_record(w, std::move(r),
                        std::chrono::duration<double>(std::chrono::steady_clock::now() - c0).count());
   };
@@ -441,6 +552,16 @@ label_run_result run_labelling(const trajectory_dataset<Scalar>& ds, const Sampl
             ". Every answer so far is in " + opt.store.string() + "; fix the teacher and rerun with --retry-failed"));
     }
     out.latest[k] = e.rec;
+    // a teacher that knows no later request can succeed (an invalid key, a daily quota, a cost
+    // cap) says why: stop asking, keep what is in flight
+    if constexpr (requires { { teacher.stop_reason() } -> std::convertible_to<std::string>; }) {
+      if (!failure) {
+        const std::string why = teacher.stop_reason();
+        if (!why.empty())
+          failure = std::make_exception_ptr(error("plare: stopped labelling: " + why + ". Every answer so far is in " +
+                                                  opt.store.string()));
+      }
+    }
     prog.elapsed_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     // a callback that throws stops the run: nothing new is asked, what is in flight is still
     // recorded, then the exception comes out of run_labelling
@@ -488,11 +609,12 @@ label_run_result run_labelling(const trajectory_dataset<Scalar>& ds, const Sampl
         const auto c0 = std::chrono::steady_clock::now();
         auto done = [&, i, c0](teacher_result r) {
           const double dt = std::chrono::duration<double>(std::chrono::steady_clock::now() - c0).count();
+          source.release(i);
           to_store(make_record(work[i], std::move(r), dt));  // `outstanding` drops when durable
         };
         try {
-          teacher.submit(views[i].first, views[i].second, detail::pair_stream(opt.seed, work[i].k, work[i].attempt),
-                         done);
+          auto& v = source.get(i);
+          teacher.submit(v.first, v.second, detail::pair_stream(opt.seed, work[i].k, work[i].attempt), done);
         } catch (const std::exception& e) {
           done(teacher_result::failure(std::string("teacher threw: ") + e.what()));
         }
@@ -567,7 +689,55 @@ label_run_result run_labelling(const trajectory_dataset<Scalar>& ds, const Sampl
   sum.asked = prog.asked;
   sum.retried = prog.retried;
   sum.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  sum.mode += source.mode_suffix();
   return out;
+}
+
+inline void check_run_options(const label_run_options& opt) {
+  detail::require(opt.pairs > 0, "pairs", "must be positive, got " + std::to_string(opt.pairs));
+  detail::require(opt.max_in_flight >= 1, "max-in-flight", "must be >= 1, got " + std::to_string(opt.max_in_flight));
+  detail::require(!opt.store.empty(), "store", "a label store path is needed");
+}
+
+}  // namespace detail
+
+/// Labels pairs 0..N-1 of `sampler` with `teacher`, resuming the store at `opt.store`.
+///
+/// Concurrency: an `AsyncTeacher` gets up to `max_in_flight` submissions outstanding from this
+/// thread; a thread-safe teacher (at compile time, or `any_teacher` wrapping one) gets
+/// `max_in_flight` worker threads calling `label`; any other teacher is called serially. "In
+/// flight" counts a request until its record is durable, so a crash loses at most
+/// `max_in_flight` answers. In every case the store has one writer thread and this thread
+/// alone updates the counts and calls the callbacks.
+///
+/// @throws config_error if the store was made with other settings (naming each that differs),
+///         format_error / store_corruption if the store is damaged or inconsistent with the
+///         sampler, the store's write error if a record could not be made durable.
+template <Real Scalar, class Sampler, FrameSelector F, class T>
+  requires PairSampler<Sampler, Scalar> && Teacher<T, segment_view<Scalar>>
+label_run_result run_labelling(const trajectory_dataset<Scalar>& ds, const Sampler& sampler, const F& frames,
+                               T& teacher, const label_run_options& opt, const label_run_callbacks& cb = {}) {
+  detail::check_run_options(opt);
+  const auto settings = label_run_settings(ds, sampler, frames, teacher, opt);
+  detail::view_source<Scalar> source(ds);
+  return detail::run_labelling_with(ds, sampler, teacher, opt, cb, settings, source);
+}
+
+/// The same for a teacher that looks at images (a VLM): for every pair it gets two
+/// `rendered_segment`s holding the frames `frames` selects, rendered by `renderer` on its own
+/// threads ahead of the requests (a bounded window of `max_in_flight` + 2 x threads pairs).
+/// The renderer's settings (camera, size) join the stored settings under "render".
+template <Real Scalar, class Sampler, FrameSelector F, class R, class T>
+  requires PairSampler<Sampler, Scalar> && FrameRenderer<R, Scalar> && Teacher<T, rendered_segment<Scalar>>
+label_run_result run_labelling(const trajectory_dataset<Scalar>& ds, const Sampler& sampler, const F& frames,
+                               const R& renderer, T& teacher, const label_run_options& opt,
+                               const label_run_callbacks& cb = {}) {
+  detail::check_run_options(opt);
+  auto settings = label_run_settings(ds, sampler, frames, teacher, opt);
+  settings["render"] = nlohmann::json::parse(renderer.settings());
+  const auto window = static_cast<std::size_t>(opt.max_in_flight + 2 * std::max<index>(renderer.threads(), 1));
+  detail::render_source<Scalar, R, F, T> source(ds, renderer, frames, teacher, window);
+  return detail::run_labelling_with(ds, sampler, teacher, opt, cb, settings, source);
 }
 
 PLARE_END_NAMESPACE

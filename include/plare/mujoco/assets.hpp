@@ -44,10 +44,23 @@ namespace mujoco {
 /// image right is +y: the robot is on the left, the far end of the table on the right).
 /// It sees the robot on the left and the drawer from its +x side, so the drawer slides out
 /// sideways in the image (towards the left) rather than towards the camera.
+///
+/// PLARE's view `plr_corner2` (tasks.md 1.7, algorithm.md D.1): MetaWorld's `corner2` as CPL and
+/// PLARE zoom it, at (1.5, -0.35, 1.1), fovy 20, the orientation of euler (3.9, 2.3, 0.6) rolled
+/// by 180 degrees about its axis (forward (-0.746, 0.458, -0.484), axis on the table at (-0.20,
+/// 0.69)). MetaWorld's own camera has its up vector pointing down and relies on mujoco-py's
+/// bottom-up buffer to come out upright, mirrored left-right; rolled, ours is upright and shows
+/// the scene as it is (not mirrored). The goal site is in group 3, which is not drawn.
 inline constexpr std::string_view corner_camera_xml = R"(
     <camera name="plr_corner" mode="fixed" pos="0.9 0.3 0.62" fovy="42"
             xyaxes="0.4153 0.9097 0  -0.4407 0.2012 0.8748"/>
+    <camera name="plr_corner2" mode="fixed" pos="1.5 -0.35 1.1" fovy="20"
+            xyaxes="0.5499 0.8332 -0.0584  -0.3762 0.3095 0.8733"/>
 )";
+
+/// Camera names every Sawyer task renders from (model camera `plr_<name>`): "corner" (the
+/// default of `plare render`) and "corner2" (PLARE's, the default of VLM labelling).
+inline constexpr std::string_view sawyer_cameras[] = {"corner", "corner2"};
 
 namespace detail {
 

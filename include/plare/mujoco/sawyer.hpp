@@ -38,12 +38,14 @@
 #include <memory>
 #include <span>
 #include <string>
+#include <string_view>
 #include <utility>
 #include <vector>
 
 #include "plare/concepts/environment.hpp"
 #include "plare/core/error.hpp"
 #include "plare/core/rng.hpp"
+#include "plare/mujoco/assets.hpp"
 #include "plare/mujoco/model.hpp"
 #include "plare/mujoco/render.hpp"
 
@@ -264,6 +266,23 @@ class sawyer_env {
   // --- RenderableEnvironment
   /// An RGB frame of the current state from the corner camera `plr_corner` (mujoco/assets.hpp).
   rgb_image render(int width = 200, int height = 200) { return render(width, height, camera_); }
+  /// ... from the camera named `camera` (`sawyer_cameras`: "corner", "corner2"; empty: "corner").
+  /// @throws usage_error naming the known cameras for any other name.
+  rgb_image render(int width, int height, std::string_view camera) {
+    return render(width, height, camera_id(camera));
+  }
+  /// The names `render` takes.
+  std::vector<std::string> cameras() const { return {std::begin(sawyer_cameras), std::end(sawyer_cameras)}; }
+  /// The model camera id of a camera name.
+  int camera_id(std::string_view camera) const {
+    if (camera.empty()) return camera_;
+    for (auto c : sawyer_cameras)
+      if (c == camera) return require_id(model_.get(), mjOBJ_CAMERA, ("plr_" + std::string(c)).c_str());
+    std::string known;
+    for (auto c : sawyer_cameras) known += (known.empty() ? "" : ", ") + std::string(c);
+    throw usage_error("camera", "unknown camera '" + std::string(camera) + "' (" + std::string(Task::name) +
+                                    " has: " + known + ")");
+  }
   /// ... from model camera `camera` (-1: MuJoCo's free camera).
   rgb_image render(int width, int height, int camera) {
     if (!renderer_) renderer_ = std::make_unique<offscreen_renderer>(model_.get());

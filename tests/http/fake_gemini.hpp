@@ -1,0 +1,557 @@
+// SPDX-License-Identifier: MIT
+// A loopback fake of Gemini's generateContent API (vlm-api.md 6.3) on cpp-httplib: it validates
+// requests as the real service does (auth, model, unknown fields, roles, base64, MIME types,
+// PNGs, payload size), answers by a rule the test sets on the decoded images, and injects faults
+// on demand. Everything it saw is recorded for assertions.
+#pragma once
+
+#include <httplib.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <functional>
+#include <map>
+#include <mutex>
+#include <nlohmann/json.hpp>
+#include <plare/core/image.hpp>
+#include <plare/http/base64.hpp>
+#include <plare/image/png.hpp>
+#include <plare/vision/composite.hpp>
+#include <set>
+#include <string>
+#include <thread>
+#include <vector>
+
+namespace plare_test {
+
+enum class fault {
+  none,
+  rate_limit,      // 429 RESOURCE_EXHAUSTED with QuotaFailure (per minute) + RetryInfo "1s"
+  daily_quota,     // 429 with a PerDay quotaId (not retryable)
+  internal,        // 500 INTERNAL
+  overloaded,      // 503 UNAVAILABLE "The model is overloaded."
+  deadline,        // 504 DEADLINE_EXCEEDED
+  html_502,        // 502 with an HTML body from a front-end
+  truncated,       // 200, Content-Length of the whole body, half of it sent, connection closed
+  dropped,         // headers, then the connection closes with no body
+  slow,            // the answer after `slow_seconds` (longer than the client's timeout)
+  malformed_200,   // 200 with a body that is not JSON (not retryable: a bad answer)
+  blocked,         // 200, no candidates, promptFeedback.blockReason SAFETY
+  max_tokens,      // 200, finishReason MAX_TOKENS, no parts
+  safety_finish,   // 200, finishReason SAFETY, no parts
+  retry_after_503, // 503 with a Retry-After header
+};
+
+inline const char* fault_name(fault f) {
+  switch (f) {
+    case fault::none: return "none";
+    case fault::rate_limit: return "429";
+    case fault::daily_quota: return "429-per-day";
+    case fault::internal: return "500";
+    case fault::overloaded: return "503";
+    case fault::deadline: return "504";
+    case fault::html_502: return "502-html";
+    case fault::truncated: return "truncated";
+    case fault::dropped: return "dropped";
+    case fault::slow: return "slow";
+    case fault::malformed_200: return "malformed-200";
+    case fault::blocked: return "blocked";
+    case fault::max_tokens: return "max-tokens";
+    case fault::safety_finish: return "safety";
+    case fault::retry_after_503: return "503-retry-after";
+  }
+  return "?";
+}
+
+/// The retryable faults (each must end in an answer after retries).
+inline const std::vector<fault>& retryable_faults() {
+  static const std::vector<fault> v{fault::rate_limit, fault::internal, fault::overloaded, fault::deadline,
+                                    fault::html_502,   fault::truncated, fault::dropped,   fault::slow,
+                                    fault::retry_after_503};
+  return v;
+}
+
+class fake_gemini {
+ public:
+  struct recorded {
+    std::string method, path, api_key_header, query_key, body;
+    bool has_images = false;
+    fault injected = fault::none;
+  };
+  /// What the "model" decides from the decoded images of the two segments (each a list of
+  /// frames): "first", "second" or "no difference".
+  using rule_fn = std::function<std::string(const std::vector<plare::rgb_image>&, const std::vector<plare::rgb_image>&)>;
+  /// Checks one segment's decoded frames (e.g. against frames the test rendered): "" if fine.
+  using check_fn = std::function<std::string(const std::vector<plare::rgb_image>&)>;
+  /// Which fault (if any) to inject for the `arrival`-th (1-based) request with this body.
+  using fault_fn = std::function<fault(const std::string& body, int arrival)>;
+
+  std::string key = "fake-key-9f3a1c77e0b24d58";
+  std::set<std::string> models{"gemini-test-flash", "gemini-2.5-flash"};
+  int frame_width = 200, frame_height = 200;
+  bool composite = true;  // images are one composite per segment (else frames)
+  std::size_t payload_limit = 20u << 20;
+  double slow_seconds = 1.5;
+  rule_fn rule;
+  check_fn check;
+  fault_fn faults;
+
+  explicit fake_gemini(int threads = 48) {
+    svr_.new_task_queue = [threads] { return new httplib::ThreadPool(static_cast<size_t>(threads)); };
+    svr_.set_keep_alive_timeout(1);
+    svr_.set_keep_alive_max_count(1000);
+    svr_.set_read_timeout(10);
+    svr_.set_write_timeout(10);
+    svr_.Post(R"(/v1beta/models/([A-Za-z0-9._-]+):generateContent)",
+              [this](const httplib::Request& q, httplib::Response& r) { generate(q, r); });
+    svr_.Get(R"(/v1beta/models/([A-Za-z0-9._-]+))", [this](const httplib::Request& q, httplib::Response& r) { get_model(q, r); });
+    svr_.set_error_handler([](const httplib::Request&, httplib::Response& r) {
+      if (r.body.empty()) error_body(r, 404, "NOT_FOUND", "The requested URL was not found on this server.");
+    });
+  }
+  ~fake_gemini() { stop(); }
+
+  void start() {
+    port_ = svr_.bind_to_any_port("127.0.0.1");
+    if (port_ <= 0) throw std::runtime_error("fake_gemini: cannot bind");
+    thread_ = std::thread([this] { svr_.listen_after_bind(); });
+    while (!svr_.is_running()) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  void stop() {
+    if (thread_.joinable()) {
+      svr_.stop();
+      thread_.join();
+    }
+  }
+  std::string base_url() const { return "http://127.0.0.1:" + std::to_string(port_); }
+
+  // --- observations (thread-safe copies)
+  std::vector<recorded> requests() const {
+    std::lock_guard lk(m_);
+    return log_;
+  }
+  std::vector<std::string> problems() const {
+    std::lock_guard lk(m_);
+    return problems_;
+  }
+  int max_in_flight() const { return max_in_flight_.load(); }
+  std::map<fault, int> fault_counts() const {
+    std::lock_guard lk(m_);
+    return fault_counts_;
+  }
+  /// Request bodies (stage 1 with images, or stage 2) answered successfully more than once.
+  int answered_twice() const {
+    std::lock_guard lk(m_);
+    int n = 0;
+    for (const auto& [b, c] : delivered_) n += c > 1;
+    return n;
+  }
+  int delivered(const std::string& body) const {
+    std::lock_guard lk(m_);
+    auto it = delivered_.find(std::hash<std::string>{}(body));
+    return it == delivered_.end() ? 0 : it->second;
+  }
+  std::size_t distinct_delivered() const {
+    std::lock_guard lk(m_);
+    return delivered_.size();
+  }
+  void reset_counts() {
+    std::lock_guard lk(m_);
+    delivered_.clear();
+    arrivals_.clear();
+    log_.clear();
+    fault_counts_.clear();
+  }
+
+  static void error_body(httplib::Response& r, int code, const std::string& status, const std::string& message,
+                         nlohmann::json details = nlohmann::json()) {
+    nlohmann::json e = {{"error", {{"code", code}, {"message", message}, {"status", status}}}};
+    if (!details.is_null()) e["error"]["details"] = details;
+    r.status = code;
+    r.set_content(e.dump(2), "application/json; charset=UTF-8");
+  }
+
+ private:
+  struct in_flight_guard {
+    std::atomic<int>& n;
+    std::atomic<int>& max;
+    explicit in_flight_guard(std::atomic<int>& a, std::atomic<int>& m) : n(a), max(m) {
+      const int v = ++n;
+      int cur = max.load();
+      while (v > cur && !max.compare_exchange_weak(cur, v)) {
+      }
+    }
+    ~in_flight_guard() { --n; }
+  };
+
+  /// Auth as the real API checks it: header or ?key=; none -> 403; wrong -> 400 API_KEY_INVALID.
+  bool auth(const httplib::Request& q, httplib::Response& r) {
+    const std::string h = q.get_header_value("x-goog-api-key");
+    const std::string p = q.has_param("key") ? q.get_param_value("key") : std::string();
+    if (h.empty() && p.empty()) {
+      error_body(r, 403, "PERMISSION_DENIED",
+                 "Method doesn't allow unregistered callers (callers without established identity). Please use API Key or "
+                 "other form of API consumer identity to call this API.");
+      return false;
+    }
+    if ((h.empty() ? p : h) != key) {
+      error_body(r, 400, "INVALID_ARGUMENT", "API key not valid. Please pass a valid API key.",
+                 {{{"@type", "type.googleapis.com/google.rpc.ErrorInfo"},
+                   {"reason", "API_KEY_INVALID"},
+                   {"domain", "googleapis.com"},
+                   {"metadata", {{"service", "generativelanguage.googleapis.com"}}}}});
+      return false;
+    }
+    return true;
+  }
+  bool model_known(const std::string& m, httplib::Response& r, const char* method) {
+    if (models.count(m)) return true;
+    error_body(r, 404, "NOT_FOUND",
+               "models/" + m + " is not found for API version v1beta, or is not supported for " + method +
+                   ". Call ListModels to see the list of available models and their supported methods.");
+    return false;
+  }
+
+  void get_model(const httplib::Request& q, httplib::Response& r) {
+    record(q, false, fault::none);
+    if (!auth(q, r) || !model_known(q.matches[1], r, "get")) return;
+    nlohmann::json j = {{"name", "models/" + std::string(q.matches[1])},
+                        {"supportedGenerationMethods", {"generateContent", "countTokens"}},
+                        {"inputTokenLimit", 1048576},
+                        {"outputTokenLimit", 65536}};
+    r.set_content(j.dump(2), "application/json; charset=UTF-8");
+  }
+
+  void record(const httplib::Request& q, bool images, fault f) {
+    std::lock_guard lk(m_);
+    log_.push_back({q.method, q.path, q.get_header_value("x-goog-api-key"),
+                    q.has_param("key") ? q.get_param_value("key") : std::string(), q.body, images, f});
+    if (f != fault::none) ++fault_counts_[f];
+  }
+  void problem(const std::string& p) {
+    std::lock_guard lk(m_);
+    problems_.push_back(p);
+  }
+
+  // field-name sets, camelCase and snake_case (proto3 JSON accepts both)
+  static bool known(const std::string& k, std::initializer_list<const char*> names) {
+    for (auto* n : names)
+      if (k == n) return true;
+    return false;
+  }
+  static void unknown(httplib::Response& r, const std::string& name, const std::string& where) {
+    error_body(r, 400, "INVALID_ARGUMENT",
+               "Invalid JSON payload received. Unknown name \"" + name + "\"" + (where.empty() ? "" : " at '" + where + "'") +
+                   ": Cannot find field.",
+               {{{"@type", "type.googleapis.com/google.rpc.BadRequest"},
+                 {"fieldViolations", {{{"field", where}, {"description", "Invalid JSON payload received. Unknown name \"" + name + "\""}}}}}}});
+  }
+  static void invalid(httplib::Response& r, const std::string& m) { error_body(r, 400, "INVALID_ARGUMENT", m); }
+
+  /// Validates the body; on success fills the decoded images (in order) and the text parts.
+  bool validate(const nlohmann::json& j, httplib::Response& r, std::vector<plare::rgb_image>& images,
+                std::vector<std::string>& texts, bool& enum_output, std::vector<std::string>& enum_values) {
+    if (!j.is_object()) return invalid(r, "Invalid JSON payload received. Expected an object."), false;
+    for (auto it = j.begin(); it != j.end(); ++it)
+      if (!known(it.key(), {"contents", "systemInstruction", "system_instruction", "generationConfig", "generation_config",
+                            "safetySettings", "safety_settings", "tools", "toolConfig", "tool_config", "cachedContent",
+                            "cached_content"}))
+        return unknown(r, it.key(), ""), false;
+    if (!j.contains("contents") || !j["contents"].is_array() || j["contents"].empty())
+      return invalid(r, "* GenerateContentRequest.contents: contents is not specified\n"), false;
+    for (std::size_t c = 0; c < j["contents"].size(); ++c) {
+      const auto& content = j["contents"][c];
+      for (auto it = content.begin(); it != content.end(); ++it)
+        if (!known(it.key(), {"role", "parts"})) return unknown(r, it.key(), "contents[" + std::to_string(c) + "]"), false;
+      if (content.contains("role") && content["role"] != "user" && content["role"] != "model")
+        return invalid(r, "Please use a valid role: user, model."), false;
+      if (!content.contains("parts") || !content["parts"].is_array() || content["parts"].empty())
+        return invalid(r, "* GenerateContentRequest.contents[" + std::to_string(c) + "].parts: contents.parts must not be empty.\n"), false;
+      for (std::size_t p = 0; p < content["parts"].size(); ++p) {
+        const auto& part = content["parts"][p];
+        const std::string where = "contents[" + std::to_string(c) + "].parts[" + std::to_string(p) + "]";
+        for (auto it = part.begin(); it != part.end(); ++it)
+          if (!known(it.key(), {"text", "inlineData", "inline_data", "fileData", "file_data", "thought", "thoughtSignature",
+                                "thought_signature", "mediaResolution", "media_resolution"}))
+            return unknown(r, it.key(), where), false;
+        if (part.contains("text")) {
+          if (!part["text"].is_string()) return invalid(r, "Invalid value at '" + where + ".text' (TYPE_STRING)"), false;
+          texts.push_back(part["text"].get<std::string>());
+          continue;
+        }
+        const auto* inl = part.contains("inlineData") ? &part["inlineData"] : part.contains("inline_data") ? &part["inline_data"] : nullptr;
+        if (!inl) return invalid(r, "* GenerateContentRequest." + where + ".data: required oneof field 'data' must have one initialized field\n"), false;
+        for (auto it = inl->begin(); it != inl->end(); ++it)
+          if (!known(it.key(), {"mimeType", "mime_type", "data"})) return unknown(r, it.key(), where + ".inline_data"), false;
+        const std::string mime = inl->contains("mimeType") ? (*inl)["mimeType"].get<std::string>()
+                                 : inl->contains("mime_type") ? (*inl)["mime_type"].get<std::string>() : std::string();
+        static const std::set<std::string> ok_mime{"image/png", "image/jpeg", "image/webp", "image/heic", "image/heif"};
+        if (!ok_mime.count(mime)) return invalid(r, "Unsupported MIME type: " + mime), false;
+        const std::string data = inl->contains("data") && (*inl)["data"].is_string() ? (*inl)["data"].get<std::string>() : std::string();
+        const auto bytes = plare::http::base64_decode(data);
+        if (!bytes || bytes->empty())
+          return invalid(r, "Invalid value at '" + where + ".inline_data.data' (TYPE_BYTES), Base64 decoding failed for \"" +
+                                data.substr(0, 24) + "\""), false;
+        try {
+          images.push_back(plare::decode_png(*bytes));
+        } catch (const std::exception&) {
+          return invalid(r, "Provided image is not valid"), false;
+        }
+      }
+    }
+    for (const char* sys : {"systemInstruction", "system_instruction"})
+      if (j.contains(sys)) {
+        const auto& s = j[sys];
+        if (!s.contains("parts") || !s["parts"].is_array() || s["parts"].empty())
+          return invalid(r, "* GenerateContentRequest.system_instruction.parts: contents.parts must not be empty.\n"), false;
+        for (const auto& p : s["parts"])
+          if (!p.contains("text")) return invalid(r, "system_instruction parts must be text"), false;
+      }
+    for (const char* gc : {"generationConfig", "generation_config"})
+      if (j.contains(gc)) {
+        const auto& g = j[gc];
+        for (auto it = g.begin(); it != g.end(); ++it)
+          if (!known(it.key(), {"temperature", "topP", "top_p", "topK", "top_k", "candidateCount", "candidate_count",
+                                "maxOutputTokens", "max_output_tokens", "stopSequences", "stop_sequences", "presencePenalty",
+                                "frequencyPenalty", "seed", "responseLogprobs", "logprobs", "responseMimeType",
+                                "response_mime_type", "responseSchema", "response_schema", "responseJsonSchema",
+                                "responseModalities", "mediaResolution", "thinkingConfig", "thinking_config"}))
+            return unknown(r, it.key(), "generation_config"), false;
+        for (const char* tc : {"thinkingConfig", "thinking_config"})
+          if (g.contains(tc)) {
+            for (auto it = g[tc].begin(); it != g[tc].end(); ++it)
+              if (!known(it.key(), {"thinkingBudget", "thinking_budget", "thinkingLevel", "thinking_level", "includeThoughts",
+                                    "include_thoughts"}))
+                return unknown(r, it.key(), "generation_config.thinking_config"), false;
+            if (g[tc].contains("thinkingBudget") && g[tc].contains("thinkingLevel"))
+              return invalid(r, "thinking_budget and thinking_level cannot both be set."), false;
+          }
+        const std::string mime = g.value("responseMimeType", g.value("response_mime_type", std::string()));
+        if (mime == "text/x.enum") {
+          const auto* sc = g.contains("responseSchema") ? &g["responseSchema"] : g.contains("response_schema") ? &g["response_schema"] : nullptr;
+          if (!sc || !sc->contains("enum") || !(*sc)["enum"].is_array() || (*sc)["enum"].empty())
+            return invalid(r, "For response_mime_type text/x.enum, response_schema must be an enum of strings."), false;
+          enum_output = true;
+          for (const auto& v : (*sc)["enum"]) enum_values.push_back(v.get<std::string>());
+        }
+      }
+    for (const char* ss : {"safetySettings", "safety_settings"})
+      if (j.contains(ss)) {
+        static const std::set<std::string> cats{"HARM_CATEGORY_HARASSMENT", "HARM_CATEGORY_HATE_SPEECH",
+                                                "HARM_CATEGORY_SEXUALLY_EXPLICIT", "HARM_CATEGORY_DANGEROUS_CONTENT",
+                                                "HARM_CATEGORY_CIVIC_INTEGRITY"};
+        static const std::set<std::string> th{"BLOCK_LOW_AND_ABOVE", "BLOCK_MEDIUM_AND_ABOVE", "BLOCK_ONLY_HIGH",
+                                              "BLOCK_NONE", "OFF", "HARM_BLOCK_THRESHOLD_UNSPECIFIED"};
+        std::set<std::string> seen;
+        for (const auto& s : j[ss]) {
+          const std::string c = s.value("category", std::string());
+          if (!cats.count(c)) return invalid(r, "Invalid value at 'safety_settings' (type.googleapis.com/google.ai.generativelanguage.v1beta.HarmCategory), \"" + c + "\""), false;
+          if (!th.count(s.value("threshold", std::string()))) return invalid(r, "Invalid threshold in safety_settings"), false;
+          if (!seen.insert(c).second) return invalid(r, "Duplicate category in safety_settings: " + c), false;
+        }
+      }
+    return true;
+  }
+
+  void generate(const httplib::Request& q, httplib::Response& r) {
+    in_flight_guard guard(in_flight_, max_in_flight_);
+    int arrival = 0;
+    const auto h = std::hash<std::string>{}(q.body);
+    {
+      std::lock_guard lk(m_);
+      arrival = ++arrivals_[h];
+    }
+    if (!auth(q, r)) return record(q, false, fault::none);
+    if (!model_known(q.matches[1], r, "generateContent")) return record(q, false, fault::none);
+    if (q.body.size() > payload_limit) {
+      record(q, false, fault::none);
+      return invalid(r, "Request payload size exceeds the limit: " + std::to_string(payload_limit) + " bytes.");
+    }
+    const auto j = nlohmann::json::parse(q.body, nullptr, false);
+    if (j.is_discarded()) {
+      record(q, false, fault::none);
+      return invalid(r, "Invalid JSON payload received. Unexpected token.");
+    }
+    std::vector<plare::rgb_image> images;
+    std::vector<std::string> texts;
+    std::vector<std::string> enum_values;
+    bool enum_output = false;
+    if (!validate(j, r, images, texts, enum_output, enum_values)) {
+      problem("rejected request: " + r.body.substr(0, 300));
+      return record(q, !images.empty(), fault::none);
+    }
+    const fault f = faults ? faults(q.body, arrival) : fault::none;
+    record(q, !images.empty(), f);
+    if (f != fault::none && inject(f, r)) return;
+
+    // the "model"
+    std::string text, verdict;
+    if (!images.empty()) {
+      std::vector<plare::rgb_image> a, b;
+      if (!split(images, a, b, r)) return;
+      for (const auto* seg : {&a, &b})
+        if (check) {
+          const std::string p = check(*seg);
+          if (!p.empty()) problem(p);
+        }
+      verdict = rule ? rule(a, b) : "no difference";
+      text = enum_output ? verdict
+                         : "Clip 1 and clip 2 both show the robot arm near the drawer. Judging by the frames, VERDICT=" +
+                               verdict + ".";
+    } else {
+      // stage 2: the verdict the stage-1 analysis wrote, as the enum value
+      std::string all;
+      for (const auto& t : texts) all += t;
+      const auto p = all.find("VERDICT=");
+      if (p == std::string::npos) {
+        problem("stage-2 request without the stage-1 analysis");
+        text = "no difference";
+      } else {
+        const auto e = all.find('.', p);
+        text = all.substr(p + 8, e == std::string::npos ? std::string::npos : e - p - 8);
+      }
+      if (enum_output && std::find(enum_values.begin(), enum_values.end(), text) == enum_values.end())
+        problem("stage-2 answer '" + text + "' is not one of the enum values");
+    }
+    if (f == fault::slow) std::this_thread::sleep_for(std::chrono::duration<double>(slow_seconds));
+    const long long prompt_tokens = 258 * static_cast<long long>(images.size()) + static_cast<long long>(q.body.size() / 4000);
+    nlohmann::json res = {
+        {"candidates",
+         {{{"content", {{"role", "model"}, {"parts", {{{"text", text}}}}}},
+           {"finishReason", "STOP"},
+           {"index", 0},
+           {"safetyRatings", {{{"category", "HARM_CATEGORY_HARASSMENT"}, {"probability", "NEGLIGIBLE"}}}}}}},
+        {"usageMetadata",
+         {{"promptTokenCount", prompt_tokens},
+          {"candidatesTokenCount", static_cast<long long>(text.size() / 4 + 1)},
+          {"totalTokenCount", prompt_tokens + static_cast<long long>(text.size() / 4 + 1)}}},
+        {"modelVersion", std::string(q.matches[1])},
+        {"responseId", "fake-" + std::to_string(h % 100000)}};
+    r.status = 200;
+    r.set_content(res.dump(2), "application/json; charset=UTF-8");
+    if (f != fault::slow) {  // a slow answer arrives after the client gave up: not delivered
+      std::lock_guard lk(m_);
+      ++delivered_[h];
+    }
+  }
+
+  bool split(const std::vector<plare::rgb_image>& images, std::vector<plare::rgb_image>& a, std::vector<plare::rgb_image>& b,
+             httplib::Response& r) {
+    if (images.size() % 2) return invalid(r, "fake: an odd number of images"), problem("odd number of images"), false;
+    const std::size_t half = images.size() / 2;
+    auto frames_of = [&](const plare::rgb_image& img, std::vector<plare::rgb_image>& out) {
+      if (!composite) return out.push_back(img), true;
+      // composite: n frames of frame_width, from the width (algorithm.md D.2 layout)
+      const int n = (img.width - 30 - 20 + 10) / (frame_width + 10);
+      plare::vision::composite_layout L{frame_width, frame_height, n};
+      if (n < 1 || L.width() != img.width || L.height() != img.height) {
+        problem("composite of " + std::to_string(img.width) + "x" + std::to_string(img.height) + " has no layout");
+        return false;
+      }
+      for (int i = 0; i < n; ++i) out.push_back(plare::vision::composite_frame(img, L, i));
+      return true;
+    };
+    for (std::size_t i = 0; i < images.size(); ++i)
+      if (!frames_of(images[i], i < half ? a : b)) return invalid(r, "Provided image is not valid"), false;
+    return true;
+  }
+
+  /// Writes the fault into `r`; false for faults that answer normally later (slow).
+  bool inject(fault f, httplib::Response& r) {
+    switch (f) {
+      case fault::rate_limit:
+      case fault::daily_quota: {
+        const bool day = f == fault::daily_quota;
+        error_body(r, 429, "RESOURCE_EXHAUSTED",
+                   "You exceeded your current quota, please check your plan and billing details.",
+                   {{{"@type", "type.googleapis.com/google.rpc.QuotaFailure"},
+                     {"violations",
+                      {{{"quotaMetric", "generativelanguage.googleapis.com/generate_content_free_tier_requests"},
+                        {"quotaId", day ? "GenerateRequestsPerDayPerProjectPerModel-FreeTier"
+                                        : "GenerateRequestsPerMinutePerProjectPerModel-FreeTier"},
+                        {"quotaValue", "10"}}}}},
+                    {{"@type", "type.googleapis.com/google.rpc.RetryInfo"}, {"retryDelay", "1s"}}});
+        return true;
+      }
+      case fault::internal:
+        error_body(r, 500, "INTERNAL", "An internal error has occurred. Please retry or report in https://developers.generativeai.google/guide/troubleshooting");
+        return true;
+      case fault::overloaded:
+        error_body(r, 503, "UNAVAILABLE", "The model is overloaded. Please try again later.");
+        return true;
+      case fault::retry_after_503:
+        error_body(r, 503, "UNAVAILABLE", "The model is overloaded. Please try again later.");
+        r.set_header("Retry-After", "2");
+        return true;
+      case fault::deadline:
+        error_body(r, 504, "DEADLINE_EXCEEDED", "Deadline expired before operation could complete.");
+        return true;
+      case fault::html_502:
+        r.status = 502;
+        r.set_content("<html><head><title>502 Bad Gateway</title></head><body><h1>Bad Gateway</h1></body></html>", "text/html");
+        return true;
+      case fault::truncated:
+      case fault::dropped: {
+        const std::string full = R"({"candidates":[{"content":{"role":"model","parts":[{"text":"first"}]},"finishReason":"STOP"}]})";
+        const std::size_t send = f == fault::truncated ? full.size() / 2 : 0;
+        r.status = 200;
+        r.set_content_provider(full.size(), "application/json; charset=UTF-8",
+                               [full, send](size_t offset, size_t, httplib::DataSink& sink) {
+                                 if (offset < send) sink.write(full.data() + offset, send - offset);
+                                 return false;  // abort the connection mid-body
+                               });
+        return true;
+      }
+      case fault::malformed_200:
+        r.status = 200;
+        r.set_content(R"({"candidates":[{"content":{"role":"model","parts":[{"text":"fir)", "application/json; charset=UTF-8");
+        return true;
+      case fault::blocked:
+        r.status = 200;
+        r.set_content(R"({"promptFeedback":{"blockReason":"SAFETY","safetyRatings":[]},"usageMetadata":{"promptTokenCount":1600,"totalTokenCount":1600}})",
+                      "application/json; charset=UTF-8");
+        return true;
+      case fault::max_tokens:
+        r.status = 200;
+        r.set_content(R"({"candidates":[{"content":{"role":"model"},"finishReason":"MAX_TOKENS","index":0}],"usageMetadata":{"promptTokenCount":1600,"candidatesTokenCount":0,"thoughtsTokenCount":1024,"totalTokenCount":2624}})",
+                      "application/json; charset=UTF-8");
+        return true;
+      case fault::safety_finish:
+        r.status = 200;
+        r.set_content(R"({"candidates":[{"finishReason":"SAFETY","index":0}]})", "application/json; charset=UTF-8");
+        return true;
+      case fault::slow:
+      case fault::none:
+        return false;
+    }
+    return false;
+  }
+
+  httplib::Server svr_;
+  std::thread thread_;
+  int port_ = 0;
+  mutable std::mutex m_;
+  std::vector<recorded> log_;
+  std::vector<std::string> problems_;
+  std::map<std::size_t, int> arrivals_, delivered_;
+  std::map<fault, int> fault_counts_;
+  std::atomic<int> in_flight_{0}, max_in_flight_{0};
+};
+
+/// 20% of first and second arrivals of a body get one of `kinds` (by a hash of body and
+/// arrival, so reruns see the same faults); later arrivals none, so every request ends answered
+/// within three attempts.
+inline fake_gemini::fault_fn fault_rate(double rate, std::vector<fault> kinds) {
+  return [rate, kinds](const std::string& body, int arrival) {
+    if (arrival > 2 || kinds.empty()) return fault::none;
+    std::uint64_t x = std::hash<std::string>{}(body) ^ (0x9E3779B97F4A7C15ull * static_cast<std::uint64_t>(arrival));
+    x ^= x >> 33;
+    x *= 0xff51afd7ed558ccdull;
+    x ^= x >> 33;
+    if (static_cast<double>(x % 10000) >= rate * 10000) return fault::none;
+    return kinds[(x / 10000) % kinds.size()];
+  };
+}
+
+}  // namespace plare_test
