@@ -244,8 +244,9 @@ class fake_gemini {
     error_body(r, 400, "INVALID_ARGUMENT",
                "Invalid JSON payload received. Unknown name \"" + name + "\"" + (where.empty() ? "" : " at '" + where + "'") +
                    ": Cannot find field.",
-               {{{"@type", "type.googleapis.com/google.rpc.BadRequest"},
-                 {"fieldViolations", {{{"field", where}, {"description", "Invalid JSON payload received. Unknown name \"" + name + "\""}}}}}}});
+               nlohmann::json::array({{{"@type", "type.googleapis.com/google.rpc.BadRequest"},
+                                       {"fieldViolations", nlohmann::json::array({{{"field", where},
+                                                                                  {"description", "Unknown name \"" + name + "\""}}})}}}));
   }
   static void invalid(httplib::Response& r, const std::string& m) { error_body(r, 400, "INVALID_ARGUMENT", m); }
 
@@ -396,9 +397,13 @@ class fake_gemini {
           if (!p.empty()) problem(p);
         }
       verdict = rule ? rule(a, b) : "no difference";
+      // the digest makes every analysis (and so every stage-2 request) of other images distinct
+      std::size_t digest = 0;
+      for (const auto& img : images)
+        digest = digest * 1000003u ^ std::hash<std::string_view>{}(std::string_view(reinterpret_cast<const char*>(img.pixels.data()), img.pixels.size()));
       text = enum_output ? verdict
-                         : "Clip 1 and clip 2 both show the robot arm near the drawer. Judging by the frames, VERDICT=" +
-                               verdict + ".";
+                         : "Clip 1 and clip 2 both show the robot arm near the drawer (images " + std::to_string(digest % 1000000007u) +
+                               "). Judging by the frames, VERDICT=" + verdict + ".";
     } else {
       // stage 2: the verdict the stage-1 analysis wrote, as the enum value
       std::string all;
