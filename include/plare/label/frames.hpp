@@ -12,7 +12,9 @@
 
 #include <concepts>
 #include <functional>
+#include <map>
 #include <memory>
+#include <mutex>
 #include <span>
 #include <string>
 #include <utility>
@@ -73,6 +75,9 @@ struct state_renderer_options {
   int width = 200;     ///< PLARE's 200 x 200
   int height = 200;
   index threads = 2;   ///< rendering threads, each with its own environment and GL context
+  /// Keep up to this many rendered frames, shared by the threads, so a state that several
+  /// pairs show is rendered once (0: no cache). A 200 x 200 frame takes 120 kB.
+  std::size_t cache_frames = 0;
 };
 
 /// Renders frames by restoring the dataset's stored simulator state of each step into an
@@ -99,6 +104,7 @@ class state_renderer {
       if (!known) throw usage_error("camera", "unknown camera '" + opt_.camera + "' (the task has: " + list + ")");
     }
     state_dim_ = env.state_dim();
+    cache_ = std::make_shared<frame_cache>(opt_.cache_frames);
   }
 
   /// Checks that `ds` has states this task can restore (data_error naming the field if not).
@@ -121,7 +127,7 @@ class state_renderer {
   /// One thread's renderer: its own environment (and so its own GL context).
   auto make_worker() const {
     auto env = std::make_shared<any_environment>(make_());
-    return [env, o = opt_](const auto& seg, const std::vector<index>& steps) {
+    return [env, o = opt_, cache = cache_](const auto& seg, const std::vector<index>& steps) {
       std::vector<rgb_image> out;
       out.reserve(steps.size());
       const auto states = seg.states();
@@ -129,17 +135,56 @@ class state_renderer {
         if (t < 0 || t >= seg.length())
           throw usage_error("frames", "step " + std::to_string(t) + " is outside a segment of " + std::to_string(seg.length()));
         const auto col = states.col(t);
+        const frame_cache::key k{col.data(), static_cast<std::uint64_t>(seg.global_begin() + t)};
+        if (auto hit = cache->find(k)) {
+          out.push_back(*hit);
+          continue;
+        }
         env->restore_state(std::span<const double>(col.data(), static_cast<std::size_t>(col.size())));
         out.push_back(env->render(o.width, o.height, o.camera));
+        cache->insert(k, out.back());
       }
       return out;
     };
   }
+  /// Frames rendered and frames served from the cache so far.
+  std::size_t cache_hits() const { return cache_->hits(); }
 
  private:
+  /// Rendered frames by state (the state's address in the dataset and its global step).
+  class frame_cache {
+   public:
+    using key = std::pair<const double*, std::uint64_t>;
+    explicit frame_cache(std::size_t cap) : cap_(cap) {}
+    std::shared_ptr<const rgb_image> find(const key& k) {
+      if (cap_ == 0) return nullptr;
+      std::lock_guard lk(m_);
+      auto it = map_.find(k);
+      if (it == map_.end()) return nullptr;
+      ++hits_;
+      return it->second;
+    }
+    void insert(const key& k, const rgb_image& img) {
+      if (cap_ == 0) return;
+      std::lock_guard lk(m_);
+      if (map_.size() < cap_) map_.emplace(k, std::make_shared<const rgb_image>(img));
+    }
+    std::size_t hits() const {
+      std::lock_guard lk(m_);
+      return hits_;
+    }
+
+   private:
+    std::size_t cap_;
+    mutable std::mutex m_;
+    std::map<key, std::shared_ptr<const rgb_image>> map_;
+    std::size_t hits_ = 0;
+  };
+
   std::function<any_environment()> make_;
   state_renderer_options opt_;
   index state_dim_ = 0;
+  std::shared_ptr<frame_cache> cache_ = std::make_shared<frame_cache>(0);
 };
 
 PLARE_END_NAMESPACE
