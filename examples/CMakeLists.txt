@@ -9,6 +9,8 @@ file(GLOB PLARE_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/plare/
 add_executable(plare_cli ${PLARE_CLI_SOURCES})
 set_target_properties(plare_cli PROPERTIES OUTPUT_NAME plare RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
 target_link_libraries(plare_cli PRIVATE plare::core plare::io CLI11::CLI11 plare_dev_flags)
+# the Gemini teacher's per-task prompt files (plare label --teacher gemini)
+target_compile_definitions(plare_cli PRIVATE PLARE_PROMPTS_DIR="${CMAKE_CURRENT_SOURCE_DIR}/prompts")
 foreach(component image mujoco http)
   if(TARGET plare::${component})
     target_link_libraries(plare_cli PRIVATE plare::${component})

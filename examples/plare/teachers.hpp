@@ -38,8 +38,8 @@ struct teacher_options {
 };
 
 inline void add_teacher_options(CLI::App& app, teacher_options& o) {
-  app.add_option("--teacher", o.teacher, "oracle (ground truth) or noisy (VLM-like errors)")
-      ->check(CLI::IsMember({"oracle", "noisy"}));
+  app.add_option("--teacher", o.teacher, "oracle (ground truth), noisy (VLM-like errors) or gemini (the paid API)")
+      ->check(CLI::IsMember({"oracle", "noisy", "gemini"}));
   app.add_option("--score", o.score, "oracle score: return (sum of true rewards) or expert (agreement with the task's expert)")
       ->check(CLI::IsMember({"return", "expert"}));
   app.add_option("--tolerance", o.tolerance, "oracle: score differences up to this are equal")->check(CLI::NonNegativeNumber);

@@ -20,6 +20,13 @@ endif()
 plare_add_test(test_gemini_fake SOURCES gemini_fake_test.cpp LINKS plare::http plare::image plare::io PkgConfig::HTTPLIB
   TIMEOUT 120)
 target_compile_definitions(test_gemini_fake PRIVATE PLARE_PROMPTS_DIR="${PROJECT_SOURCE_DIR}/examples/prompts")
+# `plare label --teacher gemini` end to end on point-mass data
+if(TARGET plare_cli)
+  plare_add_test(test_gemini_cli SOURCES gemini_cli_test.cpp LINKS plare::http plare::image plare::io PkgConfig::HTTPLIB
+    TIMEOUT 120)
+  add_dependencies(test_gemini_cli plare_cli)
+  target_compile_definitions(test_gemini_cli PRIVATE PLARE_CLI="$<TARGET_FILE:plare_cli>")
+endif()
 if(TARGET plare::mujoco)
   # 300 drawer-open pairs through the fake with faults, and kill -9 mid-run
   add_executable(gemini_kill_driver gemini_kill_driver.cpp)

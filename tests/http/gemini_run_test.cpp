@@ -70,7 +70,7 @@ struct frame_table {
   }
 };
 
-std::string slurp_tree(const std::filesystem::path& p) {
+[[maybe_unused]] std::string slurp_tree(const std::filesystem::path& p) {
   std::string all;
   if (!std::filesystem::exists(p)) return all;
   auto add = [&](const std::filesystem::path& f) {

@@ -539,12 +539,47 @@ class gemini_teacher {
     std::string body;
     try {
       body = stage1_body(a, b).dump();
-      if (!opt_.dump_images.empty()) dump(a, b);
+      if (!opt_.dump_images.empty()) write_images(a, b);
     } catch (const std::exception& e) {
       finish_pair(st, teacher_result::failure(std::string("could not build the request: ") + e.what()));
       return;
     }
     send_stage(st, std::move(body), 1);
+  }
+
+  /// Writes the images of a pair exactly as they are sent (PNG) into `dump_images`, named by
+  /// the segments (episode, start, length); each file appears whole (written, then renamed).
+  template <FramedSegment S>
+  void write_images(const S& a, const S& b) const {
+    auto name = [](const S& s) {
+      return "ep" + std::to_string(s.episode()) + "_t" + std::to_string(s.start()) + "_l" + std::to_string(s.length());
+    };
+    int which = 1;
+    for (const S* s : {&a, &b}) {
+      const auto imgs = images_of(*s);
+      for (std::size_t i = 0; i < imgs.size(); ++i) {
+        const auto bytes = base64_decode(imgs[i]);
+        const auto file = opt_.dump_images / (name(a) + "__" + name(b) + "__seg" + std::to_string(which) +
+                                              (imgs.size() > 1 ? "_frame" + std::to_string(i) : std::string()) + ".png");
+        const auto tmp = file.string() + ".tmp";
+        {
+          std::ofstream f(tmp, std::ios::binary);
+          f.write(reinterpret_cast<const char*>(bytes->data()), static_cast<std::streamsize>(bytes->size()));
+          if (!f) throw data_error(tmp, "", "cannot write a dumped image");
+        }
+        std::filesystem::rename(tmp, file);
+      }
+      ++which;
+    }
+  }
+
+  /// An estimate of one pair's cost before any answer: `images` images of ~258 tokens (an
+  /// image up to 768 x 768 is one tile on Gemini 2.x; PLARE's 310 x 670 composite is one), the
+  /// prompt texts, and for two stages the analysis read back, with ~600 output tokens of
+  /// analysis (thinking off) and a one-word label.
+  double estimated_pair_cost(std::int64_t images) const {
+    const std::int64_t in = images * 258 + 700 + (opt_.stages == 2 ? 1200 : 0);
+    return cost_of(in, opt_.stages == 2 ? 600 : 20);
   }
 
  private:
@@ -573,30 +608,6 @@ class gemini_teacher {
     else
       for (const auto& f : s.frames()) out.push_back(base64_encode(encode_png(f)));
     return out;
-  }
-
-  template <FramedSegment S>
-  void dump(const S& a, const S& b) const {
-    auto name = [](const S& s) {
-      return "ep" + std::to_string(s.episode()) + "_t" + std::to_string(s.start()) + "_l" + std::to_string(s.length());
-    };
-    int which = 1;
-    for (const S* s : {&a, &b}) {
-      const auto imgs = images_of(*s);
-      for (std::size_t i = 0; i < imgs.size(); ++i) {
-        const auto bytes = base64_decode(imgs[i]);
-        const auto file = opt_.dump_images / (name(a) + "__" + name(b) + "__seg" + std::to_string(which) +
-                                              (imgs.size() > 1 ? "_frame" + std::to_string(i) : std::string()) + ".png");
-        const auto tmp = file.string() + ".tmp";
-        {
-          std::ofstream f(tmp, std::ios::binary);
-          f.write(reinterpret_cast<const char*>(bytes->data()), static_cast<std::streamsize>(bytes->size()));
-          if (!f) throw data_error(tmp, "", "cannot write a dumped image");
-        }
-        std::filesystem::rename(tmp, file);
-      }
-      ++which;
-    }
   }
 
   bool is_v3() const { return opt_.model.rfind("gemini-3", 0) == 0; }
@@ -639,12 +650,9 @@ class gemini_teacher {
       s.push_back({{"category", c}, {"threshold", "BLOCK_NONE"}});
     return s;
   }
-  /// Before any answer: images at ~258 tokens each plus the texts, and a guess at the output.
   template <FramedSegment S>
   double prior_pair_cost(const S& a) const {
-    const std::int64_t images = opt_.images == image_mode::composite ? 2 : 2 * static_cast<std::int64_t>(a.frames().size());
-    const std::int64_t in = images * 258 * (opt_.images == image_mode::composite ? 2 : 1) + 600 + (opt_.stages == 2 ? 900 : 0);
-    return cost_of(in, opt_.stages == 2 ? 700 : 50);
+    return estimated_pair_cost(opt_.images == image_mode::composite ? 2 : 2 * static_cast<std::int64_t>(a.frames().size()));
   }
 
   request make_request(std::string body) const {

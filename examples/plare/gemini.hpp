@@ -1,0 +1,123 @@
+// SPDX-License-Identifier: MIT
+// `plare label --teacher gemini`: the options of the Gemini teacher and the one function that
+// builds it (with the frame renderer it needs) from them.
+#pragma once
+
+#include <CLI/CLI.hpp>
+#include <cstdlib>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <plare/env/any_environment.hpp>
+#include <plare/label/frames.hpp>
+#include <string>
+
+#if defined(PLARE_HAS_HTTP) && defined(PLARE_HAS_IMAGE)
+#include <plare/http/gemini.hpp>
+#define PLARE_CLI_HAS_GEMINI 1
+#endif
+
+namespace plare_cli {
+
+struct gemini_cli_options {
+  std::string model = "gemini-3.5-flash";
+  std::string base_url;  ///< default: PLARE_VLM_BASE_URL, else Google's endpoint
+  std::string prompts;   ///< default: the task's file in the program's prompt directory
+  int stages = 2;
+  std::string images = "composite";
+  std::string camera = "corner2";
+  int width = 200, height = 200;
+  long long render_threads = 2;
+  double rpm = 0;
+  double price_in = 0.30, price_out = 2.50;  ///< USD per million tokens (see the README)
+  double max_cost = 0;
+  double timeout = 180;
+  long long max_connections = 8;
+  int thinking_budget = -2;
+  std::string thinking_level;
+  double vlm_temperature = -1;
+  long long dry_run = 0;  ///< > 0: build the requests of this many pairs, send nothing
+  std::string dump_images;
+};
+
+inline void add_gemini_options(CLI::App& app, gemini_cli_options& o) {
+  auto* g = app.add_option_group("Gemini teacher (--teacher gemini; the key is read from GEMINI_API_KEY)");
+  g->add_option("--model", o.model, "Gemini model id (default gemini-3.5-flash; checked at start-up)");
+  g->add_option("--base-url", o.base_url, "API base URL (default $PLARE_VLM_BASE_URL or Google's)");
+  g->add_option("--prompts", o.prompts, "prompt file (default: the task's file in examples/prompts)");
+  g->add_option("--stages", o.stages, "2: analysis, then the label (PLARE); 1: the label directly")
+      ->check(CLI::IsMember({1, 2}));
+  g->add_option("--images", o.images, "composite: one image per segment (PLARE); separate: each frame")
+      ->check(CLI::IsMember({"composite", "separate"}));
+  g->add_option("--camera", o.camera, "camera the frames are rendered from (default corner2, PLARE's)");
+  g->add_option("--width", o.width, "frame width (default 200)")->check(CLI::PositiveNumber);
+  g->add_option("--height", o.height, "frame height (default 200)")->check(CLI::PositiveNumber);
+  g->add_option("--render-threads", o.render_threads, "threads rendering frames ahead of the requests")
+      ->check(CLI::PositiveNumber);
+  g->add_option("--rpm", o.rpm, "at most this many requests a minute (0: no cap)")->check(CLI::NonNegativeNumber);
+  g->add_option("--price-in", o.price_in, "USD per million input tokens, for the cost estimate")->check(CLI::NonNegativeNumber);
+  g->add_option("--price-out", o.price_out, "USD per million output tokens (thinking included)")->check(CLI::NonNegativeNumber);
+  g->add_option("--max-cost", o.max_cost, "stop before the estimated spend exceeds this many USD (0: no cap)")
+      ->check(CLI::NonNegativeNumber);
+  g->add_option("--timeout", o.timeout, "seconds a request may take (default 180)")->check(CLI::PositiveNumber);
+  g->add_option("--max-connections", o.max_connections, "HTTP connections to the API")->check(CLI::PositiveNumber);
+  g->add_option("--thinking-budget", o.thinking_budget, "thinking tokens (-1 dynamic; default by model family)");
+  g->add_option("--thinking-level", o.thinking_level, "gemini-3 thinking level (minimal, low, medium, high)");
+  g->add_option("--vlm-temperature", o.vlm_temperature, "sampling temperature (default by model family)");
+  g->add_option("--dry-run", o.dry_run, "render and build the requests of the first N pairs, send nothing")
+      ->check(CLI::NonNegativeNumber);
+  g->add_option("--dump-images", o.dump_images, "write every image exactly as sent (PNG) into this directory");
+}
+
+#ifdef PLARE_CLI_HAS_GEMINI
+/// The Gemini teacher and its renderer for a dataset of `task`; `settings` receives what
+/// defines the answers (stored with the labels). Reads the key from GEMINI_API_KEY.
+struct gemini_setup {
+  std::unique_ptr<plare::http::gemini_teacher> teacher;
+  std::unique_ptr<plare::state_renderer> renderer;
+};
+
+inline gemini_setup make_gemini(const gemini_cli_options& o, const plare::task_info& task, nlohmann::json& settings) {
+  plare::http::gemini_options g;
+  g.model = o.model;
+  const char* env_url = std::getenv("PLARE_VLM_BASE_URL");
+  g.base_url = !o.base_url.empty() ? o.base_url : env_url && *env_url ? env_url : "https://generativelanguage.googleapis.com";
+  const char* key = std::getenv("GEMINI_API_KEY");
+  g.api_key = key ? key : "";
+  std::string prompts = o.prompts;
+  if (prompts.empty()) {
+#ifdef PLARE_PROMPTS_DIR
+    prompts = std::string(PLARE_PROMPTS_DIR) + "/" + task.name + ".txt";
+#endif
+    if (prompts.empty() || !std::filesystem::exists(prompts))
+      throw plare::usage_error("--prompts", "no prompt file for task '" + task.name + "'" +
+                                                (prompts.empty() ? std::string() : " at " + prompts) + "; give one with --prompts");
+  }
+  g.prompts = plare::http::load_prompt_templates(prompts);
+  g.stages = o.stages;
+  g.images = o.images == "separate" ? plare::http::image_mode::separate : plare::http::image_mode::composite;
+  g.temperature = o.vlm_temperature;
+  g.thinking_budget = o.thinking_budget;
+  g.thinking_level = o.thinking_level;
+  g.price_in = o.price_in;
+  g.price_out = o.price_out;
+  g.max_cost = o.max_cost;
+  g.dump_images = o.dump_images;
+  g.http.rpm = o.rpm;
+  g.http.total_timeout_ms = static_cast<long>(o.timeout * 1000);
+  g.http.max_host_connections = o.max_connections;
+  gemini_setup s;
+  s.teacher = std::make_unique<plare::http::gemini_teacher>(std::move(g));
+  plare::state_renderer_options r;
+  r.camera = o.camera;
+  r.width = o.width;
+  r.height = o.height;
+  r.threads = o.render_threads;
+  auto make = task.make_environment;
+  s.renderer = std::make_unique<plare::state_renderer>([make] { return make({}); }, r);
+  settings = s.teacher->settings();
+  settings["teacher"] = "gemini";
+  return s;
+}
+#endif
+
+}  // namespace plare_cli

@@ -1,0 +1,122 @@
+// SPDX-License-Identifier: MIT
+// `plare label --teacher gemini` end to end, as a user runs it, against the fake API on
+// loopback: point-mass data (it renders and restores states without MuJoCo), the key only in
+// the environment, the summary on stdout, images dumped, a dry run that sends nothing, a resume
+// that asks nothing again, a bad key that stops cleanly. The key is in no output and no file.
+#include <doctest/doctest.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+
+#include "fake_gemini.hpp"
+
+namespace {
+
+struct ran {
+  int code = -1;
+  std::string out;
+};
+
+ran run(const std::string& args, const std::string& key) {
+  const std::string cmd = "GEMINI_API_KEY='" + key + "' " + std::string(PLARE_CLI) + " " + args + " 2>&1";
+  ran r;
+  FILE* p = ::popen(cmd.c_str(), "r");
+  REQUIRE(p);
+  char buf[4096];
+  while (std::size_t n = std::fread(buf, 1, sizeof buf, p)) r.out.append(buf, n);
+  const int st = ::pclose(p);
+  r.code = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+  return r;
+}
+
+std::string slurp_tree(const std::filesystem::path& p) {
+  std::string all;
+  for (const auto& e : std::filesystem::recursive_directory_iterator(p))
+    if (e.is_regular_file()) {
+      std::ifstream in(e.path(), std::ios::binary);
+      std::stringstream ss;
+      ss << in.rdbuf();
+      all += ss.str();
+    }
+  return all;
+}
+
+double mean(const plare::rgb_image& f) {
+  double s = 0;
+  for (auto v : f.pixels) s += v;
+  return s / static_cast<double>(f.pixels.size());
+}
+
+}  // namespace
+
+TEST_CASE("plare label --teacher gemini against the fake API") {
+  plare_test::fake_gemini fake;
+  fake.composite = true;
+  fake.frame_width = fake.frame_height = 64;
+  fake.rule = [](const std::vector<plare::rgb_image>& a, const std::vector<plare::rgb_image>& b) {
+    const double d = mean(b.back()) - mean(a.back());
+    return std::string(d > 0.01 ? "second" : d < -0.01 ? "first" : "no difference");
+  };
+  fake.faults = plare_test::fault_rate(0.2, {plare_test::fault::overloaded, plare_test::fault::rate_limit});
+  fake.start();
+  const std::string dir = std::string(PLARE_TEST_BINARY_DIR) + "/tmp_gemini_cli_" + std::to_string(::getpid());
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  REQUIRE(run("generate --task point-mass --episodes 30 --seed 1 --out " + dir + "/pm --quiet", fake.key).code == 0);
+  const std::string common = "label --dataset " + dir + "/pm --pairs 24 --segment-length 25 --seed 2 --teacher gemini "
+                             "--model gemini-test-flash --base-url " + fake.base_url() +
+                             " --camera top --width 64 --height 64 --max-in-flight 6 --timeout 5 ";
+
+  // dry run: requests built and written, nothing sent
+  const auto dry = run(common + "--out " + dir + "/dry --dry-run 2 --dump-images " + dir + "/dry-images --json", fake.key);
+  INFO(dry.out);
+  REQUIRE(dry.code == 0);
+  CHECK(fake.requests().empty());
+  CHECK(dry.out.find("sent nothing") != std::string::npos);
+  CHECK(std::filesystem::exists(dir + "/dry-images/pair0_stage1.json"));
+  int pngs = 0;
+  for (const auto& e : std::filesystem::directory_iterator(dir + "/dry-images")) pngs += e.path().extension() == ".png";
+  CHECK(pngs == 4);
+
+  // the run
+  const auto r = run(common + "--out " + dir + "/labels --dump-images " + dir + "/sent --json", fake.key);
+  INFO(r.out);
+  REQUIRE(r.code == 0);
+  const auto last = r.out.substr(r.out.rfind('\n', r.out.size() - 2) + 1);
+  const auto j = nlohmann::json::parse(last);
+  CHECK(j["labels"] == 24);
+  CHECK(j["failures"] == 0);
+  CHECK(j["vlm"]["input_tokens"].get<long long>() > 0);
+  CHECK(j["vlm"]["estimated_cost_usd"].get<double>() > 0);
+  CHECK(fake.problems().empty());
+  const auto asked = fake.requests().size();
+
+  // rerun: resumed, nothing asked again (one model check only)
+  const auto again = run(common + "--out " + dir + "/labels --json", fake.key);
+  REQUIRE(again.code == 0);
+  CHECK(fake.requests().size() == asked + 1);
+
+  // another camera is another setting: refused, naming it
+  const auto other = run("label --dataset " + dir + "/pm --pairs 24 --segment-length 25 --seed 2 --teacher gemini --model "
+                         "gemini-test-flash --base-url " + fake.base_url() + " --camera nope --out " + dir + "/labels", fake.key);
+  CHECK(other.code == 2);
+  CHECK(other.out.find("camera") != std::string::npos);
+
+  // a bad key: the model check stops before any pair, naming GEMINI_API_KEY, never the key
+  const auto bad = run(common + "--out " + dir + "/bad", "wrong-key-77ab");
+  CHECK(bad.code == 2);
+  CHECK(bad.out.find("GEMINI_API_KEY") != std::string::npos);
+  CHECK(bad.out.find("wrong-key-77ab") == std::string::npos);
+  // no key at all
+  const auto none = run(common + "--out " + dir + "/none", "");
+  CHECK(none.code == 2);
+  CHECK(none.out.find("GEMINI_API_KEY") != std::string::npos);
+
+  // the key appears in no output and no file
+  for (const auto* out : {&dry.out, &r.out, &again.out, &other.out}) CHECK(out->find(fake.key) == std::string::npos);
+  CHECK(slurp_tree(dir).find(fake.key) == std::string::npos);
+  std::filesystem::remove_all(dir);
+}
