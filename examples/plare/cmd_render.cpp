@@ -18,6 +18,7 @@ struct render_options {
   std::string out;
   int width = 200;
   int height = 200;
+  std::string camera;  ///< empty: the task's default view (Sawyer tasks: corner)
 };
 
 plare_cli::summary run(const render_options& o) {
@@ -43,12 +44,13 @@ plare_cli::summary run(const render_options& o) {
                                   std::to_string(env.state_dim()) + " (made by another version of the task?)");
   const auto col = ds.states().col(span.begin + o.step);
   env.restore_state(std::span<const double>(col.data(), static_cast<std::size_t>(col.size())));
-  const auto img = env.render(o.width, o.height);
+  const auto img = env.render(o.width, o.height, o.camera);
   plare::write_png(o.out, img);
   plare_cli::say("wrote " + o.out + ": " + ds.task + " episode " + std::to_string(o.episode) + " step " +
                  std::to_string(o.step) + " (" + std::to_string(img.width) + "x" + std::to_string(img.height) + ")");
   return {{"command", "render"}, {"task", ds.task}, {"episode", o.episode}, {"step", o.step},
-          {"width", img.width},  {"height", img.height}, {"out", o.out}};
+          {"width", img.width},  {"height", img.height}, {"out", o.out},
+          {"camera", o.camera.empty() ? std::string("default") : o.camera}};
 }
 
 plare_cli::registrar reg{{"render", "render one dataset step from its stored simulator state to a PNG",
@@ -60,6 +62,8 @@ plare_cli::registrar reg{{"render", "render one dataset step from its stored sim
                             app.add_option("--out", o->out, "output PNG file")->required();
                             app.add_option("--width", o->width, "frame width (default 200)")->check(CLI::PositiveNumber);
                             app.add_option("--height", o->height, "frame height (default 200)")->check(CLI::PositiveNumber);
+                            app.add_option("--camera", o->camera,
+                                           "camera name (Sawyer tasks: corner, the default, or corner2, PLARE's VLM view)");
                             return [o] { return run(*o); };
                           }}};
 }  // namespace

@@ -391,8 +391,9 @@ class gemini_teacher {
   }
   gemini_teacher(const gemini_teacher&) = delete;
   gemini_teacher& operator=(const gemini_teacher&) = delete;
-  /// Waits for every request (the client completes them all before it goes).
-  ~gemini_teacher() { client_.reset(); }
+  /// Waits for every request: the client, the last member, completes them all (stage-2
+  /// requests that stage-1 answers start meanwhile included) before the rest goes.
+  ~gemini_teacher() = default;
 
   /// Model, stages, image mode, prompt hash and generation settings: what defines the answers.
   std::string name() const {
@@ -784,11 +785,11 @@ class gemini_teacher {
 
   gemini_options opt_;
   std::string task_;
-  std::unique_ptr<client> client_;
   mutable std::mutex m_;
   std::string stop_;
   gemini_usage usage_;
   double reserved_ = 0;
+  std::unique_ptr<client> client_;  // last: destroyed first, while the state its callbacks use lives
 };
 
 }  // namespace http
