@@ -689,7 +689,6 @@ label_run_result run_labelling_with(const trajectory_dataset<Scalar>& ds, const 
   sum.mode += source.mode_suffix();
   return out;
 }
-}  // namespace detail
 
 inline void check_run_options(const label_run_options& opt) {
   detail::require(opt.pairs > 0, "pairs", "must be positive, got " + std::to_string(opt.pairs));
