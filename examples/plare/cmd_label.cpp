@@ -2,6 +2,8 @@
 // `plare label`: sample segment pairs and label them with a teacher, through a crash-safe label
 // store: resumed by default, many requests in flight, failures kept and retried on request.
 #include <csignal>
+#include <fstream>
+#include <optional>
 #include <plare/io/dataset_io.hpp>
 #include <plare/label/run.hpp>
 #include <plare/label/slow_teacher.hpp>
@@ -10,6 +12,7 @@
 
 #include "cli.hpp"
 #include "components.hpp"
+#include "gemini.hpp"
 #include "tasks.hpp"
 
 namespace {
@@ -32,6 +35,7 @@ struct label_options {
   std::string teacher = "oracle";
   plare_cli::registry_options teacher_options;  ///< every registered teacher's typed options
   plare_cli::registry_options frame_options;    ///< every registered frame selector's
+  plare_cli::gemini_cli_options gemini;         ///< --teacher gemini (a VLM: frames, HTTP)
 };
 
 volatile std::sig_atomic_t interrupted = 0;
@@ -42,10 +46,56 @@ extern "C" void on_sigint(int) {
 
 std::string pct(double x) { return std::to_string(100.0 * x).substr(0, 5) + "%"; }
 
+#ifdef PLARE_CLI_HAS_GEMINI
+/// `--dry-run N`: renders the first N pairs and builds their requests exactly as they would be
+/// sent (images dumped with --dump-images), prints sizes and a cost estimate, sends nothing.
+template <class Sampler, class Frames>
+plare_cli::summary gemini_dry_run(const label_options& o, const plare::trajectory_dataset<double>& ds, const Sampler& sampler,
+                                  const Frames& frames, plare_cli::gemini_setup& g) {
+  const auto n = std::min<long long>(o.gemini.dry_run, o.pairs);
+  auto worker = g.renderer->make_worker();
+  std::size_t bytes = 0;
+  long long images = 0;
+  for (long long k = 0; k < n; ++k) {
+    const auto p = sampler.pair(ds, k);
+    auto one = [&](const plare::segment_ref& r) {
+      plare::segment_view<double> v(ds, r);
+      auto steps = frames.select(v.length());
+      auto imgs = worker(v, steps);
+      plare::rendered_segment<double> s(v, std::move(steps), std::move(imgs));
+      g.teacher->prepare(s);
+      return s;
+    };
+    const auto a = one(p.first), b = one(p.second);
+    const auto body = g.teacher->stage1_body(a, b).dump();
+    bytes += body.size();
+    images += static_cast<long long>(a.images.size() + b.images.size());
+    if (!o.gemini.dump_images.empty()) {
+      g.teacher->write_images(a, b);
+      std::ofstream(o.gemini.dump_images + "/pair" + std::to_string(k) + "_stage1.json") << body;
+      if (o.gemini.stages == 2)
+        std::ofstream(o.gemini.dump_images + "/pair" + std::to_string(k) + "_stage2.json")
+            << g.teacher->stage2_body("(the stage-1 analysis goes here)").dump(2);
+    }
+  }
+  const double per_pair = g.teacher->estimated_pair_cost(images / std::max<long long>(n, 1));
+  plare_cli::say("dry run: built " + std::to_string(n) + " stage-1 requests (" + std::to_string(bytes / std::max<long long>(n, 1)) +
+                 " bytes each on average, " + std::to_string(images) + " images), sent nothing");
+  plare_cli::say("estimated cost: " + std::to_string(per_pair).substr(0, 8) + " USD a pair, " +
+                 std::to_string(per_pair * static_cast<double>(o.pairs)).substr(0, 10) + " USD for " + std::to_string(o.pairs) +
+                 " pairs (at " + std::to_string(o.gemini.price_in) + "/" + std::to_string(o.gemini.price_out) +
+                 " USD per million input/output tokens)");
+  return {{"command", "label"}, {"dry_run", n}, {"request_bytes", bytes}, {"images", images},
+          {"estimated_cost_per_pair_usd", per_pair}, {"estimated_cost_usd", per_pair * static_cast<double>(o.pairs)}};
+}
+#endif
+
 plare_cli::summary run(const label_options& o) {
   const auto ds = plare::io::load_dataset<double>(o.dataset);
   // the options of the chosen parts, checked before any work
-  const auto teacher_given = o.teacher_options.given(plare_cli::teachers(), o.teacher);
+  const bool vlm = o.teacher == "gemini";
+  const auto teacher_given = vlm ? decltype(o.teacher_options.given(plare_cli::teachers(), o.teacher)){}
+                                 : o.teacher_options.given(plare_cli::teachers(), o.teacher);
   const auto frames_given = o.frame_options.given(plare_cli::frame_selectors(), o.frames);
   const auto sampler = [&] {
     try {
@@ -60,8 +110,26 @@ plare_cli::summary run(const label_options& o) {
   frames.select(o.segment_length);
 
   nlohmann::json teacher_settings = nlohmann::json::object();
-  auto teacher = plare_cli::make_from(plare_cli::teachers(), o.teacher, teacher_given,
-                                      plare::teacher_context{ds, o.segment_length, o.seed, plare_cli::tasks(), teacher_settings});
+#ifdef PLARE_CLI_HAS_GEMINI
+  plare_cli::gemini_setup gemini;
+  if (vlm) {
+    if (ds.task.empty())
+      throw plare::data_error(o.dataset + "/manifest.json", "task", "is empty: the Gemini teacher needs the task to render it");
+    gemini = plare_cli::make_gemini(o.gemini, plare_cli::tasks().find(ds.task), teacher_settings);
+    gemini.renderer->check(ds, o.dataset + "/states.npy");
+    if (o.gemini.dry_run > 0) return gemini_dry_run(o, ds, sampler, frames, gemini);
+    gemini.teacher->check_model();  // a retired model or a bad key fails before any pair
+  }
+#else
+  if (vlm) throw plare::usage_error("--teacher", "gemini needs a build with plare::http and plare::image");
+#endif
+  using teacher_type = decltype(plare_cli::make_from(plare_cli::teachers(), o.teacher, teacher_given,
+                                                     plare::teacher_context{ds, o.segment_length, o.seed, plare_cli::tasks(),
+                                                                            teacher_settings}));
+  std::optional<teacher_type> teacher;
+  if (!vlm)
+    teacher.emplace(plare_cli::make_from(plare_cli::teachers(), o.teacher, teacher_given,
+                                         plare::teacher_context{ds, o.segment_length, o.seed, plare_cli::tasks(), teacher_settings}));
 
   plare::label_run_options opt;
   opt.store = o.store.empty() ? o.out + ".labels" : o.store;
@@ -90,14 +158,18 @@ plare_cli::summary run(const label_options& o) {
   };
 
   plare::label_run_result res;
-  if (o.simulate_latency > 0 || o.simulate_failures > 0) {
+  if (vlm) {
+#ifdef PLARE_CLI_HAS_GEMINI
+    res = plare::run_labelling(ds, sampler, frames, *gemini.renderer, *gemini.teacher, opt, cb);
+#endif
+  } else if (o.simulate_latency > 0 || o.simulate_failures > 0) {
     plare::slow_teacher_options so;
     so.delay_seconds = o.simulate_latency;
     so.failure_rate = o.simulate_failures;
-    plare::slow_teacher<plare::any_teacher<plare::teacher_segment>> slow(so, std::move(teacher));
+    plare::slow_teacher<plare::any_teacher<plare::teacher_segment>> slow(so, std::move(*teacher));
     res = plare::run_labelling(ds, sampler, frames, slow, opt, cb);
   } else {
-    res = plare::run_labelling(ds, sampler, frames, teacher, opt, cb);
+    res = plare::run_labelling(ds, sampler, frames, *teacher, opt, cb);
   }
   std::signal(SIGINT, SIG_DFL);
   if (bar) bar->finish();
@@ -127,6 +199,18 @@ plare_cli::summary run(const label_options& o) {
                  " (" + pct(c.equal_rate()) + "), failures " + std::to_string(s.failed) +
                  (s.failed ? " (kept in the store; rerun with --retry-failed to ask them again)" : ""));
   if (truth) plare_cli::say("agreement with the true returns: " + pct(agree.accuracy()) + " of non-equal labels");
+  nlohmann::json vlm_usage;
+#ifdef PLARE_CLI_HAS_GEMINI
+  if (vlm) {
+    const auto u2 = gemini.teacher->usage();
+    plare_cli::say("Gemini: " + std::to_string(u2.requests) + " HTTP requests, " + std::to_string(u2.prompt_tokens) +
+                   " input and " + std::to_string(u2.output_tokens) + " output tokens, estimated cost " +
+                   std::to_string(u2.cost).substr(0, 8) + " USD at " + std::to_string(o.gemini.price_in) + "/" +
+                   std::to_string(o.gemini.price_out) + " USD per million tokens");
+    vlm_usage = {{"requests", u2.requests}, {"input_tokens", u2.prompt_tokens}, {"output_tokens", u2.output_tokens},
+                 {"estimated_cost_usd", u2.cost}};
+  }
+#endif
   plare_cli::say("wrote " + o.out + " (store " + opt.store.string() + ")");
 
   nlohmann::json j = {{"command", "label"},
@@ -152,6 +236,7 @@ plare_cli::summary run(const label_options& o) {
                       {"mode", s.mode},
                       {"seconds", s.seconds}};
   if (truth) j["agreement_with_return"] = agree.accuracy();
+  if (!vlm_usage.is_null()) j["vlm"] = vlm_usage;
   return j;
 }
 
@@ -190,9 +275,14 @@ plare_cli::registrar reg{{"label", "label segment pairs with a teacher (resumabl
                             app.add_option("--simulate-failures", o->simulate_failures,
                                            "fail this share of requests like an overloaded VLM (testing)")
                                 ->check(CLI::Range(0.0, 1.0));
-                            app.add_option("--teacher", o->teacher, plare_cli::describe_entries(plare_cli::teachers()))
-                                ->check(CLI::IsMember(plare_cli::entry_names(plare_cli::teachers())))
+                            auto teacher_names = plare_cli::entry_names(plare_cli::teachers());
+                            teacher_names.push_back("gemini");
+                            app.add_option("--teacher", o->teacher,
+                                           plare_cli::describe_entries(plare_cli::teachers()) +
+                                               "; gemini: the Gemini API (a VLM shown rendered frames; paid)")
+                                ->check(CLI::IsMember(teacher_names))
                                 ->capture_default_str();
+                            plare_cli::add_gemini_options(app, o->gemini);
                             // each registered part's typed options become options of this command
                             o->teacher_options.declare(app, plare_cli::teachers(), "--teacher");
                             o->frame_options.declare(app, plare_cli::frame_selectors(), "--frames");
