@@ -43,6 +43,10 @@ global_options& options();
 /// Human output goes to stdout unless --json, which keeps stdout for the one JSON line.
 void say(const std::string& line);
 
+/// A warning on stderr ("plare: warning: ..."), also with --json and --quiet: something the
+/// user must know about the run (it does not stop it).
+void warn(const std::string& line);
+
 /// A progress bar on stderr with rate and ETA; silent when stderr is not a terminal or --quiet.
 class progress {
  public:

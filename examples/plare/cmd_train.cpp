@@ -10,7 +10,9 @@
 #include <plare/eval/evaluate.hpp>
 #include <plare/filter/label_filters.hpp>
 #include <plare/io/dataset_io.hpp>
+#include <plare/train/callbacks.hpp>
 #include <plare/train/checkpoint.hpp>
+#include <plare/train/validation.hpp>
 
 #include "cli.hpp"
 #include "tasks.hpp"
@@ -25,7 +27,15 @@ struct train_options {
   std::string filter = "soft-equal";
   std::string hidden = "512,512";
   std::string bc_data = "all";
-  double dropout = 0.25, alpha = 0.1, bias = 0.5, discount = 1.0, bc_coeff = 0.0, lr = 1e-4, weight_decay = 0.0;
+  std::string alpha = "0.1";  ///< a number, or "auto" (chosen at the end of BC: alpha_target)
+  /// --alpha auto's median |A|. 2.3 is the |A| of CPL's own MetaWorld data (action noise 0.3)
+  /// at CPL's alpha = 0.1 (issue 25): there the mean biased logit is about -(1 - lambda) 2.3 =
+  /// -1.2 at lambda = 0.5, well inside the loss's unsaturated range |logit| < 4.6.
+  double alpha_target = 2.3;
+  bool alpha_target_given = false;
+  double val_fraction = 0.1;
+  long long log_every = 100;
+  double dropout = 0.25, bias = 0.5, discount = 1.0, bc_coeff = 0.0, lr = 1e-4, weight_decay = 0.0;
   long long bc_steps = 2000, steps = 5000, batch = 32, warmup = 10000, checkpoint_every = 1000;
   long long eval_episodes = 25;
   long long eval_every = 0;  ///< 0: evaluate only at the end
@@ -53,6 +63,19 @@ std::vector<plare::index> parse_sizes(const std::string& text, const char* optio
   return out;
 }
 
+/// --alpha: a positive number or "auto".
+double parse_alpha(const std::string& text, bool& is_auto) {
+  is_auto = text == "auto";
+  if (is_auto) return 0.1;  // CPL's alpha until the end of the BC phase (it scales nothing that is used there)
+  try {
+    std::size_t used = 0;
+    const double v = std::stod(text, &used);
+    if (used == text.size()) return v;  // sign and range: train_config::validate
+  } catch (const std::exception&) {
+  }
+  throw plare::usage_error("--alpha", "'" + text + "' is neither a number nor 'auto'");
+}
+
 std::vector<plare::training_pair> filtered_pairs(const plare::preference_dataset& prefs, const std::string& filter) {
   if (filter == "ignore-equal") return plare::make_training_pairs(prefs, plare::ignore_equal{});
   if (filter == "drop-equal") return plare::make_training_pairs(prefs, plare::drop_equal{});
@@ -63,7 +86,75 @@ std::vector<plare::training_pair> filtered_pairs(const plare::preference_dataset
 nlohmann::json resumable_part(const plare::train_config& c) {
   auto j = plare::config_to_json(c);
   j.erase("steps");
+  if (c.alpha_target > 0) j.erase("alpha");  // --alpha auto: the checkpoint holds the chosen one
   return j;
+}
+
+/// The latest training-log window, shared by the training log and the evaluation log.
+struct window_state {
+  plare::step_stats mean{};
+  bool any = false;
+};
+
+/// One training-log record: the mean over a window of updates (log_window_every).
+nlohmann::json window_json(const plare::step_stats& m, plare::index count, double alpha) {
+  return {{"step", m.step + 1},       {"updates", count},           {"phase", m.bc_phase ? "bc" : "cpl"},
+          {"loss", m.loss},           {"cpl_loss", m.cpl_loss},     {"bc_loss", m.bc_loss},
+          {"accuracy", m.accuracy},   {"lr", m.lr},                 {"alpha", alpha},
+          {"score_mean", m.score_mean}, {"score_std", m.score_std}, {"logit_mean", m.logit_mean},
+          {"saturated", m.saturated}, {"grad_norm", m.grad_norm}};
+}
+
+/// Keeps the lines of a JSONL log up to `step` (a resumed run recomputes the rest, and a line torn
+/// by a crash is dropped) and rewrites the file with them; returns the kept records.
+std::vector<nlohmann::json> keep_log_until(const fs::path& file, plare::index step) {
+  std::vector<nlohmann::json> kept;
+  if (step > 0 && fs::exists(file)) {
+    std::ifstream in(file);
+    for (std::string line; std::getline(in, line);) {
+      if (line.empty()) continue;
+      auto j = nlohmann::json::parse(line, nullptr, false);
+      if (j.is_discarded() || !j.is_object() || !j.contains("step") || !j["step"].is_number_integer()) continue;
+      if (j["step"].get<plare::index>() <= step) kept.push_back(std::move(j));
+    }
+  }
+  fs::create_directories(file.parent_path());
+  std::ofstream out(file, std::ios::trunc);
+  for (const auto& j : kept) out << j.dump() << '\n';
+  out.flush();
+  if (!out) throw plare::data_error(file.string(), "", "cannot write");
+  return kept;
+}
+
+/// The saturation warning (issue 25): names the numbers and the options that change them.
+std::string saturation_message(const plare::step_stats& m, plare::index count, const plare::train_config& c, bool is_auto) {
+  char head[512];
+  std::snprintf(head, sizeof head,
+                "at step %lld, %.0f%% of the labelled pairs (mean of the last %lld updates) have |biased logit| > %.1f, "
+                "the CPL loss's saturation level (ln 99): mean biased logit %.2f; segment scores A = alpha * sum log pi "
+                "%.2f +- %.2f at alpha %.4g, bias %.2f. ",
+                static_cast<long long>(m.step + 1), 100.0 * m.saturated, static_cast<long long>(count),
+                plare::cpl_saturation_logit, m.logit_mean, m.score_mean, m.score_std, c.cpl.alpha, c.cpl.contrastive_bias);
+  std::string s = head;
+  if (m.logit_mean < 0) {
+    s += "The loss is then linear in the scores: every update raises the preferred segment's likelihood and lowers the "
+         "other's by the same amount, whatever the pair. |A| grows with alpha, the segment length and the data's action "
+         "noise. ";
+    char fix[256];
+    const double a = m.score_mean != 0 ? c.cpl.alpha * 2.3 / std::abs(m.score_mean) : c.cpl.alpha;
+    if (is_auto)
+      std::snprintf(fix, sizeof fix, "Lower --alpha-target (now %.3g), or raise --bias towards 1.", c.alpha_target);
+    else
+      std::snprintf(fix, sizeof fix,
+                    "Use --alpha auto (median |A| = --alpha-target, default 2.3), or a smaller --alpha (about %.2g gives "
+                    "|A| near 2.3), or --bias nearer 1.", a);
+    s += fix;
+  } else {
+    s += "The pairs are fit with a wide margin and give almost no gradient: compare the held-out accuracy "
+         "(--val-fraction) with the training accuracy for overfitting; a smaller --alpha (or --alpha auto) or more "
+         "labels keep the loss informative.";
+  }
+  return s;
 }
 
 /// CPL's evaluation schedule (algorithm.md B.4): with --eval-every K, the policy is evaluated at
@@ -72,8 +163,11 @@ nlohmann::json resumable_part(const plare::train_config& c) {
 /// up to its checkpoint and recomputes the rest (evaluation is deterministic, so they are equal).
 class evaluation_log {
  public:
-  evaluation_log(const train_options& o, const std::string& task, fs::path file, plare::index resumed_from)
-      : every_(o.eval_every), episodes_(o.eval_episodes), seed_(o.seed ^ 0xE7A1u), file_(std::move(file)) {
+  evaluation_log(const train_options& o, const std::string& task, fs::path file, plare::index resumed_from,
+                 plare::preference_evaluator<float>* val, plare::preference_evaluator<float>* train_sample,
+                 const window_state* window)
+      : every_(o.eval_every), episodes_(o.eval_episodes), seed_(o.seed ^ 0xE7A1u), file_(std::move(file)),
+        val_(val), train_sample_(train_sample), window_(window) {
     if (every_ <= 0) return;
     if (!plare_cli::tasks().contains(task))
       throw plare::config_error("--eval-every", "the dataset's task '" + task + "' is not one this program can run");
@@ -104,16 +198,28 @@ class evaluation_log {
   template <class Trainer>
   void record(Trainer& t, plare::index step) {
     const auto r = plare::evaluate_policy(t.policy(), *env_, episodes_, seed_);
+    nlohmann::json j{{"step", step}, {"episodes", episodes_}, {"success_rate", r.success_rate},
+                     {"mean_return", r.mean_return}};
+    // whether the preferences generalise: held-out accuracy beside the training accuracy
+    if (val_ && val_->size() > 0) {
+      const auto v = (*val_)(t.policy(), t.config().cpl);
+      j["val_accuracy"] = v.accuracy;
+      j["val_loss"] = v.loss;
+      j["val_pairs"] = v.pairs;
+      j["train_accuracy_eval_mode"] = (*train_sample_)(t.policy(), t.config().cpl).accuracy;
+    }
+    if (window_ && window_->any && step > 0) j["train_accuracy"] = window_->mean.accuracy;
     std::ofstream out(file_, std::ios::app);
-    out << nlohmann::json{{"step", step}, {"episodes", episodes_}, {"success_rate", r.success_rate},
-                          {"mean_return", r.mean_return}}.dump()
-        << '\n';
+    out << j.dump() << '\n';
     if (!out) throw plare::format_error(file_.string(), "", "cannot append an evaluation");
   }
 
   plare::index every_, episodes_;
   std::uint64_t seed_;
   fs::path file_;
+  plare::preference_evaluator<float>* val_;
+  plare::preference_evaluator<float>* train_sample_;
+  const window_state* window_;
   std::unique_ptr<plare::any_environment> env_;
 };
 
@@ -122,7 +228,11 @@ plare_cli::summary run(const train_options& o) {
   c.algo = o.algo == "bc" ? plare::algorithm::bc : plare::algorithm::cpl;
   c.hidden = parse_sizes(o.hidden, "--hidden");
   c.dropout = o.dropout;
-  c.cpl = {.alpha = o.alpha, .contrastive_bias = o.bias, .discount = o.discount};
+  bool alpha_auto = false;
+  c.cpl = {.alpha = parse_alpha(o.alpha, alpha_auto), .contrastive_bias = o.bias, .discount = o.discount};
+  if (alpha_auto) c.alpha_target = o.alpha_target;
+  else if (o.alpha_target_given)
+    throw plare::usage_error("--alpha-target", "is used only with --alpha auto (now --alpha " + o.alpha + ")");
   c.bc_coeff = o.bc_coeff;
   c.bc_on = o.bc_data == "pos" ? plare::bc_data::preferred : plare::bc_data::all;
   c.bc_steps = o.bc_steps;
@@ -146,7 +256,10 @@ plare_cli::summary run(const train_options& o) {
   const auto ds = plare::io::load_dataset<float>(o.dataset);
   const auto prefs = plare::io::load_preferences(o.labels);
   prefs.validate_against(ds);
-  const auto pairs = filtered_pairs(prefs, o.filter);
+  plare::detail::require(std::isfinite(o.val_fraction) && o.val_fraction >= 0 && o.val_fraction < 1, "--val-fraction",
+                         [&] { return "must lie in [0, 1), got " + std::to_string(o.val_fraction); });
+  const plare::preference_split split = plare::split_preferences(prefs, o.val_fraction, o.seed);
+  const auto pairs = filtered_pairs(split.train, o.filter);
   if (pairs.empty()) throw plare::config_error("--filter", o.filter + " leaves no training pairs in " + o.labels);
   if (c.batch > static_cast<plare::index>(pairs.size()))
     throw plare::config_error("--batch", std::to_string(c.batch) + " pairs per batch is more than the " +
@@ -161,10 +274,16 @@ plare_cli::summary run(const train_options& o) {
     if (resumable_part(stored) != resumable_part(c))
       throw plare::config_error("--out", o.out + " holds a checkpoint of another configuration (" +
                                              resumable_part(stored).dump() + "); use another --out directory");
+    const auto stored_extra = plare::read_checkpoint_manifest(ckpt).value("extra", nlohmann::json::object());
+    const double stored_val = stored_extra.value("val_fraction", 0.0);  // before issue 25: no split
+    if (stored_val != o.val_fraction)
+      throw plare::usage_error("--out", o.out + " holds a checkpoint trained with --val-fraction " + std::to_string(stored_val) +
+                                            ", not " + std::to_string(o.val_fraction) + "; use another --out directory");
     resumed = true;
   }
   plare::trainer<float> t(c, ds, pairs);
-  const nlohmann::json extra = {{"dataset", o.dataset}, {"labels", o.labels}, {"filter", o.filter}, {"task", ds.task}};
+  const nlohmann::json extra = {{"dataset", o.dataset}, {"labels", o.labels}, {"filter", o.filter}, {"task", ds.task},
+                                {"val_fraction", o.val_fraction}};
   if (resumed) {
     plare::load_checkpoint(ckpt, t);
     resumed_from = t.step();
@@ -183,15 +302,64 @@ plare_cli::summary run(const train_options& o) {
       // exponential averages: a readable bar, not one batch's noise
       *loss = s.step == 0 ? s.loss : 0.98 * *loss + 0.02 * s.loss;
       *acc = s.step == 0 ? s.accuracy : 0.98 * *acc + 0.02 * s.accuracy;
-      char text[96];
-      std::snprintf(text, sizeof text, "%s loss %.4f acc %.3f", s.bc_phase ? "bc " : "cpl", *loss, *acc);
+      char text[128];
+      if (s.bc_phase)
+        std::snprintf(text, sizeof text, "bc  loss %.4f acc %.3f", *loss, *acc);
+      else
+        std::snprintf(text, sizeof text, "cpl loss %.4f acc %.3f sat %.2f", *loss, *acc, s.saturated);
       bar->update(static_cast<long long>(s.step) + 1, text);
     }
   } cb{&bar, &last, &loss_avg, &acc_avg};
+  // held-out labels, and a training sample of the same size scored the same way (eval mode)
+  const auto val_pairs = plare::make_training_pairs(split.validation, plare::soft_equal{});
+  plare::preference_evaluator<float> val(ds, val_pairs);
+  std::vector<plare::training_pair> sample;
+  if (val.size() > 0) {
+    const std::size_t stride = std::max<std::size_t>(1, pairs.size() / static_cast<std::size_t>(val.size()));
+    for (std::size_t i = 0; i < pairs.size() && static_cast<plare::index>(sample.size()) < val.size(); i += stride)
+      sample.push_back(pairs[i]);
+  }
+  plare::preference_evaluator<float> train_sample(ds, sample);
+
+  // the training log: window means of the loss's regime, and the saturation warning (once)
+  if (o.log_every <= 0) throw plare::usage_error("--log-every", "must be positive, got " + std::to_string(o.log_every));
+  const fs::path log_file = fs::path(o.out) / "train_log.jsonl";
+  std::vector<nlohmann::json> log_records = keep_log_until(log_file, resumed_from);
+  window_state window;
+  std::vector<std::string> warnings;
+  auto on_window = [&](const plare::step_stats& m, plare::index count) {
+    window.mean = m;
+    window.any = true;
+    auto j = window_json(m, count, m.alpha);
+    {
+      std::ofstream out(log_file, std::ios::app);
+      out << j.dump() << '\n';
+      out.flush();
+      if (!out) throw plare::data_error(log_file.string(), "", "cannot append a training-log record");
+    }
+    log_records.push_back(std::move(j));
+    if (!m.bc_phase && m.saturated > 0.5 && warnings.empty()) {
+      warnings.push_back(saturation_message(m, count, t.config(), alpha_auto));
+      plare_cli::warn(warnings.back());
+    }
+  };
+  plare::log_window_every logger(static_cast<plare::index>(o.log_every), on_window);
+  struct alpha_note {
+    bool announced = false;
+    void on_step(plare::trainer<float>& tr, const plare::step_stats&) {
+      const auto& a = tr.alpha_state();
+      if (announced || !a.chosen || a.segments == 0) return;
+      announced = true;
+      char text[256];
+      std::snprintf(text, sizeof text, "alpha auto: median |sum log pi| %.4g over %lld segments after %lld updates: alpha %.4g",
+                    a.median_abs_sum, static_cast<long long>(a.segments), static_cast<long long>(a.at_step), a.alpha);
+      plare_cli::say(text);
+    }
+  } note;
   plare::checkpoint_every<float> saver(o.checkpoint_every, ckpt, extra);
-  evaluation_log evals(o, ds.task, fs::path(o.out) / "evaluations.jsonl", resumed_from);
+  evaluation_log evals(o, ds.task, fs::path(o.out) / "evaluations.jsonl", resumed_from, &val, &train_sample, &window);
   const auto start = std::chrono::steady_clock::now();
-  const plare::index ran = t.run(cb, saver, evals);
+  const plare::index ran = t.run(cb, note, logger, saver, evals);
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   bar.finish();
   if (ran == 0 && !fs::exists(ckpt / "manifest.json")) plare::save_checkpoint(ckpt, t, extra);
@@ -206,7 +374,44 @@ plare_cli::summary run(const train_options& o) {
                       {"resumed_from", resumed ? nlohmann::json(resumed_from) : nlohmann::json(nullptr)},
                       {"seconds", secs},
                       {"steps_per_second", secs > 0 ? static_cast<double>(ran) / secs : 0.0},
-                      {"config", plare::config_to_json(c)}};
+                      {"config", plare::config_to_json(t.config())},
+                      {"saturation_logit", plare::cpl_saturation_logit},
+                      {"log_every", o.log_every},
+                      {"log_file", log_file.string()},
+                      {"log", log_records},
+                      {"warnings", warnings}};
+  if (!log_records.empty()) s["diagnostics"] = log_records.back();
+  {
+    const auto& a = t.alpha_state();
+    nlohmann::json aj = {{"mode", alpha_auto ? "auto" : "fixed"}, {"value", t.config().cpl.alpha}};
+    if (alpha_auto) {
+      aj["target"] = c.alpha_target;
+      aj["chosen"] = a.chosen;
+      if (a.chosen) {
+        aj["median_abs_sum_log_pi"] = a.median_abs_sum;
+        aj["chosen_at_step"] = a.at_step;
+        if (a.segments > 0) aj["segments"] = a.segments;
+      }
+    }
+    s["alpha"] = aj;
+  }
+  {
+    nlohmann::json vj = {{"fraction", o.val_fraction}, {"held_out", split.validation.size()}, {"scored_pairs", val.size()}};
+    if (val.size() > 0) {
+      const auto v = val(t.policy(), t.config().cpl);
+      vj["accuracy"] = v.accuracy;
+      vj["loss"] = v.loss;
+      vj["logit_mean"] = v.logit_mean;
+      vj["saturated"] = v.saturated;
+      vj["train_accuracy_eval_mode"] = train_sample(t.policy(), t.config().cpl).accuracy;
+      if (window.any) vj["train_accuracy"] = window.mean.accuracy;
+      char text[200];
+      std::snprintf(text, sizeof text, "held-out preference accuracy %.3f on %lld pairs (training pairs, same scoring: %.3f)",
+                    v.accuracy, static_cast<long long>(v.pairs), vj["train_accuracy_eval_mode"].get<double>());
+      plare_cli::say(text);
+    }
+    s["validation"] = vj;
+  }
   if (ran > 0) {
     s["final_loss"] = last.loss;
     s["final_accuracy"] = last.accuracy;
@@ -238,7 +443,21 @@ plare_cli::registrar reg{
            ->capture_default_str();
        app.add_option("--hidden", o->hidden, "hidden layer sizes")->capture_default_str();
        app.add_option("--dropout", o->dropout, "dropout probability in [0, 1)")->capture_default_str();
-       app.add_option("--alpha", o->alpha, "CPL temperature alpha")->capture_default_str();
+       app.add_option("--alpha", o->alpha,
+                      "CPL temperature alpha, or auto: chosen at the end of the BC phase so the policy's median "
+                      "|A| = alpha |sum log pi| over the training segments is --alpha-target")
+           ->capture_default_str();
+       auto* target = app.add_option("--alpha-target", o->alpha_target,
+                                     "median |A| for --alpha auto (2.3: CPL's own data at its alpha 0.1)")
+                          ->capture_default_str();
+       app.add_option("--val-fraction", o->val_fraction,
+                      "share of the labels held out (drawn from --seed) for the preference accuracy at each "
+                      "evaluation; 0: train on all, as before")
+           ->capture_default_str();
+       app.add_option("--log-every", o->log_every,
+                      "updates per training-log record (OUT/train_log.jsonl and --json: window means of the loss, "
+                      "scores, biased logit, saturated share, gradient norm)")
+           ->capture_default_str();
        app.add_option("--bias", o->bias, "CPL contrastive bias lambda in (0, 1]")->capture_default_str();
        app.add_option("--discount", o->discount, "per-step discount gamma in (0, 1] (CPL: 1)")->capture_default_str();
        app.add_option("--bc-coeff", o->bc_coeff, "weight of BC in the CPL phase (CPL-BC)")->capture_default_str();
@@ -261,7 +480,10 @@ plare_cli::registrar reg{
                       "evaluate on the dataset's task after training (0: skip)")->capture_default_str();
        app.add_option("--seed", o->seed, "random seed")->capture_default_str();
        app.add_option("--out", o->out, "output directory (its checkpoint/ is resumed when present)")->required();
-       return [o] { return run(*o); };
+       return [o, target] {
+         o->alpha_target_given = target->count() > 0;
+         return run(*o);
+       };
      }}};
 
 }  // namespace

@@ -25,6 +25,11 @@ void say(const std::string& line) {
     std::cout << line << '\n';
 }
 
+void warn(const std::string& line) {
+  if (isatty(fileno(stderr)) != 0) std::cerr << "\r\033[K";  // over a progress bar's line
+  std::cerr << "plare: warning: " << line << std::endl;
+}
+
 progress::progress(std::string label, long long total)
     : label_(std::move(label)), total_(total),
       enabled_(!options().quiet && isatty(fileno(stderr)) != 0),

@@ -49,3 +49,36 @@ TEST_CASE("a training step with stable shapes allocates nothing (BC phase, CPL p
   CHECK(eigen_mallocs.load() == eigen_before);
   (void)new_before;
 }
+
+TEST_CASE("alpha auto: only the choice at the end of BC allocates; the steps around it do not") {
+  const auto ds = plare_test::point_mass_data<float>(20, 1);
+  const auto pairs = plare::make_training_pairs(plare_test::oracle_labels(ds, 40, 8, 2), plare::soft_equal{});
+  plare::train_config c;
+  c.hidden = {32, 32};
+  c.dropout = 0.25;
+  c.batch = 8;
+  c.steps = 24;
+  c.bc_steps = 10;
+  c.warmup_steps = 10;
+  c.alpha_target = 2.0;
+  c.seed = 1;
+  plare::trainer<float> t(c, ds, pairs);
+  t.train_step();
+  t.train_step();
+  while (!t.done()) {
+    // step bc_steps - 1 ends with the choice (index and score vectors, a fresh loss); step
+    // bc_steps sizes the loss's scratch and Adam's moments after the reset
+    const bool allowed = t.step() == c.bc_steps - 1 || t.step() == c.bc_steps;
+    Eigen::internal::set_is_malloc_allowed(allowed);
+    const long n0 = news.load(), e0 = eigen_mallocs.load();
+    t.train_step();
+    const long n1 = news.load(), e1 = eigen_mallocs.load();
+    Eigen::internal::set_is_malloc_allowed(true);
+    CAPTURE(t.step());
+    if (!allowed) {
+      CHECK(n1 == n0);
+      CHECK(e1 == e0);
+    }
+  }
+  CHECK(t.alpha_state().chosen);
+}

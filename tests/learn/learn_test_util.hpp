@@ -8,6 +8,7 @@
 #include <plare/env/point_mass.hpp>
 #include <plare/teacher/oracle.hpp>
 #include <plare/train/batch.hpp>
+#include <algorithm>
 #include <vector>
 
 namespace plare_test {
@@ -43,6 +44,50 @@ plare::preference_dataset oracle_labels(const plare::trajectory_dataset<S>& ds, 
     if (flip > 0 && plare::bernoulli(g, flip) && !l.is_equal())
       l = l == plare::label::first() ? plare::label::second() : plare::label::first();
     p.records.push_back({pair, l, "oracle", ""});
+  }
+  return p;
+}
+
+/// A constructed dataset in the regime of issue 25: D = 6 uniform observations, A = 4 actions
+/// a = clip(tanh(W o) + noise * N(0, 1)) with a fixed W, like drawer-open's default data (noise
+/// 1.4: CPL's per-step log-likelihood -||mu - a||^2 is about -2.3 there). Task "constructed".
+template <plare::Real S>
+plare::trajectory_dataset<S> noisy_linear_data(plare::index episodes, plare::index length, double noise, std::uint64_t seed) {
+  plare::rng g(seed);
+  plare::trajectory_dataset<S> ds(6, 4, 0, true);
+  plare::matrix<double> w(4, 6);
+  plare::rng gw(12345);
+  for (plare::index i = 0; i < w.size(); ++i) w.data()[i] = plare::uniform(gw, -1.0, 1.0);
+  for (plare::index e = 0; e < episodes; ++e) {
+    plare::matrix<S> obs(6, length), act(4, length);
+    plare::matrix<S> rew = plare::matrix<S>::Zero(1, length);
+    for (plare::index t = 0; t < length; ++t) {
+      plare::vector<double> o(6);
+      for (plare::index i = 0; i < 6; ++i) o[i] = plare::uniform(g, -1.0, 1.0);
+      const plare::vector<double> mu = (w * o).array().tanh().matrix();
+      obs.col(t) = o.cast<S>();
+      for (plare::index i = 0; i < 4; ++i) act(i, t) = static_cast<S>(std::clamp(mu[i] + noise * plare::normal(g), -1.0, 1.0));
+      rew(0, t) = static_cast<S>(-(act.col(t).template cast<double>() - mu).squaredNorm());
+    }
+    ds.add_episode(obs, act, rew, plare::matrix<double>(0, length), std::vector<std::uint8_t>(static_cast<std::size_t>(length), 0));
+  }
+  ds.task = "constructed";
+  return ds;
+}
+
+/// `count` pairs of `length`-step segments labelled by their return (the segment whose actions
+/// stay closer to tanh(W o) is preferred).
+template <plare::Real S>
+plare::preference_dataset return_labels(const plare::trajectory_dataset<S>& ds, plare::index count, plare::index length,
+                                        std::uint64_t seed) {
+  plare::rng g(seed);
+  plare::preference_dataset p;
+  for (const auto& pair : plare::sample_cpl_pairs(ds, count, length, g)) {
+    auto ret = [&](const plare::segment_ref& s) {
+      return ds.rewards().middleCols(ds.episode(s.episode).begin + s.start, s.length).template cast<double>().sum();
+    };
+    const double r1 = ret(pair.first), r2 = ret(pair.second);
+    p.records.push_back({pair, r2 > r1 ? plare::label::second() : plare::label::first(), "return", ""});
   }
   return p;
 }

@@ -38,6 +38,26 @@ inline void require_finite_positive(double v, const char* option) {
 }
 }  // namespace detail
 
+/// |logit| above which a pair's logistic loss counts as saturated: ln 99 = 4.595. There the
+/// slope sigmoid(-u) of softplus(-u) is within 1% of its asymptote, and the model's preference
+/// probability sigmoid(u) is beyond 99:1 either way. For u < -4.6 the loss is linear in the
+/// scores (each update pushes the preferred segment up and the other down by a fixed amount,
+/// however clearly the pair is preferred); for u > 4.6 the pair gives almost no gradient.
+inline constexpr double cpl_saturation_logit = 4.59511985013458992685;  // ln 99
+
+/// Cheap per-batch diagnostics of the CPL loss (reductions over values the loss computes anyway).
+struct cpl_batch_stats {
+  double accuracy = 0;    ///< CPL's logged preference accuracy (see `cpl_loss::accuracy`)
+  double score_mean = 0;  ///< mean segment score A over the 2B segments
+  double score_std = 0;   ///< their standard deviation (population)
+  /// Mean over the weighted pairs of the biased logit of the target: A+ - lambda A- for a hard
+  /// label; a soft label y mixes the two as the loss does: y (A2 - lambda A1) + (1 - y) (A1 - lambda A2).
+  double logit_mean = 0;
+  /// Share of the weighted pairs whose |logit| exceeds `cpl_saturation_logit` (soft labels
+  /// count each side with its weight in the loss).
+  double saturated = 0;
+};
+
 /// Settings of the CPL losses.
 struct cpl_options {
   /// Temperature alpha: a segment's score is alpha * sum_t gamma^t log pi(a_t|s_t).
@@ -134,6 +154,17 @@ class cpl_loss {
   double accuracy(const_matrix_ref<float> logp, std::span<const float> y) const { return acc(logp, y); }
   double accuracy(const_matrix_ref<double> logp, std::span<const double> y) const { return acc(logp, y); }
 
+  /// CPL's accuracy and the loss's regime on one batch: score mean and spread, mean biased
+  /// logit and the saturated share (weights as in the loss: weight-0 pairs are left out of the
+  /// logit statistics). One pass over the scores; no allocation once shapes are stable.
+  cpl_batch_stats batch_stats(const_matrix_ref<float> logp, std::span<const float> y, std::span<const float> w) const {
+    return stats(logp, y, w);
+  }
+  cpl_batch_stats batch_stats(const_matrix_ref<double> logp, std::span<const double> y,
+                              std::span<const double> w) const {
+    return stats(logp, y, w);
+  }
+
  private:
   template <Real S>
   double impl(const const_matrix_ref<S>& logp, std::span<const S> y, std::span<const S> w,
@@ -176,6 +207,39 @@ class cpl_loss {
       hits += second_better == target_second ? 1 : 0;
     }
     return static_cast<double>(hits) / static_cast<double>(b);
+  }
+
+  template <Real S>
+  cpl_batch_stats stats(const const_matrix_ref<S>& logp, std::span<const S> y, std::span<const S> w) const {
+    detail::check_pair_batch(logp, y.size(), w.size());
+    const index b = logp.cols() / 2;
+    detail::segment_scores(o_, logp, scores_);
+    cpl_batch_stats st;
+    double sum = 0, sum2 = 0;
+    for (double a : scores_) sum += a;
+    const double n = static_cast<double>(scores_.size());
+    st.score_mean = sum / n;
+    for (double a : scores_) sum2 += (a - st.score_mean) * (a - st.score_mean);
+    st.score_std = std::sqrt(sum2 / n);
+    const double lam = o_.contrastive_bias, sat = cpl_saturation_logit;
+    double wsum = 0, logit = 0, saturated = 0;
+    index hits = 0;
+    for (index k = 0; k < b; ++k) {
+      const auto i1 = static_cast<std::size_t>(k), i2 = static_cast<std::size_t>(b + k);
+      const double a1 = scores_[i1], a2 = scores_[i2];
+      const double yk = static_cast<double>(y[i1]), wk = static_cast<double>(w[i1]);
+      hits += (a2 > a1) == (yk > 0.5) ? 1 : 0;
+      const double u1 = a2 - lam * a1, u2 = a1 - lam * a2;  // "second preferred", "first preferred"
+      wsum += wk;
+      logit += wk * (yk * u1 + (1 - yk) * u2);
+      saturated += wk * (yk * (std::abs(u1) > sat ? 1.0 : 0.0) + (1 - yk) * (std::abs(u2) > sat ? 1.0 : 0.0));
+    }
+    st.accuracy = static_cast<double>(hits) / static_cast<double>(b);
+    if (wsum > 0) {
+      st.logit_mean = logit / wsum;
+      st.saturated = saturated / wsum;
+    }
+    return st;
   }
 
   cpl_options o_;

@@ -6,6 +6,7 @@
 #pragma once
 
 #include <limits>
+#include <string_view>
 #include <utility>
 #include <vector>
 
@@ -26,6 +27,65 @@ struct log_every {
   template <class T>
   void on_step(T& t, const step_stats& st) {
     if ((st.step + 1) % every == 0 || t.done()) f(st);
+  }
+};
+
+/// Averages the step statistics over windows of `every` updates and calls `f(mean, count)` at
+/// the end of each window: after steps every-1, 2*every-1, ..., at the last step of the BC
+/// phase (so no window mixes the phases: the BC window's scores are what CPL starts from) and
+/// after the last update of a run. `mean.step`, `mean.bc_phase` and `mean.alpha` are the
+/// window's last step's; every other field is the mean over the window (`score_std` the mean within-batch
+/// spread). Sums of a few doubles: no allocation.
+template <class F>
+struct log_window_every {
+  log_window_every(index every_, F f_) : every(every_), f(std::move(f_)) {
+    detail::require(every > 0, "log_every", "must be positive");
+  }
+  index every;
+  F f;
+  step_stats sum{};
+  index count = 0;
+  step_stats last_{};
+
+  template <class T>
+  void on_step(T& t, const step_stats& st) {
+    add(st);
+    const bool phase_ends = st.bc_phase && !t.done() && std::string_view(t.phase()) == "cpl";
+    if ((st.step + 1) % every == 0 || phase_ends || t.done()) flush(st);
+  }
+  template <class T>
+  void on_end(T&) {
+    if (count > 0) flush(last_);  // a run stopped by another callback: its partial window
+  }
+
+ private:
+  void add(const step_stats& s) {
+    sum.loss += s.loss;
+    sum.cpl_loss += s.cpl_loss;
+    sum.bc_loss += s.bc_loss;
+    sum.accuracy += s.accuracy;
+    sum.lr += s.lr;
+    sum.score_mean += s.score_mean;
+    sum.score_std += s.score_std;
+    sum.logit_mean += s.logit_mean;
+    sum.saturated += s.saturated;
+    sum.grad_norm += s.grad_norm;
+    ++count;
+    last_ = s;
+  }
+  void flush(const step_stats& last) {
+    const double n = static_cast<double>(count);
+    step_stats m = sum;
+    m.step = last.step;
+    m.bc_phase = last.bc_phase;
+    m.alpha = last.alpha;
+    for (double* v : {&m.loss, &m.cpl_loss, &m.bc_loss, &m.accuracy, &m.lr, &m.score_mean, &m.score_std, &m.logit_mean,
+                      &m.saturated, &m.grad_norm})
+      *v /= n;
+    f(m, count);
+    sum = {};
+    last_ = {};
+    count = 0;
   }
 };
 

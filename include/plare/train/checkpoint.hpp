@@ -64,7 +64,8 @@ inline io::json config_to_json(const train_config& c) {
           {"lr", c.lr},
           {"weight_decay", c.weight_decay},
           {"warmup_steps", c.warmup_steps},
-          {"seed", c.seed}};
+          {"seed", c.seed},
+          {"alpha_target", c.alpha_target}};
 }
 
 /// The inverse of `config_to_json`; `file` names the manifest for errors.
@@ -90,6 +91,8 @@ inline train_config config_from_json(const io::json& j, const std::string& file)
   c.weight_decay = io::get_field<double>(j, file, "weight_decay");
   c.warmup_steps = io::get_field<index>(j, file, "warmup_steps");
   c.seed = io::get_field<std::uint64_t>(j, file, "seed");
+  // added for --alpha auto (issue 25); absent in older checkpoints: a fixed alpha
+  if (j.contains("alpha_target")) c.alpha_target = io::get_field<double>(j, file, "alpha_target");
   return c;
 }
 
@@ -206,6 +209,8 @@ void load_checkpoint(const std::filesystem::path& dir, trainer<S>& t) {
   st.dropout_rng = io::get_field<rng::state_type>(j, file, "dropout_rng");
   st.sampler_epoch = io::get_field<std::int64_t>(j, file, "sampler_epoch");
   st.sampler_cursor = io::get_field<index>(j, file, "sampler_cursor");
+  // the alpha in use when the checkpoint was written (chosen by alpha_target > 0 after BC)
+  st.alpha = io::get_field<double>(io::get_field<io::json>(j, file, "config"), file, "alpha");
   t.restore(st);
 }
 

@@ -15,6 +15,12 @@
 /// `algo = bc`: BC only, constant learning rate, for all steps.
 /// CPL's loop runs steps 0..total_steps inclusive; here `steps` counts updates, so CPL's
 /// total_steps = T is `steps = T + 1`.
+///
+/// Data-scaled temperature (`alpha_target > 0`, issue 25): when the BC phase ends (after the
+/// update of step bc_steps - 1, or before step 0 without a BC phase) alpha is set so that the
+/// median |sum_t gamma^t log pi| over the training pairs' segments, times alpha, equals
+/// `alpha_target`. The policy is measured as the loss sees it: training mode, dropout masks
+/// from their own stream (the training's dropout stream is untouched).
 #pragma once
 
 #include <algorithm>
@@ -54,6 +60,9 @@ struct train_config {
   double weight_decay = 0.0;
   index warmup_steps = 10000;   ///< linear warm-up after the BC phase (0: none)
   std::uint64_t seed = 0;
+  /// 0: `cpl.alpha` is used as given (CPL). > 0: alpha is chosen at the end of the BC phase so
+  /// the policy's median |A| over the training segments is this (see the file comment).
+  double alpha_target = 0;
 
   /// @throws config_error naming the option.
   void validate() const {
@@ -78,6 +87,8 @@ struct train_config {
       throw config_error("weight_decay", "must be >= 0");
     if (!(warmup_steps >= 0)) [[unlikely]]
       throw config_error("warmup_steps", "must be >= 0");
+    if (!(std::isfinite(alpha_target) && alpha_target >= 0)) [[unlikely]]
+      throw usage_error("alpha_target", "must be positive and finite (or 0: fixed alpha), got " + std::to_string(alpha_target));
   }
 };
 
@@ -90,6 +101,22 @@ struct step_stats {
   double bc_loss = 0;
   double accuracy = 0;     ///< preference accuracy of the batch, CPL's definition
   double lr = 0;           ///< learning rate of this update
+  // the loss's regime on this batch (cpl_batch_stats; also computed in the BC phase)
+  double score_mean = 0;   ///< mean segment score A = alpha sum_t gamma^t log pi
+  double score_std = 0;    ///< spread of A over the batch's segments
+  double logit_mean = 0;   ///< mean biased logit of the targets
+  double saturated = 0;    ///< share of pairs with |logit| > cpl_saturation_logit
+  double grad_norm = 0;    ///< Euclidean norm of the gradient of the optimised loss
+  double alpha = 0;        ///< the alpha of this step's scores
+};
+
+/// How alpha was chosen (`train_config::alpha_target > 0`).
+struct alpha_choice {
+  bool chosen = false;
+  double alpha = 0;            ///< the alpha in use
+  double median_abs_sum = 0;   ///< median |sum_t gamma^t log pi| over the segments (alpha = 1)
+  index segments = 0;          ///< segments measured (0: restored from a checkpoint)
+  index at_step = 0;           ///< updates done when it was chosen
 };
 
 /// The mutable state beside weights and moments, for checkpoints.
@@ -98,6 +125,7 @@ struct trainer_state {
   rng::state_type dropout_rng{};
   std::int64_t sampler_epoch = 0;
   index sampler_cursor = 0;
+  double alpha = 0;              ///< the alpha in use (chosen once with alpha_target > 0)
 };
 
 /// Trains an `mlp_policy<S>` on labelled pairs of a trajectory dataset. The dataset and the
@@ -117,6 +145,7 @@ class trainer {
         cpl_(cfg_.cpl),
         bc_(cfg_.bc_on),
         dropout_rng_(rng::stream(cfg_.seed, 1)) {
+    alpha_.alpha = cfg_.cpl.alpha;
     const index n = 2 * batch_.batch_size() * batch_.segment_length();
     logp_.resize(batch_.segment_length(), 2 * batch_.batch_size());
     d_logp_.resize(logp_.rows(), logp_.cols());
@@ -140,6 +169,8 @@ class trainer {
   const char* phase() const noexcept { return is_bc_step(step_) ? "bc" : "cpl"; }
   index segment_length() const noexcept { return batch_.segment_length(); }
   index pair_count() const noexcept { return batch_.pair_count(); }
+  /// The alpha in use and, with `alpha_target > 0`, how it was chosen.
+  const alpha_choice& alpha_state() const noexcept { return alpha_; }
 
   /// Learning rate of the update at step s.
   double learning_rate_at(index s) const noexcept {
@@ -151,15 +182,22 @@ class trainer {
 
   /// Runs one update.
   step_stats train_step() {
+    if (alpha_pending()) choose_alpha();  // no BC phase: before the first update
     step_stats st;
     st.step = step_;
     st.bc_phase = is_bc_step(step_);
+    st.alpha = cfg_.cpl.alpha;
     batch_.gather(sampler_.next());
     const matrix<S>& mu = policy_.forward_train(batch_.obs, dropout_rng_);
     squared_error_log_likelihood<S>(mu, batch_.act, diff_, logp_);
     const std::span<const S> y(batch_.y), w(batch_.w);
     st.bc_loss = bc_.value_and_gradient(logp_, y, d_bc_);
-    st.accuracy = cpl_.accuracy(logp_, y);
+    const cpl_batch_stats bs = cpl_.batch_stats(logp_, y, w);
+    st.accuracy = bs.accuracy;
+    st.score_mean = bs.score_mean;
+    st.score_std = bs.score_std;
+    st.logit_mean = bs.logit_mean;
+    st.saturated = bs.saturated;
     if (st.bc_phase) {
       st.loss = st.bc_loss;
       d_logp_ = d_bc_;
@@ -173,11 +211,15 @@ class trainer {
     }
     squared_error_backward<S>(diff_, d_logp_, d_mu_);
     policy_.backward(d_mu_, grad_);
+    double g2 = 0;
+    for (const S g : grad_) g2 += static_cast<double>(g) * static_cast<double>(g);
+    st.grad_norm = std::sqrt(g2);
     st.lr = learning_rate_at(step_);
     opt_.set_learning_rate(st.lr);
     opt_.step(policy_.parameters(), grad_);
     if (cfg_.algo == algorithm::cpl && step_ == cfg_.bc_steps - 1) opt_.reset();  // CPL recreates Adam
     ++step_;
+    if (alpha_pending()) choose_alpha();  // the BC phase has just ended
     return st;
   }
 
@@ -201,11 +243,19 @@ class trainer {
 
   /// State beside weights and moments (checkpoints).
   trainer_state state() const {
-    return {step_, dropout_rng_.state(), sampler_.epoch(), sampler_.cursor()};
+    return {step_, dropout_rng_.state(), sampler_.epoch(), sampler_.cursor(), cfg_.cpl.alpha};
   }
+  /// Restores the state; with `alpha_target > 0` and the BC phase over, `s.alpha` is the alpha
+  /// chosen then (a fixed alpha stays the configured one).
   void restore(const trainer_state& s) {
     if (!(s.step >= 0)) [[unlikely]]
       throw config_error("step", "must be >= 0");
+    if (cfg_.algo == algorithm::cpl && cfg_.alpha_target > 0 && (s.step > cfg_.bc_steps || (s.step == cfg_.bc_steps && cfg_.bc_steps > 0))) {
+      if (!(std::isfinite(s.alpha) && s.alpha > 0)) [[unlikely]]
+        throw usage_error("alpha", "the restored alpha must be positive, got " + std::to_string(s.alpha));
+      set_alpha(s.alpha);
+      alpha_ = {true, s.alpha, cfg_.alpha_target / s.alpha, 0, cfg_.bc_steps};
+    }
     step_ = s.step;
     dropout_rng_.set_state(s.dropout_rng);
     sampler_.restore(s.sampler_epoch, s.sampler_cursor);
@@ -213,6 +263,49 @@ class trainer {
 
  private:
   bool is_bc_step(index s) const noexcept { return cfg_.algo == algorithm::bc || s < cfg_.bc_steps; }
+  bool alpha_pending() const noexcept {
+    return !alpha_.chosen && cfg_.algo == algorithm::cpl && cfg_.alpha_target > 0 && step_ == cfg_.bc_steps;
+  }
+  void set_alpha(double a) {
+    cfg_.cpl.alpha = a;
+    cpl_ = cpl_loss(cfg_.cpl);
+  }
+
+  /// alpha = target / median_k |sum_t gamma^t log pi(segment k)| over all training segments,
+  /// measured in batches of the training shape (no buffer changes size), in training mode with
+  /// dropout masks from stream 2 of the seed.
+  void choose_alpha() {
+    const index b = batch_.batch_size(), n = batch_.pair_count(), l = batch_.segment_length();
+    std::vector<index> idx(static_cast<std::size_t>(b));
+    std::vector<double> sums;
+    sums.reserve(static_cast<std::size_t>(2 * n));
+    rng g = rng::stream(cfg_.seed, 2);
+    for (index first = 0; first < n; first += b) {
+      const index real = std::min(b, n - first);
+      for (index k = 0; k < b; ++k) idx[static_cast<std::size_t>(k)] = (first + k) % n;  // the tail wraps round
+      batch_.gather(idx);
+      const matrix<S>& mu = policy_.forward_train(batch_.obs, g);
+      squared_error_log_likelihood<S>(mu, batch_.act, diff_, logp_);
+      for (const index k0 : {index{0}, b})
+        for (index k = k0; k < k0 + real; ++k) {
+          double s = 0, d = 1;
+          for (index t = 0; t < l; ++t) {
+            s += d * static_cast<double>(logp_(t, k));
+            d *= cfg_.cpl.discount;
+          }
+          sums.push_back(std::abs(s));
+        }
+    }
+    const std::size_t m = sums.size() / 2;
+    std::nth_element(sums.begin(), sums.begin() + static_cast<std::ptrdiff_t>(m), sums.end());
+    double median = sums[m];
+    if (sums.size() % 2 == 0) median = 0.5 * (median + *std::max_element(sums.begin(), sums.begin() + static_cast<std::ptrdiff_t>(m)));
+    if (!(std::isfinite(median) && median > 0)) [[unlikely]]
+      throw usage_error("alpha", "auto: the median |sum log pi| over the training segments is " + std::to_string(median) +
+                           " (the policy reproduces the data exactly?); use a fixed alpha");
+    set_alpha(cfg_.alpha_target / median);
+    alpha_ = {true, cfg_.cpl.alpha, median, static_cast<index>(sums.size()), step_};
+  }
 
   static mlp_policy<S> make_policy(const trajectory_dataset<S>& ds, const train_config& c) {
     mlp_config m;
@@ -256,6 +349,7 @@ class trainer {
   cpl_loss cpl_;
   bc_loss bc_;
   rng dropout_rng_;
+  alpha_choice alpha_;
   index step_ = 0;
   matrix<S> diff_, logp_, d_logp_, d_bc_, d_mu_;
   std::vector<S> grad_;
