@@ -27,7 +27,7 @@ std::string slurp(const fs::path& p) {
   std::ifstream in(p, std::ios::binary);
   return std::string((std::istreambuf_iterator<char>(in)), {});
 }
-result plare(const std::string& args) {
+result run_plare(const std::string& args) {
   const auto o = work / "out.txt", e = work / "err.txt";
   const std::string cmd = "cd " + work.string() + " && " + PLARE_CLI_PATH + " " + args + " > " + o.string() + " 2> " + e.string();
   const int status = std::system(cmd.c_str());
@@ -60,7 +60,7 @@ TEST_CASE("plare train on noisy data: saturation in the log and one warning; --a
     plare::io::save_preferences(work / "labels", labels);
   }
 
-  const auto fixed = plare(common + " --steps 100 --out fixed");
+  const auto fixed = run_plare(common + " --steps 100 --out fixed");
   REQUIRE(fixed.code == 0);
   const auto s = last_line(fixed.out);
   CHECK(s["pairs"] == 144);  // 10% of 160 held out (the default --val-fraction 0.1)
@@ -92,7 +92,7 @@ TEST_CASE("plare train on noisy data: saturation in the log and one warning; --a
   CHECK(fixed.err.find("--bias") != std::string::npos);
   REQUIRE(s["warnings"].size() == 1);
 
-  const auto autod = plare(common + " --steps 100 --alpha auto --out auto");
+  const auto autod = run_plare(common + " --steps 100 --alpha auto --out auto");
   REQUIRE(autod.code == 0);
   const auto a = last_line(autod.out);
   CHECK(a["alpha"]["mode"] == "auto");
@@ -114,8 +114,8 @@ TEST_CASE("plare train on noisy data: saturation in the log and one warning; --a
   CHECK(manifest["config"]["alpha_target"] == 2.3);
 
   // stopped after the choice and resumed from disk: the unbroken run's weights, and its alpha
-  REQUIRE(plare(common + " --steps 70 --alpha auto --out part").code == 0);
-  const auto resumed = plare(common + " --steps 100 --alpha auto --out part");
+  REQUIRE(run_plare(common + " --steps 70 --alpha auto --out part").code == 0);
+  const auto resumed = run_plare(common + " --steps 100 --alpha auto --out part");
   REQUIRE(resumed.code == 0);
   const auto r = last_line(resumed.out);
   CHECK(r["resumed_from"] == 70);
@@ -131,12 +131,12 @@ TEST_CASE("plare train on noisy data: saturation in the log and one warning; --a
   CHECK(r["log"][5] == a["log"][4]);
 
   // --val-fraction 0: every label trained on, as before issue 25
-  const auto all = plare(common + " --steps 20 --val-fraction 0 --out all");
+  const auto all = run_plare(common + " --steps 20 --val-fraction 0 --out all");
   REQUIRE(all.code == 0);
   CHECK(last_line(all.out)["pairs"] == 160);
   CHECK(last_line(all.out)["validation"]["held_out"] == 0);
   // a different split is not resumed into
-  const auto clash = plare(common + " --steps 40 --val-fraction 0.2 --out all");
+  const auto clash = run_plare(common + " --steps 40 --val-fraction 0.2 --out all");
   CHECK(clash.code == 2);
   CHECK(clash.err.find("--val-fraction") != std::string::npos);
 
@@ -147,7 +147,7 @@ TEST_CASE("plare train on noisy data: saturation in the log and one warning; --a
                         bad{"--alpha auto --alpha-target -1", "--alpha-target"}, bad{"--val-fraction 1", "--val-fraction"},
                         bad{"--log-every 0", "--log-every"}}) {
     CAPTURE(b.args);
-    const auto e = plare(common + " --steps 5 --out bad " + b.args);
+    const auto e = run_plare(common + " --steps 5 --out bad " + b.args);
     CHECK(e.code == 2);
     CHECK(e.err.find(b.flag) != std::string::npos);
   }

@@ -51,7 +51,8 @@ TEST_CASE("plare train / eval: CPL and BC on point-mass labels, resume, errors n
   const auto s = last_line(cpl.out);
   CHECK(s["command"] == "train");
   CHECK(s["steps"] == 100);
-  CHECK(s["pairs"] == 300);
+  CHECK(s["pairs"] == 270);  // the default --val-fraction 0.1 holds out 30 labels
+  CHECK(s["validation"]["held_out"] == 30);
   CHECK(s["resumed_from"].is_null());
   CHECK(s["eval"]["episodes"] == 10);
   CHECK(fs::exists(work / "cpl" / "checkpoint" / "manifest.json"));
