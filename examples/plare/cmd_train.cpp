@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <fstream>
 #include <memory>
+#include <optional>
 #include <plare/eval/evaluate.hpp>
 #include <plare/filter/label_filters.hpp>
 #include <plare/io/dataset_io.hpp>
@@ -21,10 +22,12 @@ namespace {
 
 namespace fs = std::filesystem;
 
+/// Defaults are PLARE's (algorithm.md B.3, `plare::paper`); the dropout defaults to PLARE's
+/// value for the dataset's task.
 struct train_options {
   std::string dataset, labels, out;
   std::string algo = "cpl";
-  std::string filter = "soft-equal";
+  std::string filter = "ignore-equal";
   std::string hidden = "512,512";
   std::string bc_data = "all";
   std::string alpha = "0.1";  ///< a number, or "auto" (chosen at the end of BC: alpha_target)
@@ -35,11 +38,41 @@ struct train_options {
   bool alpha_target_given = false;
   double val_fraction = 0.1;
   long long log_every = 100;
-  double dropout = 0.25, bias = 0.5, discount = 1.0, bc_coeff = 0.0, lr = 1e-4, weight_decay = 0.0;
-  long long bc_steps = 2000, steps = 5000, batch = 32, warmup = 10000, checkpoint_every = 1000;
-  long long eval_episodes = 25;
-  long long eval_every = 0;  ///< 0: evaluate only at the end
+  std::optional<double> dropout;  ///< unset: plare::paper::dropout(task)
+  double bias = 0.5, discount = 1.0, bc_coeff = 0.0, lr = plare::paper::lr, weight_decay = 0.0;
+  long long bc_steps = plare::paper::bc_steps, steps = plare::paper::steps, batch = plare::paper::batch;
+  long long warmup = plare::paper::warmup_steps, checkpoint_every = 1000;
+  bool scale_schedule = false;
+  bool bc_steps_given = false, warmup_given = false;
+  long long eval_episodes = plare::paper::eval_episodes;
+  long long eval_every = plare::paper::eval_every;  ///< 0: evaluate only at the end
   std::uint64_t seed = 0;
+};
+
+/// Runs a callback's hooks and adds the time they take to `seconds`, so the training rate can
+/// exclude evaluation and checkpoint writes.
+template <class C>
+struct timed {
+  C& inner;
+  double& seconds;
+  template <class F>
+  void time(F&& f) {
+    const auto t0 = std::chrono::steady_clock::now();
+    f();
+    seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  }
+  template <class T>
+  void on_begin(T& t) {
+    if constexpr (requires { inner.on_begin(t); }) time([&] { inner.on_begin(t); });
+  }
+  template <class T>
+  void on_step(T& t, const plare::step_stats& st) {
+    if constexpr (requires { inner.on_step(t, st); }) time([&] { inner.on_step(t, st); });
+  }
+  template <class T>
+  void on_end(T& t) {
+    if constexpr (requires { inner.on_end(t); }) time([&] { inner.on_end(t); });
+  }
 };
 
 std::vector<plare::index> parse_sizes(const std::string& text, const char* option) {
@@ -90,7 +123,7 @@ nlohmann::json resumable_part(const plare::train_config& c) {
   return j;
 }
 
-/// The latest training-log window, shared by the training log and the evaluation log.
+/// The latest training-log window (the summary reports its training accuracy).
 struct window_state {
   plare::step_stats mean{};
   bool any = false;
@@ -158,20 +191,23 @@ std::string saturation_message(const plare::step_stats& m, plare::index count, c
 }
 
 /// CPL's evaluation schedule (algorithm.md B.4): with --eval-every K, the policy is evaluated at
-/// step 0 and every K updates on E fresh seeded episodes of the dataset's task, and each point is
-/// appended to OUT/evaluations.jsonl, which `plare report` reads. A resumed run keeps the points
-/// up to its checkpoint and recomputes the rest (evaluation is deterministic, so they are equal).
+/// step 0 and every K updates on E fresh episodes of the dataset's task, and each point is
+/// appended to OUT/evaluations.jsonl, which `plare report` reads. The point at step s draws its
+/// start states from `evaluation_seed(seed, s)`: points differ from each other (CPL's max over an
+/// 8-point window sees 8 x E starts) and the same run seed repeats them. A resumed run keeps the
+/// points up to its checkpoint and recomputes the rest (evaluation is deterministic).
 class evaluation_log {
  public:
   evaluation_log(const train_options& o, const std::string& task, fs::path file, plare::index resumed_from,
-                 plare::preference_evaluator<float>* val, plare::preference_evaluator<float>* train_sample,
-                 const window_state* window)
-      : every_(o.eval_every), episodes_(o.eval_episodes), seed_(o.seed ^ 0xE7A1u), file_(std::move(file)),
-        val_(val), train_sample_(train_sample), window_(window) {
-    if (every_ <= 0) return;
-    if (!plare_cli::tasks().contains(task))
-      throw plare::config_error("--eval-every", "the dataset's task '" + task + "' is not one this program can run");
-    if (episodes_ <= 0) throw plare::config_error("--eval-episodes", "must be positive with --eval-every");
+                 plare::preference_evaluator<float>* val, plare::preference_evaluator<float>* train_sample)
+      : every_(o.eval_every), episodes_(o.eval_episodes), seed_(o.seed), file_(std::move(file)),
+        val_(val), train_sample_(train_sample) {
+    // no evaluation with --eval-episodes 0, or on a task this program cannot run (a dataset
+    // from elsewhere): training goes on, the summary has no curve
+    if (every_ <= 0 || episodes_ <= 0 || !plare_cli::tasks().contains(task)) {
+      every_ = 0;
+      return;
+    }
     env_ = std::make_unique<plare::any_environment>(plare_cli::tasks().find(task).make_environment({}));
     fs::create_directories(file_.parent_path());
     std::vector<std::string> kept;
@@ -191,14 +227,15 @@ class evaluation_log {
   }
   template <class Trainer>
   void on_step(Trainer& t, const plare::step_stats& st) {
-    if (every_ > 0 && (st.step + 1) % every_ == 0) record(t, st.step + 1);
+    if (every_ > 0 && (st.step + 1) % every_ == 0) record(t, st.step + 1, &st);
   }
 
  private:
   template <class Trainer>
-  void record(Trainer& t, plare::index step) {
-    const auto r = plare::evaluate_policy(t.policy(), *env_, episodes_, seed_);
-    nlohmann::json j{{"step", step}, {"episodes", episodes_}, {"success_rate", r.success_rate},
+  void record(Trainer& t, plare::index step, const plare::step_stats* st = nullptr) {
+    const std::uint64_t seed = plare::evaluation_seed(seed_, static_cast<std::uint64_t>(step));
+    const auto r = plare::evaluate_policy(t.policy(), *env_, episodes_, seed);
+    nlohmann::json j{{"step", step}, {"episodes", episodes_}, {"seed", seed}, {"success_rate", r.success_rate},
                      {"mean_return", r.mean_return}};
     // whether the preferences generalise: held-out accuracy beside the training accuracy
     if (val_ && val_->size() > 0) {
@@ -208,7 +245,8 @@ class evaluation_log {
       j["val_pairs"] = v.pairs;
       j["train_accuracy_eval_mode"] = (*train_sample_)(t.policy(), t.config().cpl).accuracy;
     }
-    if (window_ && window_->any && step > 0) j["train_accuracy"] = window_->mean.accuracy;
+    // CPL's logged accuracy: the batch of this update (a window mean would differ after a resume)
+    if (st) j["train_accuracy"] = st->accuracy;
     std::ofstream out(file_, std::ios::app);
     out << j.dump() << '\n';
     if (!out) throw plare::format_error(file_.string(), "", "cannot append an evaluation");
@@ -219,15 +257,15 @@ class evaluation_log {
   fs::path file_;
   plare::preference_evaluator<float>* val_;
   plare::preference_evaluator<float>* train_sample_;
-  const window_state* window_;
   std::unique_ptr<plare::any_environment> env_;
 };
 
 plare_cli::summary run(const train_options& o) {
+  const auto ds = plare::io::load_dataset<float>(o.dataset);
   plare::train_config c;
   c.algo = o.algo == "bc" ? plare::algorithm::bc : plare::algorithm::cpl;
   c.hidden = parse_sizes(o.hidden, "--hidden");
-  c.dropout = o.dropout;
+  c.dropout = o.dropout ? *o.dropout : plare::paper::dropout(ds.task);
   bool alpha_auto = false;
   c.cpl = {.alpha = parse_alpha(o.alpha, alpha_auto), .contrastive_bias = o.bias, .discount = o.discount};
   if (alpha_auto) c.alpha_target = o.alpha_target;
@@ -242,18 +280,31 @@ plare_cli::summary run(const train_options& o) {
   c.weight_decay = o.weight_decay;
   c.warmup_steps = o.warmup;
   c.seed = o.seed;
+  nlohmann::json schedule = {{"scaled", false}};
+  if (o.scale_schedule) {
+    // PLARE's proportions for this many steps; explicitly given --bc-steps / --warmup are kept
+    plare::train_config scaled = c;
+    scaled.scale_schedule(c.steps);
+    if (!o.bc_steps_given) c.bc_steps = scaled.bc_steps;
+    if (!o.warmup_given) c.warmup_steps = scaled.warmup_steps;
+    schedule = {{"scaled", true}, {"bc_steps", c.bc_steps}, {"warmup", c.warmup_steps}, {"steps", c.steps}};
+    plare_cli::say("schedule scaled to " + std::to_string(c.steps) + " steps: " + std::to_string(c.bc_steps) +
+                   " BC steps, " + std::to_string(c.warmup_steps) + " warm-up steps (PLARE: 200000 and 10000 of 500000)");
+  }
   try {
     c.validate();
-  } catch (const plare::config_error& e) {  // name the command-line flag
-    std::string flag = "--" + e.option(), what = e.what();
+  } catch (const plare::usage_error& e) {  // name the command-line flag
+    std::string flag = "--" + e.option();
     for (auto& ch : flag)
       if (ch == '_') ch = '-';
-    const std::string prefix = "plare: invalid " + e.option() + ": ";
+    if (flag == "--warmup-steps") flag = "--warmup";
+    std::string what(e.message());
+    const std::string prefix = "invalid " + e.option() + ": ";
     if (what.rfind(prefix, 0) == 0) what = what.substr(prefix.size());
-    throw plare::config_error(flag, what);
+    if (flag == "--warmup") what += " (--scale-schedule does this)";
+    throw plare::usage_error(flag, what);
   }
 
-  const auto ds = plare::io::load_dataset<float>(o.dataset);
   const auto prefs = plare::io::load_preferences(o.labels);
   prefs.validate_against(ds);
   plare::detail::require(std::isfinite(o.val_fraction) && o.val_fraction >= 0 && o.val_fraction < 1, "--val-fraction",
@@ -357,10 +408,14 @@ plare_cli::summary run(const train_options& o) {
     }
   } note;
   plare::checkpoint_every<float> saver(o.checkpoint_every, ckpt, extra);
-  evaluation_log evals(o, ds.task, fs::path(o.out) / "evaluations.jsonl", resumed_from, &val, &train_sample, &window);
+  evaluation_log evals(o, ds.task, fs::path(o.out) / "evaluations.jsonl", resumed_from, &val, &train_sample);
+  double eval_secs = 0, save_secs = 0;
+  timed<plare::checkpoint_every<float>> timed_saver{saver, save_secs};
+  timed<evaluation_log> timed_evals{evals, eval_secs};
   const auto start = std::chrono::steady_clock::now();
-  const plare::index ran = t.run(cb, note, logger, saver, evals);
+  const plare::index ran = t.run(cb, note, logger, timed_saver, timed_evals);
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  const double train_secs = std::max(0.0, secs - eval_secs - save_secs);
   bar.finish();
   if (ran == 0 && !fs::exists(ckpt / "manifest.json")) plare::save_checkpoint(ckpt, t, extra);
 
@@ -373,8 +428,14 @@ plare_cli::summary run(const train_options& o) {
                       {"steps", t.step()},
                       {"resumed_from", resumed ? nlohmann::json(resumed_from) : nlohmann::json(nullptr)},
                       {"seconds", secs},
-                      {"steps_per_second", secs > 0 ? static_cast<double>(ran) / secs : 0.0},
-                      {"config", plare::config_to_json(t.config())},
+                      {"train_seconds", train_secs},
+                      {"eval_seconds", eval_secs},
+                      {"checkpoint_seconds", save_secs},
+                      // the training phase alone: setup, evaluation and checkpoint writes excluded
+                      {"steps_per_second", train_secs > 0 ? static_cast<double>(ran) / train_secs : 0.0},
+                      {"schedule", schedule},
+                      {"build", plare_cli::build_summary()},
+                      {"config", plare::config_to_json(t.config())},  // with --alpha auto: the chosen alpha
                       {"saturation_logit", plare::cpl_saturation_logit},
                       {"log_every", o.log_every},
                       {"log_file", log_file.string()},
@@ -424,10 +485,13 @@ plare_cli::summary run(const train_options& o) {
   if (o.eval_episodes > 0 && plare_cli::tasks().contains(ds.task)) {
     const auto& task = plare_cli::tasks().find(ds.task);
     auto env = task.make_environment({});
-    const auto r = plare::evaluate_policy(t.policy(), env, o.eval_episodes, o.seed);
+    // the point after the last step: the same states as an evaluation point there would use
+    const std::uint64_t seed = plare::evaluation_seed(o.seed, static_cast<std::uint64_t>(t.step()));
+    const auto r = plare::evaluate_policy(t.policy(), env, o.eval_episodes, seed);
     plare_cli::say("success rate on " + ds.task + ": " + std::to_string(100.0 * r.success_rate).substr(0, 5) + "% over " +
                    std::to_string(o.eval_episodes) + " episodes");
-    s["eval"] = {{"task", ds.task}, {"episodes", o.eval_episodes}, {"success_rate", r.success_rate}, {"mean_return", r.mean_return}};
+    s["eval"] = {{"task", ds.task}, {"episodes", o.eval_episodes}, {"seed", seed}, {"success_rate", r.success_rate},
+                 {"mean_return", r.mean_return}};
   }
   return s;
 }
@@ -442,7 +506,9 @@ plare_cli::registrar reg{
            ->check(CLI::IsMember({"ignore-equal", "drop-equal", "soft-equal"}))
            ->capture_default_str();
        app.add_option("--hidden", o->hidden, "hidden layer sizes")->capture_default_str();
-       app.add_option("--dropout", o->dropout, "dropout probability in [0, 1)")->capture_default_str();
+       app.add_option("--dropout", o->dropout,
+                      "dropout probability in [0, 1) (default: PLARE's for the dataset's task: 0.4 drawer-open and "
+                      "plate-slide, 0.25 otherwise)");
        app.add_option("--alpha", o->alpha,
                       "CPL temperature alpha, or auto: chosen at the end of the BC phase so the policy's median "
                       "|A| = alpha |sum log pi| over the training segments is --alpha-target")
@@ -464,20 +530,29 @@ plare_cli::registrar reg{
        app.add_option("--bc-data", o->bc_data, "BC on all segments or the preferred ones (pos)")
            ->check(CLI::IsMember({"all", "pos"}))
            ->capture_default_str();
-       app.add_option("--bc-steps", o->bc_steps,
-                      "BC-only steps before CPL (0: no BC phase and, as in CPL, no learning-rate warm-up)")
-           ->capture_default_str();
-       app.add_option("--steps", o->steps, "total number of updates")->capture_default_str();
+       app.add_option_function<long long>(
+              "--bc-steps", [o](long long v) { o->bc_steps = v, o->bc_steps_given = true; },
+              "BC-only steps before CPL (0: no BC phase and, as in CPL, no learning-rate warm-up)")
+           ->default_str(std::to_string(o->bc_steps));
+       app.add_option("--steps", o->steps, "total number of updates (BC phase included)")->capture_default_str();
+       app.add_flag("--scale-schedule", o->scale_schedule,
+                    "scale the BC phase and the warm-up to PLARE's proportions of --steps (40% and 2%); "
+                    "an explicit --bc-steps or --warmup is kept");
        app.add_option("--batch", o->batch, "pairs per batch")->capture_default_str();
        app.add_option("--lr", o->lr, "Adam learning rate")->capture_default_str();
        app.add_option("--weight-decay", o->weight_decay, "Adam L2 weight decay")->capture_default_str();
-       app.add_option("--warmup", o->warmup, "linear learning-rate warm-up steps after the BC phase")->capture_default_str();
+       app.add_option_function<long long>(
+              "--warmup", [o](long long v) { o->warmup = v, o->warmup_given = true; },
+              "linear learning-rate warm-up steps after the BC phase (must end within --steps)")
+           ->default_str(std::to_string(o->warmup));
        app.add_option("--checkpoint-every", o->checkpoint_every, "steps between checkpoints")->capture_default_str();
        app.add_option("--eval-every", o->eval_every,
-                      "evaluate at step 0 and every K updates into OUT/evaluations.jsonl (plare report reads it)")
-           ->check(CLI::NonNegativeNumber);
+                      "evaluate at step 0 and every K updates into OUT/evaluations.jsonl (plare report reads it; "
+                      "0: only after training); each point draws fresh start states from the seed and its step")
+           ->check(CLI::NonNegativeNumber)
+           ->capture_default_str();
        app.add_option("--eval-episodes", o->eval_episodes,
-                      "evaluate on the dataset's task after training (0: skip)")->capture_default_str();
+                      "episodes per evaluation point, and after training (0: no evaluation)")->capture_default_str();
        app.add_option("--seed", o->seed, "random seed")->capture_default_str();
        app.add_option("--out", o->out, "output directory (its checkpoint/ is resumed when present)")->required();
        return [o, target] {
