@@ -131,12 +131,12 @@ TEST_CASE("plare train on noisy data: saturation in the log and one warning; --a
   CHECK(r["log"][5] == a["log"][4]);
 
   // --val-fraction 0: every label trained on, as before issue 25
-  const auto all = run_plare(common + " --steps 20 --val-fraction 0 --out all");
+  const auto all = run_plare(common + " --steps 80 --val-fraction 0 --out all");
   REQUIRE(all.code == 0);
   CHECK(last_line(all.out)["pairs"] == 160);
   CHECK(last_line(all.out)["validation"]["held_out"] == 0);
   // a different split is not resumed into
-  const auto clash = run_plare(common + " --steps 40 --val-fraction 0.2 --out all");
+  const auto clash = run_plare(common + " --steps 100 --val-fraction 0.2 --out all");
   CHECK(clash.code == 2);
   CHECK(clash.err.find("--val-fraction") != std::string::npos);
 
@@ -147,7 +147,7 @@ TEST_CASE("plare train on noisy data: saturation in the log and one warning; --a
                         bad{"--alpha auto --alpha-target -1", "--alpha-target"}, bad{"--val-fraction 1", "--val-fraction"},
                         bad{"--log-every 0", "--log-every"}}) {
     CAPTURE(b.args);
-    const auto e = run_plare(common + " --steps 5 --out bad " + b.args);
+    const auto e = run_plare(common + " --steps 80 --out bad " + b.args);  // a warm-up that can finish
     CHECK(e.code == 2);
     CHECK(e.err.find(b.flag) != std::string::npos);
   }
