@@ -304,6 +304,7 @@ plare_cli::summary run(const train_options& o) {
   }
   try {
     c.validate();
+    c.validate_schedule();
   } catch (const plare::usage_error& e) {  // name the command-line flag: bc_steps -> --bc-steps
     std::string flag = "--" + e.option();
     std::replace(flag.begin(), flag.end(), '_', '-');

@@ -204,7 +204,7 @@ TEST_CASE("defaults are PLARE's, and the default schedule's warm-up reaches the 
   CHECK(c.bc_steps == 200000);
   CHECK(c.warmup_steps == 10000);
   CHECK(c.warmup_finishes());
-  CHECK_NOTHROW(c.validate());
+  CHECK_NOTHROW(c.validate_schedule());
   CHECK(plare::paper::dropout("drawer-open") == 0.4);
   CHECK(plare::paper::dropout("plate-slide") == 0.4);
   CHECK(plare::paper::dropout("sweep-into") == 0.25);
@@ -224,8 +224,9 @@ TEST_CASE("a schedule whose warm-up cannot finish is refused with its numbers; s
   plare::train_config c;
   c.steps = 5000;  // 200000 BC steps + 10000 warm-up steps do not fit
   CHECK_FALSE(c.warmup_finishes());
+  CHECK_NOTHROW(c.validate());  // a trainer may run in pieces; plare train checks the schedule
   try {
-    c.validate();
+    c.validate_schedule();
     FAIL("accepted");
   } catch (const plare::usage_error& e) {
     CHECK(e.option() == "warmup_steps");
@@ -237,15 +238,15 @@ TEST_CASE("a schedule whose warm-up cannot finish is refused with its numbers; s
   CHECK(c.bc_steps == 2000);
   CHECK(c.warmup_steps == 100);
   CHECK(c.warmup_finishes());
-  CHECK_NOTHROW(c.validate());
+  CHECK_NOTHROW(c.validate_schedule());
   // BC alone and CPL without a BC phase have no warm-up to finish
   plare::train_config b;
   b.steps = 10;
   b.algo = plare::algorithm::bc;
-  CHECK_NOTHROW(b.validate());
+  CHECK_NOTHROW(b.validate_schedule());
   b.algo = plare::algorithm::cpl;
   b.bc_steps = 0;
-  CHECK_NOTHROW(b.validate());
+  CHECK_NOTHROW(b.validate_schedule());
 }
 
 TEST_CASE("evaluation points draw fresh start states; the same run seed repeats them") {

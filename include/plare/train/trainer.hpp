@@ -128,6 +128,15 @@ struct train_config {
       throw usage_error("weight_decay", "must be >= 0");
     if (!(warmup_steps >= 0)) [[unlikely]]
       throw usage_error("warmup_steps", "must be >= 0");
+    if (!(std::isfinite(alpha_target) && alpha_target >= 0)) [[unlikely]]
+      throw usage_error("alpha_target", "must be positive and finite (or 0: fixed alpha), got " + std::to_string(alpha_target));
+  }
+
+  /// Refuses a CPL schedule whose warm-up cannot end within `steps` (`plare train` calls it: a
+  /// run's `steps` is its length there). Not part of `validate()`, because a library user may
+  /// run a trainer in pieces, setting `steps` to where a piece stops.
+  /// @throws usage_error naming warmup_steps and the numbers.
+  void validate_schedule() const {
     if (!warmup_finishes()) [[unlikely]]
       throw usage_error("warmup_steps",
                         std::to_string(warmup_steps) + " warm-up steps after " + std::to_string(bc_steps) +
@@ -135,8 +144,6 @@ struct train_config {
                             std::to_string(steps) + " updates, so the learning rate would never reach " +
                             std::to_string(lr) + "; give more steps, fewer BC or warm-up steps, or scale the "
                             "schedule to PLARE's proportions (40% BC, 2% warm-up)");
-    if (!(std::isfinite(alpha_target) && alpha_target >= 0)) [[unlikely]]
-      throw usage_error("alpha_target", "must be positive and finite (or 0: fixed alpha), got " + std::to_string(alpha_target));
   }
 };
 
