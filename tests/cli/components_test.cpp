@@ -116,12 +116,13 @@ TEST_CASE("exit code 1: a bad file names the file and the field, in every subcom
   REQUIRE(run("label --dataset " + data + " --pairs 60 --segment-length 10 --seed 2 --teacher oracle --out " + labels).code == 0);
   const std::string out = (d.path / "t").string();
 
-  // labels that point outside the dataset they are used with: a data_error naming the labels
-  // file and the pair, not a usage error, and not "plare: invalid pairs[k]: plare: ..."
+  // labels used with another dataset than they were made from: a data_error naming the labels
+  // file and the field that binds them (issue 15), not a usage error, and not "plare: invalid
+  // pairs[k]: plare: ..."; the pairs' own range check is behind it (core tests)
   const auto outside = run("train --dataset " + small + " --labels " + labels + " --algo cpl --steps 2 --warmup 0 --out " + out);
   CHECK(outside.code == 1);
   CHECK(outside.err.find(labels) != std::string::npos);
-  CHECK(outside.err.find("field 'pairs[") != std::string::npos);
+  CHECK(outside.err.find("field 'inputs.dataset.digest'") != std::string::npos);
   CHECK(prefixed_once(outside.err));
 
   // a corrupted labels.npy: a code that is not 0, 1 or -1

@@ -126,7 +126,8 @@ TEST_CASE("same seeds, same datasets, labels, weights and success rates as befor
 
   const std::string T =
       " --hidden 32,32 --dropout 0.25 --alpha 0.1 --bias 0.5 --discount 1 --bc-coeff 0 --bc-data all --batch 16 --lr 1e-3 "
-      "--weight-decay 0 --checkpoint-every 1000 --eval-episodes 20 --seed 1 --json --quiet";
+      "--weight-decay 0 --checkpoint-every 1000 --eval-episodes 20 --seed 1 --json --quiet"
+      " --val-fraction 0";  // issue 25 holds out 10% of the labels by default; 0 trains on all, as before
   struct train_case {
     std::string out, args;
     std::string params_crc;

@@ -20,11 +20,8 @@ endif()
 plare_add_test(test_gemini_fake SOURCES gemini_fake_test.cpp LINKS plare::http plare::image plare::io PkgConfig::HTTPLIB
   TIMEOUT 120)
 target_compile_definitions(test_gemini_fake PRIVATE PLARE_PROMPTS_DIR="${PROJECT_SOURCE_DIR}/examples/prompts")
-# `plare label --teacher gemini` end to end on point-mass data. It passed before the merge with
-# the teacher registry (issue 11); after the port onto the registry it has not been run yet, so
-# it is off until it has.
-option(PLARE_TEST_GEMINI_CLI "test plare label --teacher gemini end to end" OFF)
-if(TARGET plare_cli AND PLARE_TEST_GEMINI_CLI)
+# `plare label --teacher gemini` end to end on point-mass data, against the fake
+if(TARGET plare_cli)
   plare_add_test(test_gemini_cli SOURCES gemini_cli_test.cpp LINKS plare::http plare::image plare::io PkgConfig::HTTPLIB
     TIMEOUT 120)
   add_dependencies(test_gemini_cli plare_cli)
@@ -33,7 +30,7 @@ endif()
 if(TARGET plare::mujoco)
   # 300 drawer-open pairs through the fake with faults, and kill -9 mid-run
   add_executable(gemini_kill_driver gemini_kill_driver.cpp)
-  target_link_libraries(gemini_kill_driver PRIVATE plare::core plare::io plare::http plare::image plare::mujoco plare_dev_flags)
+  target_link_libraries(gemini_kill_driver PRIVATE plare::core plare::io plare::http plare::image plare::mujoco plare_dev_flags plare_fast_flags)
   target_compile_definitions(gemini_kill_driver PRIVATE PLARE_PROMPTS_DIR="${PROJECT_SOURCE_DIR}/examples/prompts")
   # two executables of one file: the 300-pair run, and the kill -9 test (each ~30-40 s here)
   foreach(case IN ITEMS 1 2)
