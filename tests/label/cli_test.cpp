@@ -8,6 +8,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <plare/io/dataset_io.hpp>
@@ -28,9 +29,12 @@ struct outcome {
   }
 };
 
-/// Runs plare with `args`; sends `sig` after `kill_after_ms` if > 0.
+/// Runs plare with `args`; sends `sig` after `kill_after_ms` if > 0. With `store`, the clock
+/// starts only once that label store holds its first answer (it has grown past the size it had
+/// when first seen), so a slow start on a loaded machine cannot make the kill land before the
+/// run has begun.
 outcome run_plare(const std::filesystem::path& dir, std::vector<std::string> args, int kill_after_ms = 0,
-                  int sig = SIGKILL) {
+                  int sig = SIGKILL, const std::string& store = {}) {
   args.insert(args.begin(), PLARE_CLI);
   std::vector<char*> argv;
   for (auto& a : args) argv.push_back(a.data());
@@ -45,12 +49,34 @@ outcome run_plare(const std::filesystem::path& dir, std::vector<std::string> arg
     ::execv(argv[0], argv.data());
     ::_exit(127);
   }
-  if (kill_after_ms > 0) {
+  int st = 0;
+  bool exited = false;
+  if (kill_after_ms > 0 && !store.empty()) {
+    const auto file = dir / store;
+    std::uintmax_t first_seen = 0;
+    bool seen = false;
+    const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(120);
+    while (std::chrono::steady_clock::now() < give_up) {
+      if (::waitpid(pid, &st, WNOHANG) == pid) {
+        exited = true;
+        break;
+      }
+      std::error_code ec;
+      const auto size = std::filesystem::file_size(file, ec);
+      if (!ec && !seen) {
+        seen = true;
+        first_seen = size;
+      } else if (!ec && size > first_seen) {
+        break;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    }
+  }
+  if (kill_after_ms > 0 && !exited) {
     std::this_thread::sleep_for(std::chrono::milliseconds(kill_after_ms));
     ::kill(pid, sig);
   }
-  int st = 0;
-  ::waitpid(pid, &st, 0);
+  if (!exited) ::waitpid(pid, &st, 0);
   outcome o;
   o.status = WIFEXITED(st) ? WEXITSTATUS(st) : -WTERMSIG(st);
   auto slurp = [](const std::filesystem::path& p) {
@@ -82,7 +108,7 @@ TEST_CASE("plare label: resume, retry failures, refuse other settings, survive k
   };
 
   // killed part-way, then resumed
-  const auto killed = run_plare(dir.path, label, 250);
+  const auto killed = run_plare(dir.path, label, 60, SIGKILL, "prefs.labels");
   CHECK(killed.status == -SIGKILL);
   const auto partial = plare::read_label_store(dir.path / "prefs.labels").records.size();
   CHECK(partial > 0);
@@ -117,7 +143,7 @@ TEST_CASE("plare label: resume, retry failures, refuse other settings, survive k
   // Ctrl-C stops asking, records what was in flight, exits 1; the same command then finishes
   auto longer = label;
   longer[std::find(longer.begin(), longer.end(), "--out") - longer.begin() + 1] = "prefs_int";
-  const auto interrupted = run_plare(dir.path, longer, 200, SIGINT);
+  const auto interrupted = run_plare(dir.path, longer, 60, SIGINT, "prefs_int.labels");
   CHECK(interrupted.status == 1);
   CHECK(interrupted.err.find("interrupted; every answer so far is in prefs_int.labels") != std::string::npos);
   const auto stopped_at = plare::read_label_store(dir.path / "prefs_int.labels").records.size();
