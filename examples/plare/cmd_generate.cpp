@@ -1,10 +1,10 @@
 // SPDX-License-Identifier: MIT
 // `plare generate`: behaviour data for a task, written in plare's dataset format.
+#include <plare/env/behaviour.hpp>
 #include <plare/env/generate.hpp>
 #include <plare/io/dataset_io.hpp>
 
 #include "cli.hpp"
-#include "options.hpp"
 #include "tasks.hpp"
 
 namespace {
@@ -30,18 +30,31 @@ plare_cli::summary run(const generate_options& o) {
   b.episodes = o.episodes;
   b.noise = o.noise >= 0 ? o.noise : task.default_noise;
   b.epsilon = o.epsilon >= 0 ? o.epsilon : task.default_epsilon;
-  b.mix = o.mix.empty() ? task.default_mix : plare_cli::parse_mix(o.mix);
+  b.components = o.mix.empty() ? task.default_components() : plare::parse_behaviour_mix(o.mix);
   plare::rng g(o.seed);
   plare_cli::progress bar("generate " + o.task, o.episodes);
   auto on_episode = [&](plare::index e) { bar.update(e + 1); };
-  nlohmann::json mix = nlohmann::json::object();
-  for (const auto& [k, w] : b.mix) mix[k] = w;
-  const nlohmann::json gen = {{"task", o.task},       {"episodes", o.episodes}, {"seed", o.seed},
-                              {"noise", b.noise},      {"epsilon", b.epsilon},   {"mix", mix},
-                              {"episode_length", env.max_episode_steps()},      {"plare_version", PLARE_VERSION_STRING}};
+  nlohmann::json gen = {{"task", o.task},       {"episodes", o.episodes}, {"seed", o.seed},
+                        {"noise", b.noise},      {"epsilon", b.epsilon},   {"mix", plare::behaviour_mix_spec(b.components)},
+                        {"episode_length", env.max_episode_steps()},      {"plare_version", PLARE_VERSION_STRING}};
+  // the mixture as it turned out: episodes, success and distance from the expert per component
+  auto stamp = [&](const plare::behaviour_stats& st) {
+    nlohmann::json comps = nlohmann::json::array();
+    for (const auto& c : st.components) {
+      nlohmann::json j = {{"spec", c.spec}, {"share", c.share}, {"episodes", c.episodes}, {"success_rate", c.success_rate()}};
+      if (st.has_reference) j["mean_abs_action_diff_from_expert"] = c.action_distance;
+      comps.push_back(j);
+    }
+    gen["components"] = comps;
+    if (st.has_reference) gen["mean_abs_action_diff_from_expert"] = st.action_distance;
+  };
+  nlohmann::json comps_out;
   // one body for both storage types: generate, stamp the settings, save
   auto generate_and_save = [&]<class Scalar>() {
-    auto ds = plare::generate_dataset<Scalar>(task, env, b, g, on_episode);
+    auto res = plare::generate_behaviour<Scalar>(task, env, b, g, on_episode);
+    auto& ds = res.dataset;
+    stamp(res.stats);
+    comps_out = gen["components"];
     ds.generator_json = gen.dump();
     bar.finish();
     plare::io::save_dataset(o.out, ds);
@@ -51,8 +64,18 @@ plare_cli::summary run(const generate_options& o) {
       o.dtype == "float32" ? generate_and_save.operator()<float>() : generate_and_save.operator()<double>();
   plare_cli::say("wrote " + o.out + ": " + std::to_string(o.episodes) + " episodes, " + std::to_string(steps) +
                  " steps, episode success " + std::to_string(100.0 * success).substr(0, 5) + "%");
-  return {{"command", "generate"}, {"task", o.task}, {"out", o.out}, {"episodes", o.episodes},
-          {"steps", steps},        {"success_rate", success}};
+  for (const auto& c : comps_out)
+    plare_cli::say("  " + c["spec"].get<std::string>() + ": " + std::to_string(c["episodes"].get<long long>()) +
+                   " episodes, success " + std::to_string(100.0 * c["success_rate"].get<double>()).substr(0, 5) + "%" +
+                   (c.contains("mean_abs_action_diff_from_expert")
+                        ? ", mean |a - expert(s)| " + std::to_string(c["mean_abs_action_diff_from_expert"].get<double>()).substr(0, 5)
+                        : std::string()));
+  plare_cli::summary out = {{"command", "generate"}, {"task", o.task},     {"out", o.out},
+                            {"episodes", o.episodes}, {"steps", steps},      {"success_rate", success},
+                            {"mix", gen["mix"]},      {"components", comps_out}};
+  if (gen.contains("mean_abs_action_diff_from_expert"))
+    out["mean_abs_action_diff_from_expert"] = gen["mean_abs_action_diff_from_expert"];
+  return out;
 }
 
 plare_cli::registrar reg{{"generate", "generate behaviour data for a task (scripted policies with action noise)",
@@ -66,7 +89,9 @@ plare_cli::registrar reg{{"generate", "generate behaviour data for a task (scrip
                                 ->check(CLI::NonNegativeNumber);
                             app.add_option("--epsilon", o->epsilon, "probability of a random action per step (default: the task's)")
                                 ->check(CLI::Range(0.0, 1.0));
-                            app.add_option("--mix", o->mix, "behaviour policies and weights, e.g. expert=0.5,biased=0.5");
+                            app.add_option("--mix", o->mix,
+                                           "behaviour mixture: policy[=weight][:noise=S][:eps=P][:stop=A..B][:dims=K][:obsI=LO..HI],... "
+                                           "e.g. expert=0.5,biased=0.5 (default: the task's)");
                             app.add_option("--episode-length", o->episode_length, "steps per episode (default: the task's)")
                                 ->check(CLI::PositiveNumber);
                             app.add_option("--dtype", o->dtype, "observation/action storage type")

@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <cstdlib>
+#include <plare/env/generate.hpp>
 #include <plare/mujoco/tasks.hpp>
 #include <vector>
 
@@ -255,31 +256,53 @@ TEST_CASE("drawer-open: the task registry builds it behind any_environment") {
   CHECK(static_cast<plare::index>(env.save_state().size()) == env.state_dim());
 }
 
-TEST_CASE("drawer-open: behaviour data at the task's default noise succeed about half the time") {
+TEST_CASE("drawer-open: the default behaviour mixture succeeds about half the time, no component dominates") {
   plare::task_registry r;
   plare::mujoco::register_tasks(r);
   const auto& t = r.find("drawer-open");
   auto env = t.make_environment({});
-  auto pol = t.policies.at("expert")(env);
-  plare::rng g(99);
-  Eigen::Vector4d a;
-  const int episodes = 40;  // 300 in the note (47.7-51.7%); 40 here, so the bounds are loose
-  int ok = 0;
-  for (int e = 0; e < episodes; ++e) {
-    env.reset(g);
-    bool success = false, done = false;
-    while (!done) {
-      pol.act(env.observation(), a);
-      for (int i = 0; i < 4; ++i) a[i] = std::clamp(a[i] + t.default_noise * plare::normal(g), -1.0, 1.0);
-      const auto res = env.step(a);
-      success = success || res.success;
-      done = res.done;
-    }
-    ok += success;
+  plare::behaviour_options opt;
+  opt.components = t.default_components();
+  opt.episodes = 40;  // 200 in the note (examples/docs/mujoco.md); 40 here, so the bounds are loose
+  double total = 0;
+  for (const auto& c : opt.components) total += c.weight;
+  for (const auto& c : opt.components) {
+    CHECK(c.weight / total <= 0.5);
+    CHECK(c.noise >= 0);
   }
-  MESSAGE("episode success at noise " << t.default_noise << ": " << ok << "/" << episodes);
-  CHECK(ok >= episodes / 4);
-  CHECK(ok <= 3 * episodes / 4);
+  plare::rng g(99);
+  const auto res = plare::generate_behaviour(t, env, opt, g);
+  MESSAGE("episode success of the default mixture: " << res.dataset.success_rate() << ", mean |a - expert(s)| "
+                                                       << res.stats.action_distance);
+  CHECK(res.dataset.success_rate() >= 0.25);
+  CHECK(res.dataset.success_rate() <= 0.75);
+  CHECK(res.stats.action_distance > 0.1);
+  for (const auto& c : res.stats.components) {
+    MESSAGE(c.spec << ": " << c.episodes << " episodes, success " << c.success_rate() << ", |a - expert| "
+                   << c.action_distance);
+    if (c.spec.rfind("reach", 0) == 0 || c.spec.rfind("lift", 0) == 0) CHECK(c.successes == 0);
+  }
+}
+
+TEST_CASE("drawer-open: the lift policy gets to the handle, pulls it up, and the drawer stays closed") {
+  drawer_open_env env;
+  plare::rng g(32);
+  Eigen::Vector4d a;
+  for (int e = 0; e < 3; ++e) {
+    env.reset(g);
+    bool success = false;
+    int lifting = 0;
+    for (int t = 0; t < 250; ++t) {
+      plare::mujoco::drawer_open_lift(env.observation(), a);
+      if (t > 150) lifting += a[2] > 0.5;
+      success = env.step(a).success || success;
+    }
+    const auto& o = env.observation();
+    CHECK_FALSE(success);
+    CHECK(std::abs(env.task().opening(env.data())) < 0.01);
+    CHECK(std::hypot(o[0] - o[4], o[1] - o[5]) < 0.06);  // at the handle
+    CHECK(lifting > 10);  // and pulling up, the wrong way
+  }
 }
 
 TEST_CASE("drawer-open: the reach policy gets to the handle and leaves the drawer closed") {

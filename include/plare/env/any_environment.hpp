@@ -19,6 +19,7 @@
 
 #include "plare/concepts/environment.hpp"
 #include "plare/core/error.hpp"
+#include "plare/env/behaviour.hpp"
 
 PLARE_BEGIN_NAMESPACE
 
@@ -137,8 +138,24 @@ struct task_info {
   /// generated episodes succeed (CPL's datasets: ~50%).
   double default_noise = 0.3;
   double default_epsilon = 0.0;
-  /// The scripted policies behaviour episodes are drawn from by default, with probabilities.
+  /// The scripted policies behaviour episodes are drawn from by default, with probabilities
+  /// (the simple form: each with `default_noise` and `default_epsilon`).
   std::vector<std::pair<std::string, double>> default_mix{{"expert", 1.0}};
+  /// The default behaviour mixture in full (env/behaviour.hpp); when empty, `default_mix`.
+  std::vector<behaviour_component> default_behaviour;
+
+  /// The default mixture, either form.
+  std::vector<behaviour_component> default_components() const {
+    if (!default_behaviour.empty()) return default_behaviour;
+    std::vector<behaviour_component> out;
+    for (const auto& [name, w] : default_mix) {
+      behaviour_component c;
+      c.policy = name;
+      c.weight = w;
+      out.push_back(std::move(c));
+    }
+    return out;
+  }
 };
 
 /// Tasks by name. `find` names the known tasks when a name is unknown.

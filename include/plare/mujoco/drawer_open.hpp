@@ -136,5 +136,20 @@ inline void drawer_open_reach(const_vector_ref<double> obs, vector_ref<double> a
   }
 }
 
+/// Another plausible failure, the wrong way: the expert's approach, then it pulls the handle up
+/// (+z, gain 50) instead of out; up 4 cm the expert's descent takes over again, so it bobs at
+/// the handle and the drawer stays closed. Not the expert negated: the approach is the
+/// expert's, only the pull's direction differs.
+inline void drawer_open_lift(const_vector_ref<double> obs, vector_ref<double> action) {
+  drawer_open_expert(obs, action);
+  const double hx = obs[0], hy = obs[1], hz = obs[2];
+  const double dx = obs[4], dy = obs[5], dz = obs[6] - 0.02;
+  if (std::hypot(hx - dx, hy - dy) <= 0.06 && std::abs(hz - dz) <= 0.04) {
+    action[0] = std::clamp(4.0 * (dx - hx), -1.0, 1.0);
+    action[1] = std::clamp(4.0 * (dy - hy), -1.0, 1.0);
+    action[2] = std::clamp(50.0 * (dz + 0.1 - hz), -1.0, 1.0);
+  }
+}
+
 }  // namespace mujoco
 PLARE_END_NAMESPACE

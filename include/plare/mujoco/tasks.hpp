@@ -10,20 +10,22 @@
 #include <utility>
 
 #include "plare/env/any_environment.hpp"
+#include "plare/mujoco/behaviour.hpp"
 #include "plare/mujoco/drawer_open.hpp"
 
 PLARE_BEGIN_NAMESPACE
 namespace mujoco {
 
-/// Behaviour-data defaults of drawer-open for `plare generate`: the expert with Gaussian action
-/// noise of std 1.4 (then clipped to [-1, 1]), no epsilon-random actions. Measured with
-/// `plare generate --task drawer-open --episodes 300` (250 steps, randomisation on): episode
-/// success 51.7% (seed 1) and 47.7% (seed 2); noise 1.3 gives 57.0% and 55.7%, 0.3 gives 100%.
-inline constexpr double drawer_open_default_noise = 1.4;
-inline constexpr double drawer_open_default_epsilon = 0.0;
+/// The default behaviour mixture of drawer-open (mujoco/behaviour.hpp), measured with
+/// `plare generate --task drawer-open --episodes 200` (250 steps, randomisation on): see
+/// examples/docs/mujoco.md for the episode success per component and seed.
+inline sawyer_mix drawer_open_default_mix() {
+  sawyer_mix m;
+  return m;
+}
 
-/// Adds "drawer-open" (scripted policies "expert" and "reach": approach, then hover at the
-/// handle) to `registry`. The default behaviour mix is the expert alone.
+/// Adds "drawer-open" (scripted policies "expert", "reach": approach, then hover at the handle,
+/// and "lift": approach, then pull the handle up instead of out) to `registry`, with its default mixture.
 inline void register_tasks(task_registry& registry) {
   task_info t;
   t.name = drawer_open_task::name;
@@ -39,8 +41,12 @@ inline void register_tasks(task_registry& registry) {
   t.policies["reach"] = [](const any_environment&) {
     return scripted_policy{[](const_vector_ref<double> obs, vector_ref<double> a) { drawer_open_reach(obs, a); }};
   };
-  t.default_noise = drawer_open_default_noise;
-  t.default_epsilon = drawer_open_default_epsilon;
+  t.policies["lift"] = [](const any_environment&) {
+    return scripted_policy{[](const_vector_ref<double> obs, vector_ref<double> a) { drawer_open_lift(obs, a); }};
+  };
+  t.default_noise = drawer_open_default_mix().noise;
+  t.default_epsilon = 0.0;
+  t.default_behaviour = sawyer_behaviour(drawer_open_default_mix());
   registry.add(std::move(t));
 }
 
