@@ -181,6 +181,10 @@ plare_cli::summary run(const label_options& o) {
                       {"mode", s.mode},
                       {"seconds", s.seconds}};
   if (truth) j["agreement_with_return"] = agree.accuracy();
+  if (o.teacher.score_stats) {
+    j["score_cost"] = o.teacher.score_stats();
+    plare_cli::say("score " + o.teacher.score + ": " + j["score_cost"].dump());
+  }
   return j;
 }
 

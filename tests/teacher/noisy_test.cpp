@@ -101,3 +101,50 @@ TEST_CASE("bad noise settings and unreachable targets name the option") {
   CHECK_THROWS_WITH_AS(plare::calibrate_noise(d, 0.8, 1.5), doctest::Contains("invalid equal_rate"), plare::config_error);
   CHECK_THROWS_AS(plare::calibrate_noise(std::vector<double>{}, 0.8, 0.1), plare::config_error);
 }
+
+TEST_CASE("equal-label models: calibrated rates on held-out pairs, and where the equal labels fall") {
+  const auto& ds = plare_test::point_mass_data();
+  return_oracle oracle(plare::partial_return{});
+  plare::rng g(78);
+  const auto calib_pairs = plare::sample_uniform_pairs(ds, 20000, 16, g);
+  const auto test_pairs = plare::sample_uniform_pairs(ds, 20000, 16, g);  // held out
+  const auto diffs = plare::score_differences(oracle, ds, std::span<const plare::pair_ref>(calib_pairs));
+  const auto held = plare::score_differences(oracle, ds, std::span<const plare::pair_ref>(test_pairs));
+  std::vector<double> mags;
+  for (double d : held) mags.push_back(std::abs(d));
+  std::sort(mags.begin(), mags.end());
+  const double median_gap = mags[mags.size() / 2];
+  for (auto model : {plare::equal_label_model::gap, plare::equal_label_model::random, plare::equal_label_model::mix}) {
+    for (double equal : {0.0303, 0.1141, 0.3553}) {
+      CAPTURE(plare::to_string(model));
+      CAPTURE(equal);
+      const auto m = plare::calibrate_noise(diffs, 0.7, equal, 0.0, 0.0, model);
+      CHECK((model == plare::equal_label_model::gap) == (m.equal_probability == 0.0));
+      CHECK((model == plare::equal_label_model::random) == (m.equal_threshold == 0.0));
+      plare::noisy_teacher<return_oracle> noisy(oracle, m);
+      const auto a = measure(noisy, test_pairs, 6);
+      CHECK(std::abs(a.accuracy() - 0.7) < 0.02);
+      CHECK(std::abs(a.equal_rate() - equal) < 0.02);
+      // the share of equal labels on pairs with a large true gap (above the median): none for
+      // gap, the equal rate for random, less than that for mix (its random part)
+      plare::index big = 0, big_equal = 0;
+      for (std::size_t i = 0; i < test_pairs.size(); ++i) {
+        if (std::abs(held[i]) <= median_gap) continue;
+        ++big;
+        auto gi = plare::rng::stream(6, i);
+        big_equal += m.apply(held[i], gi).is_equal();
+      }
+      const double share = static_cast<double>(big_equal) / static_cast<double>(big);
+      if (model == plare::equal_label_model::gap) CHECK(share == 0.0);
+      if (model == plare::equal_label_model::random) CHECK(std::abs(share - equal) < 0.02);
+      if (model == plare::equal_label_model::mix) {
+        CHECK(std::abs(share - m.equal_probability) < 0.02);
+        CHECK(m.equal_probability < equal * 0.75);
+        CHECK(m.equal_probability > equal * 0.4);
+      }
+    }
+  }
+  CHECK(plare::parse_equal_label_model("mix") == plare::equal_label_model::mix);
+  CHECK_THROWS_WITH_AS(plare::parse_equal_label_model("never", "--equal-model"), doctest::Contains("--equal-model"),
+                       plare::usage_error);
+}

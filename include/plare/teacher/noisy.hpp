@@ -4,7 +4,10 @@
 ///        and the calibration that sets it to a measured VLM's accuracy and equal-label rate.
 ///
 /// Error model, applied to the score difference d = score(second) - score(first):
-/// 1. |d| < equal_threshold: "equal" (a VLM sees no difference between similar clips);
+/// 1. |d| < equal_threshold: "equal" (a VLM sees no difference between similar clips); else
+///    "equal" with probability `equal_probability` whatever the gap (a VLM's "no difference" is
+///    often about the clips' look, not their progress: the equal-label models of
+///    `equal_label_model`);
 /// 2. else, with probability |position_bias|: the favoured position (first if the bias is
 ///    negative, second if positive), whatever the clips show;
 /// 3. else a Bradley-Terry choice: second with probability sigmoid(d / temperature)
@@ -34,8 +37,11 @@ struct noise_model {
   double equal_threshold = 0.0;
   double flip = 0.0;
   double position_bias = 0.0;
+  double equal_probability = 0.0;  ///< equal at random, independent of the gap
 
   void validate() const {
+    detail::require(equal_probability >= 0 && equal_probability < 1, "equal_probability",
+                    "must be a probability in [0, 1), got " + std::to_string(equal_probability));
     detail::require(std::isfinite(temperature) && temperature >= 0, "temperature",
                     "must be finite and >= 0, got " + std::to_string(temperature));
     detail::require(std::isfinite(equal_threshold) && equal_threshold >= 0, "equal_threshold",
@@ -45,11 +51,12 @@ struct noise_model {
                     "must be in [-1, 1], got " + std::to_string(position_bias));
   }
 
-  /// The label for score difference `d`. Draws exactly three uniforms from `g` whatever the
-  /// branch, so changing one parameter does not shift the random numbers of later pairs.
+  /// The label for score difference `d`. Draws exactly four uniforms from `g` whatever the
+  /// branch, so changing one parameter does not shift the random numbers of later pairs (the
+  /// fourth, for random equal labels, comes last: the first three are what they always were).
   label apply(double d, rng& g) const {
-    const double u_bias = uniform01(g), u_choice = uniform01(g), u_flip = uniform01(g);
-    if (std::abs(d) < equal_threshold) return label::equal();
+    const double u_bias = uniform01(g), u_choice = uniform01(g), u_flip = uniform01(g), u_equal = uniform01(g);
+    if (std::abs(d) < equal_threshold || u_equal < equal_probability) return label::equal();
     bool second;
     if (u_bias < std::abs(position_bias)) {
       second = position_bias > 0;
@@ -64,7 +71,8 @@ struct noise_model {
 
   std::string describe() const {
     return "T=" + std::to_string(temperature) + ",eq=" + std::to_string(equal_threshold) +
-           ",flip=" + std::to_string(flip) + ",bias=" + std::to_string(position_bias);
+           ",flip=" + std::to_string(flip) + ",bias=" + std::to_string(position_bias) +
+           (equal_probability > 0 ? ",peq=" + std::to_string(equal_probability) : std::string());
   }
 };
 
@@ -131,15 +139,14 @@ inline double expected_accuracy(std::span<const double> d, const noise_model& m)
 }
 }  // namespace detail
 
-/// Finds the equal threshold and temperature at which a noisy teacher with the given `flip` and
-/// `position_bias` reaches `target_accuracy` and `target_equal_rate` in expectation on pairs
-/// whose true score differences are `differences`. Deterministic (no sampling).
-/// @throws config_error naming `accuracy` or `equal_rate` when the target cannot be reached.
-inline noise_model calibrate_noise(std::span<const double> differences, double target_accuracy,
-                                   double target_equal_rate, double flip = 0.0, double position_bias = 0.0) {
+/// The gap-threshold and temperature part of `calibrate_noise`.
+namespace detail {
+inline noise_model calibrate_gap_noise(std::span<const double> differences, double target_accuracy,
+                                       double target_equal_rate, double requested_equal_rate, double flip,
+                                       double position_bias) {
   detail::require(!differences.empty(), "pairs", "calibration needs at least one pair");
-  detail::require(target_equal_rate >= 0 && target_equal_rate < 1, "equal_rate",
-                  "must be in [0, 1), got " + std::to_string(target_equal_rate));
+  detail::require(requested_equal_rate >= 0 && requested_equal_rate < 1, "equal_rate",
+                  "must be in [0, 1), got " + std::to_string(requested_equal_rate));
   detail::require(target_accuracy > 0 && target_accuracy <= 1, "accuracy",
                   "must be in (0, 1], got " + std::to_string(target_accuracy));
   noise_model m;
@@ -178,6 +185,49 @@ inline noise_model calibrate_noise(std::span<const double> differences, double t
   }
   m.temperature = std::exp(0.5 * (lo + hi));
   if (target_accuracy >= best - 1e-12) m.temperature = 0;
+  return m;
+}
+}  // namespace detail
+
+/// Where a noisy teacher's equal labels come from.
+/// - `gap`: exactly the pairs with the smallest true gap |d| (a threshold), so ignoring them
+///   can only remove near-ties;
+/// - `random`: any pair, with one probability, independent of the gap: ignoring them removes
+///   informative pairs too, as a VLM's "no difference" between clips that look alike does;
+/// - `mix`: `gap_share` of the equal labels from the gap, the rest at random.
+enum class equal_label_model { gap, random, mix };
+
+inline const char* to_string(equal_label_model m) noexcept {
+  return m == equal_label_model::gap ? "gap" : m == equal_label_model::random ? "random" : "mix";
+}
+/// @throws usage_error naming `option` for an unknown name.
+inline equal_label_model parse_equal_label_model(const std::string& s, const std::string& option = "equal_model") {
+  if (s == "gap") return equal_label_model::gap;
+  if (s == "random") return equal_label_model::random;
+  if (s == "mix") return equal_label_model::mix;
+  throw usage_error(option, "'" + s + "' is not an equal-label model (gap, random, mix)");
+}
+
+/// Finds the equal threshold, equal probability and temperature at which a noisy teacher with
+/// the given `flip` and `position_bias` reaches `target_accuracy` and `target_equal_rate` in
+/// expectation on pairs whose true score differences are `differences`, with its equal labels
+/// from `equal_model` (`gap_share`: the share of the gap's in `mix`). Deterministic (no sampling).
+/// @throws config_error naming `accuracy` or `equal_rate` when the target cannot be reached.
+inline noise_model calibrate_noise(std::span<const double> differences, double target_accuracy,
+                                   double target_equal_rate, double flip = 0.0, double position_bias = 0.0,
+                                   equal_label_model equal_model = equal_label_model::gap, double gap_share = 0.5) {
+  detail::require(gap_share >= 0 && gap_share <= 1, "gap_share", "must be in [0, 1], got " + std::to_string(gap_share));
+  // random equal labels do not depend on the gap, so they leave the accuracy over the other
+  // labels unchanged: calibrate the gap part and the temperature, then add them
+  const double share = equal_model == equal_label_model::gap ? 1.0 : equal_model == equal_label_model::random ? 0.0 : gap_share;
+  const double gap_rate = share * target_equal_rate;
+  noise_model m = detail::calibrate_gap_noise(differences, target_accuracy, gap_rate, target_equal_rate, flip, position_bias);
+  if (share < 1 && target_equal_rate > 0) {
+    // the gap takes round(gap_rate * n) of n pairs exactly; the random part the rest, in expectation
+    const double n = static_cast<double>(differences.size());
+    const double taken = std::round(gap_rate * n) / n;
+    m.equal_probability = std::clamp((target_equal_rate - taken) / (1.0 - taken), 0.0, 1.0 - 1e-12);
+  }
   return m;
 }
 

@@ -1,0 +1,227 @@
+// SPDX-License-Identifier: MIT
+/// @file teacher/regret.hpp
+/// @brief CPL's oracle score without a learned critic: the segment's return plus the change in
+///        the value of a scripted expert, V estimated by rolling the expert out from the stored
+///        simulator state to the end of the episode.
+///
+/// CPL labels its MetaWorld pairs with `rl_sum` = sum_{t=0}^{L-2} r_t + V(s_{L-1}) - V(s_0)
+/// (algorithm.md C.2, V from its SAC critic): an advantage, so a segment that moves the world
+/// towards success scores high wherever it started, while a partial return mostly says where it
+/// started (a segment of an open drawer scores high whatever its actions). CPL's loss assumes
+/// exactly such regret-based preferences. Here V(s) = sum_k gamma^k r_{t+k} of the expert's
+/// deterministic rollout from s until the episode's horizon (discount 0.99), cached per dataset
+/// step and computed on worker threads, each with its own environment.
+#pragma once
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <functional>
+#include <limits>
+#include <memory>
+#include <mutex>
+#include <span>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "plare/concepts/teacher.hpp"
+#include "plare/core/error.hpp"
+#include "plare/core/segment.hpp"
+#include "plare/env/any_environment.hpp"
+
+PLARE_BEGIN_NAMESPACE
+
+/// V(s) of a scripted policy for the states of one dataset, by rollout, cached per step.
+/// Thread-safe: concurrent calls share the cache and take environments from a pool.
+template <Real Scalar>
+class rollout_value {
+ public:
+  using make_environment_fn = std::function<any_environment()>;
+  using make_policy_fn = std::function<scripted_policy(const any_environment&)>;
+
+  /// @param ds the dataset whose stored states are valued (it must outlive this object and
+  ///        have states); @param make_env an environment of the dataset's task and horizon.
+  rollout_value(const trajectory_dataset<Scalar>& ds, make_environment_fn make_env, make_policy_fn make_policy,
+                double discount = 0.99)
+      : ds_(&ds), make_env_(std::move(make_env)), make_policy_(std::move(make_policy)), discount_(discount),
+        cache_(static_cast<std::size_t>(ds.step_count())) {
+    detail::require(discount > 0 && discount <= 1, "discount", "must be in (0, 1], got " + std::to_string(discount));
+    detail::require(ds.has_states(), "score",
+                    "the regret score rolls the expert out from stored simulator states, and the dataset has none");
+    for (auto& c : cache_) c.store(std::numeric_limits<double>::quiet_NaN(), std::memory_order_relaxed);
+    // check now, with a clear message, that the task's environment restores these states
+    auto env = acquire();
+    detail::require(env->env.stateful() && env->env.state_dim() == ds.state_dim(), "score", [&] {
+      return "the dataset's states have " + std::to_string(ds.state_dim()) + " values, its task's environment " +
+             std::to_string(env->env.stateful() ? env->env.state_dim() : 0);
+    });
+    release(std::move(env));
+  }
+
+  rollout_value(const rollout_value&) = delete;
+  rollout_value& operator=(const rollout_value&) = delete;
+
+  double discount() const noexcept { return discount_; }
+  const trajectory_dataset<Scalar>& dataset() const noexcept { return *ds_; }
+
+  /// V of the state stored at global step `step` of the dataset.
+  double value(index step) const {
+    detail::require(step >= 0 && step < ds_->step_count(), "step", [&] {
+      return "step " + std::to_string(step) + " is outside the dataset's " + std::to_string(ds_->step_count());
+    });
+    auto& slot = cache_[static_cast<std::size_t>(step)];
+    const double v = slot.load(std::memory_order_acquire);
+    if (!std::isnan(v)) {
+      hits_.fetch_add(1, std::memory_order_relaxed);
+      return v;
+    }
+    auto env = acquire();
+    const double r = rollout(*env, step);
+    release(std::move(env));
+    slot.store(r, std::memory_order_release);
+    return r;
+  }
+
+  /// Computes V for `steps` (global dataset steps) not cached yet on `threads` worker threads
+  /// (0: the hardware's); the values do not depend on the thread count.
+  void prefetch(std::span<const index> steps, unsigned threads = 0) const {
+    std::vector<index> todo;
+    todo.reserve(steps.size());
+    for (index s : steps)
+      if (s >= 0 && s < ds_->step_count() && std::isnan(cache_[static_cast<std::size_t>(s)].load(std::memory_order_relaxed)))
+        todo.push_back(s);
+    std::sort(todo.begin(), todo.end());
+    todo.erase(std::unique(todo.begin(), todo.end()), todo.end());
+    if (todo.empty()) return;
+    if (threads == 0) threads = std::max(1u, std::thread::hardware_concurrency());
+    threads = static_cast<unsigned>(std::min<std::size_t>(threads, todo.size()));
+    std::atomic<std::size_t> next{0};
+    std::mutex err_mutex;
+    std::exception_ptr err;
+    auto work = [&] {
+      try {
+        while (true) {
+          const std::size_t i = next.fetch_add(1);
+          if (i >= todo.size()) break;
+          (void)value(todo[i]);
+        }
+      } catch (...) {
+        std::lock_guard lock(err_mutex);
+        if (!err) err = std::current_exception();
+        next.store(todo.size());
+      }
+    };
+    std::vector<std::thread> pool;
+    for (unsigned t = 1; t < threads; ++t) pool.emplace_back(work);
+    work();
+    for (auto& t : pool) t.join();
+    if (err) std::rethrow_exception(err);
+  }
+
+  /// The first and last state of every segment of `pairs`, for `prefetch`.
+  std::vector<index> segment_ends(std::span<const pair_ref> pairs) const {
+    std::vector<index> out;
+    out.reserve(4 * pairs.size());
+    for (const auto& p : pairs)
+      for (const auto& s : {p.first, p.second}) {
+        const segment_view<Scalar> v(*ds_, s);
+        out.push_back(v.global_begin());
+        out.push_back(v.global_begin() + v.length() - 1);
+      }
+    return out;
+  }
+
+  /// Rollouts run, environment steps simulated, cache hits and seconds spent in rollouts
+  /// (summed over threads) so far.
+  struct statistics {
+    index rollouts = 0, steps = 0, hits = 0;
+    double seconds = 0;
+  };
+  statistics stats() const {
+    return {rollouts_.load(), steps_.load(), hits_.load(), static_cast<double>(nanos_.load()) * 1e-9};
+  }
+
+ private:
+  struct pooled {
+    any_environment env;
+    scripted_policy policy;
+    vector<double> action;
+  };
+
+  std::unique_ptr<pooled> acquire() const {
+    {
+      std::lock_guard lock(pool_mutex_);
+      if (!pool_.empty()) {
+        auto p = std::move(pool_.back());
+        pool_.pop_back();
+        return p;
+      }
+    }
+    auto env = make_env_();
+    auto pol = make_policy_(env);
+    const index A = env.action_dim();
+    return std::make_unique<pooled>(pooled{std::move(env), std::move(pol), vector<double>(A)});
+  }
+  void release(std::unique_ptr<pooled> p) const {
+    std::lock_guard lock(pool_mutex_);
+    pool_.push_back(std::move(p));
+  }
+
+  double rollout(pooled& p, index step) const {
+    const auto t0 = std::chrono::steady_clock::now();
+    const auto col = ds_->states().col(step);
+    p.env.restore_state(std::span<const double>(col.data(), static_cast<std::size_t>(col.size())));
+    p.policy.reset();
+    double v = 0, w = 1;
+    index n = 0;
+    const index limit = p.env.max_episode_steps() + 1;  // the state's own step count ends it sooner
+    for (; n < limit; ++n) {
+      p.policy.act(p.env.observation(), p.action);
+      const step_result r = p.env.step(p.action);
+      v += w * r.reward;
+      w *= discount_;
+      if (r.done) {
+        ++n;
+        break;
+      }
+    }
+    rollouts_.fetch_add(1, std::memory_order_relaxed);
+    steps_.fetch_add(n, std::memory_order_relaxed);
+    nanos_.fetch_add(std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now() - t0).count(),
+                     std::memory_order_relaxed);
+    return v;
+  }
+
+  const trajectory_dataset<Scalar>* ds_;
+  make_environment_fn make_env_;
+  make_policy_fn make_policy_;
+  double discount_;
+  mutable std::vector<std::atomic<double>> cache_;
+  mutable std::mutex pool_mutex_;
+  mutable std::vector<std::unique_ptr<pooled>> pool_;
+  mutable std::atomic<index> rollouts_{0}, steps_{0}, hits_{0};
+  mutable std::atomic<long long> nanos_{0};
+};
+
+/// Score = sum_{t=0}^{L-2} r_t + V(s_{L-1}) - V(s_0), CPL's `rl_sum` with V from
+/// `rollout_value` (a segment of length 1 scores 0). Segments must come from the value's dataset.
+/// Thread-safe.
+template <Real Scalar>
+struct regret_score {
+  std::shared_ptr<const rollout_value<Scalar>> value;
+
+  double operator()(const segment_view<Scalar>& s) const {
+    if (&s.dataset() != &value->dataset())
+      throw usage_error("score", "the regret score was built for another dataset than this segment's");
+    if (s.rewards().cols() != s.length())
+      throw usage_error("score", "the regret score needs per-step rewards, and the dataset has none");
+    const index L = s.length();
+    const double ret = L > 1 ? static_cast<double>(s.rewards().leftCols(L - 1).sum()) : 0.0;
+    return ret + value->value(s.global_begin() + L - 1) - value->value(s.global_begin());
+  }
+  std::string name() const { return "regret"; }
+};
+
+PLARE_END_NAMESPACE

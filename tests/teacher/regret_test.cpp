@@ -1,0 +1,102 @@
+// SPDX-License-Identifier: MIT
+#include <doctest/doctest.h>
+
+#include <cmath>
+#include <plare/teacher/oracle.hpp>
+#include <plare/teacher/regret.hpp>
+
+#include "teacher_fixture.hpp"
+
+namespace {
+plare::task_registry point_mass_registry() {
+  plare::task_registry reg;
+  plare::register_point_mass(reg);
+  return reg;
+}
+}  // namespace
+
+static_assert(plare::ScoredTeacher<plare::oracle_teacher<plare::regret_score<double>>, plare::segment_view<double>>);
+
+TEST_CASE("rollout value: V(s) is the expert's discounted return from s, exactly, on the expert's own episode") {
+  const auto reg = point_mass_registry();
+  const auto& task = reg.find("point-mass");
+  auto env = task.make_environment({});
+  plare::behaviour_options opt;
+  opt.episodes = 3;
+  opt.noise = 0.0;  // the noiseless expert: its data are its own rollouts
+  plare::rng g(5);
+  const auto ds = plare::generate_dataset(task, env, opt, g);
+  const double gamma = 0.99;
+  plare::rollout_value<double> v(ds, [&] { return task.make_environment({}); }, task.policies.at("expert"), gamma);
+  for (plare::index e = 0; e < ds.episode_count(); ++e) {
+    const auto ep = ds.episode(e);
+    for (plare::index t : {plare::index{0}, plare::index{7}, ep.length - 1}) {
+      double expect = 0, w = 1;
+      for (plare::index k = t; k < ep.length; ++k, w *= gamma) expect += w * ds.rewards()(0, ep.begin + k);
+      CHECK(v.value(ep.begin + t) == doctest::Approx(expect).epsilon(1e-12));
+    }
+  }
+  const auto st = v.stats();
+  CHECK(st.rollouts == 9);
+  (void)v.value(ds.episode(0).begin);
+  CHECK(v.stats().hits == 1);  // cached
+  CHECK(v.stats().rollouts == 9);
+}
+
+TEST_CASE("regret score: CPL's rl_sum, the same values on worker threads, and it ranks the expert above the biased policy") {
+  const auto& ds = plare_test::point_mass_data();  // half expert, half biased, noise 0.3
+  const auto reg = point_mass_registry();
+  const auto& task = reg.find("point-mass");
+  auto make = [&] { return task.make_environment({}); };
+  auto serial = std::make_shared<plare::rollout_value<double>>(ds, make, task.policies.at("expert"));
+  auto threaded = std::make_shared<plare::rollout_value<double>>(ds, make, task.policies.at("expert"));
+  plare::rng g(3);
+  const auto pairs = plare::sample_uniform_pairs(ds, 200, 16, g);
+  threaded->prefetch(threaded->segment_ends(pairs), 3);
+  CHECK(threaded->stats().rollouts <= 800);
+  CHECK(threaded->stats().rollouts > 700);  // few pairs share an end state
+  plare::regret_score<double> rs{serial}, rt{threaded};
+  plare::index agree_with_return = 0;
+  for (const auto& p : pairs) {
+    const plare::segment_view<double> a(ds, p.first), b(ds, p.second);
+    const double sa = rs(a);
+    CHECK(sa == rt(a));  // bit for bit whichever thread computed V
+    const double ret = a.rewards().leftCols(15).sum();
+    CHECK(sa == doctest::Approx(ret + serial->value(a.global_begin() + 15) - serial->value(a.global_begin())));
+    const double ra = plare::partial_return{}(a), rb = plare::partial_return{}(b);
+    agree_with_return += ((rs(b) > sa) == (rb > ra));
+  }
+  const auto hits_before = threaded->stats().rollouts;
+  for (const auto& p : pairs) (void)rt(plare::segment_view<double>(ds, p.first));
+  CHECK(threaded->stats().rollouts == hits_before);  // all prefetched
+  // the two scores agree on many pairs, not all: the regret does not reward where a segment is
+  MESSAGE("regret and partial return agree on " << agree_with_return << " of " << pairs.size() << " pairs");
+  CHECK(agree_with_return > 100);
+  CHECK(agree_with_return < 200);
+  // expert episodes have higher regret scores than biased ones (behaviour index per step)
+  const auto& which = ds.extras().at("behaviour");
+  double expert_sum = 0, biased_sum = 0;
+  plare::index ne = 0, nb = 0;
+  for (plare::index e = 0; e < 40; ++e) {
+    const auto ep = ds.episode(e);
+    const plare::segment_view<double> s(ds, {e, 0, 16});
+    (which(0, ep.begin) == 0 ? expert_sum : biased_sum) += rs(s);
+    (which(0, ep.begin) == 0 ? ne : nb) += 1;
+  }
+  REQUIRE(ne > 5);
+  REQUIRE(nb > 5);
+  CHECK(expert_sum / static_cast<double>(ne) > biased_sum / static_cast<double>(nb));
+}
+
+TEST_CASE("regret score: clear errors for data it cannot value") {
+  const auto reg = point_mass_registry();
+  const auto& task = reg.find("point-mass");
+  plare::trajectory_dataset<double> no_states(4, 2, 0, true);
+  CHECK_THROWS_WITH_AS(plare::rollout_value<double>(no_states, [&] { return task.make_environment({}); },
+                                                    task.policies.at("expert")),
+                       doctest::Contains("no"), plare::usage_error);
+  const auto& ds = plare_test::point_mass_data();
+  CHECK_THROWS_WITH_AS(plare::rollout_value<double>(ds, [&] { return task.make_environment({}); },
+                                                    task.policies.at("expert"), 1.5),
+                       doctest::Contains("discount"), plare::usage_error);
+}
