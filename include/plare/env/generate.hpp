@@ -8,6 +8,8 @@
 /// reward[t] and success[t] follow action[t].
 #pragma once
 
+#include <algorithm>
+#include <cmath>
 #include <string>
 #include <utility>
 #include <vector>
@@ -176,7 +178,10 @@ behaviour_result<Scalar> generate_behaviour(const task_info& task, any_environme
       act.col(t) = a;
       if (has_ref) {
         reference.act(env.observation(), ref_a);
-        dist += (a - ref_a.cwiseMax(-1.0).cwiseMin(1.0)).cwiseAbs().mean();
+        // a scalar loop: GCC 12 with AVX-512 warns (falsely) on Eigen's packet path here
+        double d = 0;
+        for (index i = 0; i < A; ++i) d += std::abs(a[i] - std::clamp(ref_a[i], -1.0, 1.0));
+        dist += d / static_cast<double>(A);
       }
       const step_result r = env.step(a);
       rew[t] = r.reward;
