@@ -14,6 +14,10 @@
 /// - the wrong way (e.g. drawer-open's `lift`): the approach, then the push or pull the wrong way.
 #pragma once
 
+#if !defined(PLARE_HAS_MUJOCO)
+#error "plare/mujoco/behaviour.hpp needs the plare::mujoco CMake target (it defines PLARE_HAS_MUJOCO)"
+#endif
+
 #include <string>
 #include <vector>
 
