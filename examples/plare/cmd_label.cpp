@@ -2,16 +2,19 @@
 // `plare label`: sample segment pairs and label them with a teacher, through a crash-safe label
 // store: resumed by default, many requests in flight, failures kept and retried on request.
 #include <csignal>
+#include <fstream>
+#include <optional>
 #include <plare/io/dataset_io.hpp>
 #include <plare/label/run.hpp>
 #include <plare/label/slow_teacher.hpp>
-#include <plare/select/frames.hpp>
 #include <plare/teacher/noisy.hpp>
 #include <plare/teacher/oracle.hpp>
 
 #include "cli.hpp"
+#include "guards.hpp"
+#include "components.hpp"
+#include "gemini.hpp"
 #include "tasks.hpp"
-#include "teachers.hpp"
 
 namespace {
 
@@ -30,38 +33,12 @@ struct label_options {
   std::string frames = "plare";
   double simulate_latency = 0;   ///< > 0: answer through a slow teacher (a stand-in remote VLM)
   double simulate_failures = 0;
-  plare_cli::teacher_options teacher;
+  std::string teacher = "oracle";
+  plare_cli::registry_options teacher_options;  ///< every registered teacher's typed options
+  plare_cli::registry_options frame_options;    ///< every registered frame selector's
+  bool force = false;
+  plare_cli::gemini_cli_options gemini;         ///< --teacher gemini (a VLM: frames, HTTP)
 };
-
-/// A frame selector picked by name at run time.
-struct named_frames {
-  using frame_selector_concept = plare::frame_selector_tag;
-  std::string label;
-  std::function<std::vector<plare::index>(plare::index)> f;
-  std::string name() const { return label; }
-  std::vector<plare::index> select(plare::index L) const { return f(L); }
-};
-
-named_frames make_frames(const std::string& which) {
-  if (which == "plare") {
-    auto s = plare::plare_frames();
-    return {s.name(), [s](plare::index L) { return s.select(L); }};
-  }
-  if (which == "first-middle-last") {
-    plare::first_middle_last s;
-    return {s.name(), [s](plare::index L) { return s.select(L); }};
-  }
-  plare::all_frames s;
-  return {s.name(), [s](plare::index L) { return s.select(L); }};
-}
-
-template <class T>
-plare::label_run_result label_with(const plare::trajectory_dataset<double>& ds, const plare::uniform_pair_sampler* uniform,
-                                   const plare::fixed_pair_sampler* fixed, const named_frames& frames, T& teacher,
-                                   const plare::label_run_options& opt, const plare::label_run_callbacks& cb) {
-  if (uniform) return plare::run_labelling(ds, *uniform, frames, teacher, opt, cb);
-  return plare::run_labelling(ds, *fixed, frames, teacher, opt, cb);
-}
 
 volatile std::sig_atomic_t interrupted = 0;
 extern "C" void on_sigint(int) {
@@ -71,24 +48,96 @@ extern "C" void on_sigint(int) {
 
 std::string pct(double x) { return std::to_string(100.0 * x).substr(0, 5) + "%"; }
 
-plare_cli::summary run(const label_options& o) {
-  const auto ds = plare::io::load_dataset<double>(o.dataset);
-  // uniform: pair k from stream k of the seed (any pair alone, so resuming needs no replay);
-  // cpl: CPL's fixed layout, segment i against i + N, drawn once from the seed
-  std::optional<plare::uniform_pair_sampler> uniform;
-  std::optional<plare::fixed_pair_sampler> fixed;
-  if (o.layout == "cpl") {
-    plare::rng g(o.seed);
-    fixed.emplace(plare::fixed_pair_sampler{plare::sample_cpl_pairs(ds, o.pairs, o.segment_length, g)});
-  } else {
-    uniform.emplace(plare::uniform_pair_sampler{o.segment_length, o.seed});
-    uniform->pair(ds, 0);  // fails now, with the dataset's message, if segments do not fit
+#ifdef PLARE_CLI_HAS_GEMINI
+/// `--dry-run N`: renders the first N pairs and builds their requests exactly as they would be
+/// sent (images dumped with --dump-images), prints sizes and a cost estimate, sends nothing.
+template <class Sampler, class Frames>
+plare_cli::summary gemini_dry_run(const label_options& o, const plare::trajectory_dataset<double>& ds, const Sampler& sampler,
+                                  const Frames& frames, plare_cli::gemini_setup& g) {
+  const auto n = std::min<long long>(o.gemini.dry_run, o.pairs);
+  auto worker = g.renderer->make_worker();
+  std::size_t bytes = 0;
+  long long images = 0;
+  for (long long k = 0; k < n; ++k) {
+    const auto p = sampler.pair(ds, k);
+    auto one = [&](const plare::segment_ref& r) {
+      plare::segment_view<double> v(ds, r);
+      auto steps = frames.select(v.length());
+      auto imgs = worker(v, steps);
+      plare::rendered_segment<double> s(v, std::move(steps), std::move(imgs));
+      g.teacher->prepare(s);
+      return s;
+    };
+    const auto a = one(p.first), b = one(p.second);
+    const auto body = g.teacher->stage1_body(a, b).dump();
+    bytes += body.size();
+    images += static_cast<long long>(a.images.size() + b.images.size());
+    if (!o.gemini.dump_images.empty()) {
+      g.teacher->write_images(a, b);
+      std::ofstream(o.gemini.dump_images + "/pair" + std::to_string(k) + "_stage1.json") << body;
+      if (o.gemini.stages == 2)
+        std::ofstream(o.gemini.dump_images + "/pair" + std::to_string(k) + "_stage2.json")
+            << g.teacher->stage2_body("(the stage-1 analysis goes here)").dump(2);
+    }
   }
-  const auto frames = make_frames(o.frames);
+  const double per_pair = g.teacher->estimated_pair_cost(images / std::max<long long>(n, 1));
+  plare_cli::say("dry run: built " + std::to_string(n) + " stage-1 requests (" + std::to_string(bytes / std::max<long long>(n, 1)) +
+                 " bytes each on average, " + std::to_string(images) + " images), sent nothing");
+  plare_cli::say("estimated cost: " + std::to_string(per_pair).substr(0, 8) + " USD a pair, " +
+                 std::to_string(per_pair * static_cast<double>(o.pairs)).substr(0, 10) + " USD for " + std::to_string(o.pairs) +
+                 " pairs (at " + std::to_string(o.gemini.price_in) + "/" + std::to_string(o.gemini.price_out) +
+                 " USD per million input/output tokens)");
+  return {{"command", "label"}, {"dry_run", n}, {"request_bytes", bytes}, {"images", images},
+          {"estimated_cost_per_pair_usd", per_pair}, {"estimated_cost_usd", per_pair * static_cast<double>(o.pairs)}};
+}
+#endif
+
+plare_cli::summary run(const label_options& o) {
+  // before any pair is asked (answers cost money): the output is new or a preference dataset
+  // this command rewrites from its store, locked; the store path is writable and encodable
+  const auto claimed = plare_cli::claim_output(o.out, "plare.preferences", true, o.force);
+  plare_cli::require_writable_path(o.store.empty() ? o.out + ".labels" : o.store, "--store");
+  plare_cli::require_memory(1024.0 * static_cast<double>(o.pairs), "--pairs", std::to_string(o.pairs) + " pairs");
+  plare::io::artifact_info ds_info;
+  const auto ds = plare::io::load_dataset<double>(o.dataset, &ds_info);
+  // the options of the chosen parts, checked before any work
+  const bool vlm = o.teacher == "gemini";
+  const auto teacher_given = vlm ? decltype(o.teacher_options.given(plare_cli::teachers(), o.teacher)){}
+                                 : o.teacher_options.given(plare_cli::teachers(), o.teacher);
+  const auto frames_given = o.frame_options.given(plare_cli::frame_selectors(), o.frames);
+  const auto sampler = [&] {
+    try {
+      return plare_cli::make_from(plare_cli::pair_samplers(), o.layout, {},
+                                  plare::pair_sampler_context<double>{ds, o.pairs, o.segment_length, o.seed});
+    } catch (const plare::usage_error& e) {  // the library's option name -> the flag
+      if (e.option() == "segment_length") throw plare::usage_error("--segment-length", e.reason());
+      throw;
+    }
+  }();
+  const auto frames = plare_cli::make_from(plare_cli::frame_selectors(), o.frames, frames_given);
   frames.select(o.segment_length);
 
   nlohmann::json teacher_settings = nlohmann::json::object();
-  auto teacher = plare_cli::make_teacher(o.teacher, ds, o.segment_length, o.seed, plare_cli::tasks(), teacher_settings);
+#ifdef PLARE_CLI_HAS_GEMINI
+  plare_cli::gemini_setup gemini;
+  if (vlm) {
+    if (ds.task.empty())
+      throw plare::data_error(o.dataset + "/manifest.json", "task", "is empty: the Gemini teacher needs the task to render it");
+    gemini = plare_cli::make_gemini(o.gemini, plare_cli::tasks().find(ds.task), teacher_settings);
+    gemini.renderer->check(ds, o.dataset + "/states.npy");
+    if (o.gemini.dry_run > 0) return gemini_dry_run(o, ds, sampler, frames, gemini);
+    gemini.teacher->check_model();  // a retired model or a bad key fails before any pair
+  }
+#else
+  if (vlm) throw plare::usage_error("--teacher", "gemini needs a build with plare::http and plare::image");
+#endif
+  using teacher_type = decltype(plare_cli::make_from(plare_cli::teachers(), o.teacher, teacher_given,
+                                                     plare::teacher_context{ds, o.segment_length, o.seed, plare_cli::tasks(),
+                                                                            teacher_settings}));
+  std::optional<teacher_type> teacher;
+  if (!vlm)
+    teacher.emplace(plare_cli::make_from(plare_cli::teachers(), o.teacher, teacher_given,
+                                         plare::teacher_context{ds, o.segment_length, o.seed, plare_cli::tasks(), teacher_settings}));
 
   plare::label_run_options opt;
   opt.store = o.store.empty() ? o.out + ".labels" : o.store;
@@ -109,7 +158,7 @@ plare_cli::summary run(const label_options& o) {
   std::signal(SIGINT, on_sigint);
   cb.on_progress = [&](const plare::label_run_progress& p) {
     if (interrupted)
-      throw plare::error("plare: interrupted; every answer so far is in " + opt.store.string() +
+      throw plare::error("interrupted; every answer so far is in " + opt.store.string() +
                          ", rerun the same command to continue");
     if (!bar) bar = std::make_unique<plare_cli::progress>("label", std::max<long long>(p.to_ask, 1));
     bar->update(p.asked, "labelled " + std::to_string(p.labelled) + "/" + std::to_string(p.total) + " failed " +
@@ -117,30 +166,32 @@ plare_cli::summary run(const label_options& o) {
   };
 
   plare::label_run_result res;
-  const auto* u = uniform ? &*uniform : nullptr;
-  const auto* f = fixed ? &*fixed : nullptr;
-  if (o.simulate_latency > 0 || o.simulate_failures > 0) {
+  if (vlm) {
+#ifdef PLARE_CLI_HAS_GEMINI
+    res = plare::run_labelling(ds, sampler, frames, *gemini.renderer, *gemini.teacher, opt, cb);
+#endif
+  } else if (o.simulate_latency > 0 || o.simulate_failures > 0) {
     plare::slow_teacher_options so;
     so.delay_seconds = o.simulate_latency;
     so.failure_rate = o.simulate_failures;
-    plare::slow_teacher<plare::any_teacher<plare_cli::segment>> slow(so, std::move(teacher));
-    res = label_with(ds, u, f, frames, slow, opt, cb);
+    plare::slow_teacher<plare::any_teacher<plare::teacher_segment>> slow(so, std::move(*teacher));
+    res = plare::run_labelling(ds, sampler, frames, slow, opt, cb);
   } else {
-    res = label_with(ds, u, f, frames, teacher, opt, cb);
+    res = plare::run_labelling(ds, sampler, frames, *teacher, opt, cb);
   }
   std::signal(SIGINT, SIG_DFL);
   if (bar) bar->finish();
   const auto& s = res.summary;
 
-  plare::io::save_preferences(o.out, res.preferences);
+  plare::io::save_preferences(o.out, res.preferences, {{"dataset", {{"path", o.dataset}, {"digest", ds_info.digest}}}});
 
   const auto c = res.preferences.counts();
   plare::agreement agree;
   const bool truth = ds.has_rewards();
   if (truth)
     for (const auto& r : res.preferences.records) {
-      const double ra = plare::partial_return{}(plare_cli::segment(ds, r.pair.first));
-      const double rb = plare::partial_return{}(plare_cli::segment(ds, r.pair.second));
+      const double ra = plare::partial_return{}(plare::teacher_segment(ds, r.pair.first));
+      const double rb = plare::partial_return{}(plare::teacher_segment(ds, r.pair.second));
       agree.add(r.value, plare::oracle_teacher<plare::partial_return>::compare(ra, rb, 0.0));
     }
   const std::string teacher_name = res.latest.empty() || !res.latest.front() ? std::string() : res.latest.front()->teacher;
@@ -156,6 +207,18 @@ plare_cli::summary run(const label_options& o) {
                  " (" + pct(c.equal_rate()) + "), failures " + std::to_string(s.failed) +
                  (s.failed ? " (kept in the store; rerun with --retry-failed to ask them again)" : ""));
   if (truth) plare_cli::say("agreement with the true returns: " + pct(agree.accuracy()) + " of non-equal labels");
+  nlohmann::json vlm_usage;
+#ifdef PLARE_CLI_HAS_GEMINI
+  if (vlm) {
+    const auto u2 = gemini.teacher->usage();
+    plare_cli::say("Gemini: " + std::to_string(u2.requests) + " HTTP requests, " + std::to_string(u2.prompt_tokens) +
+                   " input and " + std::to_string(u2.output_tokens) + " output tokens, estimated cost " +
+                   std::to_string(u2.cost).substr(0, 8) + " USD at " + std::to_string(o.gemini.price_in) + "/" +
+                   std::to_string(o.gemini.price_out) + " USD per million tokens");
+    vlm_usage = {{"requests", u2.requests}, {"input_tokens", u2.prompt_tokens}, {"output_tokens", u2.output_tokens},
+                 {"estimated_cost_usd", u2.cost}};
+  }
+#endif
   plare_cli::say("wrote " + o.out + " (store " + opt.store.string() + ")");
 
   nlohmann::json j = {{"command", "label"},
@@ -181,10 +244,7 @@ plare_cli::summary run(const label_options& o) {
                       {"mode", s.mode},
                       {"seconds", s.seconds}};
   if (truth) j["agreement_with_return"] = agree.accuracy();
-  if (o.teacher.score_stats) {
-    j["score_cost"] = o.teacher.score_stats();
-    plare_cli::say("score " + o.teacher.score + ": " + j["score_cost"].dump());
-  }
+  if (!vlm_usage.is_null()) j["vlm"] = vlm_usage;
   return j;
 }
 
@@ -194,8 +254,10 @@ plare_cli::registrar reg{{"label", "label segment pairs with a teacher (resumabl
                             app.add_option("--pairs", o->pairs, "number of pairs to label")->required()->check(CLI::PositiveNumber);
                             app.add_option("--segment-length", o->segment_length, "steps per segment (PLARE: 64)")
                                 ->check(CLI::PositiveNumber);
-                            app.add_option("--layout", o->layout, "uniform random pairs, or cpl (segment i vs i + N)")
-                                ->check(CLI::IsMember({"uniform", "cpl"}));
+                            app.add_option("--layout", o->layout,
+                                           "pair sampler: " + plare_cli::describe_entries(plare_cli::pair_samplers()))
+                                ->check(CLI::IsMember(plare_cli::entry_names(plare_cli::pair_samplers())))
+                                ->capture_default_str();
                             app.add_option("--seed", o->seed, "random seed")->required();
                             app.add_option("--out", o->out, "output preference dataset directory")->required();
                             app.add_option("--store", o->store,
@@ -207,18 +269,33 @@ plare_cli::registrar reg{{"label", "label segment pairs with a teacher (resumabl
                             app.add_option("--max-failures-in-a-row", o->max_failures_in_a_row,
                                            "stop after this many failed requests in a row (0: never)")
                                 ->check(CLI::NonNegativeNumber);
+                            app.add_flag("--force", o->force,
+                                         "replace an --out that is not a preference dataset (the label store is kept)");
                             app.add_flag("--retry-failed", o->retry_failed, "ask again the pairs whose last answer was a failure");
                             app.add_flag("--no-sync", o->no_sync,
                                          "do not fdatasync the store (survives a killed process, not a power cut)");
-                            app.add_option("--frames", o->frames, "frames a VLM is shown, recorded with the labels")
-                                ->check(CLI::IsMember({"plare", "first-middle-last", "all"}));
+                            app.add_option("--frames", o->frames,
+                                           "frames a VLM is shown, recorded with the labels: " +
+                                               plare_cli::describe_entries(plare_cli::frame_selectors()))
+                                ->check(CLI::IsMember(plare_cli::entry_names(plare_cli::frame_selectors())))
+                                ->capture_default_str();
                             app.add_option("--simulate-latency", o->simulate_latency,
                                            "answer after this many seconds, like a remote VLM (testing)")
                                 ->check(CLI::NonNegativeNumber);
                             app.add_option("--simulate-failures", o->simulate_failures,
                                            "fail this share of requests like an overloaded VLM (testing)")
                                 ->check(CLI::Range(0.0, 1.0));
-                            plare_cli::add_teacher_options(app, o->teacher);
+                            auto teacher_names = plare_cli::entry_names(plare_cli::teachers());
+                            teacher_names.push_back("gemini");
+                            app.add_option("--teacher", o->teacher,
+                                           plare_cli::describe_entries(plare_cli::teachers()) +
+                                               "; gemini: the Gemini API (a VLM shown rendered frames; paid)")
+                                ->check(CLI::IsMember(teacher_names))
+                                ->capture_default_str();
+                            plare_cli::add_gemini_options(app, o->gemini);
+                            // each registered part's typed options become options of this command
+                            o->teacher_options.declare(app, plare_cli::teachers(), "--teacher");
+                            o->frame_options.declare(app, plare_cli::frame_selectors(), "--frames");
                             return [o] { return run(*o); };
                           }}};
 }  // namespace

@@ -2,6 +2,7 @@
 // `plare train`: CPL or BC on a trajectory dataset and its preference labels, with CPL's
 // two-phase schedule, a progress bar, checkpoints in OUT/checkpoint (resumed when present) and
 // an optional evaluation of the trained policy on the dataset's task.
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -9,11 +10,15 @@
 #include <memory>
 #include <optional>
 #include <plare/eval/evaluate.hpp>
-#include <plare/filter/label_filters.hpp>
 #include <plare/io/dataset_io.hpp>
+#include <plare/train/callbacks.hpp>
 #include <plare/train/checkpoint.hpp>
+#include <plare/train/guard.hpp>
+#include <plare/train/validation.hpp>
 
 #include "cli.hpp"
+#include "guards.hpp"
+#include "components.hpp"
 #include "tasks.hpp"
 
 namespace {
@@ -28,8 +33,16 @@ struct train_options {
   std::string filter = "ignore-equal";
   std::string hidden = "512,512";
   std::string bc_data = "all";
+  std::string alpha = "0.1";  ///< a number, or "auto" (chosen at the end of BC: alpha_target)
+  /// --alpha auto's median |A|. 2.3 is the |A| of CPL's own MetaWorld data (action noise 0.3)
+  /// at CPL's alpha = 0.1 (issue 25): there the mean biased logit is about -(1 - lambda) 2.3 =
+  /// -1.2 at lambda = 0.5, well inside the loss's unsaturated range |logit| < 4.6.
+  double alpha_target = 2.3;
+  bool alpha_target_given = false;
+  double val_fraction = 0.1;
+  long long log_every = 100;
   std::optional<double> dropout;  ///< unset: plare::paper::dropout(task)
-  double alpha = 0.1, bias = 0.5, discount = 1.0, bc_coeff = 0.0, lr = plare::paper::lr, weight_decay = 0.0;
+  double bias = 0.5, discount = 1.0, bc_coeff = 0.0, lr = plare::paper::lr, weight_decay = 0.0;
   long long bc_steps = plare::paper::bc_steps, steps = plare::paper::steps, batch = plare::paper::batch;
   long long warmup = plare::paper::warmup_steps, checkpoint_every = 1000;
   bool scale_schedule = false;
@@ -37,6 +50,7 @@ struct train_options {
   long long eval_episodes = plare::paper::eval_episodes;
   long long eval_every = plare::paper::eval_every;  ///< 0: evaluate only at the end
   std::uint64_t seed = 0;
+  bool force = false;  ///< replace whatever is at --out instead of resuming or refusing
 };
 
 /// Runs a callback's hooks and adds the time they take to `seconds`, so the training rate can
@@ -68,7 +82,7 @@ struct timed {
 std::vector<plare::index> parse_sizes(const std::string& text, const char* option) {
   std::vector<plare::index> out;
   std::size_t pos = 0;
-  if (text.empty()) throw plare::config_error(option, "the list of hidden layer sizes is empty");
+  if (text.empty()) throw plare::usage_error(option, "the list of hidden layer sizes is empty");
   while (pos <= text.size()) {
     const auto comma = text.find(',', pos);
     const std::string item = text.substr(pos, comma == std::string::npos ? std::string::npos : comma - pos);
@@ -78,7 +92,7 @@ std::vector<plare::index> parse_sizes(const std::string& text, const char* optio
       if (used != item.size() || v <= 0) throw std::invalid_argument("bad");
       out.push_back(static_cast<plare::index>(v));
     } catch (const std::exception&) {
-      throw plare::config_error(option, "'" + item + "' in '" + text + "' is not a positive layer size");
+      throw plare::usage_error(option, "'" + item + "' in '" + text + "' is not a positive layer size");
     }
     if (comma == std::string::npos) break;
     pos = comma + 1;
@@ -86,17 +100,96 @@ std::vector<plare::index> parse_sizes(const std::string& text, const char* optio
   return out;
 }
 
-std::vector<plare::training_pair> filtered_pairs(const plare::preference_dataset& prefs, const std::string& filter) {
-  if (filter == "ignore-equal") return plare::make_training_pairs(prefs, plare::ignore_equal{});
-  if (filter == "drop-equal") return plare::make_training_pairs(prefs, plare::drop_equal{});
-  return plare::make_training_pairs(prefs, plare::soft_equal{});
+/// --alpha: a positive number or "auto".
+double parse_alpha(const std::string& text, bool& is_auto) {
+  is_auto = text == "auto";
+  if (is_auto) return 0.1;  // CPL's alpha until the end of the BC phase (it scales nothing that is used there)
+  try {
+    std::size_t used = 0;
+    const double v = std::stod(text, &used);
+    if (used == text.size()) return v;  // sign and range: train_config::validate
+  } catch (const std::exception&) {
+  }
+  throw plare::usage_error("--alpha", "'" + text + "' is neither a number nor 'auto'");
 }
 
 /// The configuration without `steps`, which a resumed run may extend.
 nlohmann::json resumable_part(const plare::train_config& c) {
   auto j = plare::config_to_json(c);
   j.erase("steps");
+  if (c.alpha_target > 0) j.erase("alpha");  // --alpha auto: the checkpoint holds the chosen one
   return j;
+}
+
+/// The latest training-log window (the summary reports its training accuracy).
+struct window_state {
+  plare::step_stats mean{};
+  bool any = false;
+};
+
+/// One training-log record: the mean over a window of updates (log_window_every).
+nlohmann::json window_json(const plare::step_stats& m, plare::index count, double alpha) {
+  return {{"step", m.step + 1},       {"updates", count},           {"phase", m.bc_phase ? "bc" : "cpl"},
+          {"loss", m.loss},           {"cpl_loss", m.cpl_loss},     {"bc_loss", m.bc_loss},
+          {"accuracy", m.accuracy},   {"lr", m.lr},                 {"alpha", alpha},
+          {"score_mean", m.score_mean}, {"score_std", m.score_std}, {"logit_mean", m.logit_mean},
+          {"saturated", m.saturated}, {"grad_norm", m.grad_norm}};
+}
+
+/// Keeps the lines of a JSONL log up to `step` (a resumed run recomputes the rest, and a line torn
+/// by a crash is dropped) by cutting the file back after the last kept line: an appended log is
+/// never rewritten from the start (io/durable.hpp). Returns the kept records.
+std::vector<nlohmann::json> keep_log_until(const fs::path& file, plare::index step) {
+  std::vector<nlohmann::json> kept;
+  std::uint64_t keep = 0;
+  if (step > 0 && fs::exists(file)) {
+    std::ifstream in(file, std::ios::binary);
+    std::uint64_t offset = 0;
+    for (std::string line; std::getline(in, line);) {
+      const bool whole = !in.eof();
+      offset += line.size() + (whole ? 1 : 0);
+      if (!whole) break;
+      auto j = nlohmann::json::parse(line, nullptr, false);
+      if (j.is_discarded() || !j.is_object() || !j.contains("step") || !j["step"].is_number_integer()) break;
+      if (j["step"].get<plare::index>() > step) break;
+      kept.push_back(std::move(j));
+      keep = offset;
+    }
+  }
+  fs::create_directories(file.parent_path());
+  plare::io::truncate_log(file, keep);
+  return kept;
+}
+
+/// The saturation warning (issue 25): names the numbers and the options that change them.
+std::string saturation_message(const plare::step_stats& m, plare::index count, const plare::train_config& c, bool is_auto) {
+  char head[512];
+  std::snprintf(head, sizeof head,
+                "at step %lld, %.0f%% of the labelled pairs (mean of the last %lld updates) have |biased logit| > %.1f, "
+                "the CPL loss's saturation level (ln 99): mean biased logit %.2f; segment scores A = alpha * sum log pi "
+                "%.2f +- %.2f at alpha %.4g, bias %.2f. ",
+                static_cast<long long>(m.step + 1), 100.0 * m.saturated, static_cast<long long>(count),
+                plare::cpl_saturation_logit, m.logit_mean, m.score_mean, m.score_std, c.cpl.alpha, c.cpl.contrastive_bias);
+  std::string s = head;
+  if (m.logit_mean < 0) {
+    s += "The loss is then linear in the scores: every update raises the preferred segment's likelihood and lowers the "
+         "other's by the same amount, whatever the pair. |A| grows with alpha, the segment length and the data's action "
+         "noise. ";
+    char fix[256];
+    const double a = m.score_mean != 0 ? c.cpl.alpha * 2.3 / std::abs(m.score_mean) : c.cpl.alpha;
+    if (is_auto)
+      std::snprintf(fix, sizeof fix, "Lower --alpha-target (now %.3g), or raise --bias towards 1.", c.alpha_target);
+    else
+      std::snprintf(fix, sizeof fix,
+                    "Use --alpha auto (median |A| = --alpha-target, default 2.3), or a smaller --alpha (about %.2g gives "
+                    "|A| near 2.3), or --bias nearer 1.", a);
+    s += fix;
+  } else {
+    s += "The pairs are fit with a wide margin and give almost no gradient: compare the held-out accuracy "
+         "(--val-fraction) with the training accuracy for overfitting; a smaller --alpha (or --alpha auto) or more "
+         "labels keep the loss informative.";
+  }
+  return s;
 }
 
 /// CPL's evaluation schedule (algorithm.md B.4): with --eval-every K, the policy is evaluated at
@@ -107,8 +200,10 @@ nlohmann::json resumable_part(const plare::train_config& c) {
 /// points up to its checkpoint and recomputes the rest (evaluation is deterministic).
 class evaluation_log {
  public:
-  evaluation_log(const train_options& o, const std::string& task, fs::path file, plare::index resumed_from)
-      : every_(o.eval_every), episodes_(o.eval_episodes), seed_(o.seed), file_(std::move(file)) {
+  evaluation_log(const train_options& o, const std::string& task, fs::path file, plare::index resumed_from,
+                 plare::preference_evaluator<float>* val, plare::preference_evaluator<float>* train_sample)
+      : every_(o.eval_every), episodes_(o.eval_episodes), seed_(o.seed), file_(std::move(file)),
+        val_(val), train_sample_(train_sample) {
     // no evaluation with --eval-episodes 0, or on a task this program cannot run (a dataset
     // from elsewhere): training goes on, the summary has no curve
     if (every_ <= 0 || episodes_ <= 0 || !plare_cli::tasks().contains(task)) {
@@ -117,15 +212,25 @@ class evaluation_log {
     }
     env_ = std::make_unique<plare::any_environment>(plare_cli::tasks().find(task).make_environment({}));
     fs::create_directories(file_.parent_path());
-    std::vector<std::string> kept;
+    // an appended log: on resume cut it back after the last point at or before the checkpoint
+    // (later points, and a line a kill cut short, are recomputed), never rewritten from the start
+    std::uint64_t keep = 0;
     if (resumed_from > 0 && fs::exists(file_)) {
-      std::ifstream in(file_);
-      for (std::string line; std::getline(in, line);)
-        if (!line.empty() && nlohmann::json::parse(line).at("step").get<plare::index>() <= resumed_from) kept.push_back(line);
+      std::ifstream in(file_, std::ios::binary);
+      std::uint64_t offset = 0;
+      for (std::string line; std::getline(in, line);) {
+        const bool whole = !in.eof();
+        offset += line.size() + (whole ? 1 : 0);
+        if (!whole) break;
+        try {
+          if (nlohmann::json::parse(line).at("step").get<plare::index>() > resumed_from) break;
+        } catch (const std::exception&) {
+          break;
+        }
+        keep = offset;
+      }
     }
-    std::ofstream out(file_, std::ios::trunc);
-    for (const auto& l : kept) out << l << '\n';
-    if (!out) throw plare::format_error(file_.string(), "", "cannot write");
+    plare::io::truncate_log(file_, keep);
   }
 
   template <class Trainer>
@@ -134,34 +239,49 @@ class evaluation_log {
   }
   template <class Trainer>
   void on_step(Trainer& t, const plare::step_stats& st) {
-    if (every_ > 0 && (st.step + 1) % every_ == 0) record(t, st.step + 1);
+    if (every_ > 0 && (st.step + 1) % every_ == 0) record(t, st.step + 1, &st);
   }
 
  private:
   template <class Trainer>
-  void record(Trainer& t, plare::index step) {
+  void record(Trainer& t, plare::index step, const plare::step_stats* st = nullptr) {
     const std::uint64_t seed = plare::evaluation_seed(seed_, static_cast<std::uint64_t>(step));
     const auto r = plare::evaluate_policy(t.policy(), *env_, episodes_, seed);
-    std::ofstream out(file_, std::ios::app);
-    out << nlohmann::json{{"step", step}, {"episodes", episodes_}, {"seed", seed}, {"success_rate", r.success_rate},
-                          {"mean_return", r.mean_return}}.dump()
-        << '\n';
-    if (!out) throw plare::format_error(file_.string(), "", "cannot append an evaluation");
+    nlohmann::json j{{"step", step}, {"episodes", episodes_}, {"seed", seed}, {"success_rate", r.success_rate},
+                     {"mean_return", r.mean_return}};
+    // whether the preferences generalise: held-out accuracy beside the training accuracy
+    if (val_ && val_->size() > 0) {
+      const auto v = (*val_)(t.policy(), t.config().cpl);
+      j["val_accuracy"] = v.accuracy;
+      j["val_loss"] = v.loss;
+      j["val_pairs"] = v.pairs;
+      j["train_accuracy_eval_mode"] = (*train_sample_)(t.policy(), t.config().cpl).accuracy;
+    }
+    // CPL's logged accuracy: the batch of this update (a window mean would differ after a resume)
+    if (st) j["train_accuracy"] = st->accuracy;
+    plare::io::append_log_line(file_, j.dump());
   }
 
   plare::index every_, episodes_;
   std::uint64_t seed_;
   fs::path file_;
+  plare::preference_evaluator<float>* val_;
+  plare::preference_evaluator<float>* train_sample_;
   std::unique_ptr<plare::any_environment> env_;
 };
 
 plare_cli::summary run(const train_options& o) {
-  const auto ds = plare::io::load_dataset<float>(o.dataset);
+  plare::io::artifact_info ds_info, labels_info;
+  const auto ds = plare::io::load_dataset<float>(o.dataset, &ds_info);
   plare::train_config c;
   c.algo = o.algo == "bc" ? plare::algorithm::bc : plare::algorithm::cpl;
   c.hidden = parse_sizes(o.hidden, "--hidden");
   c.dropout = o.dropout ? *o.dropout : plare::paper::dropout(ds.task);
-  c.cpl = {.alpha = o.alpha, .contrastive_bias = o.bias, .discount = o.discount};
+  bool alpha_auto = false;
+  c.cpl = {.alpha = parse_alpha(o.alpha, alpha_auto), .contrastive_bias = o.bias, .discount = o.discount};
+  if (alpha_auto) c.alpha_target = o.alpha_target;
+  else if (o.alpha_target_given)
+    throw plare::usage_error("--alpha-target", "is used only with --alpha auto (now --alpha " + o.alpha + ")");
   c.bc_coeff = o.bc_coeff;
   c.bc_on = o.bc_data == "pos" ? plare::bc_data::preferred : plare::bc_data::all;
   c.bc_steps = o.bc_steps;
@@ -184,39 +304,94 @@ plare_cli::summary run(const train_options& o) {
   }
   try {
     c.validate();
-  } catch (const plare::usage_error& e) {  // name the command-line flag
+  } catch (const plare::usage_error& e) {  // name the command-line flag: bc_steps -> --bc-steps
     std::string flag = "--" + e.option();
-    for (auto& ch : flag)
-      if (ch == '_') ch = '-';
+    std::replace(flag.begin(), flag.end(), '_', '-');
     if (flag == "--warmup-steps") flag = "--warmup";
-    std::string what(e.message());
-    const std::string prefix = "invalid " + e.option() + ": ";
-    if (what.rfind(prefix, 0) == 0) what = what.substr(prefix.size());
+    std::string what = e.reason();
     if (flag == "--warmup") what += " (--scale-schedule does this)";
     throw plare::usage_error(flag, what);
   }
 
-  const auto prefs = plare::io::load_preferences(o.labels);
-  prefs.validate_against(ds);
-  const auto pairs = filtered_pairs(prefs, o.filter);
-  if (pairs.empty()) throw plare::config_error("--filter", o.filter + " leaves no training pairs in " + o.labels);
+  // the output first (rules, lock), then the inputs, each bound to the other
+  const auto claimed = plare_cli::claim_output(o.out, "plare.run", true, o.force);
+  plare::stop_on_signal signals;  // from here on SIGINT/SIGTERM end the run with a checkpoint
+  const auto prefs = plare::io::load_preferences(o.labels, &labels_info);
+  plare_cli::require_same_input(labels_info.manifest.value("/inputs/dataset/digest"_json_pointer, nlohmann::json()),
+                                ds_info.digest, (fs::path(o.labels) / "manifest.json").string(), "inputs.dataset.digest",
+                                "the labels were made from another dataset than --dataset " + o.dataset);
+  prefs.validate_against(ds, o.labels);
+  {
+    // weights, gradients and two Adam moments, before allocating them
+    double params = 0;
+    plare::index in = ds.observation_dim();
+    for (plare::index h : c.hidden) {
+      params += static_cast<double>(in + 1) * static_cast<double>(h);
+      in = h;
+    }
+    params += static_cast<double>(in + 1) * static_cast<double>(2 * ds.action_dim());
+    plare_cli::require_memory(4.0 * sizeof(float) * params, "--hidden", "a network of " + o.hidden);
+  }
+  plare::detail::require(std::isfinite(o.val_fraction) && o.val_fraction >= 0 && o.val_fraction < 1, "--val-fraction",
+                         [&] { return "must lie in [0, 1), got " + std::to_string(o.val_fraction); });
+  const plare::preference_split split = plare::split_preferences(prefs, o.val_fraction, o.seed);
+  const auto pairs =
+      plare::make_training_pairs(split.train, plare_cli::make_from(plare_cli::label_filters(), o.filter, plare::option_values{}));
+  if (pairs.empty()) throw plare::usage_error("--filter", o.filter + " leaves no training pairs in " + o.labels);
   if (c.batch > static_cast<plare::index>(pairs.size()))
-    throw plare::config_error("--batch", std::to_string(c.batch) + " pairs per batch is more than the " +
+    throw plare::usage_error("--batch", std::to_string(c.batch) + " pairs per batch is more than the " +
                                              std::to_string(pairs.size()) + " training pairs in " + o.labels +
                                              " (after --filter " + o.filter + ")");
 
   const fs::path ckpt = fs::path(o.out) / "checkpoint";
   bool resumed = false;
   plare::index resumed_from = 0;
-  if (fs::exists(ckpt / "manifest.json")) {
+  const nlohmann::json inputs = {{"dataset", ds_info.digest}, {"labels", labels_info.digest},
+                                 {"config", plare::io::json_digest(resumable_part(c))}, {"filter", o.filter}};
+  // a run folder says what it is from its start (run.json), so a folder killed before its first
+  // checkpoint is still recognised as one
+  if (!fs::exists(fs::path(o.out) / "run.json")) {
+    fs::create_directories(o.out);
+    plare::io::write_file_atomic(fs::path(o.out) / "run.json",
+                                 nlohmann::json{{"format", "plare.run"}, {"format_version", 1}, {"algo", o.algo},
+                                                {"dataset", o.dataset}, {"labels", o.labels}}.dump(2) + "\n");
+  }
+  if (plare::io::recover_artifact(ckpt); fs::exists(ckpt)) {
+    // a checkpoint that exists is never ignored: it loads, or the run stops saying why
+    const auto stored_manifest = plare::read_checkpoint_manifest(ckpt);
+    const std::string mf = (ckpt / "manifest.json").string();
     const auto stored = plare::read_checkpoint_config(ckpt);
     if (resumable_part(stored) != resumable_part(c))
-      throw plare::config_error("--out", o.out + " holds a checkpoint of another configuration (" +
-                                             resumable_part(stored).dump() + "); use another --out directory");
+      throw plare::usage_error("--out", o.out + " holds a checkpoint of another configuration (" +
+                                            resumable_part(stored).dump() + "); use another --out directory, or --force");
+    const auto rec = stored_manifest.value("inputs", nlohmann::json::object());
+    plare_cli::require_same_input(rec.value("dataset", nlohmann::json()), ds_info.digest, mf, "inputs.dataset",
+                                  "the checkpoint was trained on another dataset than --dataset " + o.dataset);
+    plare_cli::require_same_input(rec.value("labels", nlohmann::json()), labels_info.digest, mf, "inputs.labels",
+                                  "the checkpoint was trained on other labels than --labels " + o.labels);
+    if (rec.contains("filter") && rec["filter"] != o.filter)
+      throw plare::usage_error("--filter", o.out + " was trained with --filter " + rec["filter"].get<std::string>() +
+                                               "; resume with it, or use another --out, or --force");
+    const auto stored_extra = stored_manifest.value("extra", nlohmann::json::object());
+    const double stored_val = stored_extra.value("val_fraction", 0.0);  // before issue 25: no split
+    if (stored_val != o.val_fraction)
+      throw plare::usage_error("--out", o.out + " holds a checkpoint trained with --val-fraction " + std::to_string(stored_val) +
+                                            ", not " + std::to_string(o.val_fraction) + "; use another --out directory");
     resumed = true;
   }
-  plare::trainer<float> t(c, ds, pairs);
-  const nlohmann::json extra = {{"dataset", o.dataset}, {"labels", o.labels}, {"filter", o.filter}, {"task", ds.task}};
+  // what the trainer finds wrong with the pairs is a property of the labels file
+  auto make_trainer = [&] {
+    try {
+      return std::make_unique<plare::trainer<float>>(c, ds, pairs);
+    } catch (const plare::usage_error& e) {
+      if (e.option() == "labels") throw plare::data_error(o.labels, "pairs", e.reason());
+      throw;
+    }
+  };
+  const auto trainer_ptr = make_trainer();
+  plare::trainer<float>& t = *trainer_ptr;
+  const nlohmann::json extra = {{"dataset", o.dataset}, {"labels", o.labels}, {"filter", o.filter}, {"task", ds.task},
+                                {"val_fraction", o.val_fraction}};
   if (resumed) {
     plare::load_checkpoint(ckpt, t);
     resumed_from = t.step();
@@ -235,22 +410,73 @@ plare_cli::summary run(const train_options& o) {
       // exponential averages: a readable bar, not one batch's noise
       *loss = s.step == 0 ? s.loss : 0.98 * *loss + 0.02 * s.loss;
       *acc = s.step == 0 ? s.accuracy : 0.98 * *acc + 0.02 * s.accuracy;
-      char text[96];
-      std::snprintf(text, sizeof text, "%s loss %.4f acc %.3f", s.bc_phase ? "bc " : "cpl", *loss, *acc);
+      char text[128];
+      if (s.bc_phase)
+        std::snprintf(text, sizeof text, "bc  loss %.4f acc %.3f", *loss, *acc);
+      else
+        std::snprintf(text, sizeof text, "cpl loss %.4f acc %.3f sat %.2f", *loss, *acc, s.saturated);
       bar->update(static_cast<long long>(s.step) + 1, text);
     }
   } cb{&bar, &last, &loss_avg, &acc_avg};
-  plare::checkpoint_every<float> saver(o.checkpoint_every, ckpt, extra);
-  evaluation_log evals(o, ds.task, fs::path(o.out) / "evaluations.jsonl", resumed_from);
+  // held-out labels, and a training sample of the same size scored the same way (eval mode)
+  const auto val_pairs = plare::make_training_pairs(split.validation, plare::soft_equal{});
+  plare::preference_evaluator<float> val(ds, val_pairs);
+  std::vector<plare::training_pair> sample;
+  if (val.size() > 0) {
+    const std::size_t stride = std::max<std::size_t>(1, pairs.size() / static_cast<std::size_t>(val.size()));
+    for (std::size_t i = 0; i < pairs.size() && static_cast<plare::index>(sample.size()) < val.size(); i += stride)
+      sample.push_back(pairs[i]);
+  }
+  plare::preference_evaluator<float> train_sample(ds, sample);
+
+  // the training log: window means of the loss's regime, and the saturation warning (once)
+  if (o.log_every <= 0) throw plare::usage_error("--log-every", "must be positive, got " + std::to_string(o.log_every));
+  const fs::path log_file = fs::path(o.out) / "train_log.jsonl";
+  std::vector<nlohmann::json> log_records = keep_log_until(log_file, resumed_from);
+  window_state window;
+  std::vector<std::string> warnings;
+  auto on_window = [&](const plare::step_stats& m, plare::index count) {
+    window.mean = m;
+    window.any = true;
+    auto j = window_json(m, count, m.alpha);
+    plare::io::append_log_line(log_file, j.dump());
+    log_records.push_back(std::move(j));
+    if (!m.bc_phase && m.saturated > 0.5 && warnings.empty()) {
+      warnings.push_back(saturation_message(m, count, t.config(), alpha_auto));
+      plare_cli::warn(warnings.back());
+    }
+  };
+  plare::log_window_every logger(static_cast<plare::index>(o.log_every), on_window);
+  struct alpha_note {
+    bool announced = false;
+    void on_step(plare::trainer<float>& tr, const plare::step_stats&) {
+      const auto& a = tr.alpha_state();
+      if (announced || !a.chosen || a.segments == 0) return;
+      announced = true;
+      char text[256];
+      std::snprintf(text, sizeof text, "alpha auto: median |sum log pi| %.4g over %lld segments after %lld updates: alpha %.4g",
+                    a.median_abs_sum, static_cast<long long>(a.segments), static_cast<long long>(a.at_step), a.alpha);
+      plare_cli::say(text);
+    }
+  } note;
+  plare::checkpoint_every<float> saver(o.checkpoint_every, ckpt, extra, inputs);
+  evaluation_log evals(o, ds.task, fs::path(o.out) / "evaluations.jsonl", resumed_from, &val, &train_sample);
+  // the finiteness guard runs before the saver: a diverged step is never checkpointed;
+  // SIGINT/SIGTERM stop after the current step, and the saver's on_end writes the checkpoint
+  plare::stop_on_non_finite<float> finite;
   double eval_secs = 0, save_secs = 0;
   timed<plare::checkpoint_every<float>> timed_saver{saver, save_secs};
   timed<evaluation_log> timed_evals{evals, eval_secs};
   const auto start = std::chrono::steady_clock::now();
-  const plare::index ran = t.run(cb, timed_saver, timed_evals);
+  const plare::index ran = t.run(finite, cb, note, logger, timed_saver, timed_evals, signals);
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   const double train_secs = std::max(0.0, secs - eval_secs - save_secs);
   bar.finish();
-  if (ran == 0 && !fs::exists(ckpt / "manifest.json")) plare::save_checkpoint(ckpt, t, extra);
+  if (ran == 0 && !fs::exists(ckpt)) plare::save_checkpoint(ckpt, t, extra, inputs);
+  if (signals.signal() != 0)
+    throw plare::error(std::string(signals.signal() == SIGINT ? "interrupted (SIGINT)" : "terminated (SIGTERM)") +
+                       " at step " + std::to_string(t.step()) + " of " + std::to_string(c.steps) + "; checkpoint written to " +
+                       ckpt.string() + ", rerun the same command to continue");
 
   nlohmann::json s = {{"command", "train"},
                       {"out", o.out},
@@ -268,7 +494,44 @@ plare_cli::summary run(const train_options& o) {
                       {"steps_per_second", train_secs > 0 ? static_cast<double>(ran) / train_secs : 0.0},
                       {"schedule", schedule},
                       {"build", plare_cli::build_summary()},
-                      {"config", plare::config_to_json(c)}};
+                      {"config", plare::config_to_json(t.config())},  // with --alpha auto: the chosen alpha
+                      {"saturation_logit", plare::cpl_saturation_logit},
+                      {"log_every", o.log_every},
+                      {"log_file", log_file.string()},
+                      {"log", log_records},
+                      {"warnings", warnings}};
+  if (!log_records.empty()) s["diagnostics"] = log_records.back();
+  {
+    const auto& a = t.alpha_state();
+    nlohmann::json aj = {{"mode", alpha_auto ? "auto" : "fixed"}, {"value", t.config().cpl.alpha}};
+    if (alpha_auto) {
+      aj["target"] = c.alpha_target;
+      aj["chosen"] = a.chosen;
+      if (a.chosen) {
+        aj["median_abs_sum_log_pi"] = a.median_abs_sum;
+        aj["chosen_at_step"] = a.at_step;
+        if (a.segments > 0) aj["segments"] = a.segments;
+      }
+    }
+    s["alpha"] = aj;
+  }
+  {
+    nlohmann::json vj = {{"fraction", o.val_fraction}, {"held_out", split.validation.size()}, {"scored_pairs", val.size()}};
+    if (val.size() > 0) {
+      const auto v = val(t.policy(), t.config().cpl);
+      vj["accuracy"] = v.accuracy;
+      vj["loss"] = v.loss;
+      vj["logit_mean"] = v.logit_mean;
+      vj["saturated"] = v.saturated;
+      vj["train_accuracy_eval_mode"] = train_sample(t.policy(), t.config().cpl).accuracy;
+      if (window.any) vj["train_accuracy"] = window.mean.accuracy;
+      char text[200];
+      std::snprintf(text, sizeof text, "held-out preference accuracy %.3f on %lld pairs (training pairs, same scoring: %.3f)",
+                    v.accuracy, static_cast<long long>(v.pairs), vj["train_accuracy_eval_mode"].get<double>());
+      plare_cli::say(text);
+    }
+    s["validation"] = vj;
+  }
   if (ran > 0) {
     s["final_loss"] = last.loss;
     s["final_accuracy"] = last.accuracy;
@@ -298,14 +561,29 @@ plare_cli::registrar reg{
        app.add_option("--dataset", o->dataset, "trajectory dataset directory")->required();
        app.add_option("--labels", o->labels, "preference dataset directory (plare label)")->required();
        app.add_option("--algo", o->algo, "cpl or bc")->required()->check(CLI::IsMember({"cpl", "bc"}));
-       app.add_option("--filter", o->filter, "equal labels: soft-equal (CPL, y = 0.5), ignore-equal (PLARE, weight 0), drop-equal")
-           ->check(CLI::IsMember({"ignore-equal", "drop-equal", "soft-equal"}))
+       app.add_option("--filter", o->filter, "what training does with equal labels: " +
+                                                 plare_cli::describe_entries(plare_cli::label_filters()))
+           ->check(CLI::IsMember(plare_cli::entry_names(plare_cli::label_filters())))
            ->capture_default_str();
        app.add_option("--hidden", o->hidden, "hidden layer sizes")->capture_default_str();
        app.add_option("--dropout", o->dropout,
                       "dropout probability in [0, 1) (default: PLARE's for the dataset's task: 0.4 drawer-open and "
                       "plate-slide, 0.25 otherwise)");
-       app.add_option("--alpha", o->alpha, "CPL temperature alpha")->capture_default_str();
+       app.add_option("--alpha", o->alpha,
+                      "CPL temperature alpha, or auto: chosen at the end of the BC phase so the policy's median "
+                      "|A| = alpha |sum log pi| over the training segments is --alpha-target")
+           ->capture_default_str();
+       auto* target = app.add_option("--alpha-target", o->alpha_target,
+                                     "median |A| for --alpha auto (2.3: CPL's own data at its alpha 0.1)")
+                          ->capture_default_str();
+       app.add_option("--val-fraction", o->val_fraction,
+                      "share of the labels held out (drawn from --seed) for the preference accuracy at each "
+                      "evaluation; 0: train on all, as before")
+           ->capture_default_str();
+       app.add_option("--log-every", o->log_every,
+                      "updates per training-log record (OUT/train_log.jsonl and --json: window means of the loss, "
+                      "scores, biased logit, saturated share, gradient norm)")
+           ->capture_default_str();
        app.add_option("--bias", o->bias, "CPL contrastive bias lambda in (0, 1]")->capture_default_str();
        app.add_option("--discount", o->discount, "per-step discount gamma in (0, 1] (CPL: 1)")->capture_default_str();
        app.add_option("--bc-coeff", o->bc_coeff, "weight of BC in the CPL phase (CPL-BC)")->capture_default_str();
@@ -337,7 +615,11 @@ plare_cli::registrar reg{
                       "episodes per evaluation point, and after training (0: no evaluation)")->capture_default_str();
        app.add_option("--seed", o->seed, "random seed")->capture_default_str();
        app.add_option("--out", o->out, "output directory (its checkpoint/ is resumed when present)")->required();
-       return [o] { return run(*o); };
+       app.add_flag("--force", o->force, "replace whatever is at --out instead of resuming it or refusing");
+       return [o, target] {
+         o->alpha_target_given = target->count() > 0;
+         return run(*o);
+       };
      }}};
 
 }  // namespace

@@ -85,6 +85,9 @@ struct behaviour_result {
 template <Real Scalar = double, class OnEpisode = void (*)(index)>
 behaviour_result<Scalar> generate_behaviour(const task_info& task, any_environment& env, const behaviour_options& opt,
                                             rng& g, OnEpisode on_episode = [](index) {}) {
+  static_assert(Real<Scalar>, "plare: generate_behaviour requirement failed: the storage type must be float or double");
+  static_assert(std::is_invocable_v<OnEpisode&, index>,
+                "plare: generate_behaviour requirement failed: `on_episode` must be callable as `on_episode(plare::index)`");
   opt.validate();
   const auto comps = opt.resolved();
   const index D = env.observation_dim(), A = env.action_dim(), T = env.max_episode_steps();
@@ -225,6 +228,9 @@ template <Real Scalar = double, class OnEpisode = void (*)(index)>
 trajectory_dataset<Scalar> generate_dataset(const task_info& task, any_environment& env,
                                             const behaviour_options& opt, rng& g,
                                             OnEpisode on_episode = [](index) {}) {
+  static_assert(Real<Scalar>, "plare: generate_dataset requirement failed: the storage type must be float or double");
+  static_assert(std::is_invocable_v<OnEpisode&, index>,
+                "plare: generate_dataset requirement failed: `on_episode` must be callable as `on_episode(plare::index)`");
   return generate_behaviour<Scalar>(task, env, opt, g, std::move(on_episode)).dataset;
 }
 

@@ -38,12 +38,14 @@
 #include <memory>
 #include <span>
 #include <string>
+#include <string_view>
 #include <utility>
 #include <vector>
 
 #include "plare/concepts/environment.hpp"
 #include "plare/core/error.hpp"
 #include "plare/core/rng.hpp"
+#include "plare/mujoco/assets.hpp"
 #include "plare/mujoco/model.hpp"
 #include "plare/mujoco/render.hpp"
 
@@ -161,7 +163,7 @@ class sawyer_env {
 
   step_result step(const_vector_ref<double> a) {
     if (a.size() != act_dim)
-      throw config_error("action", std::string(Task::name) + " actions have 4 components, got " + std::to_string(a.size()));
+      throw usage_error("action", std::string(Task::name) + " actions have 4 components, got " + std::to_string(a.size()));
     std::array<double, 4> act;
     for (int i = 0; i < 4; ++i) act[i] = std::isfinite(a[i]) ? std::clamp(a[i], -1.0, 1.0) : 0.0;
     mjData* d = data_.get();
@@ -232,13 +234,13 @@ class sawyer_env {
   }
   void restore_state(std::span<const double> s) {
     if (static_cast<index>(s.size()) != state_dim())
-      throw config_error("state", std::string(Task::name) + " states have " + std::to_string(state_dim()) +
+      throw usage_error("state", std::string(Task::name) + " states have " + std::to_string(state_dim()) +
                                       " values, got " + std::to_string(s.size()));
     const mjModel* m = model_.get();
     mjData* d = data_.get();
     const double* p = s.data();
     const double step = *p++;
-    if (!(step >= 0) || step != std::floor(step)) throw config_error("state", "step count is not a non-negative integer");
+    if (!(step >= 0) || step != std::floor(step)) throw usage_error("state", "step count is not a non-negative integer");
     t_ = static_cast<index>(step);
     d->time = *p++;
     auto take = [&p](mjtNum* dst, int n) {
@@ -264,6 +266,23 @@ class sawyer_env {
   // --- RenderableEnvironment
   /// An RGB frame of the current state from the corner camera `plr_corner` (mujoco/assets.hpp).
   rgb_image render(int width = 200, int height = 200) { return render(width, height, camera_); }
+  /// ... from the camera named `camera` (`sawyer_cameras`: "corner", "corner2"; empty: "corner").
+  /// @throws usage_error naming the known cameras for any other name.
+  rgb_image render(int width, int height, std::string_view camera) {
+    return render(width, height, camera_id(camera));
+  }
+  /// The names `render` takes.
+  std::vector<std::string> cameras() const { return {std::begin(sawyer_cameras), std::end(sawyer_cameras)}; }
+  /// The model camera id of a camera name.
+  int camera_id(std::string_view camera) const {
+    if (camera.empty()) return camera_;
+    for (auto c : sawyer_cameras)
+      if (c == camera) return require_id(model_.get(), mjOBJ_CAMERA, ("plr_" + std::string(c)).c_str());
+    std::string known;
+    for (auto c : sawyer_cameras) known += (known.empty() ? "" : ", ") + std::string(c);
+    throw usage_error("camera", "unknown camera '" + std::string(camera) + "' (" + std::string(Task::name) +
+                                    " has: " + known + ")");
+  }
   /// ... from model camera `camera` (-1: MuJoCo's free camera).
   rgb_image render(int width, int height, int camera) {
     if (!renderer_) renderer_ = std::make_unique<offscreen_renderer>(model_.get());

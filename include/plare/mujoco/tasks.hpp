@@ -11,7 +11,10 @@
 
 #include "plare/env/any_environment.hpp"
 #include "plare/mujoco/behaviour.hpp"
+#include "plare/mujoco/door_open.hpp"
 #include "plare/mujoco/drawer_open.hpp"
+#include "plare/mujoco/plate_slide.hpp"
+#include "plare/mujoco/sweep_into.hpp"
 
 PLARE_BEGIN_NAMESPACE
 namespace mujoco {
@@ -48,6 +51,9 @@ inline void register_tasks(task_registry& registry) {
   t.default_epsilon = 0.0;
   t.default_behaviour = sawyer_behaviour(drawer_open_default_mix());
   registry.add(std::move(t));
+  registry.add(door_open_task_info());
+  registry.add(plate_slide_task_info());
+  registry.add(sweep_into_task_info());
 }
 
 }  // namespace mujoco
