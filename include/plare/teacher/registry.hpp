@@ -29,6 +29,7 @@
 #include "plare/teacher/any_teacher.hpp"
 #include "plare/teacher/noisy.hpp"
 #include "plare/teacher/oracle.hpp"
+#include "plare/teacher/regret.hpp"
 
 PLARE_BEGIN_NAMESPACE
 
@@ -52,32 +53,59 @@ using teacher_registry = registry<any_teacher<teacher_segment>(const teacher_con
 struct any_score {
   std::function<double(const teacher_segment&)> f;
   std::string label;
+  /// Scores that cost work per state (regret) compute it for these pairs on worker threads.
+  std::function<void(std::span<const pair_ref>)> prefetch;
   double operator()(const teacher_segment& s) const { return f(s); }
   std::string name() const { return label; }
 };
 
 namespace detail {
-/// The oracle score named by option `score`: "return" or "expert" (agreement with the task's
-/// scripted expert).
-inline any_score make_score(const std::string& which, const teacher_context& c) {
+/// The oracle score named by option `score`: "return", "expert" (agreement with the task's
+/// scripted expert) or "regret" (CPL's: return + V(last) - V(first), V by rolling the expert out
+/// from the stored state with discount `value_discount`).
+inline any_score make_score(const std::string& which, const teacher_context& c, double value_discount = 0.99) {
   if (which == "return") {
     if (!c.dataset.has_rewards()) throw usage_error("score", "return needs a dataset with rewards");
-    return {[](const teacher_segment& s) { return partial_return{}(s); }, "return"};
+    return {[](const teacher_segment& s) { return partial_return{}(s); }, "return", {}};
   }
   if (c.dataset.task.empty())
-    throw usage_error("score", "expert needs the dataset's task name, and its manifest has none");
+    throw usage_error("score", which + " needs the dataset's task name, and its manifest has none");
   const auto& task = c.tasks.find(c.dataset.task);
+  if (which == "regret") {
+    if (!c.dataset.has_rewards()) throw usage_error("score", "regret needs a dataset with rewards");
+    task_options topt;  // the horizon the data were made with: V runs to the episode's end
+    const auto gen = nlohmann::json::parse(c.dataset.generator_json, nullptr, false);
+    if (gen.is_object() && gen.contains("episode_length")) topt.episode_length = gen["episode_length"].get<index>();
+    auto value = std::make_shared<const rollout_value<double>>(
+        c.dataset, [&task, topt] { return task.make_environment(topt); }, task.policies.at("expert"), value_discount);
+    regret_score<double> score{value};
+    return {[score](const teacher_segment& s) { return score(s); }, "regret",
+            [value](std::span<const pair_ref> pairs) { value->prefetch(value->segment_ends(pairs)); }};
+  }
   auto env = std::make_shared<any_environment>(task.make_environment({}));
   auto expert = std::make_shared<scripted_policy>(task.policies.at("expert")(*env));
   auto ref = [expert](const_vector_ref<double> obs, vector_ref<double> a) { expert->act(obs, a); };
   return {[ref](const teacher_segment& s) { return reference_agreement<decltype(ref)>{ref, "expert"}(s); },
-          "agreement(expert)"};
+          "agreement(expert)", {}};
 }
 
 inline std::vector<option_spec> oracle_options() {
-  return {text_option("score", "oracle score: return (sum of true rewards) or expert (agreement with the task's expert)",
-                      "return", {"return", "expert"}),
-          real_option("tolerance", "score differences up to this are equal", 0.0, 0.0)};
+  return {text_option("score",
+                      "oracle score: return (sum of true rewards), expert (agreement with the task's expert) or regret "
+                      "(CPL's: return + V(last) - V(first), V by rolling the expert out from the stored state)",
+                      "return", {"return", "expert", "regret"}),
+          real_option("tolerance", "score differences up to this are equal", 0.0, 0.0),
+          real_option("value-discount", "regret: discount of the expert's rollout value", 0.99, 0, 1)};
+}
+
+/// The oracle's score, and its settings (value_discount only for regret, so stores made before
+/// the option still resume).
+inline any_score make_oracle_score(const option_values& o, const teacher_context& c) {
+  auto score = make_score(o.text("score"), c, o.real("value-discount"));
+  c.settings["score"] = o.text("score");
+  c.settings["tolerance"] = o.real("tolerance");
+  if (o.text("score") == "regret") c.settings["value_discount"] = o.real("value-discount");
+  return score;
 }
 }  // namespace detail
 
@@ -85,10 +113,8 @@ inline std::vector<option_spec> oracle_options() {
 inline teacher_registry::entry oracle_teacher_entry() {
   return {"oracle", "ground truth: compares the true score of the two segments", detail::oracle_options(),
           [](const option_values& o, const teacher_context& c) {
-            oracle_teacher<any_score> oracle(detail::make_score(o.text("score"), c), o.real("tolerance"));
             c.settings["teacher"] = "oracle";
-            c.settings["score"] = o.text("score");
-            c.settings["tolerance"] = o.real("tolerance");
+            oracle_teacher<any_score> oracle(detail::make_oracle_score(o, c), o.real("tolerance"));
             return any_teacher<teacher_segment>(std::move(oracle));
           }};
 }
@@ -104,12 +130,13 @@ inline teacher_registry::entry noisy_teacher_entry() {
   opts.push_back(real_option("flip", "probability of flipping a label", 0.0, 0, 1));
   opts.push_back(real_option("position-bias", "in [-1, 1], probability of answering first (<0) or second (>0)", 0.0, -1, 1));
   opts.push_back(integer_option("calibration-pairs", "pairs sampled to calibrate on", 5000, 1));
+  opts.push_back(text_option("equal-model",
+                             "calibrated: equal labels on the smallest true gaps (gap), on random pairs (random), or half each (mix)",
+                             "gap", {"gap", "random", "mix"}));
   return {"noisy", "VLM-like errors over the oracle: equal threshold, temperature, flips, position bias", std::move(opts),
           [](const option_values& o, const teacher_context& c) {
-            oracle_teacher<any_score> oracle(detail::make_score(o.text("score"), c), o.real("tolerance"));
             c.settings["teacher"] = "noisy";
-            c.settings["score"] = o.text("score");
-            c.settings["tolerance"] = o.real("tolerance");
+            oracle_teacher<any_score> oracle(detail::make_oracle_score(o, c), o.real("tolerance"));
             noise_model m;
             m.temperature = o.real("temperature");
             m.equal_threshold = o.real("equal-threshold");
@@ -123,13 +150,20 @@ inline teacher_registry::entry noisy_teacher_entry() {
               const auto n = static_cast<index>(o.integer("calibration-pairs"));
               auto g = rng::stream(c.seed, 0xCA11B4A7E);
               const auto pairs = sample_uniform_pairs(c.dataset, n, c.segment_length, g);
+              if (oracle.scorer().prefetch) oracle.scorer().prefetch(pairs);
               const auto d = score_differences(oracle, c.dataset, std::span<const pair_ref>(pairs));
-              m = calibrate_noise(d, o.real("accuracy"), o.real("equal-rate"), m.flip, m.position_bias);
+              const auto em = parse_equal_label_model(o.text("equal-model"), "equal-model");
+              m = calibrate_noise(d, o.real("accuracy"), o.real("equal-rate"), m.flip, m.position_bias, em);
               c.settings["calibrated_to"] = {
                   {"accuracy", o.real("accuracy")}, {"equal_rate", o.real("equal-rate")}, {"pairs", n}};
+              // gap, the model stores made before the option have, is recorded by its absence
+              if (em != equal_label_model::gap) c.settings["equal_model"] = o.text("equal-model");
+            } else if (o.text("equal-model") != "gap") {
+              throw usage_error("equal-model", "needs accuracy and equal-rate (it is a calibration)");
             }
             c.settings["noise"] = {{"temperature", m.temperature}, {"equal_threshold", m.equal_threshold},
                                    {"flip", m.flip}, {"position_bias", m.position_bias}};
+            if (m.equal_probability > 0) c.settings["noise"]["equal_probability"] = m.equal_probability;
             return any_teacher<teacher_segment>(noisy_teacher<oracle_teacher<any_score>>(std::move(oracle), m));
           }};
 }
