@@ -26,7 +26,7 @@ TEST_CASE("plare render: a dataset step re-rendered from its stored state") {
   fs::remove_all(dir);
   fs::create_directories(dir);
   const auto ds_dir = dir / "ds";
-  REQUIRE(run("generate --task drawer-open --episodes 2 --seed 3 --noise 0 --epsilon 0 --dtype float64 --out " +
+  REQUIRE(run("generate --task drawer-open --episodes 2 --seed 3 --mix expert=1:noise=0 --noise 0 --epsilon 0 --dtype float64 --out " +
               ds_dir.string()) == 0);
   const auto ds = plare::io::load_dataset<double>(ds_dir);
   CHECK(ds.task == "drawer-open");
