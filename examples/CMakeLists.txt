@@ -23,3 +23,8 @@ add_executable(plare_cli ${CMAKE_CURRENT_SOURCE_DIR}/plare/main.cpp)
 set_target_properties(plare_cli PROPERTIES OUTPUT_NAME plare RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
 target_link_libraries(plare_cli PRIVATE plare_cli_objects)
 set(PLARE_CLI_MAIN ${CMAKE_CURRENT_SOURCE_DIR}/plare/main.cpp CACHE INTERNAL "the plare program's main()")
+
+# a PLARE run configured at compile time (plare::experiment; issue 16)
+add_executable(point_mass_experiment ${CMAKE_CURRENT_SOURCE_DIR}/experiment/point_mass_experiment.cpp)
+set_target_properties(point_mass_experiment PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
+target_link_libraries(point_mass_experiment PRIVATE plare::core plare::io plare_dev_flags plare_fast_flags)

@@ -3,6 +3,7 @@
 /// @brief All of plare's concepts.
 #pragma once
 
+#include "plare/concepts/algorithm.hpp"
 #include "plare/concepts/environment.hpp"
 #include "plare/concepts/frame_selector.hpp"
 #include "plare/concepts/label_filter.hpp"
@@ -10,5 +11,6 @@
 #include "plare/concepts/optimizer.hpp"
 #include "plare/concepts/pair_sampler.hpp"
 #include "plare/concepts/policy.hpp"
+#include "plare/concepts/schedule.hpp"
 #include "plare/concepts/segment.hpp"
 #include "plare/concepts/teacher.hpp"

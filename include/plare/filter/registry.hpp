@@ -32,6 +32,14 @@ class any_label_filter {
   double target(label l) const { return impl_->target(l); }
   std::string name() const { return impl_->name(); }
 
+  /// The wrapped object if it is a `X`, else null (as `std::function::target`): what a name
+  /// chosen at run time resolved to.
+  template <class X>
+  const X* target() const noexcept {
+    const auto* m = dynamic_cast<const model<X>*>(impl_.get());
+    return m ? &m->f : nullptr;
+  }
+
  private:
   struct base {
     virtual ~base() = default;

@@ -33,6 +33,14 @@ class any_preference_loss {
     return impl_->value_and_gradient(logp, y, w, d_logp);
   }
 
+  /// The wrapped object if it is a `X`, else null (as `std::function::target`): what a name
+  /// chosen at run time resolved to.
+  template <class X>
+  const X* target() const noexcept {
+    const auto* m = dynamic_cast<const model<X>*>(impl_.get());
+    return m ? &m->l : nullptr;
+  }
+
  private:
   struct base {
     virtual ~base() = default;

@@ -48,6 +48,14 @@ class any_optimizer {
     return m ? &m->o : nullptr;
   }
 
+  /// The wrapped object if it is a `X`, else null (as `std::function::target`): what a name
+  /// chosen at run time resolved to.
+  template <class X>
+  const X* target() const noexcept {
+    const auto* m = dynamic_cast<const model<X>*>(impl_.get());
+    return m ? &m->o : nullptr;
+  }
+
  private:
   struct base {
     virtual ~base() = default;

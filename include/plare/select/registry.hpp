@@ -28,6 +28,14 @@ class any_frame_selector {
   std::vector<index> select(index length) const { return impl_->select(length); }
   std::string name() const { return impl_->name(); }
 
+  /// The wrapped object if it is a `X`, else null (as `std::function::target`): what a name
+  /// chosen at run time resolved to.
+  template <class X>
+  const X* target() const noexcept {
+    const auto* m = dynamic_cast<const model<X>*>(impl_.get());
+    return m ? &m->f : nullptr;
+  }
+
  private:
   struct base {
     virtual ~base() = default;

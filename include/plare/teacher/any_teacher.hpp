@@ -30,6 +30,14 @@ class any_teacher {
   /// Whether the wrapped teacher may be called from several threads at once.
   bool thread_safe() const noexcept { return impl_->thread_safe(); }
 
+  /// The wrapped object if it is a `X`, else null (as `std::function::target`): what a name
+  /// chosen at run time resolved to.
+  template <class X>
+  const X* target() const noexcept {
+    const auto* m = dynamic_cast<const model<X>*>(impl_.get());
+    return m ? &m->teacher : nullptr;
+  }
+
  private:
   struct base {
     virtual ~base() = default;

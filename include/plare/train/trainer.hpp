@@ -1,6 +1,7 @@
 // SPDX-License-Identifier: MIT
 /// @file train/trainer.hpp
-/// @brief The CPL / BC trainer with CPL's two-phase schedule (algorithm.md A.5) and callbacks.
+/// @brief The generic trainer `basic_trainer<Policy, Algorithm, Optimizer, Schedule, Filter>`,
+///        the program's `trainer<S>` (CPL or BC by configuration), PLARE's defaults and callbacks.
 ///
 /// Schedule for `algo = cpl`, step s = 0, 1, ...:
 /// - s < bc_steps: the BC loss only, at the constant base learning rate (CPL's dummy
@@ -41,7 +42,15 @@
 #include "plare/concepts/loss.hpp"
 #include "plare/concepts/optimizer.hpp"
 #include "plare/optim/adam.hpp"
+#include "plare/train/algorithms.hpp"
 #include "plare/train/batch.hpp"
+#include "plare/train/schedule.hpp"
+#include "plare/train/step.hpp"
+#include "plare/concepts/algorithm.hpp"
+#include "plare/concepts/policy.hpp"
+#include "plare/concepts/schedule.hpp"
+#include "plare/concepts/label_filter.hpp"
+#include "plare/filter/label_filters.hpp"
 
 PLARE_BEGIN_NAMESPACE
 
@@ -147,174 +156,192 @@ struct train_config {
   }
 };
 
-/// What one update did.
-struct step_stats {
-  index step = 0;          ///< the step just run (0-based)
-  bool bc_phase = false;   ///< BC-only update
-  double loss = 0;         ///< the optimised loss
-  double cpl_loss = 0;     ///< 0 in the BC phase (CPL logs it so)
-  double bc_loss = 0;
-  double accuracy = 0;     ///< preference accuracy of the batch, CPL's definition
-  double lr = 0;           ///< learning rate of this update
-  // the loss's regime on this batch (cpl_batch_stats; also computed in the BC phase)
-  double score_mean = 0;   ///< mean segment score A = alpha sum_t gamma^t log pi
-  double score_std = 0;    ///< spread of A over the batch's segments
-  double logit_mean = 0;   ///< mean biased logit of the targets
-  double saturated = 0;    ///< share of pairs with |logit| > cpl_saturation_logit
-  double grad_norm = 0;    ///< Euclidean norm of the gradient of the optimised loss
-  double alpha = 0;        ///< the alpha of this step's scores
+namespace detail {
+/// `A::loss_type`, or a placeholder for algorithms without a preference loss.
+struct no_preference_loss {};
+template <class A>
+struct loss_type_of {
+  using type = no_preference_loss;
 };
-
-/// How alpha was chosen (`train_config::alpha_target > 0`).
-struct alpha_choice {
-  bool chosen = false;
-  double alpha = 0;            ///< the alpha in use
-  double median_abs_sum = 0;   ///< median |sum_t gamma^t log pi| over the segments (alpha = 1)
-  index segments = 0;          ///< segments measured (0: restored from a checkpoint)
-  index at_step = 0;           ///< updates done when it was chosen
+template <class A>
+  requires requires { typename A::loss_type; }
+struct loss_type_of<A> {
+  using type = typename A::loss_type;
 };
+template <class T>
+struct is_mlp_policy : std::false_type {};
+template <Real S>
+struct is_mlp_policy<mlp_policy<S>> : std::true_type {};
 
-/// The mutable state beside weights and moments, for checkpoints.
-struct trainer_state {
-  index step = 0;                ///< next step to run
-  rng::state_type dropout_rng{};
-  std::int64_t sampler_epoch = 0;
-  index sampler_cursor = 0;
-  double alpha = 0;              ///< the alpha in use (chosen once with alpha_target > 0)
-};
+/// Binary search for the first update of the phase of update `k` (phases never go back).
+template <class Sched>
+index phase_begin(const Sched& s, index k) {
+  const index p = s.phase(k);
+  index lo = 0, hi = k;  // the answer lies in [lo, hi]
+  while (lo < hi) {
+    const index mid = lo + (hi - lo) / 2;
+    if (s.phase(mid) == p) hi = mid; else lo = mid + 1;
+  }
+  return lo;
+}
+}  // namespace detail
 
-/// Trains an `mlp_policy<S>` on labelled pairs of a trajectory dataset. The dataset and the
-/// pairs must outlive the trainer. Same seed, same data: the same weights bit for bit.
+/// The parts a `train_config` describes, for the trainers built from one (the program's, and
+/// `trainer<S>`): the policy, the shared pair options, CPL's options and the schedule.
+template <Real S>
+mlp_policy<S> make_policy(const trajectory_dataset<S>& ds, const train_config& c) {
+  mlp_config m;
+  m.observation_dim = ds.observation_dim();
+  m.action_dim = ds.action_dim();
+  m.hidden = c.hidden;
+  m.dropout = c.dropout;
+  rng g = rng::stream(c.seed, 0);
+  return mlp_policy<S>(m, g);
+}
+inline pair_algorithm_options pair_options(const train_config& c) noexcept {
+  return {.batch = c.batch, .seed = c.seed, .stats = c.cpl, .bc_on = c.bc_on};
+}
+inline cpl_algorithm_options cpl_options_of(const train_config& c) noexcept {
+  return {.bc_coeff = c.bc_coeff, .alpha_target = c.alpha_target};
+}
+/// CPL's two phases (`algo = cpl`) or BC's constant rate (`algo = bc`).
+inline two_phase_schedule make_schedule(const train_config& c) noexcept {
+  return c.algo == algorithm::bc ? two_phase_schedule::constant(c.lr) : two_phase_schedule{c.lr, c.bc_steps, c.warmup_steps};
+}
+/// BC or CPL with `loss`, as `c.algo` says.
+template <Real S, class Loss>
+configured_algorithm<S, Loss> make_algorithm(const train_config& c, const trajectory_dataset<S>& ds,
+                                             std::vector<training_pair> pairs, Loss loss) {
+  if (c.algo == algorithm::bc) return configured_algorithm<S, Loss>(bc_algorithm<S>(ds, std::move(pairs), pair_options(c)));
+  return configured_algorithm<S, Loss>(
+      cpl_algorithm<S, Loss>(ds, std::move(pairs), pair_options(c), std::move(loss), cpl_options_of(c)));
+}
+
+/// Trains a `Policy` with an `Algorithm`, an `Optimizer` and a `Schedule`, using nothing but
+/// those concepts: for update k it asks the schedule for the rate and phase, sets the rate on the
+/// optimizer, lets the algorithm run the update, and restarts the optimizer where the schedule
+/// says. `Filter` (a `LabelFilter`) turns a preference dataset into the training pairs when the
+/// trainer is built from one. Same seed, same data: the same weights bit for bit.
 ///
-/// `Loss` (a `PreferenceLoss`) is the loss of the preference phase and `Optimizer` (an
-/// `Optimizer`) makes the updates; the defaults are CPL's loss and Adam, built from the config
-/// (`cfg.cpl`, `cfg.lr`, `cfg.weight_decay`). Any others, e.g. `any_preference_loss<S>` and
-/// `any_optimizer<S>` from the registries, are passed to the constructor. The BC phase and the
-/// logged accuracy stay CPL's (`bc_loss`, `cpl_loss::accuracy`).
-template <Real S, class Loss = cpl_loss, class Optimizer = adam<S>>
-class trainer {
+/// `cfg` describes the run for checkpoints and logs (`steps`, `seed`: the dropout stream is
+/// stream 1 of the seed); the components passed in are what runs. `trainer<S, Loss, Optimizer>`
+/// is the one the program uses: CPL or BC chosen by `cfg.algo` at run time.
+template <class Policy, class Algorithm, class Optimizer, class Schedule = two_phase_schedule, class Filter = ignore_equal>
+class basic_trainer {
   // a wrong type fails here, with one sentence, instead of deep inside train_step
-  static_assert(check_preference_loss<Loss, S>());
-  static_assert(check_optimizer<Optimizer, S>());
+  static_assert(check_policy<Policy>());
+  static_assert(DifferentiablePolicy<Policy>, "plare: the trainer needs a DifferentiablePolicy (parameters(), forward_train(), backward())");
+  static_assert(check_optimizer<Optimizer, typename Policy::scalar_type>());
+  static_assert(check_schedule<Schedule>());
+  static_assert(check_label_filter<Filter>());
+  static_assert(check_algorithm<Algorithm, Policy, Optimizer>());
 
  public:
-  using loss_type = Loss;
+  using scalar_type = typename Policy::scalar_type;
+  using S = scalar_type;
+  using policy_type = Policy;
+  using algorithm_type = Algorithm;
   using optimizer_type = Optimizer;
+  using schedule_type = Schedule;
+  using filter_type = Filter;
+  using loss_type = typename detail::loss_type_of<Algorithm>::type;
 
-  /// CPL's loss and Adam from the configuration.
+  /// The general form: every component given.
+  basic_trainer(train_config cfg, Policy policy, Algorithm algo, Optimizer opt, Schedule sched)
+      : cfg_(std::move(cfg)),
+        policy_(std::move(policy)),
+        algo_(std::move(algo)),
+        opt_(std::move(opt)),
+        sched_(std::move(sched)),
+        dropout_rng_(rng::stream(cfg_.seed, 1)) {}
+
+  /// CPL's loss (or BC) and Adam from the configuration.
   /// @throws usage_error for a bad configuration, empty or inconsistent pairs, or a batch
   ///         larger than the number of pairs.
-  trainer(train_config cfg, const trajectory_dataset<S>& ds, std::vector<training_pair> pairs)
-    requires(std::same_as<Loss, cpl_loss> && std::same_as<Optimizer, adam<S>>)
+  basic_trainer(train_config cfg, const trajectory_dataset<S>& ds, std::vector<training_pair> pairs)
+    requires(detail::is_mlp_policy<Policy>::value && std::same_as<Algorithm, configured_algorithm<S, cpl_loss>> &&
+             std::same_as<Optimizer, adam<S>> && std::same_as<Schedule, two_phase_schedule>)
       : cfg_((cfg.validate(), std::move(cfg))),
-        pairs_(std::move(pairs)),
-        batch_(ds, pairs_, cfg_.batch),
-        sampler_(static_cast<index>(pairs_.size()), cfg_.batch, cfg_.seed ^ 0x5A3B1E5D0C9F7A21ull),
-        policy_(make_policy(ds, cfg_)),
+        policy_(make_policy<S>(ds, cfg_)),
+        algo_(make_algorithm<S>(cfg_, ds, std::move(pairs), cpl_loss(cfg_.cpl))),
         opt_(adam_options{.learning_rate = cfg_.lr, .weight_decay = cfg_.weight_decay}),
-        loss_(cfg_.cpl),
-        cpl_(cfg_.cpl),
-        bc_(cfg_.bc_on),
-        dropout_rng_(rng::stream(cfg_.seed, 1)) {
-    allocate(ds);
-  }
+        sched_(make_schedule(cfg_)),
+        dropout_rng_(rng::stream(cfg_.seed, 1)) {}
+
+  /// The pairs `filter` makes of `prefs` (`make_training_pairs`), then as above.
+  basic_trainer(train_config cfg, const trajectory_dataset<S>& ds, const preference_dataset& prefs, Filter filter = {})
+    requires(detail::is_mlp_policy<Policy>::value && std::same_as<Algorithm, configured_algorithm<S, cpl_loss>> &&
+             std::same_as<Optimizer, adam<S>> && std::same_as<Schedule, two_phase_schedule>)
+      : basic_trainer(std::move(cfg), ds, make_training_pairs(prefs, filter)) {}
 
   /// A given preference loss and optimizer; the optimizer's learning rate is set from the
   /// schedule (`cfg.lr`, warm-up) before every update.
-  trainer(train_config cfg, const trajectory_dataset<S>& ds, std::vector<training_pair> pairs, Loss loss,
-          Optimizer optimizer)
+  basic_trainer(train_config cfg, const trajectory_dataset<S>& ds, std::vector<training_pair> pairs, loss_type loss,
+                Optimizer optimizer)
+    requires(detail::is_mlp_policy<Policy>::value && std::same_as<Algorithm, configured_algorithm<S, loss_type>> &&
+             std::same_as<Schedule, two_phase_schedule>)
       : cfg_((cfg.validate(), std::move(cfg))),
-        pairs_(std::move(pairs)),
-        batch_(ds, pairs_, cfg_.batch),
-        sampler_(static_cast<index>(pairs_.size()), cfg_.batch, cfg_.seed ^ 0x5A3B1E5D0C9F7A21ull),
-        policy_(make_policy(ds, cfg_)),
+        policy_(make_policy<S>(ds, cfg_)),
+        algo_(make_algorithm<S>(cfg_, ds, std::move(pairs), std::move(loss))),
         opt_(std::move(optimizer)),
-        loss_(std::move(loss)),
-        cpl_(cfg_.cpl),
-        bc_(cfg_.bc_on),
-        dropout_rng_(rng::stream(cfg_.seed, 1)) {
-    allocate(ds);
-  }
+        sched_(make_schedule(cfg_)),
+        dropout_rng_(rng::stream(cfg_.seed, 1)) {}
 
- private:
-  void allocate(const trajectory_dataset<S>& ds) {
-    alpha_.alpha = cfg_.cpl.alpha;
-    const index n = 2 * batch_.batch_size() * batch_.segment_length();
-    logp_.resize(batch_.segment_length(), 2 * batch_.batch_size());
-    d_logp_.resize(logp_.rows(), logp_.cols());
-    d_bc_.resize(logp_.rows(), logp_.cols());
-    d_mu_.resize(ds.action_dim(), n);
-    grad_.resize(static_cast<std::size_t>(policy_.parameter_count()));
-  }
-
- public:
-  // the batch gatherer and the policy keep pointers into the trainer's members
-  trainer(const trainer&) = delete;
-  trainer& operator=(const trainer&) = delete;
+  // the algorithm's batch gatherer and the policy keep pointers into each other's buffers
+  basic_trainer(const basic_trainer&) = delete;
+  basic_trainer& operator=(const basic_trainer&) = delete;
 
   const train_config& config() const noexcept { return cfg_; }
-  mlp_policy<S>& policy() noexcept { return policy_; }
-  const mlp_policy<S>& policy() const noexcept { return policy_; }
+  Policy& policy() noexcept { return policy_; }
+  const Policy& policy() const noexcept { return policy_; }
   Optimizer& optimizer() noexcept { return opt_; }
   const Optimizer& optimizer() const noexcept { return opt_; }
-  const Loss& loss() const noexcept { return loss_; }
+  Algorithm& algorithm() noexcept { return algo_; }
+  const Algorithm& algorithm() const noexcept { return algo_; }
+  const Schedule& schedule() const noexcept { return sched_; }
   index step() const noexcept { return step_; }
   bool done() const noexcept { return step_ >= cfg_.steps; }
-  /// The phase of the next step: "bc" or "cpl".
-  const char* phase() const noexcept { return is_bc_step(step_) ? "bc" : "cpl"; }
-  index segment_length() const noexcept { return batch_.segment_length(); }
-  index pair_count() const noexcept { return batch_.pair_count(); }
-  /// The alpha in use and, with `alpha_target > 0`, how it was chosen.
-  const alpha_choice& alpha_state() const noexcept { return alpha_; }
-
+  /// The phase of the next step, as the algorithm names it ("bc" or "cpl").
+  const char* phase() const { return algo_.phase_name(sched_.phase(step_)); }
   /// Learning rate of the update at step s.
-  double learning_rate_at(index s) const noexcept {
-    if (cfg_.algo == algorithm::bc || s < cfg_.bc_steps || cfg_.bc_steps == 0 || cfg_.warmup_steps == 0)
-      return cfg_.lr;
-    const double k = static_cast<double>(s - cfg_.bc_steps + 1);
-    return cfg_.lr * std::min(1.0, k / static_cast<double>(cfg_.warmup_steps));
+  double learning_rate_at(index s) const { return sched_.learning_rate(s); }
+
+  /// The preference loss: `cpl_algorithm` gives a reference, `configured_algorithm` a pointer
+  /// (null in a BC run).
+  decltype(auto) loss() const noexcept
+    requires requires(const Algorithm& a) { a.loss(); }
+  {
+    return algo_.loss();
+  }
+  index segment_length() const
+    requires requires(const Algorithm& a) { a.segment_length(); }
+  {
+    return algo_.segment_length();
+  }
+  index pair_count() const
+    requires requires(const Algorithm& a) { a.pair_count(); }
+  {
+    return algo_.pair_count();
+  }
+  /// The alpha in use and, with `alpha_target > 0`, how it was chosen.
+  alpha_choice alpha_state() const
+    requires requires(const Algorithm& a) { a.alpha_state(); }
+  {
+    return algo_.alpha_state();
   }
 
   /// Runs one update.
   step_stats train_step() {
-    if (alpha_pending()) choose_alpha();  // no BC phase: before the first update
-    step_stats st;
-    st.step = step_;
-    st.bc_phase = is_bc_step(step_);
-    st.alpha = cfg_.cpl.alpha;
-    batch_.gather(sampler_.next());
-    const matrix<S>& mu = policy_.forward_train(batch_.obs, dropout_rng_);
-    squared_error_log_likelihood<S>(mu, batch_.act, diff_, logp_);
-    const std::span<const S> y(batch_.y), w(batch_.w);
-    st.bc_loss = bc_.value_and_gradient(logp_, y, d_bc_);
-    const cpl_batch_stats bs = cpl_.batch_stats(logp_, y, w);
-    st.accuracy = bs.accuracy;
-    st.score_mean = bs.score_mean;
-    st.score_std = bs.score_std;
-    st.logit_mean = bs.logit_mean;
-    st.saturated = bs.saturated;
-    if (st.bc_phase) {
-      st.loss = st.bc_loss;
-      d_logp_ = d_bc_;
-    } else {
-      st.cpl_loss = loss_.value_and_gradient(logp_, y, w, d_logp_);
-      st.loss = st.cpl_loss;
-      if (cfg_.bc_coeff > 0) {
-        st.loss += cfg_.bc_coeff * st.bc_loss;
-        d_logp_ += static_cast<S>(cfg_.bc_coeff) * d_bc_;
-      }
+    if (step_ == 0 || sched_.phase(step_) != phase_) {
+      phase_ = sched_.phase(step_);
+      phase_begin_ = detail::phase_begin(sched_, step_);
     }
-    squared_error_backward<S>(diff_, d_logp_, d_mu_);
-    policy_.backward(d_mu_, grad_);
-    double g2 = 0;
-    for (const S g : grad_) g2 += static_cast<double>(g) * static_cast<double>(g);
-    st.grad_norm = std::sqrt(g2);
-    st.lr = learning_rate_at(step_);
-    opt_.set_learning_rate(st.lr);
-    opt_.step(policy_.parameters(), grad_);
-    if (cfg_.algo == algorithm::cpl && step_ == cfg_.bc_steps - 1) opt_.reset();  // CPL recreates Adam
+    const step_context c{step_, phase_, sched_.phase(step_ + 1), phase_begin_, sched_.learning_rate(step_), &dropout_rng_};
+    opt_.set_learning_rate(c.lr);
+    const step_stats st = algo_.update(policy_, opt_, c);
+    if (sched_.restarts_after(step_)) opt_.reset();  // CPL recreates Adam after its BC phase
     ++step_;
-    if (alpha_pending()) choose_alpha();  // the BC phase has just ended
+    sync_alpha();
     return st;
   }
 
@@ -338,86 +365,32 @@ class trainer {
 
   /// State beside weights and moments (checkpoints).
   trainer_state state() const {
-    return {step_, dropout_rng_.state(), sampler_.epoch(), sampler_.cursor(), cfg_.cpl.alpha};
+    trainer_state s;
+    s.step = step_;
+    s.dropout_rng = dropout_rng_.state();
+    algo_.save_state(s);
+    return s;
   }
   /// Restores the state; with `alpha_target > 0` and the BC phase over, `s.alpha` is the alpha
   /// chosen then (a fixed alpha stays the configured one).
   void restore(const trainer_state& s) {
     if (!(s.step >= 0)) [[unlikely]]
       throw usage_error("step", "must be >= 0");
-    if (cfg_.algo == algorithm::cpl && cfg_.alpha_target > 0 && (s.step > cfg_.bc_steps || (s.step == cfg_.bc_steps && cfg_.bc_steps > 0))) {
-      if (!(std::isfinite(s.alpha) && s.alpha > 0)) [[unlikely]]
-        throw usage_error("alpha", "the restored alpha must be positive, got " + std::to_string(s.alpha));
-      set_alpha(s.alpha);
-      alpha_ = {true, s.alpha, cfg_.alpha_target / s.alpha, 0, cfg_.bc_steps};
-    }
+    const index p = sched_.phase(s.step);
+    const step_context at{s.step, p, sched_.phase(s.step + 1), detail::phase_begin(sched_, s.step),
+                          sched_.learning_rate(s.step), nullptr};
+    algo_.restore_state(s, policy_, at);
     step_ = s.step;
+    phase_ = p;
+    phase_begin_ = at.phase_begin;
     dropout_rng_.set_state(s.dropout_rng);
-    sampler_.restore(s.sampler_epoch, s.sampler_cursor);
+    sync_alpha();
   }
 
  private:
-  bool is_bc_step(index s) const noexcept { return cfg_.algo == algorithm::bc || s < cfg_.bc_steps; }
-  bool alpha_pending() const noexcept {
-    return !alpha_.chosen && cfg_.algo == algorithm::cpl && cfg_.alpha_target > 0 && step_ == cfg_.bc_steps;
-  }
-  /// The chosen alpha reaches both the optimised loss and the logged statistics (`cpl_`).
-  void set_alpha(double a) {
-    cfg_.cpl.alpha = a;
-    cpl_ = cpl_loss(cfg_.cpl);
-    if constexpr (std::is_same_v<Loss, cpl_loss>) {
-      loss_ = cpl_loss(cfg_.cpl);
-    } else if constexpr (requires(Loss& l) { l.set_alpha(a); }) {
-      loss_.set_alpha(a);
-    } else {
-      throw usage_error("alpha", "auto needs CPL's loss (or a loss with set_alpha); this trainer's loss has no alpha");
-    }
-  }
-
-  /// alpha = target / median_k |sum_t gamma^t log pi(segment k)| over all training segments,
-  /// measured in batches of the training shape (no buffer changes size), in training mode with
-  /// dropout masks from stream 2 of the seed.
-  void choose_alpha() {
-    const index b = batch_.batch_size(), n = batch_.pair_count(), l = batch_.segment_length();
-    std::vector<index> idx(static_cast<std::size_t>(b));
-    std::vector<double> sums;
-    sums.reserve(static_cast<std::size_t>(2 * n));
-    rng g = rng::stream(cfg_.seed, 2);
-    for (index first = 0; first < n; first += b) {
-      const index real = std::min(b, n - first);
-      for (index k = 0; k < b; ++k) idx[static_cast<std::size_t>(k)] = (first + k) % n;  // the tail wraps round
-      batch_.gather(idx);
-      const matrix<S>& mu = policy_.forward_train(batch_.obs, g);
-      squared_error_log_likelihood<S>(mu, batch_.act, diff_, logp_);
-      for (const index k0 : {index{0}, b})
-        for (index k = k0; k < k0 + real; ++k) {
-          double s = 0, d = 1;
-          for (index t = 0; t < l; ++t) {
-            s += d * static_cast<double>(logp_(t, k));
-            d *= cfg_.cpl.discount;
-          }
-          sums.push_back(std::abs(s));
-        }
-    }
-    const std::size_t m = sums.size() / 2;
-    std::nth_element(sums.begin(), sums.begin() + static_cast<std::ptrdiff_t>(m), sums.end());
-    double median = sums[m];
-    if (sums.size() % 2 == 0) median = 0.5 * (median + *std::max_element(sums.begin(), sums.begin() + static_cast<std::ptrdiff_t>(m)));
-    if (!(std::isfinite(median) && median > 0)) [[unlikely]]
-      throw usage_error("alpha", "auto: the median |sum log pi| over the training segments is " + std::to_string(median) +
-                           " (the policy reproduces the data exactly?); use a fixed alpha");
-    set_alpha(cfg_.alpha_target / median);
-    alpha_ = {true, cfg_.cpl.alpha, median, static_cast<index>(sums.size()), step_};
-  }
-
-  static mlp_policy<S> make_policy(const trajectory_dataset<S>& ds, const train_config& c) {
-    mlp_config m;
-    m.observation_dim = ds.observation_dim();
-    m.action_dim = ds.action_dim();
-    m.hidden = c.hidden;
-    m.dropout = c.dropout;
-    rng g = rng::stream(c.seed, 0);
-    return mlp_policy<S>(m, g);
+  /// `config().cpl.alpha` is the alpha in use (checkpoints store the chosen one there).
+  void sync_alpha() {
+    if constexpr (requires(const Algorithm& a) { a.alpha_state(); }) cfg_.cpl.alpha = algo_.alpha_state().alpha;
   }
 
   template <class C>
@@ -444,19 +417,22 @@ class trainer {
   }
 
   train_config cfg_;
-  std::vector<training_pair> pairs_;
-  pair_batch<S> batch_;
-  epoch_sampler sampler_;
-  mlp_policy<S> policy_;
+  Policy policy_;
+  Algorithm algo_;
   Optimizer opt_;
-  Loss loss_;
-  cpl_loss cpl_;  ///< CPL's logged accuracy
-  bc_loss bc_;
+  Schedule sched_;
   rng dropout_rng_;
-  alpha_choice alpha_;
   index step_ = 0;
-  matrix<S> diff_, logp_, d_logp_, d_bc_, d_mu_;
-  std::vector<S> grad_;
+  index phase_ = 0, phase_begin_ = 0;
 };
+
+/// The trainer the program uses: an `mlp_policy<S>`, BC or CPL (with `Loss`) as `cfg.algo` says,
+/// `Optimizer`, CPL's two-phase schedule from the config. `trainer<float>(cfg, ds, pairs)`.
+template <Real S, class Loss = cpl_loss, class Optimizer = adam<S>>
+using trainer = basic_trainer<mlp_policy<S>, configured_algorithm<S, Loss>, Optimizer, two_phase_schedule, ignore_equal>;
+
+/// A trainer's scalar type, for code written over any trainer.
+template <class T>
+using trainer_scalar_t = typename T::scalar_type;
 
 PLARE_END_NAMESPACE
