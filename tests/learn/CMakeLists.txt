@@ -27,9 +27,10 @@ if(TARGET plare::io)
   plare_add_test(test_learn_experiment SOURCES experiment_test.cpp LINKS plare::io LABELS fast)
 endif()
 if(TARGET point_mass_experiment)
-  # the compile-time example runs end to end (small: 300 pairs, 300 updates)
+  # the compile-time example runs end to end (small: 300 pairs, 300 updates; 11 s of CPU, so
+  # not in the sanitizer pass)
   add_test(NAME example.point_mass_experiment
            COMMAND point_mass_experiment ${CMAKE_CURRENT_BINARY_DIR}/point_mass_experiment 300 300)
-  set_tests_properties(example.point_mass_experiment PROPERTIES LABELS fast TIMEOUT 120
+  set_tests_properties(example.point_mass_experiment PROPERTIES TIMEOUT 120
     PASS_REGULAR_EXPRESSION "labelled 300 pairs: [0-9]+ first, [0-9]+ second, [0-9]+ equal.*success over 50 episodes after 300 CPL updates: [0-9.]+%")
 endif()
