@@ -72,7 +72,7 @@ int main(int argc, char** argv) try {
 
   auto eval_env = task.make_environment({});
   const auto r = plare::evaluate_policy(trainer->policy(), eval_env, 50, plare::evaluation_seed(cfg.seed, steps));
-  std::printf("point-mass success over %lld episodes after %lld CPL updates: %.1f%%\n",
+  std::printf("point-mass success over %lld episodes after %lld updates (CPL after 40%% BC): %.1f%%\n",
               static_cast<long long>(r.episodes), static_cast<long long>(steps), 100 * r.success_rate);
   return 0;
 } catch (const std::exception& e) {

@@ -32,5 +32,5 @@ if(TARGET point_mass_experiment)
   add_test(NAME example.point_mass_experiment
            COMMAND point_mass_experiment ${CMAKE_CURRENT_BINARY_DIR}/point_mass_experiment 300 300)
   set_tests_properties(example.point_mass_experiment PROPERTIES TIMEOUT 120
-    PASS_REGULAR_EXPRESSION "labelled 300 pairs: [0-9]+ first, [0-9]+ second, [0-9]+ equal.*success over 50 episodes after 300 CPL updates: [0-9.]+%")
+    PASS_REGULAR_EXPRESSION "labelled 300 pairs: [0-9]+ first, [0-9]+ second, [0-9]+ equal.*success over 50 episodes after 300 updates \\(CPL after 40% BC\\): [0-9.]+%")
 endif()
