@@ -12,9 +12,9 @@ if(TARGET plare_cli)
   target_compile_definitions(test_learn_cli PRIVATE PLARE_CLI_PATH="$<TARGET_FILE:plare_cli>")
   add_dependencies(test_learn_cli plare_cli)
 endif()
-# NO_OPENMP: under OpenMP 5 of 30 steps made 2 Eigen allocations each after the issue-9/11/25 merges
-# (found at the end of that session, not yet explained): the one-thread path is held to zero here
-plare_add_test(test_learn_alloc SOURCES alloc_test.cpp LABELS fast NO_OPENMP)
+# built with OpenMP, as the program is: a one-tile batch ran outside any parallel region, so Eigen
+# parallelised its GEMMs itself and allocated packing blocks (now core/parallel.hpp run_serial)
+plare_add_test(test_learn_alloc SOURCES alloc_test.cpp LABELS fast)
 # issue 25: batch diagnostics, held-out split, alpha auto (about a second in Release)
 plare_add_test(test_learn_diag SOURCES diag_test.cpp TIMEOUT 120)
 if(TARGET plare_cli)

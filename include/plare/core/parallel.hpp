@@ -17,6 +17,9 @@
 #pragma once
 
 #include <algorithm>
+#ifdef _OPENMP
+#include <omp.h>
+#endif
 
 #include "plare/core/types.hpp"
 
@@ -33,13 +36,33 @@ inline int thread_count() noexcept {
 #endif
 }
 
+/// Calls `f()` on this thread. Built with OpenMP and more than one thread, outside any parallel
+/// region, it runs inside a region whose other threads wait at its end: Eigen then sees that it
+/// is inside one and keeps its products single-threaded. Otherwise a one-part loop (one tile,
+/// a batch of at most 256 columns) would get Eigen's own parallel GEMM, which heap-allocates its
+/// packing blocks on every call (the training step must allocate nothing) and spin-waits (the
+/// reason above). `f` must not throw.
+template <class F>
+void run_serial(F&& f) {
+#ifdef _OPENMP
+  if (thread_count() > 1 && !omp_in_parallel()) {
+    _Pragma("omp parallel num_threads(2)")
+    {
+      if (omp_get_thread_num() == 0) f();
+    }
+    return;
+  }
+#endif
+  f();
+}
+
 /// Calls `f(begin, end)` on contiguous, near-equal parts of [0, n), one per thread (at most
 /// `max_parts` parts, none empty). `f` must not throw.
 template <class F>
 void parallel_ranges(index n, F&& f, int max_parts = 1 << 30) {
   const int parts = static_cast<int>(std::min<index>({static_cast<index>(thread_count()), n, static_cast<index>(max_parts)}));
   if (parts <= 1) {
-    if (n > 0) f(index{0}, n);
+    if (n > 0) run_serial([&] { f(index{0}, n); });
     return;
   }
 #ifdef _OPENMP
@@ -61,7 +84,9 @@ template <class F>
 void parallel_items(index n, F&& f) {
   const int threads = static_cast<int>(std::min<index>(static_cast<index>(thread_count()), n));
   if (threads <= 1) {
-    for (index i = 0; i < n; ++i) f(i);
+    run_serial([&] {
+      for (index i = 0; i < n; ++i) f(i);
+    });
     return;
   }
 #ifdef _OPENMP
