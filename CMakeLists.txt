@@ -10,6 +10,7 @@ option(PLARE_BUILD_BENCHMARKS "Build the Google Benchmark programs"      ${PROJE
 option(PLARE_INSTALL          "Add install rules"                        ${PROJECT_IS_TOP_LEVEL})
 option(PLARE_WERROR           "Warnings are errors (plare's own targets only)" OFF)
 option(PLARE_SANITIZE         "Build tests with ASan + UBSan"            OFF)
+option(PLARE_UNITY_TESTS      "Compile each test executable as one translation unit" ON)
 # plare's own executables (the program, examples, tests, benchmarks) are built for the machine
 # that builds them (PLARE_NATIVE) and with OpenMP when found (PLARE_OPENMP), so what users run is
 # as fast as the benchmarks. Never applied to consumers of the headers. PLARE_NATIVE=OFF gives a

@@ -10,14 +10,28 @@ if(NOT TARGET plare_doctest_main)
 endif()
 
 # plare_add_test(<name> SOURCES <files...> [LINKS <targets...>] [LABELS <labels...>]
-#                [TIMEOUT <s>] [ENVIRONMENT <k=v...>] [NO_OPENMP])
+#                [TIMEOUT <s>] [ENVIRONMENT <k=v...>] [NO_OPENMP] [NO_UNITY])
 # One executable per area; one CTest test per executable. Label `fast`: the whole executable
 # runs in under a second, and it is part of the sanitizer pass. Tests are built as the program
 # is (plare_fast_flags: -march=native and OpenMP with PLARE_NATIVE), so they check the code users
 # run; NO_OPENMP keeps the instruction set but builds without OpenMP (the one-thread path).
+# The sources of one test executable are compiled as one unity translation unit
+# (PLARE_UNITY_TESTS, ON): each test file parses Eigen, doctest and the plare headers it needs,
+# so one parse per executable instead of one per file takes minutes off a clean build. Generated
+# sources (the header self-containment TUs in the build folder) stay alone, since they check
+# that a header compiles by itself; NO_UNITY keeps every file apart (names that collide).
 function(plare_add_test name)
-  cmake_parse_arguments(T "NO_OPENMP" "TIMEOUT" "SOURCES;LINKS;LABELS;ENVIRONMENT" ${ARGN})
+  cmake_parse_arguments(T "NO_OPENMP;NO_UNITY" "TIMEOUT" "SOURCES;LINKS;LABELS;ENVIRONMENT" ${ARGN})
   add_executable(${name} ${T_SOURCES} $<TARGET_OBJECTS:plare_doctest_main>)
+  if(PLARE_UNITY_TESTS AND NOT T_NO_UNITY)
+    set_target_properties(${name} PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 0)
+    foreach(src IN LISTS T_SOURCES)
+      cmake_path(IS_PREFIX CMAKE_CURRENT_BINARY_DIR "${src}" NORMALIZE generated)
+      if(generated)
+        set_source_files_properties(${src} PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)
+      endif()
+    endforeach()
+  endif()
   if(T_NO_OPENMP)
     set(_flags plare_native_flags)
   else()

@@ -22,7 +22,7 @@ plare_add_test(test_mujoco
   LABELS mujoco
   TIMEOUT 120)
 # door-open and plate-slide: their own executable, so that ctest runs it beside test_mujoco
-plare_add_test(test_mujoco_tasks SOURCES door_open_test.cpp plate_slide_test.cpp LINKS ${_links} LABELS mujoco TIMEOUT 120)
+plare_add_test(test_mujoco_tasks NO_UNITY SOURCES door_open_test.cpp plate_slide_test.cpp LINKS ${_links} LABELS mujoco TIMEOUT 120)
 # sweep-into (its own executable: it runs beside test_mujoco under ctest -j)
 plare_add_test(test_mujoco_sweep_into SOURCES sweep_into_test.cpp LINKS ${_links} LABELS mujoco TIMEOUT 120)
 
