@@ -51,9 +51,9 @@ std::string pct(double x) { return std::to_string(100.0 * x).substr(0, 5) + "%";
 #ifdef PLARE_CLI_HAS_GEMINI
 /// `--dry-run N`: renders the first N pairs and builds their requests exactly as they would be
 /// sent (images dumped with --dump-images), prints sizes and a cost estimate, sends nothing.
-template <class Sampler, class Frames>
+template <class Sampler, class Frames, class Setup>
 plare_cli::summary gemini_dry_run(const label_options& o, const plare::trajectory_dataset<double>& ds, const Sampler& sampler,
-                                  const Frames& frames, plare_cli::gemini_setup& g) {
+                                  const Frames& frames, Setup& g) {
   const auto n = std::min<long long>(o.gemini.dry_run, o.pairs);
   auto worker = g.renderer->make_worker();
   std::size_t bytes = 0;
@@ -85,7 +85,7 @@ plare_cli::summary gemini_dry_run(const label_options& o, const plare::trajector
                  " bytes each on average, " + std::to_string(images) + " images), sent nothing");
   plare_cli::say("estimated cost: " + std::to_string(per_pair).substr(0, 8) + " USD a pair, " +
                  std::to_string(per_pair * static_cast<double>(o.pairs)).substr(0, 10) + " USD for " + std::to_string(o.pairs) +
-                 " pairs (at " + std::to_string(o.gemini.price_in) + "/" + std::to_string(o.gemini.price_out) +
+                 " pairs (at " + std::to_string(g.teacher->options().price_in) + "/" + std::to_string(g.teacher->options().price_out) +
                  " USD per million input/output tokens)");
   return {{"command", "label"}, {"dry_run", n}, {"request_bytes", bytes}, {"images", images},
           {"estimated_cost_per_pair_usd", per_pair}, {"estimated_cost_usd", per_pair * static_cast<double>(o.pairs)}};
@@ -101,7 +101,7 @@ plare_cli::summary run(const label_options& o) {
   plare::io::artifact_info ds_info;
   const auto ds = plare::io::load_dataset<double>(o.dataset, &ds_info);
   // the options of the chosen parts, checked before any work
-  const bool vlm = o.teacher == "gemini";
+  const bool vlm = o.teacher == "gemini" || o.teacher == "openai";
   const auto teacher_given = vlm ? decltype(o.teacher_options.given(plare_cli::teachers(), o.teacher)){}
                                  : o.teacher_options.given(plare_cli::teachers(), o.teacher);
   const auto frames_given = o.frame_options.given(plare_cli::frame_selectors(), o.frames);
@@ -120,16 +120,27 @@ plare_cli::summary run(const label_options& o) {
   nlohmann::json teacher_settings = nlohmann::json::object();
 #ifdef PLARE_CLI_HAS_GEMINI
   plare_cli::gemini_setup gemini;
+  plare_cli::openai_setup openai;
+  // f(teacher, renderer) on the VLM teacher chosen
+  auto with_vlm = [&](auto&& f) {
+    if (o.teacher == "openai") return f(*openai.teacher, *openai.renderer, openai);
+    return f(*gemini.teacher, *gemini.renderer, gemini);
+  };
   if (vlm) {
     if (ds.task.empty())
-      throw plare::data_error(o.dataset + "/manifest.json", "task", "is empty: the Gemini teacher needs the task to render it");
-    gemini = plare_cli::make_gemini(o.gemini, plare_cli::tasks().find(ds.task), teacher_settings);
-    gemini.renderer->check(ds, o.dataset + "/states.npy");
-    if (o.gemini.dry_run > 0) return gemini_dry_run(o, ds, sampler, frames, gemini);
-    gemini.teacher->check_model();  // a retired model or a bad key fails before any pair
+      throw plare::data_error(o.dataset + "/manifest.json", "task", "is empty: the " + o.teacher + " teacher needs the task to render it");
+    if (o.teacher == "openai") openai = plare_cli::make_openai(o.gemini, plare_cli::tasks().find(ds.task), teacher_settings);
+    else gemini = plare_cli::make_gemini(o.gemini, plare_cli::tasks().find(ds.task), teacher_settings);
+    std::optional<plare_cli::summary> dry;
+    with_vlm([&](auto& t, auto& r, auto& setup) {
+      r.check(ds, o.dataset + "/states.npy");
+      if (o.gemini.dry_run > 0) dry = gemini_dry_run(o, ds, sampler, frames, setup);
+      else t.check_model();  // a retired model or a bad key fails before any pair
+    });
+    if (dry) return *dry;
   }
 #else
-  if (vlm) throw plare::usage_error("--teacher", "gemini needs a build with plare::http and plare::image");
+  if (vlm) throw plare::usage_error("--teacher", o.teacher + " needs a build with plare::http and plare::image");
 #endif
   using teacher_type = decltype(plare_cli::make_from(plare_cli::teachers(), o.teacher, teacher_given,
                                                      plare::teacher_context{ds, o.segment_length, o.seed, plare_cli::tasks(),
@@ -168,7 +179,7 @@ plare_cli::summary run(const label_options& o) {
   plare::label_run_result res;
   if (vlm) {
 #ifdef PLARE_CLI_HAS_GEMINI
-    res = plare::run_labelling(ds, sampler, frames, *gemini.renderer, *gemini.teacher, opt, cb);
+    with_vlm([&](auto& t, auto& r, auto&) { res = plare::run_labelling(ds, sampler, frames, r, t, opt, cb); });
 #endif
   } else if (o.simulate_latency > 0 || o.simulate_failures > 0) {
     plare::slow_teacher_options so;
@@ -209,14 +220,30 @@ plare_cli::summary run(const label_options& o) {
   if (truth) plare_cli::say("agreement with the true returns: " + pct(agree.accuracy()) + " of non-equal labels");
   nlohmann::json vlm_usage;
 #ifdef PLARE_CLI_HAS_GEMINI
+  plare::http::both_orders_stats orders;
+  if (vlm && o.gemini.both_orders) {
+    for (const auto& r : res.latest)
+      if (r) orders.add(r->result.raw);
+    plare_cli::say("both orders: " + std::to_string(orders.pairs) + " pairs asked in both orders, agreement " +
+                   pct(orders.agreement()) + " (disagreements are equal labels); \"first\" answered in " +
+                   pct(orders.first_share_ab()) + " of the pairs in order (a, b) and " + pct(orders.first_share_ba()) +
+                   " in order (b, a)");
+  }
   if (vlm) {
-    const auto u2 = gemini.teacher->usage();
-    plare_cli::say("Gemini: " + std::to_string(u2.requests) + " HTTP requests, " + std::to_string(u2.prompt_tokens) +
+    const auto u2 = with_vlm([](auto& t, auto&, auto&) { return t.usage(); });
+    plare_cli::say(std::string(o.teacher == "openai" ? "OpenAI-compatible server: " : "Gemini: ") + std::to_string(u2.requests) + " HTTP requests, " + std::to_string(u2.prompt_tokens) +
                    " input and " + std::to_string(u2.output_tokens) + " output tokens, estimated cost " +
-                   std::to_string(u2.cost).substr(0, 8) + " USD at " + std::to_string(o.gemini.price_in) + "/" +
-                   std::to_string(o.gemini.price_out) + " USD per million tokens");
+                   std::to_string(u2.cost).substr(0, 8) + " USD at " +
+                   std::to_string(with_vlm([](auto& t, auto&, auto&) { return t.options().price_in; })) + "/" +
+                   std::to_string(with_vlm([](auto& t, auto&, auto&) { return t.options().price_out; })) +
+                   " USD per million tokens");
     vlm_usage = {{"requests", u2.requests}, {"input_tokens", u2.prompt_tokens}, {"output_tokens", u2.output_tokens},
                  {"estimated_cost_usd", u2.cost}};
+    if (o.gemini.both_orders)
+      vlm_usage["both_orders"] = {{"pairs", orders.pairs},
+                                  {"agreement", orders.agreement()},
+                                  {"first_share_ab", orders.first_share_ab()},
+                                  {"first_share_ba", orders.first_share_ba()}};
   }
 #endif
   plare_cli::say("wrote " + o.out + " (store " + opt.store.string() + ")");
@@ -287,9 +314,11 @@ plare_cli::registrar reg{{"label", "label segment pairs with a teacher (resumabl
                                 ->check(CLI::Range(0.0, 1.0));
                             auto teacher_names = plare_cli::entry_names(plare_cli::teachers());
                             teacher_names.push_back("gemini");
+                            teacher_names.push_back("openai");
                             app.add_option("--teacher", o->teacher,
                                            plare_cli::describe_entries(plare_cli::teachers()) +
-                                               "; gemini: the Gemini API (a VLM shown rendered frames; paid)")
+                                               "; gemini: the Gemini API (a VLM shown rendered frames; paid); openai: an OpenAI-compatible chat/completions "
+                                               "server (llama.cpp, vLLM, Ollama, Gemini's /v1beta/openai; tested against a fake only)")
                                 ->check(CLI::IsMember(teacher_names))
                                 ->capture_default_str();
                             plare_cli::add_gemini_options(app, o->gemini);

@@ -20,6 +20,10 @@ endif()
 plare_add_test(test_gemini_fake SOURCES gemini_fake_test.cpp LINKS plare::http plare::image plare::io PkgConfig::HTTPLIB
   TIMEOUT 120)
 target_compile_definitions(test_gemini_fake PRIVATE PLARE_PROMPTS_DIR="${PROJECT_SOURCE_DIR}/examples/prompts")
+# the OpenAI-compatible teacher, --stage2 conversation and --both-orders (issue 18)
+plare_add_test(test_openai_fake SOURCES openai_fake_test.cpp LINKS plare::http plare::image plare::io PkgConfig::HTTPLIB
+  TIMEOUT 120)
+target_compile_definitions(test_openai_fake PRIVATE PLARE_PROMPTS_DIR="${PROJECT_SOURCE_DIR}/examples/prompts")
 # `plare label --teacher gemini` end to end on point-mass data, against the fake
 if(TARGET plare_cli)
   plare_add_test(test_gemini_cli SOURCES gemini_cli_test.cpp LINKS plare::http plare::image plare::io PkgConfig::HTTPLIB
@@ -33,11 +37,14 @@ if(TARGET plare::mujoco)
   target_link_libraries(gemini_kill_driver PRIVATE plare::core plare::io plare::http plare::image plare::mujoco plare_dev_flags plare_fast_flags)
   target_compile_definitions(gemini_kill_driver PRIVATE PLARE_PROMPTS_DIR="${PROJECT_SOURCE_DIR}/examples/prompts")
   # two executables of one file: the 300-pair run, and the kill -9 test (each ~30-40 s here)
-  foreach(case IN ITEMS 1 2)
+  # and the OpenAI-compatible teacher's 300-pair run (issue 18)
+  foreach(case IN ITEMS 1 2 3)
     if(case EQUAL 1)
       set(_name test_gemini_run)
-    else()
+    elseif(case EQUAL 2)
       set(_name test_gemini_kill)
+    else()
+      set(_name test_openai_run)
     endif()
     plare_add_test(${_name} SOURCES gemini_run_test.cpp
       LINKS plare::http plare::image plare::io plare::mujoco PkgConfig::HTTPLIB

@@ -7,6 +7,7 @@
 #include <plare/core/image.hpp>
 #include <plare/env/generate.hpp>
 #include <plare/http/gemini.hpp>
+#include <plare/http/openai.hpp>
 #include <plare/label/frames.hpp>
 #include <plare/mujoco/tasks.hpp>
 #include <string>
@@ -74,6 +75,24 @@ inline plare::http::gemini_options drawer_teacher_options(const std::string& bas
   o.http.connect_timeout_ms = 5000;
   o.http.max_host_connections = 16;
   o.http.retry.max_attempts = 8;   // two injected faults at most, timeouts under load to spare
+  o.http.time = std::make_shared<plare::http::fast_clock>(clock_factor);
+  o.price_in = 0.30;
+  o.price_out = 2.50;
+  return o;
+}
+
+/// The same settings for the OpenAI-compatible teacher (`base_url` ends in /v1).
+inline plare::http::openai_options drawer_openai_options(const std::string& base_url, const std::string& key,
+                                                         double clock_factor) {
+  plare::http::openai_options o;
+  o.base_url = base_url;
+  o.model = "gemini-test-flash";
+  o.api_key = key;
+  o.prompts = plare::http::load_prompt_templates(std::string(PLARE_PROMPTS_DIR) + "/drawer-open.txt");
+  o.http.total_timeout_ms = 2000;  // the fake's slow answer takes 2.5 s
+  o.http.connect_timeout_ms = 5000;
+  o.http.max_host_connections = 16;
+  o.http.retry.max_attempts = 8;
   o.http.time = std::make_shared<plare::http::fast_clock>(clock_factor);
   o.price_in = 0.30;
   o.price_out = 2.50;

@@ -3,6 +3,12 @@
 // requests as the real service does (auth, model, unknown fields, roles, base64, MIME types,
 // PNGs, payload size), answers by a rule the test sets on the decoded images, and injects faults
 // on demand. Everything it saw is recorded for assertions.
+//
+// It also speaks the OpenAI-compatible chat/completions API (vlm-api.md 2, 6.3): POST
+// /v1/chat/completions with Bearer auth and OpenAI-shaped errors, and POST
+// /v1beta/openai/chat/completions (Gemini's endpoint) with Google errors wrapped in an array;
+// GET .../models lists the models. A conversation (a model or assistant turn after the images)
+// is answered from that turn's analysis.
 #pragma once
 
 #include <httplib.h>
@@ -76,6 +82,7 @@ class fake_gemini {
  public:
   struct recorded {
     std::string method, path, api_key_header, query_key, body;
+    std::string bearer;  // the Authorization: Bearer token (chat/completions)
     bool has_images = false;
     fault injected = fault::none;
   };
@@ -93,6 +100,7 @@ class fake_gemini {
   bool composite = true;  // images are one composite per segment (else frames)
   std::size_t payload_limit = 20u << 20;
   double slow_seconds = 1.5;
+  double latency_seconds = 0;  // every answer waits this long (a real model's time per call)
   rule_fn rule;
   check_fn check;
   fault_fn faults;
@@ -106,6 +114,10 @@ class fake_gemini {
     svr_.Post(R"(/v1beta/models/([A-Za-z0-9._-]+):generateContent)",
               [this](const httplib::Request& q, httplib::Response& r) { generate(q, r); });
     svr_.Get(R"(/v1beta/models/([A-Za-z0-9._-]+))", [this](const httplib::Request& q, httplib::Response& r) { get_model(q, r); });
+    svr_.Post("/v1/chat/completions", [this](const httplib::Request& q, httplib::Response& r) { chat(q, r, false); });
+    svr_.Post("/v1beta/openai/chat/completions", [this](const httplib::Request& q, httplib::Response& r) { chat(q, r, true); });
+    svr_.Get("/v1/models", [this](const httplib::Request& q, httplib::Response& r) { list_models(q, r, false); });
+    svr_.Get("/v1beta/openai/models", [this](const httplib::Request& q, httplib::Response& r) { list_models(q, r, true); });
     svr_.set_error_handler([](const httplib::Request&, httplib::Response& r) {
       if (r.body.empty()) error_body(r, 404, "NOT_FOUND", "The requested URL was not found on this server.");
     });
@@ -225,8 +237,10 @@ class fake_gemini {
 
   void record(const httplib::Request& q, bool images, fault f) {
     std::lock_guard lk(m_);
+    const std::string auth = q.get_header_value("Authorization");
     log_.push_back({q.method, q.path, q.get_header_value("x-goog-api-key"),
-                    q.has_param("key") ? q.get_param_value("key") : std::string(), q.body, images, f});
+                    q.has_param("key") ? q.get_param_value("key") : std::string(), q.body,
+                    auth.rfind("Bearer ", 0) == 0 ? auth.substr(7) : std::string(), images, f});
     if (f != fault::none) ++fault_counts_[f];
   }
   void problem(const std::string& p) {
@@ -386,9 +400,23 @@ class fake_gemini {
     record(q, !images.empty(), f);
     if (f != fault::none && inject(f, r)) return;
 
+    // a conversation's model turn (the stage-1 analysis, replayed as received)
+    std::string model_turn;
+    bool has_model_turn = false;
+    for (const auto& c : j["contents"])
+      if (c.value("role", std::string()) == "model") {
+        has_model_turn = true;
+        for (const auto& p : c["parts"])
+          if (p.contains("text") && !p.value("thought", false)) model_turn += p["text"].get<std::string>();
+      }
+
     // the "model"
     std::string text, verdict;
-    if (!images.empty()) {
+    if (has_model_turn) {
+      if (images.empty()) problem("a conversation without the stage-1 images");
+      text = verdict_in(model_turn);
+      if (!enum_output) problem("a conversation's label request without the enum");
+    } else if (!images.empty()) {
       std::vector<plare::rgb_image> a, b;
       if (!split(images, a, b, r)) return;
       for (const auto* seg : {&a, &b})
@@ -408,18 +436,13 @@ class fake_gemini {
       // stage 2: the verdict the stage-1 analysis wrote, as the enum value
       std::string all;
       for (const auto& t : texts) all += t;
-      const auto p = all.find("VERDICT=");
-      if (p == std::string::npos) {
-        problem("stage-2 request without the stage-1 analysis");
-        text = "no difference";
-      } else {
-        const auto e = all.find('.', p);
-        text = all.substr(p + 8, e == std::string::npos ? std::string::npos : e - p - 8);
-      }
-      if (enum_output && std::find(enum_values.begin(), enum_values.end(), text) == enum_values.end())
-        problem("stage-2 answer '" + text + "' is not one of the enum values");
+      text = verdict_in(all);
     }
+    if ((images.empty() || has_model_turn) && enum_output &&
+        std::find(enum_values.begin(), enum_values.end(), text) == enum_values.end())
+      problem("stage-2 answer '" + text + "' is not one of the enum values");
     if (f == fault::slow) std::this_thread::sleep_for(std::chrono::duration<double>(slow_seconds));
+    if (latency_seconds > 0) std::this_thread::sleep_for(std::chrono::duration<double>(latency_seconds));
     const long long prompt_tokens = 258 * static_cast<long long>(images.size()) + static_cast<long long>(q.body.size() / 4000);
     nlohmann::json res = {
         {"candidates",
@@ -438,6 +461,278 @@ class fake_gemini {
     if (f != fault::slow) {  // a slow answer arrives after the client gave up: not delivered
       std::lock_guard lk(m_);
       ++delivered_[h];
+    }
+  }
+
+  /// The verdict a stage-1 analysis wrote ("VERDICT=second."), or "no difference" (a problem).
+  std::string verdict_in(const std::string& all) {
+    const auto p = all.find("VERDICT=");
+    if (p == std::string::npos) {
+      problem("a label request without the stage-1 analysis");
+      return "no difference";
+    }
+    const auto e = all.find('.', p);
+    return all.substr(p + 8, e == std::string::npos ? std::string::npos : e - p - 8);
+  }
+
+  // --- OpenAI-compatible chat/completions
+
+  /// An error in the endpoint's shape: OpenAI's object, or Google's envelope in an array.
+  static void chat_error(httplib::Response& r, bool compat, int code, const std::string& message, const std::string& type,
+                         const std::string& oa_code, const std::string& status = "INVALID_ARGUMENT",
+                         nlohmann::json details = nlohmann::json()) {
+    nlohmann::json e;
+    if (compat) {
+      e = {{"error", {{"code", code}, {"message", message}, {"status", status}}}};
+      if (!details.is_null()) e["error"]["details"] = details;
+      e = nlohmann::json::array({e});
+    } else {
+      e = {{"error", {{"message", message}, {"type", type}, {"param", nullptr}, {"code", oa_code.empty() ? nlohmann::json() : nlohmann::json(oa_code)}}}};
+    }
+    r.status = code;
+    r.set_content(e.dump(2), "application/json");
+  }
+
+  bool chat_auth(const httplib::Request& q, httplib::Response& r, bool compat) {
+    const std::string h = q.get_header_value("Authorization");
+    if (h.rfind("Bearer ", 0) != 0) {
+      if (compat) chat_error(r, true, 403, "Method doesn't allow unregistered callers (callers without established identity).", "", "", "PERMISSION_DENIED");
+      else chat_error(r, false, 401, "You didn't provide an API key. You need to provide your API key in an Authorization header using Bearer auth.", "invalid_request_error", "");
+      return false;
+    }
+    if (h.substr(7) != key) {
+      if (compat)
+        chat_error(r, true, 400, "API key not valid. Please pass a valid API key.", "", "", "INVALID_ARGUMENT",
+                   {{{"@type", "type.googleapis.com/google.rpc.ErrorInfo"}, {"reason", "API_KEY_INVALID"}, {"domain", "googleapis.com"}}});
+      else chat_error(r, false, 401, "Incorrect API key provided.", "invalid_request_error", "invalid_api_key");
+      return false;
+    }
+    return true;
+  }
+
+  void list_models(const httplib::Request& q, httplib::Response& r, bool compat) {
+    record(q, false, fault::none);
+    if (!chat_auth(q, r, compat)) return;
+    nlohmann::json data = nlohmann::json::array();
+    for (const auto& m : models) data.push_back({{"id", compat ? "models/" + m : m}, {"object", "model"}, {"owned_by", "fake"}});
+    r.set_content(nlohmann::json({{"object", "list"}, {"data", data}}).dump(), "application/json");
+  }
+
+  /// Validates a chat request; fills the decoded images, the user texts, the assistant turns'
+  /// text, and whether the answer must be the label as JSON.
+  bool validate_chat(const nlohmann::json& j, httplib::Response& r, bool compat, std::vector<plare::rgb_image>& images,
+                     std::string& user_text, std::string& assistant_text, bool& has_assistant, bool& json_label) {
+    auto bad = [&](const std::string& m) { return chat_error(r, compat, 400, m, "invalid_request_error", ""), false; };
+    if (!j.is_object()) return bad("We could not parse the JSON body of your request.");
+    for (auto it = j.begin(); it != j.end(); ++it)
+      if (!known(it.key(), {"model", "messages", "temperature", "max_tokens", "max_completion_tokens", "response_format",
+                            "reasoning_effort", "top_p", "seed", "stop", "n", "stream", "extra_body"}))
+        return bad("Unrecognized request argument supplied: " + it.key());
+    if (!j.contains("model") || !j["model"].is_string()) return bad("you must provide a model parameter");
+    if (j.value("stream", false)) return bad("fake: streaming is not supported");
+    if (j.contains("max_tokens") && (!j["max_tokens"].is_number_integer() || j["max_tokens"].get<long long>() < 1))
+      return bad("Invalid 'max_tokens': integer below minimum value.");
+    if (!j.contains("messages") || !j["messages"].is_array() || j["messages"].empty())
+      return bad("Invalid 'messages': empty array. Expected an array with minimum length 1.");
+    for (std::size_t m = 0; m < j["messages"].size(); ++m) {
+      const auto& msg = j["messages"][m];
+      const std::string where = "messages[" + std::to_string(m) + "]";
+      if (!msg.is_object() || !msg.contains("role") || !msg["role"].is_string()) return bad("Missing required parameter: '" + where + ".role'.");
+      const std::string role = msg["role"];
+      if (role != "system" && role != "user" && role != "assistant" && role != "developer")
+        return bad("Invalid value: '" + role + "'. Supported values are: 'system', 'assistant', 'user', 'developer'.");
+      for (auto it = msg.begin(); it != msg.end(); ++it)
+        if (!known(it.key(), {"role", "content", "name", "refusal"})) return bad("Unrecognized parameter: '" + where + "." + it.key() + "'.");
+      if (!msg.contains("content")) return bad("Missing required parameter: '" + where + ".content'.");
+      const auto& content = msg["content"];
+      auto add_text = [&](const std::string& t) { (role == "assistant" ? assistant_text : user_text) += t; };
+      if (role == "assistant") has_assistant = true;
+      if (content.is_string()) {
+        add_text(content.get<std::string>());
+        continue;
+      }
+      if (!content.is_array() || content.empty()) return bad("Invalid type for '" + where + ".content'.");
+      for (std::size_t p = 0; p < content.size(); ++p) {
+        const auto& part = content[p];
+        const std::string pw = where + ".content[" + std::to_string(p) + "]";
+        const std::string type = part.is_object() ? part.value("type", std::string()) : std::string();
+        if (type == "text") {
+          if (!part.contains("text") || !part["text"].is_string()) return bad("Missing required parameter: '" + pw + ".text'.");
+          add_text(part["text"].get<std::string>());
+          continue;
+        }
+        if (type != "image_url") return bad("Invalid value: '" + type + "'. Supported values are: 'text' and 'image_url'.");
+        if (role != "user") return bad("Image URLs are only allowed for messages with role 'user'.");
+        if (!part.contains("image_url") || !part["image_url"].is_object() || !part["image_url"].contains("url") ||
+            !part["image_url"]["url"].is_string())
+          return bad("Missing required parameter: '" + pw + ".image_url.url'.");
+        for (auto it = part["image_url"].begin(); it != part["image_url"].end(); ++it)
+          if (!known(it.key(), {"url", "detail"})) return bad("Unrecognized parameter: '" + pw + ".image_url." + it.key() + "'.");
+        if (part["image_url"].contains("detail")) {
+          const auto d = part["image_url"]["detail"];
+          if (d != "auto" && d != "low" && d != "high") return bad("Invalid value for 'detail'.");
+        }
+        const std::string url = part["image_url"]["url"];
+        const std::string prefix = "data:image/png;base64,";
+        if (url.rfind(prefix, 0) != 0)
+          return bad("Invalid image URL: '" + pw + ".image_url.url'. Expected a base64-encoded data URL with an image MIME type.");
+        const auto bytes = plare::http::base64_decode(url.substr(prefix.size()));
+        if (!bytes || bytes->empty()) return bad("Invalid base64 image_url in '" + pw + "'.");
+        try {
+          images.push_back(plare::decode_png(*bytes));
+        } catch (const std::exception&) {
+          return bad("The image data you provided does not represent a valid image.");
+        }
+      }
+    }
+    if (j.contains("response_format")) {
+      const auto& rf = j["response_format"];
+      const std::string type = rf.is_object() ? rf.value("type", std::string()) : std::string();
+      if (type == "json_object") json_label = true;
+      else if (type == "json_schema") {
+        if (!rf.contains("json_schema") || !rf["json_schema"].is_object() || !rf["json_schema"].contains("name") ||
+            !rf["json_schema"].contains("schema") || !rf["json_schema"]["schema"].is_object())
+          return bad("Missing required parameter: 'response_format.json_schema'.");
+        const auto& sc = rf["json_schema"]["schema"];
+        if (!sc.contains("properties") || !sc["properties"].contains("label") || !sc["properties"]["label"].contains("enum"))
+          return bad("fake: the schema has no label enum");
+        json_label = true;
+      } else if (type != "text") {
+        return bad("Invalid value: '" + type + "'. Supported values are: 'json_object', 'json_schema', and 'text'.");
+      }
+    }
+    return true;
+  }
+
+  void chat(const httplib::Request& q, httplib::Response& r, bool compat) {
+    in_flight_guard guard(in_flight_, max_in_flight_);
+    int arrival = 0;
+    const auto h = std::hash<std::string>{}(q.body);
+    {
+      std::lock_guard lk(m_);
+      arrival = ++arrivals_[h];
+    }
+    if (!chat_auth(q, r, compat)) return record(q, false, fault::none);
+    if (q.body.size() > payload_limit) {
+      record(q, false, fault::none);
+      return chat_error(r, compat, 400, "Request payload size exceeds the limit: " + std::to_string(payload_limit) + " bytes.",
+                        "invalid_request_error", "");
+    }
+    const auto j = nlohmann::json::parse(q.body, nullptr, false);
+    std::vector<plare::rgb_image> images;
+    std::string user_text, assistant_text;
+    bool has_assistant = false, json_label = false;
+    if (j.is_discarded() || !validate_chat(j, r, compat, images, user_text, assistant_text, has_assistant, json_label)) {
+      if (j.is_discarded()) chat_error(r, compat, 400, "We could not parse the JSON body of your request.", "invalid_request_error", "");
+      problem("rejected request: " + r.body.substr(0, 300));
+      return record(q, !images.empty(), fault::none);
+    }
+    std::string model = j["model"];
+    if (compat && model.rfind("models/", 0) == 0) model = model.substr(7);
+    if (!models.count(model)) {
+      record(q, false, fault::none);
+      return chat_error(r, compat, 404, "The model `" + model + "` does not exist or you do not have access to it.",
+                        "invalid_request_error", "model_not_found", "NOT_FOUND");
+    }
+    const fault f = faults ? faults(q.body, arrival) : fault::none;
+    record(q, !images.empty(), f);
+    if (f != fault::none && inject_chat(f, r, compat)) return;
+
+    std::string text;
+    auto label_out = [&](const std::string& verdict) { return json_label ? nlohmann::json({{"label", verdict}}).dump() : verdict; };
+    if (has_assistant) {  // a conversation: the label from the assistant's own analysis
+      if (images.empty()) problem("a conversation without the stage-1 images");
+      if (!json_label) problem("a conversation's label request without response_format");
+      text = label_out(verdict_in(assistant_text));
+    } else if (!images.empty()) {
+      std::vector<plare::rgb_image> a, b;
+      if (!split(images, a, b, r)) return;
+      for (const auto* seg : {&a, &b})
+        if (check) {
+          const std::string p = check(*seg);
+          if (!p.empty()) problem(p);
+        }
+      const std::string verdict = rule ? rule(a, b) : "no difference";
+      std::size_t digest = 0;
+      for (const auto& img : images)
+        digest = digest * 1000003u ^ std::hash<std::string_view>{}(std::string_view(reinterpret_cast<const char*>(img.pixels.data()), img.pixels.size()));
+      text = json_label ? label_out(verdict)
+                        : "<think>Compare the last frames.</think>Clip 1 and clip 2 both show the robot arm (images " +
+                              std::to_string(digest % 1000000007u) + "). Judging by the frames, VERDICT=" + verdict + ".";
+    } else {
+      text = label_out(verdict_in(user_text));
+    }
+    if (f == fault::slow) std::this_thread::sleep_for(std::chrono::duration<double>(slow_seconds));
+    if (latency_seconds > 0) std::this_thread::sleep_for(std::chrono::duration<double>(latency_seconds));
+    const long long prompt_tokens = 258 * static_cast<long long>(images.size()) + static_cast<long long>(q.body.size() / 4000);
+    const long long out_tokens = static_cast<long long>(text.size() / 4 + 1);
+    nlohmann::json res = {{"id", "chatcmpl-fake-" + std::to_string(h % 100000)},
+                          {"object", "chat.completion"},
+                          {"created", 1735142223},
+                          {"model", model},
+                          {"choices", {{{"index", 0}, {"message", {{"role", "assistant"}, {"content", text}}}, {"finish_reason", "stop"}}}},
+                          {"usage", {{"prompt_tokens", prompt_tokens}, {"completion_tokens", out_tokens}, {"total_tokens", prompt_tokens + out_tokens}}}};
+    r.status = 200;
+    r.set_content(res.dump(), "application/json");
+    if (f != fault::slow) {
+      std::lock_guard lk(m_);
+      ++delivered_[h];
+    }
+  }
+
+  /// A fault in chat/completions' shapes; false for faults that answer normally later (slow).
+  bool inject_chat(fault f, httplib::Response& r, bool compat) {
+    switch (f) {
+      case fault::rate_limit:
+        if (compat) {
+          chat_error(r, true, 429, "Resource has been exhausted (e.g. check quota).", "", "", "RESOURCE_EXHAUSTED",
+                     {{{"@type", "type.googleapis.com/google.rpc.RetryInfo"}, {"retryDelay", "1s"}}});
+        } else {
+          chat_error(r, false, 429, "Rate limit reached for requests per min. Please try again in 1s.", "requests", "rate_limit_exceeded");
+          r.set_header("Retry-After", "1");
+        }
+        return true;
+      case fault::daily_quota:
+        if (compat)
+          chat_error(r, true, 429, "You exceeded your current quota.", "", "", "RESOURCE_EXHAUSTED",
+                     {{{"@type", "type.googleapis.com/google.rpc.QuotaFailure"},
+                       {"violations", {{{"quotaId", "GenerateRequestsPerDayPerProjectPerModel-FreeTier"}}}}}});
+        else
+          chat_error(r, false, 429, "You exceeded your current quota, please check your plan and billing details.", "insufficient_quota",
+                     "insufficient_quota");
+        return true;
+      case fault::internal:
+        chat_error(r, compat, 500, "The server had an error while processing your request.", "server_error", "", "INTERNAL");
+        return true;
+      case fault::overloaded:
+      case fault::retry_after_503:
+        chat_error(r, compat, 503, "The model is overloaded. Please try again later.", "server_error", "", "UNAVAILABLE");
+        if (f == fault::retry_after_503) r.set_header("Retry-After", "2");
+        return true;
+      case fault::deadline:
+        chat_error(r, compat, 504, "Gateway timeout.", "timeout", "", "DEADLINE_EXCEEDED");
+        return true;
+      case fault::blocked:
+        r.status = 200;
+        r.set_content(R"({"id":"x","object":"chat.completion","choices":[{"index":0,"message":{"role":"assistant","content":null},"finish_reason":"content_filter"}]})",
+                      "application/json");
+        return true;
+      case fault::max_tokens:
+        r.status = 200;
+        r.set_content(R"({"id":"x","object":"chat.completion","choices":[{"index":0,"message":{"role":"assistant","content":"","reasoning_content":"Let me think about clip 1"},"finish_reason":"length"}],"usage":{"prompt_tokens":1600,"completion_tokens":256,"total_tokens":1856}})",
+                      "application/json");
+        return true;
+      case fault::safety_finish:
+        r.status = 200;
+        r.set_content(R"({"id":"x","object":"chat.completion","choices":[{"index":0,"message":{"role":"assistant","content":null,"refusal":"I cannot help with that."},"finish_reason":"stop"}]})",
+                      "application/json");
+        return true;
+      case fault::malformed_200:
+        r.status = 200;
+        r.set_content(R"({"id":"x","object":"chat.completion","choices":[{"index":0,"message":{"role":"assis)", "application/json");
+        return true;
+      default:
+        return inject(f, r);  // 502 HTML, cut bodies, slow: the same on any endpoint
     }
   }
 

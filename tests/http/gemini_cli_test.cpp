@@ -20,8 +20,8 @@ struct ran {
   std::string out;
 };
 
-ran run(const std::string& args, const std::string& key) {
-  const std::string cmd = "GEMINI_API_KEY='" + key + "' " + std::string(PLARE_CLI) + " " + args + " 2>&1";
+ran run(const std::string& args, const std::string& key, const std::string& key_var = "GEMINI_API_KEY") {
+  const std::string cmd = key_var + "='" + key + "' " + std::string(PLARE_CLI) + " " + args + " 2>&1";
   ran r;
   FILE* p = ::popen(cmd.c_str(), "r");
   REQUIRE(p);
@@ -117,6 +117,48 @@ TEST_CASE("plare label --teacher gemini against the fake API") {
 
   // the key appears in no output and no file
   for (const auto* out : {&dry.out, &r.out, &again.out, &other.out}) CHECK(out->find(fake.key) == std::string::npos);
+  CHECK(slurp_tree(dir).find(fake.key) == std::string::npos);
+  std::filesystem::remove_all(dir);
+}
+
+TEST_CASE("plare label --teacher openai --both-orders against the fake's chat/completions endpoint") {
+  plare_test::fake_gemini fake;
+  fake.composite = true;
+  fake.frame_width = fake.frame_height = 64;
+  fake.rule = [](const std::vector<plare::rgb_image>&, const std::vector<plare::rgb_image>&) { return std::string("first"); };
+  fake.faults = plare_test::fault_rate(0.2, {plare_test::fault::overloaded, plare_test::fault::rate_limit});
+  fake.start();
+  const std::string dir = std::string(PLARE_TEST_BINARY_DIR) + "/tmp_openai_cli_" + std::to_string(::getpid());
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  REQUIRE(run("generate --task point-mass --episodes 30 --seed 1 --out " + dir + "/pm --quiet", fake.key).code == 0);
+  const std::string common = "label --dataset " + dir + "/pm --pairs 12 --segment-length 25 --seed 2 --teacher openai "
+                             "--base-url " + fake.base_url() + "/v1 --camera top --width 64 --height 64 --max-in-flight 6 "
+                             "--timeout 5 --both-orders ";
+  // the model is required: a local server's id is not guessed
+  const auto nomodel = run(common + "--out " + dir + "/nomodel", fake.key, "OPENAI_API_KEY");
+  CHECK(nomodel.code == 2);
+  CHECK(nomodel.out.find("--model") != std::string::npos);
+  // a judge that always answers "first": every label equal, agreement 0%, first in both orders
+  const auto r = run(common + "--model gemini-test-flash --out " + dir + "/labels --json", fake.key, "OPENAI_API_KEY");
+  INFO(r.out);
+  REQUIRE(r.code == 0);
+  const auto j = nlohmann::json::parse(r.out.substr(r.out.rfind('\n', r.out.size() - 2) + 1));
+  CHECK(j["labels"] == 12);
+  CHECK(j["equal"] == 12);
+  CHECK(j["vlm"]["both_orders"]["agreement"] == 0.0);
+  CHECK(j["vlm"]["both_orders"]["first_share_ab"] == 1.0);
+  CHECK(j["vlm"]["both_orders"]["first_share_ba"] == 1.0);
+  CHECK(j["vlm"]["estimated_cost_usd"] == 0.0);  // a local server: no prices unless given
+  CHECK(r.out.find("agreement 0.000%") != std::string::npos);
+  for (const auto& q : fake.requests()) CHECK(q.bearer == fake.key);
+  CHECK(fake.problems().empty());
+  // a bad key stops before any pair, naming OPENAI_API_KEY and not the key
+  const auto bad = run(common + "--model gemini-test-flash --out " + dir + "/bad", "wrong-key-91xx", "OPENAI_API_KEY");
+  CHECK(bad.code == 2);
+  CHECK(bad.out.find("OPENAI_API_KEY") != std::string::npos);
+  CHECK(bad.out.find("wrong-key-91xx") == std::string::npos);
+  CHECK(r.out.find(fake.key) == std::string::npos);
   CHECK(slurp_tree(dir).find(fake.key) == std::string::npos);
   std::filesystem::remove_all(dir);
 }

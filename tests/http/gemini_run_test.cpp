@@ -121,17 +121,25 @@ std::string dir_for(const std::string& name) {
 
 }  // namespace
 
-#if PLARE_GEMINI_CASE == 1
-TEST_CASE("300 drawer-open pairs, 16 in flight, 20% retryable faults: the rule's labels, each asked once") {
+#if PLARE_GEMINI_CASE == 1 || PLARE_GEMINI_CASE == 3
+/// The 300-pair run with teacher T (Gemini's native API, or the OpenAI-compatible one on the
+/// fake's /v1 endpoint): the same faults, the same must-holds.
+template <class Teacher>
+void run_300(bool openai) {
   auto& s = setup();
   REQUIRE(s.ds.has_states());
   plare_test::fake_gemini fake(64);
   configure(fake);
   fake.start();
-  const auto dir = dir_for("gemini300");
-  auto o = plare_test::drawer_teacher_options(fake.base_url(), fake.key, 50);
+  const auto dir = dir_for(openai ? "openai300" : "gemini300");
+  auto o = [&] {
+    if constexpr (std::is_same_v<Teacher, plare::http::openai_teacher>)
+      return plare_test::drawer_openai_options(fake.base_url() + "/v1", fake.key, 50);
+    else
+      return plare_test::drawer_teacher_options(fake.base_url(), fake.key, 50);
+  }();
   o.dump_images = dir + "/sent";
-  plare::http::gemini_teacher teacher(o);
+  Teacher teacher(o);
   teacher.check_model();
   const auto renderer = plare_test::drawer_renderer();
   renderer.check(s.ds, "drawer dataset");
@@ -157,7 +165,7 @@ TEST_CASE("300 drawer-open pairs, 16 in flight, 20% retryable faults: the rule's
     differ += std::string(plare::to_string(rec->result.value->value)) != expected(p);
     auto n = [](const plare::segment_ref& r) { return std::to_string(r.episode) + "/" + std::to_string(r.start); };
     ++same[{n(p.first), n(p.second)}];
-    const auto raw = nlohmann::json::parse(rec->result.raw);
+    const nlohmann::json raw = nlohmann::json::parse(rec->result.raw);
     CHECK(raw["analysis"].get<std::string>().find("VERDICT=") != std::string::npos);
     CHECK(rec->result.input_tokens > 0);
   }
@@ -170,7 +178,7 @@ TEST_CASE("300 drawer-open pairs, 16 in flight, 20% retryable faults: the rule's
   for (std::size_t i = 0; i < std::min<std::size_t>(problems.size(), 5); ++i) MESSAGE(problems[i]);
   const auto log = fake.requests();
   for (const auto& q : log) {
-    CHECK(q.api_key_header == fake.key);
+    CHECK((openai ? q.bearer : q.api_key_header) == fake.key);
     CHECK(q.query_key.empty());
   }
   const auto faults = fake.fault_counts();
@@ -189,7 +197,17 @@ TEST_CASE("300 drawer-open pairs, 16 in flight, 20% retryable faults: the rule's
   CHECK(files.find(fake.key) == std::string::npos);
   std::filesystem::remove_all(dir);
 }
+#endif
 
+#if PLARE_GEMINI_CASE == 1
+TEST_CASE("300 drawer-open pairs, 16 in flight, 20% retryable faults: the rule's labels, each asked once") {
+  run_300<plare::http::gemini_teacher>(false);
+}
+#endif
+#if PLARE_GEMINI_CASE == 3
+TEST_CASE("the OpenAI-compatible teacher: 300 drawer-open pairs, 16 in flight, 20% retryable faults, the same must-holds") {
+  run_300<plare::http::openai_teacher>(true);
+}
 #endif
 
 #if PLARE_GEMINI_CASE == 2
