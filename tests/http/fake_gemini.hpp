@@ -100,7 +100,7 @@ class fake_gemini {
   bool composite = true;  // images are one composite per segment (else frames)
   std::size_t payload_limit = 20u << 20;
   double slow_seconds = 1.5;
-  double latency_seconds = 0;  // every answer waits this long (a real model's time per call)
+  double latency_seconds = 0;  // every answer leaves this long after its request arrived (a model's time per call)
   rule_fn rule;
   check_fn check;
   fault_fn faults;
@@ -123,6 +123,8 @@ class fake_gemini {
     });
   }
   ~fake_gemini() { stop(); }
+  /// How long an idle keep-alive connection is kept (before start; default 1 s).
+  void keep_alive_seconds(int s) { svr_.set_keep_alive_timeout(s); }
 
   void start() {
     port_ = svr_.bind_to_any_port("127.0.0.1");
@@ -370,6 +372,7 @@ class fake_gemini {
   }
 
   void generate(const httplib::Request& q, httplib::Response& r) {
+    const auto arrived = std::chrono::steady_clock::now();
     in_flight_guard guard(in_flight_, max_in_flight_);
     int arrival = 0;
     const auto h = std::hash<std::string>{}(q.body);
@@ -442,7 +445,8 @@ class fake_gemini {
         std::find(enum_values.begin(), enum_values.end(), text) == enum_values.end())
       problem("stage-2 answer '" + text + "' is not one of the enum values");
     if (f == fault::slow) std::this_thread::sleep_for(std::chrono::duration<double>(slow_seconds));
-    if (latency_seconds > 0) std::this_thread::sleep_for(std::chrono::duration<double>(latency_seconds));
+    if (latency_seconds > 0) std::this_thread::sleep_until(arrived + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                                                std::chrono::duration<double>(latency_seconds)));
     const long long prompt_tokens = 258 * static_cast<long long>(images.size()) + static_cast<long long>(q.body.size() / 4000);
     nlohmann::json res = {
         {"candidates",
@@ -605,6 +609,7 @@ class fake_gemini {
   }
 
   void chat(const httplib::Request& q, httplib::Response& r, bool compat) {
+    const auto arrived = std::chrono::steady_clock::now();
     in_flight_guard guard(in_flight_, max_in_flight_);
     int arrival = 0;
     const auto h = std::hash<std::string>{}(q.body);
@@ -663,7 +668,8 @@ class fake_gemini {
       text = label_out(verdict_in(user_text));
     }
     if (f == fault::slow) std::this_thread::sleep_for(std::chrono::duration<double>(slow_seconds));
-    if (latency_seconds > 0) std::this_thread::sleep_for(std::chrono::duration<double>(latency_seconds));
+    if (latency_seconds > 0) std::this_thread::sleep_until(arrived + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                                                std::chrono::duration<double>(latency_seconds)));
     const long long prompt_tokens = 258 * static_cast<long long>(images.size()) + static_cast<long long>(q.body.size() / 4000);
     const long long out_tokens = static_cast<long long>(text.size() / 4 + 1);
     nlohmann::json res = {{"id", "chatcmpl-fake-" + std::to_string(h % 100000)},

@@ -414,3 +414,42 @@ TEST_CASE("--both-orders: a judge always answering 'first' gives only equal labe
     std::filesystem::remove_all(dir);
   }
 }
+
+TEST_CASE("--stage2 conversation bodies: Gemini replays the model's content exactly (thought signatures kept)") {
+  fixture f;
+  auto g = gm_options(f.server);
+  g.stage2 = stage2_mode::conversation;
+  gemini_teacher gm(g);
+  auto a = f.seg(0, 40), b = f.seg(1, 200);
+  gm.prepare(a);
+  gm.prepare(b);
+  const auto first = gm.stage1_body(a, b);
+  const auto reply = gm.protocol().parse(R"({"candidates": [{"content": {"role": "model", "parts": [
+      {"text": "**Comparing** ...", "thought": true},
+      {"text": "Clip 2 opens the drawer further.", "thoughtSignature": "c2lnbmF0dXJl"}]},
+    "finishReason": "STOP", "index": 0}], "usageMetadata": {"promptTokenCount": 1650, "candidatesTokenCount": 120}})");
+  REQUIRE(reply.has_text());
+  const auto body = gm.conversation_body(first, reply);
+  REQUIRE(body["contents"].size() == 3);
+  CHECK(body["contents"][0] == first["contents"][0]);  // the images again, unchanged
+  CHECK(body["contents"][1] == nlohmann::json::parse(R"({"role": "model", "parts": [
+      {"text": "**Comparing** ...", "thought": true},
+      {"text": "Clip 2 opens the drawer further.", "thoughtSignature": "c2lnbmF0dXJl"}]})"));
+  CHECK(body["contents"][2]["role"] == "user");
+  CHECK(body["contents"][2]["parts"][0]["text"].get<std::string>().find("\"open the drawer\"") != std::string::npos);
+  CHECK(body["generationConfig"]["responseMimeType"] == "text/x.enum");
+  // OpenAI: the analysis text as the assistant's turn (no reasoning sent back), then the question
+  auto o = oa_options(f.server);
+  o.stage2 = stage2_mode::conversation;
+  openai_teacher oa(o);
+  const auto ofirst = oa.stage1_body(a, b);
+  const auto oreply = oa.protocol().parse(
+      R"({"choices":[{"message":{"role":"assistant","content":"Clip 2 is further.","reasoning_content":"r"},"finish_reason":"stop"}]})");
+  const auto obody = oa.conversation_body(ofirst, oreply);
+  REQUIRE(obody["messages"].size() == 4);
+  CHECK(obody["messages"][1] == ofirst["messages"][1]);
+  CHECK(obody["messages"][2] == nlohmann::json::parse(R"({"role":"assistant","content":"Clip 2 is further."})"));
+  CHECK(obody["messages"][3]["role"] == "user");
+  CHECK(obody["response_format"]["type"] == "json_schema");
+  CHECK(obody["max_tokens"] == 256);
+}
