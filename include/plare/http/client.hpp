@@ -430,7 +430,11 @@ class client {
       }
       const auto wait_real = opt_.time->real(next_wake - opt_.time->now());
       long ms = static_cast<long>(std::chrono::duration_cast<std::chrono::milliseconds>(wait_real).count());
-      ms = std::clamp(ms, 0L, 200L);
+      // every wake-up that matters is covered: socket activity and libcurl's own timers end the
+      // poll, `send` and the destructor call curl_multi_wakeup, and `next_wake` is the next due
+      // retry, throttle end, rate slot or ramp step; the cap only bounds an idle loop's sleep
+      // (an idle wake-up 5 times a second cost about 0.4 ms of CPU a second, issue 18)
+      ms = std::clamp(ms, 0L, 1000L);
       if (!waiting_.empty() || !ready.empty() || active_ > 0 || ms > 0)
         curl_multi_poll(multi_, nullptr, 0, static_cast<int>(std::max(ms, 1L)), nullptr);
     }
