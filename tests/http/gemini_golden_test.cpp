@@ -252,6 +252,15 @@ TEST_CASE("the teacher's name carries model, stages, images and the prompt hash;
   auto changed = o;
   changed.prompts.sections["stage2"] += " ";
   CHECK(changed.prompts.hash() != o.prompts.hash());
+  // the conversation question is part of the settings only of a run that asks it, so a prompt
+  // file that gains the section leaves the stores of text-stage-2 runs resumable
+  auto edited = o;
+  edited.prompts.sections["stage2.conversation"] += " (edited)";
+  CHECK(edited.prompts.hash() == o.prompts.hash());
+  CHECK(gemini_teacher(edited).name() == n);
+  CHECK(edited.prompts.hash(true) != o.prompts.hash(true));
+  edited.stage2 = plare::http::stage2_mode::conversation;
+  CHECK(gemini_teacher(edited).name() != n);
   auto nokey = o;
   nokey.api_key.clear();
   CHECK_THROWS_AS(gemini_teacher{nokey}, plare::usage_error);

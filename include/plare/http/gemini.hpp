@@ -118,12 +118,12 @@ class gemini_protocol {
   std::string name() const {
     const auto& o = *o_;
     return "gemini(model=" + o.model + ",stages=" + std::to_string(o.stages) + ",images=" + to_string(o.images) +
-           ",prompts=" + o.prompts.hash() + ",temperature=" + temperature_text() + ",thinking=" + thinking_text() + ")";
+           ",prompts=" + o.prompts.hash(o.stage2 == stage2_mode::conversation) + ",temperature=" + temperature_text() + ",thinking=" + thinking_text() + ")";
   }
   nlohmann::json settings() const {
     const auto& o = *o_;
     return {{"model", o.model},           {"stages", o.stages},         {"images", to_string(o.images)},
-            {"prompts_hash", o.prompts.hash()}, {"prompts_file", o.prompts.source}, {"temperature", temperature_text()},
+            {"prompts_hash", o.prompts.hash(o.stage2 == stage2_mode::conversation)}, {"prompts_file", o.prompts.source}, {"temperature", temperature_text()},
             {"thinking", thinking_text()},  {"task", o.prompts.at("description")}};
   }
 

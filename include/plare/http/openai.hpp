@@ -91,7 +91,7 @@ class openai_protocol {
   std::string name() const {
     const auto& o = *o_;
     std::string n = "openai(model=" + o.model + ",stages=" + std::to_string(o.stages) + ",images=" + to_string(o.images) +
-                    ",prompts=" + o.prompts.hash() + ",temperature=" + temperature_text() + ",format=" + o.response_format;
+                    ",prompts=" + o.prompts.hash(o.stage2 == stage2_mode::conversation) + ",temperature=" + temperature_text() + ",format=" + o.response_format;
     if (!o.reasoning_effort.empty()) n += ",reasoning=" + o.reasoning_effort;
     if (!o.image_detail.empty()) n += ",detail=" + o.image_detail;
     return n + ")";
@@ -102,7 +102,7 @@ class openai_protocol {
                         {"model", o.model},
                         {"stages", o.stages},
                         {"images", to_string(o.images)},
-                        {"prompts_hash", o.prompts.hash()},
+                        {"prompts_hash", o.prompts.hash(o.stage2 == stage2_mode::conversation)},
                         {"prompts_file", o.prompts.source},
                         {"temperature", temperature_text()},
                         {"response_format", o.response_format},

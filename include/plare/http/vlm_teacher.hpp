@@ -81,10 +81,13 @@ struct prompt_templates {
     return it->second;
   }
   bool has(const std::string& name) const { return sections.count(name) != 0; }
-  /// A checksum of every section (names and texts), stored with the labels.
-  std::string hash() const {
+  /// A checksum of the sections a run uses (names and texts), stored with the labels. The
+  /// `stage2.conversation` section counts only for a run that asks it (`conversation`), so
+  /// adding it to a prompt file leaves the stores of text-stage-2 runs resumable.
+  std::string hash(bool conversation = false) const {
     std::uint32_t c = 0;
     for (const auto& [k, v] : sections) {
+      if (!conversation && k == "stage2.conversation") continue;
       c = plare::detail::crc32c_update(c, k.data(), k.size());
       c = plare::detail::crc32c_update(c, "\0", 1);
       c = plare::detail::crc32c_update(c, v.data(), v.size());
