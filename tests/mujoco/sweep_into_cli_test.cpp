@@ -26,7 +26,7 @@ TEST_CASE("plare generate/render --task sweep-into: stored states replay and re-
   fs::remove_all(dir);
   fs::create_directories(dir);
   const auto ds_dir = dir / "ds";
-  REQUIRE(run_cli("generate --task sweep-into --episodes 1 --seed 5 --noise 0 --epsilon 0 --dtype float64 --out " +
+  REQUIRE(run_cli("generate --task sweep-into --episodes 1 --seed 5 --mix expert=1 --noise 0 --epsilon 0 --dtype float64 --out " +
                   ds_dir.string()) == 0);
   const auto ds = plare::io::load_dataset<double>(ds_dir);
   CHECK(ds.task == "sweep-into");

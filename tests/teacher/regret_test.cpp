@@ -88,6 +88,55 @@ TEST_CASE("regret score: CPL's rl_sum, the same values on worker threads, and it
   CHECK(expert_sum / static_cast<double>(ne) > biased_sum / static_cast<double>(nb));
 }
 
+TEST_CASE("advantage score: zero on the noiseless expert's own segments, the formula, and it ranks the expert first") {
+  const auto reg = point_mass_registry();
+  const auto& task = reg.find("point-mass");
+  auto make = [&] { return task.make_environment({}); };
+  {
+    auto env = task.make_environment({});
+    plare::behaviour_options opt;
+    opt.episodes = 3;
+    opt.noise = 0.0;
+    plare::rng g(5);
+    const auto ds = plare::generate_dataset(task, env, opt, g);
+    auto v = std::make_shared<plare::rollout_value<double>>(ds, make, task.policies.at("expert"), 0.99);
+    plare::advantage_score<double> adv{v};
+    plare::regret_score<double> reg_score{v};
+    double max_abs = 0, min_regret = 1e300, max_regret = -1e300;
+    for (plare::index e = 0; e < ds.episode_count(); ++e)
+      for (plare::index t : {plare::index{0}, plare::index{5}, plare::index{20}}) {
+        const plare::segment_view<double> s(ds, {e, t, 16});
+        max_abs = std::max(max_abs, std::abs(adv(s)));
+        min_regret = std::min(min_regret, reg_score(s));
+        max_regret = std::max(max_regret, reg_score(s));
+      }
+    // the expert loses nothing against itself, wherever the segment starts ...
+    CHECK(max_abs < 1e-9);
+    // ... while rl_sum's (1 - gamma) sum V term makes its score depend on where it is
+    CHECK(max_regret - min_regret > 1e-3);
+  }
+  const auto& ds = plare_test::point_mass_data();  // half expert, half biased, noise 0.3
+  auto v = std::make_shared<plare::rollout_value<double>>(ds, make, task.policies.at("expert"), 0.9);
+  plare::advantage_score<double> adv{v};
+  const plare::segment_view<double> s(ds, {1, 3, 12});
+  double expect = 0, w = 1;
+  for (plare::index t = 0; t < 11; ++t, w *= 0.9) expect += w * s.rewards()(0, t);
+  expect += w * v->value(s.global_begin() + 11) - v->value(s.global_begin());
+  CHECK(adv(s) == doctest::Approx(expect).epsilon(1e-12));
+  const auto& which = ds.extras().at("behaviour");
+  double expert_sum = 0, biased_sum = 0;
+  plare::index ne = 0, nb = 0;
+  for (plare::index e = 0; e < 40; ++e) {
+    const auto ep = ds.episode(e);
+    const plare::segment_view<double> seg(ds, {e, 0, 16});
+    (which(0, ep.begin) == 0 ? expert_sum : biased_sum) += adv(seg);
+    (which(0, ep.begin) == 0 ? ne : nb) += 1;
+  }
+  REQUIRE(ne > 5);
+  REQUIRE(nb > 5);
+  CHECK(expert_sum / static_cast<double>(ne) > biased_sum / static_cast<double>(nb));
+}
+
 TEST_CASE("regret score: clear errors for data it cannot value") {
   const auto reg = point_mass_registry();
   const auto& task = reg.find("point-mass");

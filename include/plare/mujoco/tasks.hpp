@@ -27,6 +27,34 @@ inline sawyer_mix drawer_open_default_mix() {
   return m;
 }
 
+/// The default behaviour mixtures of the other three tasks: the same recipe (expert 35 %, stop
+/// early 15 %, miscalibrated 15 %: the object seen 3-8 cm too high, reach 20 %) with the task's
+/// own wrong way (15 %); measured as drawer-open's (examples/docs/mujoco.md).
+inline sawyer_mix door_open_default_mix() {
+  sawyer_mix m;
+  m.wrong_way_policy = "push-closed";
+  return m;
+}
+inline sawyer_mix plate_slide_default_mix() {
+  sawyer_mix m;
+  m.wrong_way_policy = "wide";
+  return m;
+}
+inline sawyer_mix sweep_into_default_mix() {
+  sawyer_mix m;
+  m.wrong_way_policy = "beside";
+  return m;
+}
+
+namespace detail {
+inline task_info with_mix(task_info t, const sawyer_mix& m) {
+  t.default_noise = m.noise;
+  t.default_epsilon = 0.0;
+  t.default_behaviour = sawyer_behaviour(m);
+  return t;
+}
+}  // namespace detail
+
 /// Adds "drawer-open" (scripted policies "expert", "reach": approach, then hover at the handle,
 /// and "lift": approach, then pull the handle up instead of out) to `registry`, with its default mixture.
 inline void register_tasks(task_registry& registry) {
@@ -51,9 +79,9 @@ inline void register_tasks(task_registry& registry) {
   t.default_epsilon = 0.0;
   t.default_behaviour = sawyer_behaviour(drawer_open_default_mix());
   registry.add(std::move(t));
-  registry.add(door_open_task_info());
-  registry.add(plate_slide_task_info());
-  registry.add(sweep_into_task_info());
+  registry.add(detail::with_mix(door_open_task_info(), door_open_default_mix()));
+  registry.add(detail::with_mix(plate_slide_task_info(), plate_slide_default_mix()));
+  registry.add(detail::with_mix(sweep_into_task_info(), sweep_into_default_mix()));
 }
 
 }  // namespace mujoco

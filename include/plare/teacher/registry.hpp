@@ -71,16 +71,20 @@ inline any_score make_score(const std::string& which, const teacher_context& c, 
   if (c.dataset.task.empty())
     throw usage_error("score", which + " needs the dataset's task name, and its manifest has none");
   const auto& task = c.tasks.find(c.dataset.task);
-  if (which == "regret") {
-    if (!c.dataset.has_rewards()) throw usage_error("score", "regret needs a dataset with rewards");
+  if (which == "regret" || which == "advantage") {
+    if (!c.dataset.has_rewards()) throw usage_error("score", which + " needs a dataset with rewards");
     task_options topt;  // the horizon the data were made with: V runs to the episode's end
     const auto gen = nlohmann::json::parse(c.dataset.generator_json, nullptr, false);
     if (gen.is_object() && gen.contains("episode_length")) topt.episode_length = gen["episode_length"].get<index>();
     auto value = std::make_shared<const rollout_value<double>>(
         c.dataset, [&task, topt] { return task.make_environment(topt); }, task.policies.at("expert"), value_discount);
+    auto prefetch = [value](std::span<const pair_ref> pairs) { value->prefetch(value->segment_ends(pairs)); };
+    if (which == "advantage") {
+      advantage_score<double> score{value};
+      return {[score](const teacher_segment& s) { return score(s); }, "advantage", prefetch};
+    }
     regret_score<double> score{value};
-    return {[score](const teacher_segment& s) { return score(s); }, "regret",
-            [value](std::span<const pair_ref> pairs) { value->prefetch(value->segment_ends(pairs)); }};
+    return {[score](const teacher_segment& s) { return score(s); }, "regret", prefetch};
   }
   auto env = std::make_shared<any_environment>(task.make_environment({}));
   auto expert = std::make_shared<scripted_policy>(task.policies.at("expert")(*env));
@@ -92,10 +96,11 @@ inline any_score make_score(const std::string& which, const teacher_context& c, 
 inline std::vector<option_spec> oracle_options() {
   return {text_option("score",
                       "oracle score: return (sum of true rewards), expert (agreement with the task's expert) or regret "
-                      "(CPL's: return + V(last) - V(first), V by rolling the expert out from the stored state)",
-                      "return", {"return", "expert", "regret"}),
+                      "(CPL's: return + V(last) - V(first), V by rolling the expert out from the stored state) or advantage "
+                      "(discounted: sum gamma^t r_t + gamma^(L-1) V(last) - V(first), the expert's advantage summed)",
+                      "return", {"return", "expert", "regret", "advantage"}),
           real_option("tolerance", "score differences up to this are equal", 0.0, 0.0),
-          real_option("value-discount", "regret: discount of the expert's rollout value", 0.99, 0, 1)};
+          real_option("value-discount", "regret, advantage: discount of the expert's rollout value", 0.99, 0, 1)};
 }
 
 /// The oracle's score, and its settings (value_discount only for regret, so stores made before
@@ -104,7 +109,7 @@ inline any_score make_oracle_score(const option_values& o, const teacher_context
   auto score = make_score(o.text("score"), c, o.real("value-discount"));
   c.settings["score"] = o.text("score");
   c.settings["tolerance"] = o.real("tolerance");
-  if (o.text("score") == "regret") c.settings["value_discount"] = o.real("value-discount");
+  if (o.text("score") == "regret" || o.text("score") == "advantage") c.settings["value_discount"] = o.real("value-discount");
   return score;
 }
 }  // namespace detail

@@ -224,4 +224,31 @@ struct regret_score {
   std::string name() const { return "regret"; }
 };
 
+/// Score = sum_{t=0}^{L-2} gamma^t r_t + gamma^{L-1} V(s_{L-1}) - V(s_0) = sum_t gamma^t A(s_t, a_t),
+/// the discounted advantage of the segment's actions under the expert's V (gamma = V's discount).
+/// Why beside `regret_score`: rl_sum mixes an undiscounted return with a discounted V, so it
+/// telescopes to sum_t A_t + (1 - gamma) sum_t V(s_{t+1}); with V up to ~900 on the Sawyer tasks
+/// (reward up to 10 a step) the second term, "how valuable the states were", dominates, and it
+/// shrinks with the time left in the episode (measured on drawer-open: regret agrees with the
+/// partial return on 53.6 % of pairs). This score is exactly the segment's loss against
+/// following the expert from s_0 (0 for the expert's own deterministic segment, wherever it is
+/// in the episode), which is the regret CPL's loss assumes. Thread-safe.
+template <Real Scalar>
+struct advantage_score {
+  std::shared_ptr<const rollout_value<Scalar>> value;
+
+  double operator()(const segment_view<Scalar>& s) const {
+    if (&s.dataset() != &value->dataset())
+      throw usage_error("score", "the advantage score was built for another dataset than this segment's");
+    if (s.rewards().cols() != s.length())
+      throw usage_error("score", "the advantage score needs per-step rewards, and the dataset has none");
+    const index L = s.length();
+    const double g = value->discount();
+    double ret = 0, w = 1;
+    for (index t = 0; t + 1 < L; ++t, w *= g) ret += w * static_cast<double>(s.rewards()(0, t));
+    return ret + w * value->value(s.global_begin() + L - 1) - value->value(s.global_begin());
+  }
+  std::string name() const { return "advantage"; }
+};
+
 PLARE_END_NAMESPACE
