@@ -211,17 +211,20 @@ inline void door_open_partial(const_vector_ref<double> obs, vector_ref<double> a
   detail::door_move(obs, action, obs[0], obs[1], obs[6] + 0.2, 25.0, -1.0);
 }
 
-/// Behaviour-data defaults of door-open for `plare generate`: the expert with Gaussian action
-/// noise of std 2.0 (then clipped to [-1, 1]), no epsilon-random actions. Measured with
-/// `plare generate --task door-open --episodes 300` (250 steps, randomisation on): episode
-/// success 51.3% (seed 1), 43.3% (seed 2); 100 episodes at noise 0.6 / 1.0 / 1.4 / 3.0 gave 99 /
-/// 95 / 82 / 14%. The door is forgiving: once a finger is behind the bar, noise rarely undoes it.
+/// The expert alone at about half success (`--mix expert=1 --noise N`; the default data are now the
+/// mixture of tasks.hpp, issue 14). Formerly the behaviour-data defaults of door-open for `plare
+/// generate`: the expert with Gaussian action noise of std 2.0 (then clipped to [-1, 1]), no
+/// epsilon-random actions. Measured with `plare generate --task door-open --episodes 300` (250
+/// steps, randomisation on): episode success 51.3% (seed 1), 43.3% (seed 2); 100 episodes at noise
+/// 0.6 / 1.0 / 1.4 / 3.0 gave 99 / 95 / 82 / 14%. The door is forgiving: once a finger is behind
+/// the bar, noise rarely undoes it.
 inline constexpr double door_open_default_noise = 2.0;
 inline constexpr double door_open_default_epsilon = 0.0;
 
-/// door-open for a `task_registry`: the environment and the scripted policies "expert",
-/// "reach" (approach, then hover over the handle), "push-closed" (press the shut door the wrong
-/// way) and "partial" (open it ~0.8 rad, then let go). The default behaviour mix is the expert.
+/// door-open for a `task_registry`: the environment and the scripted policies "expert", "reach"
+/// (approach, then hover over the handle), "push-closed" (press the shut door the wrong way) and
+/// "partial" (open it ~0.8 rad, then let go). The default behaviour data are the failure mixture
+/// that `register_tasks` (tasks.hpp) sets.
 inline task_info door_open_task_info() {
   task_info t;
   t.name = door_open_task::name;

@@ -69,14 +69,13 @@ inline constexpr std::string_view plate_contact_xml = R"(
 )";
 
 /// plate-slide: push the plate from (0, 0.6) into the goal at (g_x, g_y, 0), g_x ~ U[-0.1, 0.1],
-/// g_y ~ U[0.85, 0.9].
-///
-/// Object o = the plate's centre (q_x, 0.6 + q_y, 0.015); quaternion (x, y, z, w) of the plate,
-/// constant (0, 0, 0, 1). Goal g = (g_x, g_y, 0). Success: |o - g| <= 0.07 in 3-D; the goal lies
-/// in the table plane and the plate's centre 1.5 cm above it, so this is an x-y distance of at
-/// most sqrt(0.07^2 - 0.015^2) = 0.0684. Reward (MetaWorld v2, max 10): 8 H(reach, in_place),
-/// 10 once |o - g| < 0.05, with in_place = tol(|o - g|, [0, 0.05], |o_init - g|) (o_init =
-/// (0, 0.6, 0), as the reference has it) and reach = tol(|tcp - o|, [0, 0.05], |init_tcp - o_init|).
+/// g_y ~ U[0.85, 0.9].  Object o = the plate's centre (q_x, 0.6 + q_y, 0.015); quaternion (x, y, z,
+/// w) of the plate, constant (0, 0, 0, 1). Goal g = (g_x, g_y, 0). Success: |o - g| <= 0.07 in 3-D;
+/// the goal lies in the table plane and the plate's centre 1.5 cm above it, so this is an x-y
+/// distance of at most sqrt(0.07^2 - 0.015^2) = 0.0684. Reward (MetaWorld v2, max 10): 8 H(reach,
+/// in_place), 10 once |o - g| < 0.05, with in_place = tol(|o - g|, [0, 0.05], |o_init - g|) (o_init
+/// = (0, 0.6, 0), as the reference has it) and reach = tol(|tcp - o|, [0, 0.05], |init_tcp -
+/// o_init|).
 struct plate_slide_task {
   static constexpr const char* name = "plate-slide";
   static constexpr const char* description = "slide the plate into the goal";
@@ -184,16 +183,18 @@ inline void plate_slide_wide(const_vector_ref<double> obs, vector_ref<double> ac
   detail::plate_push(obs, action, std::clamp(gx >= 0 ? gx - 0.2 : gx + 0.2, -0.2, 0.2));
 }
 
-/// Behaviour-data defaults of plate-slide for `plare generate`: the expert with Gaussian action
-/// noise of std 1.4 (then clipped to [-1, 1]), no epsilon-random actions. Measured with
-/// `plare generate --task plate-slide --episodes 300` (250 steps, randomisation on): episode
-/// success 49.0% (seed 1), 49.7% (seed 2); 100 episodes at noise 0.6 / 1.0 gave 99 / 87%.
+/// The expert alone at about half success (`--mix expert=1 --noise N`; the default data are now the
+/// mixture of tasks.hpp, issue 14). Formerly the behaviour-data defaults of plate-slide for `plare
+/// generate`: the expert with Gaussian action noise of std 1.4 (then clipped to [-1, 1]), no
+/// epsilon-random actions. Measured with `plare generate --task plate-slide --episodes 300` (250
+/// steps, randomisation on): episode success 49.0% (seed 1), 49.7% (seed 2); 100 episodes at noise
+/// 0.6 / 1.0 gave 99 / 87%.
 inline constexpr double plate_slide_default_noise = 1.4;
 inline constexpr double plate_slide_default_epsilon = 0.0;
 
-/// plate-slide for a `task_registry`: the environment and the scripted policies "expert",
-/// "reach" (approach, then hover behind the plate) and "wide" (push the plate past the goal's
-/// side). The default behaviour mix is the expert.
+/// plate-slide for a `task_registry`: the environment and the scripted policies "expert", "reach"
+/// (approach, then hover behind the plate) and "wide" (push the plate past the goal's side). The
+/// default behaviour data are the failure mixture that `register_tasks` (tasks.hpp) sets.
 inline task_info plate_slide_task_info() {
   task_info t;
   t.name = plate_slide_task::name;

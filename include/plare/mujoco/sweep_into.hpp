@@ -272,16 +272,19 @@ inline void sweep_into_short(const_vector_ref<double> obs, vector_ref<double> ac
   action[3] = detail::sweep_grip(obs);
 }
 
-/// Behaviour-data defaults of sweep-into for `plare generate`: the expert with Gaussian action
-/// noise of std 1.6 (then clipped to [-1, 1]), no epsilon-random actions. Measured over 100
-/// seeded episodes of 250 steps, randomisation on: episode success 50% at 1.6, 38% at 1.8, 70%
-/// at 1.5 (before the finger contact pairs), 95% at 0.6.
+/// The expert alone at about half success (`--mix expert=1 --noise N`; the default data are now the
+/// mixture of tasks.hpp, issue 14). Formerly the behaviour-data defaults of sweep-into for `plare
+/// generate`: the expert with Gaussian action noise of std 1.6 (then clipped to [-1, 1]), no
+/// epsilon-random actions. Measured over 100 seeded episodes of 250 steps, randomisation on:
+/// episode success 50% at 1.6, 38% at 1.8, 70% at 1.5 (before the finger contact pairs), 95% at
+/// 0.6.
 inline constexpr double sweep_into_default_noise = 1.6;
 inline constexpr double sweep_into_default_epsilon = 0.0;
 
 /// The registry entry of "sweep-into", with the scripted policies "expert" (tasks.md 4), "reach"
 /// (approach, then hover at the cube), "beside" (sweep it beside the hole) and "short" (stop in
-/// front of the hole). The default behaviour mix is the expert alone, at the default noise.
+/// front of the hole). The default behaviour data are the failure mixture that `register_tasks`
+/// (tasks.hpp) sets.
 inline task_info sweep_into_task_info() {
   task_info t;
   t.name = sweep_into_task::name;

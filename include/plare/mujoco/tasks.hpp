@@ -27,9 +27,11 @@ inline sawyer_mix drawer_open_default_mix() {
   return m;
 }
 
-/// The default behaviour mixtures of the other three tasks: the same recipe (expert 35 %, stop
-/// early 15 %, miscalibrated 15 %: the object seen 3-8 cm too high, reach 20 %) with the task's
-/// own wrong way (15 %); measured as drawer-open's (examples/docs/mujoco.md).
+/// The default behaviour mixtures of the other three tasks: drawer-open's recipe (expert 35 %,
+/// stop early 15 %, miscalibrated 15 %: the object seen 3-8 cm too high, reach 20 %) with the
+/// task's own wrong way (15 %); plate-slide and sweep-into take 5 % from reach to the expert
+/// (with 35 % they gave 40.5 % and 42.5 % episode success, at the rule's lower edge). Measured
+/// with `plare generate --task T --episodes 200` (examples/docs/mujoco.md).
 inline sawyer_mix door_open_default_mix() {
   sawyer_mix m;
   m.wrong_way_policy = "push-closed";
@@ -37,11 +39,15 @@ inline sawyer_mix door_open_default_mix() {
 }
 inline sawyer_mix plate_slide_default_mix() {
   sawyer_mix m;
+  m.expert = 0.40;
+  m.reach = 0.15;
   m.wrong_way_policy = "wide";
   return m;
 }
 inline sawyer_mix sweep_into_default_mix() {
   sawyer_mix m;
+  m.expert = 0.40;
+  m.reach = 0.15;
   m.wrong_way_policy = "beside";
   return m;
 }
