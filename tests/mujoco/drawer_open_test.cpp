@@ -1,6 +1,8 @@
 // SPDX-License-Identifier: MIT
 #include <doctest/doctest.h>
 
+#include <string>
+
 #include <cmath>
 #include <cstdlib>
 #include <plare/env/generate.hpp>
@@ -281,6 +283,37 @@ TEST_CASE("drawer-open: the default behaviour mixture succeeds about half the ti
     MESSAGE(c.spec << ": " << c.episodes << " episodes, success " << c.success_rate() << ", |a - expert| "
                    << c.action_distance);
     if (c.spec.rfind("reach", 0) == 0 || c.spec.rfind("lift", 0) == 0) CHECK(c.successes == 0);
+  }
+}
+
+TEST_CASE("door-open / plate-slide / sweep-into: the default failure mixtures succeed about half the time") {
+  plare::task_registry r;
+  plare::mujoco::register_tasks(r);
+  // 200 episodes in the note (examples/docs/mujoco.md: 44.0 %, 43.5 %); 30 here, loose bounds
+  for (const char* name : {"door-open", "plate-slide", "sweep-into"}) {
+    CAPTURE(name);
+    const auto& t = r.find(name);
+    auto env = t.make_environment({});
+    plare::behaviour_options opt;
+    opt.components = t.default_components();
+    opt.episodes = 30;
+    REQUIRE(opt.components.size() == 5);
+    double total = 0;
+    for (const auto& c : opt.components) total += c.weight;
+    for (const auto& c : opt.components) {
+      CHECK(c.weight / total <= 0.5);
+      CHECK(c.noise == 0.3);
+      CHECK(t.policies.count(c.policy) == 1);
+    }
+    plare::rng g(7);
+    const auto res = plare::generate_behaviour(t, env, opt, g);
+    MESSAGE(std::string(name) << ": episode success " << res.dataset.success_rate() << ", mean |a - expert(s)| "
+                 << res.stats.action_distance);
+    CHECK(res.dataset.success_rate() >= 0.2);
+    CHECK(res.dataset.success_rate() <= 0.8);
+    CHECK(res.stats.action_distance > 0.1);
+    for (const auto& c : res.stats.components)
+      if (c.spec.rfind("expert", 0) != 0) CHECK(c.success_rate() <= 0.25);  // reach and the wrong way fail
   }
 }
 
