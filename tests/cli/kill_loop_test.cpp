@@ -12,6 +12,7 @@
 
 #include <chrono>
 #include <fstream>
+#include <map>
 #include <plare/core/rng.hpp>
 #include <plare/io/dataset_io.hpp>
 #include <plare/train/checkpoint.hpp>
@@ -39,12 +40,6 @@ pid_t spawn_plare(const std::string& args) {
     ::_exit(127);
   }
   return pid;
-}
-
-/// Eigen's == needs equal sizes (datasets of other seeds have other step counts).
-template <class M>
-bool same(const M& a, const M& b) {
-  return a.rows() == b.rows() && a.cols() == b.cols() && a == b;
 }
 
 /// The step of the checkpoint in `ckpt`, -1 if none (read without recovering: a writer may run).
@@ -155,37 +150,73 @@ TEST_CASE("kill -9 loop: plare train --checkpoint-every 1 resumes to the unbroke
   MESSAGE("train: " << kills << " kills in " << attempts << " runs, reached step " << last_step << " before finishing");
 }
 
-// SKIPPED (open, issue 15): with --noise 0.3 (two seeds whose data differ) this loop found, at
-// the end of the session that wrote it, datasets after a kill that equal neither version. Not
-// yet known whether the commit protocol or the test's comparison is at fault; run it with
-// `test_cli_kill -tc="*generate*" --no-skip` to work on it.
-TEST_CASE("kill -9 loop: plare generate --force onto a dataset leaves the old one or the new one, never a mix" *
-          doctest::skip()) {
+/// The bytes of every file a verified dataset's manifest lists (the manifest itself aside: its
+/// generation differs between otherwise equal versions). Loading first recovers an interrupted
+/// write and verifies sizes and CRC-32Cs, so this is the version a consumer would read.
+std::map<std::string, std::string> dataset_files(const fs::path& dir) {
+  plare::io::artifact_info info;
+  (void)plare::io::load_dataset<float>(dir, &info);
+  std::map<std::string, std::string> out;
+  for (const auto& [name, e] : info.manifest.at("files").items()) out[name] = slurp_binary(dir / name);
+  return out;
+}
+
+/// What a kill left beside `out` before recovery: the staging directories and how many of them
+/// hold a whole version (a manifest.json).
+struct left_behind {
+  int stages = 0, with_manifest = 0;
+};
+left_behind inspect(const fs::path& parent) {
+  left_behind l;
+  for (const auto& e : fs::directory_iterator(parent)) {
+    if (e.path().filename().string().find(".plare-stage-") == std::string::npos) continue;
+    ++l.stages;
+    l.with_manifest += fs::exists(e.path() / "manifest.json");
+  }
+  return l;
+}
+
+// Every file is compared, not only the observations: a mix of two versions' files would show.
+// (The skipped version of this case kept `load_dataset(...).observations()`, an Eigen::Map into
+// a dataset destroyed at the end of that statement, and compared freed memory: it found
+// "neither version" or crashed whatever the commit did.)
+TEST_CASE("kill -9 loop: plare generate --force onto a dataset leaves the old one or the new one, never a mix") {
   temp_dir d;
   const fs::path out = d.path / "data";
   auto args = [&](int seed) {
     return "generate --task point-mass --episodes 300 --noise 0.3 --seed " + std::to_string(seed) + " --force --quiet --out " + out.string();
   };
   REQUIRE(run(args(2)).code == 0);
-  const auto second = plare::io::load_dataset<float>(out).observations();
+  const auto second = dataset_files(out);
   REQUIRE(run(args(1)).code == 0);
-  const auto first = plare::io::load_dataset<float>(out).observations();
-  REQUIRE(!same(first, second));  // the seeds give different data, so a mix would show
+  const auto first = dataset_files(out);
+  // the seeds give different bytes in every array file, so a mix of files would show
+  for (const char* f : {"observations.npy", "actions.npy", "states.npy", "rewards.npy"}) {
+    CAPTURE(f);
+    REQUIRE(first.count(f) == 1);
+    REQUIRE(first.at(f) != second.at(f));
+  }
   plare::rng g(kill_seed() + 1);
-  int kills = 0, attempts = 0, saw_first = 0, saw_second = 0;
+  int kills = 0, attempts = 0, saw_first = 0, saw_second = 0, left_stage = 0, left_whole = 0;
   while (kills < kills_wanted && attempts < 4 * kills_wanted) {
     const int seed = 1 + attempts % 2;
     ++attempts;
     if (run_and_kill_commit(args(seed), g, d.path, 300000.0, 30000.0)) ++kills;
-    const auto now = plare::io::load_dataset<float>(out).observations();  // recovers, verifies every file
-    const bool is_first = same(now, first), is_second = same(now, second);
-    CHECK_MESSAGE((is_first || is_second), "after kill " << kills << " the dataset is neither version");
+    const auto l = inspect(d.path);
+    left_stage += l.stages > 0;
+    left_whole += l.with_manifest > 0;
+    const auto now = dataset_files(out);  // recovers, verifies every file
+    const bool is_first = now == first, is_second = now == second;
+    CHECK_MESSAGE((is_first || is_second), "after kill " << kills << " (" << l.stages << " staging directories left, "
+                                                         << l.with_manifest << " whole) the dataset is neither version");
     saw_first += is_first;
     saw_second += is_second;
     CHECK(stage_dirs(d.path) == 0);
   }
   CHECK(kills >= kills_wanted);
-  MESSAGE("generate: " << kills << " kills in " << attempts << " runs; old version seen " << saw_first << ", new " << saw_second);
+  MESSAGE("generate: " << kills << " kills in " << attempts << " runs; seed 1's version seen " << saw_first << ", seed 2's "
+                       << saw_second << "; kills that left a staging directory " << left_stage << " (a whole version "
+                       << left_whole << ")");
 }
 
 TEST_CASE("kill -9 loop: plare label's final write leaves the old preference dataset or the new one") {
