@@ -199,6 +199,10 @@ plare_cli::summary run(const label_options& o) {
     plare_cli::say("resumed " + opt.store.string() + ": " + std::to_string(s.resumed_labels) + " labels, " +
                    std::to_string(s.resumed_failures) + " failures already there" +
                    (s.truncated_bytes ? ", torn tail of " + std::to_string(s.truncated_bytes) + " bytes removed" : ""));
+  if (s.states_unchecked)
+    plare_cli::say("note: " + opt.store.string() + " was made before label stores fingerprinted the dataset's states; "
+                   "it was resumed on the rest of the dataset's fingerprint (observations, actions, rewards, episodes), "
+                   "the states could not be compared. Label into a new --store to bind the answers to the states too");
   plare_cli::say("asked " + std::to_string(s.asked) + " (" + s.mode + ", " + std::to_string(s.seconds).substr(0, 5) +
                  " s): " + std::to_string(s.new_labels) + " labels, " + std::to_string(s.new_failures) + " failures, " +
                  std::to_string(s.retried) + " retries of which " + std::to_string(s.retried_ok) + " answered");
@@ -241,6 +245,7 @@ plare_cli::summary run(const label_options& o) {
                       {"resumed_labels", s.resumed_labels},
                       {"resumed_failures", s.resumed_failures},
                       {"truncated_bytes", s.truncated_bytes},
+                      {"store_states_unchecked", s.states_unchecked},
                       {"mode", s.mode},
                       {"seconds", s.seconds}};
   if (truth) j["agreement_with_return"] = agree.accuracy();

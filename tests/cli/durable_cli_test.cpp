@@ -12,6 +12,7 @@
 #include <chrono>
 #include <cmath>
 #include <plare/io/dataset_io.hpp>
+#include <plare/label/store.hpp>
 #include <thread>
 
 #include "cli_test_util.hpp"
@@ -129,6 +130,37 @@ TEST_CASE("checksums and input binding: a changed file is named; labels and chec
   auto flipped = run("info --dataset " + a);
   CHECK(flipped.code == 1);
   CHECK(flipped.err.find("states.npy: field 'states': checksum mismatch") != std::string::npos);
+}
+
+TEST_CASE("a label store from before the states fingerprint still resumes, and the program says the states went unchecked") {
+  temp_dir d;
+  const std::string data = (d.path / "data").string(), l1 = (d.path / "l1").string();
+  const fs::path store = d.path / "l1.labels";
+  REQUIRE(run("generate --task point-mass --episodes 12 --seed 1 --out " + data + " --quiet").code == 0);
+  const std::string label = "label --dataset " + data + " --pairs 30 --segment-length 10 --teacher oracle --seed 1 ";
+  REQUIRE(run(label + "--out " + l1 + " --quiet").code == 0);
+  // the same store as an older plare wrote it: the header's dataset entry without the states
+  auto c = plare::read_label_store(store);
+  REQUIRE(c.records.size() == 30);
+  REQUIRE(c.settings["dataset"].erase("states_crc32c") == 1);
+  REQUIRE(c.settings["dataset"].erase("state_dim") == 1);
+  fs::remove(store);
+  {
+    auto s = plare::label_store::open_or_create(store, c.settings);
+    for (const auto& r : c.records) s.append(r);
+  }
+  auto r = run(label + "--store " + store.string() + " --out " + (d.path / "l2").string() + " --json");
+  REQUIRE_MESSAGE(r.code == 0, r.err);
+  const auto j = last_json_line(r.out);
+  CHECK(j["resumed_labels"] == 30);
+  CHECK(j["asked"] == 0);
+  CHECK(j["store_states_unchecked"] == true);
+  CHECK((r.out + r.err).find("was made before label stores fingerprinted the dataset's states") != std::string::npos);
+  // a store this plare made is bound to the states: nothing unchecked
+  auto fresh = run(label + "--out " + (d.path / "l3").string() + " --json --quiet");
+  REQUIRE(fresh.code == 0);
+  CHECK(last_json_line(fresh.out)["store_states_unchecked"] == false);
+  CHECK(plare::read_label_store(d.path / "l3.labels").settings["dataset"].contains("states_crc32c"));
 }
 
 TEST_CASE("NaN in data and in options is refused, naming file, row and column or the option") {

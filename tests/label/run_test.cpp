@@ -196,6 +196,55 @@ TEST_CASE("different settings are refused, naming the setting and both values") 
   CHECK(plare::run_labelling(ds, sampler, frames, t, moved).summary.labelled == 20);
 }
 
+/// `random_dataset(30, 40, 7)` with 3-D simulator states `offset + t` (the same observations,
+/// actions and rewards whatever the offset).
+plare::trajectory_dataset<float> with_states(double offset) {
+  plare::trajectory_dataset<float> out(2, 1, 3, true);
+  for (plare::index e = 0; e < ds.episode_count(); ++e) {
+    const auto b = ds.episode_offsets()[static_cast<std::size_t>(e)], n = ds.episode_offsets()[static_cast<std::size_t>(e) + 1] - b;
+    Eigen::MatrixXd st(3, n);
+    for (plare::index t = 0; t < n; ++t) st.col(t).setConstant(offset + static_cast<double>(t));
+    out.add_episode(ds.observations().middleCols(b, n), ds.actions().middleCols(b, n), ds.rewards().middleCols(b, n), st,
+                    std::vector<std::uint8_t>(static_cast<std::size_t>(n), 0));
+  }
+  return out;
+}
+
+TEST_CASE("the store is bound to the dataset's states too: other states are refused, naming dataset.states_crc32c") {
+  plare_test::temp_dir dir("states");
+  const auto store = dir.path / "s";
+  plare::slow_teacher<> t(slow(0.0, 0.0));
+  const auto a = with_states(0.0), b = with_states(0.5);
+  REQUIRE(a.observations() == b.observations());
+  const auto first = plare::run_labelling(a, sampler, frames, t, options(store, 20, 2));
+  CHECK(!first.summary.states_unchecked);
+  CHECK(plare::read_label_store(store).settings["dataset"]["state_dim"] == 3);
+  CHECK_THROWS_WITH_AS(plare::run_labelling(b, sampler, frames, t, options(store, 20, 2)),
+                       doctest::Contains("dataset.states_crc32c"), plare::config_error);
+  CHECK(plare::run_labelling(a, sampler, frames, t, options(store, 20, 2)).summary.resumed_labels == 20);
+}
+
+TEST_CASE("a store from before the states fingerprint resumes on the rest of the dataset and says the states went unchecked") {
+  plare_test::temp_dir dir("old_store");
+  const auto store = dir.path / "s";
+  plare::slow_teacher<> t(slow(0.0, 0.0));
+  const auto a = with_states(0.0);
+  // the header an older plare wrote: the dataset entry without state_dim and states_crc32c
+  auto old = plare::label_run_settings(a, sampler, frames, t, options(store, 20, 2));
+  REQUIRE(old["dataset"].erase("states_crc32c") == 1);
+  REQUIRE(old["dataset"].erase("state_dim") == 1);
+  {
+    auto s = plare::label_store::open_or_create(store, old);
+  }
+  const auto r = plare::run_labelling(a, sampler, frames, t, options(store, 20, 2));
+  CHECK(r.summary.states_unchecked);
+  CHECK(r.summary.labelled == 20);
+  CHECK(plare::run_labelling(with_states(0.5), sampler, frames, t, options(store, 20, 2)).summary.resumed_labels == 20);
+  // the rest is still compared
+  CHECK_THROWS_WITH_AS(plare::run_labelling(plare_test::random_dataset(30, 40, 8), sampler, frames, t, options(store, 20, 2)),
+                       doctest::Contains("dataset.crc32c"), plare::config_error);
+}
+
 TEST_CASE("a fixed pair list (CPL's layout) is a sampler too") {
   plare_test::temp_dir dir("fixed");
   plare::rng g(5);

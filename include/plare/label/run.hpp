@@ -146,6 +146,10 @@ struct label_run_summary {
   index beyond = 0;                   ///< records for pairs >= N (from a run with a larger N)
   std::uint64_t truncated_bytes = 0;  ///< torn tail removed at open
   std::string mode;                   ///< "serial", "threads(K)" or "async(K)"
+  /// The store predates the states fingerprint (its header's dataset entry has no
+  /// "states_crc32c"): it was resumed on the rest of the dataset's fingerprint, and whether the
+  /// dataset's simulator states are the ones it was labelled from could not be checked.
+  bool states_unchecked = false;
   label_counts counts;
   double seconds = 0;
 };
@@ -187,6 +191,10 @@ nlohmann::json dataset_settings(const trajectory_dataset<Scalar>& ds, const std:
   add(*raw.actions);
   add(*raw.rewards);
   add(*raw.offsets);
+  // the states separately, so that a store made before they were fingerprinted (its dataset
+  // entry has no "states_crc32c") still compares the rest (see `run_labelling_with`)
+  std::uint32_t cs = 0;
+  cs = crc32c_update(cs, raw.states->data(), raw.states->size() * sizeof(double));
   nlohmann::json j;
   j["path"] = path;
   j["episodes"] = ds.episode_count();
@@ -195,6 +203,8 @@ nlohmann::json dataset_settings(const trajectory_dataset<Scalar>& ds, const std:
   j["action_dim"] = ds.action_dim();
   j["scalar"] = sizeof(Scalar) == 4 ? "float32" : "float64";
   j["crc32c"] = hex32(c);
+  j["state_dim"] = ds.state_dim();
+  j["states_crc32c"] = hex32(cs);
   return j;
 }
 
@@ -383,9 +393,21 @@ label_run_result run_labelling_with(const trajectory_dataset<Scalar>& ds, const 
   const auto t0 = std::chrono::steady_clock::now();
 
   label_store store = label_store::open_or_create(opt.store, settings, opt.store_durability);
+  label_run_result out;
   {
+    // a store from before the states were fingerprinted: its answers are bound to the rest of
+    // the dataset (observations, actions, rewards, episodes), which is compared; the states
+    // cannot be, and the summary says so (the program prints it)
+    nlohmann::json now = settings;
+    const auto& stored = store.settings();
+    if (stored.contains("dataset") && stored["dataset"].is_object() && !stored["dataset"].contains("states_crc32c") &&
+        now.contains("dataset")) {
+      now["dataset"].erase("states_crc32c");
+      now["dataset"].erase("state_dim");
+      out.summary.states_unchecked = true;
+    }
     std::vector<std::pair<std::string, std::string>> diffs;
-    detail::diff_settings(store.settings(), settings, "", diffs);
+    detail::diff_settings(stored, now, "", diffs);
     if (!diffs.empty()) {
       std::string what = "the label store " + opt.store.string() + " was made with other settings:";
       for (const auto& [k, v] : diffs) what += "\n  " + k + ": " + v;
@@ -395,7 +417,6 @@ label_run_result run_labelling_with(const trajectory_dataset<Scalar>& ds, const 
   }
 
   const auto N = static_cast<std::size_t>(opt.pairs);
-  label_run_result out;
   out.latest.resize(N);
   std::vector<int> next_attempt(N, 0);
   label_run_summary& sum = out.summary;
