@@ -315,7 +315,11 @@ plare_cli::summary run(const train_options& o) {
   }
 
   // the output first (rules, lock), then the inputs, each bound to the other
-  const auto claimed = plare_cli::claim_output(o.out, "plare.run", true, o.force);
+  auto claimed = plare_cli::claim_output(o.out, "plare.run", true, o.force);
+  // where this run writes: --out, or with --force over an existing run folder a staging sibling
+  // switched in when the run stops with a checkpoint (finished, SIGINT/SIGTERM, or diverged);
+  // until then the old run stays whole, and after a kill -9 the next open removes the staging
+  const fs::path run_dir = claimed.staged.empty() ? fs::path(o.out) : claimed.staged;
   plare::stop_on_signal signals;  // from here on SIGINT/SIGTERM end the run with a checkpoint
   const auto prefs = plare::io::load_preferences(o.labels, &labels_info);
   plare_cli::require_same_input(labels_info.manifest.value("/inputs/dataset/digest"_json_pointer, nlohmann::json()),
@@ -344,16 +348,16 @@ plare_cli::summary run(const train_options& o) {
                                              std::to_string(pairs.size()) + " training pairs in " + o.labels +
                                              " (after --filter " + o.filter + ")");
 
-  const fs::path ckpt = fs::path(o.out) / "checkpoint";
+  const fs::path ckpt = run_dir / "checkpoint", final_ckpt = fs::path(o.out) / "checkpoint";
   bool resumed = false;
   plare::index resumed_from = 0;
   const nlohmann::json inputs = {{"dataset", ds_info.digest}, {"labels", labels_info.digest},
                                  {"config", plare::io::json_digest(resumable_part(c))}, {"filter", o.filter}};
   // a run folder says what it is from its start (run.json), so a folder killed before its first
   // checkpoint is still recognised as one
-  if (!fs::exists(fs::path(o.out) / "run.json")) {
-    fs::create_directories(o.out);
-    plare::io::write_file_atomic(fs::path(o.out) / "run.json",
+  if (!fs::exists(run_dir / "run.json")) {
+    fs::create_directories(run_dir);
+    plare::io::write_file_atomic(run_dir / "run.json",
                                  nlohmann::json{{"format", "plare.run"}, {"format_version", 1}, {"algo", o.algo},
                                                 {"dataset", o.dataset}, {"labels", o.labels}}.dump(2) + "\n");
   }
@@ -432,7 +436,7 @@ plare_cli::summary run(const train_options& o) {
 
   // the training log: window means of the loss's regime, and the saturation warning (once)
   if (o.log_every <= 0) throw plare::usage_error("--log-every", "must be positive, got " + std::to_string(o.log_every));
-  const fs::path log_file = fs::path(o.out) / "train_log.jsonl";
+  const fs::path log_file = run_dir / "train_log.jsonl";
   std::vector<nlohmann::json> log_records = keep_log_until(log_file, resumed_from);
   window_state window;
   std::vector<std::string> warnings;
@@ -461,7 +465,7 @@ plare_cli::summary run(const train_options& o) {
     }
   } note;
   plare::checkpoint_every<float> saver(o.checkpoint_every, ckpt, extra, inputs);
-  evaluation_log evals(o, ds.task, fs::path(o.out) / "evaluations.jsonl", resumed_from, &val, &train_sample);
+  evaluation_log evals(o, ds.task, run_dir / "evaluations.jsonl", resumed_from, &val, &train_sample);
   // the finiteness guard runs before the saver: a diverged step is never checkpointed;
   // SIGINT/SIGTERM stop after the current step, and the saver's on_end writes the checkpoint
   plare::stop_on_non_finite<float> finite;
@@ -469,19 +473,27 @@ plare_cli::summary run(const train_options& o) {
   timed<plare::checkpoint_every<float>> timed_saver{saver, save_secs};
   timed<evaluation_log> timed_evals{evals, eval_secs};
   const auto start = std::chrono::steady_clock::now();
-  const plare::index ran = t.run(finite, cb, note, logger, timed_saver, timed_evals, signals);
+  plare::index ran = 0;
+  try {
+    ran = t.run(finite, cb, note, logger, timed_saver, timed_evals, signals);
+  } catch (const plare::training_diverged&) {
+    plare_cli::commit_staged(claimed, o.out);  // the new run, with its last good checkpoint
+    throw;
+  }
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   const double train_secs = std::max(0.0, secs - eval_secs - save_secs);
   bar.finish();
   if (ran == 0 && !fs::exists(ckpt)) plare::save_checkpoint(ckpt, t, extra, inputs);
+  plare_cli::commit_staged(claimed, o.out);
   if (signals.signal() != 0)
     throw plare::error(std::string(signals.signal() == SIGINT ? "interrupted (SIGINT)" : "terminated (SIGTERM)") +
                        " at step " + std::to_string(t.step()) + " of " + std::to_string(c.steps) + "; checkpoint written to " +
-                       ckpt.string() + ", rerun the same command to continue");
+                       final_ckpt.string() + ", rerun the same command" + (o.force ? " without --force" : "") +
+                       " to continue");
 
   nlohmann::json s = {{"command", "train"},
                       {"out", o.out},
-                      {"checkpoint", ckpt.string()},
+                      {"checkpoint", final_ckpt.string()},
                       {"algo", o.algo},
                       {"filter", o.filter},
                       {"pairs", t.pair_count()},
@@ -498,7 +510,7 @@ plare_cli::summary run(const train_options& o) {
                       {"config", plare::config_to_json(t.config())},  // with --alpha auto: the chosen alpha
                       {"saturation_logit", plare::cpl_saturation_logit},
                       {"log_every", o.log_every},
-                      {"log_file", log_file.string()},
+                      {"log_file", (fs::path(o.out) / "train_log.jsonl").string()},
                       {"log", log_records},
                       {"warnings", warnings}};
   if (!log_records.empty()) s["diagnostics"] = log_records.back();
@@ -541,7 +553,7 @@ plare_cli::summary run(const train_options& o) {
   }
   plare_cli::say("trained " + o.algo + " for " + std::to_string(ran) + " steps (" + std::to_string(t.step()) + " total) on " +
                  std::to_string(t.pair_count()) + " pairs in " + std::to_string(secs).substr(0, 6) + " s; checkpoint " +
-                 ckpt.string());
+                 final_ckpt.string());
   if (o.eval_episodes > 0 && plare_cli::tasks().contains(ds.task)) {
     const auto& task = plare_cli::tasks().find(ds.task);
     auto env = task.make_environment({});

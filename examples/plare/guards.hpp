@@ -19,7 +19,10 @@
 #include <nlohmann/json.hpp>
 #include <plare/core/error.hpp>
 #include <plare/io/durable.hpp>
+#include <optional>
 #include <string>
+#include <utility>
+#include <vector>
 
 namespace plare_cli {
 
@@ -87,12 +90,84 @@ inline void require_writable_path(const std::string& path, const char* option) {
                                          std::strerror(errno) + ")");
 }
 
+/// A staging directory removed when its owner goes (before the lock, declared earlier, is
+/// released): a forced run that fails leaves nothing beside the old run folder.
+struct staging_cleanup {
+  std::filesystem::path path;
+  staging_cleanup() = default;
+  staging_cleanup(const staging_cleanup&) = delete;
+  staging_cleanup& operator=(const staging_cleanup&) = delete;
+  staging_cleanup(staging_cleanup&& o) noexcept : path(std::exchange(o.path, {})) {}
+  staging_cleanup& operator=(staging_cleanup&& o) noexcept {
+    std::swap(path, o.path);
+    return *this;
+  }
+  ~staging_cleanup() {
+    std::error_code ec;
+    if (!path.empty()) std::filesystem::remove_all(path, ec);  // after a commit: nothing there
+  }
+};
+
 /// An output claimed by a command: the rules checked and the writer lock held until destroyed.
 struct claimed_output {
   plare::io::artifact_lock lock;
   std::string found;  ///< the kind found there before ("" for a new path)
   bool resumed = false;
+  /// A run folder replaced with --force: the new run is written here (a staging sibling of the
+  /// path) and switched in by `commit_staged`; empty otherwise.
+  std::filesystem::path staged;
+  staging_cleanup cleanup;  ///< removes `staged` unless it was committed
 };
+
+/// The outputs this process claimed: `output_error_message` names the option a failed write
+/// came from, and the path the user gave instead of a staging directory.
+struct claimed_record {
+  std::filesystem::path path, staged;
+  std::string option;
+};
+inline std::vector<claimed_record>& claimed_outputs() {
+  static std::vector<claimed_record> v;
+  return v;
+}
+
+/// `file` with a leading `from` replaced by `to`; nullopt if `file` is not under `from`.
+inline std::optional<std::filesystem::path> rebase(const std::filesystem::path& file, const std::filesystem::path& from,
+                                                   const std::filesystem::path& to) {
+  namespace fs = std::filesystem;
+  if (from.empty()) return std::nullopt;
+  const auto f = fs::absolute(file).lexically_normal(), b = fs::absolute(from).lexically_normal();
+  const auto rel = f.lexically_relative(b);
+  if (rel.empty() || *rel.begin() == "..") return std::nullopt;
+  return rel == "." ? to : to / rel;
+}
+
+/// A failed write (`plare::io::write_error`) restated for the user: the file inside the output
+/// they asked for (not a staging name), and the option that named it.
+/// Returns the error and the option ("" when the file is in no claimed output).
+inline std::pair<plare::data_error, std::string> output_error(const plare::io::write_error& e) {
+  for (const auto& c : claimed_outputs()) {
+    const std::string head = "cannot write " + c.option + " " + c.path.string() + ": ";
+    // inside a forced run's staging directory: the old run is what the user cares about
+    if (const auto file = rebase(e.file(), c.staged, c.path))
+      return {plare::data_error(file->string(), e.field(),
+                                head + e.cause() + "; " + c.path.string() +
+                                    " is unchanged (the new run, written beside it, is removed)"),
+              c.option};
+    if (const auto file = rebase(e.file(), c.path, c.path))
+      return {plare::data_error(file->string(), e.field(), head + e.reason()), c.option};
+  }
+  return {plare::data_error(e.file(), e.field(), e.reason()), ""};
+}
+
+/// Switches the run folder a forced command wrote in `c.staged` in as `path`, replacing the old
+/// one atomically (`plare::io::commit_directory`); a no-op for an output that was not staged.
+inline void commit_staged(claimed_output& c, const std::string& path) {
+  if (c.staged.empty()) return;
+  plare::io::commit_directory(c.staged, path);
+  for (auto& r : claimed_outputs())
+    if (r.staged == c.staged) r.staged.clear();
+  c.staged.clear();
+}
 
 /// Applies the output rules to `path` for an artifact of kind `kind` (a format name). With
 /// `resumable`, an existing artifact of that kind is the command's to continue; otherwise it is
@@ -100,11 +175,24 @@ struct claimed_output {
 /// (atomic); a run folder is moved aside and removed now.
 inline claimed_output claim_output(const std::string& path, const std::string& kind, bool resumable, bool force,
                                    const char* option = "--out") {
+  namespace fs = std::filesystem;
   require_writable_path(path, option);
   claimed_output c;
   c.lock = plare::io::artifact_lock::acquire(path, option);
   plare::io::recover_artifact(path);
+  claimed_outputs().push_back({fs::path(path), {}, option});
   c.found = artifact_kind(path);
+  // temporary files a kill left inside the output (a run folder's run.json.plare-tmp-PID) go
+  // now, under the lock; a directory that held nothing else (killed while writing its first
+  // run.json) is then an empty one, free for the command
+  if (c.found == "plare.run") plare::io::remove_stale_temporaries(path);
+  if (c.found == "a directory that is not a plare artifact") {
+    std::error_code ec;
+    bool only_temporaries = true;
+    for (fs::directory_iterator it(path, ec), end; !ec && it != end; it.increment(ec))
+      only_temporaries = only_temporaries && it->path().filename().string().find(".plare-tmp-") != std::string::npos;
+    if (only_temporaries && plare::io::remove_stale_temporaries(path) > 0) c.found = artifact_kind(path);
+  }
   if (c.found.empty() || c.found == "empty") return c;
   if (c.found == kind && resumable && !force) {
     c.resumed = true;
@@ -114,17 +202,21 @@ inline claimed_output claim_output(const std::string& path, const std::string& k
     throw plare::usage_error(option, path + " exists and is " + describe_kind(c.found) +
                                          (c.found == kind ? " (this command does not resume one)" : "") +
                                          "; choose a new path, or pass --force to replace it");
-  if (kind == "plare.run" || c.found == "a file") {
-    // no single commit replaces a run folder: move it aside atomically, then remove it
-    namespace fs = std::filesystem;
-    const fs::path p = fs::path(path).lexically_normal();
-    const fs::path name = p.has_filename() ? p.filename() : p.parent_path().filename();
-    const fs::path parent = (p.has_filename() ? p : p.parent_path()).parent_path();
-    const fs::path aside = (parent.empty() ? fs::path(".") : parent) /
-                           ("." + name.string() + ".plare-stage-" + std::to_string(::getpid()) + "-forced");
-    fs::rename(path, aside);
-    plare::io::default_file_system().remove_all(aside);
+  if (kind == "plare.run") {
+    // a run folder is written over the whole command, so no single commit makes it: the new
+    // run is written into a staging sibling and switched in by `commit_staged` (one
+    // RENAME_EXCHANGE); until then the old one stays whole, and a kill leaves a staging
+    // directory that the next open removes (io::recover_artifact)
+    const auto p = fs::path(path).lexically_normal();
+    const auto name = (p.has_filename() ? p : p.parent_path()).filename();
+    auto parent = (p.has_filename() ? p : p.parent_path()).parent_path();
+    if (parent.empty()) parent = ".";
+    c.staged = parent / ("." + name.string() + ".plare-stage-" + std::to_string(::getpid()) + "-forced");
+    plare::io::default_file_system().make_dir(c.staged);
+    c.cleanup.path = c.staged;
+    claimed_outputs().back().staged = c.staged;
   }
+  // any other kind is replaced by the artifact's own commit, atomically (files included)
   return c;
 }
 

@@ -18,6 +18,7 @@
 #include <plare/io/durable.hpp>
 
 #include "cli.hpp"
+#include "guards.hpp"
 
 namespace plare_cli {
 
@@ -170,6 +171,9 @@ int main(int argc, char** argv) {
     summary s = run();
     if (options().json) std::cout << s.dump() << std::endl;
     return 0;
+  } catch (const plare::io::write_error& e) {  // named as the user knows it: the option, the output's path
+    const auto [r, option] = output_error(e);
+    return fail(r.what(), r.kind(), r.file(), r.field(), option);
   } catch (const plare::data_error& e) {
     return fail(e.what(), e.kind(), e.file(), e.field());
   } catch (const plare::usage_error& e) {

@@ -86,6 +86,87 @@ TEST_CASE("output rules: a new path or the same kind being resumed; anything els
   CHECK(train_onto.err.find("exists and is a trajectory dataset") != std::string::npos);
 }
 
+TEST_CASE("train --force replaces a run folder atomically: the old run stays whole until the new one is committed") {
+  temp_dir d;
+  const std::string data = (d.path / "data").string(), labels = (d.path / "labels").string(), out = (d.path / "run").string();
+  REQUIRE(run("generate --task point-mass --episodes 20 --seed 1 --out " + data + " --quiet").code == 0);
+  REQUIRE(run("label --dataset " + data + " --pairs 60 --segment-length 10 --teacher oracle --seed 1 --out " + labels + " --quiet").code == 0);
+  const std::string base = "train --dataset " + data + " --labels " + labels + " --algo bc --checkpoint-every 1" + small_train;
+  REQUIRE(run(base + " --steps 8 --lr 1e-3 --out " + out).code == 0);
+  const fs::path ckpt = fs::path(out) / "checkpoint";
+  const auto old_params = slurp_binary(ckpt / "parameters.npy");
+  const auto old_log = slurp_binary(fs::path(out) / "train_log.jsonl");
+  // a forced run of another configuration, killed while it trains: it writes beside the old run
+  const pid_t pid = spawn_plare(base + " --steps 100000000 --lr 2e-3 --force --out " + out, d.path / "forced.log");
+  fs::path staged;
+  for (int i = 0; i < 400 && staged.empty(); ++i) {
+    for (const auto& e : fs::directory_iterator(d.path))
+      if (e.path().filename().string().find(".run.plare-stage-") == 0 && fs::exists(e.path() / "checkpoint" / "manifest.json"))
+        staged = e.path();
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  REQUIRE_MESSAGE(!staged.empty(), slurp_binary(d.path / "forced.log"));
+  // the forced run has checkpoints of its own, and the old run is untouched and loads
+  CHECK(slurp_binary(ckpt / "parameters.npy") == old_params);
+  CHECK(slurp_binary(fs::path(out) / "train_log.jsonl") == old_log);
+  CHECK(run("eval --task point-mass --policy " + ckpt.string() + " --episodes 1 --seed 1 --quiet").code == 0);
+  ::kill(pid, SIGKILL);
+  wait_code(pid);
+  // the next open removes the killed run's staging directory and resumes the old run
+  auto resumed = run(base + " --steps 10 --lr 1e-3 --out " + out + " --json");
+  REQUIRE_MESSAGE(resumed.code == 0, resumed.err);
+  CHECK(last_json_line(resumed.out)["resumed_from"] == 8);
+  CHECK((resumed.out + resumed.err).find("recovered " + out + ": removed 1 ") != std::string::npos);
+  CHECK(leftovers(d.path).empty());
+  // a forced run that ends is switched in whole: the same weights as a fresh run, nothing beside
+  auto forced = run(base + " --steps 6 --lr 2e-3 --force --out " + out + " --json");
+  REQUIRE_MESSAGE(forced.code == 0, forced.err);
+  CHECK(last_json_line(forced.out)["resumed_from"].is_null());
+  CHECK(last_json_line(forced.out)["checkpoint"] == ckpt.string());
+  REQUIRE(run(base + " --steps 6 --lr 2e-3 --out " + (d.path / "fresh").string()).code == 0);
+  CHECK(slurp_binary(ckpt / "parameters.npy") == slurp_binary(d.path / "fresh" / "checkpoint" / "parameters.npy"));
+  CHECK(slurp_binary(fs::path(out) / "train_log.jsonl") == slurp_binary(d.path / "fresh" / "train_log.jsonl"));
+  CHECK(leftovers(d.path).empty());
+  // SIGTERM ends a forced run with its checkpoint: it is committed, and the message says how to go on
+  const pid_t term = spawn_plare(base + " --steps 100000000 --lr 3e-3 --force --out " + out, d.path / "term.log");
+  for (int i = 0; i < 400 && leftovers(d.path).empty(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  ::kill(term, SIGTERM);
+  CHECK(wait_code(term) == 1);
+  const auto text = slurp_binary(d.path / "term.log");
+  CHECK(text.find("checkpoint written to " + ckpt.string() + ", rerun the same command without --force to continue") !=
+        std::string::npos);
+  CHECK(plare::io::read_manifest(ckpt, "plare.checkpoint", 2)["config"]["lr"] == 3e-3);
+  CHECK(leftovers(d.path).empty());
+}
+
+TEST_CASE("a kill while run.json is written leaves a temporary file that the next open removes") {
+  temp_dir d;
+  const std::string data = (d.path / "data").string(), labels = (d.path / "labels").string();
+  REQUIRE(run("generate --task point-mass --episodes 12 --seed 1 --out " + data + " --quiet").code == 0);
+  REQUIRE(run("label --dataset " + data + " --pairs 40 --segment-length 10 --teacher oracle --seed 1 --out " + labels + " --quiet").code == 0);
+  const std::string base = "train --dataset " + data + " --labels " + labels + " --algo bc --steps 3" + small_train + " --out ";
+  // what a kill before the rename leaves: the new folder with only a part of run.json's temporary
+  const fs::path first = d.path / "first";
+  fs::create_directories(first);
+  std::ofstream(first / "run.json.plare-tmp-999999") << "{\"format\": \"plare.r";
+  auto r = run(base + first.string());
+  REQUIRE_MESSAGE(r.code == 0, r.err);
+  CHECK(fs::exists(first / "run.json"));
+  CHECK(leftovers(first).empty());
+  // and one left in a run folder that has its run.json (a kill in another run's first write)
+  std::ofstream(first / "run.json.plare-tmp-999998") << "{";
+  REQUIRE(run(base + first.string()).code == 0);
+  CHECK(leftovers(first).empty());
+  // a directory with a stray temporary and a file of the user's is still not ours to take
+  const fs::path mine = d.path / "mine";
+  fs::create_directories(mine);
+  std::ofstream(mine / "run.json.plare-tmp-999997") << "{";
+  std::ofstream(mine / "notes.txt") << "mine";
+  CHECK(run(base + mine.string()).code == 2);
+  CHECK(fs::exists(mine / "notes.txt"));
+}
+
 TEST_CASE("checksums and input binding: a changed file is named; labels and checkpoints of other inputs are refused") {
   temp_dir d;
   const std::string a = (d.path / "a").string(), b = (d.path / "b").string(), la = (d.path / "la").string();
@@ -286,8 +367,32 @@ TEST_CASE("a full disk (prlimit --fsize) fails the write cleanly: the old artifa
                " generate --task point-mass --episodes 400 --seed 2 --force --quiet --out " + data);
   CHECK(r.code == 1);
   CHECK(r.err.find("File too large") != std::string::npos);
+  // the message names the artifact asked for and its option, never the staging file
+  CHECK(r.err.find(data + "/observations.npy: cannot write --out " + data + ": write failed: File too large; " + data +
+                   " is unchanged") != std::string::npos);
+  CHECK(r.err.find(".plare-stage-") == std::string::npos);
   CHECK(slurp_binary(fs::path(data) / "observations.npy") == before);
   CHECK(slurp_binary(fs::path(data) / "manifest.json") == manifest);
   CHECK(leftovers(d.path).empty());
   CHECK(run("info --dataset " + data).code == 0);
+
+  // the same for a training run replaced with --force: the checkpoint (1.7 kB) does not fit in
+  // 1200 bytes, the messages and run.json do
+  const std::string labels = (d.path / "labels").string(), out = (d.path / "run").string();
+  REQUIRE(run("label --dataset " + data + " --pairs 40 --segment-length 10 --teacher oracle --seed 1 --out " + labels + " --quiet").code == 0);
+  const std::string train = "train --dataset " + data + " --labels " + labels + " --algo bc --steps 5" + small_train + " --out " + out;
+  REQUIRE(run(train).code == 0);
+  const auto params = slurp_binary(fs::path(out) / "checkpoint" / "parameters.npy");
+  auto t = run("--version > /dev/null; prlimit --fsize=1200 " + std::string(PLARE_CLI_PATH) + " " + train +
+               " --force --lr 1e-2 --json");
+  CHECK(t.code == 1);
+  const auto j = last_json_line(t.out);
+  CHECK(j["option"] == "--out");
+  CHECK(j["file"] == out + "/checkpoint/parameters.npy");
+  CHECK(j["error"].get<std::string>().find("cannot write --out " + out + ": write failed: File too large; " + out +
+                                           " is unchanged (the new run, written beside it, is removed)") != std::string::npos);
+  CHECK(t.err.find(".plare-") == std::string::npos);
+  CHECK(slurp_binary(fs::path(out) / "checkpoint" / "parameters.npy") == params);
+  CHECK(leftovers(d.path).empty());
+  CHECK(leftovers(out).empty());
 }

@@ -147,6 +147,7 @@ TEST_CASE("kill -9 loop: plare train --checkpoint-every 1 resumes to the unbroke
     CHECK(slurp_binary(ckpt / f) == slurp_binary(d.path / "ref" / "checkpoint" / f));
   }
   CHECK(stage_dirs(out) == 0);
+  CHECK(plare::io::stale_temporaries(out).empty());  // no run.json.plare-tmp-* a kill left
   MESSAGE("train: " << kills << " kills in " << attempts << " runs, reached step " << last_step << " before finishing");
 }
 

@@ -204,6 +204,16 @@ TEST_CASE("a full disk at any point of a write leaves the old artifact intact an
     rec.fail_after_bytes = limit;
     CHECK_THROWS_WITH_AS(plare::io::save_dataset(art, next, rec), doctest::Contains("No space left on device"),
                          plare::data_error);
+    // named as the user knows it: a file of `art`, never the staging file
+    try {
+      plare::io::save_dataset(art, next, rec);
+    } catch (const plare::io::write_error& e) {
+      CHECK(fs::path(e.file()).parent_path() == art);
+      CHECK(e.artifact() == art);
+      CHECK(e.cause() == "write failed: No space left on device");
+      CHECK(std::string(e.what()).find(".plare-stage-") == std::string::npos);
+      CHECK(std::string(e.what()).find(art.string() + " is unchanged") != std::string::npos);
+    }
     CHECK(rec.at("exchange STAGE art") < 0);
     CHECK(siblings(art).empty());
     const auto back = plare::io::load_dataset<double>(art);
@@ -256,6 +266,63 @@ TEST_CASE("recovery on open: a complete staged version is taken, an incomplete o
     CHECK(siblings(art).empty());
   }
   plare::io::on_recovery(nullptr);
+}
+
+TEST_CASE("commit_directory (a forced run folder): stage fsynced, exchanged, parent fsynced, then the old one removed") {
+  plare_test::temp_dir d("commit_dir");
+  const auto run = d.path / "run", stage = d.path / ".run.plare-stage-99999-forced";
+  fs::create_directories(run);
+  std::ofstream(run / "run.json") << "old";
+  fs::create_directories(stage);
+  std::ofstream(stage / "run.json") << "new";
+  recording_fs rec(d.path);
+  plare::io::commit_directory(stage, run, rec);
+  const std::vector<std::string> want = {"fsync-dir STAGE", "exchange STAGE run", "fsync-dir .", "remove STAGE", "fsync-dir ."};
+  std::string logged;
+  for (const auto& l : rec.log) logged += "[" + l + "] ";
+  CHECK_MESSAGE(rec.log == want, logged);
+  std::string text;
+  std::ifstream(run / "run.json") >> text;
+  CHECK(text == "new");
+  CHECK(siblings(run).empty());
+}
+
+TEST_CASE("a run folder's fallback replacement killed between its two renames: the old folder is put back") {
+  plare_test::temp_dir d("recover_dir");
+  const auto run = d.path / "run";
+  // no run/, the old folder aside (".old"), the new one under the staging name; no manifests
+  const auto old = d.path / ".run.plare-stage-99999-forced.old", next = d.path / ".run.plare-stage-99999-forced";
+  fs::create_directories(old);
+  std::ofstream(old / "run.json") << "old";
+  fs::create_directories(next);
+  std::ofstream(next / "run.json") << "new";
+  const std::string said = plare::io::recover_artifact(run);
+  CHECK(said.find("put back the version an interrupted replacement had moved aside") != std::string::npos);
+  std::string text;
+  std::ifstream(run / "run.json") >> text;
+  CHECK(text == "old");
+  CHECK(siblings(run).empty());
+}
+
+TEST_CASE("write_file_atomic: a temporary a kill left is removed; a failure names the file and leaves none") {
+  plare_test::temp_dir d("atomic_file");
+  const auto f = d.path / "run.json";
+  std::ofstream(d.path / "run.json.plare-tmp-999999") << "{\"half";
+  plare::io::write_file_atomic(f, "{}\n");
+  CHECK(plare::io::stale_temporaries(d.path).empty());
+  recording_fs rec(d.path);
+  rec.fail_after_bytes = 1;
+  try {
+    plare::io::write_file_atomic(f, "{\"format\": \"plare.run\"}\n", rec);
+    FAIL("the write did not fail");
+  } catch (const plare::io::write_error& e) {
+    CHECK(e.file() == f.string());
+    CHECK(std::string(e.what()).find(f.string() + " is unchanged") != std::string::npos);
+  }
+  CHECK(plare::io::stale_temporaries(d.path).empty());
+  std::string text;
+  std::ifstream(f) >> text;
+  CHECK(text == "{}");
 }
 
 TEST_CASE("every load verifies sizes and CRC-32C and names the file") {

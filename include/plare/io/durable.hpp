@@ -95,6 +95,26 @@ inline std::string hex8(std::uint32_t v) {
 }
 }  // namespace detail
 
+/// A write into an artifact that failed (a full disk, a file-size limit, an I/O error).
+/// `file()` names the file as the user will know it, inside the artifact they asked for (never
+/// a staging name); `artifact()` is that artifact's directory, so the program can name the
+/// option it came from.
+class write_error : public data_error {
+ public:
+  /// `cause`: what the system said ("write failed: No space left on device"); `consequence`:
+  /// what it means for the artifact ("DIR is unchanged ...").
+  write_error(const std::filesystem::path& file, const std::string& cause, const std::string& consequence,
+              std::filesystem::path artifact)
+      : data_error(file.string(), "", consequence.empty() ? cause : cause + "; " + consequence),
+        artifact_(std::move(artifact)), cause_(cause) {}
+  const std::filesystem::path& artifact() const noexcept { return artifact_; }
+  const std::string& cause() const noexcept { return cause_; }
+
+ private:
+  std::filesystem::path artifact_;
+  std::string cause_;
+};
+
 /// The real thing.
 class posix_file_system : public file_system {
  public:
@@ -405,6 +425,16 @@ inline std::string recover_locked(const artifact_names& n, file_system& fs) {
       best_gen = *g;
     }
   }
+  // the fallback's two renames interrupted in a directory without a manifest (a run folder):
+  // the version moved aside (".old") is whole, put it back
+  if (!best && !have_target)
+    for (const auto& s : stages)
+      if (s.extension() == ".old" && std::filesystem::is_directory(s, ec)) {
+        fs.rename(s, n.target);
+        fs.sync_dir(n.parent);
+        return "recovered " + n.target.string() + ": put back the version an interrupted replacement had moved aside" +
+               (recover_locked(n, fs).empty() ? std::string() : ", removed the rest");
+      }
   std::string said;
   if (best) {
     if (have_target) {
@@ -460,6 +490,33 @@ inline std::string recover_artifact(const std::filesystem::path& dir, file_syste
   return said;
 }
 
+/// Switches the directory `stage` (written whole, every file fsynced, a sibling of `dir`) in as
+/// `dir`, replacing whatever `dir` was: `stage` fsynced, then one `renameat2(RENAME_EXCHANGE)`
+/// (or the two-rename fallback, see the file comment), the parent fsynced, and only then the old
+/// version removed and the parent fsynced again. The caller holds `dir`'s lock.
+inline void commit_directory(const std::filesystem::path& stage, const std::filesystem::path& dir,
+                             file_system& fs = default_file_system()) {
+  const auto n = detail::names_of(dir);
+  fs.sync_dir(stage);
+  std::error_code ec;
+  if (std::filesystem::exists(n.target, ec) || std::filesystem::is_symlink(n.target, ec)) {
+    auto old = stage;
+    if (fs.exchange(stage, n.target)) {
+      fs.sync_dir(n.parent);  // the switch is durable before the old version goes
+    } else {
+      old += ".old";
+      fs.rename(n.target, old);
+      fs.rename(stage, n.target);
+      fs.sync_dir(n.parent);
+    }
+    fs.remove_all(old);  // the old version
+    fs.sync_dir(n.parent);
+  } else {
+    fs.rename(stage, n.target);
+    fs.sync_dir(n.parent);
+  }
+}
+
 /// Writes a new version of the artifact `dir` and commits it (see the file comment). Files are
 /// added with `add`; `commit` writes the manifest with the file list and generation and switches
 /// the version in. Destroyed without `commit` (an exception, a full disk): the staging directory
@@ -494,26 +551,32 @@ class artifact_writer {
   std::int64_t generation() const noexcept { return generation_; }
 
   /// Writes file `name` from the concatenation of `parts`, fsyncs it and lists it.
+  /// A failure is a `write_error` naming `dir/name` (not the staging file) and saying that `dir`
+  /// is unchanged; the staging directory is removed when the writer is destroyed.
   void add(const std::string& name, std::initializer_list<std::string_view> parts) {
     const auto p = stage_ / name;
-    const int fd = fs_->create(p);
-    file_entry e;
     try {
-      for (auto part : parts) {
-        fs_->write(fd, part.data(), part.size(), p);
-        e.crc32c = plare::detail::crc32c_update(e.crc32c, part.data(), part.size());
-        e.size += part.size();
-      }
-      fs_->sync(fd, p);
-    } catch (...) {
+      const int fd = fs_->create(p);
+      file_entry e;
       try {
-        fs_->close(fd, p);
+        for (auto part : parts) {
+          fs_->write(fd, part.data(), part.size(), p);
+          e.crc32c = plare::detail::crc32c_update(e.crc32c, part.data(), part.size());
+          e.size += part.size();
+        }
+        fs_->sync(fd, p);
       } catch (...) {
+        try {
+          fs_->close(fd, p);
+        } catch (...) {
+        }
+        throw;
       }
-      throw;
+      fs_->close(fd, p);
+      if (name != "manifest.json") files_[name] = e;
+    } catch (const data_error& err) {
+      throw unchanged(names_.target / name, err);
     }
-    fs_->close(fd, p);
-    if (name != "manifest.json") files_[name] = e;
   }
   void add(const std::string& name, std::string_view data) { add(name, {data}); }
 
@@ -524,25 +587,9 @@ class artifact_writer {
     manifest["files"] = files;
     manifest["generation"] = generation_;
     add("manifest.json", manifest.dump(2) + "\n");
-    fs_->sync_dir(stage_);
-    std::error_code ec;
-    if (std::filesystem::exists(names_.target, ec) || std::filesystem::is_symlink(names_.target, ec)) {
-      if (fs_->exchange(stage_, names_.target)) {
-        fs_->sync_dir(names_.parent);  // the switch is durable before the old version goes
-      } else {
-        auto aside = stage_;
-        aside += ".old";
-        fs_->rename(names_.target, aside);
-        fs_->rename(stage_, names_.target);
-        fs_->sync_dir(names_.parent);
-        stage_ = aside;
-      }
-      fs_->remove_all(stage_);  // the old version
-      fs_->sync_dir(names_.parent);
-    } else {
-      fs_->rename(stage_, names_.target);
-      fs_->sync_dir(names_.parent);
-    }
+    // a failure from here on leaves under the staging name the new version (before the switch),
+    // the old one (after it) or nothing; the destructor removes it either way
+    commit_directory(stage_, names_.target, *fs_);
     staged_ = false;
     manifest_ = std::move(manifest);
   }
@@ -551,6 +598,12 @@ class artifact_writer {
   const nlohmann::json& manifest() const noexcept { return manifest_; }
 
  private:
+  write_error unchanged(const std::filesystem::path& file, const data_error& err) const {
+    return write_error(file, err.reason(),
+                       names_.target.string() + " is unchanged (the new version, staged beside it, is removed)",
+                       names_.target);
+  }
+
   detail::artifact_names names_;
   file_system* fs_;
   artifact_lock lock_;
@@ -564,24 +617,57 @@ class artifact_writer {
 /// Replaces the single file `file` with `data` atomically and durably: a sibling temporary file
 /// written and fsynced, renamed over `file`, the directory fsynced. No temporary file is left on
 /// failure.
+/// The temporary files a killed `write_file_atomic` of a file in `dir` left (`NAME.plare-tmp-PID`).
+inline std::vector<std::filesystem::path> stale_temporaries(const std::filesystem::path& dir) {
+  std::vector<std::filesystem::path> out;
+  std::error_code ec;
+  for (std::filesystem::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec))
+    if (it->path().filename().string().find(".plare-tmp-") != std::string::npos) out.push_back(it->path());
+  return out;
+}
+
+/// Removes what `stale_temporaries` finds; the caller holds the lock of the artifact `dir` is
+/// (or is in). Returns how many it removed.
+inline std::size_t remove_stale_temporaries(const std::filesystem::path& dir) {
+  std::size_t n = 0;
+  std::error_code ec;
+  for (const auto& p : stale_temporaries(dir)) n += std::filesystem::remove(p, ec) ? 1 : 0;
+  return n;
+}
+
+/// Replaces the single file `file` with `data` atomically and durably: a sibling temporary file
+/// written and fsynced, renamed over `file`, the directory fsynced. No temporary file is left on
+/// failure, and one a killed earlier write left (`file.plare-tmp-*`) is removed first; the
+/// caller holds the lock of the artifact `file` belongs to. A failure is a `write_error` naming
+/// `file` (never the temporary) and saying that `file` is unchanged.
 inline void write_file_atomic(const std::filesystem::path& file, const std::string& data,
                               file_system& fs = default_file_system()) {
+  const auto dir = file.parent_path().empty() ? std::filesystem::path(".") : file.parent_path();
+  const std::string prefix = file.filename().string() + ".plare-tmp-";
+  std::error_code ec;
+  for (const auto& p : stale_temporaries(dir))
+    if (p.filename().string().rfind(prefix, 0) == 0) std::filesystem::remove(p, ec);
   auto tmp = file;
   tmp += ".plare-tmp-" + std::to_string(::getpid());
-  std::error_code ec;
-  std::filesystem::remove(tmp, ec);
-  const int fd = fs.create(tmp);
   try {
-    fs.write(fd, data.data(), data.size(), tmp);
-    fs.sync(fd, tmp);
+    const int fd = fs.create(tmp);
+    try {
+      fs.write(fd, data.data(), data.size(), tmp);
+      fs.sync(fd, tmp);
+    } catch (...) {
+      try {
+        fs.close(fd, tmp);
+      } catch (...) {
+      }
+      throw;
+    }
     fs.close(fd, tmp);
     fs.rename(tmp, file);
-  } catch (...) {
+  } catch (const data_error& err) {
     std::filesystem::remove(tmp, ec);
-    throw;
+    throw write_error(file, err.reason(), file.string() + " is unchanged", dir);
   }
-  auto dir = file.parent_path();
-  fs.sync_dir(dir.empty() ? std::filesystem::path(".") : dir);
+  fs.sync_dir(dir);
 }
 
 /// Appends `line` + '\n' to a log file and fsyncs it. Logs are only ever appended; a resumed
@@ -594,9 +680,9 @@ inline void append_log_line(const std::filesystem::path& file, const std::string
   try {
     p.write(fd, data.data(), data.size(), file);
     p.sync(fd, file);
-  } catch (...) {
+  } catch (const data_error& err) {
     ::close(fd);
-    throw;
+    throw write_error(file, err.reason(), "", file.parent_path().empty() ? std::filesystem::path(".") : file.parent_path());
   }
   ::close(fd);
 }
