@@ -396,3 +396,64 @@ TEST_CASE("a full disk (prlimit --fsize) fails the write cleanly: the old artifa
   CHECK(leftovers(d.path).empty());
   CHECK(leftovers(out).empty());
 }
+
+TEST_CASE("a full disk (a 256 kB tmpfs): the old artifact intact, no temporary files, the message names --out") {
+  // the tmpfs is mounted in a private mount namespace (unshare -m) that ends with the script, so
+  // a failing test leaves no mount behind; what the tmpfs held is copied out for the checks
+  if (std::system("unshare -m sh -c 'd=$(mktemp -d) && mount -t tmpfs -o size=64k tmpfs $d' > /dev/null 2>&1") != 0) {
+    MESSAGE("cannot mount a tmpfs here (needs root or CAP_SYS_ADMIN, and unshare): skipped; the prlimit --fsize case runs");
+    return;
+  }
+  temp_dir d;
+  const fs::path mnt = d.path / "mnt", copy = d.path / "copy";
+  fs::create_directories(mnt);
+  fs::create_directories(copy);
+  const std::string P = PLARE_CLI_PATH, data = (mnt / "data").string(), labels = (mnt / "labels").string(),
+                    out = (mnt / "run").string();
+  const std::string train = " train --dataset " + data + " --labels " + labels + " --algo bc --steps 5" + small_train;
+  const std::string script =
+      "set -e; mount -t tmpfs -o size=256k tmpfs " + mnt.string() + "; " +
+      P + " generate --task point-mass --episodes 12 --seed 1 --out " + data + " --quiet; " +
+      P + " label --dataset " + data + " --pairs 40 --segment-length 10 --teacher oracle --seed 1 --out " + labels + " --quiet; " +
+      P + train + " --out " + out + "; " +
+      "cp -a " + data + " " + (copy / "data_before").string() + "; cp -a " + out + " " + (copy / "run_before").string() + "; " +
+      // 400 episodes (about 1.3 MB) do not fit beside the old dataset
+      "set +e; " + P + " generate --task point-mass --episodes 400 --seed 2 --force --quiet --out " + data + " --json > " +
+      (d.path / "gen.out").string() + " 2> " + (d.path / "gen.err").string() + "; echo $? > " + (d.path / "gen.code").string() + "; " +
+      // fill the disk, then a forced training run cannot write its checkpoint
+      "head -c 1000000 /dev/zero > " + (mnt / "filler").string() + " 2> /dev/null; " +
+      P + train + " --lr 1e-2 --force --out " + out + " --json > " + (d.path / "train.out").string() + " 2> " +
+      (d.path / "train.err").string() + "; echo $? > " + (d.path / "train.code").string() + "; " +
+      "rm -f " + (mnt / "filler").string() + "; cp -a " + mnt.string() + "/. " + (copy / "after").string() + "/";
+  std::ofstream(d.path / "full.sh") << script << "\n";
+  fs::create_directories(copy / "after");
+  REQUIRE(std::system(("unshare -m sh " + (d.path / "full.sh").string()).c_str()) == 0);
+  auto code = [&](const char* f) { return std::stoi(slurp_binary(d.path / f)); };
+  // the dataset: refused for lack of space, named as asked for, the old version whole
+  CHECK(code("gen.code") == 1);
+  const auto gen_err = slurp_binary(d.path / "gen.err");
+  CHECK(gen_err.find("No space left on device") != std::string::npos);
+  CHECK(gen_err.find(": cannot write --out " + data + ": write failed: No space left on device; " + data + " is unchanged") !=
+        std::string::npos);
+  CHECK(gen_err.find(".plare-") == std::string::npos);
+  CHECK(last_json_line(slurp_binary(d.path / "gen.out"))["option"] == "--out");
+  for (const char* f : {"observations.npy", "actions.npy", "states.npy", "manifest.json"}) {
+    CAPTURE(f);
+    CHECK(slurp_binary(copy / "after" / "data" / f) == slurp_binary(copy / "data_before" / f));
+  }
+  // the forced run: refused, the old run folder whole
+  CHECK(code("train.code") == 1);
+  const auto train_err = slurp_binary(d.path / "train.err");
+  CHECK(train_err.find("cannot write --out " + out + ": ") != std::string::npos);
+  CHECK(train_err.find(out + " is unchanged") != std::string::npos);
+  CHECK(train_err.find(".plare-") == std::string::npos);
+  MESSAGE("generate: " << gen_err << "train: " << train_err);
+  for (const char* f : {"checkpoint/parameters.npy", "checkpoint/manifest.json", "run.json", "train_log.jsonl"}) {
+    CAPTURE(f);
+    CHECK(slurp_binary(copy / "after" / "run" / f) == slurp_binary(copy / "run_before" / f));
+  }
+  // nothing beside the artifacts, nothing inside them
+  CHECK(leftovers(copy / "after").empty());
+  CHECK(leftovers(copy / "after" / "run").empty());
+  CHECK(leftovers(copy / "after" / "data").empty());
+}
