@@ -6,6 +6,7 @@
 // error line. Real processes, real files.
 #include <doctest/doctest.h>
 #include <signal.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -270,6 +271,61 @@ TEST_CASE("NaN in data and in options is refused, naming file, row and column or
   auto acc = run("label --dataset " + data + " --pairs 5 --segment-length 5 --teacher noisy --accuracy nan --seed 1 --out " +
                  (d.path / "l").string());
   CHECK(acc.code == 2);
+}
+
+TEST_CASE("checked before paid work: sizes against free memory and non-UTF-8 paths are refused, naming the option") {
+  temp_dir d;
+  const std::string data = (d.path / "data").string();
+  auto huge = run("generate --task point-mass --episodes 2000000000 --seed 1 --out " + data + " --json");
+  CHECK(huge.code == 2);
+  CHECK(last_json_line(huge.out)["option"] == "--episodes");
+  CHECK(huge.err.find("MiB of free memory") != std::string::npos);
+  CHECK(!fs::exists(data));
+  REQUIRE(run("generate --task point-mass --episodes 12 --seed 1 --out " + data + " --quiet").code == 0);
+  const std::string labels = (d.path / "labels").string();
+  REQUIRE(run("label --dataset " + data + " --pairs 40 --segment-length 10 --teacher oracle --seed 1 --out " + labels + " --quiet").code == 0);
+  auto net = run("train --dataset " + data + " --labels " + labels + " --algo bc --steps 3 --hidden 200000,200000 --bc-steps 1 "
+                 "--warmup 1 --batch 8 --seed 1 --eval-episodes 0 --quiet --out " + (d.path / "r").string() + " --json");
+  CHECK(net.code == 2);
+  CHECK(last_json_line(net.out)["option"] == "--hidden");
+  CHECK(net.err.find("MiB of free memory") != std::string::npos);
+  // a path that is not UTF-8: refused before a single pair is asked (no store is created)
+  const std::string bad = (d.path / "l\xff").string();
+  auto utf = run("label --dataset " + data + " --pairs 40 --segment-length 10 --teacher oracle --seed 1 --out '" + bad + "' --json");
+  CHECK(utf.code == 2);
+  CHECK(utf.err.find("is not valid UTF-8") != std::string::npos);
+  CHECK(!fs::exists(bad + ".labels"));
+  CHECK(!fs::exists(bad));
+}
+
+TEST_CASE("appended logs are never rewritten from the start on resume: the same file, its old lines kept") {
+  temp_dir d;
+  const std::string data = (d.path / "data").string(), labels = (d.path / "labels").string(), out = (d.path / "run").string();
+  REQUIRE(run("generate --task point-mass --episodes 12 --seed 1 --out " + data + " --quiet").code == 0);
+  REQUIRE(run("label --dataset " + data + " --pairs 40 --segment-length 10 --teacher oracle --seed 1 --out " + labels + " --quiet").code == 0);
+  const std::string base = "train --dataset " + data + " --labels " + labels +
+                           " --algo bc --hidden 16,16 --dropout 0 --bc-steps 5 --warmup 5 --batch 8 --seed 3 --quiet "
+                           "--eval-every 2 --eval-episodes 1 --log-every 2 --checkpoint-every 4 --out " + out;
+  REQUIRE(run(base + " --steps 4").code == 0);
+  const fs::path evals = fs::path(out) / "evaluations.jsonl", log = fs::path(out) / "train_log.jsonl";
+  const auto evals_before = slurp_binary(evals), log_before = slurp_binary(log);
+  REQUIRE(!evals_before.empty());
+  REQUIRE(!log_before.empty());
+  struct stat a {}, b {};
+  REQUIRE(::stat(evals.c_str(), &a) == 0);
+  REQUIRE(run(base + " --steps 8").code == 0);
+  REQUIRE(::stat(evals.c_str(), &b) == 0);
+  CHECK(a.st_ino == b.st_ino);  // appended in place, not replaced
+  const auto evals_after = slurp_binary(evals), log_after = slurp_binary(log);
+  CHECK(evals_after.size() > evals_before.size());
+  CHECK(evals_after.compare(0, evals_before.size(), evals_before) == 0);
+  CHECK(log_after.compare(0, log_before.size(), log_before) == 0);
+  // and equal to an unbroken run's logs
+  const std::string ref = (d.path / "ref").string();
+  REQUIRE(run("train --dataset " + data + " --labels " + labels +
+              " --algo bc --hidden 16,16 --dropout 0 --bc-steps 5 --warmup 5 --batch 8 --seed 3 --quiet --eval-every 2 "
+              "--eval-episodes 1 --log-every 2 --checkpoint-every 4 --steps 8 --out " + ref).code == 0);
+  CHECK(evals_after == slurp_binary(fs::path(ref) / "evaluations.jsonl"));
 }
 
 TEST_CASE("the --json error line: error, file, field; exit codes 2 usage, 1 data") {
