@@ -199,7 +199,7 @@ TEST_CASE("kill -9 loop: plare generate --force onto a dataset leaves the old on
   }
   plare::rng g(kill_seed() + 1);
   int kills = 0, attempts = 0, saw_first = 0, saw_second = 0, left_stage = 0, left_whole = 0;
-  while (kills < kills_wanted && attempts < 4 * kills_wanted) {
+  while (kills < kills_wanted && attempts < 8 * kills_wanted) {  // a fast machine finishes many runs first
     const int seed = 1 + attempts % 2;
     ++attempts;
     if (run_and_kill_commit(args(seed), g, d.path, 300000.0, 30000.0)) ++kills;
@@ -236,7 +236,7 @@ TEST_CASE("kill -9 loop: plare label's final write leaves the old preference dat
   const auto small = slurp_binary(out / "pairs.npy");
   plare::rng g(kill_seed() + 2);
   int kills = 0, attempts = 0;
-  while (kills < kills_wanted && attempts < 4 * kills_wanted) {
+  while (kills < kills_wanted && attempts < 8 * kills_wanted) {  // a fast machine finishes many runs first
     const int pairs = attempts % 2 ? 1500 : 3000;
     ++attempts;
     if (run_and_kill_commit(args(pairs), g, d.path, 300000.0, 30000.0)) ++kills;
