@@ -5,7 +5,7 @@ plare_add_test(test_learn_train SOURCES train_test.cpp registry_test.cpp LABELS 
 if(TARGET plare::io)
   plare_add_test(test_learn_checkpoint SOURCES checkpoint_test.cpp LINKS plare::io LABELS fast)
 endif()
-# CPL vs BC on the point-mass task: a few seconds in Release (the test checks < 20 s there)
+# CPL vs BC on the point-mass task: a few seconds in Release (printed, not asserted)
 plare_add_test(test_learn_point_mass SOURCES learning_test.cpp TIMEOUT 300)
 if(TARGET plare_cli)
   plare_add_test(test_learn_cli SOURCES cli_train_test.cpp LINKS plare::io LABELS fast TIMEOUT 120)

@@ -71,8 +71,6 @@ TEST_CASE("learning: CPL beats BC on mixed point-mass data, also with 30% flippe
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   const double cpu = static_cast<double>(std::clock() - cpu_start) / CLOCKS_PER_SEC;
   std::printf("learning test: %.2f s wall, %.2f s CPU\n", secs, cpu);
-#ifdef NDEBUG
-  // CPU time, not wall time: the budget is about our work, not about other jobs on the machine
-  CHECK(cpu < 20.0);
-#endif
+  // printed, not asserted: speed is measured in the benchmarks (as ratios within one run), and
+  // OpenMP's spin-waiting threads make CPU time on a shared machine no measure of our work
 }
