@@ -94,20 +94,27 @@ inline void add_gemini_options(CLI::App& app, gemini_cli_options& o) {
 }
 
 #ifdef PLARE_CLI_HAS_GEMINI
-/// The Gemini teacher and its renderer for a dataset of `task`; `settings` receives what
-/// defines the answers (stored with the labels). Reads the key from GEMINI_API_KEY.
-struct gemini_setup {
-  std::unique_ptr<plare::http::gemini_teacher> teacher;
+/// A VLM teacher and its renderer for a dataset of `task`.
+template <class Teacher>
+struct vlm_setup {
+  std::unique_ptr<Teacher> teacher;
   std::unique_ptr<plare::state_renderer> renderer;
 };
+using gemini_setup = vlm_setup<plare::http::gemini_teacher>;
+using openai_setup = vlm_setup<plare::http::openai_teacher>;
 
-inline gemini_setup make_gemini(const gemini_cli_options& o, const plare::task_info& task, nlohmann::json& settings) {
-  plare::http::gemini_options g;
-  g.model = o.model.empty() ? "gemini-3.5-flash" : o.model;
+namespace detail {
+/// --base-url, else PLARE_VLM_BASE_URL, else the API's own address.
+inline std::string base_url(const gemini_cli_options& o, const char* fallback) {
   const char* env_url = std::getenv("PLARE_VLM_BASE_URL");
-  g.base_url = !o.base_url.empty() ? o.base_url : env_url && *env_url ? env_url : "https://generativelanguage.googleapis.com";
-  const char* key = std::getenv("GEMINI_API_KEY");
-  g.api_key = key ? key : "";
+  return !o.base_url.empty() ? o.base_url : env_url && *env_url ? env_url : fallback;
+}
+inline std::string env_key(const char* name) {
+  const char* key = std::getenv(name);
+  return key ? key : "";
+}
+/// --prompts, else the task's file in the program's prompts folder.
+inline plare::http::prompt_templates prompts_for(const gemini_cli_options& o, const plare::task_info& task) {
   std::string prompts = o.prompts;
   if (prompts.empty()) {
 #ifdef PLARE_PROMPTS_DIR
@@ -117,23 +124,29 @@ inline gemini_setup make_gemini(const gemini_cli_options& o, const plare::task_i
       throw plare::usage_error("--prompts", "no prompt file for task '" + task.name + "'" +
                                                 (prompts.empty() ? std::string() : " at " + prompts) + "; give one with --prompts");
   }
-  g.prompts = plare::http::load_prompt_templates(prompts);
+  return plare::http::load_prompt_templates(prompts);
+}
+/// The options both teachers share: stages, images, the pair flow, cost cap, transport.
+template <class Options>
+void set_shared(Options& g, const gemini_cli_options& o, const plare::task_info& task) {
+  g.prompts = prompts_for(o, task);
   g.stages = o.stages;
   g.stage2 = o.stage2 == "conversation" ? plare::http::stage2_mode::conversation : plare::http::stage2_mode::text;
   g.both_orders = o.both_orders;
   g.images = o.images == "separate" ? plare::http::image_mode::separate : plare::http::image_mode::composite;
-  g.temperature = o.vlm_temperature;
-  g.thinking_budget = o.thinking_budget;
-  g.thinking_level = o.thinking_level;
-  g.price_in = o.price_in;
-  g.price_out = o.price_out;
   g.max_cost = o.max_cost;
   g.dump_images = o.dump_images;
   g.http.rpm = o.rpm;
   g.http.total_timeout_ms = static_cast<long>(o.timeout * 1000);
   g.http.max_host_connections = o.max_connections;
-  gemini_setup s;
-  s.teacher = std::make_unique<plare::http::gemini_teacher>(std::move(g));
+}
+/// The teacher from `g`, the renderer from the camera options; `settings` receives what
+/// defines the answers (stored with the labels).
+template <class Teacher, class Options>
+vlm_setup<Teacher> finish_setup(Options g, const gemini_cli_options& o, const plare::task_info& task,
+                                nlohmann::json& settings, const char* name) {
+  vlm_setup<Teacher> s;
+  s.teacher = std::make_unique<Teacher>(std::move(g));
   plare::state_renderer_options r;
   r.camera = o.camera;
   r.width = o.width;
@@ -142,62 +155,42 @@ inline gemini_setup make_gemini(const gemini_cli_options& o, const plare::task_i
   auto make = task.make_environment;
   s.renderer = std::make_unique<plare::state_renderer>([make] { return make({}); }, r);
   settings = s.teacher->settings();
-  settings["teacher"] = "gemini";
+  settings["teacher"] = name;
   return s;
+}
+}  // namespace detail
+
+/// The Gemini teacher and its renderer; reads the key from GEMINI_API_KEY.
+inline gemini_setup make_gemini(const gemini_cli_options& o, const plare::task_info& task, nlohmann::json& settings) {
+  plare::http::gemini_options g;
+  g.model = o.model.empty() ? "gemini-3.5-flash" : o.model;
+  g.base_url = detail::base_url(o, "https://generativelanguage.googleapis.com");
+  g.api_key = detail::env_key("GEMINI_API_KEY");
+  detail::set_shared(g, o, task);
+  g.temperature = o.vlm_temperature;
+  g.thinking_budget = o.thinking_budget;
+  g.thinking_level = o.thinking_level;
+  g.price_in = o.price_in;
+  g.price_out = o.price_out;
+  return detail::finish_setup<plare::http::gemini_teacher>(std::move(g), o, task, settings, "gemini");
 }
 
 /// The OpenAI-compatible teacher and its renderer; reads the key (optional) from OPENAI_API_KEY.
-struct openai_setup {
-  std::unique_ptr<plare::http::openai_teacher> teacher;
-  std::unique_ptr<plare::state_renderer> renderer;
-};
-
 inline openai_setup make_openai(const gemini_cli_options& o, const plare::task_info& task, nlohmann::json& settings) {
   if (o.model.empty())
     throw plare::usage_error("--model", "is required with --teacher openai: the model id the server serves (its /models list)");
   plare::http::openai_options g;
   g.model = o.model;
-  const char* env_url = std::getenv("PLARE_VLM_BASE_URL");
-  g.base_url = !o.base_url.empty() ? o.base_url : env_url && *env_url ? env_url : "http://127.0.0.1:8080/v1";
-  const char* key = std::getenv("OPENAI_API_KEY");
-  g.api_key = key ? key : "";
-  std::string prompts = o.prompts;
-  if (prompts.empty()) {
-#ifdef PLARE_PROMPTS_DIR
-    prompts = std::string(PLARE_PROMPTS_DIR) + "/" + task.name + ".txt";
-#endif
-    if (prompts.empty() || !std::filesystem::exists(prompts))
-      throw plare::usage_error("--prompts", "no prompt file for task '" + task.name + "'" +
-                                                (prompts.empty() ? std::string() : " at " + prompts) + "; give one with --prompts");
-  }
-  g.prompts = plare::http::load_prompt_templates(prompts);
-  g.stages = o.stages;
-  g.images = o.images == "separate" ? plare::http::image_mode::separate : plare::http::image_mode::composite;
-  g.stage2 = o.stage2 == "conversation" ? plare::http::stage2_mode::conversation : plare::http::stage2_mode::text;
-  g.both_orders = o.both_orders;
+  g.base_url = detail::base_url(o, "http://127.0.0.1:8080/v1");
+  g.api_key = detail::env_key("OPENAI_API_KEY");
+  detail::set_shared(g, o, task);
   if (o.vlm_temperature >= 0) g.temperature = o.vlm_temperature;
   g.response_format = o.response_format;
   g.reasoning_effort = o.reasoning_effort;
   // a local server costs nothing: prices only when given
   g.price_in = o.price_in_opt && o.price_in_opt->count() ? o.price_in : 0.0;
   g.price_out = o.price_out_opt && o.price_out_opt->count() ? o.price_out : 0.0;
-  g.max_cost = o.max_cost;
-  g.dump_images = o.dump_images;
-  g.http.rpm = o.rpm;
-  g.http.total_timeout_ms = static_cast<long>(o.timeout * 1000);
-  g.http.max_host_connections = o.max_connections;
-  openai_setup s;
-  s.teacher = std::make_unique<plare::http::openai_teacher>(std::move(g));
-  plare::state_renderer_options r;
-  r.camera = o.camera;
-  r.width = o.width;
-  r.height = o.height;
-  r.threads = o.render_threads;
-  auto make = task.make_environment;
-  s.renderer = std::make_unique<plare::state_renderer>([make] { return make({}); }, r);
-  settings = s.teacher->settings();
-  settings["teacher"] = "openai";
-  return s;
+  return detail::finish_setup<plare::http::openai_teacher>(std::move(g), o, task, settings, "openai");
 }
 #endif
 
