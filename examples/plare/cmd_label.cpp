@@ -102,6 +102,10 @@ plare_cli::summary run(const label_options& o) {
   const auto ds = plare::io::load_dataset<double>(o.dataset, &ds_info);
   // the options of the chosen parts, checked before any work
   const bool vlm = o.teacher == "gemini" || o.teacher == "openai";
+  if (o.gemini.batch_api && o.teacher != "gemini")
+    throw plare::usage_error("--batch-api", "is Gemini's Batch API: it needs --teacher gemini, not " + o.teacher);
+  if (o.gemini.batch_api && o.gemini.batch_poll_max < o.gemini.batch_poll)
+    throw plare::usage_error("--batch-poll-max", "must be >= --batch-poll (" + std::to_string(o.gemini.batch_poll) + ")");
   const auto teacher_given = vlm ? decltype(o.teacher_options.given(plare_cli::teachers(), o.teacher)){}
                                  : o.teacher_options.given(plare_cli::teachers(), o.teacher);
   const auto frames_given = o.frame_options.given(plare_cli::frame_selectors(), o.frames);
@@ -177,9 +181,21 @@ plare_cli::summary run(const label_options& o) {
   };
 
   plare::label_run_result res;
+#ifdef PLARE_CLI_HAS_GEMINI
+  std::optional<plare::http::batch_run_result> batch;
+#endif
   if (vlm) {
 #ifdef PLARE_CLI_HAS_GEMINI
-    with_vlm([&](auto& t, auto& r, auto&) { res = plare::run_labelling(ds, sampler, frames, r, t, opt, cb); });
+    if (o.gemini.batch_api) {
+      plare::http::batch_options bo;
+      bo.poll_initial_seconds = o.gemini.batch_poll;
+      bo.poll_max_seconds = o.gemini.batch_poll_max;
+      bo.on_event = [](const std::string& line) { plare_cli::say(line); };
+      batch = plare::http::run_batch_labelling(ds, sampler, frames, *gemini.renderer, *gemini.teacher, opt, bo, cb);
+      res = batch->run;
+    } else {
+      with_vlm([&](auto& t, auto& r, auto&) { res = plare::run_labelling(ds, sampler, frames, r, t, opt, cb); });
+    }
 #endif
   } else if (o.simulate_latency > 0 || o.simulate_failures > 0) {
     plare::slow_teacher_options so;
@@ -233,7 +249,25 @@ plare_cli::summary run(const label_options& o) {
                    pct(orders.first_share_ab()) + " of the pairs in order (a, b) and " + pct(orders.first_share_ba()) +
                    " in order (b, a)");
   }
-  if (vlm) {
+  if (batch) {
+    std::string jobs;
+    for (const auto& jb : batch->jobs)
+      if (jb.state != "filed")  // jobs of earlier, finished runs are not part of this one
+      jobs += (jobs.empty() ? "" : ", ") + (jb.name.empty() ? jb.display_name : jb.name) + " (stage " + std::to_string(jb.stage) + ", " +
+              std::to_string(jb.requests) + " requests, " + (jb.state.empty() ? std::string("open") : jb.state) + (jb.resumed ? ", resumed" : "") + ")";
+    if (!batch->note.empty()) plare_cli::say("note: " + batch->note);
+    plare_cli::say("Gemini Batch API: " + std::to_string(batch->creates) + " job(s) created, " + std::to_string(batch->polls) +
+                   " polls; jobs: " + (jobs.empty() ? std::string("none") : jobs) + "; " + std::to_string(batch->prompt_tokens) +
+                   " input and " + std::to_string(batch->output_tokens) + " output tokens, estimated cost " +
+                   std::to_string(batch->cost).substr(0, 8) + " USD at the batch price (half of --price-in/--price-out)");
+    nlohmann::json jl = nlohmann::json::array();
+    for (const auto& jb : batch->jobs)
+      if (jb.state != "filed")
+      jl.push_back({{"display_name", jb.display_name}, {"name", jb.name}, {"stage", jb.stage}, {"requests", jb.requests},
+                    {"state", jb.state}, {"resumed", jb.resumed}});
+    vlm_usage = {{"batch_api", true}, {"jobs_created", batch->creates}, {"polls", batch->polls}, {"jobs", jl},
+                 {"input_tokens", batch->prompt_tokens}, {"output_tokens", batch->output_tokens}, {"estimated_cost_usd", batch->cost}};
+  } else if (vlm) {
     const auto u2 = with_vlm([](auto& t, auto&, auto&) { return t.usage(); });
     plare_cli::say(std::string(o.teacher == "openai" ? "OpenAI-compatible server: " : "Gemini: ") + std::to_string(u2.requests) + " HTTP requests, " + std::to_string(u2.prompt_tokens) +
                    " input and " + std::to_string(u2.output_tokens) + " output tokens, estimated cost " +
@@ -243,6 +277,11 @@ plare_cli::summary run(const label_options& o) {
                    " USD per million tokens");
     vlm_usage = {{"requests", u2.requests}, {"input_tokens", u2.prompt_tokens}, {"output_tokens", u2.output_tokens},
                  {"estimated_cost_usd", u2.cost}};
+    const std::string fallback = with_vlm([](auto& t, auto&, auto&) { return t.format_fallback(); });
+    if (!fallback.empty()) {
+      plare_cli::say("note: " + fallback);
+      vlm_usage["response_format_fallback"] = fallback;
+    }
     if (o.gemini.both_orders)
       vlm_usage["both_orders"] = {{"pairs", orders.pairs},
                                   {"agreement", orders.agreement()},

@@ -15,6 +15,7 @@
 #if defined(PLARE_HAS_HTTP) && defined(PLARE_HAS_IMAGE)
 #include <plare/http/gemini.hpp>
 #include <plare/http/openai.hpp>
+#include <plare/http/batch.hpp>
 #define PLARE_CLI_HAS_GEMINI 1
 #endif
 
@@ -43,6 +44,9 @@ struct gemini_cli_options {
   bool both_orders = false;
   std::string response_format = "json_schema";
   std::string reasoning_effort;
+  bool batch_api = false;       ///< gemini: through the Batch API (half price, answers within 24 h)
+  double batch_poll = 10;       ///< seconds before the first poll of a batch job
+  double batch_poll_max = 120;  ///< the longest wait between polls
   CLI::Option* price_in_opt = nullptr;  ///< given or not (openai: 0 unless given)
   CLI::Option* price_out_opt = nullptr;
 };
@@ -91,6 +95,13 @@ inline void add_gemini_options(CLI::App& app, gemini_cli_options& o) {
                 "openai: how the label is constrained: json_schema, json_object or none (plain text, parsed leniently)")
       ->check(CLI::IsMember({"json_schema", "json_object", "none"}));
   g->add_option("--reasoning-effort", o.reasoning_effort, "openai: reasoning_effort sent to the server (e.g. none, low)");
+  g->add_flag("--batch-api", o.batch_api,
+              "gemini: submit the pending pairs as Batch API jobs (stage 1, then stage 2; half the price, answers within 24 h); "
+              "the job ids are kept in the store, so a stopped run resumes polling the same jobs (tested against a fake only)");
+  g->add_option("--batch-poll", o.batch_poll, "gemini --batch-api: seconds before the first poll of a job (then 1.5 x longer each time)")
+      ->check(CLI::PositiveNumber);
+  g->add_option("--batch-poll-max", o.batch_poll_max, "gemini --batch-api: the longest wait between polls, in seconds")
+      ->check(CLI::PositiveNumber);
 }
 
 #ifdef PLARE_CLI_HAS_GEMINI

@@ -24,6 +24,10 @@ target_compile_definitions(test_gemini_fake PRIVATE PLARE_PROMPTS_DIR="${PROJECT
 plare_add_test(test_openai_fake SOURCES openai_fake_test.cpp LINKS plare::http plare::image plare::io PkgConfig::HTTPLIB
   TIMEOUT 120)
 target_compile_definitions(test_openai_fake PRIVATE PLARE_PROMPTS_DIR="${PROJECT_SOURCE_DIR}/examples/prompts")
+# Gemini's Batch API (--batch-api) and the store's run entries
+plare_add_test(test_gemini_batch SOURCES gemini_batch_test.cpp LINKS plare::http plare::image plare::io PkgConfig::HTTPLIB
+  TIMEOUT 120)
+target_compile_definitions(test_gemini_batch PRIVATE PLARE_PROMPTS_DIR="${PROJECT_SOURCE_DIR}/examples/prompts")
 # `plare label --teacher gemini` end to end on point-mass data, against the fake
 if(TARGET plare_cli)
   plare_add_test(test_gemini_cli SOURCES gemini_cli_test.cpp LINKS plare::http plare::image plare::io PkgConfig::HTTPLIB

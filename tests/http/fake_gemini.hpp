@@ -9,6 +9,12 @@
 // /v1beta/openai/chat/completions (Gemini's endpoint) with Google errors wrapped in an array;
 // GET .../models lists the models. A conversation (a model or assistant turn after the images)
 // is answered from that turn's analysis.
+//
+// And the Batch API (vlm-api.md 1.11): POST /v1beta/models/{model}:batchGenerateContent with
+// inline requests (each validated as generateContent validates it) creates a job, an Operation
+// named batches/...; GET /v1beta/batches/{id} polls it (PENDING, then RUNNING, then its end
+// state after configurable times; a succeeded job carries inline responses, answered by the
+// same rule, with per-item faults on demand); GET /v1beta/batches lists jobs, paged.
 #pragma once
 
 #include <httplib.h>
@@ -16,6 +22,7 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cstdlib>
 #include <functional>
 #include <map>
 #include <mutex>
@@ -104,6 +111,26 @@ class fake_gemini {
   rule_fn rule;
   check_fn check;
   fault_fn faults;
+  /// chat/completions without constrained output: a request with `response_format` gets a 400
+  /// in one server's shape: "openai" (param response_format), "vllm" (top-level message),
+  /// "llamacpp" (its older json_schema refusal); "" accepts it.
+  std::string reject_response_format;
+
+  // --- the Batch API
+  double batch_pending_seconds = 0.05;  ///< a new job is PENDING this long, then RUNNING
+  double batch_running_seconds = 0.2;   ///< ... this long, then in its end state
+  std::size_t batch_payload_limit = 20u << 20;  ///< the inline limit
+  int batch_page_size = 10;             ///< jobs per page of the list (its default pageSize)
+  /// The next this many creates make their job, then drop the connection before the answer (a
+  /// create that "failed" although the job exists).
+  int batch_drop_creates = 0;
+  /// The end state of the `index`-th job created (0-based): "SUCCEEDED" (default), "FAILED",
+  /// "EXPIRED" or "CANCELLED".
+  std::function<std::string(int index)> batch_outcome;
+  /// A per-item fault in a succeeded job, by the request's key: "" (answered), "error" (the
+  /// item is an error status), "blocked" (a blocked prompt, no candidates), "garbage" (an answer
+  /// no label parses from), "missing" (no output item at all).
+  std::function<std::string(const std::string& key, int index)> batch_item_fault;
 
   explicit fake_gemini(int threads = 48) {
     svr_.new_task_queue = [threads] { return new httplib::ThreadPool(static_cast<size_t>(threads)); };
@@ -114,6 +141,10 @@ class fake_gemini {
     svr_.Post(R"(/v1beta/models/([A-Za-z0-9._-]+):generateContent)",
               [this](const httplib::Request& q, httplib::Response& r) { generate(q, r); });
     svr_.Get(R"(/v1beta/models/([A-Za-z0-9._-]+))", [this](const httplib::Request& q, httplib::Response& r) { get_model(q, r); });
+    svr_.Post(R"(/v1beta/models/([A-Za-z0-9._-]+):batchGenerateContent)",
+              [this](const httplib::Request& q, httplib::Response& r) { batch_create(q, r); });
+    svr_.Get(R"(/v1beta/batches/([A-Za-z0-9_-]+))", [this](const httplib::Request& q, httplib::Response& r) { batch_get(q, r); });
+    svr_.Get("/v1beta/batches", [this](const httplib::Request& q, httplib::Response& r) { batch_list(q, r); });
     svr_.Post("/v1/chat/completions", [this](const httplib::Request& q, httplib::Response& r) { chat(q, r, false); });
     svr_.Post("/v1beta/openai/chat/completions", [this](const httplib::Request& q, httplib::Response& r) { chat(q, r, true); });
     svr_.Get("/v1/models", [this](const httplib::Request& q, httplib::Response& r) { list_models(q, r, false); });
@@ -150,6 +181,28 @@ class fake_gemini {
     return problems_;
   }
   int max_in_flight() const { return max_in_flight_.load(); }
+  /// Batch jobs created, and polls (GET of one job) answered.
+  int batch_creates() const {
+    std::lock_guard lk(bm_);
+    return static_cast<int>(jobs_.size());
+  }
+  int batch_polls() const {
+    std::lock_guard lk(bm_);
+    return batch_polls_;
+  }
+  /// The keys of the `index`-th job's requests, in order.
+  std::vector<std::string> batch_keys(int index) const {
+    std::lock_guard lk(bm_);
+    std::vector<std::string> k;
+    if (index >= 0 && index < static_cast<int>(jobs_.size()))
+      for (const auto& it : jobs_[static_cast<std::size_t>(index)].items) k.push_back(it.value("metadata", nlohmann::json::object()).value("key", ""));
+    return k;
+  }
+  /// Requests refused for their response_format (`reject_response_format`).
+  int format_rejections() const {
+    std::lock_guard lk(m_);
+    return format_rejections_;
+  }
   std::map<fault, int> fault_counts() const {
     std::lock_guard lk(m_);
     return fault_counts_;
@@ -176,6 +229,7 @@ class fake_gemini {
     arrivals_.clear();
     log_.clear();
     fault_counts_.clear();
+    format_rejections_ = 0;
   }
 
   static void error_body(httplib::Response& r, int code, const std::string& status, const std::string& message,
@@ -402,7 +456,24 @@ class fake_gemini {
     const fault f = faults ? faults(q.body, arrival) : fault::none;
     record(q, !images.empty(), f);
     if (f != fault::none && inject(f, r)) return;
+    nlohmann::json res;
+    if (!model_answer(j, images, texts, enum_output, enum_values, q.matches[1], h, q.body.size(), r, res)) return;
+    if (f == fault::slow) std::this_thread::sleep_for(std::chrono::duration<double>(slow_seconds));
+    if (latency_seconds > 0) std::this_thread::sleep_until(arrived + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                                                std::chrono::duration<double>(latency_seconds)));
+    r.status = 200;
+    r.set_content(res.dump(2), "application/json; charset=UTF-8");
+    if (f != fault::slow) {  // a slow answer arrives after the client gave up: not delivered
+      std::lock_guard lk(m_);
+      ++delivered_[h];
+    }
+  }
 
+  /// The "model": the generateContent response for a validated request (its images, texts and
+  /// output constraint); false (with the error in `r`) for images it cannot split.
+  bool model_answer(const nlohmann::json& j, const std::vector<plare::rgb_image>& images, const std::vector<std::string>& texts,
+                    bool enum_output, const std::vector<std::string>& enum_values, const std::string& model, std::size_t h,
+                    std::size_t body_size, httplib::Response& r, nlohmann::json& res) {
     // a conversation's model turn (the stage-1 analysis, replayed as received)
     std::string model_turn;
     bool has_model_turn = false;
@@ -421,7 +492,7 @@ class fake_gemini {
       if (!enum_output) problem("a conversation's label request without the enum");
     } else if (!images.empty()) {
       std::vector<plare::rgb_image> a, b;
-      if (!split(images, a, b, r)) return;
+      if (!split(images, a, b, r)) return false;
       for (const auto* seg : {&a, &b})
         if (check) {
           const std::string p = check(*seg);
@@ -444,11 +515,8 @@ class fake_gemini {
     if ((images.empty() || has_model_turn) && enum_output &&
         std::find(enum_values.begin(), enum_values.end(), text) == enum_values.end())
       problem("stage-2 answer '" + text + "' is not one of the enum values");
-    if (f == fault::slow) std::this_thread::sleep_for(std::chrono::duration<double>(slow_seconds));
-    if (latency_seconds > 0) std::this_thread::sleep_until(arrived + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
-                                                                std::chrono::duration<double>(latency_seconds)));
-    const long long prompt_tokens = 258 * static_cast<long long>(images.size()) + static_cast<long long>(q.body.size() / 4000);
-    nlohmann::json res = {
+    const long long prompt_tokens = 258 * static_cast<long long>(images.size()) + static_cast<long long>(body_size / 4000);
+    res = {
         {"candidates",
          {{{"content", {{"role", "model"}, {"parts", {{{"text", text}}}}}},
            {"finishReason", "STOP"},
@@ -458,14 +526,9 @@ class fake_gemini {
          {{"promptTokenCount", prompt_tokens},
           {"candidatesTokenCount", static_cast<long long>(text.size() / 4 + 1)},
           {"totalTokenCount", prompt_tokens + static_cast<long long>(text.size() / 4 + 1)}}},
-        {"modelVersion", std::string(q.matches[1])},
+        {"modelVersion", model},
         {"responseId", "fake-" + std::to_string(h % 100000)}};
-    r.status = 200;
-    r.set_content(res.dump(2), "application/json; charset=UTF-8");
-    if (f != fault::slow) {  // a slow answer arrives after the client gave up: not delivered
-      std::lock_guard lk(m_);
-      ++delivered_[h];
-    }
+    return true;
   }
 
   /// The verdict a stage-1 analysis wrote ("VERDICT=second."), or "no difference" (a problem).
@@ -639,6 +702,31 @@ class fake_gemini {
       return chat_error(r, compat, 404, "The model `" + model + "` does not exist or you do not have access to it.",
                         "invalid_request_error", "model_not_found", "NOT_FOUND");
     }
+    if (!reject_response_format.empty() && j.contains("response_format")) {
+      record(q, !images.empty(), fault::none);
+      {
+        std::lock_guard lk(m_);
+        ++format_rejections_;
+      }
+      const std::string type = j["response_format"].value("type", std::string());
+      if (reject_response_format == "vllm") {
+        r.status = 400;
+        r.set_content(nlohmann::json({{"object", "error"}, {"message", "response_format " + type + " is not supported by this server"},
+                                      {"type", "BadRequestError"}, {"param", nullptr}, {"code", 400}}).dump(), "application/json");
+      } else if (reject_response_format == "llamacpp") {
+        r.status = 400;
+        r.set_content(nlohmann::json({{"error", {{"code", 400}, {"message", "\"json_schema\" is not supported: response_format type must be "
+                                                                              "one of \"text\" or \"json_object\", but got: " + type},
+                                                  {"type", "invalid_request_error"}}}}).dump(), "application/json");
+      } else {
+        r.status = 400;
+        r.set_content(nlohmann::json({{"error", {{"message", "Invalid parameter: 'response_format' of type '" + type +
+                                                                  "' is not supported with this model."},
+                                                  {"type", "invalid_request_error"}, {"param", "response_format"}, {"code", nullptr}}}}).dump(),
+                      "application/json");
+      }
+      return;
+    }
     const fault f = faults ? faults(q.body, arrival) : fault::none;
     record(q, !images.empty(), f);
     if (f != fault::none && inject_chat(f, r, compat)) return;
@@ -647,7 +735,7 @@ class fake_gemini {
     auto label_out = [&](const std::string& verdict) { return json_label ? nlohmann::json({{"label", verdict}}).dump() : verdict; };
     if (has_assistant) {  // a conversation: the label from the assistant's own analysis
       if (images.empty()) problem("a conversation without the stage-1 images");
-      if (!json_label) problem("a conversation's label request without response_format");
+      if (!json_label && reject_response_format.empty()) problem("a conversation's label request without response_format");
       text = label_out(verdict_in(assistant_text));
     } else if (!images.empty()) {
       std::vector<plare::rgb_image> a, b;
@@ -834,6 +922,182 @@ class fake_gemini {
     return false;
   }
 
+  // --- the Batch API
+
+  struct job {
+    std::string name, display_name, model;
+    std::vector<nlohmann::json> items;  // {"request": ..., "metadata": ...}
+    std::chrono::steady_clock::time_point created;
+    std::string create_time;
+    int index = 0;
+    std::string outcome;
+    nlohmann::json output;  // the inline responses, made once
+    bool answered = false;
+  };
+
+  std::string state_of(const job& jb) const {
+    const double t = std::chrono::duration<double>(std::chrono::steady_clock::now() - jb.created).count();
+    if (t < batch_pending_seconds) return "BATCH_STATE_PENDING";
+    if (t < batch_pending_seconds + batch_running_seconds) return "BATCH_STATE_RUNNING";
+    return "BATCH_STATE_" + jb.outcome;
+  }
+
+  /// The job as an Operation (with its responses once it succeeded, when `with_output`).
+  nlohmann::json operation(job& jb, bool with_output) {
+    const std::string state = state_of(jb);
+    const bool done = state != "BATCH_STATE_PENDING" && state != "BATCH_STATE_RUNNING";
+    const auto n = static_cast<long long>(jb.items.size());
+    nlohmann::json stats = {{"requestCount", std::to_string(n)}};
+    if (!done) stats["pendingRequestCount"] = std::to_string(n);
+    nlohmann::json md = {{"@type", "type.googleapis.com/google.ai.generativelanguage.v1beta.GenerateContentBatch"},
+                         {"model", "models/" + jb.model},
+                         {"displayName", jb.display_name},
+                         {"name", jb.name},
+                         {"createTime", jb.create_time},
+                         {"updateTime", jb.create_time},
+                         {"batchStats", stats},
+                         {"state", state}};
+    nlohmann::json op = {{"name", jb.name}, {"metadata", md}};
+    if (done) op["done"] = true;
+    if (state == "BATCH_STATE_FAILED") op["error"] = {{"code", 13}, {"message", "Batch failed: an internal error occurred while processing the batch."}};
+    if (state == "BATCH_STATE_SUCCEEDED" && with_output) {
+      if (!jb.answered) answer_job(jb);
+      long long failed = 0;
+      for (const auto& it : jb.output) failed += it.contains("error") ? 1 : 0;
+      op["metadata"]["batchStats"]["successfulRequestCount"] = std::to_string(static_cast<long long>(jb.output.size()) - failed);
+      op["metadata"]["batchStats"]["failedRequestCount"] = std::to_string(failed);
+      op["metadata"]["output"] = {{"inlinedResponses", {{"inlinedResponses", jb.output}}}};
+      op["response"] = {{"@type", "type.googleapis.com/google.ai.generativelanguage.v1beta.GenerateContentBatchOutput"},
+                        {"inlinedResponses", {{"inlinedResponses", jb.output}}}};
+    }
+    return op;
+  }
+
+  /// Every request answered as generateContent would answer it, with the per-item faults.
+  void answer_job(job& jb) {
+    jb.output = nlohmann::json::array();
+    for (const auto& it : jb.items) {
+      const nlohmann::json md = it.contains("metadata") ? it["metadata"] : nlohmann::json::object();
+      const std::string key = md.value("key", std::string());
+      const std::string f = batch_item_fault ? batch_item_fault(key, jb.index) : std::string();
+      if (f == "missing") continue;
+      nlohmann::json item = {{"metadata", md}};
+      if (f == "error") {
+        item["error"] = {{"code", 13}, {"message", "Internal error encountered."}, {"status", "INTERNAL"}};
+      } else if (f == "blocked") {
+        item["response"] = {{"promptFeedback", {{"blockReason", "SAFETY"}}}, {"usageMetadata", {{"promptTokenCount", 1600}}}};
+      } else {
+        std::vector<plare::rgb_image> images;
+        std::vector<std::string> texts, enum_values;
+        bool enum_output = false;
+        httplib::Response scratch;
+        nlohmann::json res;
+        const std::string body = it["request"].dump();
+        if (!validate(it["request"], scratch, images, texts, enum_output, enum_values) ||
+            !model_answer(it["request"], images, texts, enum_output, enum_values, jb.model, std::hash<std::string>{}(body), body.size(),
+                          scratch, res)) {
+          item["error"] = {{"code", 3}, {"message", scratch.body}, {"status", "INVALID_ARGUMENT"}};
+        } else {
+          if (f == "garbage") res["candidates"][0]["content"]["parts"] = {{{"text", "I am not sure which one, maybe both?"}}};
+          item["response"] = res;
+          std::lock_guard lk(m_);
+          ++delivered_[std::hash<std::string>{}(body)];
+        }
+      }
+      jb.output.push_back(std::move(item));
+    }
+    jb.answered = true;
+  }
+
+  void batch_create(const httplib::Request& q, httplib::Response& r) {
+    record(q, false, fault::none);
+    if (!auth(q, r) || !model_known(q.matches[1], r, "batchGenerateContent")) return;
+    if (q.body.size() > batch_payload_limit)
+      return invalid(r, "Request payload size exceeds the limit: " + std::to_string(batch_payload_limit) + " bytes.");
+    const auto j = nlohmann::json::parse(q.body, nullptr, false);
+    if (j.is_discarded() || !j.is_object()) return invalid(r, "Invalid JSON payload received. Unexpected token.");
+    for (auto it = j.begin(); it != j.end(); ++it)
+      if (it.key() != "batch") return unknown(r, it.key(), "");
+    if (!j.contains("batch") || !j["batch"].is_object()) return invalid(r, "* BatchGenerateContentRequest.batch: batch is required\n");
+    const auto& b = j["batch"];
+    for (auto it = b.begin(); it != b.end(); ++it)
+      if (!known(it.key(), {"displayName", "display_name", "inputConfig", "input_config", "model", "priority"}))
+        return unknown(r, it.key(), "batch");
+    const std::string dn = b.value("displayName", b.value("display_name", std::string()));
+    if (dn.empty()) return invalid(r, "* BatchGenerateContentRequest.batch.display_name: display_name is required\n");
+    const auto* ic = b.contains("inputConfig") ? &b["inputConfig"] : b.contains("input_config") ? &b["input_config"] : nullptr;
+    if (!ic || !ic->is_object()) return invalid(r, "* BatchGenerateContentRequest.batch.input_config: input_config is required\n");
+    if (ic->contains("fileName") || ic->contains("file_name")) return invalid(r, "fake: file input is not supported");
+    if (!ic->contains("requests") || !(*ic)["requests"].is_object() || !(*ic)["requests"].contains("requests") ||
+        !(*ic)["requests"]["requests"].is_array() || (*ic)["requests"]["requests"].empty())
+      return invalid(r, "* BatchGenerateContentRequest.batch.input_config.requests.requests: requests must not be empty\n");
+    const auto& reqs = (*ic)["requests"]["requests"];
+    for (std::size_t i = 0; i < reqs.size(); ++i) {
+      const auto& it = reqs[i];
+      const std::string where = "batch.input_config.requests.requests[" + std::to_string(i) + "]";
+      if (!it.is_object() || !it.contains("request")) return invalid(r, "* " + where + ".request: request is required\n");
+      for (auto k = it.begin(); k != it.end(); ++k)
+        if (!known(k.key(), {"request", "metadata"})) return unknown(r, k.key(), where);
+      std::vector<plare::rgb_image> images;
+      std::vector<std::string> texts, enum_values;
+      bool enum_output = false;
+      httplib::Response scratch;
+      if (!validate(it["request"], scratch, images, texts, enum_output, enum_values)) {
+        problem("rejected batch request " + std::to_string(i) + ": " + scratch.body.substr(0, 300));
+        const auto e = nlohmann::json::parse(scratch.body, nullptr, false);
+        return invalid(r, where + ".request: " + (e.is_object() ? e["error"].value("message", std::string()) : scratch.body));
+      }
+    }
+    std::lock_guard lk(bm_);
+    job jb;
+    jb.index = static_cast<int>(jobs_.size());
+    jb.name = "batches/fake" + std::to_string(1000 + jb.index) + "x" + std::to_string(port_);
+    jb.display_name = dn;
+    jb.model = q.matches[1];
+    jb.items.assign(reqs.begin(), reqs.end());
+    jb.created = std::chrono::steady_clock::now();
+    jb.create_time = "2026-12-17T04:00:" + std::to_string(10 + jb.index % 50) + ".000000Z";
+    jb.outcome = batch_outcome ? batch_outcome(jb.index) : "SUCCEEDED";
+    jobs_.push_back(std::move(jb));
+    if (batch_drop_creates > 0) {
+      --batch_drop_creates;
+      return (void)inject(fault::dropped, r);
+    }
+    r.status = 200;
+    r.set_content(operation(jobs_.back(), false).dump(2), "application/json; charset=UTF-8");
+  }
+
+  void batch_get(const httplib::Request& q, httplib::Response& r) {
+    record(q, false, fault::none);
+    if (!auth(q, r)) return;
+    const std::string name = "batches/" + std::string(q.matches[1]);
+    std::lock_guard lk(bm_);
+    ++batch_polls_;
+    for (auto& jb : jobs_)
+      if (jb.name == name) {
+        r.status = 200;
+        r.set_content(operation(jb, true).dump(2), "application/json; charset=UTF-8");
+        return;
+      }
+    error_body(r, 404, "NOT_FOUND", "Requested entity was not found.");
+  }
+
+  void batch_list(const httplib::Request& q, httplib::Response& r) {
+    record(q, false, fault::none);
+    if (!auth(q, r)) return;
+    std::size_t size = static_cast<std::size_t>(batch_page_size);
+    if (q.has_param("pageSize")) size = std::min<std::size_t>(size, static_cast<std::size_t>(std::max(1, std::atoi(q.get_param_value("pageSize").c_str()))));
+    const std::size_t from = q.has_param("pageToken") ? static_cast<std::size_t>(std::atoi(q.get_param_value("pageToken").c_str())) : 0;
+    std::lock_guard lk(bm_);
+    nlohmann::json ops = nlohmann::json::array();
+    // newest first, as a listing shows them
+    for (std::size_t i = from; i < jobs_.size() && i < from + size; ++i) ops.push_back(operation(jobs_[jobs_.size() - 1 - i], false));
+    nlohmann::json out = {{"operations", ops}};
+    if (from + size < jobs_.size()) out["nextPageToken"] = std::to_string(from + size);
+    r.status = 200;
+    r.set_content(out.dump(2), "application/json; charset=UTF-8");
+  }
+
   httplib::Server svr_;
   std::thread thread_;
   int port_ = 0;
@@ -842,6 +1106,10 @@ class fake_gemini {
   std::vector<std::string> problems_;
   std::map<std::size_t, int> arrivals_, delivered_;
   std::map<fault, int> fault_counts_;
+  int format_rejections_ = 0;
+  mutable std::mutex bm_;  // the batch jobs (answering one takes m_ inside)
+  std::vector<job> jobs_;
+  int batch_polls_ = 0;
   std::atomic<int> in_flight_{0}, max_in_flight_{0};
 };
 

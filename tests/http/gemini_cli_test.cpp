@@ -4,12 +4,17 @@
 // the environment, the summary on stdout, images dumped, a dry run that sends nothing, a resume
 // that asks nothing again, a bad key that stops cleanly. The key is in no output and no file.
 #include <doctest/doctest.h>
+#include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <cstdio>
 #include <fstream>
+#include <functional>
+#include <map>
+#include <plare/label/store.hpp>
 #include <sstream>
+#include <thread>
 
 #include "fake_gemini.hpp"
 
@@ -159,6 +164,90 @@ TEST_CASE("plare label --teacher openai --both-orders against the fake's chat/co
   CHECK(bad.out.find("OPENAI_API_KEY") != std::string::npos);
   CHECK(bad.out.find("wrong-key-91xx") == std::string::npos);
   CHECK(r.out.find(fake.key) == std::string::npos);
+  CHECK(slurp_tree(dir).find(fake.key) == std::string::npos);
+  std::filesystem::remove_all(dir);
+}
+
+TEST_CASE("plare label --teacher gemini --batch-api: the online labels; kill -9 while a job is polled, the rerun polls it") {
+  plare_test::fake_gemini fake;
+  fake.composite = true;
+  fake.frame_width = fake.frame_height = 64;
+  fake.rule = [](const std::vector<plare::rgb_image>& a, const std::vector<plare::rgb_image>& b) {
+    const double d = mean(b.back()) - mean(a.back());
+    return std::string(d > 0.01 ? "second" : d < -0.01 ? "first" : "no difference");
+  };
+  fake.batch_pending_seconds = 0.2;
+  fake.batch_running_seconds = 1.0;  // long enough for the kill to land while the job runs
+  fake.start();
+  const std::string dir = std::string(PLARE_TEST_BINARY_DIR) + "/tmp_gemini_batch_cli_" + std::to_string(::getpid());
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  REQUIRE(run("generate --task point-mass --episodes 30 --seed 1 --out " + dir + "/pm --quiet", fake.key).code == 0);
+  const std::string common = "label --dataset " + dir + "/pm --pairs 16 --segment-length 25 --seed 2 --teacher gemini "
+                             "--model gemini-test-flash --base-url " + fake.base_url() +
+                             " --camera top --width 64 --height 64 --timeout 5 ";
+  const auto online = run(common + "--out " + dir + "/online --json", fake.key);
+  INFO(online.out);
+  REQUIRE(online.code == 0);
+  const std::string batch_cmd = common + "--batch-api --batch-poll 0.05 --batch-poll-max 0.2 --out " + dir + "/batch";
+  // the batch run in the background, killed with SIGKILL once `ready` holds
+  auto run_and_kill = [&](const std::function<bool()>& ready) {
+    const pid_t pid = ::fork();
+    REQUIRE(pid >= 0);
+    if (pid == 0) {
+      ::setenv("GEMINI_API_KEY", fake.key.c_str(), 1);
+      const std::string cmd = "exec " + std::string(PLARE_CLI) + " " + batch_cmd + " > " + dir + "/killed.log 2>&1";
+      ::execl("/bin/sh", "sh", "-c", cmd.c_str(), nullptr);
+      ::_exit(127);
+    }
+    int status = 0;
+    bool exited = false;
+    for (int i = 0; i < 3000 && !exited; ++i) {  // at most 30 s
+      if (ready()) break;
+      exited = ::waitpid(pid, &status, WNOHANG) == pid;
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+    REQUIRE_FALSE(exited);
+    ::kill(pid, SIGKILL);
+    REQUIRE(::waitpid(pid, &status, 0) == pid);
+    CHECK(WIFSIGNALED(status));
+  };
+  // killed while stage 1's job is polled
+  run_and_kill([&] { return fake.batch_creates() == 1 && fake.batch_polls() >= 1; });
+  CHECK(fake.batch_creates() == 1);
+  // the rerun polls that job (no second stage-1 job), submits stage 2, and is killed polling it
+  int polls_at_stage2 = -1;
+  run_and_kill([&] {
+    if (fake.batch_creates() == 2 && polls_at_stage2 < 0) polls_at_stage2 = fake.batch_polls();
+    return polls_at_stage2 >= 0 && fake.batch_polls() > polls_at_stage2;
+  });
+  CHECK(fake.batch_creates() == 2);
+  // the last rerun collects stage 2: still two jobs in all, the online run's labels
+  const auto done = run(batch_cmd + " --json", fake.key);
+  INFO(done.out);
+  REQUIRE(done.code == 0);
+  CHECK(fake.batch_creates() == 2);
+  const auto j = nlohmann::json::parse(done.out.substr(done.out.rfind('\n', done.out.size() - 2) + 1));
+  CHECK(j["labels"] == 16);
+  CHECK(j["failures"] == 0);
+  CHECK(j["vlm"]["batch_api"] == true);
+  CHECK(j["vlm"]["jobs_created"] == 0);  // this run created none
+  CHECK(done.out.find("Gemini Batch API") != std::string::npos);
+  auto labels = [](const std::string& store) {
+    std::map<plare::index, int> m;
+    for (const auto& r : plare::read_label_store(store).records)
+      if (r.result.ok()) m[r.pair_index] = r.result.value->code();
+    return m;
+  };
+  const auto a = labels(dir + "/online.labels"), b = labels(dir + "/batch.labels");
+  CHECK(a.size() == 16);
+  CHECK(a == b);
+  CHECK(fake.problems().empty());
+  // --batch-api is Gemini's: refused for another teacher
+  const auto other = run("label --dataset " + dir + "/pm --pairs 4 --seed 2 --teacher openai --model m --batch-api --out " + dir + "/x",
+                         fake.key, "OPENAI_API_KEY");
+  CHECK(other.code == 2);
+  CHECK(other.out.find("--batch-api") != std::string::npos);
   CHECK(slurp_tree(dir).find(fake.key) == std::string::npos);
   std::filesystem::remove_all(dir);
 }

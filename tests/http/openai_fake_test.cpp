@@ -418,3 +418,65 @@ TEST_CASE("--stage2 conversation bodies: Gemini replays the model's content exac
   CHECK(obody["response_format"]["type"] == "json_schema");
   CHECK(obody["max_tokens"] == 256);
 }
+
+TEST_CASE("openai: a server that rejects response_format: the request once more without it, plain parsing for the rest of the run") {
+  fixture f;
+  const plare::uniform_pair_sampler sampler{64, 3};
+  // what counts as a rejection: a 400/422 naming response_format; not other 400s, not a 429
+  auto resp = [](long status, std::string body) {
+    response r;
+    r.status = status;
+    r.body = std::move(body);
+    return r;
+  };
+  CHECK(rejects_response_format(resp(400, R"({"error":{"message":"Invalid parameter","type":"invalid_request_error","param":"response_format","code":null}})")));
+  CHECK(rejects_response_format(resp(422, R"({"detail":[{"loc":["body","response_format"],"msg":"extra fields not permitted"}]})")));
+  CHECK_FALSE(rejects_response_format(resp(400, R"({"error":{"message":"Invalid 'max_tokens': integer below minimum value.","type":"invalid_request_error"}})")));
+  CHECK_FALSE(rejects_response_format(resp(429, R"({"error":{"message":"response_format rate limit","type":"requests"}})")));
+  for (const std::string shape : {"openai", "vllm", "llamacpp"}) {
+    CAPTURE(shape);
+    f.server.reset_counts();
+    f.server.reject_response_format = shape;
+    f.server.faults = plare_test::fault_rate(0.1, {fault::overloaded});
+    const auto dir = f.dir("openai_rf_" + shape);
+    openai_teacher t(oa_options(f.server));
+    CHECK(t.format_fallback().empty());
+    const auto res = run(f, t, dir, 20, 4);
+    REQUIRE(res.summary.labelled == 20);
+    for (plare::index k = 0; k < 20; ++k) {
+      const auto& rec = *res.latest[static_cast<std::size_t>(k)];
+      REQUIRE_MESSAGE(rec.result.ok(), rec.result.error);
+      CHECK(std::string(plare::to_string(rec.result.value->value)) == f.expected(sampler, k));
+      CHECK(nlohmann::json::parse(rec.result.raw).contains("response_format"));  // the record says how it was asked
+    }
+    // rejected at most once per request in flight when the first rejection came back; every
+    // later label request went without response_format
+    const int rejected = f.server.format_rejections();
+    CHECK(rejected >= 1);
+    CHECK(rejected <= 4);
+    int with_format = 0, label_requests = 0;
+    for (const auto& q : f.server.requests()) {
+      if (q.method != "POST" || q.has_images) continue;
+      ++label_requests;
+      with_format += q.body.find("\"response_format\"") != std::string::npos;
+    }
+    CHECK(with_format == rejected);
+    CHECK(label_requests >= 20 + rejected);
+    CHECK(t.format_fallback().find("rejected response_format json_schema (HTTP 400") != std::string::npos);
+    CHECK(f.server.problems().empty());
+    std::filesystem::remove_all(dir);
+  }
+  // asking without response_format to begin with: nothing is rejected, nothing to fall back from
+  f.server.reset_counts();
+  const auto dir = f.dir("openai_rf_none");
+  auto o = oa_options(f.server);
+  o.response_format = "none";
+  openai_teacher plain(o);
+  const auto res = run(f, plain, dir, 8, 4);
+  CHECK(res.summary.labelled == 8);
+  CHECK(f.server.format_rejections() == 0);
+  CHECK(plain.format_fallback().empty());
+  CHECK_FALSE(nlohmann::json::parse(res.latest[0]->result.raw).contains("response_format"));
+  std::filesystem::remove_all(dir);
+  f.server.reject_response_format.clear();
+}

@@ -14,6 +14,10 @@
 /// - The label stages ask for `{"label": "first" | "second" | "no difference"}` through
 ///   `response_format` (a JSON schema; `json_object` or none for servers without it); the
 ///   answer is parsed leniently either way (JSON, a bare word, `<think>` blocks, the last line).
+/// - A server that rejects `response_format` (a 400 or 422 naming it or `json_schema`, as
+///   OpenAI, vLLM and older llama.cpp servers answer) gets the same request once more without
+///   it, and no later request of the run carries it: the labels are then parsed leniently from
+///   plain text. `format_fallback()` says so (the program prints it in the run's summary).
 /// - The key (OPENAI_API_KEY) goes only into the `Authorization: Bearer` header; with no key no
 ///   header is sent (a local server started without `--api-key`).
 /// Errors are read in the OpenAI shape (`{"error":{"message","type","code"}}`), vLLM's
@@ -72,6 +76,23 @@ inline openai_error parse_openai_error(const std::string& body) {
   if (e.type.empty()) e.type = text(*err, "status");  // Google's envelope
   e.code = text(*err, "code");
   return e;
+}
+
+/// True for an answer that rejects the request's `response_format` (the server does not do
+/// constrained output): HTTP 400, 422 or 501 whose error names `response_format` (OpenAI's
+/// `param`), or whose text mentions response_format, json_schema or structured output.
+inline bool rejects_response_format(const response& r) {
+  if (r.curl_code != 0 || (r.status != 400 && r.status != 422 && r.status != 501)) return false;
+  const auto j = nlohmann::json::parse(r.body, nullptr, false);
+  if (j.is_object() && j.contains("error") && j["error"].is_object() && j["error"].value("param", nlohmann::json()) == "response_format")
+    return true;
+  const auto e = parse_openai_error(r.body);
+  std::string text = e.json ? e.message : r.body;  // a non-JSON body (a proxy, FastAPI's detail) as it is
+  if (!e.json && j.is_object()) text = j.dump();
+  for (auto& c : text) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  for (const char* k : {"response_format", "response format", "json_schema", "structured output"})
+    if (text.find(k) != std::string::npos) return true;
+  return false;
 }
 
 /// The chat/completions wire format for `vlm_teacher` (see vlm_teacher.hpp for the interface).
@@ -156,6 +177,33 @@ class openai_protocol {
     b["messages"].push_back({{"role", "user"}, {"content", question}});
     configure(b, true);
     return b;
+  }
+
+  /// The body without `response_format` when the server rejected it (`rejects_response_format`),
+  /// remembering that for the run; nullopt for any other failure. `vlm_teacher` resends the
+  /// request once with this body.
+  std::optional<std::string> retry_body(const response& r, const std::string& body) const {
+    if (o_->response_format == "none" || !rejects_response_format(r)) return std::nullopt;
+    auto j = nlohmann::json::parse(body, nullptr, false);
+    if (!j.is_object() || !j.contains("response_format")) return std::nullopt;
+    j.erase("response_format");
+    {
+      std::lock_guard lk(fallback_->m);
+      if (fallback_->why.empty()) {
+        const auto e = parse_openai_error(r.body);
+        std::string msg = e.json ? e.message : r.body.substr(0, 300);
+        fallback_->why = "the server rejected response_format " + o_->response_format + " (HTTP " + std::to_string(r.status) +
+                         (msg.empty() ? std::string() : ": " + redact(msg, o_->api_key)) +
+                         "); the labels were asked without it and parsed from plain text";
+      }
+    }
+    fallback_->dropped.store(true);
+    return j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
+  }
+  /// Why the run asks without `response_format` (the server's rejection), or empty.
+  std::string format_fallback() const {
+    std::lock_guard lk(fallback_->m);
+    return fallback_->why;
   }
 
   /// Parses a 2xx chat.completion body (vlm-api.md 2.2); never throws.
@@ -286,7 +334,7 @@ class openai_protocol {
     else b.erase("max_tokens");
     if (!o.reasoning_effort.empty()) b["reasoning_effort"] = o.reasoning_effort;
     b.erase("response_format");
-    if (!label_stage || o.response_format == "none") return;
+    if (!label_stage || o.response_format == "none" || fallback_->dropped.load()) return;
     if (o.response_format == "json_object") {
       b["response_format"] = {{"type", "json_object"}};
       return;
@@ -303,7 +351,14 @@ class openai_protocol {
             {"additionalProperties", false}}}}}};
   }
 
+  /// The response_format fallback, shared by copies of the protocol (one per run).
+  struct fallback_state {
+    std::atomic<bool> dropped{false};
+    mutable std::mutex m;
+    std::string why;
+  };
   const openai_options* o_;
+  std::shared_ptr<fallback_state> fallback_ = std::make_shared<fallback_state>();
 };
 
 /// The OpenAI-compatible teacher (see the file comment).

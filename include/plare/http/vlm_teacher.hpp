@@ -16,7 +16,11 @@
 /// - `body(prompt_content, label_stage)`, `conversation_body(first, answer, question)`;
 /// - `parse(body) -> vlm_answer`, `error_text(body)`, `fatal_reason(response)`;
 /// - static `retry_hint(response)` and `permanent(response)` for the client;
-/// - `check_model(send)`: a start-up check that fails early on a bad key or model.
+/// - `check_model(send)`: a start-up check that fails early on a bad key or model;
+/// - optionally `retry_body(response, body) -> optional<string>`: for a label request the server
+///   rejected because of a feature it lacks (OpenAI-compatible `response_format`), the body
+///   without it; the request is then sent once more with that body (and the protocol leaves
+///   the feature out of later requests).
 #pragma once
 
 #if !defined(PLARE_HAS_HTTP)
@@ -354,6 +358,13 @@ struct both_orders_stats {
 };
 
 namespace detail {
+/// A protocol that can resend a label request without a feature the server rejected (see the
+/// file comment) and say why it did.
+template <class P>
+concept has_format_fallback = requires(const P& p, const response& r, const std::string& b) {
+  { p.retry_body(r, b) } -> std::convertible_to<std::optional<std::string>>;
+  { p.format_fallback() } -> std::convertible_to<std::string>;
+};
 inline label swapped(label l) {
   if (l.value == preference::first) return label::second();
   if (l.value == preference::second) return label::first();
@@ -412,6 +423,11 @@ class vlm_teacher {
   }
   const options_type& options() const noexcept { return opt_; }
   const Protocol& protocol() const noexcept { return proto_; }
+  /// Why label requests go without constrained output (the server rejected it), or empty.
+  std::string format_fallback() const {
+    if constexpr (detail::has_format_fallback<Protocol>) return proto_.format_fallback();
+    else return {};
+  }
 
   /// Why the run must stop (an invalid key, a daily quota, max cost), or empty.
   std::string stop_reason() const {
@@ -560,6 +576,9 @@ class vlm_teacher {
     bool tokens_known = false;
     double reserved = 0;
     int http_attempts = 0;
+    std::string resend;      ///< a label request's body, kept for `retry_body`
+    bool resent = false;     ///< sent again without a rejected feature
+    bool plain = false;      ///< the label request went without response_format
     void finish(teacher_result r) { done(std::move(r)); }
   };
   struct both_state {
@@ -687,6 +706,12 @@ class vlm_teacher {
   }
 
   void send_stage(const std::shared_ptr<pair_state>& st, std::string body, int stage) {
+    if constexpr (detail::has_format_fallback<Protocol>) {
+      if ((stage == 2 || opt_.stages == 1) && !st->resent) {
+        st->plain = !proto_.format_fallback().empty() && body.find("\"response_format\"") == std::string::npos;
+        st->resend = body;
+      }
+    }
     client_->send(proto_.make_request(std::move(body)), [this, st, stage](response r) { on_response(st, std::move(r), stage); });
   }
 
@@ -702,6 +727,16 @@ class vlm_teacher {
                               : conv           ? "stage 2 (label, conversation)"
                                                : "stage 2 (label)";
     if (!r.ok()) {
+      if constexpr (detail::has_format_fallback<Protocol>) {
+        if (!st->resent && !st->resend.empty()) {
+          if (auto body = proto_.retry_body(r, st->resend)) {
+            st->resent = st->plain = true;
+            st->resend.clear();
+            send_stage(st, std::move(*body), stage);
+            return;
+          }
+        }
+      }
       const std::string fatal = proto_.fatal_reason(r);
       if (!fatal.empty()) {
         std::lock_guard lk(m_);
@@ -753,6 +788,8 @@ class vlm_teacher {
     j["answer"] = st.answer;
     if (!st.model_version.empty()) j["model_version"] = st.model_version;
     if (!st.thoughts.empty()) j["thoughts"] = st.thoughts;
+    if (st.plain && st.resent) j["response_format"] = "none (the server rejected it; the answer was parsed from plain text)";
+    else if (st.plain && !st.resend.empty()) j["response_format"] = "none (left out after the server rejected it)";
     return redact(j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace), opt_.api_key);
   }
 

@@ -385,15 +385,13 @@ class render_source {
   std::vector<std::thread> threads_;
 };
 
-template <Real Scalar, class Sampler, class T, class Source>
-label_run_result run_labelling_with(const trajectory_dataset<Scalar>& ds, const Sampler& sampler, T& teacher,
-                                    const label_run_options& opt, const label_run_callbacks& cb,
-                                    const nlohmann::json& settings, Source& source) {
-  using seg = typename Source::segment_type;
-  const auto t0 = std::chrono::steady_clock::now();
-
-  label_store store = label_store::open_or_create(opt.store, settings, opt.store_durability);
-  label_run_result out;
+/// Reads what a store holds for a run before anything is asked: compares its settings with
+/// `settings` (throwing usage_error naming each that differs), checks every record against the
+/// sampler and the attempt sequence, and fills `out.latest`, `next_attempt` (per pair) and the
+/// summary's resumed counts. Shared by the online run and the Batch API's (http/batch.hpp).
+template <Real Scalar, class Sampler>
+void resume_run(label_store& store, const label_run_options& opt, const nlohmann::json& settings, const Sampler& sampler,
+                const trajectory_dataset<Scalar>& ds, label_run_result& out, std::vector<int>& next_attempt) {
   {
     // a store from before the states were fingerprinted: its answers are bound to the rest of
     // the dataset (observations, actions, rewards, episodes), which is compared; the states
@@ -418,7 +416,7 @@ label_run_result run_labelling_with(const trajectory_dataset<Scalar>& ds, const 
 
   const auto N = static_cast<std::size_t>(opt.pairs);
   out.latest.resize(N);
-  std::vector<int> next_attempt(N, 0);
+  next_attempt.assign(N, 0);
   label_run_summary& sum = out.summary;
   sum.pairs = opt.pairs;
   sum.truncated_bytes = store.truncated_bytes();
@@ -443,12 +441,70 @@ label_run_result run_labelling_with(const trajectory_dataset<Scalar>& ds, const 
     out.latest[k] = r;
   }
 
+  for (const auto& l : out.latest)
+    if (l) (l->result.ok() ? sum.resumed_labels : sum.resumed_failures) += 1;
+}
+
+/// The display names of the store's Batch API jobs whose answers are not all filed yet
+/// (a `batch_submit` without its `batch_end`).
+inline std::vector<std::string> open_batch_jobs(const store_contents& c) {
+  std::vector<std::string> submitted;
+  std::map<std::string, int> ended;
+  for (const auto& e : c.entries) {
+    const std::string type = e.value("type", std::string()), name = e.value("display_name", std::string());
+    if (type == "batch_submit") submitted.push_back(name);
+    if (type == "batch_end") ended[name] = 1;
+  }
+  std::vector<std::string> open;
+  for (const auto& n : submitted)
+    if (!ended.count(n)) open.push_back(n);
+  return open;
+}
+
+/// The labelled pairs of `out.latest` as the run's preference dataset, with the summary's final
+/// counts (labelled, failed, unasked, label counts).
+inline void collect_preferences(label_run_result& out, const label_run_options& opt, const nlohmann::json& settings) {
+  auto& sum = out.summary;
+  sum.labelled = sum.failed = sum.unasked = 0;
+  for (const auto& l : out.latest) {
+    if (!l) {
+      ++sum.unasked;
+      continue;
+    }
+    if (!l->result.ok()) {
+      ++sum.failed;
+      continue;
+    }
+    ++sum.labelled;
+    out.preferences.records.push_back({l->pair, *l->result.value, l->teacher, l->result.raw});
+  }
+  out.preferences.source_dataset = opt.dataset_path;
+  out.preferences.settings_json = settings.dump();
+  sum.counts = out.preferences.counts();
+}
+
+template <Real Scalar, class Sampler, class T, class Source>
+label_run_result run_labelling_with(const trajectory_dataset<Scalar>& ds, const Sampler& sampler, T& teacher,
+                                    const label_run_options& opt, const label_run_callbacks& cb,
+                                    const nlohmann::json& settings, Source& source) {
+  using seg = typename Source::segment_type;
+  const auto t0 = std::chrono::steady_clock::now();
+
+  label_store store = label_store::open_or_create(opt.store, settings, opt.store_durability);
+  label_run_result out;
+  std::vector<int> next_attempt;
+  resume_run(store, opt, settings, sampler, ds, out, next_attempt);
+  if (const auto open = open_batch_jobs(store.contents()); !open.empty())
+    throw usage_error("batch-api", "the label store " + opt.store.string() + " has " + std::to_string(open.size()) +
+                                       " Gemini batch job(s) not yet collected (the first: " + open.front() +
+                                       "); rerun with --batch-api to collect their answers first");
+  const auto N = static_cast<std::size_t>(opt.pairs);
+  label_run_summary& sum = out.summary;
+
   label_run_progress prog;
   prog.total = opt.pairs;
-  for (const auto& l : out.latest)
-    if (l) (l->result.ok() ? prog.labelled : prog.failed) += 1;
-  sum.resumed_labels = prog.labelled;
-  sum.resumed_failures = prog.failed;
+  prog.labelled = sum.resumed_labels;
+  prog.failed = sum.resumed_failures;
 
   // the work: never-asked pairs, then (when asked) failed ones
   struct work_item {
@@ -690,20 +746,7 @@ label_run_result run_labelling_with(const trajectory_dataset<Scalar>& ds, const 
   drain_until([&] { return true; });
   if (failure) std::rethrow_exception(failure);
 
-  for (std::size_t k = 0; k < N; ++k) {
-    const auto& l = out.latest[k];
-    if (!l) {
-      ++sum.unasked;
-      continue;
-    }
-    if (!l->result.ok()) continue;
-    out.preferences.records.push_back({l->pair, *l->result.value, l->teacher, l->result.raw});
-  }
-  out.preferences.source_dataset = opt.dataset_path;
-  out.preferences.settings_json = settings.dump();
-  sum.counts = out.preferences.counts();
-  sum.labelled = prog.labelled;
-  sum.failed = prog.failed;
+  collect_preferences(out, opt, settings);
   sum.asked = prog.asked;
   sum.retried = prog.retried;
   sum.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

@@ -22,6 +22,12 @@
 /// The frame header has its own checksum so that a damaged size field is reported as corruption
 /// instead of looking like a record that runs past the end of the file (a torn tail).
 ///
+/// Besides answers ("label" and "failure" records) a store holds run entries, records that are
+/// not answers: the Gemini Batch API's jobs (`batch_submit` before a job is created, `batch_job`
+/// with its id once it is, `batch_end` when its answers are filed) and the stage-1 analyses a
+/// batch run keeps for its stage-2 job (`batch_analysis`); see http/batch.hpp. A store without
+/// them (every store made before them) reads as before.
+///
 /// Reading rules, at the first frame that is not intact, starting at byte offset p:
 /// - fewer than 16 bytes left, or a valid frame header whose payload runs past the end of the file,
 ///   or only zero bytes left: a torn tail (a write that a crash cut short). Ignored when reading,
@@ -106,6 +112,8 @@ struct store_contents {
   nlohmann::json settings;                ///< the header record's run settings
   std::vector<store_record> records;      ///< in append order
   std::vector<std::uint64_t> offsets;     ///< byte offset of each record's frame
+  std::vector<nlohmann::json> entries;    ///< run entries (not answers), in append order
+  std::vector<std::uint64_t> entry_offsets;  ///< byte offset of each entry's frame
   std::uint64_t valid_bytes = 0;          ///< end of the last intact frame
   std::uint64_t torn_bytes = 0;           ///< bytes after it (a torn tail), 0 if none
 };
@@ -138,6 +146,11 @@ inline void append_frame(std::string& out, const std::string& payload) {
   put_u32(out, crc32c(payload));
   put_u32(out, crc32c(out.data() + start, 12));
   out += payload;
+}
+
+/// The types of run entries (records that are not answers; see the file comment).
+inline bool is_entry_type(const std::string& type) {
+  return type == "batch_submit" || type == "batch_job" || type == "batch_end" || type == "batch_analysis";
 }
 
 inline std::string dump_json(const nlohmann::json& j) {
@@ -327,8 +340,13 @@ inline store_contents parse_store(const std::string& data, const std::string& fi
         have_header = true;
       } else {
         if (type == "header") throw bad_record("a second header record");
-        out.records.push_back(record_from_json(j));
-        out.offsets.push_back(p);
+        if (is_entry_type(type)) {
+          out.entries.push_back(std::move(j));
+          out.entry_offsets.push_back(p);
+        } else {
+          out.records.push_back(record_from_json(j));
+          out.offsets.push_back(p);
+        }
         ++n;
       }
     } catch (const error& e) {  // e.g. a label code: its text without a second "plare: "
@@ -396,7 +414,37 @@ class label_store {
 
   /// Queues `r`; `done` runs on the writer thread once it is durable. Never blocks on I/O.
   void append_async(const store_record& r, completion done) {
-    std::string payload = detail::dump_json(detail::record_to_json(r));
+    enqueue(detail::dump_json(detail::record_to_json(r)), std::move(done));
+  }
+
+  /// Appends a run entry (an object whose "type" is an entry type: batch_submit, batch_job,
+  /// batch_end, batch_analysis) and returns once it is durable; returns its byte offset.
+  std::uint64_t append_entry(const nlohmann::json& entry) {
+    check_entry(entry);
+    std::promise<std::uint64_t> p;
+    auto f = p.get_future();
+    enqueue(detail::dump_json(entry), [&p](std::uint64_t off, std::exception_ptr e) {
+      if (e)
+        p.set_exception(e);
+      else
+        p.set_value(off);
+    });
+    return f.get();
+  }
+
+  /// Queues a run entry; `done` (if any) runs once it is durable. `flush` waits for it.
+  void append_entry_async(const nlohmann::json& entry, completion done = {}) {
+    check_entry(entry);
+    enqueue(detail::dump_json(entry), std::move(done));
+  }
+
+ private:
+  void check_entry(const nlohmann::json& entry) const {
+    if (!entry.is_object() || !entry.contains("type") || !entry["type"].is_string() ||
+        !detail::is_entry_type(entry["type"].get<std::string>()))
+      throw error("label store " + path_.string() + ": not a run entry: " + detail::dump_json(entry).substr(0, 200));
+  }
+  void enqueue(std::string payload, completion done) {
     std::string frame;
     frame.reserve(payload.size() + detail::frame_header_size);
     detail::append_frame(frame, payload);
@@ -408,6 +456,7 @@ class label_store {
     cv_.notify_one();
   }
 
+ public:
   /// Appends `r` and returns once it is durable; returns its byte offset.
   /// @throws the write or sync error.
   std::uint64_t append(const store_record& r) {
