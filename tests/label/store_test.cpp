@@ -172,3 +172,46 @@ TEST_CASE("not a store, a missing store, a second writer") {
   CHECK_THROWS_WITH_AS(plare::label_store::open(path), doctest::Contains("open for writing by another process"),
                        plare::error);
 }
+
+TEST_CASE("run entries (the Batch API's jobs) are kept apart from the records; a store without them reads as before") {
+  plare_test::temp_dir dir("entries");
+  const auto path = dir.path / "labels.store";
+  {
+    auto store = plare::label_store::open_or_create(path, settings);
+    store.append(make_record(0, true));
+    store.append_entry({{"type", "batch_submit"}, {"display_name", "plare-x-stage1"}, {"stage", 1}, {"items", {{1, 0}, {2, 0}}}});
+    store.append_entry({{"type", "batch_job"}, {"display_name", "plare-x-stage1"}, {"name", "batches/abc"}});
+    store.append(make_record(1, false));
+    store.append_entry_async({{"type", "batch_analysis"}, {"pair", 2}, {"attempt", 0}, {"analysis", "clip 2 \xce\xbb"}});
+    store.flush();
+    // only entry types: a record type or anything else is refused before it is written
+    CHECK_THROWS_AS(store.append_entry({{"type", "label"}, {"pair", 3}}), plare::error);
+    CHECK_THROWS_AS(store.append_entry(nlohmann::json::array()), plare::error);
+    CHECK(store.appended() == 5);
+  }
+  const auto c = plare::read_label_store(path);
+  REQUIRE(c.records.size() == 2);
+  CHECK(c.records[1].pair_index == 1);
+  REQUIRE(c.entries.size() == 3);
+  CHECK(c.entries[0]["type"] == "batch_submit");
+  CHECK(c.entries[1]["name"] == "batches/abc");
+  CHECK(c.entries[2]["analysis"] == "clip 2 \xce\xbb");
+  REQUIRE(c.entry_offsets.size() == 3);
+  CHECK(c.entry_offsets[0] > c.offsets[0]);
+  CHECK(c.entry_offsets[2] > c.offsets[1]);
+  // reopened for appending: the entries are there, the log continues after them
+  {
+    auto store = plare::label_store::open(path);
+    CHECK(store.contents().entries.size() == 3);
+    store.append(make_record(2, true));
+  }
+  CHECK(plare::read_label_store(path).records.size() == 3);
+  // a store of records only (every store made before run entries) has none
+  const auto plain = dir.path / "plain.store";
+  {
+    auto store = plare::label_store::open_or_create(plain, settings);
+    store.append(make_record(0, true));
+  }
+  CHECK(plare::read_label_store(plain).entries.empty());
+  CHECK(plare::read_label_store(plain).records.size() == 1);
+}

@@ -719,21 +719,32 @@ batch_run_result run_batch_labelling(const trajectory_dataset<Scalar>& ds, const
       const auto window = static_cast<std::size_t>(2 + 2 * std::max<index>(renderer.threads(), 1));
       plare::detail::render_source<Scalar, R, F, gemini_teacher> source(ds, renderer, frames, teacher, window);
       source.start(pairs);
+      // a job is submitted as soon as its requests are built: memory holds one job's worth
+      std::size_t bytes = 200;
       for (std::size_t i = 0; i < work.size(); ++i) {
+        std::string body;
         try {
           auto& v = source.get(i);
-          bodies.push_back({{work[i].k, work[i].attempt}, teacher.stage1_body(v.first, v.second).dump()});
+          body = teacher.stage1_body(v.first, v.second).dump();
           if (!to.dump_images.empty()) teacher.write_images(v.first, v.second);
         } catch (const std::exception& e) {
           failed.push_back(make_record(work[i].k, work[i].attempt,
                                        teacher_result::failure(std::string("could not build the request: ") + e.what()), now_ms()));
         }
         source.release(i);
+        if (body.empty()) continue;
+        if (!bodies.empty() && bytes + body.size() + 100 > bopt.max_job_bytes) {
+          submit(1, bodies);
+          bodies.clear();
+          bytes = 200;
+        }
+        bytes += body.size() + 100;
+        bodies.push_back({{work[i].k, work[i].attempt}, std::move(body)});
       }
     }
-    file_records(failed);
-    submit(1, bodies);
+    if (!bodies.empty()) submit(1, bodies);
     bodies.clear();
+    file_records(failed);
     poll_open();
   }
   // 3. stage 2 from every stored analysis still waiting for its label
