@@ -350,6 +350,13 @@ TEST_CASE("batch: a create whose answer was lost is found by its name, never cre
     CHECK_THROWS_WITH_AS(plare::run_labelling(f.ds, f.sampler, plare::plare_frames(), plare_test::shade_renderer{}, online, opt),
                          doctest::Contains("--batch-api"), plare::usage_error);
   }
+  // a rerun with fewer pairs than the open job covers could not file them: refused
+  {
+    gemini_teacher fewer(f.options());
+    auto small = opt;
+    small.pairs = 4;
+    CHECK_THROWS_WITH_AS(f.batch(fewer, small), doctest::Contains("--pairs 8"), plare::usage_error);
+  }
   // the rerun finds the job by its display name: only stage 2 is created
   gemini_teacher t(f.options());
   const auto res = f.batch(t, opt);

@@ -163,6 +163,18 @@ TEST_CASE("plare label --teacher openai --both-orders against the fake's chat/co
   CHECK(bad.code == 2);
   CHECK(bad.out.find("OPENAI_API_KEY") != std::string::npos);
   CHECK(bad.out.find("wrong-key-91xx") == std::string::npos);
+  // a server without constrained output: the run falls back to plain parsing and says so
+  fake.reject_response_format = "openai";
+  const auto plain = run(common + "--model gemini-test-flash --out " + dir + "/plain --json", fake.key, "OPENAI_API_KEY");
+  INFO(plain.out);
+  REQUIRE(plain.code == 0);
+  const auto pj = nlohmann::json::parse(plain.out.substr(plain.out.rfind('\n', plain.out.size() - 2) + 1));
+  CHECK(pj["labels"] == 12);
+  CHECK(pj["failures"] == 0);
+  CHECK(pj["vlm"]["response_format_fallback"].get<std::string>().find("rejected response_format json_schema") != std::string::npos);
+  CHECK(plain.out.find("note: the server rejected response_format") != std::string::npos);
+  CHECK(fake.format_rejections() >= 1);
+  CHECK(fake.format_rejections() <= 12);  // at most the requests in flight (6 pairs, both orders) when the first was refused
   CHECK(r.out.find(fake.key) == std::string::npos);
   CHECK(slurp_tree(dir).find(fake.key) == std::string::npos);
   std::filesystem::remove_all(dir);

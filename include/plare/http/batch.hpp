@@ -332,6 +332,17 @@ batch_run_result run_batch_labelling(const trajectory_dataset<Scalar>& ds, const
     }
   }
 
+  // an open job's pairs must be part of this run, or their answers could not be filed
+  for (const auto& dn : order) {
+    if (subs[dn].ended) continue;
+    index top = -1;
+    for (const auto& ka : subs[dn].items) top = std::max(top, ka.first);
+    if (top >= opt.pairs)
+      throw usage_error("pairs", "the label store " + file + " has batch job " + dn + " (not yet collected) covering pair " +
+                                     std::to_string(top) + ": rerun with --pairs " + std::to_string(top + 1) +
+                                     " or more to collect its answers");
+  }
+
   // ---- HTTP: GETs with the teacher's retries; creates are never retried blindly (a create
   // that timed out may have made a job: it is looked up by its display name first)
   auto hopt = to.http;

@@ -17,10 +17,11 @@
 /// - `parse(body) -> vlm_answer`, `error_text(body)`, `fatal_reason(response)`;
 /// - static `retry_hint(response)` and `permanent(response)` for the client;
 /// - `check_model(send)`: a start-up check that fails early on a bad key or model;
-/// - optionally `retry_body(response, body) -> optional<string>`: for a label request the server
-///   rejected because of a feature it lacks (OpenAI-compatible `response_format`), the body
-///   without it; the request is then sent once more with that body (and the protocol leaves
-///   the feature out of later requests).
+/// - optionally `retry_body(response, body) -> optional<string>` with `format_fallback()`: for
+///   a label request the server rejected because of a feature it lacks (OpenAI-compatible
+///   `response_format`), the body without it; the request is then sent once more with that
+///   body, the protocol leaves the feature out of later requests, and `format_fallback()` says
+///   why (for the run's summary).
 #pragma once
 
 #if !defined(PLARE_HAS_HTTP)
@@ -726,6 +727,9 @@ class vlm_teacher {
                               : stage == 1     ? "stage 1 (analysis)"
                               : conv           ? "stage 2 (label, conversation)"
                                                : "stage 2 (label)";
+    if constexpr (detail::has_format_fallback<Protocol>) {
+      if (r.ok()) std::string().swap(st->resend);  // answered: no resend
+    }
     if (!r.ok()) {
       if constexpr (detail::has_format_fallback<Protocol>) {
         if (!st->resent && !st->resend.empty()) {
@@ -789,7 +793,7 @@ class vlm_teacher {
     if (!st.model_version.empty()) j["model_version"] = st.model_version;
     if (!st.thoughts.empty()) j["thoughts"] = st.thoughts;
     if (st.plain && st.resent) j["response_format"] = "none (the server rejected it; the answer was parsed from plain text)";
-    else if (st.plain && !st.resend.empty()) j["response_format"] = "none (left out after the server rejected it)";
+    else if (st.plain) j["response_format"] = "none (left out after the server rejected it)";
     return redact(j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace), opt_.api_key);
   }
 
