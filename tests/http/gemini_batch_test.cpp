@@ -391,6 +391,35 @@ TEST_CASE("batch: a create whose answer was lost is found by its name, never cre
   std::filesystem::remove_all(dir);
 }
 
+TEST_CASE("batch: a run stopped while it files a job's answers: the rerun files the rest, creating nothing") {
+  fixture f;
+  const auto dir = f.dir("stopped");
+  gemini_teacher t(f.options());
+  const auto opt = f.run_options(dir, 12, t);
+  plare::label_run_callbacks cb;
+  int seen = 0;
+  cb.on_record = [&](const plare::store_record&) {
+    if (++seen == 5) throw std::runtime_error("stopped while filing");
+  };
+  CHECK_THROWS_WITH(run_batch_labelling(f.ds, f.sampler, plare::plare_frames(), plare_test::shade_renderer{}, t, opt, fixture::fast(), cb),
+                    "stopped while filing");
+  CHECK(f.server.batch_creates() == 2);
+  const auto mid = plare::read_label_store(opt.store);
+  CHECK(mid.records.size() == 12);  // durable before they were reported
+  const auto open = plare::open_batch_jobs(mid);
+  REQUIRE(open.size() == 1);  // stage 2 has no end yet
+  gemini_teacher again(f.options());
+  const auto res = f.batch(again, opt);
+  CHECK(res.creates == 0);
+  CHECK(f.server.batch_creates() == 2);
+  CHECK(res.run.summary.asked == 0);
+  CHECK(res.run.summary.labelled == 12);
+  for (plare::index k = 0; k < 12; ++k) CHECK(label_of(res.run, k) == f.expected(k));
+  CHECK(plare::open_batch_jobs(plare::read_label_store(opt.store)).empty());
+  CHECK(plare::read_label_store(opt.store).records.size() == 12);  // nothing filed twice
+  std::filesystem::remove_all(dir);
+}
+
 TEST_CASE("batch: options it does not support are refused; a bad key stops before anything is submitted") {
   fixture f;
   const auto dir = f.dir("refused");

@@ -445,22 +445,6 @@ void resume_run(label_store& store, const label_run_options& opt, const nlohmann
     if (l) (l->result.ok() ? sum.resumed_labels : sum.resumed_failures) += 1;
 }
 
-/// The display names of the store's Batch API jobs whose answers are not all filed yet
-/// (a `batch_submit` without its `batch_end`).
-inline std::vector<std::string> open_batch_jobs(const store_contents& c) {
-  std::vector<std::string> submitted;
-  std::map<std::string, int> ended;
-  for (const auto& e : c.entries) {
-    const std::string type = e.value("type", std::string()), name = e.value("display_name", std::string());
-    if (type == "batch_submit") submitted.push_back(name);
-    if (type == "batch_end") ended[name] = 1;
-  }
-  std::vector<std::string> open;
-  for (const auto& n : submitted)
-    if (!ended.count(n)) open.push_back(n);
-  return open;
-}
-
 /// The labelled pairs of `out.latest` as the run's preference dataset, with the summary's final
 /// counts (labelled, failed, unasked, label counts).
 inline void collect_preferences(label_run_result& out, const label_run_options& opt, const nlohmann::json& settings) {

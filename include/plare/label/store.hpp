@@ -57,6 +57,7 @@
 #include <filesystem>
 #include <functional>
 #include <future>
+#include <map>
 #include <mutex>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -372,6 +373,22 @@ inline store_contents read_label_store(const std::filesystem::path& path) {
   detail::unique_fd fd(::open(path.c_str(), O_RDONLY | O_CLOEXEC));
   if (fd.get() < 0) throw data_error(path.string(), "", "cannot open label store: " + detail::errno_text());
   return detail::parse_store(detail::read_whole(fd.get(), path.string()), path.string());
+}
+
+/// The display names of the store's Batch API jobs whose answers are not all filed yet
+/// (a `batch_submit` without its `batch_end`).
+inline std::vector<std::string> open_batch_jobs(const store_contents& c) {
+  std::vector<std::string> submitted;
+  std::map<std::string, int> ended;
+  for (const auto& e : c.entries) {
+    const std::string type = e.value("type", std::string()), name = e.value("display_name", std::string());
+    if (type == "batch_submit") submitted.push_back(name);
+    if (type == "batch_end") ended[name] = 1;
+  }
+  std::vector<std::string> open;
+  for (const auto& n : submitted)
+    if (!ended.count(n)) open.push_back(n);
+  return open;
 }
 
 /// The open, appendable store. One instance per file: a second process (or a second instance)
