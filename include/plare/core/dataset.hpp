@@ -28,6 +28,14 @@ struct episode_span {
 
 /// Episodes of (observation, action[, reward][, state]) steps, `Scalar` = float or double.
 /// Simulator states are always double: exact replay and re-rendering need every bit.
+///
+/// Episode ends (issue 19, for IQL's transitions (s, a, r, s', terminal, timeout)): an episode
+/// stores T observations, the ones actions were taken in, so the observation after its last
+/// action is kept apart, one column per episode (`final_observations()`), with whether the
+/// episode ended in a terminal state (`terminal(e)`; otherwise it was cut by its horizon, a
+/// timeout). Both are optional as a whole (`has_episode_ends()`): datasets written before them
+/// have neither, and then every episode counts as a timeout whose last step has no next
+/// observation (`transitions` drops that step).
 template <Real Scalar>
 class trajectory_dataset {
  public:
@@ -105,6 +113,34 @@ class trajectory_dataset {
     offsets_.push_back(offsets_.back() + T);
   }
 
+  /// Records how the episode just added ended: the observation after its last action, and
+  /// whether that state is terminal (false: the horizon cut it). Call it after every
+  /// `add_episode` or never.
+  template <class V>
+  void end_episode(const Eigen::MatrixBase<V>& final_observation, bool terminal) {
+    detail::require(final_obs_.size() == static_cast<std::size_t>((episode_count() - 1) * obs_dim_), "episode_end",
+                    "end_episode must follow add_episode, once per episode, for every episode");
+    detail::require(final_observation.size() == obs_dim_, "final_observation", [&] {
+      return "has " + std::to_string(final_observation.size()) + " entries, dataset observation_dim is " + std::to_string(obs_dim_);
+    });
+    for (index i = 0; i < obs_dim_; ++i) final_obs_.push_back(static_cast<Scalar>(final_observation(i)));
+    terminal_.push_back(terminal ? 1 : 0);
+  }
+  /// Whether every episode has its final observation and terminal flag.
+  bool has_episode_ends() const noexcept {
+    return episode_count() > 0 && terminal_.size() == static_cast<std::size_t>(episode_count());
+  }
+  /// observation_dim x episode_count (0 columns without episode ends).
+  const_map final_observations() const {
+    return {final_obs_.data(), obs_dim_, has_episode_ends() ? episode_count() : 0};
+  }
+  /// Whether episode e ended in a terminal state (false without episode ends: a timeout).
+  bool terminal(index e) const {
+    check_episode(e);
+    return has_episode_ends() && terminal_[static_cast<std::size_t>(e)] != 0;
+  }
+  const std::vector<std::uint8_t>& terminals() const noexcept { return terminal_; }
+
   episode_span episode(index e) const {
     check_episode(e);
     return {e, offsets_[static_cast<std::size_t>(e)],
@@ -152,9 +188,11 @@ class trajectory_dataset {
     std::vector<std::uint8_t>* step_success;
     std::vector<std::uint8_t>* episode_success;
     std::vector<index>* offsets;
+    std::vector<Scalar>* final_observations;  ///< empty, or observation_dim x episodes
+    std::vector<std::uint8_t>* terminals;     ///< empty, or one per episode
   };
   raw_storage raw() noexcept {
-    return {&obs_, &act_, &rew_, &states_, &step_success_, &episode_success_, &offsets_};
+    return {&obs_, &act_, &rew_, &states_, &step_success_, &episode_success_, &offsets_, &final_obs_, &terminal_};
   }
 
  private:
@@ -177,6 +215,8 @@ class trajectory_dataset {
   std::vector<double> states_;
   std::vector<std::uint8_t> step_success_, episode_success_;
   std::vector<index> offsets_{0};
+  std::vector<Scalar> final_obs_;
+  std::vector<std::uint8_t> terminal_;
   std::map<std::string, matrix<Scalar>> extras_;
 };
 

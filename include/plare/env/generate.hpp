@@ -156,6 +156,7 @@ behaviour_result<Scalar> generate_behaviour(const task_info& task, any_environme
     if (full) full_obs.resize(env.full_observation().size(), T);
     index t = 0;
     double dist = 0;
+    bool ended = false;  // the environment said done (terminal, or its own horizon)
     for (; t < T; ++t) {
       obs.col(t) = env.observation();
       if (full) full_obs.col(t) = env.full_observation();
@@ -191,10 +192,13 @@ behaviour_result<Scalar> generate_behaviour(const task_info& task, any_environme
       succ.push_back(r.success ? 1 : 0);
       if (r.done) {
         ++t;
+        ended = true;
         break;
       }
     }
     ds.add_episode(obs.leftCols(t), act.leftCols(t), rew.head(t), st.leftCols(t), succ);
+    // terminal: done before the environment's horizon; done at it, or cut at T, is a timeout
+    ds.end_episode(env.observation(), ended && t < env.max_episode_steps());
     which.insert(which.end(), static_cast<std::size_t>(t), static_cast<Scalar>(k));
     if (full) full_chunks.push_back(full_obs.leftCols(t));
     auto& cs = stats.components[k];

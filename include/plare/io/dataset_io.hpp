@@ -92,6 +92,13 @@ void save_dataset(const std::filesystem::path& dir, const trajectory_dataset<Sca
   put("success", std::span<const std::uint8_t>(ds.step_success()), {T});
   std::vector<std::int64_t> offsets(ds.episode_offsets().begin(), ds.episode_offsets().end());
   put("episode_starts", std::span<const std::int64_t>(offsets), {static_cast<std::int64_t>(offsets.size())});
+  if (ds.has_episode_ends()) {  // issue 19: optional, absent in older datasets
+    const auto E = static_cast<std::int64_t>(ds.episode_count());
+    put("final_observations",
+        std::span<const Scalar>(ds.final_observations().data(), static_cast<std::size_t>(ds.final_observations().size())),
+        {E, ds.observation_dim()});
+    put("terminals", std::span<const std::uint8_t>(ds.terminals()), {E});
+  }
   json extras = json::object();
   for (const auto& [name, m] : ds.extras()) {
     if (m.cols() != ds.step_count())
@@ -111,6 +118,7 @@ void save_dataset(const std::filesystem::path& dir, const trajectory_dataset<Sca
   m["format_version"] = trajectories_format_version;
   m["scalar"] = std::is_same_v<Scalar, float> ? "float32" : "float64";
   m["extras"] = extras;
+  m["episode_ends"] = ds.has_episode_ends();
   m["generator"] = generator;
   w.commit(m);
 }
@@ -171,6 +179,12 @@ trajectory_dataset<Scalar> load_dataset(const std::filesystem::path& dir, artifa
     bool any = false;
     for (auto t = starts[e]; t < starts[e + 1]; ++t) any = any || (*raw.step_success)[static_cast<std::size_t>(t)];
     raw.episode_success->push_back(any ? 1 : 0);
+  }
+  // issue 19: final observations and terminal flags; a dataset without them (written before)
+  // loads with none, and its episodes count as timeouts without a next observation
+  if (m.value("episode_ends", false)) {
+    floats(*raw.final_observations, "final_observations", {E, D});
+    *raw.terminals = read_npy<std::uint8_t>(dir / "terminals.npy", "terminals", {E}, entry("terminals.npy")).data;
   }
   if (m.contains("extras")) {
     for (const auto& [name, info] : m["extras"].items()) {

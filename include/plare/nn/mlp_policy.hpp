@@ -54,6 +54,9 @@ struct mlp_config {
   index action_dim = 0;
   std::vector<index> hidden{512, 512};  ///< hidden layer widths, input to output
   double dropout = 0.0;                 ///< drop probability p in [0, 1), training mode only
+  /// false: Tanh on the output (the policy's mean). true: no output squashing, and no clamp in
+  /// `act` (the critics and reward models of the baselines, issue 19).
+  bool linear_output = false;
 
   /// @throws usage_error naming the option (`observation_dim`, `action_dim`, `hidden`, `dropout`).
   void validate() const {
@@ -285,7 +288,7 @@ class mlp_policy {
     }
     out.noalias() = weight(last) * const_map(a, in_dim(last), n);
     out.colwise() += bias(last);
-    out = out.array().tanh().cwiseMax(Scalar(-1)).cwiseMin(Scalar(1)).matrix();
+    if (!config_.linear_output) out = out.array().tanh().cwiseMax(Scalar(-1)).cwiseMin(Scalar(1)).matrix();
   }
 
   const matrix<Scalar>& forward_with_masks(const_matrix_ref<Scalar> x) {
@@ -311,7 +314,7 @@ class mlp_policy {
     auto y = y_.middleCols(c0, w);
     y.noalias() = weight(last) * h_[static_cast<std::size_t>(last) - 1].middleCols(c0, w);
     y.colwise() += bias(last);
-    y.array() = y.array().tanh();
+    if (!config_.linear_output) y.array() = y.array().tanh();
   }
 
   /// h = relu((z + b) * m) in place over columns [c0, c0 + w) of hidden layer l: one pass.
@@ -342,7 +345,10 @@ class mlp_policy {
   void backward_tile(const const_matrix_ref<Scalar>& d_out, index c0, index w) {
     const index last = layer_count() - 1;
     auto dz_out = d_[static_cast<std::size_t>(last)].middleCols(c0, w);
-    dz_out.array() = d_out.middleCols(c0, w).array() * (Scalar(1) - y_.middleCols(c0, w).array().square());
+    if (config_.linear_output)
+      dz_out = d_out.middleCols(c0, w);
+    else
+      dz_out.array() = d_out.middleCols(c0, w).array() * (Scalar(1) - y_.middleCols(c0, w).array().square());
     for (index l = last; l > 0; --l) {
       const auto lp = static_cast<std::size_t>(l) - 1;
       auto dh = d_[lp].middleCols(c0, w);

@@ -50,7 +50,7 @@ struct log_window_every {
   template <class T>
   void on_step(T& t, const step_stats& st) {
     add(st);
-    const bool phase_ends = st.bc_phase && !t.done() && std::string_view(t.phase()) == "cpl";
+    const bool phase_ends = !t.done() && t.schedule().phase(st.step + 1) != st.phase;
     if ((st.step + 1) % every == 0 || phase_ends || t.done()) flush(st);
   }
   template <class T>
@@ -70,6 +70,11 @@ struct log_window_every {
     sum.logit_mean += s.logit_mean;
     sum.saturated += s.saturated;
     sum.grad_norm += s.grad_norm;
+    sum.reward_loss += s.reward_loss;
+    sum.value_loss += s.value_loss;
+    sum.q_loss += s.q_loss;
+    sum.advantage_mean += s.advantage_mean;
+    sum.weight_mean += s.weight_mean;
     ++count;
     last_ = s;
   }
@@ -79,8 +84,10 @@ struct log_window_every {
     m.step = last.step;
     m.bc_phase = last.bc_phase;
     m.alpha = last.alpha;
+    m.phase = last.phase;
     for (double* v : {&m.loss, &m.cpl_loss, &m.bc_loss, &m.accuracy, &m.lr, &m.score_mean, &m.score_std, &m.logit_mean,
-                      &m.saturated, &m.grad_norm})
+                      &m.saturated, &m.grad_norm, &m.reward_loss, &m.value_loss, &m.q_loss, &m.advantage_mean,
+                      &m.weight_mean})
       *v /= n;
     f(m, count);
     sum = {};

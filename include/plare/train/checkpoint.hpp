@@ -26,12 +26,14 @@
 
 #include <filesystem>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "plare/io/durable.hpp"
 #include "plare/io/manifest.hpp"
 #include "plare/io/npy.hpp"
 #include "plare/nn/mlp_policy.hpp"
+#include "plare/train/iql.hpp"
 #include "plare/train/trainer.hpp"
 
 PLARE_BEGIN_NAMESPACE
@@ -71,15 +73,28 @@ inline io::json config_to_json(const train_config& c) {
           {"weight_decay", c.weight_decay},
           {"warmup_steps", c.warmup_steps},
           {"seed", c.seed},
-          {"alpha_target", c.alpha_target}};
+          {"alpha_target", c.alpha_target},
+          {"reward_steps", c.reward_steps},
+          {"reward_hidden", c.reward_hidden},
+          {"reward_ensemble", c.reward_ensemble},
+          {"critic_hidden", c.critic_hidden},
+          {"expectile", c.expectile},
+          {"beta", c.beta},
+          {"iql_discount", c.iql_discount},
+          {"polyak", c.polyak},
+          {"critic_lr", c.critic_lr},
+          {"iql_batch", c.iql_batch},
+          {"whole_dataset", c.whole_dataset}};
 }
 
 /// The inverse of `config_to_json`; `file` names the manifest for errors.
 inline train_config config_from_json(const io::json& j, const std::string& file) {
   train_config c;
   const auto algo = io::get_field<std::string>(j, file, "algo");
-  if (algo != "cpl" && algo != "bc") throw data_error(file, "config.algo", "is \"" + algo + "\", expected cpl or bc");
-  c.algo = algo == "cpl" ? algorithm::cpl : algorithm::bc;
+  bool known = false;
+  for (algorithm a : {algorithm::cpl, algorithm::bc, algorithm::sft, algorithm::iql, algorithm::rlvlmf})
+    if (algo == to_string(a)) c.algo = a, known = true;
+  if (!known) throw data_error(file, "config.algo", "is \"" + algo + "\", expected cpl, bc, sft, iql or rlvlmf");
   c.hidden = io::get_field<std::vector<index>>(j, file, "hidden");
   c.dropout = io::get_field<double>(j, file, "dropout");
   c.cpl.alpha = io::get_field<double>(j, file, "alpha");
@@ -99,18 +114,64 @@ inline train_config config_from_json(const io::json& j, const std::string& file)
   c.seed = io::get_field<std::uint64_t>(j, file, "seed");
   // added for --alpha auto (issue 25); absent in older checkpoints: a fixed alpha
   if (j.contains("alpha_target")) c.alpha_target = io::get_field<double>(j, file, "alpha_target");
+  // added for the baselines (issue 19); absent in older checkpoints: the defaults
+  auto opt = [&]<class V>(const char* name, V& into) {
+    if (j.contains(name)) into = io::get_field<V>(j, file, name);
+  };
+  opt("reward_steps", c.reward_steps);
+  opt("reward_hidden", c.reward_hidden);
+  opt("reward_ensemble", c.reward_ensemble);
+  opt("critic_hidden", c.critic_hidden);
+  opt("expectile", c.expectile);
+  opt("beta", c.beta);
+  opt("iql_discount", c.iql_discount);
+  opt("polyak", c.polyak);
+  opt("critic_lr", c.critic_lr);
+  opt("iql_batch", c.iql_batch);
+  opt("whole_dataset", c.whole_dataset);
   return c;
 }
 
-/// Writes the complete state of `t` as the checkpoint `dir`, replacing one there atomically.
+namespace detail {
+/// A network's description in the manifest, its arrays named `<stem>.npy` (and its Adam's
+/// `<stem>_adam_m.npy`, `<stem>_adam_v.npy`; the policy keeps version 1's names).
+template <Real S>
+io::json network_json(const mlp_policy<S>& p, const adam<S>* opt, const std::string& params, const std::string& m,
+                      const std::string& v) {
+  io::json j = {{"kind", p.config().linear_output ? "mlp_linear" : "mlp_gaussian"},
+                {"observation_dim", p.observation_dim()},
+                {"action_dim", p.action_dim()},
+                {"hidden", p.config().hidden},
+                {"dropout", p.config().dropout},
+                {"parameter_count", p.parameter_count()},
+                {"parameters", params}};
+  if (opt)
+    j["optimizer"] = {{"kind", "adam"}, {"step", opt->step_count()}, {"lr", opt->learning_rate()}, {"first_moment", m},
+                      {"second_moment", v}};
+  return j;
+}
+/// The networks an algorithm owns beside the policy (IQL's critics, the reward model), if any.
+template <class T>
+auto owned_networks_of(const T& t) {
+  if constexpr (requires { t.algorithm().networks(); })
+    return t.algorithm().networks();
+  else
+    return std::vector<owned_network<typename T::scalar_type>>{};
+}
+}  // namespace detail
+
+/// Writes the complete state of `t` as the checkpoint `dir`, replacing one there atomically:
+/// the policy and its Adam, and every network the algorithm owns (`networks()`: IQL's V, Q and
+/// target networks, the reward model) with its Adam, all under "networks" in one manifest.
 /// `extra` is stored as the manifest's "extra" object (e.g. the dataset and label paths);
 /// `inputs` as its "inputs" (digests of what the run was made from, compared on resume).
-template <Real S>
-void save_checkpoint(const std::filesystem::path& dir, const trainer<S>& t, const io::json& extra = io::json::object(),
+/// `T`: a `basic_trainer` with an `mlp_policy<S>` and `adam<S>` (`trainer<S>`, `iql_trainer<S>`).
+template <class T>
+void save_checkpoint(const std::filesystem::path& dir, const T& t, const io::json& extra = io::json::object(),
                      const io::json& inputs = io::json::object(), io::file_system& fs = io::default_file_system()) {
+  using S = typename T::scalar_type;
   io::artifact_writer w(dir, fs);
   const auto& p = t.policy();
-  const auto n = static_cast<std::int64_t>(p.parameter_count());
   auto put = [&](const std::string& name, std::span<const S> v) {
     const std::vector<std::int64_t> shape{static_cast<std::int64_t>(v.size())};
     const std::string header = io::npy_header_bytes(io::detail::dtype_of<S>(), shape, (dir / name).string());
@@ -121,28 +182,27 @@ void save_checkpoint(const std::filesystem::path& dir, const trainer<S>& t, cons
   put("adam_m.npy", t.optimizer().first_moment());
   put("adam_v.npy", t.optimizer().second_moment());
   const trainer_state st = t.state();
-  io::json policy = {{"kind", "mlp_gaussian"},
-                     {"observation_dim", p.observation_dim()},
-                     {"action_dim", p.action_dim()},
-                     {"hidden", p.config().hidden},
-                     {"dropout", p.config().dropout},
-                     {"parameter_count", n},
-                     {"parameters", "parameters.npy"},
-                     {"optimizer",
-                      {{"kind", "adam"},
-                       {"step", t.optimizer().step_count()},
-                       {"lr", t.optimizer().learning_rate()},
-                       {"first_moment", "adam_m.npy"},
-                       {"second_moment", "adam_v.npy"}}}};
+  io::json nets = {{"policy", detail::network_json(p, &t.optimizer(), "parameters.npy", "adam_m.npy", "adam_v.npy")}};
+  for (const auto& n : detail::owned_networks_of(t)) {
+    const std::string stem = n.name;
+    put(stem + ".npy", std::as_const(*n.net).parameters());
+    if (n.opt) {
+      put(stem + "_adam_m.npy", n.opt->first_moment());
+      put(stem + "_adam_v.npy", n.opt->second_moment());
+    }
+    nets[n.name] = detail::network_json(*n.net, n.opt, stem + ".npy", stem + "_adam_m.npy", stem + "_adam_v.npy");
+  }
   io::json j = {{"format", checkpoint_format},
                 {"format_version", checkpoint_format_version},
                 {"precision", detail::scalar_name<S>()},
-                {"networks", {{"policy", policy}}},
+                {"networks", nets},
                 {"step", st.step},
                 {"phase", t.phase()},
                 {"dropout_rng", st.dropout_rng},
                 {"sampler_epoch", st.sampler_epoch},
                 {"sampler_cursor", st.sampler_cursor},
+                {"extra_sampler_epoch", st.extra_epoch},
+                {"extra_sampler_cursor", st.extra_cursor},
                 {"segment_length", t.segment_length()},
                 {"pair_count", t.pair_count()},
                 {"config", config_to_json(t.config())},
@@ -189,6 +249,21 @@ inline policy_view policy_of(const io::json& m, const std::string& file) {
 }
 inline std::string precision_of(const io::json& m, const std::string& file) {
   return io::get_field<std::string>(m, file, m.value("format_version", 1) == 1 ? "scalar" : "precision");
+}
+
+template <Real S>
+void check_network_shape(const io::json& j, const std::string& file, const std::string& prefix, const mlp_policy<S>& p) {
+  auto check = [&](const std::string& field, index have, index want) {
+    if (have != want)
+      throw data_error(file, prefix + field, "is " + std::to_string(have) + ", expected " + std::to_string(want));
+  };
+  check("observation_dim", io::get_field<index>(j, file, "observation_dim"), p.observation_dim());
+  check("action_dim", io::get_field<index>(j, file, "action_dim"), p.action_dim());
+  const auto hidden = io::get_field<std::vector<index>>(j, file, "hidden");
+  if (hidden != p.config().hidden)
+    throw data_error(file, prefix + "hidden", "the checkpoint's hidden sizes are " + join_sizes(hidden) + ", expected " +
+                                                  join_sizes(p.config().hidden));
+  check("parameter_count", io::get_field<index>(j, file, "parameter_count"), p.parameter_count());
 }
 
 template <Real S>
@@ -242,8 +317,9 @@ void read_parameters(const std::filesystem::path& dir, const io::json& m, mlp_po
 /// built with the checkpoint's configuration on the same data (see `read_checkpoint_config`).
 /// A resumed run then equals an unbroken one bit for bit.
 /// @throws data_error naming the file and field on any mismatch.
-template <Real S>
-void load_checkpoint(const std::filesystem::path& dir, trainer<S>& t) {
+template <class T>
+void load_checkpoint(const std::filesystem::path& dir, T& t) {
+  using S = typename T::scalar_type;
   const io::json j = read_checkpoint_manifest(dir);
   const std::string file = (dir / "manifest.json").string();
   detail::check_checkpoint_shape(j, file, t.policy());
@@ -269,11 +345,45 @@ void load_checkpoint(const std::filesystem::path& dir, trainer<S>& t) {
     t.optimizer().restore(0, {}, {});
   }
   t.optimizer().set_learning_rate(io::get_field<double>(opt, file, "lr"));
+  // the algorithm's own networks (issue 19), each with its Adam
+  for (const auto& n : detail::owned_networks_of(t)) {
+    const auto nets = io::get_field<io::json>(j, file, "networks");
+    if (!nets.contains(n.name))
+      throw data_error(file, "networks", "has no \"" + n.name + "\" network, which this algorithm needs (networks: " +
+                                             [&] {
+                                               std::string k;
+                                               for (const auto& [name, v] : nets.items()) k += (k.empty() ? "" : ", ") + name;
+                                               return k;
+                                             }() + ")");
+    const io::json& nj = nets[n.name];
+    const std::string prefix = "networks." + n.name + ".";
+    detail::check_network_shape(nj, file, prefix, *n.net);
+    const auto params = detail::read_checkpoint_array<S>(dir, j, io::get_field<std::string>(nj, file, "parameters"),
+                                                         prefix + "parameters", n.net->parameter_count());
+    std::copy(params.begin(), params.end(), n.net->parameters().begin());
+    if (n.opt) {
+      const auto o = io::get_field<io::json>(nj, file, "optimizer");
+      const auto k = io::get_field<std::int64_t>(o, file, "step");
+      if (k > 0) {
+        const std::int64_t np = n.net->parameter_count();
+        auto m1 = detail::read_checkpoint_array<S>(dir, j, io::get_field<std::string>(o, file, "first_moment"), prefix + "adam_m", np);
+        auto m2 = detail::read_checkpoint_array<S>(dir, j, io::get_field<std::string>(o, file, "second_moment"), prefix + "adam_v", np);
+        n.opt->restore(k, std::move(m1), std::move(m2));
+      } else {
+        n.opt->restore(0, {}, {});
+      }
+      n.opt->set_learning_rate(io::get_field<double>(o, file, "lr"));
+    }
+  }
   trainer_state st;
   st.step = io::get_field<index>(j, file, "step");
   st.dropout_rng = io::get_field<rng::state_type>(j, file, "dropout_rng");
   st.sampler_epoch = io::get_field<std::int64_t>(j, file, "sampler_epoch");
   st.sampler_cursor = io::get_field<index>(j, file, "sampler_cursor");
+  if (j.contains("extra_sampler_epoch")) {  // issue 19: IQL's transition sampler
+    st.extra_epoch = io::get_field<std::int64_t>(j, file, "extra_sampler_epoch");
+    st.extra_cursor = io::get_field<index>(j, file, "extra_sampler_cursor");
+  }
   // the alpha in use when the checkpoint was written (chosen by alpha_target > 0 after BC)
   st.alpha = io::get_field<double>(io::get_field<io::json>(j, file, "config"), file, "alpha");
   t.restore(st);
@@ -315,15 +425,18 @@ struct checkpoint_every {
   io::json extra;
   io::json inputs;
   index saved = 0;
-  void on_step(trainer<S>& t, const step_stats& st) {
+  template <class T>
+  void on_step(T& t, const step_stats& st) {
     if ((st.step + 1) % every == 0) save(t);
   }
-  void on_end(trainer<S>& t) {
+  template <class T>
+  void on_end(T& t) {
     if (saved != t.step()) save(t);
   }
 
  private:
-  void save(trainer<S>& t) {
+  template <class T>
+  void save(T& t) {
     save_checkpoint(dir, t, extra, inputs);
     saved = t.step();
   }

@@ -33,8 +33,10 @@ class training_diverged : public error {
 /// finite, naming the step, the phase and the batch (its position in the sampler's epoch).
 template <Real S>
 struct stop_on_non_finite {
-  void on_step(trainer<S>& t, const step_stats& st) {
-    const bool loss_ok = std::isfinite(st.loss) && std::isfinite(st.cpl_loss) && std::isfinite(st.bc_loss);
+  template <class T>
+  void on_step(T& t, const step_stats& st) {
+    const bool loss_ok = std::isfinite(st.loss) && std::isfinite(st.cpl_loss) && std::isfinite(st.bc_loss) &&
+                         std::isfinite(st.value_loss) && std::isfinite(st.q_loss);
     const auto& p = t.policy().parameters();
     std::size_t bad = p.size();
     if (loss_ok) {
@@ -46,7 +48,9 @@ struct stop_on_non_finite {
       if (bad == p.size()) return;
     }
     const trainer_state s = t.state();
-    const index B = t.config().batch;
+    const index B = t.config().algo == algorithm::iql || (t.config().algo == algorithm::rlvlmf && st.phase != 0)
+                        ? t.config().iql_batch
+                        : t.config().batch;
     const std::string batch = "batch of pairs " + std::to_string(s.sampler_cursor - B) + ".." +
                               std::to_string(s.sampler_cursor - 1) + " of epoch " + std::to_string(s.sampler_epoch);
     const std::string what =
@@ -56,7 +60,7 @@ struct stop_on_non_finite {
     char lr[32];
     std::snprintf(lr, sizeof lr, "%g", st.lr);
     throw training_diverged(st.step, "training diverged at step " + std::to_string(st.step) + " (" +
-                                         (st.bc_phase ? "bc" : "cpl") + " phase, lr " + lr + ", " +
+                                         t.algorithm().phase_name(st.phase) + " phase, lr " + lr + ", " +
                                          batch + "): " + what +
                                          "; stopped before saving it, the last checkpoint is the last good state "
                                          "(try a lower --lr)");

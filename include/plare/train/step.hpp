@@ -38,6 +38,13 @@ struct step_stats {
   double saturated = 0;    ///< share of pairs with |logit| > cpl_saturation_logit
   double grad_norm = 0;    ///< Euclidean norm of the gradient of the optimised loss
   double alpha = 0;        ///< the alpha of this step's scores
+  index phase = 0;         ///< the schedule's phase of this update (set by the trainer)
+  // the baselines (issue 19): reward-model and IQL losses (0 where they do not apply)
+  double reward_loss = 0;     ///< Bradley-Terry loss of the reward model
+  double value_loss = 0;      ///< IQL's expectile loss of V
+  double q_loss = 0;          ///< sum of the two Q functions' squared TD errors
+  double advantage_mean = 0;  ///< mean of Q^(s, a) - V(s) over the batch
+  double weight_mean = 0;     ///< mean AWR weight min(exp(adv / beta), 100)
 };
 
 /// The mutable state beside weights and moments, for checkpoints. The trainer fills `step` and
@@ -48,6 +55,8 @@ struct trainer_state {
   std::int64_t sampler_epoch = 0;
   index sampler_cursor = 0;
   double alpha = 0;              ///< the alpha in use (chosen once with alpha_target > 0)
+  std::int64_t extra_epoch = 0;  ///< a second sampler's position (IQL's transitions)
+  index extra_cursor = 0;
 };
 
 PLARE_END_NAMESPACE

@@ -54,9 +54,19 @@
 
 PLARE_BEGIN_NAMESPACE
 
-enum class algorithm { cpl, bc };
+/// cpl, bc and sft run on `trainer<S>`; iql and rlvlmf on `iql_trainer<S>` (train/iql.hpp).
+enum class algorithm { cpl, bc, sft, iql, rlvlmf };
 
-inline const char* to_string(algorithm a) noexcept { return a == algorithm::cpl ? "cpl" : "bc"; }
+inline const char* to_string(algorithm a) noexcept {
+  switch (a) {
+    case algorithm::cpl: return "cpl";
+    case algorithm::bc: return "bc";
+    case algorithm::sft: return "sft";
+    case algorithm::iql: return "iql";
+    case algorithm::rlvlmf: return "rlvlmf";
+  }
+  return "?";
+}
 
 /// PLARE's values (algorithm.md B.3: configs/plare.yaml and run_plare.sh) for the options a user
 /// does not choose. CPL's loop runs total_steps + 1 updates; 500k updates here give the same 101
@@ -99,11 +109,23 @@ struct train_config {
   /// 0: `cpl.alpha` is used as given (CPL). > 0: alpha is chosen at the end of the BC phase so
   /// the policy's median |A| over the training segments is this (see the file comment).
   double alpha_target = 0;
+  // the baselines (issue 19): RL-VLM-F's reward model and IQL (PLARE's configs/rlvlmf.yaml)
+  index reward_steps = 50000;              ///< rlvlmf: reward-model updates before IQL (within `steps`)
+  std::vector<index> reward_hidden{512, 512};
+  index reward_ensemble = 1;
+  std::vector<index> critic_hidden{512, 512};
+  double expectile = 0.7;
+  double beta = 1.0 / 3.0;
+  double iql_discount = 0.99;
+  double polyak = 0.005;
+  double critic_lr = 3e-4;
+  index iql_batch = 96;                    ///< transitions per IQL update
+  bool whole_dataset = false;              ///< IQL on every transition, not the labelled segments' only
 
   /// Whether CPL's learning rate reaches its base value within `steps` (the warm-up ends with the
   /// update of step bc_steps + warmup_steps - 1). True when there is no warm-up at all.
   bool warmup_finishes() const noexcept {
-    return algo != algorithm::cpl || bc_steps == 0 || warmup_steps == 0 || bc_steps + warmup_steps <= steps;
+    return (algo != algorithm::cpl && algo != algorithm::sft) || bc_steps == 0 || warmup_steps == 0 || bc_steps + warmup_steps <= steps;
   }
 
   /// PLARE's proportions for a run of `total` updates: the BC phase 40% (200k of 500k), the
@@ -139,6 +161,12 @@ struct train_config {
       throw usage_error("warmup_steps", "must be >= 0");
     if (!(std::isfinite(alpha_target) && alpha_target >= 0)) [[unlikely]]
       throw usage_error("alpha_target", "must be positive and finite (or 0: fixed alpha), got " + std::to_string(alpha_target));
+    if (algo == algorithm::rlvlmf && !(reward_steps >= 0 && reward_steps <= steps)) [[unlikely]]
+      throw usage_error("reward_steps", "must lie in [0, steps = " + std::to_string(steps) + "], got " + std::to_string(reward_steps));
+    if (!(reward_ensemble > 0)) [[unlikely]]
+      throw usage_error("reward_ensemble", "must be positive, got " + std::to_string(reward_ensemble));
+    if (!(iql_batch > 0)) [[unlikely]]
+      throw usage_error("iql_batch", "must be positive, got " + std::to_string(iql_batch));
   }
 
   /// Refuses a CPL schedule whose warm-up cannot end within `steps` (`plare train` calls it: a
@@ -204,15 +232,21 @@ inline pair_algorithm_options pair_options(const train_config& c) noexcept {
 inline cpl_algorithm_options cpl_options_of(const train_config& c) noexcept {
   return {.bc_coeff = c.bc_coeff, .alpha_target = c.alpha_target};
 }
-/// CPL's two phases (`algo = cpl`) or BC's constant rate (`algo = bc`).
+/// CPL's two phases (`algo = cpl`), BC's constant rate (`algo = bc`), or SFT's two BC phases
+/// (`algo = sft`: the optimizer restarts at the switch, as after CPL's BC phase; no warm-up).
 inline two_phase_schedule make_schedule(const train_config& c) noexcept {
+  if (c.algo == algorithm::sft) return two_phase_schedule{c.lr, c.bc_steps, 0};
   return c.algo == algorithm::bc ? two_phase_schedule::constant(c.lr) : two_phase_schedule{c.lr, c.bc_steps, c.warmup_steps};
 }
-/// BC or CPL with `loss`, as `c.algo` says.
+/// BC, SFT or CPL with `loss`, as `c.algo` says.
+/// @throws usage_error for iql and rlvlmf (`iql_trainer`).
 template <Real S, class Loss>
 configured_algorithm<S, Loss> make_algorithm(const train_config& c, const trajectory_dataset<S>& ds,
                                              std::vector<training_pair> pairs, Loss loss) {
+  if (c.algo == algorithm::iql || c.algo == algorithm::rlvlmf) [[unlikely]]
+    throw usage_error("algo", std::string(to_string(c.algo)) + " runs on iql_trainer (plare/train/iql.hpp), not trainer");
   if (c.algo == algorithm::bc) return configured_algorithm<S, Loss>(bc_algorithm<S>(ds, std::move(pairs), pair_options(c)));
+  if (c.algo == algorithm::sft) return configured_algorithm<S, Loss>(sft_algorithm<S>(ds, std::move(pairs), pair_options(c)));
   return configured_algorithm<S, Loss>(
       cpl_algorithm<S, Loss>(ds, std::move(pairs), pair_options(c), std::move(loss), cpl_options_of(c)));
 }
@@ -338,7 +372,8 @@ class basic_trainer {
     }
     const step_context c{step_, phase_, sched_.phase(step_ + 1), phase_begin_, sched_.learning_rate(step_), &dropout_rng_};
     opt_.set_learning_rate(c.lr);
-    const step_stats st = algo_.update(policy_, opt_, c);
+    step_stats st = algo_.update(policy_, opt_, c);
+    st.phase = phase_;
     if (sched_.restarts_after(step_)) opt_.reset();  // CPL recreates Adam after its BC phase
     ++step_;
     sync_alpha();
