@@ -1,7 +1,9 @@
 // SPDX-License-Identifier: MIT
 // `plare train`: CPL or BC on a trajectory dataset and its preference labels, with CPL's
 // two-phase schedule, a progress bar, checkpoints in OUT/checkpoint (resumed when present) and
-// an optional evaluation of the trained policy on the dataset's task.
+// an optional evaluation of the trained policy on the dataset's task. The paper's baselines
+// (issue 19) run the same way: --algo sft (CPL's SFT), iql (IQL on the dataset's rewards) and
+// rlvlmf (RL-VLM-F: a reward model on the labels, then IQL on the relabelled segments).
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -14,6 +16,7 @@
 #include <plare/train/callbacks.hpp>
 #include <plare/train/checkpoint.hpp>
 #include <plare/train/guard.hpp>
+#include <plare/train/iql.hpp>
 #include <plare/train/validation.hpp>
 
 #include "cli.hpp"
@@ -51,7 +54,16 @@ struct train_options {
   long long eval_every = plare::paper::eval_every;  ///< 0: evaluate only at the end
   std::uint64_t seed = 0;
   bool force = false;  ///< replace whatever is at --out instead of resuming or refusing
+  bool lr_given = false, filter_given = false;
+  long long stop_at = 0;  ///< > 0: stop after this many updates in total, with a checkpoint (a run in pieces)
+  // the baselines (issue 19): PLARE's configs/rlvlmf.yaml
+  long long reward_steps = 50000, reward_ensemble = 1, iql_batch = 96;
+  std::string reward_hidden = "512,512", critic_hidden = "512,512";
+  double expectile = 0.7, beta = 1.0 / 3.0, iql_discount = 0.99, polyak = 0.005, critic_lr = 3e-4;
+  bool whole_dataset = false;
 };
+
+bool is_iql(const std::string& algo) { return algo == "iql" || algo == "rlvlmf"; }
 
 /// Runs a callback's hooks and adds the time they take to `seconds`, so the training rate can
 /// exclude evaluation and checkpoint writes.
@@ -128,12 +140,14 @@ struct window_state {
 };
 
 /// One training-log record: the mean over a window of updates (log_window_every).
-nlohmann::json window_json(const plare::step_stats& m, plare::index count, double alpha) {
-  return {{"step", m.step + 1},       {"updates", count},           {"phase", m.bc_phase ? "bc" : "cpl"},
+nlohmann::json window_json(const plare::step_stats& m, plare::index count, double alpha, const char* phase) {
+  return {{"step", m.step + 1},       {"updates", count},           {"phase", phase},
           {"loss", m.loss},           {"cpl_loss", m.cpl_loss},     {"bc_loss", m.bc_loss},
           {"accuracy", m.accuracy},   {"lr", m.lr},                 {"alpha", alpha},
           {"score_mean", m.score_mean}, {"score_std", m.score_std}, {"logit_mean", m.logit_mean},
-          {"saturated", m.saturated}, {"grad_norm", m.grad_norm}};
+          {"saturated", m.saturated}, {"grad_norm", m.grad_norm}, {"reward_loss", m.reward_loss},
+          {"value_loss", m.value_loss}, {"q_loss", m.q_loss}, {"advantage_mean", m.advantage_mean},
+          {"weight_mean", m.weight_mean}};
 }
 
 /// Keeps the lines of a JSONL log up to `step` (a resumed run recomputes the rest, and a line torn
@@ -270,11 +284,76 @@ class evaluation_log {
   std::unique_ptr<plare::any_environment> env_;
 };
 
+/// The progress bar's text: the phase (the algorithm's name for it) and smoothed loss and accuracy.
+struct progress_cb {
+  plare_cli::progress* bar;
+  plare::step_stats* last;
+  double *loss, *acc;
+  template <class T>
+  void on_step(T& t, const plare::step_stats& s) {
+    *last = s;
+    // exponential averages: a readable bar, not one batch's noise
+    *loss = s.step == 0 ? s.loss : 0.98 * *loss + 0.02 * s.loss;
+    *acc = s.step == 0 ? s.accuracy : 0.98 * *acc + 0.02 * s.accuracy;
+    char text[128];
+    const std::string phase = t.algorithm().phase_name(s.phase);
+    if (phase == "cpl")
+      std::snprintf(text, sizeof text, "cpl loss %.4f acc %.3f sat %.2f", *loss, *acc, s.saturated);
+    else if (phase == "iql")
+      std::snprintf(text, sizeof text, "iql actor %.4f q %.4f v %.5f", *loss, s.q_loss, s.value_loss);
+    else
+      std::snprintf(text, sizeof text, "%-3s loss %.4f acc %.3f", phase.c_str(), *loss, *acc);
+    bar->update(static_cast<long long>(s.step) + 1, text);
+  }
+};
+
+/// --stop-at: ends the run after update N (the saver's on_end writes the checkpoint), as if it
+/// had been interrupted there; the schedule stays the one of --steps.
+struct stop_at_step {
+  plare::index at = 0;
+  bool stop = false;
+  template <class T>
+  void on_step(T& t, const plare::step_stats&) {
+    stop = at > 0 && t.step() >= at;
+  }
+  bool should_stop() const noexcept { return stop; }
+};
+
+/// Says once how --alpha auto chose alpha (trainers with a CPL temperature).
+struct alpha_note {
+  bool announced = false;
+  template <class T>
+  void on_step(T& tr, const plare::step_stats&) {
+    if constexpr (requires { tr.alpha_state(); }) {
+      const auto& a = tr.alpha_state();
+      if (announced || !a.chosen || a.segments == 0) return;
+      announced = true;
+      char text[256];
+      std::snprintf(text, sizeof text, "alpha auto: median |sum log pi| %.4g over %lld segments after %lld updates: alpha %.4g",
+                    a.median_abs_sum, static_cast<long long>(a.segments), static_cast<long long>(a.at_step), a.alpha);
+      plare_cli::say(text);
+    }
+  }
+};
+
 plare_cli::summary run(const train_options& o) {
   plare::io::artifact_info ds_info, labels_info;
   const auto ds = plare::io::load_dataset<float>(o.dataset, &ds_info);
   plare::train_config c;
-  c.algo = o.algo == "bc" ? plare::algorithm::bc : plare::algorithm::cpl;
+  for (auto a : {plare::algorithm::cpl, plare::algorithm::bc, plare::algorithm::sft, plare::algorithm::iql,
+                 plare::algorithm::rlvlmf})
+    if (o.algo == plare::to_string(a)) c.algo = a;
+  c.reward_steps = o.reward_steps;
+  c.reward_hidden = parse_sizes(o.reward_hidden, "--reward-hidden");
+  c.reward_ensemble = o.reward_ensemble;
+  c.critic_hidden = parse_sizes(o.critic_hidden, "--critic-hidden");
+  c.expectile = o.expectile;
+  c.beta = o.beta;
+  c.iql_discount = o.iql_discount;
+  c.polyak = o.polyak;
+  c.critic_lr = o.critic_lr;
+  c.iql_batch = o.iql_batch;
+  c.whole_dataset = o.whole_dataset;
   c.hidden = parse_sizes(o.hidden, "--hidden");
   c.dropout = o.dropout ? *o.dropout : plare::paper::dropout(ds.task);
   bool alpha_auto = false;
@@ -287,7 +366,7 @@ plare_cli::summary run(const train_options& o) {
   c.bc_steps = o.bc_steps;
   c.steps = o.steps;
   c.batch = o.batch;
-  c.lr = o.lr;
+  c.lr = !o.lr_given && is_iql(o.algo) ? 3e-4 : o.lr;  // IQL's Adam rate (rlvlmf.yaml) unless --lr is given
   c.weight_decay = o.weight_decay;
   c.warmup_steps = o.warmup;
   c.seed = o.seed;
@@ -337,22 +416,24 @@ plare_cli::summary run(const train_options& o) {
     params += static_cast<double>(in + 1) * static_cast<double>(2 * ds.action_dim());
     plare_cli::require_memory(4.0 * sizeof(float) * params, "--hidden", "a network of " + o.hidden);
   }
+  // RL-VLM-F as PLARE ran it keeps equal labels as 0.5 soft targets (B.3): soft-equal unless --filter is given
+  const std::string filter = o.algo == "rlvlmf" && !o.filter_given ? std::string("soft-equal") : o.filter;
   plare::detail::require(std::isfinite(o.val_fraction) && o.val_fraction >= 0 && o.val_fraction < 1, "--val-fraction",
                          [&] { return "must lie in [0, 1), got " + std::to_string(o.val_fraction); });
   const plare::preference_split split = plare::split_preferences(prefs, o.val_fraction, o.seed);
   const auto pairs =
-      plare::make_training_pairs(split.train, plare_cli::make_from(plare_cli::label_filters(), o.filter, plare::option_values{}));
-  if (pairs.empty()) throw plare::usage_error("--filter", o.filter + " leaves no training pairs in " + o.labels);
-  if (c.batch > static_cast<plare::index>(pairs.size()))
+      plare::make_training_pairs(split.train, plare_cli::make_from(plare_cli::label_filters(), filter, plare::option_values{}));
+  if (pairs.empty()) throw plare::usage_error("--filter", filter + " leaves no training pairs in " + o.labels);
+  if (o.algo != "iql" && c.batch > static_cast<plare::index>(pairs.size()))
     throw plare::usage_error("--batch", std::to_string(c.batch) + " pairs per batch is more than the " +
                                              std::to_string(pairs.size()) + " training pairs in " + o.labels +
-                                             " (after --filter " + o.filter + ")");
+                                             " (after --filter " + filter + ")");
 
   const fs::path ckpt = run_dir / "checkpoint", final_ckpt = fs::path(o.out) / "checkpoint";
   bool resumed = false;
   plare::index resumed_from = 0;
   const nlohmann::json inputs = {{"dataset", ds_info.digest}, {"labels", labels_info.digest},
-                                 {"config", plare::io::json_digest(resumable_part(c))}, {"filter", o.filter}};
+                                 {"config", plare::io::json_digest(resumable_part(c))}, {"filter", filter}};
   // a run folder says what it is from its start (run.json), so a folder killed before its first
   // checkpoint is still recognised as one
   if (!fs::exists(run_dir / "run.json")) {
@@ -374,7 +455,7 @@ plare_cli::summary run(const train_options& o) {
                                   "the checkpoint was trained on another dataset than --dataset " + o.dataset);
     plare_cli::require_same_input(rec.value("labels", nlohmann::json()), labels_info.digest, mf, "inputs.labels",
                                   "the checkpoint was trained on other labels than --labels " + o.labels);
-    if (rec.contains("filter") && rec["filter"] != o.filter)
+    if (rec.contains("filter") && rec["filter"] != filter)
       throw plare::usage_error("--filter", o.out + " was trained with --filter " + rec["filter"].get<std::string>() +
                                                "; resume with it, or use another --out, or --force");
     const auto stored_extra = stored_manifest.value("extra", nlohmann::json::object());
@@ -385,18 +466,18 @@ plare_cli::summary run(const train_options& o) {
     resumed = true;
   }
   // what the trainer finds wrong with the pairs is a property of the labels file
-  auto make_trainer = [&] {
+  auto make_trainer = [&](auto make) {
     try {
-      return std::make_unique<plare::trainer<float>>(c, ds, pairs);
+      return make();
     } catch (const plare::usage_error& e) {
       if (e.option() == "labels") throw plare::data_error(o.labels, "pairs", e.reason());
       throw;
     }
   };
-  const auto trainer_ptr = make_trainer();
-  plare::trainer<float>& t = *trainer_ptr;
-  const nlohmann::json extra = {{"dataset", o.dataset}, {"labels", o.labels}, {"filter", o.filter}, {"task", ds.task},
+  const nlohmann::json extra = {{"dataset", o.dataset}, {"labels", o.labels}, {"filter", filter}, {"task", ds.task},
                                 {"val_fraction", o.val_fraction}};
+  // one body for both trainer types: trainer<float> (cpl, bc, sft), iql_trainer<float> (iql, rlvlmf)
+  auto body = [&](auto& t) -> plare_cli::summary {
   if (resumed) {
     plare::load_checkpoint(ckpt, t);
     resumed_from = t.step();
@@ -406,23 +487,7 @@ plare_cli::summary run(const train_options& o) {
   plare_cli::progress bar("train " + o.algo, static_cast<long long>(c.steps));
   plare::step_stats last;
   double loss_avg = 0, acc_avg = 0;
-  struct progress_cb {
-    plare_cli::progress* bar;
-    plare::step_stats* last;
-    double *loss, *acc;
-    void on_step(const plare::step_stats& s) {
-      *last = s;
-      // exponential averages: a readable bar, not one batch's noise
-      *loss = s.step == 0 ? s.loss : 0.98 * *loss + 0.02 * s.loss;
-      *acc = s.step == 0 ? s.accuracy : 0.98 * *acc + 0.02 * s.accuracy;
-      char text[128];
-      if (s.bc_phase)
-        std::snprintf(text, sizeof text, "bc  loss %.4f acc %.3f", *loss, *acc);
-      else
-        std::snprintf(text, sizeof text, "cpl loss %.4f acc %.3f sat %.2f", *loss, *acc, s.saturated);
-      bar->update(static_cast<long long>(s.step) + 1, text);
-    }
-  } cb{&bar, &last, &loss_avg, &acc_avg};
+  progress_cb cb{&bar, &last, &loss_avg, &acc_avg};
   // held-out labels, and a training sample of the same size scored the same way (eval mode)
   const auto val_pairs = plare::make_training_pairs(split.validation, plare::soft_equal{});
   plare::preference_evaluator<float> val(ds, val_pairs);
@@ -443,7 +508,7 @@ plare_cli::summary run(const train_options& o) {
   auto on_window = [&](const plare::step_stats& m, plare::index count) {
     window.mean = m;
     window.any = true;
-    auto j = window_json(m, count, m.alpha);
+    auto j = window_json(m, count, m.alpha, t.algorithm().phase_name(m.phase));
     plare::io::append_log_line(log_file, j.dump());
     log_records.push_back(std::move(j));
     if (!m.bc_phase && m.saturated > 0.5 && warnings.empty()) {
@@ -452,18 +517,7 @@ plare_cli::summary run(const train_options& o) {
     }
   };
   plare::log_window_every logger(static_cast<plare::index>(o.log_every), on_window);
-  struct alpha_note {
-    bool announced = false;
-    void on_step(plare::trainer<float>& tr, const plare::step_stats&) {
-      const auto& a = tr.alpha_state();
-      if (announced || !a.chosen || a.segments == 0) return;
-      announced = true;
-      char text[256];
-      std::snprintf(text, sizeof text, "alpha auto: median |sum log pi| %.4g over %lld segments after %lld updates: alpha %.4g",
-                    a.median_abs_sum, static_cast<long long>(a.segments), static_cast<long long>(a.at_step), a.alpha);
-      plare_cli::say(text);
-    }
-  } note;
+  alpha_note note;
   plare::checkpoint_every<float> saver(o.checkpoint_every, ckpt, extra, inputs);
   evaluation_log evals(o, ds.task, run_dir / "evaluations.jsonl", resumed_from, &val, &train_sample);
   // the finiteness guard runs before the saver: a diverged step is never checkpointed;
@@ -475,7 +529,8 @@ plare_cli::summary run(const train_options& o) {
   const auto start = std::chrono::steady_clock::now();
   plare::index ran = 0;
   try {
-    ran = t.run(finite, cb, note, logger, timed_saver, timed_evals, signals);
+    stop_at_step stopper{static_cast<plare::index>(o.stop_at)};
+    ran = t.run(finite, cb, note, logger, timed_saver, timed_evals, signals, stopper);
   } catch (const plare::training_diverged&) {
     plare_cli::commit_staged(claimed, o.out);  // the new run, with its last good checkpoint
     throw;
@@ -495,7 +550,7 @@ plare_cli::summary run(const train_options& o) {
                       {"out", o.out},
                       {"checkpoint", final_ckpt.string()},
                       {"algo", o.algo},
-                      {"filter", o.filter},
+                      {"filter", filter},
                       {"pairs", t.pair_count()},
                       {"steps", t.step()},
                       {"resumed_from", resumed ? nlohmann::json(resumed_from) : nlohmann::json(nullptr)},
@@ -514,7 +569,7 @@ plare_cli::summary run(const train_options& o) {
                       {"log", log_records},
                       {"warnings", warnings}};
   if (!log_records.empty()) s["diagnostics"] = log_records.back();
-  {
+  if constexpr (requires { t.alpha_state(); }) {
     const auto& a = t.alpha_state();
     nlohmann::json aj = {{"mode", alpha_auto ? "auto" : "fixed"}, {"value", t.config().cpl.alpha}};
     if (alpha_auto) {
@@ -565,7 +620,34 @@ plare_cli::summary run(const train_options& o) {
     s["eval"] = {{"task", ds.task}, {"episodes", o.eval_episodes}, {"seed", seed}, {"success_rate", r.success_rate},
                  {"mean_return", r.mean_return}};
   }
+  if constexpr (requires { t.algorithm().transitions(); }) {
+    // the baselines: the transitions IQL trained on and, for RL-VLM-F, the reward model's
+    // held-out preference accuracy (decided labels only)
+    const auto& tr = t.algorithm().transitions();
+    nlohmann::json ij = {{"transitions", tr.size()}, {"dropped_without_next", tr.dropped_without_next},
+                         {"whole_dataset", c.whole_dataset}, {"relabelled", c.algo == plare::algorithm::rlvlmf}};
+    if (c.algo == plare::algorithm::rlvlmf) {
+      plare::index decided = 0;
+      const double acc = plare::reward_accuracy(t.algorithm().rewards(), ds, val_pairs, &decided);
+      plare::index tdecided = 0;
+      const double tacc = plare::reward_accuracy(t.algorithm().rewards(), ds, sample, &tdecided);
+      ij["reward_model"] = {{"held_out_accuracy", acc}, {"held_out_pairs", decided}, {"train_accuracy", tacc},
+                            {"train_pairs", tdecided}, {"ensemble", c.reward_ensemble}, {"steps", c.reward_steps}};
+      char text[200];
+      std::snprintf(text, sizeof text, "reward model: held-out preference accuracy %.3f on %lld decided pairs (training sample %.3f)",
+                    acc, static_cast<long long>(decided), tacc);
+      plare_cli::say(text);
+    }
+    s["iql"] = ij;
+  }
   return s;
+  };
+  if (is_iql(o.algo)) {
+    const auto tp = make_trainer([&] { return plare::make_iql_trainer<float>(c, ds, pairs); });
+    return body(*tp);
+  }
+  const auto tp = make_trainer([&] { return std::make_unique<plare::trainer<float>>(c, ds, pairs); });
+  return body(*tp);
 }
 
 plare_cli::registrar reg{
@@ -573,8 +655,28 @@ plare_cli::registrar reg{
        auto o = std::make_shared<train_options>();
        app.add_option("--dataset", o->dataset, "trajectory dataset directory")->required();
        app.add_option("--labels", o->labels, "preference dataset directory (plare label)")->required();
-       app.add_option("--algo", o->algo, "cpl or bc")->required()->check(CLI::IsMember({"cpl", "bc"}));
-       app.add_option("--filter", o->filter, "what training does with equal labels: " +
+       app.add_option("--algo", o->algo,
+                      "cpl, bc, sft (CPL's SFT: BC on all segments for --bc-steps, then on the preferred ones), "
+                      "iql (IQL on the dataset's rewards) or rlvlmf (RL-VLM-F: a reward model for --reward-steps, "
+                      "then IQL on the labelled segments relabelled by it)")
+           ->required()
+           ->check(CLI::IsMember({"cpl", "bc", "sft", "iql", "rlvlmf"}));
+       app.add_option("--reward-steps", o->reward_steps, "rlvlmf: reward-model updates before IQL (within --steps)")
+           ->capture_default_str();
+       app.add_option("--reward-hidden", o->reward_hidden, "rlvlmf: the reward model's hidden layer sizes")->capture_default_str();
+       app.add_option("--reward-ensemble", o->reward_ensemble, "rlvlmf: reward models averaged (PLARE: 1)")->capture_default_str();
+       app.add_option("--critic-hidden", o->critic_hidden, "iql, rlvlmf: hidden sizes of V and the Q functions")
+           ->capture_default_str();
+       app.add_option("--expectile", o->expectile, "iql, rlvlmf: the value's expectile tau")->capture_default_str();
+       app.add_option("--beta", o->beta, "iql, rlvlmf: AWR temperature, weights min(exp(adv / beta), 100)")->capture_default_str();
+       app.add_option("--iql-discount", o->iql_discount, "iql, rlvlmf: discount gamma of the TD targets")->capture_default_str();
+       app.add_option("--polyak", o->polyak, "iql, rlvlmf: target-network rate")->capture_default_str();
+       app.add_option("--critic-lr", o->critic_lr, "iql, rlvlmf: Adam rate of the critics and the reward model (constant)")
+           ->capture_default_str();
+       app.add_option("--iql-batch", o->iql_batch, "iql, rlvlmf: transitions per IQL update")->capture_default_str();
+       app.add_flag("--whole-dataset", o->whole_dataset,
+                    "iql, rlvlmf: IQL on every transition of the dataset, not only the labelled segments'");
+       auto* filter_opt = app.add_option("--filter", o->filter, "what training does with equal labels: " +
                                                  plare_cli::describe_entries(plare_cli::label_filters()))
            ->check(CLI::IsMember(plare_cli::entry_names(plare_cli::label_filters())))
            ->capture_default_str();
@@ -612,12 +714,16 @@ plare_cli::registrar reg{
                     "scale the BC phase and the warm-up to PLARE's proportions of --steps (40% and 2%); "
                     "an explicit --bc-steps or --warmup is kept");
        app.add_option("--batch", o->batch, "pairs per batch")->capture_default_str();
-       app.add_option("--lr", o->lr, "Adam learning rate")->capture_default_str();
+       auto* lr_opt = app.add_option("--lr", o->lr, "Adam learning rate (iql, rlvlmf: 3e-4 unless given)")->capture_default_str();
        app.add_option("--weight-decay", o->weight_decay, "Adam L2 weight decay")->capture_default_str();
        app.add_option_function<long long>(
               "--warmup", [o](long long v) { o->warmup = v, o->warmup_given = true; },
               "linear learning-rate warm-up steps after the BC phase (must end within --steps)")
            ->default_str(std::to_string(o->warmup));
+       app.add_option("--stop-at", o->stop_at,
+                      "stop after this many updates in total, with a checkpoint, as if interrupted there (the "
+                      "schedule stays that of --steps); rerun without it to continue")
+           ->check(CLI::NonNegativeNumber);
        app.add_option("--checkpoint-every", o->checkpoint_every, "steps between checkpoints")->capture_default_str();
        app.add_option("--eval-every", o->eval_every,
                       "evaluate at step 0 and every K updates into OUT/evaluations.jsonl (plare report reads it; "
@@ -629,8 +735,10 @@ plare_cli::registrar reg{
        app.add_option("--seed", o->seed, "random seed")->capture_default_str();
        app.add_option("--out", o->out, "output directory (its checkpoint/ is resumed when present)")->required();
        app.add_flag("--force", o->force, "replace whatever is at --out instead of resuming it or refusing");
-       return [o, target] {
+       return [o, target, lr_opt, filter_opt] {
          o->alpha_target_given = target->count() > 0;
+         o->lr_given = lr_opt->count() > 0;
+         o->filter_given = filter_opt->count() > 0;
          return run(*o);
        };
      }}};

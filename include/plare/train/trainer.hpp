@@ -125,7 +125,7 @@ struct train_config {
   /// Whether CPL's learning rate reaches its base value within `steps` (the warm-up ends with the
   /// update of step bc_steps + warmup_steps - 1). True when there is no warm-up at all.
   bool warmup_finishes() const noexcept {
-    return (algo != algorithm::cpl && algo != algorithm::sft) || bc_steps == 0 || warmup_steps == 0 || bc_steps + warmup_steps <= steps;
+    return algo != algorithm::cpl || bc_steps == 0 || warmup_steps == 0 || bc_steps + warmup_steps <= steps;
   }
 
   /// PLARE's proportions for a run of `total` updates: the BC phase 40% (200k of 500k), the

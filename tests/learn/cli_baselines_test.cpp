@@ -1,0 +1,125 @@
+// SPDX-License-Identifier: MIT
+// `plare train --algo sft | iql | rlvlmf` (issue 19) as a user runs them: real processes, real files.
+#include <doctest/doctest.h>
+#include <sys/wait.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+namespace fs = std::filesystem;
+
+namespace {
+struct result {
+  int code = -1;
+  std::string out, err;
+};
+const fs::path work = fs::path(PLARE_TEST_BINARY_DIR) / "cli_baselines_test";
+
+std::string slurp(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  return std::string((std::istreambuf_iterator<char>(in)), {});
+}
+result plare(const std::string& args) {
+  const auto o = work / "out.txt", e = work / "err.txt";
+  const std::string cmd = "cd " + work.string() + " && " + PLARE_CLI_PATH + " " + args + " > " + o.string() + " 2> " + e.string();
+  const int status = std::system(cmd.c_str());
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, slurp(o), slurp(e)};
+}
+nlohmann::json last_line(const std::string& out) {
+  const auto end = out.find_last_not_of('\n');
+  const auto start = out.rfind('\n', end);
+  const auto from = start == std::string::npos ? 0 : start + 1;
+  return nlohmann::json::parse(out.substr(from, end - from + 1));
+}
+const std::string common =
+    "--dataset data --labels labels --hidden 32,32 --reward-hidden 32,32 --critic-hidden 32,32 --dropout 0.1 --batch 16 "
+    "--iql-batch 64 --seed 3 --eval-episodes 5 --eval-every 0 --quiet";
+}  // namespace
+
+TEST_CASE("plare train --algo rlvlmf / iql / sft: summaries, checkpoints with every network, resume byte for byte") {
+  fs::remove_all(work);
+  fs::create_directories(work);
+  REQUIRE(plare("generate --task point-mass --episodes 40 --seed 1 --mix expert=0.5,biased=0.5 --out data --quiet").code == 0);
+  REQUIRE(plare("label --dataset data --pairs 200 --segment-length 16 --layout cpl --seed 2 --teacher oracle --score expert "
+                "--out labels --quiet").code == 0);
+
+  const auto full = plare("train " + common + " --algo rlvlmf --steps 80 --reward-steps 30 --out rlvlmf --json");
+  REQUIRE(full.code == 0);
+  const auto s = last_line(full.out);
+  CHECK(s["algo"] == "rlvlmf");
+  CHECK(s["config"]["reward_steps"] == 30);
+  CHECK(s["config"]["lr"] == 3e-4);  // IQL's rate unless --lr is given
+  CHECK(s["filter"] == "soft-equal");  // PLARE's RL-VLM-F keeps equal labels as 0.5
+  CHECK(s["iql"]["relabelled"] == true);
+  CHECK(s["iql"]["transitions"].get<int>() > 0);
+  CHECK(s["iql"]["reward_model"]["held_out_pairs"].get<int>() > 0);
+  CHECK(s["iql"]["reward_model"]["held_out_accuracy"].get<double>() >= 0.0);
+  CHECK(s["eval"]["episodes"] == 5);
+  // the log names the phases: the reward model's, then IQL's
+  bool reward = false, iql = false;
+  for (const auto& r : s["log"]) {
+    reward = reward || r["phase"] == "reward";
+    iql = iql || (r["phase"] == "iql" && r["q_loss"].get<double>() > 0);
+  }
+  CHECK(reward);
+  CHECK(iql);
+  const auto m = nlohmann::json::parse(slurp(work / "rlvlmf/checkpoint/manifest.json"));
+  for (const std::string n : {"policy", "reward_0", "value", "q1", "q2", "q1_target", "q2_target"}) {
+    CAPTURE(n);
+    CHECK(m["networks"].contains(n));
+  }
+
+  // stopped inside the reward phase and again inside IQL, resumed: the unbroken run's bytes
+  REQUIRE(plare("train " + common + " --algo rlvlmf --steps 20 --reward-steps 30 --out part").code == 2);  // reward_steps > steps
+  const std::string piece = "train " + common + " --algo rlvlmf --steps 80 --reward-steps 30 --out part2";
+  REQUIRE(plare(piece + " --stop-at 20").code == 0);  // inside the reward phase
+  const auto second = plare(piece + " --stop-at 50 --json");   // inside IQL
+  REQUIRE(second.code == 0);
+  CHECK(last_line(second.out)["resumed_from"] == 20);
+  CHECK(last_line(second.out)["steps"] == 50);
+  REQUIRE(plare(piece).code == 0);
+  for (const std::string f : {"parameters.npy", "q1.npy", "value.npy", "reward_0.npy", "q2_target_adam_m.npy"}) {
+    if (f == "q2_target_adam_m.npy") {
+      CHECK_FALSE(fs::exists(work / "rlvlmf/checkpoint" / f));  // a target network has no optimizer
+      continue;
+    }
+    CAPTURE(f);
+    CHECK(slurp(work / "part2/checkpoint" / f) == slurp(work / "rlvlmf/checkpoint" / f));
+  }
+
+  const auto iql_full = plare("train " + common + " --algo iql --steps 60 --out iql --json");
+  REQUIRE(iql_full.code == 0);
+  CHECK(last_line(iql_full.out)["iql"]["relabelled"] == false);
+  // the cosine schedule spans --steps: a run in pieces keeps it with --stop-at
+  REQUIRE(plare("train " + common + " --algo iql --steps 60 --stop-at 25 --out iql_part").code == 0);
+  const auto iql_resumed = plare("train " + common + " --algo iql --steps 60 --out iql_part --json");
+  REQUIRE(iql_resumed.code == 0);
+  CHECK(last_line(iql_resumed.out)["resumed_from"] == 25);
+  for (const std::string f : {"parameters.npy", "adam_v.npy", "q1.npy", "q1_target.npy", "value_adam_m.npy"}) {
+    CAPTURE(f);
+    CHECK(slurp(work / "iql_part/checkpoint" / f) == slurp(work / "iql/checkpoint" / f));
+  }
+  // an iql run folder is not resumed as another algorithm
+  const auto clash = plare("train " + common + " --algo rlvlmf --steps 60 --reward-steps 10 --out iql");
+  CHECK(clash.code == 2);
+  CHECK(clash.err.find("--out") != std::string::npos);
+
+  const auto sft = plare("train " + common + " --algo sft --steps 40 --bc-steps 20 --lr 1e-3 --out sft --json");
+  REQUIRE(sft.code == 0);
+  const auto j = last_line(sft.out);
+  CHECK(j["algo"] == "sft");
+  bool bc = false, pos = false;
+  for (const auto& r : j["log"]) {
+    bc = bc || r["phase"] == "bc";
+    pos = pos || r["phase"] == "sft";
+  }
+  CHECK(bc);
+  CHECK(pos);
+  // the trained policies evaluate like any other
+  const auto e = plare("eval --task point-mass --policy rlvlmf --episodes 5 --seed 4 --json");
+  CHECK(e.code == 0);
+}
