@@ -16,6 +16,7 @@
 #include <plare/train/callbacks.hpp>
 #include <plare/train/checkpoint.hpp>
 #include <plare/train/guard.hpp>
+#include <plare/embed/similarity.hpp>
 #include <plare/train/iql.hpp>
 #include <plare/train/validation.hpp>
 
@@ -61,6 +62,10 @@ struct train_options {
   std::string reward_hidden = "512,512", critic_hidden = "512,512";
   double expectile = 0.7, beta = 1.0 / 3.0, iql_discount = 0.99, polyak = 0.005, critic_lr = 3e-4;
   bool whole_dataset = false;
+  std::string rewards = "dataset";  ///< iql: the dataset's rewards, or "similarity" (an Embedder's)
+  std::string embedder = "point-mass-progress";
+  std::string task_text = "the point is at the goal";
+  long long clip = 1;
 };
 
 bool is_iql(const std::string& algo) { return algo == "iql" || algo == "rlvlmf"; }
@@ -338,7 +343,22 @@ struct alpha_note {
 
 plare_cli::summary run(const train_options& o) {
   plare::io::artifact_info ds_info, labels_info;
-  const auto ds = plare::io::load_dataset<float>(o.dataset, &ds_info);
+  auto ds = plare::io::load_dataset<float>(o.dataset, &ds_info);
+  if (o.rewards == "similarity") {
+    // IQL-CLIP / IQL-RoboCLIP: the rewards are the embedder's similarity to the task text
+    if (o.algo != "iql") throw plare::usage_error("--rewards", "similarity rewards are for --algo iql");
+    if (!plare_cli::tasks().contains(ds.task))
+      throw plare::usage_error("--rewards", "similarity rewards render the dataset's task, and this program cannot run '" +
+                                                ds.task + "'");
+    if (o.embedder != "point-mass-progress")
+      throw plare::usage_error("--embedder", "'" + o.embedder + "' is not built in (point-mass-progress is; a real encoder "
+                                                                "plugs in as a type with the Embedder members)");
+    auto env = plare_cli::tasks().find(ds.task).make_environment({});
+    plare::similarity_options so;
+    so.clip = static_cast<plare::index>(o.clip);
+    const auto r = plare::similarity_rewards(ds, env, plare::point_mass_progress_embedder{}, o.task_text, so);
+    ds = plare::with_rewards(std::move(ds), r);
+  }
   plare::train_config c;
   for (auto a : {plare::algorithm::cpl, plare::algorithm::bc, plare::algorithm::sft, plare::algorithm::iql,
                  plare::algorithm::rlvlmf})
@@ -354,6 +374,8 @@ plare_cli::summary run(const train_options& o) {
   c.critic_lr = o.critic_lr;
   c.iql_batch = o.iql_batch;
   c.whole_dataset = o.whole_dataset;
+  if (o.rewards == "similarity")
+    c.rewards = "similarity:" + o.embedder + ":clip" + std::to_string(o.clip) + ":" + o.task_text;
   c.hidden = parse_sizes(o.hidden, "--hidden");
   c.dropout = o.dropout ? *o.dropout : plare::paper::dropout(ds.task);
   bool alpha_auto = false;
@@ -674,6 +696,17 @@ plare_cli::registrar reg{
        app.add_option("--critic-lr", o->critic_lr, "iql, rlvlmf: Adam rate of the critics and the reward model (constant)")
            ->capture_default_str();
        app.add_option("--iql-batch", o->iql_batch, "iql, rlvlmf: transitions per IQL update")->capture_default_str();
+       app.add_option("--rewards", o->rewards,
+                      "iql: the dataset's rewards, or similarity: cosine similarity of each step's frame (or clip) "
+                      "to --task-text under --embedder (IQL-CLIP / IQL-RoboCLIP)")
+           ->check(CLI::IsMember({"dataset", "similarity"}))
+           ->capture_default_str();
+       app.add_option("--embedder", o->embedder, "--rewards similarity: the Embedder (built in: point-mass-progress, a test "
+                                                 "embedder from pixels)")->capture_default_str();
+       app.add_option("--task-text", o->task_text, "--rewards similarity: the task description embedded")->capture_default_str();
+       app.add_option("--clip", o->clip, "--rewards similarity: frames per embedding (1: a frame, CLIP; more: a clip, RoboCLIP)")
+           ->check(CLI::PositiveNumber)
+           ->capture_default_str();
        app.add_flag("--whole-dataset", o->whole_dataset,
                     "iql, rlvlmf: IQL on every transition of the dataset, not only the labelled segments'");
        auto* filter_opt = app.add_option("--filter", o->filter, "what training does with equal labels: " +

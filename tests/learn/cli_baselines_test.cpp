@@ -119,6 +119,11 @@ TEST_CASE("plare train --algo rlvlmf / iql / sft: summaries, checkpoints with ev
   }
   CHECK(bc);
   CHECK(pos);
+  // IQL on similarity rewards (the progress test embedder)
+  const auto sim = plare("train " + common + " --algo iql --rewards similarity --clip 2 --steps 30 --out sim --json");
+  REQUIRE(sim.code == 0);
+  CHECK(last_line(sim.out)["config"]["rewards"] == "similarity:point-mass-progress:clip2:the point is at the goal");
+  CHECK(plare("train " + common + " --algo cpl --rewards similarity --steps 30 --out sim_cpl").code == 2);
   // the trained policies evaluate like any other
   const auto e = plare("eval --task point-mass --policy rlvlmf --episodes 5 --seed 4 --json");
   CHECK(e.code == 0);

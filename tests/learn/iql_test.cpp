@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstring>
 #include <filesystem>
+#include <plare/embed/similarity.hpp>
 #include <plare/io/dataset_io.hpp>
 #include <plare/train/checkpoint.hpp>
 #include <plare/train/iql.hpp>
@@ -317,4 +318,39 @@ TEST_CASE("SFT: BC on all segments, then on the preferred ones, with the optimiz
   CHECK(st.phase == 1);
   CHECK(st.bc_phase);
   CHECK(t.learning_rate_at(4) == c.lr);  // no warm-up
+}
+
+TEST_CASE("similarity rewards: the progress test embedder's similarity rises as the point nears the goal") {
+  static_assert(plare::Embedder<plare::point_mass_progress_embedder>);
+  plare::task_registry reg;
+  plare::register_point_mass(reg);
+  auto env = reg.find("point-mass").make_environment({});
+  plare::trajectory_dataset<double> ds = plare_test::point_mass_data<double>(6, 2);
+  const plare::point_mass_progress_embedder emb;
+  const auto r = plare::similarity_rewards(ds, env, emb, "the point is at the goal");
+  REQUIRE(static_cast<plare::index>(r.size()) == ds.step_count());
+  // similarity and the true (distance) reward move together over the data
+  double mr = 0, ms = 0;
+  for (plare::index t = 0; t < ds.step_count(); ++t) mr += ds.rewards()(0, t), ms += r[static_cast<std::size_t>(t)];
+  mr /= static_cast<double>(ds.step_count());
+  ms /= static_cast<double>(ds.step_count());
+  double cov = 0, vr = 0, vs = 0;
+  for (plare::index t = 0; t < ds.step_count(); ++t) {
+    const double a = ds.rewards()(0, t) - mr, b = r[static_cast<std::size_t>(t)] - ms;
+    cov += a * b, vr += a * a, vs += b * b;
+  }
+  const double corr = cov / std::sqrt(vr * vs);
+  MESSAGE("correlation of similarity and true reward " << corr);
+  CHECK(corr > 0.8);
+  for (double x : r) CHECK((x > 0 && x <= 1.0));
+  // another text turns the reward around
+  const auto other = plare::similarity_rewards(ds, env, emb, "the point is far away");
+  CHECK(other[5] != r[5]);
+  // a clip of frames is embedded as one
+  plare::similarity_options clip;
+  clip.clip = 4;
+  const auto rc = plare::similarity_rewards(ds, env, emb, "the point is at the goal", clip);
+  CHECK(rc.size() == r.size());
+  const auto with = plare::with_rewards(ds, r);
+  CHECK(with.rewards()(0, 7) == r[7]);
 }

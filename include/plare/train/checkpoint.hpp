@@ -84,7 +84,8 @@ inline io::json config_to_json(const train_config& c) {
           {"polyak", c.polyak},
           {"critic_lr", c.critic_lr},
           {"iql_batch", c.iql_batch},
-          {"whole_dataset", c.whole_dataset}};
+          {"whole_dataset", c.whole_dataset},
+          {"rewards", c.rewards}};
 }
 
 /// The inverse of `config_to_json`; `file` names the manifest for errors.
@@ -129,6 +130,7 @@ inline train_config config_from_json(const io::json& j, const std::string& file)
   opt("critic_lr", c.critic_lr);
   opt("iql_batch", c.iql_batch);
   opt("whole_dataset", c.whole_dataset);
+  opt("rewards", c.rewards);
   return c;
 }
 

@@ -121,6 +121,9 @@ struct train_config {
   double critic_lr = 3e-4;
   index iql_batch = 96;                    ///< transitions per IQL update
   bool whole_dataset = false;              ///< IQL on every transition, not the labelled segments' only
+  /// Where IQL's rewards come from: "dataset", or "similarity:<embedder>:clip<k>:<text>" (the
+  /// rewards were replaced before training; recorded so a resume checks them)
+  std::string rewards = "dataset";
 
   /// Whether CPL's learning rate reaches its base value within `steps` (the warm-up ends with the
   /// update of step bc_steps + warmup_steps - 1). True when there is no warm-up at all.
