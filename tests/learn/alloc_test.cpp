@@ -5,6 +5,7 @@
 
 #include <doctest/doctest.h>
 
+#include <plare/train/iql.hpp>
 #include <plare/train/trainer.hpp>
 
 #include "learn_test_util.hpp"
@@ -81,4 +82,34 @@ TEST_CASE("alpha auto: only the choice at the end of BC allocates; the steps aro
     }
   }
   CHECK(t.alpha_state().chosen);
+}
+
+TEST_CASE("RL-VLM-F's updates allocate nothing after the first of each phase (reward model, then IQL)") {
+  const auto ds = plare_test::point_mass_data<float>(20, 1);
+  const auto pairs = plare::make_training_pairs(plare_test::oracle_labels(ds, 40, 8, 2), plare::soft_equal{});
+  plare::train_config c;
+  c.algo = plare::algorithm::rlvlmf;
+  c.hidden = c.reward_hidden = c.critic_hidden = {32, 32};
+  c.dropout = 0.25;
+  c.batch = 8;
+  c.iql_batch = 32;
+  c.steps = 30;
+  c.reward_steps = 10;
+  c.seed = 1;
+  auto t = plare::make_iql_trainer<float>(c, ds, pairs);
+  while (!t->done()) {
+    // the first update of a phase sizes its buffers; the last reward update relabels the
+    // transitions (a chunk buffer, once)
+    const bool allowed = t->step() == 0 || t->step() == c.reward_steps - 1 || t->step() == c.reward_steps;
+    Eigen::internal::set_is_malloc_allowed(allowed);
+    const long n0 = news.load(), e0 = eigen_mallocs.load();
+    t->train_step();
+    const long n1 = news.load(), e1 = eigen_mallocs.load();
+    Eigen::internal::set_is_malloc_allowed(true);
+    CAPTURE(t->step());
+    if (!allowed) {
+      CHECK(n1 == n0);
+      CHECK(e1 == e0);
+    }
+  }
 }
