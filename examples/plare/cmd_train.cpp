@@ -130,10 +130,12 @@ double parse_alpha(const std::string& text, bool& is_auto) {
   throw plare::usage_error("--alpha", "'" + text + "' is neither a number nor 'auto'");
 }
 
-/// The configuration without `steps`, which a resumed run may extend.
+/// The configuration without `steps`, which a resumed run may extend; except for iql and
+/// rlvlmf, whose cosine schedule spans `steps` (another length would change the rates of the
+/// updates already run: such a run is refused, not silently made different).
 nlohmann::json resumable_part(const plare::train_config& c) {
   auto j = plare::config_to_json(c);
-  j.erase("steps");
+  if (c.algo != plare::algorithm::iql && c.algo != plare::algorithm::rlvlmf) j.erase("steps");
   if (c.alpha_target > 0) j.erase("alpha");  // --alpha auto: the checkpoint holds the chosen one
   return j;
 }

@@ -103,6 +103,10 @@ TEST_CASE("plare train --algo rlvlmf / iql / sft: summaries, checkpoints with ev
     CAPTURE(f);
     CHECK(slurp(work / "iql_part/checkpoint" / f) == slurp(work / "iql/checkpoint" / f));
   }
+  // nor extended: the cosine schedule spans --steps
+  const auto longer = plare("train " + common + " --algo iql --steps 90 --out iql");
+  CHECK(longer.code == 2);
+  CHECK(longer.err.find("another configuration") != std::string::npos);
   // an iql run folder is not resumed as another algorithm
   const auto clash = plare("train " + common + " --algo rlvlmf --steps 60 --reward-steps 10 --out iql");
   CHECK(clash.code == 2);

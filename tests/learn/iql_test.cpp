@@ -354,3 +354,24 @@ TEST_CASE("similarity rewards: the progress test embedder's similarity rises as 
   const auto with = plare::with_rewards(ds, r);
   CHECK(with.rewards()(0, 7) == r[7]);
 }
+
+TEST_CASE("IQL and RL-VLM-F in double precision") {
+  const auto ds = plare_test::point_mass_data<double>(10, 3);
+  const auto pairs = plare::make_training_pairs(plare_test::oracle_labels(ds, 20, 8, 4), plare::soft_equal{});
+  auto c = iql_config(plare::algorithm::rlvlmf);
+  c.steps = 20;
+  c.reward_steps = 10;
+  auto t = plare::make_iql_trainer<double>(c, ds, pairs);
+  t->run();
+  CHECK(t->step() == 20);
+  for (double p : t->policy().parameters()) REQUIRE(std::isfinite(p));
+  const auto dir = scratch("double");
+  plare::save_checkpoint(dir, *t);
+  auto back = plare::make_iql_trainer<double>(c, ds, pairs);
+  plare::load_checkpoint(dir, *back);
+  CHECK(same_bits(back->algorithm().value().parameters(), t->algorithm().value().parameters()));
+  // a float program refuses the double checkpoint, naming the field
+  const auto fds = plare_test::point_mass_data<float>(10, 3);
+  auto f = plare::make_iql_trainer<float>(c, fds, pairs);
+  CHECK_THROWS_WITH_AS(plare::load_checkpoint(dir, *f), doctest::Contains("precision"), plare::data_error);
+}
