@@ -9,7 +9,9 @@
 #include <filesystem>
 #include <plare/embed/similarity.hpp>
 #include <plare/io/dataset_io.hpp>
+#include <limits>
 #include <plare/train/checkpoint.hpp>
+#include <plare/train/guard.hpp>
 #include <plare/train/iql.hpp>
 
 #include "learn_test_util.hpp"
@@ -374,4 +376,20 @@ TEST_CASE("IQL and RL-VLM-F in double precision") {
   const auto fds = plare_test::point_mass_data<float>(10, 3);
   auto f = plare::make_iql_trainer<float>(c, fds, pairs);
   CHECK_THROWS_WITH_AS(plare::load_checkpoint(dir, *f), doctest::Contains("precision"), plare::data_error);
+}
+
+TEST_CASE("a diverged IQL update stops the run, naming the phase and the batch of transitions") {
+  const auto ds = plare_test::point_mass_data<float>(10, 3);
+  const auto pairs = plare::make_training_pairs(plare_test::oracle_labels(ds, 20, 8, 4), plare::soft_equal{});
+  auto c = iql_config(plare::algorithm::iql);
+  c.steps = 10;
+  auto t = plare::make_iql_trainer<float>(c, ds, pairs);
+  t->train_step();
+  t->policy().parameters()[3] = std::numeric_limits<float>::quiet_NaN();  // as a non-finite gradient would leave it
+  plare::stop_on_non_finite<float> finite;
+  CHECK_THROWS_WITH_AS(t->run(finite), doctest::Contains("iql phase"), plare::training_diverged);
+  auto t2 = plare::make_iql_trainer<float>(c, ds, pairs);
+  t2->train_step();
+  t2->policy().parameters()[3] = std::numeric_limits<float>::quiet_NaN();
+  CHECK_THROWS_WITH_AS(t2->run(finite), doctest::Contains("batch of transitions"), plare::training_diverged);
 }

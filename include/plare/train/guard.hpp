@@ -48,11 +48,14 @@ struct stop_on_non_finite {
       if (bad == p.size()) return;
     }
     const trainer_state s = t.state();
-    const index B = t.config().algo == algorithm::iql || (t.config().algo == algorithm::rlvlmf && st.phase != 0)
-                        ? t.config().iql_batch
-                        : t.config().batch;
-    const std::string batch = "batch of pairs " + std::to_string(s.sampler_cursor - B) + ".." +
-                              std::to_string(s.sampler_cursor - 1) + " of epoch " + std::to_string(s.sampler_epoch);
+    // IQL's updates draw transitions from their own sampler (trainer_state's extra_*)
+    const bool transitions = t.config().algo == algorithm::iql || (t.config().algo == algorithm::rlvlmf && st.phase != 0);
+    const index B = transitions ? t.config().iql_batch : t.config().batch;
+    const index cursor = transitions ? s.extra_cursor : s.sampler_cursor;
+    const std::int64_t epoch = transitions ? s.extra_epoch : s.sampler_epoch;
+    const std::string batch = std::string(transitions ? "batch of transitions " : "batch of pairs ") +
+                              std::to_string(cursor - B) + ".." + std::to_string(cursor - 1) + " of epoch " +
+                              std::to_string(epoch);
     const std::string what =
         loss_ok ? "weight " + std::to_string(bad) + " became " + std::to_string(p[bad]) + " (a non-finite gradient)"
                 : "the loss is " + std::to_string(st.loss) + " (cpl " + std::to_string(st.cpl_loss) + ", bc " +
