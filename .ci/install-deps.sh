@@ -11,7 +11,10 @@ packages=(
   libcurl4-openssl-dev                # plare::http
   libcpp-httplib-dev                  # loopback fake VLM server in the tests
   doctest-dev libbenchmark-dev libcli11-dev
+  libzip-dev                          # plare::npz (CPL's and PLARE's .npz segment files)
+  libhdf5-dev                         # plare::hdf5 (Minari and D4RL datasets)
   python3-numpy                       # the tests check that numpy reads what we write
+  python3-h5py                        # ... and that h5py reads our HDF5 (the tests write fixtures with both)
 )
 missing=()
 for p in "${packages[@]}"; do

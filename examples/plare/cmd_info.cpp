@@ -4,6 +4,7 @@
 #include <plare/io/dataset_io.hpp>
 
 #include "cli.hpp"
+#include "datasets.hpp"
 
 namespace {
 
@@ -16,6 +17,7 @@ std::uintmax_t directory_bytes(const std::filesystem::path& dir) {
 
 plare_cli::summary run(const std::string& path) {
   namespace fs = std::filesystem;
+  if (plare_cli::is_dataset_file(path)) return plare_cli::describe_dataset_file(path);  // CPL / PLARE .npz
   const fs::path dir(path);
   const auto manifest = dir / "manifest.json";
   if (!fs::exists(manifest)) throw plare::data_error(manifest.string(), "", "file is missing (not a plare dataset)");
@@ -51,7 +53,7 @@ plare_cli::summary run(const std::string& path) {
 
 plare_cli::registrar reg{{"info", "describe a trajectory or preference dataset", [](CLI::App& app) {
                             auto path = std::make_shared<std::string>();
-                            app.add_option("--dataset", *path, "dataset directory")->required();
+                            app.add_option("--dataset", *path, "dataset directory, or a CPL / PLARE .npz segment file")->required();
                             return [path] { return run(*path); };
                           }}};
 }  // namespace

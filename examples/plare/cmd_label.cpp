@@ -13,6 +13,7 @@
 #include "cli.hpp"
 #include "guards.hpp"
 #include "components.hpp"
+#include "datasets.hpp"
 #include "gemini.hpp"
 #include "tasks.hpp"
 
@@ -98,8 +99,9 @@ plare_cli::summary run(const label_options& o) {
   const auto claimed = plare_cli::claim_output(o.out, "plare.preferences", true, o.force);
   plare_cli::require_writable_path(o.store.empty() ? o.out + ".labels" : o.store, "--store");
   plare_cli::require_memory(1024.0 * static_cast<double>(o.pairs), "--pairs", std::to_string(o.pairs) + " pairs");
-  plare::io::artifact_info ds_info;
-  const auto ds = plare::io::load_dataset<double>(o.dataset, &ds_info);
+  const auto input = plare_cli::load_dataset_input<double>(o.dataset);  // a directory or a CPL .npz
+  const auto& ds = input.ds;
+  const plare::io::artifact_info& ds_info = input.info;
   // the options of the chosen parts, checked before any work
   const bool vlm = o.teacher == "gemini" || o.teacher == "openai";
   const auto teacher_given = vlm ? decltype(o.teacher_options.given(plare_cli::teachers(), o.teacher)){}
@@ -127,6 +129,7 @@ plare_cli::summary run(const label_options& o) {
     return f(*gemini.teacher, *gemini.renderer, gemini);
   };
   if (vlm) {
+    plare_cli::refuse_unrenderable(ds, o.dataset, o.teacher);  // imported data: no states of plare's tasks
     if (ds.task.empty())
       throw plare::data_error(o.dataset + "/manifest.json", "task", "is empty: the " + o.teacher + " teacher needs the task to render it");
     if (o.teacher == "openai") openai = plare_cli::make_openai(o.gemini, plare_cli::tasks().find(ds.task), teacher_settings);
@@ -140,6 +143,7 @@ plare_cli::summary run(const label_options& o) {
     if (dry) return *dry;
   }
 #else
+  if (vlm) plare_cli::refuse_unrenderable(ds, o.dataset, o.teacher);
   if (vlm) throw plare::usage_error("--teacher", o.teacher + " needs a build with plare::http and plare::image");
 #endif
   using teacher_type = decltype(plare_cli::make_from(plare_cli::teachers(), o.teacher, teacher_given,

@@ -19,6 +19,7 @@
 #include "cli.hpp"
 #include "guards.hpp"
 #include "components.hpp"
+#include "datasets.hpp"
 #include "tasks.hpp"
 
 namespace {
@@ -29,6 +30,7 @@ namespace fs = std::filesystem;
 /// value for the dataset's task.
 struct train_options {
   std::string dataset, labels, out;
+  std::string label_key;  ///< the labels a dataset file (CPL .npz) carries, when --labels is not given
   std::string algo = "cpl";
   std::string filter = "ignore-equal";
   std::string hidden = "512,512";
@@ -270,9 +272,19 @@ class evaluation_log {
   std::unique_ptr<plare::any_environment> env_;
 };
 
-plare_cli::summary run(const train_options& o) {
-  plare::io::artifact_info ds_info, labels_info;
-  const auto ds = plare::io::load_dataset<float>(o.dataset, &ds_info);
+plare_cli::summary run(const train_options& given) {
+  // a plare directory, or a CPL .npz whose own labels serve when --labels is not given (they are
+  // then named FILE.npz:KEY wherever the labels are named)
+  const auto input = plare_cli::load_dataset_input<float>(given.dataset);
+  const auto& ds = input.ds;
+  plare::io::artifact_info ds_info = input.info, labels_info;
+  train_options o = given;
+  const bool carried = o.labels.empty();
+  if (carried && !input.carried_labels)
+    throw plare::usage_error("--labels", "is required: " + o.dataset + " is a plare dataset directory, which carries no labels");
+  if (!carried && !o.label_key.empty())
+    throw plare::usage_error("--label-key", "chooses the labels a dataset file carries; it goes without --labels");
+  if (carried) o.labels = input.carried_labels_name(o.label_key);
   plare::train_config c;
   c.algo = o.algo == "bc" ? plare::algorithm::bc : plare::algorithm::cpl;
   c.hidden = parse_sizes(o.hidden, "--hidden");
@@ -321,7 +333,7 @@ plare_cli::summary run(const train_options& o) {
   // until then the old run stays whole, and after a kill -9 the next open removes the staging
   const fs::path run_dir = claimed.staged.empty() ? fs::path(o.out) : claimed.staged;
   plare::stop_on_signal signals;  // from here on SIGINT/SIGTERM end the run with a checkpoint
-  const auto prefs = plare::io::load_preferences(o.labels, &labels_info);
+  const auto prefs = carried ? input.carried_labels(o.label_key, &labels_info) : plare::io::load_preferences(o.labels, &labels_info);
   plare_cli::require_same_input(labels_info.manifest.value("/inputs/dataset/digest"_json_pointer, nlohmann::json()),
                                 ds_info.digest, (fs::path(o.labels) / "manifest.json").string(), "inputs.dataset.digest",
                                 "the labels were made from another dataset than --dataset " + o.dataset);
@@ -571,8 +583,12 @@ plare_cli::summary run(const train_options& o) {
 plare_cli::registrar reg{
     {"train", "train a policy with CPL or BC on a dataset and its preference labels", [](CLI::App& app) {
        auto o = std::make_shared<train_options>();
-       app.add_option("--dataset", o->dataset, "trajectory dataset directory")->required();
-       app.add_option("--labels", o->labels, "preference dataset directory (plare label)")->required();
+       app.add_option("--dataset", o->dataset, "trajectory dataset directory, or a CPL / PLARE .npz segment file")->required();
+       app.add_option("--labels", o->labels,
+                      "preference dataset directory (plare label); optional with an .npz that carries labels");
+       app.add_option("--label-key", o->label_key,
+                      "without --labels: the .npz key to label its pairs (segment i against i + K) with: vlm_label or "
+                      "label (0, 1, -1 per pair), or a score per segment such as rl_sum (default: vlm_label, then label)");
        app.add_option("--algo", o->algo, "cpl or bc")->required()->check(CLI::IsMember({"cpl", "bc"}));
        app.add_option("--filter", o->filter, "what training does with equal labels: " +
                                                  plare_cli::describe_entries(plare_cli::label_filters()))
