@@ -25,7 +25,7 @@ struct export_options {
 };
 
 /// A single output file (or a Minari folder): new, or replaced with --force; one writer at a time.
-plare::io::artifact_lock claim_file(const std::string& out, bool force) {
+[[maybe_unused]] plare::io::artifact_lock claim_file(const std::string& out, bool force) {
   plare_cli::require_writable_path(out, "--out");
   auto lock = plare::io::artifact_lock::acquire(out, "--out");
   std::error_code ec;

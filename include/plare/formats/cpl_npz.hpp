@@ -168,7 +168,12 @@ cpl_npz_data<Scalar> read_cpl_npz(const std::filesystem::path& file, const cpl_n
   auto raw = out.dataset.raw();
   const auto steps = static_cast<std::size_t>(n * l);
   // (N, L, D) C order is plare's D x (N L) column-major storage: step t of segment i is column i L + t
-  raw.observations->resize(steps * static_cast<std::size_t>(d));
+  if (parts.size() == 1) {
+    *raw.observations = std::move(parts.front().data);
+    parts.clear();
+  } else {
+    raw.observations->resize(steps * static_cast<std::size_t>(d));
+  }
   std::int64_t col0 = 0;
   for (const auto& p : parts) {
     const std::int64_t pd = p.shape[2];

@@ -119,8 +119,9 @@ class npz_reader {
   const std::vector<std::string>& keys() const noexcept { return keys_; }
   bool contains(const std::string& key) const { return std::binary_search(keys_.begin(), keys_.end(), key); }
 
-  /// The raw bytes of member `key.npy`. @throws data_error naming the archive and the member.
-  std::string member_bytes(const std::string& key) const {
+  /// The raw bytes of member `key.npy` (its first `limit` bytes when a limit is given, without
+  /// the CRC check). @throws data_error naming the archive and the member.
+  std::string member_bytes(const std::string& key, std::size_t limit = std::string::npos) const {
     const std::string member = key + ".npy";
     zip_stat_t st;
     zip_stat_init(&st);
@@ -130,7 +131,8 @@ class npz_reader {
     if (st.size > (std::uint64_t{1} << 40)) throw data_error(file_, member, "implausible size " + std::to_string(st.size));
     zip_file_t* f = zip_fopen(zip_.get(), member.c_str(), 0);
     if (!f) throw data_error(file_, member, std::string("cannot open: ") + zip_strerror(zip_.get()));
-    std::string out(static_cast<std::size_t>(st.size), '\0');
+    std::string out(std::min(static_cast<std::size_t>(st.size), limit), '\0');
+    const bool whole = out.size() == static_cast<std::size_t>(st.size);
     std::size_t got = 0;
     std::string failure;
     while (got < out.size()) {
@@ -142,7 +144,7 @@ class npz_reader {
       if (r == 0) break;
       got += static_cast<std::size_t>(r);
     }
-    if (failure.empty() && got == out.size()) {
+    if (whole && failure.empty() && got == out.size()) {
       // the CRC is checked once the whole member is read: one more read reaches the end
       char probe;
       if (zip_fread(f, &probe, 1) < 0) failure = zip_file_strerror(f);
@@ -165,7 +167,7 @@ class npz_reader {
 
   /// The header (dtype and shape) of member `key`.
   io::npy_header header(const std::string& key) const {
-    const std::string bytes = member_bytes(key);
+    const std::string bytes = member_bytes(key, 65536 + 12);  // the longest npy header
     std::istringstream in(bytes);
     return io::read_npy_header(in, file_, key + ".npy");
   }
