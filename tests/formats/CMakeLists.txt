@@ -1,6 +1,6 @@
-# issue 21: CPL / PLARE npz and Minari / D4RL HDF5, in and out (2 to 4 s each: every case starts python,
-# so not `fast`). Fixtures are written inside the
-# tests by Debian's python3-numpy and python3-h5py; numpy and h5py read our exports back.
+# issue 21: CPL / PLARE npz and Minari / D4RL HDF5, in and out. Fixtures are written inside the
+# tests by Debian's python3-numpy and python3-h5py; numpy and h5py read our exports back. Not
+# `fast`: each executable takes 2 to 4 s, most of it starting python once per case.
 if(NOT TARGET plare::io)
   return()
 endif()

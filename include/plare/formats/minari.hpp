@@ -17,11 +17,15 @@
 #pragma once
 
 #include <algorithm>
+#include <cctype>
+#include <cmath>
 #include <cstdint>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "plare/core/dataset.hpp"
@@ -273,6 +277,10 @@ final_observation write_minari(const std::filesystem::path& dir, const trajector
   w.attribute("/", "author", std::string("plare"));
   const std::string bytes = w.bytes();
   fs::create_directories(dir / "data");
+  // the new folders' names durable in their parents too, not only the files inside them
+  const fs::path parent = dir.has_parent_path() ? dir.parent_path() : fs::path(".");
+  io::default_file_system().sync_dir(parent);
+  io::default_file_system().sync_dir(dir);
   io::write_file_atomic(dir / "data" / "main_data.hdf5", bytes);
   io::write_file_atomic(dir / "data" / "metadata.json", meta.dump(2) + "\n");
   return has_next ? final_observation::next_observations : final_observation::repeated;
