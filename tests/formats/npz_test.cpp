@@ -164,6 +164,12 @@ assert set(np.unique(z['vlm_label'])) <= {0, 1, -1}
 K = len(z['vlm_label']); s = z['label']
 y = np.where(s[:K] < s[K:], 1, np.where(s[:K] > s[K:], 0, -1))
 assert (y == z['vlm_label']).all()
+# CPL's and PLARE's FeedbackBuffer (comparison mode, capacity K): the targets they train on
+lab = z['vlm_label']
+y_plare = 1.0 * (lab == 1) + 0.5 * (lab == -1)
+y_cpl = 1.0 * (s[:K] < s[K:2 * K]) + 0.5 * (s[:K] == s[K:2 * K])
+assert (y_plare == y_cpl).all()
+print('targets', ' '.join('%g' % v for v in y_plare))
 assert all(i.compress_type == zipfile.ZIP_DEFLATED for i in zipfile.ZipFile(d + '/out.npz').infolist())
 print('ok', z['obs'].shape)
 )";
@@ -171,6 +177,12 @@ print('ok', z['obs'].shape)
   INFO(r.out);
   CHECK(r.code == 0);
   CHECK(r.out.find("ok (20, 16, 4)") != std::string::npos);
+  std::string targets = "targets";
+  for (const auto& rec : prefs.records) {
+    const double y = rec.value.y();
+    targets += y == 0.5 ? " 0.5" : (y == 1 ? " 1" : " 0");
+  }
+  CHECK(r.out.find(targets + "\n") != std::string::npos);
   CHECK_FALSE(fs::exists(d.path / ("out.npz.plare-tmp-" + std::to_string(::getpid()))));
 }
 

@@ -281,7 +281,8 @@ inline preference_dataset cpl_preferences(const cpl_npz_index& data, const std::
 /// Writes `ds` and the labels `p` as a CPL / PLARE segment file: pair k's first segment is
 /// stored at k and its second at k + K (K = the number of pairs), so CPL's comparison layout
 /// and PLARE's `vlm_label` (K,) give back exactly these pairs. Written: `obs`, `action`,
-/// `reward` (when the dataset has rewards), `state` (when it has states), `timestep`, `done`,
+/// `reward` (zeros when the dataset has none: their loaders index it), `state` (when the
+/// dataset has states), `timestep`, `done`,
 /// `discount` (float32, as CPL's scripts store them), `vlm_label` (int64, PLARE's key) and
 /// `label` (2K float32 scores: 1 for a preferred segment, 0 otherwise, so CPL's
 /// `label_key: label` in comparison mode reads the same preferences). Every segment must have
@@ -313,7 +314,7 @@ void write_cpl_npz(const std::filesystem::path& file, const trajectory_dataset<S
       for (index t = begin; t < begin + L; ++t) {
         for (index r = 0; r < D; ++r) obs.push_back(static_cast<float>(ds.observations()(r, t)));
         for (index r = 0; r < A; ++r) act.push_back(static_cast<float>(ds.actions()(r, t)));
-        if (ds.has_rewards()) rew.push_back(static_cast<float>(ds.rewards()(0, t)));
+        rew.push_back(ds.has_rewards() ? static_cast<float>(ds.rewards()(0, t)) : 0.f);
         for (index r = 0; r < S; ++r) st.push_back(static_cast<float>(ds.states()(r, t)));
         ts.push_back(timestep ? static_cast<float>((*timestep)(0, t)) : static_cast<float>(s.start + (t - begin)));
       }
@@ -330,7 +331,7 @@ void write_cpl_npz(const std::filesystem::path& file, const trajectory_dataset<S
   npz_writer w;
   w.add<float>("obs", obs, {N, L, D});
   w.add<float>("action", act, {N, L, A});
-  if (ds.has_rewards()) w.add<float>("reward", rew, {N, L});
+  w.add<float>("reward", rew, {N, L});  // CPL's and PLARE's loaders need it (zeros for a dataset without rewards)
   if (S > 0) w.add<float>("state", st, {N, L, S});
   w.add<float>("timestep", ts, {N, L});
   w.add<float>("done", done, {N});
