@@ -587,8 +587,9 @@ plare_cli::registrar reg{
        app.add_option("--labels", o->labels,
                       "preference dataset directory (plare label); optional with an .npz that carries labels");
        app.add_option("--label-key", o->label_key,
-                      "without --labels: the .npz key to label its pairs (segment i against i + K) with: vlm_label or "
-                      "label (0, 1, -1 per pair), or a score per segment such as rl_sum (default: vlm_label, then label)");
+                      "without --labels: the .npz key that labels its pairs (segment i against i + K): K <= N/2 labels "
+                      "0, 1, -1 (PLARE's vlm_label), or N per-segment scores, the higher preferred (CPL's rl_sum; "
+                      "plare's exported label) (default: vlm_label, then label)");
        app.add_option("--algo", o->algo, "cpl or bc")->required()->check(CLI::IsMember({"cpl", "bc"}));
        app.add_option("--filter", o->filter, "what training does with equal labels: " +
                                                  plare_cli::describe_entries(plare_cli::label_filters()))
