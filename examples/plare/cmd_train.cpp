@@ -23,6 +23,7 @@
 #include "cli.hpp"
 #include "guards.hpp"
 #include "components.hpp"
+#include "datasets.hpp"
 #include "tasks.hpp"
 
 namespace {
@@ -33,6 +34,7 @@ namespace fs = std::filesystem;
 /// value for the dataset's task.
 struct train_options {
   std::string dataset, labels, out;
+  std::string label_key;  ///< the labels a dataset file (CPL .npz) carries, when --labels is not given
   std::string algo = "cpl";
   std::string filter = "ignore-equal";
   std::string hidden = "512,512";
@@ -343,9 +345,19 @@ struct alpha_note {
   }
 };
 
-plare_cli::summary run(const train_options& o) {
-  plare::io::artifact_info ds_info, labels_info;
-  auto ds = plare::io::load_dataset<float>(o.dataset, &ds_info);
+plare_cli::summary run(const train_options& given) {
+  // a plare directory, or a CPL .npz whose own labels serve when --labels is not given (they are
+  // then named FILE.npz:KEY wherever the labels are named)
+  auto input = plare_cli::load_dataset_input<float>(given.dataset);
+  auto ds = std::move(input.ds);  // the carried labels read the file's index, not ds
+  plare::io::artifact_info ds_info = input.info, labels_info;
+  train_options o = given;
+  const bool carried = o.labels.empty();
+  if (carried && !input.carried_labels)
+    throw plare::usage_error("--labels", "is required: " + o.dataset + " is a plare dataset directory, which carries no labels");
+  if (!carried && !o.label_key.empty())
+    throw plare::usage_error("--label-key", "chooses the labels a dataset file carries; it goes without --labels");
+  if (carried) o.labels = input.carried_labels_name(o.label_key);
   if (o.rewards == "similarity") {
     // IQL-CLIP / IQL-RoboCLIP: the rewards are the embedder's similarity to the task text
     if (o.algo != "iql") throw plare::usage_error("--rewards", "similarity rewards are for --algo iql");
@@ -424,7 +436,7 @@ plare_cli::summary run(const train_options& o) {
   // until then the old run stays whole, and after a kill -9 the next open removes the staging
   const fs::path run_dir = claimed.staged.empty() ? fs::path(o.out) : claimed.staged;
   plare::stop_on_signal signals;  // from here on SIGINT/SIGTERM end the run with a checkpoint
-  const auto prefs = plare::io::load_preferences(o.labels, &labels_info);
+  const auto prefs = carried ? input.carried_labels(o.label_key, &labels_info) : plare::io::load_preferences(o.labels, &labels_info);
   plare_cli::require_same_input(labels_info.manifest.value("/inputs/dataset/digest"_json_pointer, nlohmann::json()),
                                 ds_info.digest, (fs::path(o.labels) / "manifest.json").string(), "inputs.dataset.digest",
                                 "the labels were made from another dataset than --dataset " + o.dataset);
@@ -677,8 +689,13 @@ plare_cli::summary run(const train_options& o) {
 plare_cli::registrar reg{
     {"train", "train a policy with CPL or BC on a dataset and its preference labels", [](CLI::App& app) {
        auto o = std::make_shared<train_options>();
-       app.add_option("--dataset", o->dataset, "trajectory dataset directory")->required();
-       app.add_option("--labels", o->labels, "preference dataset directory (plare label)")->required();
+       app.add_option("--dataset", o->dataset, "trajectory dataset directory, or a CPL / PLARE .npz segment file")->required();
+       app.add_option("--labels", o->labels,
+                      "preference dataset directory (plare label); optional with an .npz that carries labels");
+       app.add_option("--label-key", o->label_key,
+                      "without --labels: the .npz key that labels its pairs (segment i against i + K): K <= N/2 labels "
+                      "0, 1, -1 (PLARE's vlm_label), or N per-segment scores, the higher preferred (CPL's rl_sum; "
+                      "plare's exported label) (default: vlm_label, then label)");
        app.add_option("--algo", o->algo,
                       "cpl, bc, sft (CPL's SFT: BC on all segments for --bc-steps, then on the preferred ones), "
                       "iql (IQL on the dataset's rewards) or rlvlmf (RL-VLM-F: a reward model for --reward-steps, "
