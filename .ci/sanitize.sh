@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# AddressSanitizer + UndefinedBehaviorSanitizer build of the tests labelled `fast`.
+# AddressSanitizer + UndefinedBehaviorSanitizer build of the tests labelled `fast` or `sanitize`.
 # Warnings as errors are checked by the Release build (.ci/test.sh); here they are off, because
 # GCC 12's -Wmaybe-uninitialized with the sanitizers fires inside libstdc++'s <regex>
 # (reached through xtensor's npy header), which is not our code.
@@ -15,4 +15,4 @@ plare_configure "$build" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_REL
 cmake --build "$build" -j"$(nproc)" --target plare_fast_tests
 cd "$build"
 export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
-ctest --output-on-failure --no-tests=error -j"$(nproc)" -L fast "$@"
+ctest --output-on-failure --no-tests=error -j"$(nproc)" -L '^(fast|sanitize)$' "$@"

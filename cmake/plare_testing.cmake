@@ -12,7 +12,8 @@ endif()
 # plare_add_test(<name> SOURCES <files...> [LINKS <targets...>] [LABELS <labels...>]
 #                [TIMEOUT <s>] [ENVIRONMENT <k=v...>] [NO_OPENMP] [NO_UNITY])
 # One executable per area; one CTest test per executable. Label `fast`: the whole executable
-# runs in under a second, and it is part of the sanitizer pass. Tests are built as the program
+# runs in under a second, and it is part of the sanitizer pass. Label `sanitize`: slower, but in
+# the sanitizer pass too (parsers of outside bytes, whose malformed-input cases must not crash). Tests are built as the program
 # is (plare_fast_flags: -march=native and OpenMP with PLARE_NATIVE), so they check the code users
 # run; NO_OPENMP keeps the instruction set but builds without OpenMP (the one-thread path).
 # The sources of one test executable are compiled as one unity translation unit
@@ -49,7 +50,7 @@ function(plare_add_test name)
   if(T_ENVIRONMENT)
     set_tests_properties(${name} PROPERTIES ENVIRONMENT "${T_ENVIRONMENT}")
   endif()
-  if("fast" IN_LIST T_LABELS)
+  if("fast" IN_LIST T_LABELS OR "sanitize" IN_LIST T_LABELS)
     set_property(GLOBAL APPEND PROPERTY PLARE_FAST_TESTS ${name})
   endif()
 endfunction()

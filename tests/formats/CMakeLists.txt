@@ -1,6 +1,7 @@
 # issue 21: CPL / PLARE npz and Minari / D4RL HDF5, in and out. Fixtures are written inside the
 # tests by Debian's python3-numpy and python3-h5py; numpy and h5py read our exports back. Not
-# `fast`: each executable takes 2 to 4 s, most of it starting python once per case.
+# `fast`: each executable takes 2 to 4 s, most of it starting python once per case; the two
+# library tests are labelled `sanitize`, so the malformed-input cases also run under ASan/UBSan.
 if(NOT TARGET plare::io)
   return()
 endif()
@@ -29,11 +30,11 @@ function(plare_formats_header_tus out)
 endfunction()
 if(TARGET plare::npz)
   plare_formats_header_tus(_npz_tus npz cpl_npz)
-  plare_add_test(test_formats_npz SOURCES npz_test.cpp ${_npz_tus} LINKS plare::npz TIMEOUT 120 ENVIRONMENT ${_formats_env})
+  plare_add_test(test_formats_npz SOURCES npz_test.cpp ${_npz_tus} LINKS plare::npz LABELS sanitize TIMEOUT 120 ENVIRONMENT ${_formats_env})
 endif()
 if(TARGET plare::hdf5)
   plare_formats_header_tus(_hdf5_tus hdf5 minari)
-  plare_add_test(test_formats_hdf5 SOURCES hdf5_test.cpp ${_hdf5_tus} LINKS plare::hdf5 TIMEOUT 120 ENVIRONMENT ${_formats_env})
+  plare_add_test(test_formats_hdf5 SOURCES hdf5_test.cpp ${_hdf5_tus} LINKS plare::hdf5 LABELS sanitize TIMEOUT 120 ENVIRONMENT ${_formats_env})
 endif()
 if(TARGET plare_cli AND TARGET plare::npz)
   plare_add_test(test_formats_cli SOURCES formats_cli_test.cpp LINKS plare::io TIMEOUT 120 ENVIRONMENT ${_formats_env})
