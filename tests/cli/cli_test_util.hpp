@@ -46,6 +46,11 @@ inline run_result run_program(const std::string& program, const std::string& arg
 /// Runs the plare program.
 inline run_result run(const std::string& args) { return run_program(PLARE_CLI_PATH, args); }
 
+/// Runs the plare program in `dir`, so relative paths in `args` are inside it.
+inline run_result run_in(const fs::path& dir, const std::string& args) {
+  return run_program("cd " + dir.string() + " && " + std::string(PLARE_CLI_PATH), args);
+}
+
 inline std::string slurp_binary(const fs::path& p) {
   std::ifstream in(p, std::ios::binary);
   return std::string((std::istreambuf_iterator<char>(in)), {});

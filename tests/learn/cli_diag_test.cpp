@@ -3,7 +3,6 @@
 // warning on noisy data, --alpha auto and its checkpoint, the held-out split. Real processes,
 // real files; the data are constructed (actions with noise std 1.4, 64-step segments).
 #include <doctest/doctest.h>
-#include <sys/wait.h>
 
 #include <cstdlib>
 #include <filesystem>
@@ -14,31 +13,17 @@
 
 #include "learn_test_util.hpp"
 
+#include "../cli/cli_test_util.hpp"
+
 namespace fs = std::filesystem;
 
 namespace {
-struct result {
-  int code = -1;
-  std::string out, err;
-};
+using result = plare_cli_test::run_result;
 const fs::path work = fs::path(PLARE_TEST_BINARY_DIR) / "cli_diag_test";
-
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  return std::string((std::istreambuf_iterator<char>(in)), {});
-}
-result run_plare(const std::string& args) {
-  const auto o = work / "out.txt", e = work / "err.txt";
-  const std::string cmd = "cd " + work.string() + " && " + PLARE_CLI_PATH + " " + args + " > " + o.string() + " 2> " + e.string();
-  const int status = std::system(cmd.c_str());
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, slurp(o), slurp(e)};
-}
-nlohmann::json last_line(const std::string& out) {
-  const auto end = out.find_last_not_of('\n');
-  const auto start = out.rfind('\n', end);
-  const auto from = start == std::string::npos ? 0 : start + 1;
-  return nlohmann::json::parse(out.substr(from, end - from + 1));
-}
+using plare_cli_test::slurp_binary;
+inline std::string slurp(const fs::path& p) { return slurp_binary(p); }
+result run_plare(const std::string& args) { return plare_cli_test::run_in(work, args); }
+nlohmann::json last_line(const std::string& out) { return plare_cli_test::last_json_line(out); }
 std::size_t count(const std::string& s, const std::string& what) {
   std::size_t n = 0;
   for (auto p = s.find(what); p != std::string::npos; p = s.find(what, p + 1)) ++n;
