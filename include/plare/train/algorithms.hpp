@@ -188,16 +188,7 @@ class bc_algorithm {
 
   template <class P, class O>
   step_stats update(P& policy, O& opt, const step_context& c) {
-    step_stats st;
-    st.step = c.step;
-    st.bc_phase = true;
-    st.alpha = u_.stats_options().alpha;
-    st.lr = c.lr;
-    u_.forward(policy, *c.dropout, st);
-    st.loss = st.bc_loss;
-    u_.d_logp_ = u_.d_bc_;
-    u_.backward_and_step(policy, opt, st);
-    return st;
+    return bc_step(policy, opt, c, nullptr);
   }
 
   void save_state(trainer_state& s) const noexcept { u_.save(s); }
@@ -211,49 +202,41 @@ class bc_algorithm {
   index pair_count() const noexcept { return u_.pair_count(); }
   alpha_choice alpha_state() const noexcept { return {false, u_.stats_options().alpha, 0, 0, 0}; }
 
- private:
-  detail::pair_update<S> u_;
-};
-
-/// CPL's SFT baseline: phase 0 is BC on all segments of the pairs, phase 1 BC on the preferred
-/// segment of each pair only (the trainer's two-phase schedule switches at `bc_steps`).
-template <Real S>
-class sft_algorithm {
- public:
-  using algorithm_concept = algorithm_tag;
-  using scalar_type = S;
-
-  sft_algorithm(const trajectory_dataset<S>& ds, std::vector<training_pair> pairs, pair_algorithm_options o)
-      : u_(ds, std::move(pairs), (o.bc_on = bc_data::all, o)), preferred_(bc_data::preferred) {}
-
+ protected:
+  /// One BC update; `on` replaces the BC loss of all segments (SFT's preferred-only phase).
   template <class P, class O>
-  step_stats update(P& policy, O& opt, const step_context& c) {
+  step_stats bc_step(P& policy, O& opt, const step_context& c, const bc_loss* on) {
     step_stats st;
     st.step = c.step;
     st.bc_phase = true;
     st.alpha = u_.stats_options().alpha;
     st.lr = c.lr;
     u_.forward(policy, *c.dropout, st);
-    if (c.phase != 0) st.bc_loss = preferred_.value_and_gradient(u_.logp_, u_.y(), u_.d_bc_);
+    if (on) st.bc_loss = on->value_and_gradient(u_.logp_, u_.y(), u_.d_bc_);
     st.loss = st.bc_loss;
     u_.d_logp_ = u_.d_bc_;
     u_.backward_and_step(policy, opt, st);
     return st;
   }
 
-  void save_state(trainer_state& s) const noexcept { u_.save(s); }
-  template <class P>
-  void restore_state(const trainer_state& s, P&, const step_context&) {
-    u_.restore(s);
+  detail::pair_update<S> u_;
+};
+
+/// CPL's SFT baseline: phase 0 is BC on all segments of the pairs, phase 1 BC on the preferred
+/// segment of each pair only (the trainer's two-phase schedule switches at `bc_steps`).
+template <Real S>
+class sft_algorithm : public bc_algorithm<S> {
+ public:
+  sft_algorithm(const trajectory_dataset<S>& ds, std::vector<training_pair> pairs, pair_algorithm_options o)
+      : bc_algorithm<S>(ds, std::move(pairs), (o.bc_on = bc_data::all, o)), preferred_(bc_data::preferred) {}
+
+  template <class P, class O>
+  step_stats update(P& policy, O& opt, const step_context& c) {
+    return this->bc_step(policy, opt, c, c.phase != 0 ? &preferred_ : nullptr);
   }
   const char* phase_name(index phase) const noexcept { return phase == 0 ? "bc" : "sft"; }
 
-  index segment_length() const noexcept { return u_.segment_length(); }
-  index pair_count() const noexcept { return u_.pair_count(); }
-  alpha_choice alpha_state() const noexcept { return {false, u_.stats_options().alpha, 0, 0, 0}; }
-
  private:
-  detail::pair_update<S> u_;
   bc_loss preferred_;
 };
 
