@@ -107,45 +107,39 @@ if(NOT PLARE_WITH_HTTP STREQUAL "OFF")
   endif()
 endif()
 
-# npz: CPL's and PLARE's segment files (np.savez_compressed zips of .npy members) through libzip;
-# needs plare::io (the npy reader, manifests, durable writes)
-plare_component_option(npz AUTO)
-if(NOT PLARE_WITH_NPZ STREQUAL "OFF")
-  # pkg-config, not libzip's CMake config: Debian 12's references /usr/bin/zipcmp, which only
-  # the libzip-tools package installs, and fails the configure without it
+# plare_pkg_component(<name> <pkg-config module> <prefix> <Debian package>): a component over
+# plare::io and one library found through pkg-config (PkgConfig::<prefix>), AUTO like the others:
+# ON makes a missing library a configure error, AUTO leaves the component out.
+function(plare_pkg_component name module prefix package)
+  string(TOUPPER ${name} up)
+  plare_component_option(${name} AUTO)
+  if(PLARE_WITH_${up} STREQUAL "OFF")
+    return()
+  endif()
   find_package(PkgConfig QUIET)
   if(PkgConfig_FOUND)
-    if(PLARE_WITH_NPZ STREQUAL "ON")
-      pkg_check_modules(LIBZIP REQUIRED IMPORTED_TARGET GLOBAL libzip)
+    if(PLARE_WITH_${up} STREQUAL "ON")
+      pkg_check_modules(${prefix} REQUIRED IMPORTED_TARGET GLOBAL ${module})
     else()
-      pkg_check_modules(LIBZIP QUIET IMPORTED_TARGET GLOBAL libzip)
+      pkg_check_modules(${prefix} QUIET IMPORTED_TARGET GLOBAL ${module})
     endif()
   endif()
-  if(TARGET PkgConfig::LIBZIP AND TARGET plare::io)
-    plare_define_component(npz LINKS plare::io PkgConfig::LIBZIP)
-  elseif(PLARE_WITH_NPZ STREQUAL "ON")
-    message(FATAL_ERROR "plare::npz needs pkg-config, libzip-dev and plare::io")
+  if(TARGET PkgConfig::${prefix} AND TARGET plare::io)
+    plare_define_component(${name} LINKS plare::io PkgConfig::${prefix})
+    set(PLARE_COMPONENTS ${PLARE_COMPONENTS} PARENT_SCOPE)
+  elseif(PLARE_WITH_${up} STREQUAL "ON")
+    message(FATAL_ERROR "plare::${name} needs pkg-config, ${package} and plare::io")
   endif()
-endif()
+endfunction()
 
-# hdf5: Minari (0.4/0.5) and D4RL HDF5 datasets through the HDF5 C library; needs plare::io
-plare_component_option(hdf5 AUTO)
-if(NOT PLARE_WITH_HDF5 STREQUAL "OFF")
-  # pkg-config, not FindHDF5: that module try-compiles C, a language this C++ project does not
-  # enable (Debian's libhdf5-dev ships hdf5.pc for the serial library)
-  find_package(PkgConfig QUIET)
-  if(PkgConfig_FOUND)
-    if(PLARE_WITH_HDF5 STREQUAL "ON")
-      pkg_check_modules(HDF5C REQUIRED IMPORTED_TARGET GLOBAL hdf5)
-    else()
-      pkg_check_modules(HDF5C QUIET IMPORTED_TARGET GLOBAL hdf5)
-    endif()
-  endif()
-  if(TARGET PkgConfig::HDF5C AND TARGET plare::io)
-    plare_define_component(hdf5 LINKS plare::io PkgConfig::HDF5C)
-  elseif(PLARE_WITH_HDF5 STREQUAL "ON")
-    message(FATAL_ERROR "plare::hdf5 needs pkg-config, libhdf5-dev and plare::io")
-  endif()
-endif()
+# npz: CPL's and PLARE's segment files (np.savez_compressed zips of .npy members) through libzip.
+# pkg-config, not libzip's CMake config: Debian 12's references /usr/bin/zipcmp, which only the
+# libzip-tools package installs, and fails the configure without it.
+plare_pkg_component(npz libzip LIBZIP libzip-dev)
+
+# hdf5: Minari (0.4/0.5) and D4RL HDF5 datasets through the HDF5 C library. pkg-config, not
+# FindHDF5: that module try-compiles C, a language this C++ project does not enable (Debian's
+# libhdf5-dev ships hdf5.pc for the serial library).
+plare_pkg_component(hdf5 hdf5 HDF5C libhdf5-dev)
 
 message(STATUS "plare components: ${PLARE_COMPONENTS}")
