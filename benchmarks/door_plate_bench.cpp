@@ -47,12 +47,14 @@ const episode_fixture<plate_slide_env>& fixture() {
   return f;
 }
 
-/// The physics of one environment step without the environment: mocap and ctrl by hand, 5 x mj_step.
+/// The physics of one environment step without the environment: mocap and ctrl by hand, 5 x
+/// mj_step.
 template <class Env>
 void raw_step(const mjModel* m, mjData* d, const Eigen::Vector4d& a) {
   for (int i = 0; i < 3; ++i)
-    d->mocap_pos[i] = std::clamp(d->mocap_pos[i] + 0.01 * a[i], Env::hand_low[static_cast<std::size_t>(i)],
-                                 Env::hand_high[static_cast<std::size_t>(i)]);
+    d->mocap_pos[i] =
+        std::clamp(d->mocap_pos[i] + 0.01 * a[i], Env::hand_low[static_cast<std::size_t>(i)],
+                   Env::hand_high[static_cast<std::size_t>(i)]);
   d->ctrl[0] = a[3];
   d->ctrl[1] = -a[3];
   for (int k = 0; k < 5; ++k) mj_step(m, d);
@@ -89,8 +91,14 @@ void BM_env_vs_raw(benchmark::State& state) {
   state.counters["raw_steps_per_s"] = static_cast<double>(steps) / t_raw;
   state.counters["env_over_raw"] = t_raw / t_env;
 }
-BENCHMARK(BM_env_vs_raw<door_open_env>)->Name("BM_door_env_vs_raw")->Unit(benchmark::kMillisecond)->MinTime(2.0);
-BENCHMARK(BM_env_vs_raw<plate_slide_env>)->Name("BM_plate_env_vs_raw")->Unit(benchmark::kMillisecond)->MinTime(2.0);
+BENCHMARK(BM_env_vs_raw<door_open_env>)
+    ->Name("BM_door_env_vs_raw")
+    ->Unit(benchmark::kMillisecond)
+    ->MinTime(2.0);
+BENCHMARK(BM_env_vs_raw<plate_slide_env>)
+    ->Name("BM_plate_env_vs_raw")
+    ->Unit(benchmark::kMillisecond)
+    ->MinTime(2.0);
 
 template <class Env>
 void BM_env_reset(benchmark::State& state) {
@@ -116,9 +124,20 @@ void BM_render(benchmark::State& state) {
   }
   for (auto _ : state) benchmark::DoNotOptimize(env.render(size, size).pixels.data());
   state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations()));
-  state.counters["frames_per_s"] = benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
+  state.counters["frames_per_s"] =
+      benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
 }
 // llvmpipe renders on worker threads: wall time is what counts
-BENCHMARK(BM_render<door_open_env>)->Name("BM_door_render")->Arg(200)->Arg(64)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK(BM_render<plate_slide_env>)->Name("BM_plate_render")->Arg(200)->Arg(64)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_render<door_open_env>)
+    ->Name("BM_door_render")
+    ->Arg(200)
+    ->Arg(64)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK(BM_render<plate_slide_env>)
+    ->Name("BM_plate_render")
+    ->Arg(200)
+    ->Arg(64)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 }  // namespace

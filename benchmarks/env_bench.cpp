@@ -50,7 +50,8 @@ void BM_env_step(benchmark::State& state) {
     benchmark::DoNotOptimize(env.step(f.actions[t++]));
   }
   state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations()));
-  state.counters["env_steps_per_s"] = benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
+  state.counters["env_steps_per_s"] =
+      benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
 }
 BENCHMARK(BM_env_step)->Unit(benchmark::kMicrosecond);
 
@@ -61,9 +62,7 @@ void BM_raw_mj_step(benchmark::State& state) {
   env.restore_state(f.start);
   const mjModel* m = env.model();
   auto d = plare::mujoco::make_data(m);
-  auto load = [&] {
-    mj_copyData(d.get(), m, env.data());
-  };
+  auto load = [&] { mj_copyData(d.get(), m, env.data()); };
   load();
   std::size_t t = 0;
   for (auto _ : state) {
@@ -75,7 +74,8 @@ void BM_raw_mj_step(benchmark::State& state) {
     }
     const auto& a = f.actions[t++];
     for (int i = 0; i < 3; ++i)
-      d->mocap_pos[i] = std::clamp(d->mocap_pos[i] + 0.01 * a[i], drawer_open_env::hand_low[static_cast<std::size_t>(i)],
+      d->mocap_pos[i] = std::clamp(d->mocap_pos[i] + 0.01 * a[i],
+                                   drawer_open_env::hand_low[static_cast<std::size_t>(i)],
                                    drawer_open_env::hand_high[static_cast<std::size_t>(i)]);
     d->ctrl[0] = a[3];
     d->ctrl[1] = -a[3];
@@ -83,7 +83,8 @@ void BM_raw_mj_step(benchmark::State& state) {
     benchmark::DoNotOptimize(d->qpos[0]);
   }
   state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations()));
-  state.counters["env_steps_per_s"] = benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
+  state.counters["env_steps_per_s"] =
+      benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
 }
 BENCHMARK(BM_raw_mj_step)->Unit(benchmark::kMicrosecond);
 
@@ -106,7 +107,8 @@ void BM_env_vs_raw(benchmark::State& state) {
     const auto t1 = clock::now();
     for (const auto& a : f.actions) {
       for (int i = 0; i < 3; ++i)
-        d->mocap_pos[i] = std::clamp(d->mocap_pos[i] + 0.01 * a[i], drawer_open_env::hand_low[static_cast<std::size_t>(i)],
+        d->mocap_pos[i] = std::clamp(d->mocap_pos[i] + 0.01 * a[i],
+                                     drawer_open_env::hand_low[static_cast<std::size_t>(i)],
                                      drawer_open_env::hand_high[static_cast<std::size_t>(i)]);
       d->ctrl[0] = a[3];
       d->ctrl[1] = -a[3];
@@ -145,7 +147,8 @@ void BM_render(benchmark::State& state) {
   }
   for (auto _ : state) benchmark::DoNotOptimize(env.render(size, size).pixels.data());
   state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations()));
-  state.counters["frames_per_s"] = benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
+  state.counters["frames_per_s"] =
+      benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
 }
 // llvmpipe renders on worker threads: wall time is what counts
 BENCHMARK(BM_render)->Arg(200)->Arg(64)->Unit(benchmark::kMillisecond)->UseRealTime();

@@ -13,7 +13,8 @@
 namespace {
 
 std::filesystem::path fresh(const std::string& name) {
-  auto p = std::filesystem::temp_directory_path() / ("plare_bench_" + name + "_" + std::to_string(::getpid()));
+  auto p = std::filesystem::temp_directory_path() /
+           ("plare_bench_" + name + "_" + std::to_string(::getpid()));
   std::filesystem::remove_all(p);
   return p;
 }
@@ -93,8 +94,10 @@ void BM_labelling_loop_instant_teacher(benchmark::State& state) {
       Eigen::MatrixXf obs(4, 100), act(2, 100);
       Eigen::VectorXf rew(100);
       for (auto* m : {&obs, &act})
-        for (Eigen::Index i = 0; i < m->size(); ++i) (*m)(i) = static_cast<float>(plare::uniform(g, -1, 1));
-      for (Eigen::Index i = 0; i < rew.size(); ++i) rew(i) = static_cast<float>(plare::uniform01(g));
+        for (Eigen::Index i = 0; i < m->size(); ++i)
+          (*m)(i) = static_cast<float>(plare::uniform(g, -1, 1));
+      for (Eigen::Index i = 0; i < rew.size(); ++i)
+        rew(i) = static_cast<float>(plare::uniform01(g));
       d.add_episode(obs, act, rew, Eigen::MatrixXd(0, 100), std::vector<std::uint8_t>(100, 0));
     }
     return d;
@@ -102,7 +105,7 @@ void BM_labelling_loop_instant_teacher(benchmark::State& state) {
   const plare::index N = 2000;
   const auto d = state.range(0) ? plare::durability::process_crash : plare::durability::sync;
   const auto mode = state.range(1);  // 0 serial, 1 async (slow_teacher with no delay), 2 threads(8)
-  double cpu_seconds = 0;  // process CPU (all threads), this loop only
+  double cpu_seconds = 0;            // process CPU (all threads), this loop only
   for (auto _ : state) {
     const double c0 = process_cpu_seconds();
     plare::label_run_options o;
@@ -116,13 +119,16 @@ void BM_labelling_loop_instant_teacher(benchmark::State& state) {
       plare::slow_teacher_options so;
       so.delay_seconds = 0;
       plare::slow_teacher<> t(so);
-      r = plare::run_labelling(ds, plare::uniform_pair_sampler{64, 1}, plare::first_middle_last{}, t, o);
+      r = plare::run_labelling(ds, plare::uniform_pair_sampler{64, 1}, plare::first_middle_last{},
+                               t, o);
     } else if (mode == 2) {
       plare::detail::return_order_teacher t;
-      r = plare::run_labelling(ds, plare::uniform_pair_sampler{64, 1}, plare::first_middle_last{}, t, o);
+      r = plare::run_labelling(ds, plare::uniform_pair_sampler{64, 1}, plare::first_middle_last{},
+                               t, o);
     } else {
       serial_teacher t;
-      r = plare::run_labelling(ds, plare::uniform_pair_sampler{64, 1}, plare::first_middle_last{}, t, o);
+      r = plare::run_labelling(ds, plare::uniform_pair_sampler{64, 1}, plare::first_middle_last{},
+                               t, o);
     }
     benchmark::DoNotOptimize(r.preferences.records.data());
     cpu_seconds += process_cpu_seconds() - c0;
@@ -130,7 +136,8 @@ void BM_labelling_loop_instant_teacher(benchmark::State& state) {
     std::filesystem::remove(o.store);
   }
   state.SetItemsProcessed(state.iterations() * N);
-  state.counters["cpu_us_per_pair"] = cpu_seconds * 1e6 / static_cast<double>(state.iterations() * N);
+  state.counters["cpu_us_per_pair"] =
+      cpu_seconds * 1e6 / static_cast<double>(state.iterations() * N);
 }
 BENCHMARK(BM_labelling_loop_instant_teacher)
     ->Args({1, 0})

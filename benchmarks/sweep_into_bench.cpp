@@ -35,10 +35,12 @@ const episode_fixture& fixture() {
   return f;
 }
 
-/// The physics of one environment step without the environment: mocap and ctrl by hand, 5 x mj_step.
+/// The physics of one environment step without the environment: mocap and ctrl by hand, 5 x
+/// mj_step.
 void raw_step(const mjModel* m, mjData* d, const Eigen::Vector4d& a) {
   for (int i = 0; i < 3; ++i)
-    d->mocap_pos[i] = std::clamp(d->mocap_pos[i] + 0.01 * a[i], sweep_into_env::hand_low[static_cast<std::size_t>(i)],
+    d->mocap_pos[i] = std::clamp(d->mocap_pos[i] + 0.01 * a[i],
+                                 sweep_into_env::hand_low[static_cast<std::size_t>(i)],
                                  sweep_into_env::hand_high[static_cast<std::size_t>(i)]);
   d->ctrl[0] = a[3];
   d->ctrl[1] = -a[3];
@@ -59,7 +61,8 @@ void BM_sweep_env_step(benchmark::State& state) {
     }
     benchmark::DoNotOptimize(env.step(f.actions[t++]));
   }
-  state.counters["env_steps_per_s"] = benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
+  state.counters["env_steps_per_s"] =
+      benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
 }
 BENCHMARK(BM_sweep_env_step)->Unit(benchmark::kMicrosecond);
 
@@ -115,7 +118,8 @@ void BM_sweep_render(benchmark::State& state) {
     return;
   }
   for (auto _ : state) benchmark::DoNotOptimize(env.render(size, size).pixels.data());
-  state.counters["frames_per_s"] = benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
+  state.counters["frames_per_s"] =
+      benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
 }
 // llvmpipe renders on worker threads: wall time is what counts
 BENCHMARK(BM_sweep_render)->Arg(200)->Arg(64)->Unit(benchmark::kMillisecond)->UseRealTime();

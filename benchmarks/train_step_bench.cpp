@@ -41,7 +41,9 @@ double step_flops() {
   const double dx = 2 * n * (hidden * hidden + hidden * act_dim);
   return 2 * fwd + dx;
 }
-double forward_flops() { return 2.0 * columns * (obs_dim * hidden + hidden * hidden + hidden * act_dim); }
+double forward_flops() {
+  return 2.0 * columns * (obs_dim * hidden + hidden * hidden + hidden * act_dim);
+}
 constexpr double roof_flops = 2.0 * hidden * hidden * columns;
 
 plare::matrix<float> random_matrix(plare::index r, plare::index c, plare::rng& g) {
@@ -95,9 +97,13 @@ struct paper_data {
     }
     for (int i = 0; i < 5000; ++i) {
       plare::training_pair p;
-      const auto start = [&] { return static_cast<plare::index>(plare::uniform_index(g, t - seg_len + 1)); };
-      p.pair.first = {static_cast<plare::index>(plare::uniform_index(g, episodes)), start(), seg_len};
-      p.pair.second = {static_cast<plare::index>(plare::uniform_index(g, episodes)), start(), seg_len};
+      const auto start = [&] {
+        return static_cast<plare::index>(plare::uniform_index(g, t - seg_len + 1));
+      };
+      p.pair.first = {static_cast<plare::index>(plare::uniform_index(g, episodes)), start(),
+                      seg_len};
+      p.pair.second = {static_cast<plare::index>(plare::uniform_index(g, episodes)), start(),
+                       seg_len};
       const double u = plare::uniform01(g);
       p.y = u < 0.45 ? 0.0 : u < 0.9 ? 1.0 : 0.5;
       pairs.push_back(p);
@@ -130,10 +136,12 @@ plare::mlp_policy<float> paper_policy(plare::rng& g) {
 void add_rate_counters(benchmark::State& state, double flops_per_iter, const roof_probe& roof) {
   const double r = roof.gflops();
   const auto its = static_cast<double>(state.iterations());
-  state.counters["GFLOP/s"] = benchmark::Counter(flops_per_iter * its * 1e-9, benchmark::Counter::kIsRate);
+  state.counters["GFLOP/s"] =
+      benchmark::Counter(flops_per_iter * its * 1e-9, benchmark::Counter::kIsRate);
   state.counters["roof_GFLOP/s"] = r;
   // rate / roof: flops / (roof * time)
-  state.counters["frac_roof"] = benchmark::Counter(flops_per_iter * its * 1e-9 / r, benchmark::Counter::kIsRate);
+  state.counters["frac_roof"] =
+      benchmark::Counter(flops_per_iter * its * 1e-9 / r, benchmark::Counter::kIsRate);
 }
 
 void BM_train_step_paper(benchmark::State& state) {
@@ -148,22 +156,24 @@ void BM_train_step_paper(benchmark::State& state) {
     roof.run(state);
   }
   add_rate_counters(state, step_flops(), roof);
-  state.counters["steps/s"] = benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
+  state.counters["steps/s"] =
+      benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
 }
 BENCHMARK(BM_train_step_paper)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 void BM_gemm_roof(benchmark::State& state) {
   set_threads();
   plare::rng g(3);
-  const plare::matrix<float> a = random_matrix(hidden, hidden, g), b = random_matrix(hidden, columns, g);
+  const plare::matrix<float> a = random_matrix(hidden, hidden, g),
+                             b = random_matrix(hidden, columns, g);
   plare::matrix<float> c(hidden, columns);
   for (auto _ : state) {
     c.noalias() = a * b;
     benchmark::DoNotOptimize(c.data());
     benchmark::ClobberMemory();
   }
-  state.counters["GFLOP/s"] =
-      benchmark::Counter(roof_flops * static_cast<double>(state.iterations()) * 1e-9, benchmark::Counter::kIsRate);
+  state.counters["GFLOP/s"] = benchmark::Counter(
+      roof_flops * static_cast<double>(state.iterations()) * 1e-9, benchmark::Counter::kIsRate);
 }
 BENCHMARK(BM_gemm_roof)->Unit(benchmark::kMillisecond)->UseRealTime();
 

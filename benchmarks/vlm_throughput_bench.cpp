@@ -54,8 +54,10 @@ struct fake_process {
       fake.composite = true;
       fake.frame_width = fake.frame_height = frame_size;
       fake.latency_seconds = latency;
-      fake.keep_alive_seconds(10);  // the client's connections stay open between calls, as a server's would
-      fake.rule = [](const std::vector<plare::rgb_image>& a, const std::vector<plare::rgb_image>& b) {
+      fake.keep_alive_seconds(
+          10);  // the client's connections stay open between calls, as a server's would
+      fake.rule = [](const std::vector<plare::rgb_image>& a,
+                     const std::vector<plare::rgb_image>& b) {
         return std::string(a.back().pixels[0] < b.back().pixels[0] ? "second" : "first");
       };
       fake.start();
@@ -66,7 +68,8 @@ struct fake_process {
       for (;;) ::pause();
     }
     ::close(fds[1]);
-    if (::read(fds[0], &port, sizeof port) != sizeof port) throw std::runtime_error("the fake did not start");
+    if (::read(fds[0], &port, sizeof port) != sizeof port)
+      throw std::runtime_error("the fake did not start");
     ::close(fds[0]);
   }
   ~fake_process() {
@@ -86,8 +89,9 @@ plare::trajectory_dataset<double>& tiny_dataset() {
   static plare::trajectory_dataset<double> ds = [] {
     plare::trajectory_dataset<double> d(1, 1, 1, true);
     for (int e = 0; e < 2; ++e)
-      d.add_episode(Eigen::MatrixXd::Zero(1, 80), Eigen::MatrixXd::Zero(1, 80), Eigen::VectorXd::Zero(80),
-                    Eigen::MatrixXd::Zero(1, 80), std::vector<std::uint8_t>(80, 0));
+      d.add_episode(Eigen::MatrixXd::Zero(1, 80), Eigen::MatrixXd::Zero(1, 80),
+                    Eigen::VectorXd::Zero(80), Eigen::MatrixXd::Zero(1, 80),
+                    std::vector<std::uint8_t>(80, 0));
     return d;
   }();
   return ds;
@@ -97,10 +101,12 @@ plare::rendered_segment<double> segment(const Teacher& t, int episode, int shade
   std::vector<plare::rgb_image> frames;
   for (int i = 0; i < 3; ++i) {
     plare::rgb_image img(frame_size, frame_size);
-    for (std::size_t p = 0; p < img.pixels.size(); ++p) img.pixels[p] = static_cast<std::uint8_t>(shade + (p / 600 + i) % 40);
+    for (std::size_t p = 0; p < img.pixels.size(); ++p)
+      img.pixels[p] = static_cast<std::uint8_t>(shade + (p / 600 + i) % 40);
     frames.push_back(std::move(img));
   }
-  plare::rendered_segment<double> s(plare::segment_view<double>(tiny_dataset(), {episode, 0, 64}), {0, 36, 63}, std::move(frames));
+  plare::rendered_segment<double> s(plare::segment_view<double>(tiny_dataset(), {episode, 0, 64}),
+                                    {0, 36, 63}, std::move(frames));
   t.prepare(s);
   return s;
 }
@@ -109,7 +115,8 @@ template <class Options>
 Options common_options(Options o, long in_flight) {
   o.model = "gemini-test-flash";
   o.api_key = key;
-  o.prompts = plare::http::load_prompt_templates(std::string(PLARE_PROMPTS_DIR) + "/drawer-open.txt");
+  o.prompts =
+      plare::http::load_prompt_templates(std::string(PLARE_PROMPTS_DIR) + "/drawer-open.txt");
   o.http.max_host_connections = in_flight;
   o.http.ramp_start = 4;
   o.http.ramp_step_ms = 10;  // 64 connections in 0.6 s
@@ -193,8 +200,22 @@ void BM_pairs_in_flight_openai(benchmark::State& state) {
   o.base_url = fake().base_url() + "/v1";
   pairs_in_flight<plare::http::openai_teacher>(state, o);
 }
-BENCHMARK(BM_pairs_in_flight_gemini)->Arg(1)->Arg(4)->Arg(16)->Arg(64)->Iterations(1)->UseRealTime()->Unit(benchmark::kSecond);
-BENCHMARK(BM_pairs_in_flight_openai)->Arg(1)->Arg(4)->Arg(16)->Arg(64)->Iterations(1)->UseRealTime()->Unit(benchmark::kSecond);
+BENCHMARK(BM_pairs_in_flight_gemini)
+    ->Arg(1)
+    ->Arg(4)
+    ->Arg(16)
+    ->Arg(64)
+    ->Iterations(1)
+    ->UseRealTime()
+    ->Unit(benchmark::kSecond);
+BENCHMARK(BM_pairs_in_flight_openai)
+    ->Arg(1)
+    ->Arg(4)
+    ->Arg(16)
+    ->Arg(64)
+    ->Iterations(1)
+    ->UseRealTime()
+    ->Unit(benchmark::kSecond);
 
 /// Drawer-open states rendered (200 x 200, corner2), composed and encoded as the teacher's
 /// `prepare` does, on T threads each with its own renderer; no cache.
@@ -222,7 +243,8 @@ void BM_render_composite_png(benchmark::State& state) {
   plare::http::gemini_options go;
   go.base_url = "http://127.0.0.1:9";
   go.api_key = key;
-  go.prompts = plare::http::load_prompt_templates(std::string(PLARE_PROMPTS_DIR) + "/drawer-open.txt");
+  go.prompts =
+      plare::http::load_prompt_templates(std::string(PLARE_PROMPTS_DIR) + "/drawer-open.txt");
   const plare::http::gemini_teacher teacher(go);
   const int segments_per_thread = 8;
   long frames = 0;
@@ -251,7 +273,8 @@ void BM_render_composite_png(benchmark::State& state) {
     const auto t0 = std::chrono::steady_clock::now();
     go.count_down();
     for (auto& t : threads) t.join();
-    const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    const double secs =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     state.SetIterationTime(secs);
     seconds += secs;
     frames += n.load();
@@ -269,7 +292,8 @@ void BM_composite_png(benchmark::State& state) {
   plare::http::gemini_options go;
   go.base_url = "http://127.0.0.1:9";
   go.api_key = key;
-  go.prompts = plare::http::load_prompt_templates(std::string(PLARE_PROMPTS_DIR) + "/drawer-open.txt");
+  go.prompts =
+      plare::http::load_prompt_templates(std::string(PLARE_PROMPTS_DIR) + "/drawer-open.txt");
   const plare::http::gemini_teacher teacher(go);
   long frames = 0;
   for (auto _ : state) {
@@ -277,7 +301,8 @@ void BM_composite_png(benchmark::State& state) {
     benchmark::DoNotOptimize(s.images);
     frames += 3;
   }
-  state.counters["frames_per_s"] = benchmark::Counter(static_cast<double>(frames), benchmark::Counter::kIsRate);
+  state.counters["frames_per_s"] =
+      benchmark::Counter(static_cast<double>(frames), benchmark::Counter::kIsRate);
 }
 BENCHMARK(BM_composite_png)->Unit(benchmark::kMillisecond);
 }  // namespace

@@ -23,13 +23,14 @@
 namespace {
 /// The experiment: every part named by its type.
 using teacher = plare::noisy_teacher<plare::oracle_teacher<plare::partial_return>>;
-using point_mass_plare =
-    plare::experiment<plare::mlp_policy<float>, plare::cpl_loss, plare::ignore_equal, teacher, plare::first_middle_last>;
+using point_mass_plare = plare::experiment<plare::mlp_policy<float>, plare::cpl_loss,
+                                           plare::ignore_equal, teacher, plare::first_middle_last>;
 }  // namespace
 
 int main(int argc, char** argv) try {
   namespace fs = std::filesystem;
-  const fs::path out = argc > 1 ? fs::path(argv[1]) : fs::temp_directory_path() / "plare_point_mass_experiment";
+  const fs::path out =
+      argc > 1 ? fs::path(argv[1]) : fs::temp_directory_path() / "plare_point_mass_experiment";
   const plare::index pairs = argc > 2 ? std::stoll(argv[2]) : 2000;
   const plare::index steps = argc > 3 ? std::stoll(argv[3]) : 3000;
   fs::remove_all(out);
@@ -49,15 +50,18 @@ int main(int argc, char** argv) try {
   const auto ds_label = plare::io::load_dataset<double>(out / "data");  // the teacher sees double
   const auto ds_train = plare::io::load_dataset<float>(out / "data");   // training runs in float
 
-  point_mass_plare run{.teacher = teacher(plare::oracle_teacher<plare::partial_return>({}),
-                                          plare::noise_model{.equal_threshold = 0.05, .flip = 0.2})};
+  point_mass_plare run{.teacher =
+                           teacher(plare::oracle_teacher<plare::partial_return>({}),
+                                   plare::noise_model{.equal_threshold = 0.05, .flip = 0.2})};
   plare::label_run_options lo;
   lo.store = out / "labels.store";
   lo.pairs = pairs;
   lo.seed = 2;
-  const auto labels = run.label(ds_label, plare::uniform_pair_sampler{.segment_length = 25, .seed = 2}, lo);
-  std::printf("labelled %lld pairs: %lld first, %lld second, %lld equal\n", static_cast<long long>(pairs),
-              static_cast<long long>(labels.summary.counts.first), static_cast<long long>(labels.summary.counts.second),
+  const auto labels =
+      run.label(ds_label, plare::uniform_pair_sampler{.segment_length = 25, .seed = 2}, lo);
+  std::printf("labelled %lld pairs: %lld first, %lld second, %lld equal\n",
+              static_cast<long long>(pairs), static_cast<long long>(labels.summary.counts.first),
+              static_cast<long long>(labels.summary.counts.second),
               static_cast<long long>(labels.summary.counts.equal));
 
   plare::train_config cfg;
@@ -71,9 +75,11 @@ int main(int argc, char** argv) try {
   trainer->run();
 
   auto eval_env = task.make_environment({});
-  const auto r = plare::evaluate_policy(trainer->policy(), eval_env, 50, plare::evaluation_seed(cfg.seed, steps));
-  std::printf("point-mass success over %lld episodes after %lld updates (CPL after 40%% BC): %.1f%%\n",
-              static_cast<long long>(r.episodes), static_cast<long long>(steps), 100 * r.success_rate);
+  const auto r = plare::evaluate_policy(trainer->policy(), eval_env, 50,
+                                        plare::evaluation_seed(cfg.seed, steps));
+  std::printf(
+      "point-mass success over %lld episodes after %lld updates (CPL after 40%% BC): %.1f%%\n",
+      static_cast<long long>(r.episodes), static_cast<long long>(steps), 100 * r.success_rate);
   return 0;
 } catch (const std::exception& e) {
   std::fprintf(stderr, "point_mass_experiment: %s\n", e.what());

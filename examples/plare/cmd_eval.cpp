@@ -42,38 +42,47 @@ plare_cli::summary run(const eval_options& o) {
   } else {
     // a checkpoint: the directory itself, or a `plare train --out` directory holding checkpoint/
     fs::path dir = o.policy;
-    if (!fs::exists(dir / "manifest.json") && fs::exists(dir / "checkpoint" / "manifest.json")) dir /= "checkpoint";
+    if (!fs::exists(dir / "manifest.json") && fs::exists(dir / "checkpoint" / "manifest.json"))
+      dir /= "checkpoint";
     if (!fs::exists(dir)) {
       std::string known = "random";
       for (const auto& [k, v] : task.policies) known += ", " + k;
-      throw plare::usage_error("--policy", "'" + o.policy + "' is neither a policy of task " + o.task + " (" + known +
-                                                ") nor a checkpoint directory");
+      throw plare::usage_error("--policy", "'" + o.policy + "' is neither a policy of task " +
+                                               o.task + " (" + known +
+                                               ") nor a checkpoint directory");
     }
     kind = "checkpoint";
     const auto p = plare::load_policy<float>(dir);
     r = plare::evaluate_policy(p, env, o.episodes, o.seed);
   }
-  plare_cli::say(o.task + " / " + o.policy + ": success rate " + std::to_string(100.0 * r.success_rate).substr(0, 5) +
-                 "% over " + std::to_string(o.episodes) + " episodes (mean return " +
+  plare_cli::say(o.task + " / " + o.policy + ": success rate " +
+                 std::to_string(100.0 * r.success_rate).substr(0, 5) + "% over " +
+                 std::to_string(o.episodes) + " episodes (mean return " +
                  std::to_string(r.mean_return).substr(0, 7) + ")");
-  return {{"command", "eval"},       {"task", o.task},
-          {"policy", o.policy},      {"kind", kind},
-          {"episodes", o.episodes},  {"seed", o.seed},
-          {"success_rate", r.success_rate}, {"mean_return", r.mean_return}};
+  return {{"command", "eval"},
+          {"task", o.task},
+          {"policy", o.policy},
+          {"kind", kind},
+          {"episodes", o.episodes},
+          {"seed", o.seed},
+          {"success_rate", r.success_rate},
+          {"mean_return", r.mean_return}};
 }
 
-plare_cli::registrar reg{{"eval", "success rate of a policy over seeded episodes of a task", [](CLI::App& app) {
-                            auto o = std::make_shared<eval_options>();
-                            app.add_option("--task", o->task, "task name (e.g. point-mass)")->required();
-                            app.add_option("--policy", o->policy,
-                                           "a scripted policy of the task (expert, biased), random, or a checkpoint directory")
-                                ->required();
-                            app.add_option("--episodes", o->episodes, "number of episodes")
-                                ->check(CLI::PositiveNumber)
-                                ->capture_default_str();
-                            app.add_option("--episode-length", o->episode_length, "0: the task's default horizon");
-                            app.add_option("--seed", o->seed, "random seed")->capture_default_str();
-                            return [o] { return run(*o); };
-                          }}};
+plare_cli::registrar reg{
+    {"eval", "success rate of a policy over seeded episodes of a task", [](CLI::App& app) {
+       auto o = std::make_shared<eval_options>();
+       app.add_option("--task", o->task, "task name (e.g. point-mass)")->required();
+       app.add_option(
+              "--policy", o->policy,
+              "a scripted policy of the task (expert, biased), random, or a checkpoint directory")
+           ->required();
+       app.add_option("--episodes", o->episodes, "number of episodes")
+           ->check(CLI::PositiveNumber)
+           ->capture_default_str();
+       app.add_option("--episode-length", o->episode_length, "0: the task's default horizon");
+       app.add_option("--seed", o->seed, "random seed")->capture_default_str();
+       return [o] { return run(*o); };
+     }}};
 
 }  // namespace

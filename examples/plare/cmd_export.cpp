@@ -30,7 +30,8 @@ struct export_options {
   auto lock = plare::io::artifact_lock::acquire(out, "--out");
   std::error_code ec;
   if (fs::exists(out, ec) && !force)
-    throw plare::usage_error("--out", out + " exists; choose a new path, or pass --force to replace it");
+    throw plare::usage_error("--out",
+                             out + " exists; choose a new path, or pass --force to replace it");
   return lock;
 }
 
@@ -38,38 +39,48 @@ plare_cli::summary run_export(const export_options& o) {
   if (o.format == "cpl-npz") {
 #ifdef PLARE_HAS_NPZ
     if (o.labels.empty())
-      throw plare::usage_error("--labels", "is required for cpl-npz: the file stores the labelled pairs' segments");
+      throw plare::usage_error(
+          "--labels", "is required for cpl-npz: the file stores the labelled pairs' segments");
     const auto lock = claim_file(o.out, o.force);
     const auto input = plare_cli::load_dataset_input<double>(o.dataset);
     plare::io::artifact_info labels_info;
     const auto prefs = plare::io::load_preferences(o.labels, &labels_info);
-    plare_cli::require_same_input(labels_info.manifest.value("/inputs/dataset/digest"_json_pointer, nlohmann::json()),
-                                  input.info.digest, (fs::path(o.labels) / "manifest.json").string(), "inputs.dataset.digest",
-                                  "the labels were made from another dataset than --dataset " + o.dataset);
+    plare_cli::require_same_input(
+        labels_info.manifest.value("/inputs/dataset/digest"_json_pointer, nlohmann::json()),
+        input.info.digest, (fs::path(o.labels) / "manifest.json").string(), "inputs.dataset.digest",
+        "the labels were made from another dataset than --dataset " + o.dataset);
     plare::formats::write_cpl_npz(o.out, input.ds, prefs, o.labels);
     const auto c = prefs.counts();
     const auto bytes = fs::file_size(o.out);
     plare_cli::say("wrote " + o.out + ": " + std::to_string(2 * prefs.size()) + " segments of " +
-                   std::to_string(prefs.records.front().pair.first.length) + " steps, vlm_label for " +
-                   std::to_string(prefs.size()) + " pairs (segment i against i + " + std::to_string(prefs.size()) +
-                   "; first " + std::to_string(c.first) + ", second " + std::to_string(c.second) + ", equal " +
+                   std::to_string(prefs.records.front().pair.first.length) +
+                   " steps, vlm_label for " + std::to_string(prefs.size()) +
+                   " pairs (segment i against i + " + std::to_string(prefs.size()) + "; first " +
+                   std::to_string(c.first) + ", second " + std::to_string(c.second) + ", equal " +
                    std::to_string(c.equal) + "), " + std::to_string(bytes) + " bytes");
-    return {{"command", "export"}, {"format", o.format}, {"out", o.out}, {"segments", 2 * prefs.size()},
-            {"pairs", prefs.size()}, {"bytes", bytes}};
+    return {{"command", "export"},          {"format", o.format},    {"out", o.out},
+            {"segments", 2 * prefs.size()}, {"pairs", prefs.size()}, {"bytes", bytes}};
 #else
     throw plare::usage_error("--format", "cpl-npz needs a build with plare::npz (libzip-dev)");
 #endif
   }
 #ifdef PLARE_HAS_HDF5
-  if (!o.labels.empty()) throw plare::usage_error("--labels", "a Minari dataset holds episodes, not labels");
+  if (!o.labels.empty())
+    throw plare::usage_error("--labels", "a Minari dataset holds episodes, not labels");
   const auto lock = claim_file(o.out, o.force);
   const auto input = plare_cli::load_dataset_input<double>(o.dataset);
-  const std::string id = o.dataset_id.empty() ? plare::formats::default_minari_id(input.ds) : o.dataset_id;
+  const std::string id =
+      o.dataset_id.empty() ? plare::formats::default_minari_id(input.ds) : o.dataset_id;
   plare::formats::write_minari(o.out, input.ds, id);
-  plare_cli::say("wrote Minari dataset " + id + " to " + o.out + ": " + std::to_string(input.ds.episode_count()) +
-                 " episodes, " + std::to_string(input.ds.step_count()) + " steps");
-  return {{"command", "export"}, {"format", o.format}, {"out", o.out}, {"dataset_id", id},
-          {"episodes", input.ds.episode_count()}, {"steps", input.ds.step_count()}};
+  plare_cli::say("wrote Minari dataset " + id + " to " + o.out + ": " +
+                 std::to_string(input.ds.episode_count()) + " episodes, " +
+                 std::to_string(input.ds.step_count()) + " steps");
+  return {{"command", "export"},
+          {"format", o.format},
+          {"out", o.out},
+          {"dataset_id", id},
+          {"episodes", input.ds.episode_count()},
+          {"steps", input.ds.step_count()}};
 #else
   throw plare::usage_error("--format", "minari needs a build with plare::hdf5 (libhdf5-dev)");
 #endif
@@ -83,12 +94,15 @@ struct import_options {
 plare_cli::summary run_import(const import_options& o) {
 #ifdef PLARE_HAS_HDF5
   const auto claimed = plare_cli::claim_output(o.out, "plare.trajectories", false, o.force);
-  auto ds = o.format == "minari" ? plare::formats::read_minari<float>(o.input) : plare::formats::read_d4rl<float>(o.input);
+  auto ds = o.format == "minari" ? plare::formats::read_minari<float>(o.input)
+                                 : plare::formats::read_d4rl<float>(o.input);
   if (!o.task.empty()) ds.task = o.task;
   plare::io::save_dataset(o.out, ds);
-  plare_cli::say("imported " + o.input + " (" + o.format + ") to " + o.out + ": " + std::to_string(ds.episode_count()) +
-                 " episodes, " + std::to_string(ds.step_count()) + " steps, observation " +
-                 std::to_string(ds.observation_dim()) + ", action " + std::to_string(ds.action_dim()));
+  plare_cli::say("imported " + o.input + " (" + o.format + ") to " + o.out + ": " +
+                 std::to_string(ds.episode_count()) + " episodes, " +
+                 std::to_string(ds.step_count()) + " steps, observation " +
+                 std::to_string(ds.observation_dim()) + ", action " +
+                 std::to_string(ds.action_dim()));
   auto s = plare::io::describe_dataset(ds);
   s["command"] = "import";
   s["format"] = o.format;
@@ -100,27 +114,36 @@ plare_cli::summary run_import(const import_options& o) {
 }
 
 plare_cli::registrar reg_export{
-    {"export", "write a dataset (and its labels) in another tool's format: cpl-npz (CPL / PLARE) or minari",
+    {"export",
+     "write a dataset (and its labels) in another tool's format: cpl-npz (CPL / PLARE) or minari",
      [](CLI::App& app) {
        auto o = std::make_shared<export_options>();
-       app.add_option("--format", o->format, "cpl-npz or minari")->required()->check(CLI::IsMember({"cpl-npz", "minari"}));
+       app.add_option("--format", o->format, "cpl-npz or minari")
+           ->required()
+           ->check(CLI::IsMember({"cpl-npz", "minari"}));
        app.add_option("--dataset", o->dataset, "trajectory dataset directory")->required();
        app.add_option("--labels", o->labels, "preference dataset directory (cpl-npz: required)");
-       app.add_option("--out", o->out, "the .npz file (cpl-npz) or the Minari dataset folder (minari)")->required();
-       app.add_option("--dataset-id", o->dataset_id, "minari: the dataset id (default: plare/<task>-v0)");
+       app.add_option("--out", o->out,
+                      "the .npz file (cpl-npz) or the Minari dataset folder (minari)")
+           ->required();
+       app.add_option("--dataset-id", o->dataset_id,
+                      "minari: the dataset id (default: plare/<task>-v0)");
        app.add_flag("--force", o->force, "replace what is at --out");
        return [o] { return run_export(*o); };
      }}};
 
 plare_cli::registrar reg_import{
-    {"import", "read a Minari or D4RL HDF5 dataset into a plare dataset directory", [](CLI::App& app) {
+    {"import", "read a Minari or D4RL HDF5 dataset into a plare dataset directory",
+     [](CLI::App& app) {
        auto o = std::make_shared<import_options>();
-       app.add_option("--format", o->format, "minari (a dataset folder or its data/main_data.hdf5) or d4rl (one .hdf5)")
+       app.add_option("--format", o->format,
+                      "minari (a dataset folder or its data/main_data.hdf5) or d4rl (one .hdf5)")
            ->required()
            ->check(CLI::IsMember({"minari", "d4rl"}));
        app.add_option("--input", o->input, "what to read")->required();
        app.add_option("--out", o->out, "the plare dataset directory to write")->required();
-       app.add_option("--task", o->task, "the task name recorded in the dataset (default: the source's)");
+       app.add_option("--task", o->task,
+                      "the task name recorded in the dataset (default: the source's)");
        app.add_flag("--force", o->force, "replace the dataset at --out");
        return [o] { return run_import(*o); };
      }}};

@@ -17,10 +17,12 @@ std::uintmax_t directory_bytes(const std::filesystem::path& dir) {
 
 plare_cli::summary run(const std::string& path) {
   namespace fs = std::filesystem;
-  if (plare_cli::is_dataset_file(path)) return plare_cli::describe_dataset_file(path);  // CPL / PLARE .npz
+  if (plare_cli::is_dataset_file(path))
+    return plare_cli::describe_dataset_file(path);  // CPL / PLARE .npz
   const fs::path dir(path);
   const auto manifest = dir / "manifest.json";
-  if (!fs::exists(manifest)) throw plare::data_error(manifest.string(), "", "file is missing (not a plare dataset)");
+  if (!fs::exists(manifest))
+    throw plare::data_error(manifest.string(), "", "file is missing (not a plare dataset)");
   std::ifstream in(manifest);
   std::string format;
   try {
@@ -34,16 +36,25 @@ plare_cli::summary run(const std::string& path) {
     const auto c = p.counts();
     plare_cli::say(path + ": preference dataset, " + std::to_string(p.size()) + " pairs (first " +
                    std::to_string(c.first) + ", second " + std::to_string(c.second) + ", equal " +
-                   std::to_string(c.equal) + "), source " + p.source_dataset + ", " + std::to_string(bytes) + " bytes");
-    return {{"command", "info"}, {"format", format}, {"pairs", p.size()}, {"first", c.first}, {"second", c.second},
-            {"equal", c.equal},  {"source_dataset", p.source_dataset}, {"bytes", bytes}};
+                   std::to_string(c.equal) + "), source " + p.source_dataset + ", " +
+                   std::to_string(bytes) + " bytes");
+    return {{"command", "info"},
+            {"format", format},
+            {"pairs", p.size()},
+            {"first", c.first},
+            {"second", c.second},
+            {"equal", c.equal},
+            {"source_dataset", p.source_dataset},
+            {"bytes", bytes}};
   }
   const auto ds = plare::io::load_dataset<double>(dir);
-  plare_cli::say(path + ": " + (ds.task.empty() ? std::string("?") : ds.task) + ", " + std::to_string(ds.episode_count()) +
-                 " episodes, " + std::to_string(ds.step_count()) + " steps, observation " +
-                 std::to_string(ds.observation_dim()) + ", action " + std::to_string(ds.action_dim()) + ", state " +
-                 std::to_string(ds.state_dim()) + ", success " + std::to_string(100.0 * ds.success_rate()).substr(0, 5) +
-                 "%, " + std::to_string(bytes) + " bytes");
+  plare_cli::say(path + ": " + (ds.task.empty() ? std::string("?") : ds.task) + ", " +
+                 std::to_string(ds.episode_count()) + " episodes, " +
+                 std::to_string(ds.step_count()) + " steps, observation " +
+                 std::to_string(ds.observation_dim()) + ", action " +
+                 std::to_string(ds.action_dim()) + ", state " + std::to_string(ds.state_dim()) +
+                 ", success " + std::to_string(100.0 * ds.success_rate()).substr(0, 5) + "%, " +
+                 std::to_string(bytes) + " bytes");
   auto summary = plare::io::describe_dataset(ds);
   summary["command"] = "info";
   summary["format"] = "plare.trajectories";
@@ -53,7 +64,9 @@ plare_cli::summary run(const std::string& path) {
 
 plare_cli::registrar reg{{"info", "describe a trajectory or preference dataset", [](CLI::App& app) {
                             auto path = std::make_shared<std::string>();
-                            app.add_option("--dataset", *path, "dataset directory, or a CPL / PLARE .npz segment file")->required();
+                            app.add_option("--dataset", *path,
+                                           "dataset directory, or a CPL / PLARE .npz segment file")
+                                ->required();
                             return [path] { return run(*path); };
                           }}};
 }  // namespace

@@ -24,47 +24,57 @@ struct render_options {
 plare_cli::summary run(const render_options& o) {
   const auto ds = plare::io::load_dataset<double>(o.dataset);
   if (ds.task.empty())
-    throw plare::data_error(o.dataset + "/manifest.json", "task", "is empty: the dataset does not say which task made it");
+    throw plare::data_error(o.dataset + "/manifest.json", "task",
+                            "is empty: the dataset does not say which task made it");
   if (!ds.has_states())
     throw plare::data_error(o.dataset + "/manifest.json", "state_dim",
-                              "is 0: the dataset has no simulator states to render from");
+                            "is 0: the dataset has no simulator states to render from");
   if (o.episode < 0 || o.episode >= ds.episode_count())
-    throw plare::usage_error("--episode", std::to_string(o.episode) + " is out of range: the dataset has " +
-                                               std::to_string(ds.episode_count()) + " episodes");
+    throw plare::usage_error("--episode", std::to_string(o.episode) +
+                                              " is out of range: the dataset has " +
+                                              std::to_string(ds.episode_count()) + " episodes");
   const auto span = ds.episode(o.episode);
   if (o.step < 0 || o.step >= span.length)
     throw plare::usage_error("--step", std::to_string(o.step) + " is out of range: episode " +
-                                            std::to_string(o.episode) + " has " + std::to_string(span.length) + " steps");
+                                           std::to_string(o.episode) + " has " +
+                                           std::to_string(span.length) + " steps");
   const auto& task = plare_cli::tasks().find(ds.task);
   auto env = task.make_environment({});
-  if (!env.renderable()) throw plare::usage_error("--dataset", "task '" + ds.task + "' does not render");
+  if (!env.renderable())
+    throw plare::usage_error("--dataset", "task '" + ds.task + "' does not render");
   if (!env.stateful() || env.state_dim() != ds.state_dim())
     throw plare::data_error(o.dataset + "/states.npy", "states",
-                              "rows are " + std::to_string(ds.state_dim()) + ", task '" + ds.task + "' saves " +
-                                  std::to_string(env.state_dim()) + " (made by another version of the task?)");
+                            "rows are " + std::to_string(ds.state_dim()) + ", task '" + ds.task +
+                                "' saves " + std::to_string(env.state_dim()) +
+                                " (made by another version of the task?)");
   const auto col = ds.states().col(span.begin + o.step);
   env.restore_state(std::span<const double>(col.data(), static_cast<std::size_t>(col.size())));
   const auto img = env.render(o.width, o.height, o.camera);
   plare::write_png(o.out, img);
-  plare_cli::say("wrote " + o.out + ": " + ds.task + " episode " + std::to_string(o.episode) + " step " +
-                 std::to_string(o.step) + " (" + std::to_string(img.width) + "x" + std::to_string(img.height) + ")");
-  return {{"command", "render"}, {"task", ds.task}, {"episode", o.episode}, {"step", o.step},
-          {"width", img.width},  {"height", img.height}, {"out", o.out},
-          {"camera", o.camera.empty() ? std::string("default") : o.camera}};
+  plare_cli::say("wrote " + o.out + ": " + ds.task + " episode " + std::to_string(o.episode) +
+                 " step " + std::to_string(o.step) + " (" + std::to_string(img.width) + "x" +
+                 std::to_string(img.height) + ")");
+  return {{"command", "render"},  {"task", ds.task},
+          {"episode", o.episode}, {"step", o.step},
+          {"width", img.width},   {"height", img.height},
+          {"out", o.out},         {"camera", o.camera.empty() ? std::string("default") : o.camera}};
 }
 
-plare_cli::registrar reg{{"render", "render one dataset step from its stored simulator state to a PNG",
-                          [](CLI::App& app) {
-                            auto o = std::make_shared<render_options>();
-                            app.add_option("--dataset", o->dataset, "dataset directory")->required();
-                            app.add_option("--episode", o->episode, "episode index")->required();
-                            app.add_option("--step", o->step, "step within the episode")->required();
-                            app.add_option("--out", o->out, "output PNG file")->required();
-                            app.add_option("--width", o->width, "frame width (default 200)")->check(CLI::PositiveNumber);
-                            app.add_option("--height", o->height, "frame height (default 200)")->check(CLI::PositiveNumber);
-                            app.add_option("--camera", o->camera,
-                                           "camera name (Sawyer tasks: corner, the default, or corner2, PLARE's VLM view)");
-                            return [o] { return run(*o); };
-                          }}};
+plare_cli::registrar reg{
+    {"render", "render one dataset step from its stored simulator state to a PNG",
+     [](CLI::App& app) {
+       auto o = std::make_shared<render_options>();
+       app.add_option("--dataset", o->dataset, "dataset directory")->required();
+       app.add_option("--episode", o->episode, "episode index")->required();
+       app.add_option("--step", o->step, "step within the episode")->required();
+       app.add_option("--out", o->out, "output PNG file")->required();
+       app.add_option("--width", o->width, "frame width (default 200)")->check(CLI::PositiveNumber);
+       app.add_option("--height", o->height, "frame height (default 200)")
+           ->check(CLI::PositiveNumber);
+       app.add_option(
+           "--camera", o->camera,
+           "camera name (Sawyer tasks: corner, the default, or corner2, PLARE's VLM view)");
+       return [o] { return run(*o); };
+     }}};
 }  // namespace
 #endif

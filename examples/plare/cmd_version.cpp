@@ -26,7 +26,8 @@ nlohmann::json build_summary() {
 
 namespace {
 plare_cli::registrar reg{
-    {"version", "print the plare version, the components built in and what the binary was built for",
+    {"version",
+     "print the plare version, the components built in and what the binary was built for",
      [](CLI::App&) {
        return []() -> plare_cli::summary {
          nlohmann::json components = nlohmann::json::array({"core", "io"});
@@ -40,15 +41,20 @@ plare_cli::registrar reg{
          components.push_back("http");
 #endif
          const auto build = plare_cli::build_summary();
-         plare_cli::say(std::string("plare ") + PLARE_VERSION_STRING + " (" + components.dump() + ")");
-         plare_cli::say("built for " + build["isa"].get<std::string>() + " (" + build["eigen_simd"].get<std::string>() +
-                        "), OpenMP " + (build["openmp"].get<bool>() ? "on" : "off") + ", " +
-                        std::to_string(build["threads"].get<int>()) + " training thread(s), float32");
+         plare_cli::say(std::string("plare ") + PLARE_VERSION_STRING + " (" + components.dump() +
+                        ")");
+         plare_cli::say("built for " + build["isa"].get<std::string>() + " (" +
+                        build["eigen_simd"].get<std::string>() + "), OpenMP " +
+                        (build["openmp"].get<bool>() ? "on" : "off") + ", " +
+                        std::to_string(build["threads"].get<int>()) +
+                        " training thread(s), float32");
          plare_cli::say("running on " + build["cpu"].get<std::string>() + " (" +
-                        std::to_string(build["hardware_threads"].get<unsigned>()) + " hardware threads)");
+                        std::to_string(build["hardware_threads"].get<unsigned>()) +
+                        " hardware threads)");
          if (!build["cpu_missing"].empty())
-           plare_cli::say("warning: this CPU lacks " + build["cpu_missing"].dump() +
-                          " that the binary was built for; rebuild here or with -DPLARE_NATIVE=OFF");
+           plare_cli::say(
+               "warning: this CPU lacks " + build["cpu_missing"].dump() +
+               " that the binary was built for; rebuild here or with -DPLARE_NATIVE=OFF");
          return {{"version", PLARE_VERSION_STRING}, {"components", components}, {"build", build}};
        };
      }}};

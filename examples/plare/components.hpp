@@ -28,10 +28,14 @@ struct teacher_registrar {
   explicit teacher_registrar(plare::teacher_registry::entry e) { teachers().add(std::move(e)); }
 };
 struct label_filter_registrar {
-  explicit label_filter_registrar(plare::label_filter_registry::entry e) { label_filters().add(std::move(e)); }
+  explicit label_filter_registrar(plare::label_filter_registry::entry e) {
+    label_filters().add(std::move(e));
+  }
 };
 struct frame_selector_registrar {
-  explicit frame_selector_registrar(plare::frame_selector_registry::entry e) { frame_selectors().add(std::move(e)); }
+  explicit frame_selector_registrar(plare::frame_selector_registry::entry e) {
+    frame_selectors().add(std::move(e));
+  }
 };
 
 /// "oracle (ground truth ...), noisy (...)": the entries of a registry for an option's help.
@@ -62,13 +66,14 @@ class registry_options {
         auto it = slots_.find(spec.name);
         if (it != slots_.end()) {
           if (it->second.type != spec.type)
-            throw plare::internal_error(r.part() + " option --" + spec.name + " is declared with two types");
+            throw plare::internal_error(r.part() + " option --" + spec.name +
+                                        " is declared with two types");
           it->second.owners.push_back(entry_name);
           continue;
         }
         if (app.get_option_no_throw("--" + spec.name))
-          throw plare::internal_error(r.part() + " '" + entry_name + "' option --" + spec.name + " clashes with an option of 'plare " +
-                                      app.get_name() + "'");
+          throw plare::internal_error(r.part() + " '" + entry_name + "' option --" + spec.name +
+                                      " clashes with an option of 'plare " + app.get_name() + "'");
         slot& s = slots_[spec.name];
         s.type = spec.type;
         s.owners.push_back(entry_name);
@@ -80,10 +85,18 @@ class registry_options {
       const std::string help = s.spec.help + " [" + selector + " " + owners + "]";
       const std::string flag = "--" + name;
       switch (s.type) {
-        case plare::option_type::flag: s.opt = app.add_flag(flag, s.flag, help); break;
-        case plare::option_type::integer: s.opt = app.add_option(flag, s.integer, help); break;
-        case plare::option_type::real: s.opt = app.add_option(flag, s.real, help); break;
-        case plare::option_type::text: s.opt = app.add_option(flag, s.text, help); break;
+        case plare::option_type::flag:
+          s.opt = app.add_flag(flag, s.flag, help);
+          break;
+        case plare::option_type::integer:
+          s.opt = app.add_option(flag, s.integer, help);
+          break;
+        case plare::option_type::real:
+          s.opt = app.add_option(flag, s.real, help);
+          break;
+        case plare::option_type::text:
+          s.opt = app.add_option(flag, s.text, help);
+          break;
       }
       if (s.type == plare::option_type::integer || s.type == plare::option_type::real) {
         const double lo = s.spec.min, hi = s.spec.max;
@@ -98,12 +111,14 @@ class registry_options {
                   if (used == in.size() && v >= lo && v <= hi) return {};
                 } catch (const std::exception&) {
                 }
-                return "Value " + in + " not " + (std::isfinite(lo) ? ">= " + plain(lo) : "<= " + plain(hi));
+                return "Value " + in + " not " +
+                       (std::isfinite(lo) ? ">= " + plain(lo) : "<= " + plain(hi));
               },
               std::isfinite(lo) ? ">= " + plain(lo) : "<= " + plain(hi)));
       }
       if (!s.spec.choices.empty()) s.opt->check(CLI::IsMember(s.spec.choices));
-      if (s.spec.fallback && s.type != plare::option_type::flag) s.opt->default_str(plain(*s.spec.fallback));
+      if (s.spec.fallback && s.type != plare::option_type::flag)
+        s.opt->default_str(plain(*s.spec.fallback));
     }
   }
 
@@ -119,13 +134,22 @@ class registry_options {
       if (!mine) {
         std::string owners;
         for (const auto& o : s.owners) owners += (owners.empty() ? "" : ", ") + o;
-        throw plare::usage_error("--" + opt_name, "is an option of " + selector_ + " " + owners + ", not of " + name);
+        throw plare::usage_error(
+            "--" + opt_name, "is an option of " + selector_ + " " + owners + ", not of " + name);
       }
       switch (s.type) {
-        case plare::option_type::flag: out.set(opt_name, s.flag); break;
-        case plare::option_type::integer: out.set(opt_name, s.integer); break;
-        case plare::option_type::real: out.set(opt_name, s.real); break;
-        case plare::option_type::text: out.set(opt_name, s.text); break;
+        case plare::option_type::flag:
+          out.set(opt_name, s.flag);
+          break;
+        case plare::option_type::integer:
+          out.set(opt_name, s.integer);
+          break;
+        case plare::option_type::real:
+          out.set(opt_name, s.real);
+          break;
+        case plare::option_type::text:
+          out.set(opt_name, s.text);
+          break;
       }
     }
     return out;
@@ -159,7 +183,8 @@ class registry_options {
 /// `r.make(name, given, ctx...)`, with a usage_error about one of the entry's options renamed to
 /// its command-line flag ("accuracy" -> "--accuracy"), so the message names what the user typed.
 template <class Registry, class... Context>
-auto make_from(const Registry& r, const std::string& name, const plare::option_values& given, Context&&... ctx) {
+auto make_from(const Registry& r, const std::string& name, const plare::option_values& given,
+               Context&&... ctx) {
   try {
     return r.make(name, given, std::forward<Context>(ctx)...);
   } catch (const plare::usage_error& e) {

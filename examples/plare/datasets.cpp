@@ -11,7 +11,8 @@
 namespace plare_cli {
 
 bool is_dataset_file(const std::string& path) {
-  return path.size() > 4 && path.compare(path.size() - 4, 4, ".npz") == 0 && !std::filesystem::is_directory(path);
+  return path.size() > 4 && path.compare(path.size() - 4, 4, ".npz") == 0 &&
+         !std::filesystem::is_directory(path);
 }
 
 template <plare::Real S>
@@ -27,18 +28,28 @@ dataset_input<S> load_dataset_input(const std::string& path) {
   char digest[16];
   std::snprintf(digest, sizeof digest, "%08x", plare::io::checksum_file(path).crc32c);
   in.info.digest = std::string("npz-") + digest;
-  in.info.manifest = {{"format", "cpl-npz"}, {"path", path}, {"segments", data.segments},
-                      {"segment_length", data.segment_length}, {"keys", data.keys}};
-  auto index = std::make_shared<plare::formats::cpl_npz_index>(std::move(static_cast<plare::formats::cpl_npz_index&>(data)));
+  in.info.manifest = {{"format", "cpl-npz"},
+                      {"path", path},
+                      {"segments", data.segments},
+                      {"segment_length", data.segment_length},
+                      {"keys", data.keys}};
+  auto index = std::make_shared<plare::formats::cpl_npz_index>(
+      std::move(static_cast<plare::formats::cpl_npz_index&>(data)));
   const auto resolve = [index, path](const std::string& key) {
     if (!key.empty()) return key;
     if (auto k = plare::formats::default_label_key(*index)) return *k;
-    throw plare::usage_error("--labels", path + " carries no vlm_label or label array; give --labels DIR, or --label-key KEY "
-                                                "(one of its per-segment keys, e.g. rl_sum)");
+    throw plare::usage_error(
+        "--labels",
+        path +
+            " carries no vlm_label or label array; give --labels DIR, or --label-key KEY "
+            "(one of its per-segment keys, e.g. rl_sum)");
   };
-  in.carried_labels_name = [path, resolve](const std::string& key) { return path + ":" + resolve(key); };
+  in.carried_labels_name = [path, resolve](const std::string& key) {
+    return path + ":" + resolve(key);
+  };
   const std::string digest_now = in.info.digest;
-  in.carried_labels = [index, path, resolve, digest_now](const std::string& key, plare::io::artifact_info* info) {
+  in.carried_labels = [index, path, resolve, digest_now](const std::string& key,
+                                                         plare::io::artifact_info* info) {
     const std::string k = resolve(key);
     plare::preference_dataset p;
     try {
@@ -47,19 +58,23 @@ dataset_input<S> load_dataset_input(const std::string& path) {
       throw plare::usage_error("--label-key", e.reason());
     }
     if (info) {
-      info->manifest = {{"format", "cpl-npz"}, {"label_key", k}, {"inputs", {{"dataset", {{"path", path}, {"digest", digest_now}}}}}};
+      info->manifest = {{"format", "cpl-npz"},
+                        {"label_key", k},
+                        {"inputs", {{"dataset", {{"path", path}, {"digest", digest_now}}}}}};
       info->digest = digest_now + ":" + k;
     }
     return p;
   };
   return in;
 #else
-  throw plare::usage_error("--dataset", path + " is an .npz file; this plare was built without plare::npz (libzip-dev)");
+  throw plare::usage_error(
+      "--dataset", path + " is an .npz file; this plare was built without plare::npz (libzip-dev)");
 #endif
 }
 
 template <plare::Real S>
-void refuse_unrenderable(const plare::trajectory_dataset<S>& ds, const std::string& path, const std::string& teacher) {
+void refuse_unrenderable(const plare::trajectory_dataset<S>& ds, const std::string& path,
+                         const std::string& teacher) {
   nlohmann::json g;
   try {
     g = nlohmann::json::parse(ds.generator_json);
@@ -68,7 +83,8 @@ void refuse_unrenderable(const plare::trajectory_dataset<S>& ds, const std::stri
   }
   if (!g.is_object() || g.value("renderable", true)) return;
   throw plare::usage_error("--teacher", teacher + " cannot label " + path + ": " +
-                                            g.value("not_renderable_because", std::string("its states cannot be rendered")));
+                                            g.value("not_renderable_because",
+                                                    std::string("its states cannot be rendered")));
 }
 
 summary describe_dataset_file(const std::string& path) {
@@ -86,27 +102,47 @@ summary describe_dataset_file(const std::string& path) {
   if (def) {
     const auto p = plare::formats::cpl_preferences(data, *def);
     const auto c = p.counts();
-    labels = {{"key", *def}, {"pairs", p.size()}, {"first", c.first}, {"second", c.second}, {"equal", c.equal}};
-    per += "; labels " + *def + ": " + std::to_string(p.size()) + " pairs (segment i against i + " + std::to_string(p.size()) +
-           "; first " + std::to_string(c.first) + ", second " + std::to_string(c.second) + ", equal " + std::to_string(c.equal) + ")";
+    labels = {{"key", *def},
+              {"pairs", p.size()},
+              {"first", c.first},
+              {"second", c.second},
+              {"equal", c.equal}};
+    per += "; labels " + *def + ": " + std::to_string(p.size()) + " pairs (segment i against i + " +
+           std::to_string(p.size()) + "; first " + std::to_string(c.first) + ", second " +
+           std::to_string(c.second) + ", equal " + std::to_string(c.equal) + ")";
   }
-  say(path + ": CPL segment file, " + std::to_string(data.segments) + " segments of " + std::to_string(data.segment_length) +
-      " steps, observation " + std::to_string(ds.observation_dim()) + ", action " + std::to_string(ds.action_dim()) +
-      ", state " + std::to_string(ds.state_dim()) + (ds.has_rewards() ? ", rewards" : ", no rewards") +
+  say(path + ": CPL segment file, " + std::to_string(data.segments) + " segments of " +
+      std::to_string(data.segment_length) + " steps, observation " +
+      std::to_string(ds.observation_dim()) + ", action " + std::to_string(ds.action_dim()) +
+      ", state " + std::to_string(ds.state_dim()) +
+      (ds.has_rewards() ? ", rewards" : ", no rewards") +
       "; per-segment keys: " + (per.empty() ? std::string("none") : per) + ", " +
       std::to_string(std::filesystem::file_size(path)) + " bytes");
-  return {{"command", "info"}, {"format", "cpl-npz"}, {"segments", data.segments}, {"segment_length", data.segment_length},
-          {"episodes", ds.episode_count()}, {"steps", ds.step_count()}, {"observation_dim", ds.observation_dim()},
-          {"action_dim", ds.action_dim()}, {"state_dim", ds.state_dim()}, {"has_rewards", ds.has_rewards()},
-          {"keys", data.keys}, {"per_segment", keys}, {"labels", labels}, {"bytes", std::filesystem::file_size(path)}};
+  return {{"command", "info"},
+          {"format", "cpl-npz"},
+          {"segments", data.segments},
+          {"segment_length", data.segment_length},
+          {"episodes", ds.episode_count()},
+          {"steps", ds.step_count()},
+          {"observation_dim", ds.observation_dim()},
+          {"action_dim", ds.action_dim()},
+          {"state_dim", ds.state_dim()},
+          {"has_rewards", ds.has_rewards()},
+          {"keys", data.keys},
+          {"per_segment", keys},
+          {"labels", labels},
+          {"bytes", std::filesystem::file_size(path)}};
 #else
-  throw plare::usage_error("--dataset", path + " is an .npz file; this plare was built without plare::npz (libzip-dev)");
+  throw plare::usage_error(
+      "--dataset", path + " is an .npz file; this plare was built without plare::npz (libzip-dev)");
 #endif
 }
 
 template dataset_input<float> load_dataset_input<float>(const std::string&);
 template dataset_input<double> load_dataset_input<double>(const std::string&);
-template void refuse_unrenderable<float>(const plare::trajectory_dataset<float>&, const std::string&, const std::string&);
-template void refuse_unrenderable<double>(const plare::trajectory_dataset<double>&, const std::string&, const std::string&);
+template void refuse_unrenderable<float>(const plare::trajectory_dataset<float>&,
+                                         const std::string&, const std::string&);
+template void refuse_unrenderable<double>(const plare::trajectory_dataset<double>&,
+                                          const std::string&, const std::string&);
 
 }  // namespace plare_cli

@@ -24,7 +24,9 @@ struct dataset_input {
   plare::io::artifact_info info;  ///< the manifest (or a description of the file) and its digest
   /// The labels the file carries under a key ("": its default, `vlm_label` then `label`), with
   /// `labels_info` receiving their record; empty for a plare directory.
-  std::function<plare::preference_dataset(const std::string& key, plare::io::artifact_info* labels_info)> carried_labels;
+  std::function<plare::preference_dataset(const std::string& key,
+                                          plare::io::artifact_info* labels_info)>
+      carried_labels;
   /// The name of the labels `carried_labels(key)` gives, for messages ("FILE.npz:vlm_label").
   std::function<std::string(const std::string& key)> carried_labels_name;
 };
@@ -37,7 +39,8 @@ dataset_input<S> load_dataset_input(const std::string& path);
 /// dataset imported from another format (CPL's MetaWorld states, Minari, D4RL) says it cannot,
 /// and why. @throws usage_error on --teacher naming the dataset and the reason.
 template <plare::Real S>
-void refuse_unrenderable(const plare::trajectory_dataset<S>& ds, const std::string& path, const std::string& teacher);
+void refuse_unrenderable(const plare::trajectory_dataset<S>& ds, const std::string& path,
+                         const std::string& teacher);
 
 /// `plare info` on a dataset file.
 summary describe_dataset_file(const std::string& path);

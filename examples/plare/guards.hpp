@@ -43,7 +43,8 @@ inline std::string artifact_kind(const std::filesystem::path& p) {
   };
   const std::string f = format_of(p / "manifest.json");
   if (!f.empty()) return f;
-  if (format_of(p / "run.json") == "plare.run" || format_of(p / "checkpoint" / "manifest.json") == "plare.checkpoint")
+  if (format_of(p / "run.json") == "plare.run" ||
+      format_of(p / "checkpoint" / "manifest.json") == "plare.checkpoint")
     return "plare.run";
   if (fs::is_empty(p, ec)) return "empty";
   return "a directory that is not a plare artifact";
@@ -76,8 +77,10 @@ inline void require_writable_path(const std::string& path, const char* option) {
   namespace fs = std::filesystem;
   if (path.empty()) throw plare::usage_error(option, "is empty");
   if (!valid_utf8(path))
-    throw plare::usage_error(option, "'" + path + "' is not valid UTF-8; plare records paths in JSON manifests, "
-                                              "so choose a path that is");
+    throw plare::usage_error(option,
+                             "'" + path +
+                                 "' is not valid UTF-8; plare records paths in JSON manifests, "
+                                 "so choose a path that is");
   fs::path p = fs::absolute(fs::path(path)).lexically_normal();
   if (!p.has_filename()) p = p.parent_path();
   fs::path dir = p.parent_path();
@@ -86,8 +89,8 @@ inline void require_writable_path(const std::string& path, const char* option) {
   if (!fs::is_directory(dir, ec))
     throw plare::usage_error(option, "'" + path + "': " + dir.string() + " is not a directory");
   if (::access(dir.c_str(), W_OK | X_OK) != 0)
-    throw plare::usage_error(option, "'" + path + "': cannot create files in " + dir.string() + " (" +
-                                         std::strerror(errno) + ")");
+    throw plare::usage_error(option, "'" + path + "': cannot create files in " + dir.string() +
+                                         " (" + std::strerror(errno) + ")");
 }
 
 /// A staging directory removed when its owner goes (before the lock, declared earlier, is
@@ -131,7 +134,8 @@ inline std::vector<claimed_record>& claimed_outputs() {
 }
 
 /// `file` with a leading `from` replaced by `to`; nullopt if `file` is not under `from`.
-inline std::optional<std::filesystem::path> rebase(const std::filesystem::path& file, const std::filesystem::path& from,
+inline std::optional<std::filesystem::path> rebase(const std::filesystem::path& file,
+                                                   const std::filesystem::path& from,
                                                    const std::filesystem::path& to) {
   namespace fs = std::filesystem;
   if (from.empty()) return std::nullopt;
@@ -173,8 +177,8 @@ inline void commit_staged(claimed_output& c, const std::string& path) {
 /// `resumable`, an existing artifact of that kind is the command's to continue; otherwise it is
 /// refused unless `force`. `force` on a directory artifact leaves the replacement to the commit
 /// (atomic); a run folder is moved aside and removed now.
-inline claimed_output claim_output(const std::string& path, const std::string& kind, bool resumable, bool force,
-                                   const char* option = "--out") {
+inline claimed_output claim_output(const std::string& path, const std::string& kind, bool resumable,
+                                   bool force, const char* option = "--out") {
   namespace fs = std::filesystem;
   require_writable_path(path, option);
   claimed_output c;
@@ -190,8 +194,10 @@ inline claimed_output claim_output(const std::string& path, const std::string& k
     std::error_code ec;
     bool only_temporaries = true;
     for (fs::directory_iterator it(path, ec), end; !ec && it != end; it.increment(ec))
-      only_temporaries = only_temporaries && it->path().filename().string().find(".plare-tmp-") != std::string::npos;
-    if (only_temporaries && plare::io::remove_stale_temporaries(path) > 0) c.found = artifact_kind(path);
+      only_temporaries = only_temporaries &&
+                         it->path().filename().string().find(".plare-tmp-") != std::string::npos;
+    if (only_temporaries && plare::io::remove_stale_temporaries(path) > 0)
+      c.found = artifact_kind(path);
   }
   if (c.found.empty() || c.found == "empty") return c;
   if (c.found == kind && resumable && !force) {
@@ -199,9 +205,10 @@ inline claimed_output claim_output(const std::string& path, const std::string& k
     return c;
   }
   if (!force)
-    throw plare::usage_error(option, path + " exists and is " + describe_kind(c.found) +
-                                         (c.found == kind ? " (this command does not resume one)" : "") +
-                                         "; choose a new path, or pass --force to replace it");
+    throw plare::usage_error(option,
+                             path + " exists and is " + describe_kind(c.found) +
+                                 (c.found == kind ? " (this command does not resume one)" : "") +
+                                 "; choose a new path, or pass --force to replace it");
   if (kind == "plare.run") {
     // a run folder is written over the whole command, so no single commit makes it: the new
     // run is written into a staging sibling and switched in by `commit_staged` (one
@@ -211,7 +218,8 @@ inline claimed_output claim_output(const std::string& path, const std::string& k
     const auto name = (p.has_filename() ? p : p.parent_path()).filename();
     auto parent = (p.has_filename() ? p : p.parent_path()).parent_path();
     if (parent.empty()) parent = ".";
-    c.staged = parent / ("." + name.string() + ".plare-stage-" + std::to_string(::getpid()) + "-forced");
+    c.staged =
+        parent / ("." + name.string() + ".plare-stage-" + std::to_string(::getpid()) + "-forced");
     plare::io::default_file_system().make_dir(c.staged);
     c.cleanup.path = c.staged;
     claimed_outputs().back().staged = c.staged;
@@ -235,16 +243,21 @@ inline std::uint64_t available_memory() {
 inline void require_memory(double bytes, const char* option, const std::string& what) {
   const auto avail = available_memory();
   if (avail > 0 && bytes > static_cast<double>(avail))
-    throw plare::usage_error(option, what + " needs about " + std::to_string(static_cast<long long>(bytes / (1 << 20))) +
-                                         " MiB, more than the " + std::to_string(avail >> 20) + " MiB of free memory");
+    throw plare::usage_error(
+        option, what + " needs about " + std::to_string(static_cast<long long>(bytes / (1 << 20))) +
+                    " MiB, more than the " + std::to_string(avail >> 20) + " MiB of free memory");
 }
 
 /// Compares a digest an artifact recorded with the one its input has now.
-inline void require_same_input(const nlohmann::json& recorded, const std::string& now, const std::string& file,
-                               const std::string& field, const std::string& what) {
-  if (!recorded.is_string() || recorded.get<std::string>().empty() || now.empty()) return;  // version 1: nothing recorded
+inline void require_same_input(const nlohmann::json& recorded, const std::string& now,
+                               const std::string& file, const std::string& field,
+                               const std::string& what) {
+  if (!recorded.is_string() || recorded.get<std::string>().empty() || now.empty())
+    return;  // version 1: nothing recorded
   if (recorded.get<std::string>() != now)
-    throw plare::data_error(file, field, what + ": digest " + recorded.get<std::string>() + " recorded, " + now + " now");
+    throw plare::data_error(
+        file, field,
+        what + ": digest " + recorded.get<std::string>() + " recorded, " + now + " now");
 }
 
 }  // namespace plare_cli

@@ -40,9 +40,11 @@ void warn(const std::string& line) {
 }
 
 progress::progress(std::string label, long long total)
-    : label_(std::move(label)), total_(total),
+    : label_(std::move(label)),
+      total_(total),
       enabled_(!options().quiet && isatty(fileno(stderr)) != 0),
-      start_(std::chrono::steady_clock::now()), last_(start_) {}
+      start_(std::chrono::steady_clock::now()),
+      last_(start_) {}
 
 progress::~progress() { finish(); }
 
@@ -56,11 +58,12 @@ void progress::update(long long done, const std::string& status) {
   const double rate = elapsed > 0 ? static_cast<double>(done) / elapsed : 0.0;
   const double eta = rate > 0 ? static_cast<double>(total_ - done) / rate : 0.0;
   const int width = 28;
-  const int filled = total_ > 0 ? static_cast<int>(width * std::min<long long>(done, total_) / total_) : 0;
+  const int filled =
+      total_ > 0 ? static_cast<int>(width * std::min<long long>(done, total_) / total_) : 0;
   std::string bar(static_cast<std::size_t>(filled), '#');
   bar.resize(width, '.');
-  std::fprintf(stderr, "\r%s [%s] %lld/%lld %.1f/s ETA %.0fs %s\033[K", label_.c_str(), bar.c_str(), done,
-               total_, rate, eta, status.c_str());
+  std::fprintf(stderr, "\r%s [%s] %lld/%lld %.1f/s ETA %.0fs %s\033[K", label_.c_str(), bar.c_str(),
+               done, total_, rate, eta, status.c_str());
   std::fflush(stderr);
 }
 
@@ -91,7 +94,8 @@ void check_numeric_options(const CLI::App& sub) {
       } else if (type.rfind("UINT", 0) == 0) {
         const auto first = v.find_first_not_of(" \t");
         if (first != std::string::npos && v[first] == '-')
-          throw plare::usage_error(name, "must be a non-negative integer (0 to 2^64 - 1), not '" + v + "'");
+          throw plare::usage_error(
+              name, "must be a non-negative integer (0 to 2^64 - 1), not '" + v + "'");
       }
     }
   }
@@ -130,13 +134,15 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   app.set_version_flag("--version", PLARE_VERSION_STRING);
   auto& cmds = registry();
-  std::sort(cmds.begin(), cmds.end(), [](const command& a, const command& b) { return a.name < b.name; });
+  std::sort(cmds.begin(), cmds.end(),
+            [](const command& a, const command& b) { return a.name < b.name; });
   std::function<summary()> run;
   try {
     // declaring options can fail too: a registered part whose option clashes is an internal error
     for (auto& c : cmds) {
       CLI::App* sub = app.add_subcommand(c.name, c.help);
-      sub->add_flag("--json", options().json, "print a one-line JSON summary as the last line of output");
+      sub->add_flag("--json", options().json,
+                    "print a one-line JSON summary as the last line of output");
       sub->add_flag("--quiet", options().quiet, "no progress bar");
       auto runner = c.setup(*sub);
       sub->callback([&run, runner] { run = runner; });
@@ -156,7 +162,9 @@ int main(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     std::cerr << "plare: " << e.what() << "\n(run 'plare --help' or 'plare <command> --help')\n";
     if (json_requested(argc, argv))
-      std::cout << error_json(std::string("plare: ") + e.what(), plare::error_kind::usage, "", "", "") << std::endl;
+      std::cout << error_json(std::string("plare: ") + e.what(), plare::error_kind::usage, "", "",
+                              "")
+                << std::endl;
     return 2;
   }
   const bool json = json_requested(argc, argv);
@@ -171,7 +179,8 @@ int main(int argc, char** argv) {
     summary s = run();
     if (options().json) std::cout << s.dump() << std::endl;
     return 0;
-  } catch (const plare::io::write_error& e) {  // named as the user knows it: the option, the output's path
+  } catch (const plare::io::write_error&
+               e) {  // named as the user knows it: the option, the output's path
     const auto [r, option] = output_error(e);
     return fail(r.what(), r.kind(), r.file(), r.field(), option);
   } catch (const plare::data_error& e) {
@@ -181,7 +190,8 @@ int main(int argc, char** argv) {
   } catch (const plare::error& e) {
     return fail(e.what(), e.kind());
   } catch (const std::bad_alloc&) {
-    return fail("plare: out of memory (a size option too large for this machine?)", plare::error_kind::failure);
+    return fail("plare: out of memory (a size option too large for this machine?)",
+                plare::error_kind::failure);
   } catch (const std::filesystem::filesystem_error& e) {
     return fail(std::string("plare: ") + e.what(), plare::error_kind::failure, e.path1().string());
   } catch (const std::exception& e) {  // not plare's (the standard library's, a dependency's)

@@ -15,7 +15,6 @@
 
 using namespace plare_cli_test;
 
-
 TEST_CASE("help and bad usage") {
   auto h = run("--help");
   CHECK(h.code == 0);
@@ -46,8 +45,8 @@ TEST_CASE("generate, info and label: --json summaries and bit-for-bit determinis
   CHECK(j["episodes"] == 30);
   CHECK(j["steps"] == 30 * 50);
   REQUIRE(run("generate --task point-mass --episodes 30 --seed 4 --out " + b).code == 0);
-  for (const char* f : {"observations.npy", "actions.npy", "rewards.npy", "states.npy", "success.npy", "episode_starts.npy",
-                        "manifest.json"}) {
+  for (const char* f : {"observations.npy", "actions.npy", "rewards.npy", "states.npy",
+                        "success.npy", "episode_starts.npy", "manifest.json"}) {
     CAPTURE(f);
     CHECK(slurp_binary(fs::path(a) / f) == slurp_binary(fs::path(b) / f));
   }
@@ -56,7 +55,9 @@ TEST_CASE("generate, info and label: --json summaries and bit-for-bit determinis
   CHECK(last_json_line(info.out)["observation_dim"] == 4);
 
   const std::string la = (d.path / "la").string(), lb = (d.path / "lb").string();
-  const std::string label_args = " --pairs 300 --segment-length 20 --teacher noisy --temperature 1 --equal-threshold 0.1 --seed 3";
+  const std::string label_args =
+      " --pairs 300 --segment-length 20 --teacher noisy --temperature 1 --equal-threshold 0.1 "
+      "--seed 3";
   auto l1 = run("label --dataset " + a + label_args + " --out " + la + " --json");
   REQUIRE(l1.code == 0);
   const auto lj = last_json_line(l1.out);
@@ -68,15 +69,20 @@ TEST_CASE("generate, info and label: --json summaries and bit-for-bit determinis
     CHECK(slurp_binary(fs::path(la) / f) == slurp_binary(fs::path(lb) / f));
   }
   // lb's label store was made with seed 3: another seed there is refused, a new output is fine
-  auto refused = run("label --dataset " + a + " --pairs 300 --segment-length 20 --teacher noisy --temperature 1 --seed 4 --out " + lb);
+  auto refused =
+      run("label --dataset " + a +
+          " --pairs 300 --segment-length 20 --teacher noisy --temperature 1 --seed 4 --out " + lb);
   CHECK(refused.code == 2);
   CHECK(refused.err.find("seed: 3 in the store, 4 now") != std::string::npos);
   const std::string lc = (d.path / "lc").string();
-  auto other_seed = run("label --dataset " + a + " --pairs 300 --segment-length 20 --teacher noisy --temperature 1 --seed 4 --out " + lc);
+  auto other_seed =
+      run("label --dataset " + a +
+          " --pairs 300 --segment-length 20 --teacher noisy --temperature 1 --seed 4 --out " + lc);
   REQUIRE(other_seed.code == 0);
   CHECK(slurp_binary(fs::path(la) / "pairs.npy") != slurp_binary(fs::path(lc) / "pairs.npy"));
   auto too_long = run("label --dataset " + a + " --pairs 10 --seed 1 --out " + lb);
   CHECK(too_long.code == 2);
-  CHECK(too_long.err.find("segments of 64 steps do not fit in any episode (longest has 50 steps)") != std::string::npos);
+  CHECK(
+      too_long.err.find("segments of 64 steps do not fit in any episode (longest has 50 steps)") !=
+      std::string::npos);
 }
-

@@ -15,7 +15,6 @@
 namespace plare_cli_test {
 namespace fs = std::filesystem;
 
-
 struct run_result {
   int code = -1;
   std::string out;  // stdout
@@ -59,7 +58,8 @@ inline std::string slurp_binary(const fs::path& p) {
 inline nlohmann::json last_json_line(const std::string& out) {
   auto end = out.find_last_not_of('\n');
   auto start = out.rfind('\n', end);
-  return nlohmann::json::parse(out.substr(start == std::string::npos ? 0 : start + 1, end - (start == std::string::npos ? 0 : start + 1) + 1));
+  return nlohmann::json::parse(out.substr(start == std::string::npos ? 0 : start + 1,
+                                          end - (start == std::string::npos ? 0 : start + 1) + 1));
 }
 
 struct temp_dir {

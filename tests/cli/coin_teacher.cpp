@@ -14,7 +14,8 @@ struct coin_teacher {
   std::string name() const { return "coin(p=" + std::to_string(p_second) + ")"; }
   template <plare::Segment S>
   plare::teacher_result label(const S&, const S&, plare::rng& g) const {
-    return plare::teacher_result::success(plare::bernoulli(g, p_second) ? plare::label::second() : plare::label::first());
+    return plare::teacher_result::success(plare::bernoulli(g, p_second) ? plare::label::second()
+                                                                        : plare::label::first());
   }
 };
 
@@ -22,7 +23,8 @@ plare_cli::teacher_registrar reg{
     {"coin",
      "test teacher: answers 'second' with probability p-second",
      {plare::real_option("p-second", "probability of answering 'second'", 0.5, 0.0, 1.0),
-      plare::text_option("fail-with", "test hook: the factory throws an error of this kind", std::nullopt, {"internal"})},
+      plare::text_option("fail-with", "test hook: the factory throws an error of this kind",
+                         std::nullopt, {"internal"})},
      [](const plare::option_values& o, const plare::teacher_context& c) {
        if (o.has("fail-with")) throw plare::internal_error("the coin teacher was told to fail");
        c.settings["teacher"] = "coin";

@@ -35,7 +35,8 @@ pid_t spawn_plare(const std::string& args) {
   const pid_t pid = ::fork();
   REQUIRE(pid >= 0);
   if (pid == 0) {
-    const std::string cmd = "exec " + std::string(PLARE_CLI_PATH) + " " + args + " > /dev/null 2>&1";
+    const std::string cmd =
+        "exec " + std::string(PLARE_CLI_PATH) + " " + args + " > /dev/null 2>&1";
     ::execl("/bin/sh", "sh", "-c", cmd.c_str(), static_cast<char*>(nullptr));
     ::_exit(127);
   }
@@ -57,13 +58,17 @@ long long checkpoint_step(const fs::path& ckpt) {
 /// start (loading, recovery, the first commit), half the time a random 0-40 ms after the
 /// checkpoint in `ckpt` has moved past `after` (inside the checkpoint writes of a running
 /// training). True if the kill landed.
-bool run_and_kill_training(const std::string& args, plare::rng& g, const fs::path& ckpt, long long after, double startup_us) {
+bool run_and_kill_training(const std::string& args, plare::rng& g, const fs::path& ckpt,
+                           long long after, double startup_us) {
   const pid_t pid = spawn_plare(args);
   if (plare::bernoulli(g, 0.5)) {
-    std::this_thread::sleep_for(std::chrono::microseconds(static_cast<long>(plare::uniform(g, 0.0, startup_us))));
+    std::this_thread::sleep_for(
+        std::chrono::microseconds(static_cast<long>(plare::uniform(g, 0.0, startup_us))));
   } else {
-    for (int i = 0; i < 20000 && checkpoint_step(ckpt) <= after; ++i) std::this_thread::sleep_for(std::chrono::microseconds(500));
-    std::this_thread::sleep_for(std::chrono::microseconds(static_cast<long>(plare::uniform(g, 0.0, 40000.0))));
+    for (int i = 0; i < 20000 && checkpoint_step(ckpt) <= after; ++i)
+      std::this_thread::sleep_for(std::chrono::microseconds(500));
+    std::this_thread::sleep_for(
+        std::chrono::microseconds(static_cast<long>(plare::uniform(g, 0.0, 40000.0))));
   }
   ::kill(pid, SIGKILL);
   int status = 0;
@@ -76,27 +81,31 @@ std::size_t stage_dirs(const fs::path& dir);
 /// Runs `args` and SIGKILLs it: half the time at a random moment within `startup_us`, half the
 /// time a random 0-`commit_us` after a staging directory appears beside the output in `parent`
 /// (inside the commit). True if the kill landed.
-bool run_and_kill_commit(const std::string& args, plare::rng& g, const fs::path& parent, double startup_us,
-                         double commit_us) {
+bool run_and_kill_commit(const std::string& args, plare::rng& g, const fs::path& parent,
+                         double startup_us, double commit_us) {
   const pid_t pid = spawn_plare(args);
   if (plare::bernoulli(g, 0.5)) {
-    std::this_thread::sleep_for(std::chrono::microseconds(static_cast<long>(plare::uniform(g, 0.0, startup_us))));
+    std::this_thread::sleep_for(
+        std::chrono::microseconds(static_cast<long>(plare::uniform(g, 0.0, startup_us))));
   } else {
     for (int i = 0; i < 40000 && stage_dirs(parent) == 0; ++i) {
       int status = 0;
       if (::waitpid(pid, &status, WNOHANG) == pid) {  // finished before we saw its stage
-        REQUIRE_MESSAGE((WIFEXITED(status) && WEXITSTATUS(status) == 0), "a run that was not killed failed: " << args);
+        REQUIRE_MESSAGE((WIFEXITED(status) && WEXITSTATUS(status) == 0),
+                        "a run that was not killed failed: " << args);
         return false;
       }
       std::this_thread::sleep_for(std::chrono::microseconds(250));
     }
-    std::this_thread::sleep_for(std::chrono::microseconds(static_cast<long>(plare::uniform(g, 0.0, commit_us))));
+    std::this_thread::sleep_for(
+        std::chrono::microseconds(static_cast<long>(plare::uniform(g, 0.0, commit_us))));
   }
   ::kill(pid, SIGKILL);
   int status = 0;
   REQUIRE(::waitpid(pid, &status, 0) == pid);
   if (WIFSIGNALED(status) && WTERMSIG(status) == SIGKILL) return true;
-  REQUIRE_MESSAGE((WIFEXITED(status) && WEXITSTATUS(status) == 0), "a run that was not killed failed: " << args);
+  REQUIRE_MESSAGE((WIFEXITED(status) && WEXITSTATUS(status) == 0),
+                  "a run that was not killed failed: " << args);
   return false;
 }
 
@@ -109,15 +118,22 @@ std::size_t stage_dirs(const fs::path& dir) {
 
 }  // namespace
 
-TEST_CASE("kill -9 loop: plare train --checkpoint-every 1 resumes to the unbroken run's weights, bit for bit") {
+TEST_CASE(
+    "kill -9 loop: plare train --checkpoint-every 1 resumes to the unbroken run's weights, bit for "
+    "bit") {
   temp_dir d;
   const std::string data = (d.path / "data").string(), labels = (d.path / "labels").string();
-  REQUIRE(run("generate --task point-mass --episodes 20 --seed 1 --out " + data + " --quiet").code == 0);
-  REQUIRE(run("label --dataset " + data + " --pairs 80 --segment-length 10 --teacher oracle --seed 1 --out " + labels +
-              " --quiet").code == 0);
-  const std::string common = "train --dataset " + data + " --labels " + labels +
-                             " --algo cpl --hidden 16,16 --dropout 0.1 --bc-steps 10 --warmup 10 --batch 8 --lr 1e-3 "
-                             "--seed 3 --eval-episodes 0 --checkpoint-every 1 --quiet";
+  REQUIRE(
+      run("generate --task point-mass --episodes 20 --seed 1 --out " + data + " --quiet").code ==
+      0);
+  REQUIRE(run("label --dataset " + data +
+              " --pairs 80 --segment-length 10 --teacher oracle --seed 1 --out " + labels +
+              " --quiet")
+              .code == 0);
+  const std::string common =
+      "train --dataset " + data + " --labels " + labels +
+      " --algo cpl --hidden 16,16 --dropout 0.1 --bc-steps 10 --warmup 10 --batch 8 --lr 1e-3 "
+      "--seed 3 --eval-episodes 0 --checkpoint-every 1 --quiet";
   const fs::path out = d.path / "run", ckpt = out / "checkpoint";
   plare::rng g(kill_seed());
   MESSAGE("kill schedule seed " << kill_seed() << " (PLARE_KILL_SEED replays another)");
@@ -131,16 +147,19 @@ TEST_CASE("kill -9 loop: plare train --checkpoint-every 1 resumes to the unbroke
     if (fs::exists(ckpt)) {
       const auto m = plare::read_checkpoint_manifest(ckpt);  // recovers, verifies the format
       const auto step = m["step"].get<long long>();
-      CHECK_MESSAGE(step >= last_step, "kill " << kills << ": the checkpoint went back from step " << last_step << " to " << step);
+      CHECK_MESSAGE(step >= last_step, "kill " << kills << ": the checkpoint went back from step "
+                                               << last_step << " to " << step);
       last_step = step;
     }
   }
   CHECK(kills >= kills_wanted);
   const long long final_steps = last_step + 25;
-  const auto finish = run(common + " --steps " + std::to_string(final_steps) + " --out " + out.string() + " --json");
+  const auto finish = run(common + " --steps " + std::to_string(final_steps) + " --out " +
+                          out.string() + " --json");
   REQUIRE(finish.code == 0);
   CHECK(last_json_line(finish.out)["resumed_from"] == last_step);
-  const auto ref = run(common + " --steps " + std::to_string(final_steps) + " --out " + (d.path / "ref").string());
+  const auto ref = run(common + " --steps " + std::to_string(final_steps) + " --out " +
+                       (d.path / "ref").string());
   REQUIRE(ref.code == 0);
   for (const char* f : {"parameters.npy", "adam_m.npy", "adam_v.npy"}) {
     CAPTURE(f);
@@ -148,7 +167,8 @@ TEST_CASE("kill -9 loop: plare train --checkpoint-every 1 resumes to the unbroke
   }
   CHECK(stage_dirs(out) == 0);
   CHECK(plare::io::stale_temporaries(out).empty());  // no run.json.plare-tmp-* a kill left
-  MESSAGE("train: " << kills << " kills in " << attempts << " runs, reached step " << last_step << " before finishing");
+  MESSAGE("train: " << kills << " kills in " << attempts << " runs, reached step " << last_step
+                    << " before finishing");
 }
 
 /// The bytes of every file a verified dataset's manifest lists (the manifest itself aside: its
@@ -158,7 +178,8 @@ std::map<std::string, std::string> dataset_files(const fs::path& dir) {
   plare::io::artifact_info info;
   (void)plare::io::load_dataset<float>(dir, &info);
   std::map<std::string, std::string> out;
-  for (const auto& [name, e] : info.manifest.at("files").items()) out[name] = slurp_binary(dir / name);
+  for (const auto& [name, e] : info.manifest.at("files").items())
+    out[name] = slurp_binary(dir / name);
   return out;
 }
 
@@ -181,11 +202,14 @@ left_behind inspect(const fs::path& parent) {
 // (The skipped version of this case kept `load_dataset(...).observations()`, an Eigen::Map into
 // a dataset destroyed at the end of that statement, and compared freed memory: it found
 // "neither version" or crashed whatever the commit did.)
-TEST_CASE("kill -9 loop: plare generate --force onto a dataset leaves the old one or the new one, never a mix") {
+TEST_CASE(
+    "kill -9 loop: plare generate --force onto a dataset leaves the old one or the new one, never "
+    "a mix") {
   temp_dir d;
   const fs::path out = d.path / "data";
   auto args = [&](int seed) {
-    return "generate --task point-mass --episodes 300 --noise 0.3 --seed " + std::to_string(seed) + " --force --quiet --out " + out.string();
+    return "generate --task point-mass --episodes 300 --noise 0.3 --seed " + std::to_string(seed) +
+           " --force --quiet --out " + out.string();
   };
   REQUIRE(run(args(2)).code == 0);
   const auto second = dataset_files(out);
@@ -199,7 +223,8 @@ TEST_CASE("kill -9 loop: plare generate --force onto a dataset leaves the old on
   }
   plare::rng g(kill_seed() + 1);
   int kills = 0, attempts = 0, saw_first = 0, saw_second = 0, left_stage = 0, left_whole = 0;
-  while (kills < kills_wanted && attempts < 8 * kills_wanted) {  // a fast machine finishes many runs first
+  while (kills < kills_wanted &&
+         attempts < 8 * kills_wanted) {  // a fast machine finishes many runs first
     const int seed = 1 + attempts % 2;
     ++attempts;
     if (run_and_kill_commit(args(seed), g, d.path, 300000.0, 30000.0)) ++kills;
@@ -208,23 +233,28 @@ TEST_CASE("kill -9 loop: plare generate --force onto a dataset leaves the old on
     left_whole += l.with_manifest > 0;
     const auto now = dataset_files(out);  // recovers, verifies every file
     const bool is_first = now == first, is_second = now == second;
-    CHECK_MESSAGE((is_first || is_second), "after kill " << kills << " (" << l.stages << " staging directories left, "
-                                                         << l.with_manifest << " whole) the dataset is neither version");
+    CHECK_MESSAGE((is_first || is_second),
+                  "after kill " << kills << " (" << l.stages << " staging directories left, "
+                                << l.with_manifest << " whole) the dataset is neither version");
     saw_first += is_first;
     saw_second += is_second;
     CHECK(stage_dirs(d.path) == 0);
   }
   CHECK(kills >= kills_wanted);
-  MESSAGE("generate: " << kills << " kills in " << attempts << " runs; seed 1's version seen " << saw_first << ", seed 2's "
-                       << saw_second << "; kills that left a staging directory " << left_stage << " (a whole version "
-                       << left_whole << ")");
+  MESSAGE("generate: " << kills << " kills in " << attempts << " runs; seed 1's version seen "
+                       << saw_first << ", seed 2's " << saw_second
+                       << "; kills that left a staging directory " << left_stage
+                       << " (a whole version " << left_whole << ")");
 }
 
-TEST_CASE("kill -9 loop: plare label's final write leaves the old preference dataset or the new one") {
+TEST_CASE(
+    "kill -9 loop: plare label's final write leaves the old preference dataset or the new one") {
   temp_dir d;
   const std::string data = (d.path / "data").string();
   const fs::path out = d.path / "labels";
-  REQUIRE(run("generate --task point-mass --episodes 200 --seed 1 --out " + data + " --quiet").code == 0);
+  REQUIRE(
+      run("generate --task point-mass --episodes 200 --seed 1 --out " + data + " --quiet").code ==
+      0);
   auto args = [&](int pairs) {
     return "label --dataset " + data + " --pairs " + std::to_string(pairs) +
            " --segment-length 10 --teacher oracle --seed 1 --no-sync --quiet --out " + out.string();
@@ -236,13 +266,15 @@ TEST_CASE("kill -9 loop: plare label's final write leaves the old preference dat
   const auto small = slurp_binary(out / "pairs.npy");
   plare::rng g(kill_seed() + 2);
   int kills = 0, attempts = 0;
-  while (kills < kills_wanted && attempts < 8 * kills_wanted) {  // a fast machine finishes many runs first
+  while (kills < kills_wanted &&
+         attempts < 8 * kills_wanted) {  // a fast machine finishes many runs first
     const int pairs = attempts % 2 ? 1500 : 3000;
     ++attempts;
     if (run_and_kill_commit(args(pairs), g, d.path, 300000.0, 30000.0)) ++kills;
     const auto p = plare::io::load_preferences(out);  // recovers, verifies every file
     const auto now = slurp_binary(out / "pairs.npy");
-    CHECK_MESSAGE((now == big || now == small), "after kill " << kills << " pairs.npy is neither version");
+    CHECK_MESSAGE((now == big || now == small),
+                  "after kill " << kills << " pairs.npy is neither version");
     CHECK((p.size() == 3000 || p.size() == 1500));
     CHECK(stage_dirs(d.path) == 0);
   }

@@ -28,7 +28,9 @@ struct my_teacher {  // run_labelling
 struct my_sampler {  // run_labelling
   PLARE_MISSING(using pair_sampler_concept = plare::pair_sampler_tag;)
   std::string name() const { return "first"; }
-  plare::pair_ref pair(const plare::trajectory_dataset<double>&, plare::index) const { return {{0, 0, 2}, {0, 1, 2}}; }
+  plare::pair_ref pair(const plare::trajectory_dataset<double>&, plare::index) const {
+    return {{0, 0, 2}, {0, 1, 2}};
+  }
 };
 struct my_frames {  // run_labelling
   using frame_selector_concept = plare::frame_selector_tag;
@@ -44,8 +46,8 @@ struct my_filter {  // make_training_pairs
 };
 struct my_loss {  // trainer
   PLARE_MISSING(using preference_loss_concept = plare::preference_loss_tag;)
-  float value_and_gradient(plare::const_matrix_ref<float>, std::span<const float>, std::span<const float>,
-                           plare::matrix_ref<float> d) const {
+  float value_and_gradient(plare::const_matrix_ref<float>, std::span<const float>,
+                           std::span<const float>, plare::matrix_ref<float> d) const {
     d.setZero();
     return 0;
   }
@@ -53,7 +55,7 @@ struct my_loss {  // trainer
 struct my_optimizer {  // trainer
   using optimizer_concept = plare::optimizer_tag;
   void step(std::span<float>, std::span<const float>) {}
-  PLARE_MISSING(void reset() {})
+  PLARE_MISSING(void reset(){})
   void set_learning_rate(double) {}
 };
 struct my_policy {  // evaluate_policy
@@ -61,7 +63,8 @@ struct my_policy {  // evaluate_policy
   using scalar_type = double;
   plare::index observation_dim() const { return 4; }
   plare::index action_dim() const { return 2; }
-  PLARE_MISSING(void act(plare::const_matrix_ref<double>, plare::matrix_ref<double> out) const { out.setZero(); })
+  PLARE_MISSING(void act(plare::const_matrix_ref<double>, plare::matrix_ref<double> out)
+                    const { out.setZero(); })
 };
 struct my_env {  // evaluate_policy
   using environment_concept = plare::environment_tag;
@@ -86,7 +89,8 @@ int main(int argc, char**) {
   auto pairs = plare::make_training_pairs(prefs, my_filter{});
 
   const plare::trajectory_dataset<float> dsf(4, 2);
-  plare::trainer<float, my_loss, my_optimizer> t(plare::train_config{}, dsf, pairs, my_loss{}, my_optimizer{});
+  plare::trainer<float, my_loss, my_optimizer> t(plare::train_config{}, dsf, pairs, my_loss{},
+                                                 my_optimizer{});
 
   my_env env;
   return static_cast<int>(plare::evaluate_policy(my_policy{}, env, 1, 0).success_rate);

@@ -13,21 +13,23 @@ struct untagged_loss {
 #ifdef PLARE_SHOULD_COMPILE
   using preference_loss_concept = plare::preference_loss_tag;
 #endif
-  float value_and_gradient(plare::const_matrix_ref<float>, std::span<const float>, std::span<const float>,
-                           plare::matrix_ref<float>) const {
+  float value_and_gradient(plare::const_matrix_ref<float>, std::span<const float>,
+                           std::span<const float>, plare::matrix_ref<float>) const {
     return 0;
   }
 };
-using loss_misuse = plare::experiment<plare::mlp_policy<float>, untagged_loss, plare::ignore_equal, teacher, plare::first_middle_last>;
+using loss_misuse = plare::experiment<plare::mlp_policy<float>, untagged_loss, plare::ignore_equal,
+                                      teacher, plare::first_middle_last>;
 static_assert(sizeof(loss_misuse) > 0);
 
 // a label filter on an experiment without labels
 #ifdef PLARE_SHOULD_COMPILE
-using filter_misuse = plare::experiment<plare::mlp_policy<float>, plare::cpl_loss, plare::no_filter, plare::no_teacher,
-                                        plare::first_middle_last>;
+using filter_misuse = plare::experiment<plare::mlp_policy<float>, plare::cpl_loss, plare::no_filter,
+                                        plare::no_teacher, plare::first_middle_last>;
 #else
-using filter_misuse = plare::experiment<plare::mlp_policy<float>, plare::cpl_loss, plare::ignore_equal, plare::no_teacher,
-                                        plare::first_middle_last>;
+using filter_misuse =
+    plare::experiment<plare::mlp_policy<float>, plare::cpl_loss, plare::ignore_equal,
+                      plare::no_teacher, plare::first_middle_last>;
 #endif
 static_assert(sizeof(filter_misuse) > 0);
 
@@ -56,6 +58,7 @@ struct stateless_algorithm {
   const char* phase_name(plare::index) const { return "x"; }
 #endif
 };
-static_assert(plare::check_algorithm<stateless_algorithm, plare::mlp_policy<float>, plare::adam<float>>());
+static_assert(
+    plare::check_algorithm<stateless_algorithm, plare::mlp_policy<float>, plare::adam<float>>());
 
 int main() { return 0; }

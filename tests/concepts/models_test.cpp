@@ -15,7 +15,9 @@ using seg = plare::segment_view<float>;
 struct good_teacher {
   using teacher_concept = plare::teacher_tag;
   std::string name() const { return "good"; }
-  plare::teacher_result label(const seg&, const seg&, plare::rng&) { return plare::teacher_result::success(plare::label::first()); }
+  plare::teacher_result label(const seg&, const seg&, plare::rng&) {
+    return plare::teacher_result::success(plare::label::first());
+  }
 };
 struct untagged_teacher {
   std::string name() const { return "untagged"; }
@@ -105,12 +107,16 @@ struct untagged_sampler {
 };
 struct good_loss {
   using preference_loss_concept = plare::preference_loss_tag;
-  float value_and_gradient(plare::const_matrix_ref<float>, std::span<const float>, std::span<const float>,
-                           plare::matrix_ref<float>) const { return 0; }
+  float value_and_gradient(plare::const_matrix_ref<float>, std::span<const float>,
+                           std::span<const float>, plare::matrix_ref<float>) const {
+    return 0;
+  }
 };
 struct untagged_loss {
-  float value_and_gradient(plare::const_matrix_ref<float>, std::span<const float>, std::span<const float>,
-                           plare::matrix_ref<float>) const { return 0; }
+  float value_and_gradient(plare::const_matrix_ref<float>, std::span<const float>,
+                           std::span<const float>, plare::matrix_ref<float>) const {
+    return 0;
+  }
 };
 struct good_optimizer {
   using optimizer_concept = plare::optimizer_tag;
@@ -127,13 +133,17 @@ struct optimizer_without_reset {
 
 static_assert(!plare::Segment<untagged_segment>);
 static_assert(plare::Segment<tagged_segment> && plare::check_segment<tagged_segment>());
-static_assert(plare::Segment<plare::segment_view<float>> && plare::Segment<plare::segment_view<double>>);
-static_assert(plare::PairSampler<good_sampler, float> && plare::check_pair_sampler<good_sampler, float>());
+static_assert(plare::Segment<plare::segment_view<float>> &&
+              plare::Segment<plare::segment_view<double>>);
+static_assert(plare::PairSampler<good_sampler, float> &&
+              plare::check_pair_sampler<good_sampler, float>());
 static_assert(!plare::PairSampler<good_sampler, double>);  // pairs of float datasets only
 static_assert(!plare::PairSampler<untagged_sampler, float>);
-static_assert(plare::PreferenceLoss<good_loss, float> && plare::check_preference_loss<good_loss, float>());
+static_assert(plare::PreferenceLoss<good_loss, float> &&
+              plare::check_preference_loss<good_loss, float>());
 static_assert(!plare::PreferenceLoss<untagged_loss, float>);
-static_assert(plare::Optimizer<good_optimizer, float> && plare::check_optimizer<good_optimizer, float>());
+static_assert(plare::Optimizer<good_optimizer, float> &&
+              plare::check_optimizer<good_optimizer, float>());
 static_assert(!plare::Optimizer<optimizer_without_reset, float>);
 static_assert(plare::check_label_filter<plare::ignore_equal>());
 

@@ -57,8 +57,11 @@ TEST_CASE("add_episode checks shapes and names the field") {
   Eigen::MatrixXf obs(2, 3), act(1, 2);
   Eigen::VectorXf rew(3);
   Eigen::MatrixXd st(0, 3);
-  obs.setZero(); act.setZero(); rew.setZero();
+  obs.setZero();
+  act.setZero();
+  rew.setZero();
   std::vector<std::uint8_t> succ(3, 0);
-  CHECK_THROWS_WITH_AS(ds.add_episode(obs, act, rew, st, succ), doctest::Contains("actions"), plare::config_error);
+  CHECK_THROWS_WITH_AS(ds.add_episode(obs, act, rew, st, succ), doctest::Contains("actions"),
+                       plare::config_error);
   CHECK_THROWS_AS(plare::trajectory_dataset<float>(0, 1), plare::config_error);
 }

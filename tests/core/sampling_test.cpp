@@ -27,7 +27,8 @@ TEST_CASE("sampled segments stay inside their episodes, proportional to valid st
   std::map<plare::index, int> starts;
   for (const auto& s : segs)
     if (s.episode == 0) starts[s.start]++;
-  for (auto& [k, v] : starts) CHECK(v / static_cast<double>(per_episode[0]) == doctest::Approx(1.0 / 3).epsilon(0.1));
+  for (auto& [k, v] : starts)
+    CHECK(v / static_cast<double>(per_episode[0]) == doctest::Approx(1.0 / 3).epsilon(0.1));
 }
 
 TEST_CASE("sampling is deterministic given the seed") {
@@ -39,9 +40,10 @@ TEST_CASE("sampling is deterministic given the seed") {
 TEST_CASE("segments longer than every episode give a clear error") {
   auto ds = plare_test::ramp_dataset({10, 12});
   plare::rng g(1);
-  CHECK_THROWS_WITH_AS(plare::sample_segments(ds, 4, 64, g),
-                       doctest::Contains("segments of 64 steps do not fit in any episode (longest has 12 steps)"),
-                       plare::config_error);
+  CHECK_THROWS_WITH_AS(
+      plare::sample_segments(ds, 4, 64, g),
+      doctest::Contains("segments of 64 steps do not fit in any episode (longest has 12 steps)"),
+      plare::config_error);
 }
 
 TEST_CASE("CPL's fixed layout pairs segment i with i + N") {

@@ -18,7 +18,8 @@ inline plare::trajectory_dataset<double> ramp_dataset(const std::vector<plare::i
     Eigen::VectorXd rew(T);
     std::vector<std::uint8_t> succ(static_cast<std::size_t>(T), 0);
     for (plare::index t = 0; t < T; ++t) {
-      obs.col(t) << static_cast<double>(e), static_cast<double>(t), static_cast<double>(e) + static_cast<double>(t);
+      obs.col(t) << static_cast<double>(e), static_cast<double>(t),
+          static_cast<double>(e) + static_cast<double>(t);
       act(0, t) = static_cast<double>(t) / 10.0;
       rew(t) = static_cast<double>(t);
       st(0, t) = static_cast<double>(e) * 1000.0 + static_cast<double>(t);

@@ -44,23 +44,29 @@ TEST_CASE("generate_dataset names an unknown policy") {
   opt.mix = {{"wizard", 1.0}};
   plare::rng g(1);
   CHECK_THROWS_WITH_AS(plare::generate_dataset(reg.find("point-mass"), env, opt, g),
-                       doctest::Contains("no scripted policy 'wizard' (known: biased, expert)"), plare::config_error);
-  CHECK_THROWS_WITH_AS(reg.find("nope"), doctest::Contains("unknown task 'nope' (known: point-mass)"), plare::config_error);
+                       doctest::Contains("no scripted policy 'wizard' (known: biased, expert)"),
+                       plare::config_error);
+  CHECK_THROWS_WITH_AS(reg.find("nope"),
+                       doctest::Contains("unknown task 'nope' (known: point-mass)"),
+                       plare::config_error);
 }
 
-TEST_CASE("behaviour mixtures: components, stopping early, offsets, statistics and the --mix syntax") {
+TEST_CASE(
+    "behaviour mixtures: components, stopping early, offsets, statistics and the --mix syntax") {
   plare::task_registry reg;
   plare::register_point_mass(reg);
   const auto& task = reg.find("point-mass");
   auto env = task.make_environment({});
   plare::behaviour_options opt;
   opt.episodes = 60;
-  opt.components = plare::parse_behaviour_mix("expert=0.5:noise=0,expert=0.25:noise=0:stop=5..9,expert=0.25:noise=0:obs2=0.3..0.3");
+  opt.components = plare::parse_behaviour_mix(
+      "expert=0.5:noise=0,expert=0.25:noise=0:stop=5..9,expert=0.25:noise=0:obs2=0.3..0.3");
   REQUIRE(opt.components.size() == 3);
   CHECK(opt.components[1].stop_min == 5);
   CHECK(opt.components[1].stop_max == 9);
   CHECK(opt.components[2].offsets == std::vector<plare::observation_offset>{{2, 0.3, 0.3}});
-  CHECK(plare::parse_behaviour_mix(plare::behaviour_mix_spec(opt.components)) == opt.components);  // round trip
+  CHECK(plare::parse_behaviour_mix(plare::behaviour_mix_spec(opt.components)) ==
+        opt.components);  // round trip
   plare::rng g(11);
   const auto res = plare::generate_behaviour(task, env, opt, g);
   const auto& ds = res.dataset;
@@ -74,7 +80,8 @@ TEST_CASE("behaviour mixtures: components, stopping early, offsets, statistics a
   CHECK(st.components[0].success_rate() == 1.0);
   CHECK(st.components[1].action_distance > 0.0);
   CHECK(st.components[2].action_distance > 0.0);
-  CHECK(st.components[2].success_rate() < 0.5);  // it aims 0.3 beside the goal (it may pass over it)
+  CHECK(st.components[2].success_rate() <
+        0.5);  // it aims 0.3 beside the goal (it may pass over it)
   const auto& which = ds.extras().at("behaviour");
   REQUIRE(which.cols() == ds.step_count());
   for (plare::index e = 0; e < ds.episode_count(); ++e) {
@@ -89,14 +96,19 @@ TEST_CASE("behaviour mixtures: components, stopping early, offsets, statistics a
     }
   }
   // errors name the option and the entry
-  CHECK_THROWS_WITH_AS(plare::parse_behaviour_mix("expert=x"), doctest::Contains("weight of 'expert'"), plare::usage_error);
-  CHECK_THROWS_WITH_AS(plare::parse_behaviour_mix("expert:stop=9..3"), doctest::Contains("step range"), plare::usage_error);
-  CHECK_THROWS_WITH_AS(plare::parse_behaviour_mix("expert:speed=2"), doctest::Contains("unknown key 'speed'"), plare::usage_error);
-  CHECK_THROWS_WITH_AS(plare::parse_behaviour_mix("expert,,biased"), doctest::Contains("empty entry"), plare::usage_error);
+  CHECK_THROWS_WITH_AS(plare::parse_behaviour_mix("expert=x"),
+                       doctest::Contains("weight of 'expert'"), plare::usage_error);
+  CHECK_THROWS_WITH_AS(plare::parse_behaviour_mix("expert:stop=9..3"),
+                       doctest::Contains("step range"), plare::usage_error);
+  CHECK_THROWS_WITH_AS(plare::parse_behaviour_mix("expert:speed=2"),
+                       doctest::Contains("unknown key 'speed'"), plare::usage_error);
+  CHECK_THROWS_WITH_AS(plare::parse_behaviour_mix("expert,,biased"),
+                       doctest::Contains("empty entry"), plare::usage_error);
   plare::behaviour_options bad;
   bad.components = plare::parse_behaviour_mix("expert:obs9=0..1");
   plare::rng g2(1);
-  CHECK_THROWS_WITH_AS(plare::generate_behaviour(task, env, bad, g2), doctest::Contains("observation index 9"), plare::usage_error);
+  CHECK_THROWS_WITH_AS(plare::generate_behaviour(task, env, bad, g2),
+                       doctest::Contains("observation index 9"), plare::usage_error);
 }
 
 TEST_CASE("behaviour mixtures: the simple form draws the random numbers it always did") {

@@ -18,8 +18,10 @@ double success_rate(bool expert, int episodes, std::uint64_t seed) {
     env.reset(g);
     bool success = false, done = false;
     while (!done) {
-      if (expert) plare::point_mass_expert(env.observation(), a);
-      else plare::point_mass_biased(env.observation(), a);
+      if (expert)
+        plare::point_mass_expert(env.observation(), a);
+      else
+        plare::point_mass_biased(env.observation(), a);
       auto r = env.step(a);
       success = success || r.success;
       done = r.done;
@@ -41,7 +43,7 @@ TEST_CASE("point-mass: step moves by speed, clips the box, rewards distance") {
   env.restore_state(s);
   Eigen::Vector2d a(1.0, -0.5);
   auto r = env.step(a);
-  CHECK(env.observation()[0] == 1.0);                       // clipped at the wall
+  CHECK(env.observation()[0] == 1.0);                      // clipped at the wall
   CHECK(env.observation()[1] == doctest::Approx(-0.025));  // 0.05 * -0.5
   CHECK(r.reward == doctest::Approx(1.0 - std::hypot(1.0, 0.025) / (2.0 * std::sqrt(2.0))));
   CHECK_FALSE(r.success);

@@ -19,17 +19,24 @@ struct in_dir {
   }
 };
 const std::string train_common =
-    "--algo cpl --hidden 16,16 --dropout 0.1 --steps 30 --bc-steps 10 --warmup 10 --batch 8 --seed 3 --eval-episodes 0 "
+    "--algo cpl --hidden 16,16 --dropout 0.1 --steps 30 --bc-steps 10 --warmup 10 --batch 8 --seed "
+    "3 --eval-episodes 0 "
     "--val-fraction 0 --quiet";
 }  // namespace
 
-TEST_CASE("plare export cpl-npz, info and train on the file, labels carried, VLM teachers refused") {
+TEST_CASE(
+    "plare export cpl-npz, info and train on the file, labels carried, VLM teachers refused") {
   plare_formats_test::temp_dir d("fmtcli");
   const in_dir plare{d.path};
-  REQUIRE(plare("generate --task point-mass --episodes 40 --seed 1 --mix expert=0.5,biased=0.5 --out data --quiet").code == 0);
-  REQUIRE(plare("label --dataset data --pairs 60 --segment-length 16 --layout cpl --seed 2 --teacher oracle --score expert "
-                "--out labels --quiet").code == 0);
-  const auto ex = plare("export --format cpl-npz --dataset data --labels labels --out mw.npz --json");
+  REQUIRE(plare("generate --task point-mass --episodes 40 --seed 1 --mix expert=0.5,biased=0.5 "
+                "--out data --quiet")
+              .code == 0);
+  REQUIRE(plare("label --dataset data --pairs 60 --segment-length 16 --layout cpl --seed 2 "
+                "--teacher oracle --score expert "
+                "--out labels --quiet")
+              .code == 0);
+  const auto ex =
+      plare("export --format cpl-npz --dataset data --labels labels --out mw.npz --json");
   INFO(ex.out, ex.err);
   REQUIRE(ex.code == 0);
   CHECK(last_json_line(ex.out)["segments"] == 120);
@@ -37,7 +44,8 @@ TEST_CASE("plare export cpl-npz, info and train on the file, labels carried, VLM
   const auto again = plare("export --format cpl-npz --dataset data --labels labels --out mw.npz");
   CHECK(again.code == 2);
   CHECK(again.err.find("--out") != std::string::npos);
-  CHECK(plare("export --format cpl-npz --dataset data --labels labels --out mw.npz --force").code == 0);
+  CHECK(plare("export --format cpl-npz --dataset data --labels labels --out mw.npz --force").code ==
+        0);
 
   const auto info = plare("info --dataset mw.npz --json");
   INFO(info.err);
@@ -50,7 +58,8 @@ TEST_CASE("plare export cpl-npz, info and train on the file, labels carried, VLM
   CHECK(s["labels"]["pairs"] == 60);
 
   // training on the file's own labels gives the weights training on the directory gives
-  const auto a = plare("train --dataset data --labels labels " + train_common + " --out run_dir --json");
+  const auto a =
+      plare("train --dataset data --labels labels " + train_common + " --out run_dir --json");
   INFO(a.err);
   REQUIRE(a.code == 0);
   const auto b = plare("train --dataset mw.npz " + train_common + " --out run_npz --json");
@@ -67,8 +76,10 @@ TEST_CASE("plare export cpl-npz, info and train on the file, labels carried, VLM
   }
   CHECK(compared);
   // the score key as labels: "label" holds one score per segment (1 for the preferred one)
-  CHECK(plare("train --dataset mw.npz --label-key label " + train_common + " --out run_scores").code == 0);
-  const auto bad_key = plare("train --dataset mw.npz --label-key rl_sum " + train_common + " --out run_bad");
+  CHECK(plare("train --dataset mw.npz --label-key label " + train_common + " --out run_scores")
+            .code == 0);
+  const auto bad_key =
+      plare("train --dataset mw.npz --label-key rl_sum " + train_common + " --out run_bad");
   CHECK(bad_key.code == 2);
   CHECK(bad_key.err.find("--label-key") != std::string::npos);
   CHECK(bad_key.err.find("vlm_label") != std::string::npos);  // what the file has
@@ -77,10 +88,14 @@ TEST_CASE("plare export cpl-npz, info and train on the file, labels carried, VLM
   CHECK(no_labels.err.find("--labels") != std::string::npos);
 
   // labelling the file: an oracle works on its rewards; a VLM teacher is refused with the reason
-  const auto oracle = plare("label --dataset mw.npz --pairs 10 --segment-length 16 --seed 1 --teacher oracle --out l2 --quiet");
+  const auto oracle = plare(
+      "label --dataset mw.npz --pairs 10 --segment-length 16 --seed 1 --teacher oracle --out l2 "
+      "--quiet");
   INFO(oracle.err);
   CHECK(oracle.code == 0);
-  const auto vlm = plare("label --dataset mw.npz --pairs 10 --segment-length 16 --seed 1 --teacher gemini --out l3 --quiet");
+  const auto vlm = plare(
+      "label --dataset mw.npz --pairs 10 --segment-length 16 --seed 1 --teacher gemini --out l3 "
+      "--quiet");
   CHECK(vlm.code == 2);
   CHECK(vlm.err.find("MetaWorld simulator states") != std::string::npos);
   CHECK_FALSE(fs::exists(d.path / "l3" / "manifest.json"));
@@ -92,7 +107,8 @@ TEST_CASE("plare export cpl-npz, info and train on the file, labels carried, VLM
   CHECK(broken.err.find("broken.npz: not a zip archive") != std::string::npos);
 }
 
-TEST_CASE("plare import d4rl / minari, oracle labels on the import, VLM refused, export to Minari") {
+TEST_CASE(
+    "plare import d4rl / minari, oracle labels on the import, VLM refused, export to Minari") {
   if (!PLARE_CLI_HAS_HDF5) return;
   const std::string py = plare_formats_test::python_with("PLARE_H5PY_PYTHON");
   if (py.empty()) return;
@@ -110,18 +126,27 @@ with h5py.File(sys.argv[1], 'w') as f:
     to = np.zeros(200, dtype=bool); to[149] = True
     f['timeouts'] = to
 )";
-  REQUIRE(plare_formats_test::run_python(py, d.path, "fixture", fixture, (d.path / "d4rl.hdf5").string()).code == 0);
-  const auto imp = plare("import --format d4rl --input d4rl.hdf5 --out imported --task walker --json");
+  REQUIRE(plare_formats_test::run_python(py, d.path, "fixture", fixture,
+                                         (d.path / "d4rl.hdf5").string())
+              .code == 0);
+  const auto imp =
+      plare("import --format d4rl --input d4rl.hdf5 --out imported --task walker --json");
   INFO(imp.err);
   REQUIRE(imp.code == 0);
   CHECK(last_json_line(imp.out)["episodes"] == 4);
-  const auto oracle = plare("label --dataset imported --pairs 20 --segment-length 10 --seed 1 --teacher oracle --out labels --quiet");
+  const auto oracle = plare(
+      "label --dataset imported --pairs 20 --segment-length 10 --seed 1 --teacher oracle --out "
+      "labels --quiet");
   INFO(oracle.err);
   CHECK(oracle.code == 0);
-  const auto noisy = plare("label --dataset imported --pairs 20 --segment-length 10 --seed 1 --teacher noisy --out noisy --quiet");
+  const auto noisy = plare(
+      "label --dataset imported --pairs 20 --segment-length 10 --seed 1 --teacher noisy --out "
+      "noisy --quiet");
   INFO(noisy.err);
   CHECK(noisy.code == 0);
-  const auto vlm = plare("label --dataset imported --pairs 20 --segment-length 10 --seed 1 --teacher gemini --out l3 --quiet");
+  const auto vlm = plare(
+      "label --dataset imported --pairs 20 --segment-length 10 --seed 1 --teacher gemini --out l3 "
+      "--quiet");
   CHECK(vlm.code == 2);
   CHECK(vlm.err.find("no simulator states") != std::string::npos);
   const auto ex = plare("export --format minari --dataset imported --out minari_out --json");
@@ -132,7 +157,8 @@ import h5py, json, sys
 f = h5py.File(sys.argv[1] + '/data/main_data.hdf5', 'r')
 print(len(f.keys()), f['episode_0/observations'].shape[0], json.load(open(sys.argv[1] + '/data/metadata.json'))['dataset_id'])
 )";
-  const auto c = plare_formats_test::run_python(py, d.path, "check", check, (d.path / "minari_out").string());
+  const auto c =
+      plare_formats_test::run_python(py, d.path, "check", check, (d.path / "minari_out").string());
   INFO(c.out);
   CHECK(c.out.find("4 51 plare/walker-v0") != std::string::npos);
   const auto back = plare("import --format minari --input minari_out --out again --json");

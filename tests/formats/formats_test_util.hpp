@@ -17,7 +17,8 @@ namespace fs = std::filesystem;
 struct temp_dir {
   fs::path path;
   explicit temp_dir(const std::string& name) {
-    path = fs::path(PLARE_TEST_BINARY_DIR) / ("tmp_" + name + "_" + std::to_string(std::random_device{}()));
+    path = fs::path(PLARE_TEST_BINARY_DIR) /
+           ("tmp_" + name + "_" + std::to_string(std::random_device{}()));
     fs::remove_all(path);
     fs::create_directories(path);
   }
@@ -36,8 +37,9 @@ struct python_result {
 };
 
 /// Runs `python` on `script` (written to dir/name.py) with `args`; stdout and stderr captured.
-inline python_result run_python(const std::string& python, const fs::path& dir, const std::string& name,
-                                const std::string& script, const std::string& args = "") {
+inline python_result run_python(const std::string& python, const fs::path& dir,
+                                const std::string& name, const std::string& script,
+                                const std::string& args = "") {
   const fs::path py = dir / (name + ".py"), out = dir / (name + ".out");
   std::ofstream(py) << script;
   const std::string cmd = python + " " + py.string() + " " + args + " > " + out.string() + " 2>&1";

@@ -50,8 +50,10 @@ with h5py.File(sys.argv[1], 'w') as f:
 
 std::string error_of(const fs::path& p, bool d4rl = false) {
   try {
-    if (d4rl) plare::formats::read_d4rl<float>(p);
-    else plare::formats::read_minari<float>(p);
+    if (d4rl)
+      plare::formats::read_d4rl<float>(p);
+    else
+      plare::formats::read_minari<float>(p);
   } catch (const plare::data_error& e) {
     return e.what();
   }
@@ -59,7 +61,8 @@ std::string error_of(const fs::path& p, bool d4rl = false) {
 }
 }  // namespace
 
-TEST_CASE("a Minari dataset written by h5py imports with its episodes, and exports back bit for bit") {
+TEST_CASE(
+    "a Minari dataset written by h5py imports with its episodes, and exports back bit for bit") {
   const std::string py = h5py();
   if (py.empty()) {
     MESSAGE("python3-h5py not found: skipped");
@@ -92,7 +95,8 @@ TEST_CASE("a Minari dataset written by h5py imports with its episodes, and expor
 
   // export: the same values (float32), the (T+1)-th observation back from next_observations
   const fs::path out = d.path / "out";
-  CHECK(plare::formats::write_minari(out, ds, "plare/cube-v0") == plare::formats::final_observation::next_observations);
+  CHECK(plare::formats::write_minari(out, ds, "plare/cube-v0") ==
+        plare::formats::final_observation::next_observations);
   const char* check = R"(
 import h5py, numpy as np, json, sys
 a, b = sys.argv[1], sys.argv[2]
@@ -135,7 +139,8 @@ TEST_CASE("a plare dataset exported to Minari: h5py reads its episodes and the f
   if (py.empty()) return;
   temp_dir d("minariout");
   const auto ds = plare_test::point_mass_data<float>(3, 2);
-  CHECK(plare::formats::write_minari(d.path / "m", ds, "plare/point-mass-v0") == plare::formats::final_observation::repeated);
+  CHECK(plare::formats::write_minari(d.path / "m", ds, "plare/point-mass-v0") ==
+        plare::formats::final_observation::repeated);
   const auto e = ds.episode(2);
   const char* check = R"(
 import h5py, numpy as np, sys
@@ -217,20 +222,27 @@ open(out + '/text.hdf5', 'w').write('observations,actions\n')
     CHECK(e.find(part) != std::string::npos);
   };
   has(error_of(at("no_actions.hdf5")), "no_actions.hdf5: field '/episode_0/actions': missing");
-  has(error_of(at("short_obs.hdf5")), "short_obs.hdf5: field '/episode_1/actions': has shape (4, 2), expected (3, dim)");
-  has(error_of(at("string_actions.hdf5")), "string_actions.hdf5: field '/episode_0/actions': has string elements, expected float");
-  has(error_of(at("dict_obs.hdf5")), "dict_obs.hdf5: field '/episode_0/observations': is a group, not a dataset");
+  has(error_of(at("short_obs.hdf5")),
+      "short_obs.hdf5: field '/episode_1/actions': has shape (4, 2), expected (3, dim)");
+  has(error_of(at("string_actions.hdf5")),
+      "string_actions.hdf5: field '/episode_0/actions': has string elements, expected float");
+  has(error_of(at("dict_obs.hdf5")),
+      "dict_obs.hdf5: field '/episode_0/observations': is a group, not a dataset");
   has(error_of(at("no_episodes.hdf5")), "no_episodes.hdf5: field '/': holds no episode_{i} groups");
-  has(error_of(at("d4rl_no_terminals.hdf5"), true), "d4rl_no_terminals.hdf5: field '/terminals': missing");
-  has(error_of(at("d4rl_rewards_2d.hdf5"), true), "d4rl_rewards_2d.hdf5: field '/rewards': has shape (5, 2), expected (5,)");
+  has(error_of(at("d4rl_no_terminals.hdf5"), true),
+      "d4rl_no_terminals.hdf5: field '/terminals': missing");
+  has(error_of(at("d4rl_rewards_2d.hdf5"), true),
+      "d4rl_rewards_2d.hdf5: field '/rewards': has shape (5, 2), expected (5,)");
   has(error_of(at("text.hdf5")), "text.hdf5: not an HDF5 file");
   has(error_of(at("absent.hdf5")), "absent.hdf5: file is missing");
   fs::create_directories(d.path / "empty_folder");
-  has(error_of(d.path / "empty_folder"), "empty_folder/data/main_data.hdf5: file is missing (not a Minari dataset folder)");
+  has(error_of(d.path / "empty_folder"),
+      "empty_folder/data/main_data.hdf5: file is missing (not a Minari dataset folder)");
   {
     // a truncated file: its data are past the end
     const std::string bytes = plare_formats_test::slurp(at("big.hdf5"));
-    std::ofstream(at("cut.hdf5"), std::ios::binary).write(bytes.data(), static_cast<std::streamsize>(bytes.size() / 2));
+    std::ofstream(at("cut.hdf5"), std::ios::binary)
+        .write(bytes.data(), static_cast<std::streamsize>(bytes.size() / 2));
     const std::string e = error_of(at("cut.hdf5"), true);
     has(e, "cut.hdf5");
     CHECK(e != "no error");

@@ -51,7 +51,8 @@ std::string error_of(const fs::path& file, const std::string& label_key = "") {
 }
 }  // namespace
 
-TEST_CASE("a CPL segment file written by numpy: one 64-step episode per segment, labels by position") {
+TEST_CASE(
+    "a CPL segment file written by numpy: one 64-step episode per segment, labels by position") {
   const std::string py = numpy();
   if (py.empty()) {
     MESSAGE("python3-numpy not found: skipped");
@@ -136,14 +137,16 @@ TEST_CASE("our export is what numpy's np.load sees, bit for bit in float32, with
       const auto& s = half ? r.pair.second : r.pair.first;
       const auto b = ds.episode(s.episode).begin + s.start;
       for (auto t = b; t < b + L; ++t) {
-        for (plare::index j = 0; j < ds.observation_dim(); ++j) obs.push_back(ds.observations()(j, t));
+        for (plare::index j = 0; j < ds.observation_dim(); ++j)
+          obs.push_back(ds.observations()(j, t));
         for (plare::index j = 0; j < ds.action_dim(); ++j) act.push_back(ds.actions()(j, t));
         rew.push_back(ds.rewards()(0, t));
       }
     }
   std::vector<std::int64_t> labels;
   for (const auto& r : prefs.records) labels.push_back(r.value.code());
-  plare::io::write_npy(d.path / "obs.npy", std::span<const float>(obs), {N, L, ds.observation_dim()});
+  plare::io::write_npy(d.path / "obs.npy", std::span<const float>(obs),
+                       {N, L, ds.observation_dim()});
   plare::io::write_npy(d.path / "action.npy", std::span<const float>(act), {N, L, ds.action_dim()});
   plare::io::write_npy(d.path / "reward.npy", std::span<const float>(rew), {N, L});
   plare::io::write_npy(d.path / "labels.npy", std::span<const std::int64_t>(labels), {K});
@@ -198,7 +201,8 @@ TEST_CASE("round trip: a dataset exported to CPL npz and read back trains to the
     CAPTURE(key);
     const auto p = plare::formats::cpl_preferences(back, key);
     REQUIRE(p.size() == prefs.size());
-    for (std::size_t i = 0; i < p.records.size(); ++i) REQUIRE(p.records[i].value.value == prefs.records[i].value.value);
+    for (std::size_t i = 0; i < p.records.size(); ++i)
+      REQUIRE(p.records[i].value.value == prefs.records[i].value.value);
   }
   const auto p = plare::formats::cpl_preferences(back, "vlm_label");
   plare::train_config c;
@@ -273,23 +277,31 @@ with zipfile.ZipFile(out + '/short_member.npz', 'w', zipfile.ZIP_DEFLATED) as w:
     CHECK(e.find(part) != std::string::npos);
   };
   has(error_of(at("no_action.npz")), "no_action.npz: field 'action.npy': missing");
-  has(error_of(at("obs_2d.npz")), "obs_2d.npz: field 'obs.npy': has shape (6, 64), expected (segments, steps, dim)");
+  has(error_of(at("obs_2d.npz")),
+      "obs_2d.npz: field 'obs.npy': has shape (6, 64), expected (segments, steps, dim)");
   has(error_of(at("reward_short.npz")), "reward_short.npz: field 'reward.npy': has shape (6, 10)");
-  has(error_of(at("obs_int.npz")), "obs_int.npz: field 'obs.npy': dtype <i8 cannot be read as floating point");
-  has(error_of(at("action_complex.npz")), "action_complex.npz: field 'action.npy': unsupported dtype '<c8'");
-  has(error_of(at("bad_label.npz"), "vlm_label"), "bad_label.npz: field 'vlm_label.npy': entry 1 is 2.000000, not a label");
+  has(error_of(at("obs_int.npz")),
+      "obs_int.npz: field 'obs.npy': dtype <i8 cannot be read as floating point");
+  has(error_of(at("action_complex.npz")),
+      "action_complex.npz: field 'action.npy': unsupported dtype '<c8'");
+  has(error_of(at("bad_label.npz"), "vlm_label"),
+      "bad_label.npz: field 'vlm_label.npy': entry 1 is 2.000000, not a label");
   has(error_of(at("obs_nan.npz")), "obs_nan.npz: field 'obs.npy': non-finite value");
-  has(error_of(at("short_member.npz")), "short_member.npz: field 'obs.npy': truncated: the header promises 4608 data bytes");
+  has(error_of(at("short_member.npz")),
+      "short_member.npz: field 'obs.npy': truncated: the header promises 4608 data bytes");
   // not a zip at all, a truncated archive, a damaged member, a missing file, a directory
   std::ofstream(at("text.npz")) << "obs,action\n1,2\n";
   has(error_of(at("text.npz")), "text.npz: not a zip archive");
   {
     std::string bytes = plare_formats_test::slurp(good);
-    std::ofstream(at("cut.npz"), std::ios::binary).write(bytes.data(), static_cast<std::streamsize>(bytes.size() / 2));
+    std::ofstream(at("cut.npz"), std::ios::binary)
+        .write(bytes.data(), static_cast<std::streamsize>(bytes.size() / 2));
     has(error_of(at("cut.npz")), "cut.npz: not a zip archive");
-    // flip bytes inside the compressed data of the first member (its local header is 30 bytes + name)
+    // flip bytes inside the compressed data of the first member (its local header is 30 bytes +
+    // name)
     for (std::size_t i = 60; i < 90; ++i) bytes[i] = static_cast<char>(bytes[i] ^ 0x5a);
-    std::ofstream(at("damaged.npz"), std::ios::binary).write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+    std::ofstream(at("damaged.npz"), std::ios::binary)
+        .write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
     const std::string e = error_of(at("damaged.npz"));
     has(e, "damaged.npz: field '");
     has(e, ".npy': ");

@@ -15,7 +15,7 @@
 
 namespace plare_test {
 
-inline constexpr int frame_size = 64;          // small frames keep the test quick; PLARE's is 200
+inline constexpr int frame_size = 64;  // small frames keep the test quick; PLARE's is 200
 inline constexpr plare::index segment_length = 64;
 inline constexpr const char* camera = "corner2";
 
@@ -59,22 +59,25 @@ inline double brightness(const plare::rgb_image& f) {
 }
 
 /// The fake model's rule: the segment whose last frame is brighter; equal within 0.05 levels.
-inline std::string brighter_last(const std::vector<plare::rgb_image>& a, const std::vector<plare::rgb_image>& b) {
+inline std::string brighter_last(const std::vector<plare::rgb_image>& a,
+                                 const std::vector<plare::rgb_image>& b) {
   const double d = brightness(b.back()) - brightness(a.back());
   return d > 0.05 ? "second" : d < -0.05 ? "first" : "no difference";
 }
 
-inline plare::http::gemini_options drawer_teacher_options(const std::string& base_url, const std::string& key,
+inline plare::http::gemini_options drawer_teacher_options(const std::string& base_url,
+                                                          const std::string& key,
                                                           double clock_factor) {
   plare::http::gemini_options o;
   o.base_url = base_url;
   o.model = "gemini-test-flash";
   o.api_key = key;
-  o.prompts = plare::http::load_prompt_templates(std::string(PLARE_PROMPTS_DIR) + "/drawer-open.txt");
+  o.prompts =
+      plare::http::load_prompt_templates(std::string(PLARE_PROMPTS_DIR) + "/drawer-open.txt");
   o.http.total_timeout_ms = 2000;  // the fake's slow answer takes 2.5 s
   o.http.connect_timeout_ms = 5000;
   o.http.max_host_connections = 16;
-  o.http.retry.max_attempts = 8;   // two injected faults at most, timeouts under load to spare
+  o.http.retry.max_attempts = 8;  // two injected faults at most, timeouts under load to spare
   o.http.time = std::make_shared<plare::http::fast_clock>(clock_factor);
   o.price_in = 0.30;
   o.price_out = 2.50;
@@ -82,13 +85,15 @@ inline plare::http::gemini_options drawer_teacher_options(const std::string& bas
 }
 
 /// The same settings for the OpenAI-compatible teacher (`base_url` ends in /v1).
-inline plare::http::openai_options drawer_openai_options(const std::string& base_url, const std::string& key,
+inline plare::http::openai_options drawer_openai_options(const std::string& base_url,
+                                                         const std::string& key,
                                                          double clock_factor) {
   plare::http::openai_options o;
   o.base_url = base_url;
   o.model = "gemini-test-flash";
   o.api_key = key;
-  o.prompts = plare::http::load_prompt_templates(std::string(PLARE_PROMPTS_DIR) + "/drawer-open.txt");
+  o.prompts =
+      plare::http::load_prompt_templates(std::string(PLARE_PROMPTS_DIR) + "/drawer-open.txt");
   o.http.total_timeout_ms = 2000;  // the fake's slow answer takes 2.5 s
   o.http.connect_timeout_ms = 5000;
   o.http.max_host_connections = 16;

@@ -40,48 +40,63 @@ namespace plare_test {
 
 enum class fault {
   none,
-  rate_limit,      // 429 RESOURCE_EXHAUSTED with QuotaFailure (per minute) + RetryInfo "1s"
-  daily_quota,     // 429 with a PerDay quotaId (not retryable)
-  internal,        // 500 INTERNAL
-  overloaded,      // 503 UNAVAILABLE "The model is overloaded."
-  deadline,        // 504 DEADLINE_EXCEEDED
-  html_502,        // 502 with an HTML body from a front-end
-  truncated,       // 200, Content-Length of the whole body, half of it sent, connection closed
-  dropped,         // headers, then the connection closes with no body
-  slow,            // the answer after `slow_seconds` (longer than the client's timeout)
-  malformed_200,   // 200 with a body that is not JSON (not retryable: a bad answer)
-  blocked,         // 200, no candidates, promptFeedback.blockReason SAFETY
-  max_tokens,      // 200, finishReason MAX_TOKENS, no parts
-  safety_finish,   // 200, finishReason SAFETY, no parts
-  retry_after_503, // 503 with a Retry-After header
+  rate_limit,       // 429 RESOURCE_EXHAUSTED with QuotaFailure (per minute) + RetryInfo "1s"
+  daily_quota,      // 429 with a PerDay quotaId (not retryable)
+  internal,         // 500 INTERNAL
+  overloaded,       // 503 UNAVAILABLE "The model is overloaded."
+  deadline,         // 504 DEADLINE_EXCEEDED
+  html_502,         // 502 with an HTML body from a front-end
+  truncated,        // 200, Content-Length of the whole body, half of it sent, connection closed
+  dropped,          // headers, then the connection closes with no body
+  slow,             // the answer after `slow_seconds` (longer than the client's timeout)
+  malformed_200,    // 200 with a body that is not JSON (not retryable: a bad answer)
+  blocked,          // 200, no candidates, promptFeedback.blockReason SAFETY
+  max_tokens,       // 200, finishReason MAX_TOKENS, no parts
+  safety_finish,    // 200, finishReason SAFETY, no parts
+  retry_after_503,  // 503 with a Retry-After header
 };
 
 inline const char* fault_name(fault f) {
   switch (f) {
-    case fault::none: return "none";
-    case fault::rate_limit: return "429";
-    case fault::daily_quota: return "429-per-day";
-    case fault::internal: return "500";
-    case fault::overloaded: return "503";
-    case fault::deadline: return "504";
-    case fault::html_502: return "502-html";
-    case fault::truncated: return "truncated";
-    case fault::dropped: return "dropped";
-    case fault::slow: return "slow";
-    case fault::malformed_200: return "malformed-200";
-    case fault::blocked: return "blocked";
-    case fault::max_tokens: return "max-tokens";
-    case fault::safety_finish: return "safety";
-    case fault::retry_after_503: return "503-retry-after";
+    case fault::none:
+      return "none";
+    case fault::rate_limit:
+      return "429";
+    case fault::daily_quota:
+      return "429-per-day";
+    case fault::internal:
+      return "500";
+    case fault::overloaded:
+      return "503";
+    case fault::deadline:
+      return "504";
+    case fault::html_502:
+      return "502-html";
+    case fault::truncated:
+      return "truncated";
+    case fault::dropped:
+      return "dropped";
+    case fault::slow:
+      return "slow";
+    case fault::malformed_200:
+      return "malformed-200";
+    case fault::blocked:
+      return "blocked";
+    case fault::max_tokens:
+      return "max-tokens";
+    case fault::safety_finish:
+      return "safety";
+    case fault::retry_after_503:
+      return "503-retry-after";
   }
   return "?";
 }
 
 /// The retryable faults (each must end in an answer after retries).
 inline const std::vector<fault>& retryable_faults() {
-  static const std::vector<fault> v{fault::rate_limit, fault::internal, fault::overloaded, fault::deadline,
-                                    fault::html_502,   fault::truncated, fault::dropped,   fault::slow,
-                                    fault::retry_after_503};
+  static const std::vector<fault> v{fault::rate_limit, fault::internal, fault::overloaded,
+                                    fault::deadline,   fault::html_502, fault::truncated,
+                                    fault::dropped,    fault::slow,     fault::retry_after_503};
   return v;
 }
 
@@ -95,7 +110,8 @@ class fake_gemini {
   };
   /// What the "model" decides from the decoded images of the two segments (each a list of
   /// frames): "first", "second" or "no difference".
-  using rule_fn = std::function<std::string(const std::vector<plare::rgb_image>&, const std::vector<plare::rgb_image>&)>;
+  using rule_fn = std::function<std::string(const std::vector<plare::rgb_image>&,
+                                            const std::vector<plare::rgb_image>&)>;
   /// Checks one segment's decoded frames (e.g. against frames the test rendered): "" if fine.
   using check_fn = std::function<std::string(const std::vector<plare::rgb_image>&)>;
   /// Which fault (if any) to inject for the `arrival`-th (1-based) request with this body.
@@ -107,7 +123,8 @@ class fake_gemini {
   bool composite = true;  // images are one composite per segment (else frames)
   std::size_t payload_limit = 20u << 20;
   double slow_seconds = 1.5;
-  double latency_seconds = 0;  // every answer leaves this long after its request arrived (a model's time per call)
+  double latency_seconds =
+      0;  // every answer leaves this long after its request arrived (a model's time per call)
   rule_fn rule;
   check_fn check;
   fault_fn faults;
@@ -117,10 +134,10 @@ class fake_gemini {
   std::string reject_response_format;
 
   // --- the Batch API
-  double batch_pending_seconds = 0.05;  ///< a new job is PENDING this long, then RUNNING
-  double batch_running_seconds = 0.2;   ///< ... this long, then in its end state
+  double batch_pending_seconds = 0.05;          ///< a new job is PENDING this long, then RUNNING
+  double batch_running_seconds = 0.2;           ///< ... this long, then in its end state
   std::size_t batch_payload_limit = 20u << 20;  ///< the inline limit
-  int batch_page_size = 10;             ///< jobs per page of the list (its default pageSize)
+  int batch_page_size = 10;  ///< jobs per page of the list (its default pageSize)
   /// The next this many creates make their job, then drop the connection before the answer (a
   /// create that "failed" although the job exists).
   int batch_drop_creates = 0;
@@ -133,24 +150,34 @@ class fake_gemini {
   std::function<std::string(const std::string& key, int index)> batch_item_fault;
 
   explicit fake_gemini(int threads = 48) {
-    svr_.new_task_queue = [threads] { return new httplib::ThreadPool(static_cast<size_t>(threads)); };
+    svr_.new_task_queue = [threads] {
+      return new httplib::ThreadPool(static_cast<size_t>(threads));
+    };
     svr_.set_keep_alive_timeout(1);
     svr_.set_keep_alive_max_count(1000);
     svr_.set_read_timeout(10);
     svr_.set_write_timeout(10);
     svr_.Post(R"(/v1beta/models/([A-Za-z0-9._-]+):generateContent)",
               [this](const httplib::Request& q, httplib::Response& r) { generate(q, r); });
-    svr_.Get(R"(/v1beta/models/([A-Za-z0-9._-]+))", [this](const httplib::Request& q, httplib::Response& r) { get_model(q, r); });
+    svr_.Get(R"(/v1beta/models/([A-Za-z0-9._-]+))",
+             [this](const httplib::Request& q, httplib::Response& r) { get_model(q, r); });
     svr_.Post(R"(/v1beta/models/([A-Za-z0-9._-]+):batchGenerateContent)",
               [this](const httplib::Request& q, httplib::Response& r) { batch_create(q, r); });
-    svr_.Get(R"(/v1beta/batches/([A-Za-z0-9_-]+))", [this](const httplib::Request& q, httplib::Response& r) { batch_get(q, r); });
-    svr_.Get("/v1beta/batches", [this](const httplib::Request& q, httplib::Response& r) { batch_list(q, r); });
-    svr_.Post("/v1/chat/completions", [this](const httplib::Request& q, httplib::Response& r) { chat(q, r, false); });
-    svr_.Post("/v1beta/openai/chat/completions", [this](const httplib::Request& q, httplib::Response& r) { chat(q, r, true); });
-    svr_.Get("/v1/models", [this](const httplib::Request& q, httplib::Response& r) { list_models(q, r, false); });
-    svr_.Get("/v1beta/openai/models", [this](const httplib::Request& q, httplib::Response& r) { list_models(q, r, true); });
+    svr_.Get(R"(/v1beta/batches/([A-Za-z0-9_-]+))",
+             [this](const httplib::Request& q, httplib::Response& r) { batch_get(q, r); });
+    svr_.Get("/v1beta/batches",
+             [this](const httplib::Request& q, httplib::Response& r) { batch_list(q, r); });
+    svr_.Post("/v1/chat/completions",
+              [this](const httplib::Request& q, httplib::Response& r) { chat(q, r, false); });
+    svr_.Post("/v1beta/openai/chat/completions",
+              [this](const httplib::Request& q, httplib::Response& r) { chat(q, r, true); });
+    svr_.Get("/v1/models",
+             [this](const httplib::Request& q, httplib::Response& r) { list_models(q, r, false); });
+    svr_.Get("/v1beta/openai/models",
+             [this](const httplib::Request& q, httplib::Response& r) { list_models(q, r, true); });
     svr_.set_error_handler([](const httplib::Request&, httplib::Response& r) {
-      if (r.body.empty()) error_body(r, 404, "NOT_FOUND", "The requested URL was not found on this server.");
+      if (r.body.empty())
+        error_body(r, 404, "NOT_FOUND", "The requested URL was not found on this server.");
     });
   }
   ~fake_gemini() { stop(); }
@@ -195,7 +222,8 @@ class fake_gemini {
     std::lock_guard lk(bm_);
     std::vector<std::string> k;
     if (index >= 0 && index < static_cast<int>(jobs_.size()))
-      for (const auto& it : jobs_[static_cast<std::size_t>(index)].items) k.push_back(it.value("metadata", nlohmann::json::object()).value("key", ""));
+      for (const auto& it : jobs_[static_cast<std::size_t>(index)].items)
+        k.push_back(it.value("metadata", nlohmann::json::object()).value("key", ""));
     return k;
   }
   /// Requests refused for their response_format (`reject_response_format`).
@@ -232,8 +260,8 @@ class fake_gemini {
     format_rejections_ = 0;
   }
 
-  static void error_body(httplib::Response& r, int code, const std::string& status, const std::string& message,
-                         nlohmann::json details = nlohmann::json()) {
+  static void error_body(httplib::Response& r, int code, const std::string& status,
+                         const std::string& message, nlohmann::json details = nlohmann::json()) {
     nlohmann::json e = {{"error", {{"code", code}, {"message", message}, {"status", status}}}};
     if (!details.is_null()) e["error"]["details"] = details;
     r.status = code;
@@ -259,7 +287,8 @@ class fake_gemini {
     const std::string p = q.has_param("key") ? q.get_param_value("key") : std::string();
     if (h.empty() && p.empty()) {
       error_body(r, 403, "PERMISSION_DENIED",
-                 "Method doesn't allow unregistered callers (callers without established identity). Please use API Key or "
+                 "Method doesn't allow unregistered callers (callers without established "
+                 "identity). Please use API Key or "
                  "other form of API consumer identity to call this API.");
       return false;
     }
@@ -275,9 +304,10 @@ class fake_gemini {
   }
   bool model_known(const std::string& m, httplib::Response& r, const char* method) {
     if (models.count(m)) return true;
-    error_body(r, 404, "NOT_FOUND",
-               "models/" + m + " is not found for API version v1beta, or is not supported for " + method +
-                   ". Call ListModels to see the list of available models and their supported methods.");
+    error_body(
+        r, 404, "NOT_FOUND",
+        "models/" + m + " is not found for API version v1beta, or is not supported for " + method +
+            ". Call ListModels to see the list of available models and their supported methods.");
     return false;
   }
 
@@ -311,59 +341,87 @@ class fake_gemini {
     return false;
   }
   static void unknown(httplib::Response& r, const std::string& name, const std::string& where) {
-    error_body(r, 400, "INVALID_ARGUMENT",
-               "Invalid JSON payload received. Unknown name \"" + name + "\"" + (where.empty() ? "" : " at '" + where + "'") +
-                   ": Cannot find field.",
-               nlohmann::json::array({{{"@type", "type.googleapis.com/google.rpc.BadRequest"},
-                                       {"fieldViolations", nlohmann::json::array({{{"field", where},
-                                                                                  {"description", "Unknown name \"" + name + "\""}}})}}}));
+    error_body(
+        r, 400, "INVALID_ARGUMENT",
+        "Invalid JSON payload received. Unknown name \"" + name + "\"" +
+            (where.empty() ? "" : " at '" + where + "'") + ": Cannot find field.",
+        nlohmann::json::array(
+            {{{"@type", "type.googleapis.com/google.rpc.BadRequest"},
+              {"fieldViolations",
+               nlohmann::json::array(
+                   {{{"field", where}, {"description", "Unknown name \"" + name + "\""}}})}}}));
   }
-  static void invalid(httplib::Response& r, const std::string& m) { error_body(r, 400, "INVALID_ARGUMENT", m); }
+  static void invalid(httplib::Response& r, const std::string& m) {
+    error_body(r, 400, "INVALID_ARGUMENT", m);
+  }
 
   /// Validates the body; on success fills the decoded images (in order) and the text parts.
-  bool validate(const nlohmann::json& j, httplib::Response& r, std::vector<plare::rgb_image>& images,
-                std::vector<std::string>& texts, bool& enum_output, std::vector<std::string>& enum_values) {
-    if (!j.is_object()) return invalid(r, "Invalid JSON payload received. Expected an object."), false;
+  bool validate(const nlohmann::json& j, httplib::Response& r,
+                std::vector<plare::rgb_image>& images, std::vector<std::string>& texts,
+                bool& enum_output, std::vector<std::string>& enum_values) {
+    if (!j.is_object())
+      return invalid(r, "Invalid JSON payload received. Expected an object."), false;
     for (auto it = j.begin(); it != j.end(); ++it)
-      if (!known(it.key(), {"contents", "systemInstruction", "system_instruction", "generationConfig", "generation_config",
-                            "safetySettings", "safety_settings", "tools", "toolConfig", "tool_config", "cachedContent",
-                            "cached_content"}))
+      if (!known(it.key(),
+                 {"contents", "systemInstruction", "system_instruction", "generationConfig",
+                  "generation_config", "safetySettings", "safety_settings", "tools", "toolConfig",
+                  "tool_config", "cachedContent", "cached_content"}))
         return unknown(r, it.key(), ""), false;
     if (!j.contains("contents") || !j["contents"].is_array() || j["contents"].empty())
       return invalid(r, "* GenerateContentRequest.contents: contents is not specified\n"), false;
     for (std::size_t c = 0; c < j["contents"].size(); ++c) {
       const auto& content = j["contents"][c];
       for (auto it = content.begin(); it != content.end(); ++it)
-        if (!known(it.key(), {"role", "parts"})) return unknown(r, it.key(), "contents[" + std::to_string(c) + "]"), false;
+        if (!known(it.key(), {"role", "parts"}))
+          return unknown(r, it.key(), "contents[" + std::to_string(c) + "]"), false;
       if (content.contains("role") && content["role"] != "user" && content["role"] != "model")
         return invalid(r, "Please use a valid role: user, model."), false;
       if (!content.contains("parts") || !content["parts"].is_array() || content["parts"].empty())
-        return invalid(r, "* GenerateContentRequest.contents[" + std::to_string(c) + "].parts: contents.parts must not be empty.\n"), false;
+        return invalid(r, "* GenerateContentRequest.contents[" + std::to_string(c) +
+                              "].parts: contents.parts must not be empty.\n"),
+               false;
       for (std::size_t p = 0; p < content["parts"].size(); ++p) {
         const auto& part = content["parts"][p];
-        const std::string where = "contents[" + std::to_string(c) + "].parts[" + std::to_string(p) + "]";
+        const std::string where =
+            "contents[" + std::to_string(c) + "].parts[" + std::to_string(p) + "]";
         for (auto it = part.begin(); it != part.end(); ++it)
-          if (!known(it.key(), {"text", "inlineData", "inline_data", "fileData", "file_data", "thought", "thoughtSignature",
-                                "thought_signature", "mediaResolution", "media_resolution"}))
+          if (!known(it.key(), {"text", "inlineData", "inline_data", "fileData", "file_data",
+                                "thought", "thoughtSignature", "thought_signature",
+                                "mediaResolution", "media_resolution"}))
             return unknown(r, it.key(), where), false;
         if (part.contains("text")) {
-          if (!part["text"].is_string()) return invalid(r, "Invalid value at '" + where + ".text' (TYPE_STRING)"), false;
+          if (!part["text"].is_string())
+            return invalid(r, "Invalid value at '" + where + ".text' (TYPE_STRING)"), false;
           texts.push_back(part["text"].get<std::string>());
           continue;
         }
-        const auto* inl = part.contains("inlineData") ? &part["inlineData"] : part.contains("inline_data") ? &part["inline_data"] : nullptr;
-        if (!inl) return invalid(r, "* GenerateContentRequest." + where + ".data: required oneof field 'data' must have one initialized field\n"), false;
+        const auto* inl = part.contains("inlineData")    ? &part["inlineData"]
+                          : part.contains("inline_data") ? &part["inline_data"]
+                                                         : nullptr;
+        if (!inl)
+          return invalid(
+                     r, "* GenerateContentRequest." + where +
+                            ".data: required oneof field 'data' must have one initialized field\n"),
+                 false;
         for (auto it = inl->begin(); it != inl->end(); ++it)
-          if (!known(it.key(), {"mimeType", "mime_type", "data"})) return unknown(r, it.key(), where + ".inline_data"), false;
+          if (!known(it.key(), {"mimeType", "mime_type", "data"}))
+            return unknown(r, it.key(), where + ".inline_data"), false;
         const std::string mime = inl->contains("mimeType") ? (*inl)["mimeType"].get<std::string>()
-                                 : inl->contains("mime_type") ? (*inl)["mime_type"].get<std::string>() : std::string();
-        static const std::set<std::string> ok_mime{"image/png", "image/jpeg", "image/webp", "image/heic", "image/heif"};
+                                 : inl->contains("mime_type")
+                                     ? (*inl)["mime_type"].get<std::string>()
+                                     : std::string();
+        static const std::set<std::string> ok_mime{"image/png", "image/jpeg", "image/webp",
+                                                   "image/heic", "image/heif"};
         if (!ok_mime.count(mime)) return invalid(r, "Unsupported MIME type: " + mime), false;
-        const std::string data = inl->contains("data") && (*inl)["data"].is_string() ? (*inl)["data"].get<std::string>() : std::string();
+        const std::string data = inl->contains("data") && (*inl)["data"].is_string()
+                                     ? (*inl)["data"].get<std::string>()
+                                     : std::string();
         const auto bytes = plare::http::base64_decode(data);
         if (!bytes || bytes->empty())
-          return invalid(r, "Invalid value at '" + where + ".inline_data.data' (TYPE_BYTES), Base64 decoding failed for \"" +
-                                data.substr(0, 24) + "\""), false;
+          return invalid(r, "Invalid value at '" + where +
+                                ".inline_data.data' (TYPE_BYTES), Base64 decoding failed for \"" +
+                                data.substr(0, 24) + "\""),
+                 false;
         try {
           images.push_back(plare::decode_png(*bytes));
         } catch (const std::exception&) {
@@ -375,51 +433,94 @@ class fake_gemini {
       if (j.contains(sys)) {
         const auto& s = j[sys];
         if (!s.contains("parts") || !s["parts"].is_array() || s["parts"].empty())
-          return invalid(r, "* GenerateContentRequest.system_instruction.parts: contents.parts must not be empty.\n"), false;
+          return invalid(r,
+                         "* GenerateContentRequest.system_instruction.parts: contents.parts must "
+                         "not be empty.\n"),
+                 false;
         for (const auto& p : s["parts"])
-          if (!p.contains("text")) return invalid(r, "system_instruction parts must be text"), false;
+          if (!p.contains("text"))
+            return invalid(r, "system_instruction parts must be text"), false;
       }
     for (const char* gc : {"generationConfig", "generation_config"})
       if (j.contains(gc)) {
         const auto& g = j[gc];
         for (auto it = g.begin(); it != g.end(); ++it)
-          if (!known(it.key(), {"temperature", "topP", "top_p", "topK", "top_k", "candidateCount", "candidate_count",
-                                "maxOutputTokens", "max_output_tokens", "stopSequences", "stop_sequences", "presencePenalty",
-                                "frequencyPenalty", "seed", "responseLogprobs", "logprobs", "responseMimeType",
-                                "response_mime_type", "responseSchema", "response_schema", "responseJsonSchema",
-                                "responseModalities", "mediaResolution", "thinkingConfig", "thinking_config"}))
+          if (!known(it.key(), {"temperature",
+                                "topP",
+                                "top_p",
+                                "topK",
+                                "top_k",
+                                "candidateCount",
+                                "candidate_count",
+                                "maxOutputTokens",
+                                "max_output_tokens",
+                                "stopSequences",
+                                "stop_sequences",
+                                "presencePenalty",
+                                "frequencyPenalty",
+                                "seed",
+                                "responseLogprobs",
+                                "logprobs",
+                                "responseMimeType",
+                                "response_mime_type",
+                                "responseSchema",
+                                "response_schema",
+                                "responseJsonSchema",
+                                "responseModalities",
+                                "mediaResolution",
+                                "thinkingConfig",
+                                "thinking_config"}))
             return unknown(r, it.key(), "generation_config"), false;
         for (const char* tc : {"thinkingConfig", "thinking_config"})
           if (g.contains(tc)) {
             for (auto it = g[tc].begin(); it != g[tc].end(); ++it)
-              if (!known(it.key(), {"thinkingBudget", "thinking_budget", "thinkingLevel", "thinking_level", "includeThoughts",
-                                    "include_thoughts"}))
+              if (!known(it.key(), {"thinkingBudget", "thinking_budget", "thinkingLevel",
+                                    "thinking_level", "includeThoughts", "include_thoughts"}))
                 return unknown(r, it.key(), "generation_config.thinking_config"), false;
             if (g[tc].contains("thinkingBudget") && g[tc].contains("thinkingLevel"))
               return invalid(r, "thinking_budget and thinking_level cannot both be set."), false;
           }
-        const std::string mime = g.value("responseMimeType", g.value("response_mime_type", std::string()));
+        const std::string mime =
+            g.value("responseMimeType", g.value("response_mime_type", std::string()));
         if (mime == "text/x.enum") {
-          const auto* sc = g.contains("responseSchema") ? &g["responseSchema"] : g.contains("response_schema") ? &g["response_schema"] : nullptr;
+          const auto* sc = g.contains("responseSchema")    ? &g["responseSchema"]
+                           : g.contains("response_schema") ? &g["response_schema"]
+                                                           : nullptr;
           if (!sc || !sc->contains("enum") || !(*sc)["enum"].is_array() || (*sc)["enum"].empty())
-            return invalid(r, "For response_mime_type text/x.enum, response_schema must be an enum of strings."), false;
+            return invalid(r,
+                           "For response_mime_type text/x.enum, response_schema must be an enum of "
+                           "strings."),
+                   false;
           enum_output = true;
           for (const auto& v : (*sc)["enum"]) enum_values.push_back(v.get<std::string>());
         }
       }
     for (const char* ss : {"safetySettings", "safety_settings"})
       if (j.contains(ss)) {
-        static const std::set<std::string> cats{"HARM_CATEGORY_HARASSMENT", "HARM_CATEGORY_HATE_SPEECH",
-                                                "HARM_CATEGORY_SEXUALLY_EXPLICIT", "HARM_CATEGORY_DANGEROUS_CONTENT",
-                                                "HARM_CATEGORY_CIVIC_INTEGRITY"};
-        static const std::set<std::string> th{"BLOCK_LOW_AND_ABOVE", "BLOCK_MEDIUM_AND_ABOVE", "BLOCK_ONLY_HIGH",
-                                              "BLOCK_NONE", "OFF", "HARM_BLOCK_THRESHOLD_UNSPECIFIED"};
+        static const std::set<std::string> cats{
+            "HARM_CATEGORY_HARASSMENT", "HARM_CATEGORY_HATE_SPEECH",
+            "HARM_CATEGORY_SEXUALLY_EXPLICIT", "HARM_CATEGORY_DANGEROUS_CONTENT",
+            "HARM_CATEGORY_CIVIC_INTEGRITY"};
+        static const std::set<std::string> th{"BLOCK_LOW_AND_ABOVE",
+                                              "BLOCK_MEDIUM_AND_ABOVE",
+                                              "BLOCK_ONLY_HIGH",
+                                              "BLOCK_NONE",
+                                              "OFF",
+                                              "HARM_BLOCK_THRESHOLD_UNSPECIFIED"};
         std::set<std::string> seen;
         for (const auto& s : j[ss]) {
           const std::string c = s.value("category", std::string());
-          if (!cats.count(c)) return invalid(r, "Invalid value at 'safety_settings' (type.googleapis.com/google.ai.generativelanguage.v1beta.HarmCategory), \"" + c + "\""), false;
-          if (!th.count(s.value("threshold", std::string()))) return invalid(r, "Invalid threshold in safety_settings"), false;
-          if (!seen.insert(c).second) return invalid(r, "Duplicate category in safety_settings: " + c), false;
+          if (!cats.count(c))
+            return invalid(r,
+                           "Invalid value at 'safety_settings' "
+                           "(type.googleapis.com/"
+                           "google.ai.generativelanguage.v1beta.HarmCategory), \"" +
+                               c + "\""),
+                   false;
+          if (!th.count(s.value("threshold", std::string())))
+            return invalid(r, "Invalid threshold in safety_settings"), false;
+          if (!seen.insert(c).second)
+            return invalid(r, "Duplicate category in safety_settings: " + c), false;
         }
       }
     return true;
@@ -438,7 +539,8 @@ class fake_gemini {
     if (!model_known(q.matches[1], r, "generateContent")) return record(q, false, fault::none);
     if (q.body.size() > payload_limit) {
       record(q, false, fault::none);
-      return invalid(r, "Request payload size exceeds the limit: " + std::to_string(payload_limit) + " bytes.");
+      return invalid(r, "Request payload size exceeds the limit: " + std::to_string(payload_limit) +
+                            " bytes.");
     }
     const auto j = nlohmann::json::parse(q.body, nullptr, false);
     if (j.is_discarded()) {
@@ -457,10 +559,14 @@ class fake_gemini {
     record(q, !images.empty(), f);
     if (f != fault::none && inject(f, r)) return;
     nlohmann::json res;
-    if (!model_answer(j, images, texts, enum_output, enum_values, q.matches[1], h, q.body.size(), r, res)) return;
+    if (!model_answer(j, images, texts, enum_output, enum_values, q.matches[1], h, q.body.size(), r,
+                      res))
+      return;
     if (f == fault::slow) std::this_thread::sleep_for(std::chrono::duration<double>(slow_seconds));
-    if (latency_seconds > 0) std::this_thread::sleep_until(arrived + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
-                                                                std::chrono::duration<double>(latency_seconds)));
+    if (latency_seconds > 0)
+      std::this_thread::sleep_until(arrived +
+                                    std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                        std::chrono::duration<double>(latency_seconds)));
     r.status = 200;
     r.set_content(res.dump(2), "application/json; charset=UTF-8");
     if (f != fault::slow) {  // a slow answer arrives after the client gave up: not delivered
@@ -471,9 +577,11 @@ class fake_gemini {
 
   /// The "model": the generateContent response for a validated request (its images, texts and
   /// output constraint); false (with the error in `r`) for images it cannot split.
-  bool model_answer(const nlohmann::json& j, const std::vector<plare::rgb_image>& images, const std::vector<std::string>& texts,
-                    bool enum_output, const std::vector<std::string>& enum_values, const std::string& model, std::size_t h,
-                    std::size_t body_size, httplib::Response& r, nlohmann::json& res) {
+  bool model_answer(const nlohmann::json& j, const std::vector<plare::rgb_image>& images,
+                    const std::vector<std::string>& texts, bool enum_output,
+                    const std::vector<std::string>& enum_values, const std::string& model,
+                    std::size_t h, std::size_t body_size, httplib::Response& r,
+                    nlohmann::json& res) {
     // a conversation's model turn (the stage-1 analysis, replayed as received)
     std::string model_turn;
     bool has_model_turn = false;
@@ -481,7 +589,8 @@ class fake_gemini {
       if (c.value("role", std::string()) == "model") {
         has_model_turn = true;
         for (const auto& p : c["parts"])
-          if (p.contains("text") && !p.value("thought", false)) model_turn += p["text"].get<std::string>();
+          if (p.contains("text") && !p.value("thought", false))
+            model_turn += p["text"].get<std::string>();
       }
 
     // the "model"
@@ -502,9 +611,12 @@ class fake_gemini {
       // the digest makes every analysis (and so every stage-2 request) of other images distinct
       std::size_t digest = 0;
       for (const auto& img : images)
-        digest = digest * 1000003u ^ std::hash<std::string_view>{}(std::string_view(reinterpret_cast<const char*>(img.pixels.data()), img.pixels.size()));
+        digest = digest * 1000003u ^
+                 std::hash<std::string_view>{}(std::string_view(
+                     reinterpret_cast<const char*>(img.pixels.data()), img.pixels.size()));
       text = enum_output ? verdict
-                         : "Clip 1 and clip 2 both show the robot arm near the drawer (images " + std::to_string(digest % 1000000007u) +
+                         : "Clip 1 and clip 2 both show the robot arm near the drawer (images " +
+                               std::to_string(digest % 1000000007u) +
                                "). Judging by the frames, VERDICT=" + verdict + ".";
     } else {
       // stage 2: the verdict the stage-1 analysis wrote, as the enum value
@@ -515,19 +627,20 @@ class fake_gemini {
     if ((images.empty() || has_model_turn) && enum_output &&
         std::find(enum_values.begin(), enum_values.end(), text) == enum_values.end())
       problem("stage-2 answer '" + text + "' is not one of the enum values");
-    const long long prompt_tokens = 258 * static_cast<long long>(images.size()) + static_cast<long long>(body_size / 4000);
-    res = {
-        {"candidates",
-         {{{"content", {{"role", "model"}, {"parts", {{{"text", text}}}}}},
-           {"finishReason", "STOP"},
-           {"index", 0},
-           {"safetyRatings", {{{"category", "HARM_CATEGORY_HARASSMENT"}, {"probability", "NEGLIGIBLE"}}}}}}},
-        {"usageMetadata",
-         {{"promptTokenCount", prompt_tokens},
-          {"candidatesTokenCount", static_cast<long long>(text.size() / 4 + 1)},
-          {"totalTokenCount", prompt_tokens + static_cast<long long>(text.size() / 4 + 1)}}},
-        {"modelVersion", model},
-        {"responseId", "fake-" + std::to_string(h % 100000)}};
+    const long long prompt_tokens =
+        258 * static_cast<long long>(images.size()) + static_cast<long long>(body_size / 4000);
+    res = {{"candidates",
+            {{{"content", {{"role", "model"}, {"parts", {{{"text", text}}}}}},
+              {"finishReason", "STOP"},
+              {"index", 0},
+              {"safetyRatings",
+               {{{"category", "HARM_CATEGORY_HARASSMENT"}, {"probability", "NEGLIGIBLE"}}}}}}},
+           {"usageMetadata",
+            {{"promptTokenCount", prompt_tokens},
+             {"candidatesTokenCount", static_cast<long long>(text.size() / 4 + 1)},
+             {"totalTokenCount", prompt_tokens + static_cast<long long>(text.size() / 4 + 1)}}},
+           {"modelVersion", model},
+           {"responseId", "fake-" + std::to_string(h % 100000)}};
     return true;
   }
 
@@ -545,8 +658,9 @@ class fake_gemini {
   // --- OpenAI-compatible chat/completions
 
   /// An error in the endpoint's shape: OpenAI's object, or Google's envelope in an array.
-  static void chat_error(httplib::Response& r, bool compat, int code, const std::string& message, const std::string& type,
-                         const std::string& oa_code, const std::string& status = "INVALID_ARGUMENT",
+  static void chat_error(httplib::Response& r, bool compat, int code, const std::string& message,
+                         const std::string& type, const std::string& oa_code,
+                         const std::string& status = "INVALID_ARGUMENT",
                          nlohmann::json details = nlohmann::json()) {
     nlohmann::json e;
     if (compat) {
@@ -554,7 +668,11 @@ class fake_gemini {
       if (!details.is_null()) e["error"]["details"] = details;
       e = nlohmann::json::array({e});
     } else {
-      e = {{"error", {{"message", message}, {"type", type}, {"param", nullptr}, {"code", oa_code.empty() ? nlohmann::json() : nlohmann::json(oa_code)}}}};
+      e = {{"error",
+            {{"message", message},
+             {"type", type},
+             {"param", nullptr},
+             {"code", oa_code.empty() ? nlohmann::json() : nlohmann::json(oa_code)}}}};
     }
     r.status = code;
     r.set_content(e.dump(2), "application/json");
@@ -563,15 +681,28 @@ class fake_gemini {
   bool chat_auth(const httplib::Request& q, httplib::Response& r, bool compat) {
     const std::string h = q.get_header_value("Authorization");
     if (h.rfind("Bearer ", 0) != 0) {
-      if (compat) chat_error(r, true, 403, "Method doesn't allow unregistered callers (callers without established identity).", "", "", "PERMISSION_DENIED");
-      else chat_error(r, false, 401, "You didn't provide an API key. You need to provide your API key in an Authorization header using Bearer auth.", "invalid_request_error", "");
+      if (compat)
+        chat_error(
+            r, true, 403,
+            "Method doesn't allow unregistered callers (callers without established identity).", "",
+            "", "PERMISSION_DENIED");
+      else
+        chat_error(r, false, 401,
+                   "You didn't provide an API key. You need to provide your API key in an "
+                   "Authorization header using Bearer auth.",
+                   "invalid_request_error", "");
       return false;
     }
     if (h.substr(7) != key) {
       if (compat)
-        chat_error(r, true, 400, "API key not valid. Please pass a valid API key.", "", "", "INVALID_ARGUMENT",
-                   {{{"@type", "type.googleapis.com/google.rpc.ErrorInfo"}, {"reason", "API_KEY_INVALID"}, {"domain", "googleapis.com"}}});
-      else chat_error(r, false, 401, "Incorrect API key provided.", "invalid_request_error", "invalid_api_key");
+        chat_error(r, true, 400, "API key not valid. Please pass a valid API key.", "", "",
+                   "INVALID_ARGUMENT",
+                   {{{"@type", "type.googleapis.com/google.rpc.ErrorInfo"},
+                     {"reason", "API_KEY_INVALID"},
+                     {"domain", "googleapis.com"}}});
+      else
+        chat_error(r, false, 401, "Incorrect API key provided.", "invalid_request_error",
+                   "invalid_api_key");
       return false;
     }
     return true;
@@ -581,60 +712,81 @@ class fake_gemini {
     record(q, false, fault::none);
     if (!chat_auth(q, r, compat)) return;
     nlohmann::json data = nlohmann::json::array();
-    for (const auto& m : models) data.push_back({{"id", compat ? "models/" + m : m}, {"object", "model"}, {"owned_by", "fake"}});
+    for (const auto& m : models)
+      data.push_back(
+          {{"id", compat ? "models/" + m : m}, {"object", "model"}, {"owned_by", "fake"}});
     r.set_content(nlohmann::json({{"object", "list"}, {"data", data}}).dump(), "application/json");
   }
 
   /// Validates a chat request; fills the decoded images, the user texts, the assistant turns'
   /// text, and whether the answer must be the label as JSON.
-  bool validate_chat(const nlohmann::json& j, httplib::Response& r, bool compat, std::vector<plare::rgb_image>& images,
-                     std::string& user_text, std::string& assistant_text, bool& has_assistant, bool& json_label) {
-    auto bad = [&](const std::string& m) { return chat_error(r, compat, 400, m, "invalid_request_error", ""), false; };
+  bool validate_chat(const nlohmann::json& j, httplib::Response& r, bool compat,
+                     std::vector<plare::rgb_image>& images, std::string& user_text,
+                     std::string& assistant_text, bool& has_assistant, bool& json_label) {
+    auto bad = [&](const std::string& m) {
+      return chat_error(r, compat, 400, m, "invalid_request_error", ""), false;
+    };
     if (!j.is_object()) return bad("We could not parse the JSON body of your request.");
     for (auto it = j.begin(); it != j.end(); ++it)
-      if (!known(it.key(), {"model", "messages", "temperature", "max_tokens", "max_completion_tokens", "response_format",
-                            "reasoning_effort", "top_p", "seed", "stop", "n", "stream", "extra_body"}))
+      if (!known(it.key(), {"model", "messages", "temperature", "max_tokens",
+                            "max_completion_tokens", "response_format", "reasoning_effort", "top_p",
+                            "seed", "stop", "n", "stream", "extra_body"}))
         return bad("Unrecognized request argument supplied: " + it.key());
-    if (!j.contains("model") || !j["model"].is_string()) return bad("you must provide a model parameter");
+    if (!j.contains("model") || !j["model"].is_string())
+      return bad("you must provide a model parameter");
     if (j.value("stream", false)) return bad("fake: streaming is not supported");
-    if (j.contains("max_tokens") && (!j["max_tokens"].is_number_integer() || j["max_tokens"].get<long long>() < 1))
+    if (j.contains("max_tokens") &&
+        (!j["max_tokens"].is_number_integer() || j["max_tokens"].get<long long>() < 1))
       return bad("Invalid 'max_tokens': integer below minimum value.");
     if (!j.contains("messages") || !j["messages"].is_array() || j["messages"].empty())
       return bad("Invalid 'messages': empty array. Expected an array with minimum length 1.");
     for (std::size_t m = 0; m < j["messages"].size(); ++m) {
       const auto& msg = j["messages"][m];
       const std::string where = "messages[" + std::to_string(m) + "]";
-      if (!msg.is_object() || !msg.contains("role") || !msg["role"].is_string()) return bad("Missing required parameter: '" + where + ".role'.");
+      if (!msg.is_object() || !msg.contains("role") || !msg["role"].is_string())
+        return bad("Missing required parameter: '" + where + ".role'.");
       const std::string role = msg["role"];
       if (role != "system" && role != "user" && role != "assistant" && role != "developer")
-        return bad("Invalid value: '" + role + "'. Supported values are: 'system', 'assistant', 'user', 'developer'.");
+        return bad("Invalid value: '" + role +
+                   "'. Supported values are: 'system', 'assistant', 'user', 'developer'.");
       for (auto it = msg.begin(); it != msg.end(); ++it)
-        if (!known(it.key(), {"role", "content", "name", "refusal"})) return bad("Unrecognized parameter: '" + where + "." + it.key() + "'.");
-      if (!msg.contains("content")) return bad("Missing required parameter: '" + where + ".content'.");
+        if (!known(it.key(), {"role", "content", "name", "refusal"}))
+          return bad("Unrecognized parameter: '" + where + "." + it.key() + "'.");
+      if (!msg.contains("content"))
+        return bad("Missing required parameter: '" + where + ".content'.");
       const auto& content = msg["content"];
-      auto add_text = [&](const std::string& t) { (role == "assistant" ? assistant_text : user_text) += t; };
+      auto add_text = [&](const std::string& t) {
+        (role == "assistant" ? assistant_text : user_text) += t;
+      };
       if (role == "assistant") has_assistant = true;
       if (content.is_string()) {
         add_text(content.get<std::string>());
         continue;
       }
-      if (!content.is_array() || content.empty()) return bad("Invalid type for '" + where + ".content'.");
+      if (!content.is_array() || content.empty())
+        return bad("Invalid type for '" + where + ".content'.");
       for (std::size_t p = 0; p < content.size(); ++p) {
         const auto& part = content[p];
         const std::string pw = where + ".content[" + std::to_string(p) + "]";
-        const std::string type = part.is_object() ? part.value("type", std::string()) : std::string();
+        const std::string type =
+            part.is_object() ? part.value("type", std::string()) : std::string();
         if (type == "text") {
-          if (!part.contains("text") || !part["text"].is_string()) return bad("Missing required parameter: '" + pw + ".text'.");
+          if (!part.contains("text") || !part["text"].is_string())
+            return bad("Missing required parameter: '" + pw + ".text'.");
           add_text(part["text"].get<std::string>());
           continue;
         }
-        if (type != "image_url") return bad("Invalid value: '" + type + "'. Supported values are: 'text' and 'image_url'.");
-        if (role != "user") return bad("Image URLs are only allowed for messages with role 'user'.");
-        if (!part.contains("image_url") || !part["image_url"].is_object() || !part["image_url"].contains("url") ||
-            !part["image_url"]["url"].is_string())
+        if (type != "image_url")
+          return bad("Invalid value: '" + type +
+                     "'. Supported values are: 'text' and 'image_url'.");
+        if (role != "user")
+          return bad("Image URLs are only allowed for messages with role 'user'.");
+        if (!part.contains("image_url") || !part["image_url"].is_object() ||
+            !part["image_url"].contains("url") || !part["image_url"]["url"].is_string())
           return bad("Missing required parameter: '" + pw + ".image_url.url'.");
         for (auto it = part["image_url"].begin(); it != part["image_url"].end(); ++it)
-          if (!known(it.key(), {"url", "detail"})) return bad("Unrecognized parameter: '" + pw + ".image_url." + it.key() + "'.");
+          if (!known(it.key(), {"url", "detail"}))
+            return bad("Unrecognized parameter: '" + pw + ".image_url." + it.key() + "'.");
         if (part["image_url"].contains("detail")) {
           const auto d = part["image_url"]["detail"];
           if (d != "auto" && d != "low" && d != "high") return bad("Invalid value for 'detail'.");
@@ -642,7 +794,9 @@ class fake_gemini {
         const std::string url = part["image_url"]["url"];
         const std::string prefix = "data:image/png;base64,";
         if (url.rfind(prefix, 0) != 0)
-          return bad("Invalid image URL: '" + pw + ".image_url.url'. Expected a base64-encoded data URL with an image MIME type.");
+          return bad(
+              "Invalid image URL: '" + pw +
+              ".image_url.url'. Expected a base64-encoded data URL with an image MIME type.");
         const auto bytes = plare::http::base64_decode(url.substr(prefix.size()));
         if (!bytes || bytes->empty()) return bad("Invalid base64 image_url in '" + pw + "'.");
         try {
@@ -655,17 +809,21 @@ class fake_gemini {
     if (j.contains("response_format")) {
       const auto& rf = j["response_format"];
       const std::string type = rf.is_object() ? rf.value("type", std::string()) : std::string();
-      if (type == "json_object") json_label = true;
+      if (type == "json_object")
+        json_label = true;
       else if (type == "json_schema") {
-        if (!rf.contains("json_schema") || !rf["json_schema"].is_object() || !rf["json_schema"].contains("name") ||
-            !rf["json_schema"].contains("schema") || !rf["json_schema"]["schema"].is_object())
+        if (!rf.contains("json_schema") || !rf["json_schema"].is_object() ||
+            !rf["json_schema"].contains("name") || !rf["json_schema"].contains("schema") ||
+            !rf["json_schema"]["schema"].is_object())
           return bad("Missing required parameter: 'response_format.json_schema'.");
         const auto& sc = rf["json_schema"]["schema"];
-        if (!sc.contains("properties") || !sc["properties"].contains("label") || !sc["properties"]["label"].contains("enum"))
+        if (!sc.contains("properties") || !sc["properties"].contains("label") ||
+            !sc["properties"]["label"].contains("enum"))
           return bad("fake: the schema has no label enum");
         json_label = true;
       } else if (type != "text") {
-        return bad("Invalid value: '" + type + "'. Supported values are: 'json_object', 'json_schema', and 'text'.");
+        return bad("Invalid value: '" + type +
+                   "'. Supported values are: 'json_object', 'json_schema', and 'text'.");
       }
     }
     return true;
@@ -683,15 +841,20 @@ class fake_gemini {
     if (!chat_auth(q, r, compat)) return record(q, false, fault::none);
     if (q.body.size() > payload_limit) {
       record(q, false, fault::none);
-      return chat_error(r, compat, 400, "Request payload size exceeds the limit: " + std::to_string(payload_limit) + " bytes.",
-                        "invalid_request_error", "");
+      return chat_error(
+          r, compat, 400,
+          "Request payload size exceeds the limit: " + std::to_string(payload_limit) + " bytes.",
+          "invalid_request_error", "");
     }
     const auto j = nlohmann::json::parse(q.body, nullptr, false);
     std::vector<plare::rgb_image> images;
     std::string user_text, assistant_text;
     bool has_assistant = false, json_label = false;
-    if (j.is_discarded() || !validate_chat(j, r, compat, images, user_text, assistant_text, has_assistant, json_label)) {
-      if (j.is_discarded()) chat_error(r, compat, 400, "We could not parse the JSON body of your request.", "invalid_request_error", "");
+    if (j.is_discarded() || !validate_chat(j, r, compat, images, user_text, assistant_text,
+                                           has_assistant, json_label)) {
+      if (j.is_discarded())
+        chat_error(r, compat, 400, "We could not parse the JSON body of your request.",
+                   "invalid_request_error", "");
       problem("rejected request: " + r.body.substr(0, 300));
       return record(q, !images.empty(), fault::none);
     }
@@ -699,7 +862,8 @@ class fake_gemini {
     if (compat && model.rfind("models/", 0) == 0) model = model.substr(7);
     if (!models.count(model)) {
       record(q, false, fault::none);
-      return chat_error(r, compat, 404, "The model `" + model + "` does not exist or you do not have access to it.",
+      return chat_error(r, compat, 404,
+                        "The model `" + model + "` does not exist or you do not have access to it.",
                         "invalid_request_error", "model_not_found", "NOT_FOUND");
     }
     if (!reject_response_format.empty() && j.contains("response_format")) {
@@ -711,19 +875,37 @@ class fake_gemini {
       const std::string type = j["response_format"].value("type", std::string());
       if (reject_response_format == "vllm") {
         r.status = 400;
-        r.set_content(nlohmann::json({{"object", "error"}, {"message", "response_format " + type + " is not supported by this server"},
-                                      {"type", "BadRequestError"}, {"param", nullptr}, {"code", 400}}).dump(), "application/json");
+        r.set_content(nlohmann::json({{"object", "error"},
+                                      {"message", "response_format " + type +
+                                                      " is not supported by this server"},
+                                      {"type", "BadRequestError"},
+                                      {"param", nullptr},
+                                      {"code", 400}})
+                          .dump(),
+                      "application/json");
       } else if (reject_response_format == "llamacpp") {
         r.status = 400;
-        r.set_content(nlohmann::json({{"error", {{"code", 400}, {"message", "\"json_schema\" is not supported: response_format type must be "
-                                                                              "one of \"text\" or \"json_object\", but got: " + type},
-                                                  {"type", "invalid_request_error"}}}}).dump(), "application/json");
+        r.set_content(
+            nlohmann::json({{"error",
+                             {{"code", 400},
+                              {"message",
+                               "\"json_schema\" is not supported: response_format type must be "
+                               "one of \"text\" or \"json_object\", but got: " +
+                                   type},
+                              {"type", "invalid_request_error"}}}})
+                .dump(),
+            "application/json");
       } else {
         r.status = 400;
-        r.set_content(nlohmann::json({{"error", {{"message", "Invalid parameter: 'response_format' of type '" + type +
-                                                                  "' is not supported with this model."},
-                                                  {"type", "invalid_request_error"}, {"param", "response_format"}, {"code", nullptr}}}}).dump(),
-                      "application/json");
+        r.set_content(
+            nlohmann::json({{"error",
+                             {{"message", "Invalid parameter: 'response_format' of type '" + type +
+                                              "' is not supported with this model."},
+                              {"type", "invalid_request_error"},
+                              {"param", "response_format"},
+                              {"code", nullptr}}}})
+                .dump(),
+            "application/json");
       }
       return;
     }
@@ -732,10 +914,13 @@ class fake_gemini {
     if (f != fault::none && inject_chat(f, r, compat)) return;
 
     std::string text;
-    auto label_out = [&](const std::string& verdict) { return json_label ? nlohmann::json({{"label", verdict}}).dump() : verdict; };
+    auto label_out = [&](const std::string& verdict) {
+      return json_label ? nlohmann::json({{"label", verdict}}).dump() : verdict;
+    };
     if (has_assistant) {  // a conversation: the label from the assistant's own analysis
       if (images.empty()) problem("a conversation without the stage-1 images");
-      if (!json_label && reject_response_format.empty()) problem("a conversation's label request without response_format");
+      if (!json_label && reject_response_format.empty())
+        problem("a conversation's label request without response_format");
       text = label_out(verdict_in(assistant_text));
     } else if (!images.empty()) {
       std::vector<plare::rgb_image> a, b;
@@ -748,24 +933,37 @@ class fake_gemini {
       const std::string verdict = rule ? rule(a, b) : "no difference";
       std::size_t digest = 0;
       for (const auto& img : images)
-        digest = digest * 1000003u ^ std::hash<std::string_view>{}(std::string_view(reinterpret_cast<const char*>(img.pixels.data()), img.pixels.size()));
+        digest = digest * 1000003u ^
+                 std::hash<std::string_view>{}(std::string_view(
+                     reinterpret_cast<const char*>(img.pixels.data()), img.pixels.size()));
       text = json_label ? label_out(verdict)
-                        : "<think>Compare the last frames.</think>Clip 1 and clip 2 both show the robot arm (images " +
-                              std::to_string(digest % 1000000007u) + "). Judging by the frames, VERDICT=" + verdict + ".";
+                        : "<think>Compare the last frames.</think>Clip 1 and clip 2 both show the "
+                          "robot arm (images " +
+                              std::to_string(digest % 1000000007u) +
+                              "). Judging by the frames, VERDICT=" + verdict + ".";
     } else {
       text = label_out(verdict_in(user_text));
     }
     if (f == fault::slow) std::this_thread::sleep_for(std::chrono::duration<double>(slow_seconds));
-    if (latency_seconds > 0) std::this_thread::sleep_until(arrived + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
-                                                                std::chrono::duration<double>(latency_seconds)));
-    const long long prompt_tokens = 258 * static_cast<long long>(images.size()) + static_cast<long long>(q.body.size() / 4000);
+    if (latency_seconds > 0)
+      std::this_thread::sleep_until(arrived +
+                                    std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                        std::chrono::duration<double>(latency_seconds)));
+    const long long prompt_tokens =
+        258 * static_cast<long long>(images.size()) + static_cast<long long>(q.body.size() / 4000);
     const long long out_tokens = static_cast<long long>(text.size() / 4 + 1);
     nlohmann::json res = {{"id", "chatcmpl-fake-" + std::to_string(h % 100000)},
                           {"object", "chat.completion"},
                           {"created", 1735142223},
                           {"model", model},
-                          {"choices", {{{"index", 0}, {"message", {{"role", "assistant"}, {"content", text}}}, {"finish_reason", "stop"}}}},
-                          {"usage", {{"prompt_tokens", prompt_tokens}, {"completion_tokens", out_tokens}, {"total_tokens", prompt_tokens + out_tokens}}}};
+                          {"choices",
+                           {{{"index", 0},
+                             {"message", {{"role", "assistant"}, {"content", text}}},
+                             {"finish_reason", "stop"}}}},
+                          {"usage",
+                           {{"prompt_tokens", prompt_tokens},
+                            {"completion_tokens", out_tokens},
+                            {"total_tokens", prompt_tokens + out_tokens}}}};
     r.status = 200;
     r.set_content(res.dump(), "application/json");
     if (f != fault::slow) {
@@ -779,10 +977,14 @@ class fake_gemini {
     switch (f) {
       case fault::rate_limit:
         if (compat) {
-          chat_error(r, true, 429, "Resource has been exhausted (e.g. check quota).", "", "", "RESOURCE_EXHAUSTED",
-                     {{{"@type", "type.googleapis.com/google.rpc.RetryInfo"}, {"retryDelay", "1s"}}});
+          chat_error(
+              r, true, 429, "Resource has been exhausted (e.g. check quota).", "", "",
+              "RESOURCE_EXHAUSTED",
+              {{{"@type", "type.googleapis.com/google.rpc.RetryInfo"}, {"retryDelay", "1s"}}});
         } else {
-          chat_error(r, false, 429, "Rate limit reached for requests per min. Please try again in 1s.", "requests", "rate_limit_exceeded");
+          chat_error(r, false, 429,
+                     "Rate limit reached for requests per min. Please try again in 1s.", "requests",
+                     "rate_limit_exceeded");
           r.set_header("Retry-After", "1");
         }
         return true;
@@ -790,17 +992,21 @@ class fake_gemini {
         if (compat)
           chat_error(r, true, 429, "You exceeded your current quota.", "", "", "RESOURCE_EXHAUSTED",
                      {{{"@type", "type.googleapis.com/google.rpc.QuotaFailure"},
-                       {"violations", {{{"quotaId", "GenerateRequestsPerDayPerProjectPerModel-FreeTier"}}}}}});
+                       {"violations",
+                        {{{"quotaId", "GenerateRequestsPerDayPerProjectPerModel-FreeTier"}}}}}});
         else
-          chat_error(r, false, 429, "You exceeded your current quota, please check your plan and billing details.", "insufficient_quota",
-                     "insufficient_quota");
+          chat_error(r, false, 429,
+                     "You exceeded your current quota, please check your plan and billing details.",
+                     "insufficient_quota", "insufficient_quota");
         return true;
       case fault::internal:
-        chat_error(r, compat, 500, "The server had an error while processing your request.", "server_error", "", "INTERNAL");
+        chat_error(r, compat, 500, "The server had an error while processing your request.",
+                   "server_error", "", "INTERNAL");
         return true;
       case fault::overloaded:
       case fault::retry_after_503:
-        chat_error(r, compat, 503, "The model is overloaded. Please try again later.", "server_error", "", "UNAVAILABLE");
+        chat_error(r, compat, 503, "The model is overloaded. Please try again later.",
+                   "server_error", "", "UNAVAILABLE");
         if (f == fault::retry_after_503) r.set_header("Retry-After", "2");
         return true;
       case fault::deadline:
@@ -808,31 +1014,37 @@ class fake_gemini {
         return true;
       case fault::blocked:
         r.status = 200;
-        r.set_content(R"({"id":"x","object":"chat.completion","choices":[{"index":0,"message":{"role":"assistant","content":null},"finish_reason":"content_filter"}]})",
-                      "application/json");
+        r.set_content(
+            R"({"id":"x","object":"chat.completion","choices":[{"index":0,"message":{"role":"assistant","content":null},"finish_reason":"content_filter"}]})",
+            "application/json");
         return true;
       case fault::max_tokens:
         r.status = 200;
-        r.set_content(R"({"id":"x","object":"chat.completion","choices":[{"index":0,"message":{"role":"assistant","content":"","reasoning_content":"Let me think about clip 1"},"finish_reason":"length"}],"usage":{"prompt_tokens":1600,"completion_tokens":256,"total_tokens":1856}})",
-                      "application/json");
+        r.set_content(
+            R"({"id":"x","object":"chat.completion","choices":[{"index":0,"message":{"role":"assistant","content":"","reasoning_content":"Let me think about clip 1"},"finish_reason":"length"}],"usage":{"prompt_tokens":1600,"completion_tokens":256,"total_tokens":1856}})",
+            "application/json");
         return true;
       case fault::safety_finish:
         r.status = 200;
-        r.set_content(R"({"id":"x","object":"chat.completion","choices":[{"index":0,"message":{"role":"assistant","content":null,"refusal":"I cannot help with that."},"finish_reason":"stop"}]})",
-                      "application/json");
+        r.set_content(
+            R"({"id":"x","object":"chat.completion","choices":[{"index":0,"message":{"role":"assistant","content":null,"refusal":"I cannot help with that."},"finish_reason":"stop"}]})",
+            "application/json");
         return true;
       case fault::malformed_200:
         r.status = 200;
-        r.set_content(R"({"id":"x","object":"chat.completion","choices":[{"index":0,"message":{"role":"assis)", "application/json");
+        r.set_content(
+            R"({"id":"x","object":"chat.completion","choices":[{"index":0,"message":{"role":"assis)",
+            "application/json");
         return true;
       default:
         return inject(f, r);  // 502 HTML, cut bodies, slow: the same on any endpoint
     }
   }
 
-  bool split(const std::vector<plare::rgb_image>& images, std::vector<plare::rgb_image>& a, std::vector<plare::rgb_image>& b,
-             httplib::Response& r) {
-    if (images.size() % 2) return invalid(r, "fake: an odd number of images"), problem("odd number of images"), false;
+  bool split(const std::vector<plare::rgb_image>& images, std::vector<plare::rgb_image>& a,
+             std::vector<plare::rgb_image>& b, httplib::Response& r) {
+    if (images.size() % 2)
+      return invalid(r, "fake: an odd number of images"), problem("odd number of images"), false;
     const std::size_t half = images.size() / 2;
     auto frames_of = [&](const plare::rgb_image& img, std::vector<plare::rgb_image>& out) {
       if (!composite) return out.push_back(img), true;
@@ -840,14 +1052,16 @@ class fake_gemini {
       const int n = (img.width - 30 - 20 + 10) / (frame_width + 10);
       plare::vision::composite_layout L{frame_width, frame_height, n};
       if (n < 1 || L.width() != img.width || L.height() != img.height) {
-        problem("composite of " + std::to_string(img.width) + "x" + std::to_string(img.height) + " has no layout");
+        problem("composite of " + std::to_string(img.width) + "x" + std::to_string(img.height) +
+                " has no layout");
         return false;
       }
       for (int i = 0; i < n; ++i) out.push_back(plare::vision::composite_frame(img, L, i));
       return true;
     };
     for (std::size_t i = 0; i < images.size(); ++i)
-      if (!frames_of(images[i], i < half ? a : b)) return invalid(r, "Provided image is not valid"), false;
+      if (!frames_of(images[i], i < half ? a : b))
+        return invalid(r, "Provided image is not valid"), false;
     return true;
   }
 
@@ -861,7 +1075,8 @@ class fake_gemini {
                    "You exceeded your current quota, please check your plan and billing details.",
                    {{{"@type", "type.googleapis.com/google.rpc.QuotaFailure"},
                      {"violations",
-                      {{{"quotaMetric", "generativelanguage.googleapis.com/generate_content_free_tier_requests"},
+                      {{{"quotaMetric",
+                         "generativelanguage.googleapis.com/generate_content_free_tier_requests"},
                         {"quotaId", day ? "GenerateRequestsPerDayPerProjectPerModel-FreeTier"
                                         : "GenerateRequestsPerMinutePerProjectPerModel-FreeTier"},
                         {"quotaValue", "10"}}}}},
@@ -869,7 +1084,9 @@ class fake_gemini {
         return true;
       }
       case fault::internal:
-        error_body(r, 500, "INTERNAL", "An internal error has occurred. Please retry or report in https://developers.generativeai.google/guide/troubleshooting");
+        error_body(r, 500, "INTERNAL",
+                   "An internal error has occurred. Please retry or report in "
+                   "https://developers.generativeai.google/guide/troubleshooting");
         return true;
       case fault::overloaded:
         error_body(r, 503, "UNAVAILABLE", "The model is overloaded. Please try again later.");
@@ -879,15 +1096,20 @@ class fake_gemini {
         r.set_header("Retry-After", "2");
         return true;
       case fault::deadline:
-        error_body(r, 504, "DEADLINE_EXCEEDED", "Deadline expired before operation could complete.");
+        error_body(r, 504, "DEADLINE_EXCEEDED",
+                   "Deadline expired before operation could complete.");
         return true;
       case fault::html_502:
         r.status = 502;
-        r.set_content("<html><head><title>502 Bad Gateway</title></head><body><h1>Bad Gateway</h1></body></html>", "text/html");
+        r.set_content(
+            "<html><head><title>502 Bad Gateway</title></head><body><h1>Bad "
+            "Gateway</h1></body></html>",
+            "text/html");
         return true;
       case fault::truncated:
       case fault::dropped: {
-        const std::string full = R"({"candidates":[{"content":{"role":"model","parts":[{"text":"first"}]},"finishReason":"STOP"}]})";
+        const std::string full =
+            R"({"candidates":[{"content":{"role":"model","parts":[{"text":"first"}]},"finishReason":"STOP"}]})";
         const std::size_t send = f == fault::truncated ? full.size() / 2 : 0;
         r.status = 200;
         r.set_content_provider(full.size(), "application/json; charset=UTF-8",
@@ -899,21 +1121,25 @@ class fake_gemini {
       }
       case fault::malformed_200:
         r.status = 200;
-        r.set_content(R"({"candidates":[{"content":{"role":"model","parts":[{"text":"fir)", "application/json; charset=UTF-8");
+        r.set_content(R"({"candidates":[{"content":{"role":"model","parts":[{"text":"fir)",
+                      "application/json; charset=UTF-8");
         return true;
       case fault::blocked:
         r.status = 200;
-        r.set_content(R"({"promptFeedback":{"blockReason":"SAFETY","safetyRatings":[]},"usageMetadata":{"promptTokenCount":1600,"totalTokenCount":1600}})",
-                      "application/json; charset=UTF-8");
+        r.set_content(
+            R"({"promptFeedback":{"blockReason":"SAFETY","safetyRatings":[]},"usageMetadata":{"promptTokenCount":1600,"totalTokenCount":1600}})",
+            "application/json; charset=UTF-8");
         return true;
       case fault::max_tokens:
         r.status = 200;
-        r.set_content(R"({"candidates":[{"content":{"role":"model"},"finishReason":"MAX_TOKENS","index":0}],"usageMetadata":{"promptTokenCount":1600,"candidatesTokenCount":0,"thoughtsTokenCount":1024,"totalTokenCount":2624}})",
-                      "application/json; charset=UTF-8");
+        r.set_content(
+            R"({"candidates":[{"content":{"role":"model"},"finishReason":"MAX_TOKENS","index":0}],"usageMetadata":{"promptTokenCount":1600,"candidatesTokenCount":0,"thoughtsTokenCount":1024,"totalTokenCount":2624}})",
+            "application/json; charset=UTF-8");
         return true;
       case fault::safety_finish:
         r.status = 200;
-        r.set_content(R"({"candidates":[{"finishReason":"SAFETY","index":0}]})", "application/json; charset=UTF-8");
+        r.set_content(R"({"candidates":[{"finishReason":"SAFETY","index":0}]})",
+                      "application/json; charset=UTF-8");
         return true;
       case fault::slow:
       case fault::none:
@@ -936,7 +1162,8 @@ class fake_gemini {
   };
 
   std::string state_of(const job& jb) const {
-    const double t = std::chrono::duration<double>(std::chrono::steady_clock::now() - jb.created).count();
+    const double t =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - jb.created).count();
     if (t < batch_pending_seconds) return "BATCH_STATE_PENDING";
     if (t < batch_pending_seconds + batch_running_seconds) return "BATCH_STATE_RUNNING";
     return "BATCH_STATE_" + jb.outcome;
@@ -949,26 +1176,33 @@ class fake_gemini {
     const auto n = static_cast<long long>(jb.items.size());
     nlohmann::json stats = {{"requestCount", std::to_string(n)}};
     if (!done) stats["pendingRequestCount"] = std::to_string(n);
-    nlohmann::json md = {{"@type", "type.googleapis.com/google.ai.generativelanguage.v1beta.GenerateContentBatch"},
-                         {"model", "models/" + jb.model},
-                         {"displayName", jb.display_name},
-                         {"name", jb.name},
-                         {"createTime", jb.create_time},
-                         {"updateTime", jb.create_time},
-                         {"batchStats", stats},
-                         {"state", state}};
+    nlohmann::json md = {
+        {"@type", "type.googleapis.com/google.ai.generativelanguage.v1beta.GenerateContentBatch"},
+        {"model", "models/" + jb.model},
+        {"displayName", jb.display_name},
+        {"name", jb.name},
+        {"createTime", jb.create_time},
+        {"updateTime", jb.create_time},
+        {"batchStats", stats},
+        {"state", state}};
     nlohmann::json op = {{"name", jb.name}, {"metadata", md}};
     if (done) op["done"] = true;
-    if (state == "BATCH_STATE_FAILED") op["error"] = {{"code", 13}, {"message", "Batch failed: an internal error occurred while processing the batch."}};
+    if (state == "BATCH_STATE_FAILED")
+      op["error"] = {
+          {"code", 13},
+          {"message", "Batch failed: an internal error occurred while processing the batch."}};
     if (state == "BATCH_STATE_SUCCEEDED" && with_output) {
       if (!jb.answered) answer_job(jb);
       long long failed = 0;
       for (const auto& it : jb.output) failed += it.contains("error") ? 1 : 0;
-      op["metadata"]["batchStats"]["successfulRequestCount"] = std::to_string(static_cast<long long>(jb.output.size()) - failed);
+      op["metadata"]["batchStats"]["successfulRequestCount"] =
+          std::to_string(static_cast<long long>(jb.output.size()) - failed);
       op["metadata"]["batchStats"]["failedRequestCount"] = std::to_string(failed);
       op["metadata"]["output"] = {{"inlinedResponses", {{"inlinedResponses", jb.output}}}};
-      op["response"] = {{"@type", "type.googleapis.com/google.ai.generativelanguage.v1beta.GenerateContentBatchOutput"},
-                        {"inlinedResponses", {{"inlinedResponses", jb.output}}}};
+      op["response"] = {
+          {"@type",
+           "type.googleapis.com/google.ai.generativelanguage.v1beta.GenerateContentBatchOutput"},
+          {"inlinedResponses", {{"inlinedResponses", jb.output}}}};
     }
     return op;
   }
@@ -983,9 +1217,11 @@ class fake_gemini {
       if (f == "missing") continue;
       nlohmann::json item = {{"metadata", md}};
       if (f == "error") {
-        item["error"] = {{"code", 13}, {"message", "Internal error encountered."}, {"status", "INTERNAL"}};
+        item["error"] = {
+            {"code", 13}, {"message", "Internal error encountered."}, {"status", "INTERNAL"}};
       } else if (f == "blocked") {
-        item["response"] = {{"promptFeedback", {{"blockReason", "SAFETY"}}}, {"usageMetadata", {{"promptTokenCount", 1600}}}};
+        item["response"] = {{"promptFeedback", {{"blockReason", "SAFETY"}}},
+                            {"usageMetadata", {{"promptTokenCount", 1600}}}};
       } else {
         std::vector<plare::rgb_image> images;
         std::vector<std::string> texts, enum_values;
@@ -994,11 +1230,13 @@ class fake_gemini {
         nlohmann::json res;
         const std::string body = it["request"].dump();
         if (!validate(it["request"], scratch, images, texts, enum_output, enum_values) ||
-            !model_answer(it["request"], images, texts, enum_output, enum_values, jb.model, std::hash<std::string>{}(body), body.size(),
-                          scratch, res)) {
+            !model_answer(it["request"], images, texts, enum_output, enum_values, jb.model,
+                          std::hash<std::string>{}(body), body.size(), scratch, res)) {
           item["error"] = {{"code", 3}, {"message", scratch.body}, {"status", "INVALID_ARGUMENT"}};
         } else {
-          if (f == "garbage") res["candidates"][0]["content"]["parts"] = {{{"text", "I am not sure which one, maybe both?"}}};
+          if (f == "garbage")
+            res["candidates"][0]["content"]["parts"] = {
+                {{"text", "I am not sure which one, maybe both?"}}};
           item["response"] = res;
           std::lock_guard lk(m_);
           ++delivered_[std::hash<std::string>{}(body)];
@@ -1013,29 +1251,44 @@ class fake_gemini {
     record(q, false, fault::none);
     if (!auth(q, r) || !model_known(q.matches[1], r, "batchGenerateContent")) return;
     if (q.body.size() > batch_payload_limit)
-      return invalid(r, "Request payload size exceeds the limit: " + std::to_string(batch_payload_limit) + " bytes.");
+      return invalid(r, "Request payload size exceeds the limit: " +
+                            std::to_string(batch_payload_limit) + " bytes.");
     const auto j = nlohmann::json::parse(q.body, nullptr, false);
-    if (j.is_discarded() || !j.is_object()) return invalid(r, "Invalid JSON payload received. Unexpected token.");
+    if (j.is_discarded() || !j.is_object())
+      return invalid(r, "Invalid JSON payload received. Unexpected token.");
     for (auto it = j.begin(); it != j.end(); ++it)
       if (it.key() != "batch") return unknown(r, it.key(), "");
-    if (!j.contains("batch") || !j["batch"].is_object()) return invalid(r, "* BatchGenerateContentRequest.batch: batch is required\n");
+    if (!j.contains("batch") || !j["batch"].is_object())
+      return invalid(r, "* BatchGenerateContentRequest.batch: batch is required\n");
     const auto& b = j["batch"];
     for (auto it = b.begin(); it != b.end(); ++it)
-      if (!known(it.key(), {"displayName", "display_name", "inputConfig", "input_config", "model", "priority"}))
+      if (!known(it.key(), {"displayName", "display_name", "inputConfig", "input_config", "model",
+                            "priority"}))
         return unknown(r, it.key(), "batch");
     const std::string dn = b.value("displayName", b.value("display_name", std::string()));
-    if (dn.empty()) return invalid(r, "* BatchGenerateContentRequest.batch.display_name: display_name is required\n");
-    const auto* ic = b.contains("inputConfig") ? &b["inputConfig"] : b.contains("input_config") ? &b["input_config"] : nullptr;
-    if (!ic || !ic->is_object()) return invalid(r, "* BatchGenerateContentRequest.batch.input_config: input_config is required\n");
-    if (ic->contains("fileName") || ic->contains("file_name")) return invalid(r, "fake: file input is not supported");
-    if (!ic->contains("requests") || !(*ic)["requests"].is_object() || !(*ic)["requests"].contains("requests") ||
-        !(*ic)["requests"]["requests"].is_array() || (*ic)["requests"]["requests"].empty())
-      return invalid(r, "* BatchGenerateContentRequest.batch.input_config.requests.requests: requests must not be empty\n");
+    if (dn.empty())
+      return invalid(
+          r, "* BatchGenerateContentRequest.batch.display_name: display_name is required\n");
+    const auto* ic = b.contains("inputConfig")    ? &b["inputConfig"]
+                     : b.contains("input_config") ? &b["input_config"]
+                                                  : nullptr;
+    if (!ic || !ic->is_object())
+      return invalid(
+          r, "* BatchGenerateContentRequest.batch.input_config: input_config is required\n");
+    if (ic->contains("fileName") || ic->contains("file_name"))
+      return invalid(r, "fake: file input is not supported");
+    if (!ic->contains("requests") || !(*ic)["requests"].is_object() ||
+        !(*ic)["requests"].contains("requests") || !(*ic)["requests"]["requests"].is_array() ||
+        (*ic)["requests"]["requests"].empty())
+      return invalid(r,
+                     "* BatchGenerateContentRequest.batch.input_config.requests.requests: requests "
+                     "must not be empty\n");
     const auto& reqs = (*ic)["requests"]["requests"];
     for (std::size_t i = 0; i < reqs.size(); ++i) {
       const auto& it = reqs[i];
       const std::string where = "batch.input_config.requests.requests[" + std::to_string(i) + "]";
-      if (!it.is_object() || !it.contains("request")) return invalid(r, "* " + where + ".request: request is required\n");
+      if (!it.is_object() || !it.contains("request"))
+        return invalid(r, "* " + where + ".request: request is required\n");
       for (auto k = it.begin(); k != it.end(); ++k)
         if (!known(k.key(), {"request", "metadata"})) return unknown(r, k.key(), where);
       std::vector<plare::rgb_image> images;
@@ -1045,7 +1298,9 @@ class fake_gemini {
       if (!validate(it["request"], scratch, images, texts, enum_output, enum_values)) {
         problem("rejected batch request " + std::to_string(i) + ": " + scratch.body.substr(0, 300));
         const auto e = nlohmann::json::parse(scratch.body, nullptr, false);
-        return invalid(r, where + ".request: " + (e.is_object() ? e["error"].value("message", std::string()) : scratch.body));
+        return invalid(
+            r, where + ".request: " +
+                   (e.is_object() ? e["error"].value("message", std::string()) : scratch.body));
       }
     }
     std::lock_guard lk(bm_);
@@ -1086,12 +1341,18 @@ class fake_gemini {
     record(q, false, fault::none);
     if (!auth(q, r)) return;
     std::size_t size = static_cast<std::size_t>(batch_page_size);
-    if (q.has_param("pageSize")) size = std::min<std::size_t>(size, static_cast<std::size_t>(std::max(1, std::atoi(q.get_param_value("pageSize").c_str()))));
-    const std::size_t from = q.has_param("pageToken") ? static_cast<std::size_t>(std::atoi(q.get_param_value("pageToken").c_str())) : 0;
+    if (q.has_param("pageSize"))
+      size = std::min<std::size_t>(size, static_cast<std::size_t>(std::max(
+                                             1, std::atoi(q.get_param_value("pageSize").c_str()))));
+    const std::size_t from =
+        q.has_param("pageToken")
+            ? static_cast<std::size_t>(std::atoi(q.get_param_value("pageToken").c_str()))
+            : 0;
     std::lock_guard lk(bm_);
     nlohmann::json ops = nlohmann::json::array();
     // newest first, as a listing shows them
-    for (std::size_t i = from; i < jobs_.size() && i < from + size; ++i) ops.push_back(operation(jobs_[jobs_.size() - 1 - i], false));
+    for (std::size_t i = from; i < jobs_.size() && i < from + size; ++i)
+      ops.push_back(operation(jobs_[jobs_.size() - 1 - i], false));
     nlohmann::json out = {{"operations", ops}};
     if (from + size < jobs_.size()) out["nextPageToken"] = std::to_string(from + size);
     r.status = 200;
@@ -1119,7 +1380,8 @@ class fake_gemini {
 inline fake_gemini::fault_fn fault_rate(double rate, std::vector<fault> kinds) {
   return [rate, kinds](const std::string& body, int arrival) {
     if (arrival > 2 || kinds.empty()) return fault::none;
-    std::uint64_t x = std::hash<std::string>{}(body) ^ (0x9E3779B97F4A7C15ull * static_cast<std::uint64_t>(arrival));
+    std::uint64_t x = std::hash<std::string>{}(body) ^
+                      (0x9E3779B97F4A7C15ull * static_cast<std::uint64_t>(arrival));
     x ^= x >> 33;
     x *= 0xff51afd7ed558ccdull;
     x ^= x >> 33;

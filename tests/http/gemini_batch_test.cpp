@@ -55,7 +55,8 @@ struct fixture {
     b.poll_max_seconds = 0.1;
     return b;
   }
-  plare::label_run_options run_options(const std::string& dir, plare::index pairs, const gemini_teacher& t) const {
+  plare::label_run_options run_options(const std::string& dir, plare::index pairs,
+                                       const gemini_teacher& t) const {
     plare::label_run_options opt;
     opt.store = dir + "/labels.store";
     opt.pairs = pairs;
@@ -64,20 +65,24 @@ struct fixture {
     opt.extra_settings = t.settings();
     return opt;
   }
-  batch_run_result batch(gemini_teacher& t, const plare::label_run_options& opt, batch_options b = fast()) {
-    return run_batch_labelling(ds, sampler, plare::plare_frames(), plare_test::shade_renderer{}, t, opt, b);
+  batch_run_result batch(gemini_teacher& t, const plare::label_run_options& opt,
+                         batch_options b = fast()) {
+    return run_batch_labelling(ds, sampler, plare::plare_frames(), plare_test::shade_renderer{}, t,
+                               opt, b);
   }
   /// What the rule says for pair k, as the store writes it.
   std::string expected(plare::index k) const {
     const auto p = sampler.pair(ds, k);
     const double a = ds.observations()(0, ds.episode(p.first.episode).begin + p.first.start + 63);
     const double b = ds.observations()(0, ds.episode(p.second.episode).begin + p.second.start + 63);
-    const auto want = plare_test::brighter({plare_test::shade_frame(static_cast<int>(20 + 200 * a), 63)},
-                                           {plare_test::shade_frame(static_cast<int>(20 + 200 * b), 63)});
+    const auto want =
+        plare_test::brighter({plare_test::shade_frame(static_cast<int>(20 + 200 * a), 63)},
+                             {plare_test::shade_frame(static_cast<int>(20 + 200 * b), 63)});
     return want == "first" ? "first" : want == "second" ? "second" : "equal";
   }
   std::string dir(const std::string& name) const {
-    const auto d = std::string(PLARE_TEST_BINARY_DIR) + "/tmp_batch_" + name + "_" + std::to_string(::getpid());
+    const auto d = std::string(PLARE_TEST_BINARY_DIR) + "/tmp_batch_" + name + "_" +
+                   std::to_string(::getpid());
     std::filesystem::remove_all(d);
     std::filesystem::create_directories(d);
     return d;
@@ -100,7 +105,8 @@ std::vector<std::string> entry_types(const std::string& store) {
 }  // namespace
 
 TEST_CASE("batch: parsing operations in the shapes the API answers") {
-  const auto op = parse_batch_operation(R"({"name": "batches/abc123", "metadata": {"@type": "x", "displayName": "plare-1",
+  const auto op = parse_batch_operation(
+      R"({"name": "batches/abc123", "metadata": {"@type": "x", "displayName": "plare-1",
       "state": "BATCH_STATE_SUCCEEDED", "batchStats": {"requestCount": "2"}}, "done": true,
       "response": {"@type": "y", "inlinedResponses": {"inlinedResponses": [
         {"response": {"candidates": [{"content": {"parts": [{"text": "first"}]}}]}, "metadata": {"key": "pair-0-attempt-0"}},
@@ -116,10 +122,12 @@ TEST_CASE("batch: parsing operations in the shapes the API answers") {
   CHECK(op.items[1].error == "INTERNAL (code 13): Internal error encountered.");
   // the SDK's state names, and a running job
   CHECK(batch_state_final("JOB_STATE_EXPIRED"));
-  const auto running = parse_batch_operation(R"({"name": "batches/x", "metadata": {"state": "BATCH_STATE_RUNNING"}})");
+  const auto running = parse_batch_operation(
+      R"({"name": "batches/x", "metadata": {"state": "BATCH_STATE_RUNNING"}})");
   CHECK_FALSE(running.done);
   CHECK_FALSE(running.has_inline);
-  const auto failed = parse_batch_operation(R"({"name": "batches/x", "done": true, "error": {"code": 13, "message": "boom"},
+  const auto failed = parse_batch_operation(
+      R"({"name": "batches/x", "done": true, "error": {"code": 13, "message": "boom"},
       "metadata": {"state": "BATCH_STATE_FAILED"}})");
   CHECK(failed.done);
   CHECK(failed.error == "(code 13): boom");
@@ -131,7 +139,9 @@ TEST_CASE("batch: parsing operations in the shapes the API answers") {
   CHECK_FALSE(valid_batch_name("models/x"));
 }
 
-TEST_CASE("batch: the same labels as the online path, one job per stage, nothing created again on a rerun") {
+TEST_CASE(
+    "batch: the same labels as the online path, one job per stage, nothing created again on a "
+    "rerun") {
   fixture f;
   const auto dir = f.dir("happy");
   constexpr plare::index N = 24;
@@ -139,7 +149,8 @@ TEST_CASE("batch: the same labels as the online path, one job per stage, nothing
   gemini_teacher online(f.options());
   auto oopt = f.run_options(dir + "/online", N, online);
   std::filesystem::create_directories(dir + "/online");
-  const auto ref = plare::run_labelling(f.ds, f.sampler, plare::plare_frames(), plare_test::shade_renderer{}, online, oopt);
+  const auto ref = plare::run_labelling(f.ds, f.sampler, plare::plare_frames(),
+                                        plare_test::shade_renderer{}, online, oopt);
   REQUIRE(ref.summary.labelled == N);
   const auto online_requests = f.server.requests().size();
 
@@ -181,7 +192,8 @@ TEST_CASE("batch: the same labels as the online path, one job per stage, nothing
   CHECK(f.server.problems().empty());
   CHECK(!events.empty());
   // the store: the same settings as the online store; each job submitted, recorded, ended
-  CHECK(plare::read_label_store(opt.store).settings == plare::read_label_store(oopt.store).settings);
+  CHECK(plare::read_label_store(opt.store).settings ==
+        plare::read_label_store(oopt.store).settings);
   const auto types = entry_types(opt.store.string());
   CHECK(std::count(types.begin(), types.end(), "batch_submit") == 2);
   CHECK(std::count(types.begin(), types.end(), "batch_job") == 2);
@@ -197,7 +209,8 @@ TEST_CASE("batch: the same labels as the online path, one job per stage, nothing
   gemini_teacher more(f.options());
   auto mopt = opt;
   mopt.pairs = N + 4;
-  const auto res3 = plare::run_labelling(f.ds, f.sampler, plare::plare_frames(), plare_test::shade_renderer{}, more, mopt);
+  const auto res3 = plare::run_labelling(f.ds, f.sampler, plare::plare_frames(),
+                                         plare_test::shade_renderer{}, more, mopt);
   CHECK(res3.summary.asked == 4);
   CHECK(res3.summary.labelled == N + 4);
   // and a batch run on an online store asks only what it lacks
@@ -260,8 +273,10 @@ TEST_CASE("batch: per-item errors fail only their pair; --retry-failed submits t
   CHECK(label_of(res.run, 7).find("stage 2 (label): unparseable answer") != std::string::npos);
   CHECK(label_of(res.run, 8).find("stage 2 (label) failed in batch job") != std::string::npos);
   // a failed pair's record keeps what there was (the analysis of stage 1)
-  CHECK(nlohmann::json::parse(res.run.latest[7]->result.raw)["analysis"].get<std::string>().find("VERDICT=") != std::string::npos);
-  for (plare::index k : {0, 1, 2, 4, 6, 10, 11, 12, 13, 14, 15}) CHECK(label_of(res.run, k) == f.expected(k));
+  CHECK(nlohmann::json::parse(res.run.latest[7]->result.raw)["analysis"].get<std::string>().find(
+            "VERDICT=") != std::string::npos);
+  for (plare::index k : {0, 1, 2, 4, 6, 10, 11, 12, 13, 14, 15})
+    CHECK(label_of(res.run, k) == f.expected(k));
   // the stage-2 job covered only the pairs whose analysis came back
   REQUIRE(res.jobs.size() == 2);
   CHECK(res.jobs[1].requests == 13);
@@ -285,7 +300,9 @@ TEST_CASE("batch: per-item errors fail only their pair; --retry-failed submits t
   std::filesystem::remove_all(dir);
 }
 
-TEST_CASE("batch: a job that expires or fails files a failure per pair, naming it; --retry-failed submits them anew") {
+TEST_CASE(
+    "batch: a job that expires or fails files a failure per pair, naming it; --retry-failed "
+    "submits them anew") {
   fixture f;
   for (const std::string end : {"EXPIRED", "FAILED", "CANCELLED"}) {
     for (const int failing_stage : {1, 2}) {
@@ -319,7 +336,9 @@ TEST_CASE("batch: a job that expires or fails files a failure per pair, naming i
   CHECK(f.server.problems().empty());
 }
 
-TEST_CASE("batch: a create whose answer was lost is found by its name, never created twice; an unsent one is sent again") {
+TEST_CASE(
+    "batch: a create whose answer was lost is found by its name, never created twice; an unsent "
+    "one is sent again") {
   fixture f;
   const auto dir = f.dir("lost");
   std::filesystem::create_directories(dir + "/a");
@@ -342,12 +361,14 @@ TEST_CASE("batch: a create whose answer was lost is found by its name, never cre
   o.http.retry.max_attempts = 1;
   gemini_teacher once(o);
   const auto opt = f.run_options(dir + "/b", 8, once);
-  CHECK_THROWS_WITH_AS(f.batch(once, opt), doctest::Contains("recorded as submitted"), plare::error);
+  CHECK_THROWS_WITH_AS(f.batch(once, opt), doctest::Contains("recorded as submitted"),
+                       plare::error);
   CHECK(f.server.batch_creates() == before + 1);
   // the store has the submit without an id: an online run refuses it, naming --batch-api
   {
     gemini_teacher online(f.options());
-    CHECK_THROWS_WITH_AS(plare::run_labelling(f.ds, f.sampler, plare::plare_frames(), plare_test::shade_renderer{}, online, opt),
+    CHECK_THROWS_WITH_AS(plare::run_labelling(f.ds, f.sampler, plare::plare_frames(),
+                                              plare_test::shade_renderer{}, online, opt),
                          doctest::Contains("--batch-api"), plare::usage_error);
   }
   // a rerun with fewer pairs than the open job covers could not file them: refused
@@ -391,7 +412,9 @@ TEST_CASE("batch: a create whose answer was lost is found by its name, never cre
   std::filesystem::remove_all(dir);
 }
 
-TEST_CASE("batch: a run stopped while it files a job's answers: the rerun files the rest, creating nothing") {
+TEST_CASE(
+    "batch: a run stopped while it files a job's answers: the rerun files the rest, creating "
+    "nothing") {
   fixture f;
   const auto dir = f.dir("stopped");
   gemini_teacher t(f.options());
@@ -401,7 +424,8 @@ TEST_CASE("batch: a run stopped while it files a job's answers: the rerun files 
   cb.on_record = [&](const plare::store_record&) {
     if (++seen == 5) throw std::runtime_error("stopped while filing");
   };
-  CHECK_THROWS_WITH(run_batch_labelling(f.ds, f.sampler, plare::plare_frames(), plare_test::shade_renderer{}, t, opt, fixture::fast(), cb),
+  CHECK_THROWS_WITH(run_batch_labelling(f.ds, f.sampler, plare::plare_frames(),
+                                        plare_test::shade_renderer{}, t, opt, fixture::fast(), cb),
                     "stopped while filing");
   CHECK(f.server.batch_creates() == 2);
   const auto mid = plare::read_label_store(opt.store);
@@ -420,17 +444,21 @@ TEST_CASE("batch: a run stopped while it files a job's answers: the rerun files 
   std::filesystem::remove_all(dir);
 }
 
-TEST_CASE("batch: options it does not support are refused; a bad key stops before anything is submitted") {
+TEST_CASE(
+    "batch: options it does not support are refused; a bad key stops before anything is "
+    "submitted") {
   fixture f;
   const auto dir = f.dir("refused");
   auto o = f.options();
   o.both_orders = true;
   gemini_teacher both(o);
-  CHECK_THROWS_WITH_AS(f.batch(both, f.run_options(dir, 4, both)), doctest::Contains("--both-orders"), plare::usage_error);
+  CHECK_THROWS_WITH_AS(f.batch(both, f.run_options(dir, 4, both)),
+                       doctest::Contains("--both-orders"), plare::usage_error);
   auto c = f.options();
   c.stage2 = stage2_mode::conversation;
   gemini_teacher conv(c);
-  CHECK_THROWS_WITH_AS(f.batch(conv, f.run_options(dir, 4, conv)), doctest::Contains("--stage2 conversation"), plare::usage_error);
+  CHECK_THROWS_WITH_AS(f.batch(conv, f.run_options(dir, 4, conv)),
+                       doctest::Contains("--stage2 conversation"), plare::usage_error);
   auto k = f.options();
   k.api_key = "wrong-key-5120";
   gemini_teacher bad(k);

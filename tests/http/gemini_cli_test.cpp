@@ -25,8 +25,10 @@ struct ran {
   std::string out;
 };
 
-ran run(const std::string& args, const std::string& key, const std::string& key_var = "GEMINI_API_KEY") {
-  const std::string cmd = key_var + "='" + key + "' " + std::string(PLARE_CLI) + " " + args + " 2>&1";
+ran run(const std::string& args, const std::string& key,
+        const std::string& key_var = "GEMINI_API_KEY") {
+  const std::string cmd =
+      key_var + "='" + key + "' " + std::string(PLARE_CLI) + " " + args + " 2>&1";
   ran r;
   FILE* p = ::popen(cmd.c_str(), "r");
   REQUIRE(p);
@@ -65,29 +67,39 @@ TEST_CASE("plare label --teacher gemini against the fake API") {
     const double d = mean(b.back()) - mean(a.back());
     return std::string(d > 0.01 ? "second" : d < -0.01 ? "first" : "no difference");
   };
-  fake.faults = plare_test::fault_rate(0.2, {plare_test::fault::overloaded, plare_test::fault::rate_limit});
+  fake.faults =
+      plare_test::fault_rate(0.2, {plare_test::fault::overloaded, plare_test::fault::rate_limit});
   fake.start();
-  const std::string dir = std::string(PLARE_TEST_BINARY_DIR) + "/tmp_gemini_cli_" + std::to_string(::getpid());
+  const std::string dir =
+      std::string(PLARE_TEST_BINARY_DIR) + "/tmp_gemini_cli_" + std::to_string(::getpid());
   std::filesystem::remove_all(dir);
   std::filesystem::create_directories(dir);
-  REQUIRE(run("generate --task point-mass --episodes 30 --seed 1 --out " + dir + "/pm --quiet", fake.key).code == 0);
-  const std::string common = "label --dataset " + dir + "/pm --pairs 24 --segment-length 25 --seed 2 --teacher gemini "
-                             "--model gemini-test-flash --base-url " + fake.base_url() +
+  REQUIRE(run("generate --task point-mass --episodes 30 --seed 1 --out " + dir + "/pm --quiet",
+              fake.key)
+              .code == 0);
+  const std::string common = "label --dataset " + dir +
+                             "/pm --pairs 24 --segment-length 25 --seed 2 --teacher gemini "
+                             "--model gemini-test-flash --base-url " +
+                             fake.base_url() +
                              " --camera top --width 64 --height 64 --max-in-flight 6 --timeout 5 ";
 
   // dry run: requests built and written, nothing sent
-  const auto dry = run(common + "--out " + dir + "/dry --dry-run 2 --dump-images " + dir + "/dry-images --json", fake.key);
+  const auto dry =
+      run(common + "--out " + dir + "/dry --dry-run 2 --dump-images " + dir + "/dry-images --json",
+          fake.key);
   INFO(dry.out);
   REQUIRE(dry.code == 0);
   CHECK(fake.requests().empty());
   CHECK(dry.out.find("sent nothing") != std::string::npos);
   CHECK(std::filesystem::exists(dir + "/dry-images/pair0_stage1.json"));
   int pngs = 0;
-  for (const auto& e : std::filesystem::directory_iterator(dir + "/dry-images")) pngs += e.path().extension() == ".png";
+  for (const auto& e : std::filesystem::directory_iterator(dir + "/dry-images"))
+    pngs += e.path().extension() == ".png";
   CHECK(pngs == 4);
 
   // the run
-  const auto r = run(common + "--out " + dir + "/labels --dump-images " + dir + "/sent --json", fake.key);
+  const auto r =
+      run(common + "--out " + dir + "/labels --dump-images " + dir + "/sent --json", fake.key);
   INFO(r.out);
   REQUIRE(r.code == 0);
   const auto last = r.out.substr(r.out.rfind('\n', r.out.size() - 2) + 1);
@@ -105,8 +117,11 @@ TEST_CASE("plare label --teacher gemini against the fake API") {
   CHECK(fake.requests().size() == asked + 1);
 
   // another camera is another setting: refused, naming it
-  const auto other = run("label --dataset " + dir + "/pm --pairs 24 --segment-length 25 --seed 2 --teacher gemini --model "
-                         "gemini-test-flash --base-url " + fake.base_url() + " --camera nope --out " + dir + "/labels", fake.key);
+  const auto other = run("label --dataset " + dir +
+                             "/pm --pairs 24 --segment-length 25 --seed 2 --teacher gemini --model "
+                             "gemini-test-flash --base-url " +
+                             fake.base_url() + " --camera nope --out " + dir + "/labels",
+                         fake.key);
   CHECK(other.code == 2);
   CHECK(other.out.find("camera") != std::string::npos);
 
@@ -121,31 +136,43 @@ TEST_CASE("plare label --teacher gemini against the fake API") {
   CHECK(none.out.find("GEMINI_API_KEY") != std::string::npos);
 
   // the key appears in no output and no file
-  for (const auto* out : {&dry.out, &r.out, &again.out, &other.out}) CHECK(out->find(fake.key) == std::string::npos);
+  for (const auto* out : {&dry.out, &r.out, &again.out, &other.out})
+    CHECK(out->find(fake.key) == std::string::npos);
   CHECK(slurp_tree(dir).find(fake.key) == std::string::npos);
   std::filesystem::remove_all(dir);
 }
 
-TEST_CASE("plare label --teacher openai --both-orders against the fake's chat/completions endpoint") {
+TEST_CASE(
+    "plare label --teacher openai --both-orders against the fake's chat/completions endpoint") {
   plare_test::fake_gemini fake;
   fake.composite = true;
   fake.frame_width = fake.frame_height = 64;
-  fake.rule = [](const std::vector<plare::rgb_image>&, const std::vector<plare::rgb_image>&) { return std::string("first"); };
-  fake.faults = plare_test::fault_rate(0.2, {plare_test::fault::overloaded, plare_test::fault::rate_limit});
+  fake.rule = [](const std::vector<plare::rgb_image>&, const std::vector<plare::rgb_image>&) {
+    return std::string("first");
+  };
+  fake.faults =
+      plare_test::fault_rate(0.2, {plare_test::fault::overloaded, plare_test::fault::rate_limit});
   fake.start();
-  const std::string dir = std::string(PLARE_TEST_BINARY_DIR) + "/tmp_openai_cli_" + std::to_string(::getpid());
+  const std::string dir =
+      std::string(PLARE_TEST_BINARY_DIR) + "/tmp_openai_cli_" + std::to_string(::getpid());
   std::filesystem::remove_all(dir);
   std::filesystem::create_directories(dir);
-  REQUIRE(run("generate --task point-mass --episodes 30 --seed 1 --out " + dir + "/pm --quiet", fake.key).code == 0);
-  const std::string common = "label --dataset " + dir + "/pm --pairs 12 --segment-length 25 --seed 2 --teacher openai "
-                             "--base-url " + fake.base_url() + "/v1 --camera top --width 64 --height 64 --max-in-flight 6 "
+  REQUIRE(run("generate --task point-mass --episodes 30 --seed 1 --out " + dir + "/pm --quiet",
+              fake.key)
+              .code == 0);
+  const std::string common = "label --dataset " + dir +
+                             "/pm --pairs 12 --segment-length 25 --seed 2 --teacher openai "
+                             "--base-url " +
+                             fake.base_url() +
+                             "/v1 --camera top --width 64 --height 64 --max-in-flight 6 "
                              "--timeout 5 --both-orders ";
   // the model is required: a local server's id is not guessed
   const auto nomodel = run(common + "--out " + dir + "/nomodel", fake.key, "OPENAI_API_KEY");
   CHECK(nomodel.code == 2);
   CHECK(nomodel.out.find("--model") != std::string::npos);
   // a judge that always answers "first": every label equal, agreement 0%, first in both orders
-  const auto r = run(common + "--model gemini-test-flash --out " + dir + "/labels --json", fake.key, "OPENAI_API_KEY");
+  const auto r = run(common + "--model gemini-test-flash --out " + dir + "/labels --json", fake.key,
+                     "OPENAI_API_KEY");
   INFO(r.out);
   REQUIRE(r.code == 0);
   const auto j = nlohmann::json::parse(r.out.substr(r.out.rfind('\n', r.out.size() - 2) + 1));
@@ -159,28 +186,35 @@ TEST_CASE("plare label --teacher openai --both-orders against the fake's chat/co
   for (const auto& q : fake.requests()) CHECK(q.bearer == fake.key);
   CHECK(fake.problems().empty());
   // a bad key stops before any pair, naming OPENAI_API_KEY and not the key
-  const auto bad = run(common + "--model gemini-test-flash --out " + dir + "/bad", "wrong-key-91xx", "OPENAI_API_KEY");
+  const auto bad = run(common + "--model gemini-test-flash --out " + dir + "/bad", "wrong-key-91xx",
+                       "OPENAI_API_KEY");
   CHECK(bad.code == 2);
   CHECK(bad.out.find("OPENAI_API_KEY") != std::string::npos);
   CHECK(bad.out.find("wrong-key-91xx") == std::string::npos);
   // a server without constrained output: the run falls back to plain parsing and says so
   fake.reject_response_format = "openai";
-  const auto plain = run(common + "--model gemini-test-flash --out " + dir + "/plain --json", fake.key, "OPENAI_API_KEY");
+  const auto plain = run(common + "--model gemini-test-flash --out " + dir + "/plain --json",
+                         fake.key, "OPENAI_API_KEY");
   INFO(plain.out);
   REQUIRE(plain.code == 0);
-  const auto pj = nlohmann::json::parse(plain.out.substr(plain.out.rfind('\n', plain.out.size() - 2) + 1));
+  const auto pj =
+      nlohmann::json::parse(plain.out.substr(plain.out.rfind('\n', plain.out.size() - 2) + 1));
   CHECK(pj["labels"] == 12);
   CHECK(pj["failures"] == 0);
-  CHECK(pj["vlm"]["response_format_fallback"].get<std::string>().find("rejected response_format json_schema") != std::string::npos);
+  CHECK(pj["vlm"]["response_format_fallback"].get<std::string>().find(
+            "rejected response_format json_schema") != std::string::npos);
   CHECK(plain.out.find("note: the server rejected response_format") != std::string::npos);
   CHECK(fake.format_rejections() >= 1);
-  CHECK(fake.format_rejections() <= 12);  // at most the requests in flight (6 pairs, both orders) when the first was refused
+  CHECK(fake.format_rejections() <=
+        12);  // at most the requests in flight (6 pairs, both orders) when the first was refused
   CHECK(r.out.find(fake.key) == std::string::npos);
   CHECK(slurp_tree(dir).find(fake.key) == std::string::npos);
   std::filesystem::remove_all(dir);
 }
 
-TEST_CASE("plare label --teacher gemini --batch-api: the online labels; kill -9 while a job is polled, the rerun polls it") {
+TEST_CASE(
+    "plare label --teacher gemini --batch-api: the online labels; kill -9 while a job is polled, "
+    "the rerun polls it") {
   plare_test::fake_gemini fake;
   fake.composite = true;
   fake.frame_width = fake.frame_height = 64;
@@ -191,24 +225,30 @@ TEST_CASE("plare label --teacher gemini --batch-api: the online labels; kill -9 
   fake.batch_pending_seconds = 0.2;
   fake.batch_running_seconds = 1.0;  // long enough for the kill to land while the job runs
   fake.start();
-  const std::string dir = std::string(PLARE_TEST_BINARY_DIR) + "/tmp_gemini_batch_cli_" + std::to_string(::getpid());
+  const std::string dir =
+      std::string(PLARE_TEST_BINARY_DIR) + "/tmp_gemini_batch_cli_" + std::to_string(::getpid());
   std::filesystem::remove_all(dir);
   std::filesystem::create_directories(dir);
-  REQUIRE(run("generate --task point-mass --episodes 30 --seed 1 --out " + dir + "/pm --quiet", fake.key).code == 0);
-  const std::string common = "label --dataset " + dir + "/pm --pairs 16 --segment-length 25 --seed 2 --teacher gemini "
-                             "--model gemini-test-flash --base-url " + fake.base_url() +
-                             " --camera top --width 64 --height 64 --timeout 5 ";
+  REQUIRE(run("generate --task point-mass --episodes 30 --seed 1 --out " + dir + "/pm --quiet",
+              fake.key)
+              .code == 0);
+  const std::string common = "label --dataset " + dir +
+                             "/pm --pairs 16 --segment-length 25 --seed 2 --teacher gemini "
+                             "--model gemini-test-flash --base-url " +
+                             fake.base_url() + " --camera top --width 64 --height 64 --timeout 5 ";
   const auto online = run(common + "--out " + dir + "/online --json", fake.key);
   INFO(online.out);
   REQUIRE(online.code == 0);
-  const std::string batch_cmd = common + "--batch-api --batch-poll 0.05 --batch-poll-max 0.2 --out " + dir + "/batch";
+  const std::string batch_cmd =
+      common + "--batch-api --batch-poll 0.05 --batch-poll-max 0.2 --out " + dir + "/batch";
   // the batch run in the background, killed with SIGKILL once `ready` holds
   auto run_and_kill = [&](const std::function<bool()>& ready) {
     const pid_t pid = ::fork();
     REQUIRE(pid >= 0);
     if (pid == 0) {
       ::setenv("GEMINI_API_KEY", fake.key.c_str(), 1);
-      const std::string cmd = "exec " + std::string(PLARE_CLI) + " " + batch_cmd + " > " + dir + "/killed.log 2>&1";
+      const std::string cmd =
+          "exec " + std::string(PLARE_CLI) + " " + batch_cmd + " > " + dir + "/killed.log 2>&1";
       ::execl("/bin/sh", "sh", "-c", cmd.c_str(), nullptr);
       ::_exit(127);
     }
@@ -239,7 +279,8 @@ TEST_CASE("plare label --teacher gemini --batch-api: the online labels; kill -9 
   INFO(done.out);
   REQUIRE(done.code == 0);
   CHECK(fake.batch_creates() == 2);
-  const auto j = nlohmann::json::parse(done.out.substr(done.out.rfind('\n', done.out.size() - 2) + 1));
+  const auto j =
+      nlohmann::json::parse(done.out.substr(done.out.rfind('\n', done.out.size() - 2) + 1));
   CHECK(j["labels"] == 16);
   CHECK(j["failures"] == 0);
   CHECK(j["vlm"]["batch_api"] == true);
@@ -256,8 +297,10 @@ TEST_CASE("plare label --teacher gemini --batch-api: the online labels; kill -9 
   CHECK(a == b);
   CHECK(fake.problems().empty());
   // --batch-api is Gemini's: refused for another teacher
-  const auto other = run("label --dataset " + dir + "/pm --pairs 4 --seed 2 --teacher openai --model m --batch-api --out " + dir + "/x",
-                         fake.key, "OPENAI_API_KEY");
+  const auto other =
+      run("label --dataset " + dir +
+              "/pm --pairs 4 --seed 2 --teacher openai --model m --batch-api --out " + dir + "/x",
+          fake.key, "OPENAI_API_KEY");
   CHECK(other.code == 2);
   CHECK(other.out.find("--batch-api") != std::string::npos);
   CHECK(slurp_tree(dir).find(fake.key) == std::string::npos);

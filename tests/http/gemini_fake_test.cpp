@@ -59,7 +59,8 @@ struct fixture {
   }
 };
 
-plare::teacher_result ask(gemini_teacher& t, const plare::rendered_segment<double>& a, const plare::rendered_segment<double>& b) {
+plare::teacher_result ask(gemini_teacher& t, const plare::rendered_segment<double>& a,
+                          const plare::rendered_segment<double>& b) {
   plare::rng g(1);
   return t.label(a, b, g);
 }
@@ -71,7 +72,9 @@ TEST_CASE("every retryable fault once, then the answer: the label the rule gives
   for (const fault kind : plare_test::retryable_faults()) {
     CAPTURE(plare_test::fault_name(kind));
     f.server.reset_counts();
-    f.server.faults = [kind](const std::string&, int arrival) { return arrival == 1 ? kind : fault::none; };
+    f.server.faults = [kind](const std::string&, int arrival) {
+      return arrival == 1 ? kind : fault::none;
+    };
     gemini_teacher t(teacher_options(f.server));
     const auto r = ask(t, f.seg(0, 60), f.seg(1, 180));
     REQUIRE_MESSAGE(r.ok(), r.error);
@@ -95,7 +98,8 @@ TEST_CASE("every retryable fault once, then the answer: the label the rule gives
 
 TEST_CASE("answers that are not labels are failures kept with their text, asked once") {
   fixture f;
-  for (const fault kind : {fault::blocked, fault::max_tokens, fault::safety_finish, fault::malformed_200}) {
+  for (const fault kind :
+       {fault::blocked, fault::max_tokens, fault::safety_finish, fault::malformed_200}) {
     CAPTURE(plare_test::fault_name(kind));
     f.server.reset_counts();
     f.server.faults = [kind](const std::string&, int) { return kind; };
@@ -121,7 +125,8 @@ TEST_CASE("answers that are not labels are failures kept with their text, asked 
   CHECK(r.raw.find("the second one, probably") != std::string::npos);
 }
 
-TEST_CASE("a daily quota and a bad key stop the run; neither is retried; the key is in no message") {
+TEST_CASE(
+    "a daily quota and a bad key stop the run; neither is retried; the key is in no message") {
   fixture f;
   f.server.faults = [](const std::string&, int) { return fault::daily_quota; };
   {
@@ -183,15 +188,21 @@ TEST_CASE("the fake rejects what the real API rejects") {
     c.send(r, [&](response x) { p.set_value(std::move(x)); });
     return p.get_future().get();
   };
-  const std::vector<std::string> key{"Content-Type: application/json", "x-goog-api-key: " + f.server.key};
-  const std::string text = R"({"contents":[{"role":"user","parts":[{"text":"hi"}]}],"generationConfig":{"includeThoughts":true}})";
+  const std::vector<std::string> key{"Content-Type: application/json",
+                                     "x-goog-api-key: " + f.server.key};
+  const std::string text =
+      R"({"contents":[{"role":"user","parts":[{"text":"hi"}]}],"generationConfig":{"includeThoughts":true}})";
   auto r = post(text, key);
   CHECK(r.status == 400);
-  CHECK(r.body.find(R"(Unknown name \"includeThoughts\" at 'generation_config': Cannot find field.)") != std::string::npos);
+  CHECK(r.body.find(
+            R"(Unknown name \"includeThoughts\" at 'generation_config': Cannot find field.)") !=
+        std::string::npos);
   r = post(R"({"contents":[{"role":"system","parts":[{"text":"hi"}]}]})", key);
   CHECK(r.status == 400);
   CHECK(r.body.find("Please use a valid role: user, model.") != std::string::npos);
-  r = post(R"({"contents":[{"parts":[{"inlineData":{"mimeType":"image/png","data":"data:image/png;base64,AAAA"}}]}]})", key);
+  r = post(
+      R"({"contents":[{"parts":[{"inlineData":{"mimeType":"image/png","data":"data:image/png;base64,AAAA"}}]}]})",
+      key);
   CHECK(r.status == 400);
   CHECK(r.body.find("Base64 decoding failed") != std::string::npos);
   r = post(R"({"contents":[{"parts":[{"inline_data":{"mime_type":"png","data":"AAAA"}}]}]})", key);
@@ -212,9 +223,12 @@ TEST_CASE("the fake rejects what the real API rejects") {
 TEST_CASE("waits: RetryInfo and Retry-After are honoured, a 429 throttles every request") {
   fixture f;
   // RetryInfo "1s" and Retry-After: 2, measured on a clock 5 times faster than real time
-  for (const auto& [kind, least] : {std::pair{fault::rate_limit, 1.0}, std::pair{fault::retry_after_503, 2.0}}) {
+  for (const auto& [kind, least] :
+       {std::pair{fault::rate_limit, 1.0}, std::pair{fault::retry_after_503, 2.0}}) {
     f.server.reset_counts();
-    f.server.faults = [kind = kind](const std::string&, int arrival) { return arrival == 1 ? kind : fault::none; };
+    f.server.faults = [kind = kind](const std::string&, int arrival) {
+      return arrival == 1 ? kind : fault::none;
+    };
     client_options o;
     o.time = std::make_shared<fast_clock>(5);
     o.retry_hint = [](const response& r) { return parse_api_error(r.body).retry_delay; };
@@ -236,7 +250,8 @@ TEST_CASE("waits: RetryInfo and Retry-After are honoured, a 429 throttles every 
   // the shared throttle: B, sent while A waits out its 429, is not sent before A's retry
   f.server.reset_counts();
   f.server.faults = [](const std::string& body, int arrival) {
-    return arrival == 1 && body.find("request A") != std::string::npos ? fault::rate_limit : fault::none;
+    return arrival == 1 && body.find("request A") != std::string::npos ? fault::rate_limit
+                                                                       : fault::none;
   };
   client_options o;
   o.time = std::make_shared<fast_clock>(4);  // RetryInfo 1 s = 250 ms real
@@ -256,7 +271,8 @@ TEST_CASE("waits: RetryInfo and Retry-After are honoured, a 429 throttles every 
   const auto sent_b = std::chrono::steady_clock::now();
   c.send(make("request B"), [&](response x) { pb.set_value(std::move(x)); });
   CHECK(pb.get_future().get().ok());
-  const double b_took = std::chrono::duration<double>(std::chrono::steady_clock::now() - sent_b).count();
+  const double b_took =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - sent_b).count();
   CHECK(pa.get_future().get().ok());
   CHECK(b_took > 0.15);  // held back by A's throttle (250 ms real from A's 429)
 }
@@ -285,10 +301,12 @@ TEST_CASE("--rpm caps attempts per minute of clock time") {
   CHECK(std::chrono::duration<double>(clk->now() - t0).count() >= 0.99);  // 10 spacings of 0.1 s
 }
 
-TEST_CASE("a labelling run through the fake: frames from the data, labels by the rule, answers stored") {
+TEST_CASE(
+    "a labelling run through the fake: frames from the data, labels by the rule, answers stored") {
   fixture f;
   f.server.faults = plare_test::fault_rate(0.2, plare_test::retryable_faults());
-  const std::string dir = std::string(PLARE_TEST_BINARY_DIR) + "/tmp_gemini_run_" + std::to_string(::getpid());
+  const std::string dir =
+      std::string(PLARE_TEST_BINARY_DIR) + "/tmp_gemini_run_" + std::to_string(::getpid());
   std::filesystem::remove_all(dir);
   std::filesystem::create_directories(dir);
   auto o = teacher_options(f.server);
@@ -304,19 +322,24 @@ TEST_CASE("a labelling run through the fake: frames from the data, labels by the
   opt.seed = 5;
   opt.max_in_flight = 8;
   opt.extra_settings = t.settings();
-  const auto res = plare::run_labelling(f.ds, sampler, plare::plare_frames(), shade_renderer{}, t, opt);
+  const auto res =
+      plare::run_labelling(f.ds, sampler, plare::plare_frames(), shade_renderer{}, t, opt);
   CHECK(res.summary.labelled == 40);
   CHECK(res.summary.failed == 0);
   CHECK(res.summary.mode.find("render(2)") != std::string::npos);
   for (plare::index k = 0; k < 40; ++k) {
     const auto p = sampler.pair(f.ds, k);
-    const double a = f.ds.observations()(0, f.ds.episode(p.first.episode).begin + p.first.start + 63);
-    const double b = f.ds.observations()(0, f.ds.episode(p.second.episode).begin + p.second.start + 63);
-    const auto want = brighter({shade_frame(static_cast<int>(20 + 200 * a), 63)}, {shade_frame(static_cast<int>(20 + 200 * b), 63)});
+    const double a =
+        f.ds.observations()(0, f.ds.episode(p.first.episode).begin + p.first.start + 63);
+    const double b =
+        f.ds.observations()(0, f.ds.episode(p.second.episode).begin + p.second.start + 63);
+    const auto want = brighter({shade_frame(static_cast<int>(20 + 200 * a), 63)},
+                               {shade_frame(static_cast<int>(20 + 200 * b), 63)});
     const auto& rec = *res.latest[static_cast<std::size_t>(k)];
     CAPTURE(k);
-    CHECK(std::string(plare::to_string(rec.result.value->value)) ==
-          (want == "first" ? "first" : want == "second" ? "second" : "equal"));
+    CHECK(std::string(plare::to_string(rec.result.value->value)) == (want == "first"    ? "first"
+                                                                     : want == "second" ? "second"
+                                                                                        : "equal"));
     CHECK(nlohmann::json::parse(rec.result.raw).contains("analysis"));
   }
   CHECK(f.server.problems().empty());
@@ -325,11 +348,15 @@ TEST_CASE("a labelling run through the fake: frames from the data, labels by the
   CHECK(t.usage().cost > 0);
   // the dump holds what was sent: 2 composites per pair
   int pngs = 0;
-  for (const auto& e : std::filesystem::directory_iterator(dir + "/images")) pngs += e.path().extension() == ".png";
-  std::set<std::pair<std::string, std::string>> distinct;  // a pair asked twice is dumped under one name
+  for (const auto& e : std::filesystem::directory_iterator(dir + "/images"))
+    pngs += e.path().extension() == ".png";
+  std::set<std::pair<std::string, std::string>>
+      distinct;  // a pair asked twice is dumped under one name
   for (plare::index k = 0; k < 40; ++k) {
     const auto p = sampler.pair(f.ds, k);
-    auto n = [](const plare::segment_ref& s) { return std::to_string(s.episode) + "/" + std::to_string(s.start); };
+    auto n = [](const plare::segment_ref& s) {
+      return std::to_string(s.episode) + "/" + std::to_string(s.start);
+    };
     distinct.insert({n(p.first), n(p.second)});
   }
   CHECK(pngs == static_cast<int>(2 * distinct.size()));

@@ -17,7 +17,8 @@ using namespace plare::http;
 plare::trajectory_dataset<double> tiny_dataset() {
   plare::trajectory_dataset<double> ds(2, 1, 1, true);
   for (int e = 0; e < 2; ++e) {
-    Eigen::MatrixXd obs = Eigen::MatrixXd::Random(2, 80), act = Eigen::MatrixXd::Zero(1, 80), st = Eigen::MatrixXd::Zero(1, 80);
+    Eigen::MatrixXd obs = Eigen::MatrixXd::Random(2, 80), act = Eigen::MatrixXd::Zero(1, 80),
+                    st = Eigen::MatrixXd::Zero(1, 80);
     Eigen::VectorXd rew = Eigen::VectorXd::Ones(80);
     ds.add_episode(obs, act, rew, st, std::vector<std::uint8_t>(80, 0));
   }
@@ -29,14 +30,17 @@ plare::rgb_image solid(int w, int h, std::uint8_t r, std::uint8_t g, std::uint8_
   for (int y = 0; y < h; ++y)
     for (int x = 0; x < w; ++x) {
       auto* p = img.at(x, y);
-      p[0] = r, p[1] = static_cast<std::uint8_t>(g + x % 7), p[2] = static_cast<std::uint8_t>(b + y % 5);
+      p[0] = r, p[1] = static_cast<std::uint8_t>(g + x % 7),
+      p[2] = static_cast<std::uint8_t>(b + y % 5);
     }
   return img;
 }
 
-plare::rendered_segment<double> segment(const plare::trajectory_dataset<double>& ds, int episode, std::uint8_t shade) {
+plare::rendered_segment<double> segment(const plare::trajectory_dataset<double>& ds, int episode,
+                                        std::uint8_t shade) {
   plare::segment_view<double> v(ds, {episode, 0, 64});
-  std::vector<plare::rgb_image> frames{solid(200, 200, shade, 10, 20), solid(200, 200, shade, 60, 70),
+  std::vector<plare::rgb_image> frames{solid(200, 200, shade, 10, 20),
+                                       solid(200, 200, shade, 60, 70),
                                        solid(200, 200, shade, 110, 120)};
   return {v, {0, 36, 63}, std::move(frames)};
 }
@@ -63,7 +67,8 @@ TEST_CASE("base64: both alphabets, with or without padding, and nothing else") {
   const std::string enc = base64_encode(std::string_view(s.data(), s.size()));
   CHECK(enc == "+/8AcGxhcmUh");
   CHECK(*base64_decode(enc) == std::vector<std::uint8_t>(s.begin(), s.end()));
-  CHECK(*base64_decode("-_8AcGxhcmUh") == std::vector<std::uint8_t>(s.begin(), s.end()));  // URL-safe
+  CHECK(*base64_decode("-_8AcGxhcmUh") ==
+        std::vector<std::uint8_t>(s.begin(), s.end()));  // URL-safe
   CHECK(base64_encode("ab") == "YWI=");
   CHECK(*base64_decode("YWI") == std::vector<std::uint8_t>{'a', 'b'});
   CHECK(*base64_decode("YWI=") == std::vector<std::uint8_t>{'a', 'b'});
@@ -100,11 +105,13 @@ TEST_CASE("the response of vlm-api.md 1.5: thought parts skipped, tokens counted
   CHECK(a.output_tokens == 120 + 49);  // thinking is billed as output
   CHECK(a.model_version == "gemini-2.5-flash");
 
-  const auto blocked = parse_generate_response(R"({"promptFeedback":{"blockReason":"SAFETY","safetyRatings":[]}})");
+  const auto blocked =
+      parse_generate_response(R"({"promptFeedback":{"blockReason":"SAFETY","safetyRatings":[]}})");
   CHECK(blocked.parsed);
   CHECK_FALSE(blocked.has_text());
   CHECK(blocked.block_reason == "SAFETY");
-  const auto trunc = parse_generate_response(R"({"candidates":[{"content":{"role":"model"},"finishReason":"MAX_TOKENS"}]})");
+  const auto trunc = parse_generate_response(
+      R"({"candidates":[{"content":{"role":"model"},"finishReason":"MAX_TOKENS"}]})");
   CHECK_FALSE(trunc.has_text());
   CHECK(trunc.finish_reason == "MAX_TOKENS");
   CHECK_FALSE(parse_generate_response(R"({"candidates":[{"content":{"ro)").parsed);
@@ -173,7 +180,8 @@ TEST_CASE("the stage-1 body has the shape of vlm-api.md 1.2 and our images") {
   t.prepare(b);
   REQUIRE(a.images.size() == 1);
   const auto body = t.stage1_body(a, b);
-  CHECK(keys(body) == std::set<std::string>{"systemInstruction", "contents", "generationConfig", "safetySettings"});
+  CHECK(keys(body) == std::set<std::string>{"systemInstruction", "contents", "generationConfig",
+                                            "safetySettings"});
   REQUIRE(body["contents"].size() == 1);
   CHECK(body["contents"][0]["role"] == "user");
   const auto& parts = body["contents"][0]["parts"];
@@ -199,7 +207,8 @@ TEST_CASE("the stage-1 body has the shape of vlm-api.md 1.2 and our images") {
   CHECK(parts[0]["text"].get<std::string>().find("3 key frames") != std::string::npos);
   // generationConfig of vlm-api.md 1.2 for a 2.5 flash model, and its safety settings exactly
   const auto& g = body["generationConfig"];
-  CHECK(keys(g) == std::set<std::string>{"temperature", "maxOutputTokens", "candidateCount", "thinkingConfig"});
+  CHECK(keys(g) == std::set<std::string>{"temperature", "maxOutputTokens", "candidateCount",
+                                         "thinkingConfig"});
   CHECK(g["temperature"] == 0.0);
   CHECK(g["candidateCount"] == 1);
   CHECK(g["thinkingConfig"] == nlohmann::json{{"thinkingBudget", 0}});
@@ -225,7 +234,9 @@ TEST_CASE("separate images: a caption before each frame; stage 2 is text with th
   REQUIRE(parts.size() == 1 + 6 + 1 + 6 + 1);
   CHECK(parts[1]["text"] == "Clip 1, frame 1 of 3 (step 0 of the clip):");
   CHECK(parts[5]["text"] == "Clip 1, frame 3 of 3 (step 63 of the clip):");
-  CHECK(plare::decode_png(*base64_decode(parts[6]["inlineData"]["data"].get<std::string>())).pixels == a.frames()[2].pixels);
+  CHECK(
+      plare::decode_png(*base64_decode(parts[6]["inlineData"]["data"].get<std::string>())).pixels ==
+      a.frames()[2].pixels);
   // gemini-3: no temperature (the API default 1.0), a thinking level
   const auto& g = body["generationConfig"];
   CHECK_FALSE(g.contains("temperature"));
@@ -242,7 +253,9 @@ TEST_CASE("separate images: a caption before each frame; stage 2 is text with th
         nlohmann::json::parse(R"({"type":"STRING","enum":["first","second","no difference"]})"));
 }
 
-TEST_CASE("the teacher's name carries model, stages, images and the prompt hash; a bad setup is refused") {
+TEST_CASE(
+    "the teacher's name carries model, stages, images and the prompt hash; a bad setup is "
+    "refused") {
   auto o = options();
   gemini_teacher t(o);
   const std::string n = t.name();
@@ -268,12 +281,14 @@ TEST_CASE("the teacher's name carries model, stages, images and the prompt hash;
   query.base_url += "/?key=abc";
   CHECK_THROWS_AS(gemini_teacher{query}, plare::usage_error);
   CHECK_THROWS_AS(parse_prompt_templates("[description]\nx\n", "p.txt"), plare::data_error);
-  CHECK_THROWS_AS(parse_prompt_templates("stray text\n[description]\nx\n", "p.txt"), plare::data_error);
+  CHECK_THROWS_AS(parse_prompt_templates("stray text\n[description]\nx\n", "p.txt"),
+                  plare::data_error);
   CHECK(redact("key=abc123 and abc123", "abc123") == "key=[redacted] and [redacted]");
 }
 
 TEST_CASE("the composite: PLARE's size, offsets, borders, captions and margins") {
-  std::vector<plare::rgb_image> frames{solid(200, 200, 90, 0, 0), solid(200, 200, 140, 0, 0), solid(200, 200, 190, 0, 0)};
+  std::vector<plare::rgb_image> frames{solid(200, 200, 90, 0, 0), solid(200, 200, 140, 0, 0),
+                                       solid(200, 200, 190, 0, 0)};
   const auto c = plare::vision::composite(frames);
   CHECK(c.width == 670);
   CHECK(c.height == 310);
@@ -282,15 +297,19 @@ TEST_CASE("the composite: PLARE's size, offsets, borders, captions and margins")
   CHECK(L.frame_x(1) == 15 + 220);
   CHECK(L.frame_x(2) == 15 + 430);
   CHECK(L.frame_y() == 15 + 30);
-  for (int i = 0; i < 3; ++i) CHECK(plare::vision::composite_frame(c, L, i).pixels == frames[i].pixels);
-  auto px = [&](int x, int y) { const auto* p = c.at(x, y); return std::array<int, 3>{p[0], p[1], p[2]}; };
+  for (int i = 0; i < 3; ++i)
+    CHECK(plare::vision::composite_frame(c, L, i).pixels == frames[i].pixels);
+  auto px = [&](int x, int y) {
+    const auto* p = c.at(x, y);
+    return std::array<int, 3>{p[0], p[1], p[2]};
+  };
   const std::array<int, 3> black{0, 0, 0}, white{255, 255, 255};
-  CHECK(px(0, 0) == white);                 // margin
+  CHECK(px(0, 0) == white);  // margin
   CHECK(px(669, 309) == white);
-  CHECK(px(15, 15) == black);               // outer frame, top-left
-  CHECK(px(15 + 639, 15 + 100) == black);   // right side
-  CHECK(px(15 + 300, 15 + 271) == black);   // bottom line (rows 270-272)
-  CHECK(px(15 + 300, 15 + 275) == white);   // below it
+  CHECK(px(15, 15) == black);                              // outer frame, top-left
+  CHECK(px(15 + 639, 15 + 100) == black);                  // right side
+  CHECK(px(15 + 300, 15 + 271) == black);                  // bottom line (rows 270-272)
+  CHECK(px(15 + 300, 15 + 275) == white);                  // below it
   CHECK(px(L.frame_x(1) - 1, L.frame_y() + 50) == black);  // frame border
   CHECK(px(L.frame_x(1) + 200, L.frame_y() + 50) == black);
   CHECK(px(L.frame_x(0) + 205, L.frame_y() + 50) == white);  // gap between frames
@@ -302,7 +321,8 @@ TEST_CASE("the composite: PLARE's size, offsets, borders, captions and margins")
       for (int x = L.caption_x(i); x < L.caption_x(i) + size[0]; ++x) dark += px(x, y) == black;
     CHECK(dark > 300);
   }
-  CHECK_THROWS_AS(plare::vision::composite({solid(200, 200, 1, 1, 1), solid(100, 200, 1, 1, 1)}), plare::usage_error);
+  CHECK_THROWS_AS(plare::vision::composite({solid(200, 200, 1, 1, 1), solid(100, 200, 1, 1, 1)}),
+                  plare::usage_error);
 }
 
 TEST_CASE("the bitmap font: distinct glyphs, an unknown character as a box") {

@@ -1,7 +1,8 @@
 // SPDX-License-Identifier: MIT
 // Child process of the Gemini kill test: labels drawer-open pairs through the Gemini teacher
 // against the test's fake server, resuming the store, until done or SIGKILLed.
-// usage: gemini_kill_driver DATASET STORE BASE_URL PAIRS IN_FLIGHT PROMPTS_DIR (key in GEMINI_API_KEY)
+// usage: gemini_kill_driver DATASET STORE BASE_URL PAIRS IN_FLIGHT PROMPTS_DIR (key in
+// GEMINI_API_KEY)
 #include <cstdio>
 #include <cstdlib>
 #include <plare/io/dataset_io.hpp>
@@ -12,7 +13,8 @@
 
 int main(int argc, char** argv) {
   if (argc != 7) {
-    std::fprintf(stderr, "usage: gemini_kill_driver DATASET STORE BASE_URL PAIRS IN_FLIGHT PROMPTS_DIR\n");
+    std::fprintf(stderr,
+                 "usage: gemini_kill_driver DATASET STORE BASE_URL PAIRS IN_FLIGHT PROMPTS_DIR\n");
     return 2;
   }
   try {
@@ -29,7 +31,8 @@ int main(int argc, char** argv) {
     opt.seed = 3;
     opt.max_in_flight = std::atoll(argv[5]);
     opt.extra_settings = teacher.settings();
-    const auto res = plare::run_labelling(ds, sampler, plare::plare_frames(), renderer, teacher, opt);
+    const auto res =
+        plare::run_labelling(ds, sampler, plare::plare_frames(), renderer, teacher, opt);
     std::printf("labelled %lld\n", static_cast<long long>(res.summary.labelled));
     return res.summary.labelled == opt.pairs ? 0 : 1;
   } catch (const std::exception& e) {

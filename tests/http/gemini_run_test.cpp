@@ -34,7 +34,8 @@ struct frame_table {
   std::multimap<std::size_t, std::size_t> by_hash;
 
   static std::size_t hash(const plare::rgb_image& f) {
-    return std::hash<std::string_view>{}(std::string_view(reinterpret_cast<const char*>(f.pixels.data()), f.pixels.size()));
+    return std::hash<std::string_view>{}(
+        std::string_view(reinterpret_cast<const char*>(f.pixels.data()), f.pixels.size()));
   }
   explicit frame_table(const plare::trajectory_dataset<double>& ds) {
     auto env = plare_test::drawer_env();
@@ -42,8 +43,10 @@ struct frame_table {
       const auto span = ds.episode(e);
       for (plare::index t = 0; t < span.length; ++t) {
         const auto col = ds.states().col(span.begin + t);
-        env.restore_state(std::span<const double>(col.data(), static_cast<std::size_t>(col.size())));
-        frames.push_back(env.render(plare_test::frame_size, plare_test::frame_size, plare_test::camera));
+        env.restore_state(
+            std::span<const double>(col.data(), static_cast<std::size_t>(col.size())));
+        frames.push_back(
+            env.render(plare_test::frame_size, plare_test::frame_size, plare_test::camera));
         episode_of.push_back(e);
         step_of.push_back(t);
         by_hash.emplace(hash(frames.back()), frames.size() - 1);
@@ -51,21 +54,25 @@ struct frame_table {
     }
   }
   /// "" if `seg` is, pixel for pixel, the frames at steps s + {0, 36, 63} of one episode.
-  std::string check(const std::vector<plare::rgb_image>& seg, const std::vector<plare::index>& offsets) const {
-    if (seg.size() != offsets.size()) return "a segment with " + std::to_string(seg.size()) + " frames";
+  std::string check(const std::vector<plare::rgb_image>& seg,
+                    const std::vector<plare::index>& offsets) const {
+    if (seg.size() != offsets.size())
+      return "a segment with " + std::to_string(seg.size()) + " frames";
     auto [lo, hi] = by_hash.equal_range(hash(seg[0]));
     for (auto it = lo; it != hi; ++it) {
       const std::size_t g0 = it->second;
       bool all = true;
       for (std::size_t i = 0; i < seg.size() && all; ++i) {
         const std::size_t g = g0 + static_cast<std::size_t>(offsets[i] - offsets[0]);
-        all = g < frames.size() && episode_of[g] == episode_of[g0] && frames[g].pixels == seg[i].pixels;
+        all = g < frames.size() && episode_of[g] == episode_of[g0] &&
+              frames[g].pixels == seg[i].pixels;
       }
       if (all) return {};
     }
     return "a segment whose frames match no stored steps at offsets 0, 36, 63";
   }
-  const plare::rgb_image& at(const plare::trajectory_dataset<double>& ds, const plare::segment_ref& s, plare::index t) const {
+  const plare::rgb_image& at(const plare::trajectory_dataset<double>& ds,
+                             const plare::segment_ref& s, plare::index t) const {
     return frames[static_cast<std::size_t>(ds.episode(s.episode).begin + s.start + t)];
   }
 };
@@ -79,7 +86,8 @@ struct frame_table {
     ss << in.rdbuf();
     all += ss.str();
   };
-  if (std::filesystem::is_regular_file(p)) add(p);
+  if (std::filesystem::is_regular_file(p))
+    add(p);
   else
     for (const auto& e : std::filesystem::recursive_directory_iterator(p))
       if (e.is_regular_file()) add(e.path());
@@ -108,12 +116,15 @@ void configure(plare_test::fake_gemini& f) {
   f.frame_width = f.frame_height = plare_test::frame_size;
   f.slow_seconds = 2.5;
   f.rule = plare_test::brighter_last;
-  f.check = [](const std::vector<plare::rgb_image>& seg) { return setup().table.check(seg, setup().offsets); };
+  f.check = [](const std::vector<plare::rgb_image>& seg) {
+    return setup().table.check(seg, setup().offsets);
+  };
   f.faults = plare_test::fault_rate(0.2, plare_test::retryable_faults());
 }
 
 std::string dir_for(const std::string& name) {
-  const auto d = std::string(PLARE_TEST_BINARY_DIR) + "/tmp_" + name + "_" + std::to_string(::getpid());
+  const auto d =
+      std::string(PLARE_TEST_BINARY_DIR) + "/tmp_" + name + "_" + std::to_string(::getpid());
   std::filesystem::remove_all(d);
   std::filesystem::create_directories(d);
   return d;
@@ -150,12 +161,14 @@ void run_300(bool openai) {
   opt.seed = 3;
   opt.max_in_flight = 16;
   opt.extra_settings = teacher.settings();
-  const auto res = plare::run_labelling(s.ds, sampler, plare::plare_frames(), renderer, teacher, opt);
-  MESSAGE("mode " << res.summary.mode << ", " << res.summary.seconds << " s, fake max in flight " << fake.max_in_flight()
-                  << ", frames from the cache " << renderer.cache_hits());
+  const auto res =
+      plare::run_labelling(s.ds, sampler, plare::plare_frames(), renderer, teacher, opt);
+  MESSAGE("mode " << res.summary.mode << ", " << res.summary.seconds << " s, fake max in flight "
+                  << fake.max_in_flight() << ", frames from the cache " << renderer.cache_hits());
   CHECK(res.summary.labelled == 300);
   CHECK(res.summary.failed == 0);
-  std::map<std::pair<std::string, std::string>, int> same;  // identical (a, b) pairs are asked per pair
+  std::map<std::pair<std::string, std::string>, int>
+      same;  // identical (a, b) pairs are asked per pair
   int differ = 0;
   for (plare::index k = 0; k < 300; ++k) {
     const auto p = sampler.pair(s.ds, k);
@@ -163,7 +176,9 @@ void run_300(bool openai) {
     REQUIRE(rec);
     REQUIRE_MESSAGE(rec->result.ok(), rec->result.error);
     differ += std::string(plare::to_string(rec->result.value->value)) != expected(p);
-    auto n = [](const plare::segment_ref& r) { return std::to_string(r.episode) + "/" + std::to_string(r.start); };
+    auto n = [](const plare::segment_ref& r) {
+      return std::to_string(r.episode) + "/" + std::to_string(r.start);
+    };
     ++same[{n(p.first), n(p.second)}];
     const nlohmann::json raw = nlohmann::json::parse(rec->result.raw);
     CHECK(raw["analysis"].get<std::string>().find("VERDICT=") != std::string::npos);
@@ -200,22 +215,30 @@ void run_300(bool openai) {
 #endif
 
 #if PLARE_GEMINI_CASE == 1
-TEST_CASE("300 drawer-open pairs, 16 in flight, 20% retryable faults: the rule's labels, each asked once") {
+TEST_CASE(
+    "300 drawer-open pairs, 16 in flight, 20% retryable faults: the rule's labels, each asked "
+    "once") {
   run_300<plare::http::gemini_teacher>(false);
 }
 #endif
 #if PLARE_GEMINI_CASE == 3
-TEST_CASE("the OpenAI-compatible teacher: 300 drawer-open pairs, 16 in flight, 20% retryable faults, the same must-holds") {
+TEST_CASE(
+    "the OpenAI-compatible teacher: 300 drawer-open pairs, 16 in flight, 20% retryable faults, the "
+    "same must-holds") {
   run_300<plare::http::openai_teacher>(true);
 }
 #endif
 
 #if PLARE_GEMINI_CASE == 2
-TEST_CASE("SIGKILL mid-run, then reruns: recorded answers kept, at most the in-flight asked again, same labels") {
+TEST_CASE(
+    "SIGKILL mid-run, then reruns: recorded answers kept, at most the in-flight asked again, same "
+    "labels") {
   auto& s = setup();
   plare_test::fake_gemini fake(64);
   configure(fake);
-  fake.faults = plare_test::fault_rate(0.2, {plare_test::fault::overloaded, plare_test::fault::rate_limit, plare_test::fault::dropped});
+  fake.faults = plare_test::fault_rate(
+      0.2,
+      {plare_test::fault::overloaded, plare_test::fault::rate_limit, plare_test::fault::dropped});
   fake.start();
   const auto dir = dir_for("geminikill");
   plare::io::save_dataset(dir + "/data", s.ds);
@@ -230,8 +253,9 @@ TEST_CASE("SIGKILL mid-run, then reruns: recorded answers kept, at most the in-f
       const int null = ::open("/dev/null", O_WRONLY);
       ::dup2(null, 1);
       ::setenv("GEMINI_API_KEY", fake.key.c_str(), 1);
-      ::execl(PLARE_GEMINI_KILL_DRIVER, PLARE_GEMINI_KILL_DRIVER, (dir + "/data").c_str(), store.c_str(),
-              fake.base_url().c_str(), std::to_string(N).c_str(), std::to_string(K).c_str(), PLARE_PROMPTS_DIR, nullptr);
+      ::execl(PLARE_GEMINI_KILL_DRIVER, PLARE_GEMINI_KILL_DRIVER, (dir + "/data").c_str(),
+              store.c_str(), fake.base_url().c_str(), std::to_string(N).c_str(),
+              std::to_string(K).c_str(), PLARE_PROMPTS_DIR, nullptr);
       ::_exit(127);
     }
     return pid;
@@ -279,8 +303,11 @@ TEST_CASE("SIGKILL mid-run, then reruns: recorded answers kept, at most the in-f
       ::kill(pid, SIGKILL);
       REQUIRE(::waitpid(pid, &status, 0) == pid);
     }
-    if (WIFSIGNALED(status)) ++kills;
-    else REQUIRE_MESSAGE(WEXITSTATUS(status) == 0, "the driver failed with exit code " << WEXITSTATUS(status));
+    if (WIFSIGNALED(status))
+      ++kills;
+    else
+      REQUIRE_MESSAGE(WEXITSTATUS(status) == 0,
+                      "the driver failed with exit code " << WEXITSTATUS(status));
     const auto now = labels_in_store();
     for (const auto& [k, v] : seen) {  // every answer recorded before is still there, unchanged
       REQUIRE(now.count(k));
@@ -307,12 +334,15 @@ TEST_CASE("SIGKILL mid-run, then reruns: recorded answers kept, at most the in-f
   std::map<std::pair<std::string, std::string>, int> same;
   for (plare::index k = 0; k < N; ++k) {
     const auto p = sampler.pair(s.ds, k);
-    auto n = [](const plare::segment_ref& r) { return std::to_string(r.episode) + "/" + std::to_string(r.start); };
+    auto n = [](const plare::segment_ref& r) {
+      return std::to_string(r.episode) + "/" + std::to_string(r.start);
+    };
     ++same[{n(p.first), n(p.second)}];
   }
   int dup_bodies = 0;
   for (const auto& e : same) dup_bodies += e.second > 1 ? 2 : 0;
-  MESSAGE("bodies answered more than once: " << fake.answered_twice() << " (" << dup_bodies << " from identical pairs)");
+  MESSAGE("bodies answered more than once: " << fake.answered_twice() << " (" << dup_bodies
+                                             << " from identical pairs)");
   CHECK(fake.answered_twice() - dup_bodies <= 2 * K * kills);
   CHECK(fake.problems().empty());
   std::filesystem::remove_all(dir);

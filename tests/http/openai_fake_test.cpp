@@ -75,11 +75,13 @@ struct fixture {
     const auto p = sampler.pair(ds, k);
     const double a = ds.observations()(0, ds.episode(p.first.episode).begin + p.first.start + 63);
     const double b = ds.observations()(0, ds.episode(p.second.episode).begin + p.second.start + 63);
-    const auto want = brighter({shade_frame(static_cast<int>(20 + 200 * a), 63)}, {shade_frame(static_cast<int>(20 + 200 * b), 63)});
+    const auto want = brighter({shade_frame(static_cast<int>(20 + 200 * a), 63)},
+                               {shade_frame(static_cast<int>(20 + 200 * b), 63)});
     return want == "first" ? "first" : want == "second" ? "second" : "equal";
   }
   std::string dir(const std::string& name) const {
-    const auto d = std::string(PLARE_TEST_BINARY_DIR) + "/tmp_" + name + "_" + std::to_string(::getpid());
+    const auto d =
+        std::string(PLARE_TEST_BINARY_DIR) + "/tmp_" + name + "_" + std::to_string(::getpid());
     std::filesystem::remove_all(d);
     std::filesystem::create_directories(d);
     return d;
@@ -87,7 +89,8 @@ struct fixture {
 };
 
 template <class T>
-plare::label_run_result run(fixture& f, T& teacher, const std::string& dir, plare::index pairs, plare::index in_flight = 8) {
+plare::label_run_result run(fixture& f, T& teacher, const std::string& dir, plare::index pairs,
+                            plare::index in_flight = 8) {
   const plare::uniform_pair_sampler sampler{64, 3};
   plare::label_run_options opt;
   opt.store = dir + "/labels.store";
@@ -113,7 +116,8 @@ TEST_CASE("openai: the request shapes of vlm-api.md 2.1; parsing of 2.2 and of t
   openai_teacher t(o);
   auto a = f.seg(0, 40), b = f.seg(1, 200);
   const auto body = t.stage1_body(a, b);
-  CHECK(keys(body) == std::set<std::string>{"model", "messages", "temperature", "max_tokens"});  // no response_format for an analysis
+  CHECK(keys(body) == std::set<std::string>{"model", "messages", "temperature",
+                                            "max_tokens"});  // no response_format for an analysis
   REQUIRE(body["messages"].size() == 2);
   CHECK(body["messages"][0]["role"] == "system");
   CHECK(body["messages"][0]["content"].is_string());
@@ -131,7 +135,8 @@ TEST_CASE("openai: the request shapes of vlm-api.md 2.1; parsing of 2.2 and of t
   }
   CHECK(images == 6);
   const auto s2 = t.stage2_body("clip 2 opens it, VERDICT=second.");
-  CHECK(s2["messages"][1]["content"].get<std::string>().find("VERDICT=second") != std::string::npos);
+  CHECK(s2["messages"][1]["content"].get<std::string>().find("VERDICT=second") !=
+        std::string::npos);
   CHECK(s2["response_format"]["type"] == "json_schema");
   CHECK(s2["response_format"]["json_schema"]["schema"]["properties"]["label"]["enum"] ==
         nlohmann::json::parse(R"(["first","second","no difference"])"));
@@ -139,10 +144,12 @@ TEST_CASE("openai: the request shapes of vlm-api.md 2.1; parsing of 2.2 and of t
   // the requests carry the key in the Bearer header only
   const auto req = t.protocol().make_request("{}");
   CHECK(req.url == f.server.base_url() + "/v1/chat/completions");
-  CHECK(std::find(req.headers.begin(), req.headers.end(), "Authorization: Bearer " + f.server.key) != req.headers.end());
+  CHECK(std::find(req.headers.begin(), req.headers.end(),
+                  "Authorization: Bearer " + f.server.key) != req.headers.end());
 
   // vlm-api.md 2.2's response, a reasoning server's, a <think> left in the content, a refusal
-  const auto ans = t.protocol().parse(R"({"id": "chatcmpl-1", "object": "chat.completion", "created": 1735142223, "model": "m",
+  const auto ans = t.protocol().parse(
+      R"({"id": "chatcmpl-1", "object": "chat.completion", "created": 1735142223, "model": "m",
     "choices": [{"index": 0, "message": {"role": "assistant", "content": "{\"label\":\"second\"}", "reasoning_content": "hmm"},
                  "finish_reason": "stop"}],
     "usage": {"prompt_tokens": 1200, "completion_tokens": 8, "total_tokens": 1208}})");
@@ -151,18 +158,27 @@ TEST_CASE("openai: the request shapes of vlm-api.md 2.1; parsing of 2.2 and of t
   CHECK(ans.thoughts == "hmm");
   CHECK(ans.prompt_tokens == 1200);
   CHECK(ans.output_tokens == 8);
-  const auto think = t.protocol().parse(R"({"choices":[{"message":{"role":"assistant","content":"<think>clip 1?</think>\nfirst"},"finish_reason":"stop"}]})");
+  const auto think = t.protocol().parse(
+      R"({"choices":[{"message":{"role":"assistant","content":"<think>clip 1?</think>\nfirst"},"finish_reason":"stop"}]})");
   CHECK(parse_label(think.text) == plare::label::first());
   CHECK(think.thoughts.find("clip 1?") != std::string::npos);
-  const auto refused = t.protocol().parse(R"({"choices":[{"message":{"role":"assistant","content":null,"refusal":"no"},"finish_reason":"stop"}]})");
+  const auto refused = t.protocol().parse(
+      R"({"choices":[{"message":{"role":"assistant","content":null,"refusal":"no"},"finish_reason":"stop"}]})");
   CHECK_FALSE(refused.has_text());
   CHECK(refused.no_text.find("refused") != std::string::npos);
-  const auto cut = t.protocol().parse(R"({"choices":[{"message":{"role":"assistant","content":""},"finish_reason":"length"}]})");
+  const auto cut = t.protocol().parse(
+      R"({"choices":[{"message":{"role":"assistant","content":""},"finish_reason":"length"}]})");
   CHECK(cut.no_text.find("length") != std::string::npos);
   // errors: OpenAI's, vLLM's top-level, Gemini's array-wrapped envelope
-  CHECK(parse_openai_error(R"({"error":{"message":"Incorrect API key provided","type":"invalid_request_error","param":null,"code":"invalid_api_key"}})").code == "invalid_api_key");
-  CHECK(parse_openai_error(R"({"object":"error","message":"model too busy","type":"BadRequestError","code":400})").message == "model too busy");
-  const auto g = parse_openai_error(R"([{"error":{"code":429,"message":"Resource has been exhausted (e.g. check quota).","status":"RESOURCE_EXHAUSTED"}}])");
+  CHECK(
+      parse_openai_error(
+          R"({"error":{"message":"Incorrect API key provided","type":"invalid_request_error","param":null,"code":"invalid_api_key"}})")
+          .code == "invalid_api_key");
+  CHECK(parse_openai_error(
+            R"({"object":"error","message":"model too busy","type":"BadRequestError","code":400})")
+            .message == "model too busy");
+  const auto g = parse_openai_error(
+      R"([{"error":{"code":429,"message":"Resource has been exhausted (e.g. check quota).","status":"RESOURCE_EXHAUSTED"}}])");
   CHECK(g.type == "RESOURCE_EXHAUSTED");
   CHECK(g.code == "429");
   CHECK_FALSE(parse_openai_error("<html>502</html>").json);
@@ -178,13 +194,16 @@ TEST_CASE("openai: the request shapes of vlm-api.md 2.1; parsing of 2.2 and of t
 TEST_CASE("openai: every retryable fault once on both endpoints, then the rule's label") {
   fixture f;
   // every kind on /v1; on Gemini's endpoint the kinds whose shape differs there (its errors)
-  const std::vector<fault> compat_kinds{fault::rate_limit, fault::internal, fault::overloaded, fault::retry_after_503};
+  const std::vector<fault> compat_kinds{fault::rate_limit, fault::internal, fault::overloaded,
+                                        fault::retry_after_503};
   for (const bool compat : {false, true})
     for (const fault kind : compat ? compat_kinds : plare_test::retryable_faults()) {
       CAPTURE(compat);
       CAPTURE(plare_test::fault_name(kind));
       f.server.reset_counts();
-      f.server.faults = [kind](const std::string&, int arrival) { return arrival == 1 ? kind : fault::none; };
+      f.server.faults = [kind](const std::string&, int arrival) {
+        return arrival == 1 ? kind : fault::none;
+      };
       openai_teacher t(oa_options(f.server, compat));
       plare::rng g(1);
       const auto r = t.label(f.seg(0, 40), f.seg(1, 200), g);
@@ -227,7 +246,8 @@ TEST_CASE("openai: a bad key, an unknown model, a used-up quota and a blocked an
     CHECK(f.server.requests().size() == 1);  // not retried
     CHECK(q.stop_reason().find("quota") != std::string::npos);
   }
-  for (const fault kind : {fault::blocked, fault::max_tokens, fault::safety_finish, fault::malformed_200}) {
+  for (const fault kind :
+       {fault::blocked, fault::max_tokens, fault::safety_finish, fault::malformed_200}) {
     CAPTURE(plare_test::fault_name(kind));
     f.server.faults = [kind](const std::string&, int) { return kind; };
     openai_teacher t(oa_options(f.server));
@@ -237,7 +257,8 @@ TEST_CASE("openai: a bad key, an unknown model, a used-up quota and a blocked an
   }
 }
 
-TEST_CASE("openai: a labelling run with 20% faults gives the rule's labels; plain output parsed too") {
+TEST_CASE(
+    "openai: a labelling run with 20% faults gives the rule's labels; plain output parsed too") {
   fixture f;
   f.server.faults = plare_test::fault_rate(0.2, plare_test::retryable_faults());
   for (const std::string format : {"json_schema", "none"}) {
@@ -257,7 +278,8 @@ TEST_CASE("openai: a labelling run with 20% faults gives the rule's labels; plai
       REQUIRE_MESSAGE(rec.result.ok(), rec.result.error);
       CHECK(std::string(plare::to_string(rec.result.value->value)) == f.expected(sampler, k));
       const auto raw = nlohmann::json::parse(rec.result.raw);
-      CHECK(raw["analysis"].get<std::string>().find("<think>") == std::string::npos);  // moved to thoughts
+      CHECK(raw["analysis"].get<std::string>().find("<think>") ==
+            std::string::npos);  // moved to thoughts
       CHECK(raw.contains("thoughts"));
     }
     CHECK(f.server.problems().empty());
@@ -271,7 +293,9 @@ TEST_CASE("openai: a labelling run with 20% faults gives the rule's labels; plai
   }
 }
 
-TEST_CASE("--stage2 conversation, both teachers: images, the model's own turn and the question in one request") {
+TEST_CASE(
+    "--stage2 conversation, both teachers: images, the model's own turn and the question in one "
+    "request") {
   fixture f;
   f.server.faults = plare_test::fault_rate(0.1, {fault::overloaded, fault::rate_limit});
   auto check_run = [&](auto& t, const std::string& name, const std::string& turn_role) {
@@ -320,7 +344,9 @@ TEST_CASE("--stage2 conversation, both teachers: images, the model's own turn an
   CHECK(gemini_teacher(gm_options(f.server)).settings().count("stage2") == 0);
 }
 
-TEST_CASE("--both-orders: a judge always answering 'first' gives only equal labels, agreement 0%; the rule's labels otherwise") {
+TEST_CASE(
+    "--both-orders: a judge always answering 'first' gives only equal labels, agreement 0%; the "
+    "rule's labels otherwise") {
   fixture f;
   f.server.faults = plare_test::fault_rate(0.1, {fault::overloaded, fault::dropped});
   const plare::uniform_pair_sampler sampler{64, 3};
@@ -333,7 +359,9 @@ TEST_CASE("--both-orders: a judge always answering 'first' gives only equal labe
   for (const bool native : {false, true}) {
     CAPTURE(native);
     // the biased judge
-    f.server.rule = [](const std::vector<plare::rgb_image>&, const std::vector<plare::rgb_image>&) { return std::string("first"); };
+    f.server.rule = [](const std::vector<plare::rgb_image>&, const std::vector<plare::rgb_image>&) {
+      return std::string("first");
+    };
     f.server.reset_counts();
     auto dir = f.dir(native ? "both_gm_biased" : "both_oa_biased");
     auto oa = oa_options(f.server);
@@ -371,7 +399,9 @@ TEST_CASE("--both-orders: a judge always answering 'first' gives only equal labe
     res = run_one(dir);
     REQUIRE(res.summary.labelled == 30);
     for (plare::index k = 0; k < 30; ++k)
-      CHECK(std::string(plare::to_string(res.latest[static_cast<std::size_t>(k)]->result.value->value)) == f.expected(sampler, k));
+      CHECK(std::string(
+                plare::to_string(res.latest[static_cast<std::size_t>(k)]->result.value->value)) ==
+            f.expected(sampler, k));
     s = stats_of(res);
     CHECK(s.agreement() == 1.0);
     CHECK(f.server.problems().empty());
@@ -380,7 +410,9 @@ TEST_CASE("--both-orders: a judge always answering 'first' gives only equal labe
   }
 }
 
-TEST_CASE("--stage2 conversation bodies: Gemini replays the model's content exactly (thought signatures kept)") {
+TEST_CASE(
+    "--stage2 conversation bodies: Gemini replays the model's content exactly (thought signatures "
+    "kept)") {
   fixture f;
   auto g = gm_options(f.server);
   g.stage2 = stage2_mode::conversation;
@@ -401,7 +433,8 @@ TEST_CASE("--stage2 conversation bodies: Gemini replays the model's content exac
       {"text": "**Comparing** ...", "thought": true},
       {"text": "Clip 2 opens the drawer further.", "thoughtSignature": "c2lnbmF0dXJl"}]})"));
   CHECK(body["contents"][2]["role"] == "user");
-  CHECK(body["contents"][2]["parts"][0]["text"].get<std::string>().find("\"open the drawer\"") != std::string::npos);
+  CHECK(body["contents"][2]["parts"][0]["text"].get<std::string>().find("\"open the drawer\"") !=
+        std::string::npos);
   CHECK(body["generationConfig"]["responseMimeType"] == "text/x.enum");
   // OpenAI: the analysis text as the assistant's turn (no reasoning sent back), then the question
   auto o = oa_options(f.server);
@@ -413,13 +446,16 @@ TEST_CASE("--stage2 conversation bodies: Gemini replays the model's content exac
   const auto obody = oa.conversation_body(ofirst, oreply);
   REQUIRE(obody["messages"].size() == 4);
   CHECK(obody["messages"][1] == ofirst["messages"][1]);
-  CHECK(obody["messages"][2] == nlohmann::json::parse(R"({"role":"assistant","content":"Clip 2 is further."})"));
+  CHECK(obody["messages"][2] ==
+        nlohmann::json::parse(R"({"role":"assistant","content":"Clip 2 is further."})"));
   CHECK(obody["messages"][3]["role"] == "user");
   CHECK(obody["response_format"]["type"] == "json_schema");
   CHECK(obody["max_tokens"] == 256);
 }
 
-TEST_CASE("openai: a server that rejects response_format: the request once more without it, plain parsing for the rest of the run") {
+TEST_CASE(
+    "openai: a server that rejects response_format: the request once more without it, plain "
+    "parsing for the rest of the run") {
   fixture f;
   const plare::uniform_pair_sampler sampler{64, 3};
   // what counts as a rejection: a 400/422 naming response_format; not other 400s, not a 429
@@ -429,10 +465,17 @@ TEST_CASE("openai: a server that rejects response_format: the request once more 
     r.body = std::move(body);
     return r;
   };
-  CHECK(rejects_response_format(resp(400, R"({"error":{"message":"Invalid parameter","type":"invalid_request_error","param":"response_format","code":null}})")));
-  CHECK(rejects_response_format(resp(422, R"({"detail":[{"loc":["body","response_format"],"msg":"extra fields not permitted"}]})")));
-  CHECK_FALSE(rejects_response_format(resp(400, R"({"error":{"message":"Invalid 'max_tokens': integer below minimum value.","type":"invalid_request_error"}})")));
-  CHECK_FALSE(rejects_response_format(resp(429, R"({"error":{"message":"response_format rate limit","type":"requests"}})")));
+  CHECK(rejects_response_format(resp(
+      400,
+      R"({"error":{"message":"Invalid parameter","type":"invalid_request_error","param":"response_format","code":null}})")));
+  CHECK(rejects_response_format(resp(
+      422,
+      R"({"detail":[{"loc":["body","response_format"],"msg":"extra fields not permitted"}]})")));
+  CHECK_FALSE(rejects_response_format(resp(
+      400,
+      R"({"error":{"message":"Invalid 'max_tokens': integer below minimum value.","type":"invalid_request_error"}})")));
+  CHECK_FALSE(rejects_response_format(
+      resp(429, R"({"error":{"message":"response_format rate limit","type":"requests"}})")));
   for (const std::string shape : {"openai", "vllm", "llamacpp"}) {
     CAPTURE(shape);
     f.server.reset_counts();
@@ -447,7 +490,8 @@ TEST_CASE("openai: a server that rejects response_format: the request once more 
       const auto& rec = *res.latest[static_cast<std::size_t>(k)];
       REQUIRE_MESSAGE(rec.result.ok(), rec.result.error);
       CHECK(std::string(plare::to_string(rec.result.value->value)) == f.expected(sampler, k));
-      CHECK(nlohmann::json::parse(rec.result.raw).contains("response_format"));  // the record says how it was asked
+      CHECK(nlohmann::json::parse(rec.result.raw)
+                .contains("response_format"));  // the record says how it was asked
     }
     // rejected at most once per request in flight when the first rejection came back; every
     // later label request went without response_format
@@ -462,7 +506,8 @@ TEST_CASE("openai: a server that rejects response_format: the request once more 
     }
     CHECK(with_format == rejected);
     CHECK(label_requests >= 20 + rejected);
-    CHECK(t.format_fallback().find("rejected response_format json_schema (HTTP 400") != std::string::npos);
+    CHECK(t.format_fallback().find("rejected response_format json_schema (HTTP 400") !=
+          std::string::npos);
     CHECK(f.server.problems().empty());
     std::filesystem::remove_all(dir);
   }

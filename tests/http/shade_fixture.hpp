@@ -16,7 +16,8 @@ namespace plare_test {
 /// 3 frames per segment, 32 x 32 here (size does not matter to the logic), shade = brightness.
 inline plare::rgb_image shade_frame(int shade, int salt) {
   plare::rgb_image img(32, 32);
-  for (std::size_t i = 0; i < img.pixels.size(); ++i) img.pixels[i] = static_cast<std::uint8_t>(shade + (i + salt) % 3);
+  for (std::size_t i = 0; i < img.pixels.size(); ++i)
+    img.pixels[i] = static_cast<std::uint8_t>(shade + (i + salt) % 3);
   return img;
 }
 inline double mean(const plare::rgb_image& f) {
@@ -25,7 +26,8 @@ inline double mean(const plare::rgb_image& f) {
   return s / static_cast<double>(f.pixels.size());
 }
 /// The rule: the segment whose last frame is brighter makes more progress; equal within 1.
-inline std::string brighter(const std::vector<plare::rgb_image>& a, const std::vector<plare::rgb_image>& b) {
+inline std::string brighter(const std::vector<plare::rgb_image>& a,
+                            const std::vector<plare::rgb_image>& b) {
   const double d = mean(b.back()) - mean(a.back());
   return d > 1 ? "second" : d < -1 ? "first" : "no difference";
 }
@@ -37,7 +39,9 @@ struct shade_renderer {
   auto make_worker() const {
     return [](const auto& seg, const std::vector<plare::index>& steps) {
       std::vector<plare::rgb_image> out;
-      for (auto t : steps) out.push_back(shade_frame(static_cast<int>(20 + 200 * seg.observations()(0, t)), static_cast<int>(t)));
+      for (auto t : steps)
+        out.push_back(shade_frame(static_cast<int>(20 + 200 * seg.observations()(0, t)),
+                                  static_cast<int>(t)));
       return out;
     };
   }

@@ -34,7 +34,8 @@ TEST_CASE("png: files round-trip; garbage and inconsistent images are rejected w
   std::remove(path.c_str());
 
   const std::vector<std::uint8_t> junk = {1, 2, 3, 4, 5, 6, 7, 8, 9};
-  CHECK_THROWS_WITH_AS(plare::decode_png(junk, "junk.png"), doctest::Contains("junk.png"), plare::format_error);
+  CHECK_THROWS_WITH_AS(plare::decode_png(junk, "junk.png"), doctest::Contains("junk.png"),
+                       plare::format_error);
   CHECK_THROWS_AS(plare::read_png(path + ".missing"), plare::format_error);
   plare::rgb_image bad;
   bad.width = 4;

@@ -54,9 +54,12 @@ TEST_CASE("trajectory datasets round-trip bit for bit, float32 and float64") {
   plare::trajectory_dataset<float> f(ds.observation_dim(), ds.action_dim(), ds.state_dim());
   for (plare::index e = 0; e < ds.episode_count(); ++e) {
     const auto sp = ds.episode(e);
-    std::vector<std::uint8_t> succ(ds.step_success().begin() + sp.begin, ds.step_success().begin() + sp.begin + sp.length);
-    f.add_episode(ds.observations().middleCols(sp.begin, sp.length), ds.actions().middleCols(sp.begin, sp.length),
-                  ds.rewards().middleCols(sp.begin, sp.length).transpose(), ds.states().middleCols(sp.begin, sp.length), succ);
+    std::vector<std::uint8_t> succ(ds.step_success().begin() + sp.begin,
+                                   ds.step_success().begin() + sp.begin + sp.length);
+    f.add_episode(ds.observations().middleCols(sp.begin, sp.length),
+                  ds.actions().middleCols(sp.begin, sp.length),
+                  ds.rewards().middleCols(sp.begin, sp.length).transpose(),
+                  ds.states().middleCols(sp.begin, sp.length), succ);
   }
   plare::io::save_dataset(d.path / "f32", f);
   const auto g = plare::io::load_dataset<double>(d.path / "f32");
@@ -78,7 +81,8 @@ TEST_CASE("numpy reads a saved dataset with its natural (steps, dim) layout") {
       "assert o.shape == (m['steps'], 4), o.shape; assert s[-1] == m['steps']; "
       "print('%.17g %.17g' % (o[7, 1], o[60, 2]))";
   const std::string out = (d.path / "py.txt").string();
-  REQUIRE(std::system((py + " -c \"" + script + "\" " + d.path.string() + " > " + out).c_str()) == 0);
+  REQUIRE(std::system((py + " -c \"" + script + "\" " + d.path.string() + " > " + out).c_str()) ==
+          0);
   std::ifstream in(out);
   double a = 0, b = 0;
   in >> a >> b;
@@ -92,7 +96,8 @@ TEST_CASE("dataset errors name the file and the field") {
   plare::io::save_dataset(d.path, ds);
   SUBCASE("missing file") {
     fs::remove(d.path / "actions.npy");
-    CHECK(error_of(d.path).find("actions.npy: field 'actions': file is missing") != std::string::npos);
+    CHECK(error_of(d.path).find("actions.npy: field 'actions': file is missing") !=
+          std::string::npos);
   }
   SUBCASE("truncated array") {
     fs::resize_file(d.path / "states.npy", fs::file_size(d.path / "states.npy") - 8);
@@ -100,24 +105,32 @@ TEST_CASE("dataset errors name the file and the field") {
   }
   SUBCASE("dimension mismatch against the manifest") {
     std::vector<float> bad(static_cast<std::size_t>(ds.step_count()) * 3, 0.f);
-    plare::io::write_npy(d.path / "observations.npy", std::span<const float>(bad), {ds.step_count(), 3});
-    CHECK(error_of(d.path).find("field 'observations': dimension mismatch: shape (300, 3), expected (300, 4)") !=
+    plare::io::write_npy(d.path / "observations.npy", std::span<const float>(bad),
+                         {ds.step_count(), 3});
+    CHECK(error_of(d.path).find(
+              "field 'observations': dimension mismatch: shape (300, 3), expected (300, 4)") !=
           std::string::npos);
   }
   SUBCASE("unknown format version") {
-    auto m = plare::io::read_manifest(d.path, "plare.trajectories", plare::io::trajectories_format_version);
+    auto m = plare::io::read_manifest(d.path, "plare.trajectories",
+                                      plare::io::trajectories_format_version);
     m["format_version"] = 7;
     plare::io::write_manifest(d.path, m);
-    CHECK(error_of(d.path).find("manifest.json: field 'format_version': unknown version 7") != std::string::npos);
+    CHECK(error_of(d.path).find("manifest.json: field 'format_version': unknown version 7") !=
+          std::string::npos);
   }
   SUBCASE("wrong format") {
-    auto m = plare::io::read_manifest(d.path, "plare.trajectories", plare::io::trajectories_format_version);
+    auto m = plare::io::read_manifest(d.path, "plare.trajectories",
+                                      plare::io::trajectories_format_version);
     m["format"] = "plare.preferences";
     plare::io::write_manifest(d.path, m);
-    CHECK(error_of(d.path).find("field 'format': is \"plare.preferences\", expected \"plare.trajectories\"") != std::string::npos);
+    CHECK(error_of(d.path).find(
+              "field 'format': is \"plare.preferences\", expected \"plare.trajectories\"") !=
+          std::string::npos);
   }
   SUBCASE("missing manifest field") {
-    auto m = plare::io::read_manifest(d.path, "plare.trajectories", plare::io::trajectories_format_version);
+    auto m = plare::io::read_manifest(d.path, "plare.trajectories",
+                                      plare::io::trajectories_format_version);
     m.erase("action_dim");
     plare::io::write_manifest(d.path, m);
     CHECK(error_of(d.path).find("field 'action_dim': missing") != std::string::npos);
@@ -133,8 +146,10 @@ TEST_CASE("preference datasets round-trip and reject bad labels") {
   p.source_dataset = "data/pm";
   p.settings_json = R"({"teacher": "oracle"})";
   p.records.push_back({{{0, 1, 4}, {2, 0, 4}}, plare::label::second(), "oracle(return)", ""});
-  p.records.push_back({{{1, 3, 4}, {0, 0, 4}}, plare::label::equal(), "vlm", "both look the same\n-1"});
-  p.records.push_back({{{5, 2, 4}, {3, 1, 4}}, plare::label::first(), "vlm", "clip 1 \"opens\" it"});
+  p.records.push_back(
+      {{{1, 3, 4}, {0, 0, 4}}, plare::label::equal(), "vlm", "both look the same\n-1"});
+  p.records.push_back(
+      {{{5, 2, 4}, {3, 1, 4}}, plare::label::first(), "vlm", "clip 1 \"opens\" it"});
   plare::io::save_preferences(d.path, p);
   const auto q = plare::io::load_preferences(d.path);
   REQUIRE(q.size() == 3);
@@ -149,12 +164,15 @@ TEST_CASE("preference datasets round-trip and reject bad labels") {
   plare::io::write_npy(d.path / "labels.npy", std::span<const std::int8_t>(bad), {3});
   // the manifest's checksum catches the changed file first, naming it
   CHECK_THROWS_WITH_AS(plare::io::load_preferences(d.path),
-                       doctest::Contains("labels.npy: field 'labels': checksum mismatch"), plare::format_error);
+                       doctest::Contains("labels.npy: field 'labels': checksum mismatch"),
+                       plare::format_error);
   // without a file list (a version-1 manifest), the label values themselves are checked
-  auto m = plare::io::read_manifest(d.path, "plare.preferences", plare::io::preferences_format_version);
+  auto m =
+      plare::io::read_manifest(d.path, "plare.preferences", plare::io::preferences_format_version);
   m.erase("files");
   m["format_version"] = 1;
   plare::io::write_manifest(d.path, m);
-  CHECK_THROWS_WITH_AS(plare::io::load_preferences(d.path), doctest::Contains("field 'label': value 3 is not 0, 1 or -1"),
+  CHECK_THROWS_WITH_AS(plare::io::load_preferences(d.path),
+                       doctest::Contains("field 'label': value 3 is not 0, 1 or -1"),
                        plare::format_error);
 }

@@ -47,7 +47,8 @@ struct recording_fs : plare::io::posix_file_system {
     std::string out;
     for (const auto& part : p.lexically_relative(base)) {
       std::string s = part.string();
-      if (s.find(".plare-stage-") != std::string::npos) s = s.find(".old") != std::string::npos ? "STAGE.old" : "STAGE";
+      if (s.find(".plare-stage-") != std::string::npos)
+        s = s.find(".old") != std::string::npos ? "STAGE.old" : "STAGE";
       if (!out.empty()) out += "/";
       out += s;
     }
@@ -110,8 +111,7 @@ struct recording_fs : plare::io::posix_file_system {
 std::vector<std::string> siblings(const fs::path& dir) {
   std::vector<std::string> out;
   for (const auto& e : fs::directory_iterator(dir.parent_path()))
-    if (e.path() != dir)
-      out.push_back(e.path().filename().string());
+    if (e.path() != dir) out.push_back(e.path().filename().string());
   return out;
 }
 
@@ -136,14 +136,21 @@ void flip_byte(const fs::path& p, std::uint64_t offset) {
 
 }  // namespace
 
-TEST_CASE("commit order: every file fsynced before the switch, the switch durable before the old version goes") {
+TEST_CASE(
+    "commit order: every file fsynced before the switch, the switch durable before the old version "
+    "goes") {
   plare_test::temp_dir d("order");
   const auto art = d.path / "art";
   plare::io::save_dataset(art, make_dataset(1));  // an old version to replace
   recording_fs rec(d.path);
   plare::io::save_dataset(art, make_dataset(2), rec);
   const auto& log = rec.log;
-  INFO("log:\n" << [&] { std::string s; for (auto& l : log) s += l + "\n"; return s; }());
+  INFO("log:\n"
+       << [&] {
+            std::string s;
+            for (auto& l : log) s += l + "\n";
+            return s;
+          }());
   const auto exchange = rec.at("exchange STAGE art");
   REQUIRE(exchange >= 0);
   // every created file: write, fsync, close, all before the exchange; manifest.json last
@@ -161,10 +168,12 @@ TEST_CASE("commit order: every file fsynced before the switch, the switch durabl
   const auto stage_sync = rec.at("fsync-dir STAGE");
   CHECK(stage_sync > rec.at("close STAGE/manifest.json"));
   CHECK(stage_sync < exchange);
-  // parent fsynced after the exchange, and only then the old version (now under the stage name) removed
+  // parent fsynced after the exchange, and only then the old version (now under the stage name)
+  // removed
   std::ptrdiff_t parent_sync = -1;
   for (auto i = exchange + 1; i < static_cast<std::ptrdiff_t>(log.size()); ++i)
-    if (log[static_cast<std::size_t>(i)].rfind("fsync-dir ", 0) == 0 && log[static_cast<std::size_t>(i)] != "fsync-dir STAGE") {
+    if (log[static_cast<std::size_t>(i)].rfind("fsync-dir ", 0) == 0 &&
+        log[static_cast<std::size_t>(i)] != "fsync-dir STAGE") {
       parent_sync = i;
       break;
     }
@@ -177,7 +186,8 @@ TEST_CASE("commit order: every file fsynced before the switch, the switch durabl
   CHECK(plare::io::read_manifest(art, "plare.trajectories", 2)["generation"] == 2);
 }
 
-TEST_CASE("commit without RENAME_EXCHANGE: two renames, the old version removed after the parent fsync") {
+TEST_CASE(
+    "commit without RENAME_EXCHANGE: two renames, the old version removed after the parent fsync") {
   plare_test::temp_dir d("fallback");
   const auto art = d.path / "art";
   plare::io::save_dataset(art, make_dataset(1));
@@ -192,7 +202,8 @@ TEST_CASE("commit without RENAME_EXCHANGE: two renames, the old version removed 
   CHECK(siblings(art).empty());
 }
 
-TEST_CASE("a full disk at any point of a write leaves the old artifact intact and no staging directory") {
+TEST_CASE(
+    "a full disk at any point of a write leaves the old artifact intact and no staging directory") {
   plare_test::temp_dir d("full");
   const auto art = d.path / "art";
   const auto old = make_dataset(1), next = make_dataset(2, 8);
@@ -202,8 +213,8 @@ TEST_CASE("a full disk at any point of a write leaves the old artifact intact an
     CAPTURE(limit);
     recording_fs rec(d.path);
     rec.fail_after_bytes = limit;
-    CHECK_THROWS_WITH_AS(plare::io::save_dataset(art, next, rec), doctest::Contains("No space left on device"),
-                         plare::data_error);
+    CHECK_THROWS_WITH_AS(plare::io::save_dataset(art, next, rec),
+                         doctest::Contains("No space left on device"), plare::data_error);
     // named as the user knows it: a file of `art`, never the staging file
     try {
       plare::io::save_dataset(art, next, rec);
@@ -222,7 +233,9 @@ TEST_CASE("a full disk at any point of a write leaves the old artifact intact an
   }
 }
 
-TEST_CASE("recovery on open: a complete staged version is taken, an incomplete one discarded, said in one line") {
+TEST_CASE(
+    "recovery on open: a complete staged version is taken, an incomplete one discarded, said in "
+    "one line") {
   plare_test::temp_dir d("recover");
   const auto art = d.path / "art";
   plare::io::save_dataset(art, make_dataset(1));
@@ -238,7 +251,8 @@ TEST_CASE("recovery on open: a complete staged version is taken, an incomplete o
     REQUIRE(said.size() == 1);
     CHECK(said[0].find("removed 1 incomplete") != std::string::npos);
   }
-  SUBCASE("a complete stage of a newer generation (killed before the switch) becomes the artifact") {
+  SUBCASE(
+      "a complete stage of a newer generation (killed before the switch) becomes the artifact") {
     const auto other = d.path / "other";
     plare::io::save_dataset(other, make_dataset(2));
     plare::io::save_dataset(other, make_dataset(2));  // generation 2 > art's 1
@@ -248,7 +262,8 @@ TEST_CASE("recovery on open: a complete staged version is taken, an incomplete o
     REQUIRE(said.size() == 1);
     CHECK(said[0].find("took the complete version 2") != std::string::npos);
   }
-  SUBCASE("the old version left under the stage name after the switch is removed, the new one kept") {
+  SUBCASE(
+      "the old version left under the stage name after the switch is removed, the new one kept") {
     plare::io::save_dataset(art, make_dataset(3));  // generation 2 in art
     const auto other = d.path / "other";
     plare::io::save_dataset(other, make_dataset(1));  // generation 1: the superseded version
@@ -256,7 +271,9 @@ TEST_CASE("recovery on open: a complete staged version is taken, an incomplete o
     CHECK(plare::io::load_dataset<double>(art).observations() == make_dataset(3).observations());
     CHECK(siblings(art).empty());
   }
-  SUBCASE("killed between the fallback's two renames: no artifact, the newest complete sibling is taken") {
+  SUBCASE(
+      "killed between the fallback's two renames: no artifact, the newest complete sibling is "
+      "taken") {
     const auto other = d.path / "other";
     plare::io::save_dataset(other, make_dataset(2));
     plare::io::save_dataset(other, make_dataset(2));
@@ -268,7 +285,9 @@ TEST_CASE("recovery on open: a complete staged version is taken, an incomplete o
   plare::io::on_recovery(nullptr);
 }
 
-TEST_CASE("commit_directory (a forced run folder): stage fsynced, exchanged, parent fsynced, then the old one removed") {
+TEST_CASE(
+    "commit_directory (a forced run folder): stage fsynced, exchanged, parent fsynced, then the "
+    "old one removed") {
   plare_test::temp_dir d("commit_dir");
   const auto run = d.path / "run", stage = d.path / ".run.plare-stage-99999-forced";
   fs::create_directories(run);
@@ -277,7 +296,8 @@ TEST_CASE("commit_directory (a forced run folder): stage fsynced, exchanged, par
   std::ofstream(stage / "run.json") << "new";
   recording_fs rec(d.path);
   plare::io::commit_directory(stage, run, rec);
-  const std::vector<std::string> want = {"fsync-dir STAGE", "exchange STAGE run", "fsync-dir .", "remove STAGE", "fsync-dir ."};
+  const std::vector<std::string> want = {"fsync-dir STAGE", "exchange STAGE run", "fsync-dir .",
+                                         "remove STAGE", "fsync-dir ."};
   std::string logged;
   for (const auto& l : rec.log) logged += "[" + l + "] ";
   CHECK_MESSAGE(rec.log == want, logged);
@@ -287,24 +307,30 @@ TEST_CASE("commit_directory (a forced run folder): stage fsynced, exchanged, par
   CHECK(siblings(run).empty());
 }
 
-TEST_CASE("a run folder's fallback replacement killed between its two renames: the old folder is put back") {
+TEST_CASE(
+    "a run folder's fallback replacement killed between its two renames: the old folder is put "
+    "back") {
   plare_test::temp_dir d("recover_dir");
   const auto run = d.path / "run";
   // no run/, the old folder aside (".old"), the new one under the staging name; no manifests
-  const auto old = d.path / ".run.plare-stage-99999-forced.old", next = d.path / ".run.plare-stage-99999-forced";
+  const auto old = d.path / ".run.plare-stage-99999-forced.old",
+             next = d.path / ".run.plare-stage-99999-forced";
   fs::create_directories(old);
   std::ofstream(old / "run.json") << "old";
   fs::create_directories(next);
   std::ofstream(next / "run.json") << "new";
   const std::string said = plare::io::recover_artifact(run);
-  CHECK(said.find("put back the version an interrupted replacement had moved aside") != std::string::npos);
+  CHECK(said.find("put back the version an interrupted replacement had moved aside") !=
+        std::string::npos);
   std::string text;
   std::ifstream(run / "run.json") >> text;
   CHECK(text == "old");
   CHECK(siblings(run).empty());
 }
 
-TEST_CASE("write_file_atomic: a temporary a kill left is removed; a failure names the file and leaves none") {
+TEST_CASE(
+    "write_file_atomic: a temporary a kill left is removed; a failure names the file and leaves "
+    "none") {
   plare_test::temp_dir d("atomic_file");
   const auto f = d.path / "run.json";
   std::ofstream(d.path / "run.json.plare-tmp-999999") << "{\"half";
@@ -331,11 +357,13 @@ TEST_CASE("every load verifies sizes and CRC-32C and names the file") {
   plare::io::save_dataset(art, make_dataset(1));
   SUBCASE("a flipped byte in the data") {
     flip_byte(art / "observations.npy", 200);
-    CHECK(load_error(art).find("observations.npy: field 'observations': checksum mismatch") != std::string::npos);
+    CHECK(load_error(art).find("observations.npy: field 'observations': checksum mismatch") !=
+          std::string::npos);
   }
   SUBCASE("a flipped byte in the states") {
     flip_byte(art / "states.npy", fs::file_size(art / "states.npy") - 3);
-    CHECK(load_error(art).find("states.npy: field 'states': checksum mismatch") != std::string::npos);
+    CHECK(load_error(art).find("states.npy: field 'states': checksum mismatch") !=
+          std::string::npos);
   }
   SUBCASE("bytes appended") {
     std::ofstream(art / "actions.npy", std::ios::app) << "xx";
@@ -355,12 +383,17 @@ TEST_CASE("NaN or infinity in a loaded float array is an error naming file, row 
   auto raw = ds.raw();
   (*raw.observations)[static_cast<std::size_t>(7 * ds.observation_dim() + 2)] = std::nan("");
   plare::io::save_dataset(d.path / "a", ds);
-  CHECK(load_error(d.path / "a").find("observations.npy: field 'observations': non-finite value nan at row 7, column 2") !=
-        std::string::npos);
+  CHECK(
+      load_error(d.path / "a")
+          .find(
+              "observations.npy: field 'observations': non-finite value nan at row 7, column 2") !=
+      std::string::npos);
   auto ds2 = make_dataset(1);
   (*ds2.raw().rewards)[11] = INFINITY;
   plare::io::save_dataset(d.path / "b", ds2);
-  CHECK(load_error(d.path / "b").find("rewards.npy: field 'rewards': non-finite value inf at row 11") != std::string::npos);
+  CHECK(load_error(d.path / "b")
+            .find("rewards.npy: field 'rewards': non-finite value inf at row 11") !=
+        std::string::npos);
 }
 
 TEST_CASE("one writer per output: a second process is refused while the first holds the lock") {
@@ -379,7 +412,8 @@ TEST_CASE("one writer per output: a second process is refused while the first ho
   char c = 0;
   REQUIRE(::read(to_parent[0], &c, 1) == 1);
   const std::string busy = "is being written by another process (pid " + std::to_string(pid) + ")";
-  CHECK_THROWS_WITH_AS(plare::io::artifact_lock::acquire(art), doctest::Contains(busy.c_str()), plare::usage_error);
+  CHECK_THROWS_WITH_AS(plare::io::artifact_lock::acquire(art), doctest::Contains(busy.c_str()),
+                       plare::usage_error);
   CHECK_THROWS_AS(plare::io::save_dataset(art, make_dataset(1)), plare::usage_error);
   ::kill(pid, SIGKILL);
   ::waitpid(pid, nullptr, 0);
@@ -392,7 +426,9 @@ TEST_CASE("one writer per output: a second process is refused while the first ho
   ::close(to_parent[1]);
 }
 
-TEST_CASE("preference datasets record their dataset's digest; the digest follows content, not path or generation") {
+TEST_CASE(
+    "preference datasets record their dataset's digest; the digest follows content, not path or "
+    "generation") {
   plare_test::temp_dir d("digest");
   plare::io::save_dataset(d.path / "a", make_dataset(1));
   plare::io::save_dataset(d.path / "b", make_dataset(1));
@@ -407,7 +443,8 @@ TEST_CASE("preference datasets record their dataset's digest; the digest follows
   CHECK(a.digest != c.digest);
   plare::preference_dataset p;
   p.records.push_back({{{0, 0, 4}, {1, 0, 4}}, plare::label::first(), "t", "1"});
-  plare::io::save_preferences(d.path / "p", p, {{"dataset", {{"path", "a"}, {"digest", a.digest}}}});
+  plare::io::save_preferences(d.path / "p", p,
+                              {{"dataset", {{"path", "a"}, {"digest", a.digest}}}});
   plare::io::artifact_info pi;
   (void)plare::io::load_preferences(d.path / "p", &pi);
   CHECK(pi.manifest["inputs"]["dataset"]["digest"] == a.digest);

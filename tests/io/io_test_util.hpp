@@ -11,7 +11,8 @@ namespace plare_test {
 struct temp_dir {
   std::filesystem::path path;
   explicit temp_dir(const std::string& name) {
-    path = std::filesystem::path(PLARE_TEST_BINARY_DIR) / ("tmp_" + name + "_" + std::to_string(std::random_device{}()));
+    path = std::filesystem::path(PLARE_TEST_BINARY_DIR) /
+           ("tmp_" + name + "_" + std::to_string(std::random_device{}()));
     std::filesystem::remove_all(path);
     std::filesystem::create_directories(path);
   }

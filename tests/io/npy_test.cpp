@@ -21,7 +21,8 @@ TEST_CASE("npy header bytes are numpy's format 1.0, 64-byte aligned") {
   CHECK(bytes.substr(0, 6) == "\x93NUMPY");
   CHECK(bytes[6] == 1);
   CHECK(bytes[7] == 0);
-  const std::size_t hlen = static_cast<unsigned char>(bytes[8]) | (static_cast<unsigned char>(bytes[9]) << 8);
+  const std::size_t hlen =
+      static_cast<unsigned char>(bytes[8]) | (static_cast<unsigned char>(bytes[9]) << 8);
   CHECK((10 + hlen) % 64 == 0);
   const std::string header = bytes.substr(10, hlen);
   CHECK(header.find("'descr': '<f4'") != std::string::npos);
@@ -49,13 +50,15 @@ TEST_CASE("npy errors name the file and the field") {
   std::vector<double> v(12, 1.0);
   const auto f = d.path / "obs.npy";
   plare::io::write_npy(f, std::span<const double>(v), {4, 3});
-  CHECK_THROWS_WITH_AS(plare::io::read_npy<double>(f, "observations", {4, 5}),
-                       doctest::Contains("field 'observations': dimension mismatch: shape (4, 3), expected (4, 5)"),
-                       plare::format_error);
-  CHECK_THROWS_WITH_AS(plare::io::read_npy<std::int64_t>(f, "labels"), doctest::Contains("cannot be read as integer"),
-                       plare::format_error);
+  CHECK_THROWS_WITH_AS(
+      plare::io::read_npy<double>(f, "observations", {4, 5}),
+      doctest::Contains("field 'observations': dimension mismatch: shape (4, 3), expected (4, 5)"),
+      plare::format_error);
+  CHECK_THROWS_WITH_AS(plare::io::read_npy<std::int64_t>(f, "labels"),
+                       doctest::Contains("cannot be read as integer"), plare::format_error);
   CHECK_THROWS_WITH_AS(plare::io::read_npy<double>(d.path / "nope.npy", "actions"),
-                       doctest::Contains("nope.npy: field 'actions': file is missing"), plare::format_error);
+                       doctest::Contains("nope.npy: field 'actions': file is missing"),
+                       plare::format_error);
   fs::resize_file(f, fs::file_size(f) - 5);
   try {
     (void)plare::io::read_npy<double>(f, "observations");
@@ -63,11 +66,13 @@ TEST_CASE("npy errors name the file and the field") {
   } catch (const plare::format_error& e) {
     CHECK(e.file() == f.string());
     CHECK(e.field() == "observations");
-    CHECK(std::string(e.what()).find("truncated: the header promises 96 data bytes for shape (4, 3), the file has 91") !=
+    CHECK(std::string(e.what()).find(
+              "truncated: the header promises 96 data bytes for shape (4, 3), the file has 91") !=
           std::string::npos);
   }
   std::ofstream(d.path / "junk.npy") << "hello";
-  CHECK_THROWS_WITH_AS(plare::io::read_npy<double>(d.path / "junk.npy", "x"), doctest::Contains("bad magic"), plare::format_error);
+  CHECK_THROWS_WITH_AS(plare::io::read_npy<double>(d.path / "junk.npy", "x"),
+                       doctest::Contains("bad magic"), plare::format_error);
 }
 
 TEST_CASE("numpy reads our arrays and we read numpy's") {
@@ -81,7 +86,8 @@ TEST_CASE("numpy reads our arrays and we read numpy's") {
   plare::io::write_npy(d.path / "ours.npy", std::span<const float>(v), {3, 2});
   const std::string script =
       "import numpy as np, sys; a = np.load(sys.argv[1] + '/ours.npy'); "
-      "assert a.dtype == np.float32 and a.shape == (3, 2) and a[2, 1] == 5.5 and a[1, 0] == 2.5, (a.dtype, a); "
+      "assert a.dtype == np.float32 and a.shape == (3, 2) and a[2, 1] == 5.5 and a[1, 0] == 2.5, "
+      "(a.dtype, a); "
       "np.save(sys.argv[1] + '/theirs.npy', np.arange(10, dtype=np.int64).reshape(2, 5)); "
       "np.save(sys.argv[1] + '/theirs_f.npy', np.linspace(0, 1, 5).astype(np.float32))";
   const std::string cmd = py + " -c \"" + script + "\" " + d.path.string();

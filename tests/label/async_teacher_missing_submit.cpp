@@ -7,7 +7,8 @@
 struct my_async_teacher {
   using teacher_concept = plare::teacher_tag;
   std::string name() const { return "mine"; }
-  plare::teacher_result label(const plare::segment_view<float>&, const plare::segment_view<float>&, plare::rng&) {
+  plare::teacher_result label(const plare::segment_view<float>&, const plare::segment_view<float>&,
+                              plare::rng&) {
     return plare::teacher_result::success(plare::label::first());
   }
 #ifdef PLARE_SHOULD_COMPILE

@@ -33,8 +33,8 @@ struct outcome {
 /// starts only once that label store holds its first answer (it has grown past the size it had
 /// when first seen), so a slow start on a loaded machine cannot make the kill land before the
 /// run has begun.
-outcome run_plare(const std::filesystem::path& dir, std::vector<std::string> args, int kill_after_ms = 0,
-                  int sig = SIGKILL, const std::string& store = {}) {
+outcome run_plare(const std::filesystem::path& dir, std::vector<std::string> args,
+                  int kill_after_ms = 0, int sig = SIGKILL, const std::string& store = {}) {
   args.insert(args.begin(), PLARE_CLI);
   std::vector<char*> argv;
   for (auto& a : args) argv.push_back(a.data());
@@ -94,13 +94,21 @@ outcome run_plare(const std::filesystem::path& dir, std::vector<std::string> arg
 
 TEST_CASE("plare label: resume, retry failures, refuse other settings, survive kill -9") {
   plare_test::temp_dir dir("cli");
-  REQUIRE(run_plare(dir.path, {"generate", "--task", "point-mass", "--episodes", "30", "--seed", "1", "--out", "ds",
-                           "--quiet"})
+  REQUIRE(run_plare(dir.path, {"generate", "--task", "point-mass", "--episodes", "30", "--seed",
+                               "1", "--out", "ds", "--quiet"})
               .status == 0);
-  const std::vector<std::string> label = {"label", "--dataset", "ds", "--pairs", "200", "--segment-length", "16",
-                                          "--teacher", "noisy", "--flip", "0.1", "--seed", "4", "--out", "prefs",
-                                          "--simulate-latency", "0.02", "--simulate-failures", "0.2",
-                                          "--max-in-flight", "8", "--json", "--quiet"};
+  const std::vector<std::string> label = {"label",  "--dataset",
+                                          "ds",     "--pairs",
+                                          "200",    "--segment-length",
+                                          "16",     "--teacher",
+                                          "noisy",  "--flip",
+                                          "0.1",    "--seed",
+                                          "4",      "--out",
+                                          "prefs",  "--simulate-latency",
+                                          "0.02",   "--simulate-failures",
+                                          "0.2",    "--max-in-flight",
+                                          "8",      "--json",
+                                          "--quiet"};
   auto with = [&](std::vector<std::string> extra) {
     auto a = label;
     a.insert(a.end(), extra.begin(), extra.end());
@@ -117,12 +125,14 @@ TEST_CASE("plare label: resume, retry failures, refuse other settings, survive k
   const auto first = run_plare(dir.path, label);
   REQUIRE_MESSAGE(first.status == 0, first.err);
   const auto j1 = first.json();
-  CHECK(j1["resumed_labels"].get<int>() + j1["resumed_failures"].get<int>() == static_cast<int>(partial));
+  CHECK(j1["resumed_labels"].get<int>() + j1["resumed_failures"].get<int>() ==
+        static_cast<int>(partial));
   CHECK(j1["asked"].get<int>() == 200 - static_cast<int>(partial));
   CHECK(j1["labels"].get<int>() + j1["failures"].get<int>() == 200);
   CHECK(j1["failures"].get<int>() > 0);  // 20% simulated failures
   CHECK(j1["agreement_with_return"].get<double>() > 0.8);
-  CHECK(j1["first"].get<int>() + j1["second"].get<int>() + j1["equal"].get<int>() == j1["labels"].get<int>());
+  CHECK(j1["first"].get<int>() + j1["second"].get<int>() + j1["equal"].get<int>() ==
+        j1["labels"].get<int>());
   CHECK(plare::io::load_preferences(dir.path / "prefs").size() == j1["labels"].get<int>());
 
   // the same command again asks nothing
@@ -145,7 +155,8 @@ TEST_CASE("plare label: resume, retry failures, refuse other settings, survive k
   longer[std::find(longer.begin(), longer.end(), "--out") - longer.begin() + 1] = "prefs_int";
   const auto interrupted = run_plare(dir.path, longer, 60, SIGINT, "prefs_int.labels");
   CHECK(interrupted.status == 1);
-  CHECK(interrupted.err.find("interrupted; every answer so far is in prefs_int.labels") != std::string::npos);
+  CHECK(interrupted.err.find("interrupted; every answer so far is in prefs_int.labels") !=
+        std::string::npos);
   const auto stopped_at = plare::read_label_store(dir.path / "prefs_int.labels").records.size();
   CHECK(stopped_at > 0);
   CHECK(stopped_at < 200);

@@ -2,7 +2,8 @@
 // A labelling run as a separate process, for the kill -9 test: a slow teacher, many requests in
 // flight, an ack line written (O_APPEND) after each record is durable, and a call line written
 // (O_APPEND) at each teacher request.
-//   label_kill_driver STORE ACKS CALLS RUN_ID PAIRS IN_FLIGHT DELAY FAIL_RATE RETRY(0|1) MODE(async|threads)
+//   label_kill_driver STORE ACKS CALLS RUN_ID PAIRS IN_FLIGHT DELAY FAIL_RATE RETRY(0|1)
+//   MODE(async|threads)
 #include <fcntl.h>
 #include <unistd.h>
 
@@ -36,8 +37,8 @@ struct threads_only {
   static constexpr bool thread_safe = true;
   plare::slow_teacher<>* inner;
   std::string name() const { return inner->name(); }
-  plare::teacher_result label(const plare::segment_view<float>& a, const plare::segment_view<float>& b,
-                              plare::rng& g) {
+  plare::teacher_result label(const plare::segment_view<float>& a,
+                              const plare::segment_view<float>& b, plare::rng& g) {
     return inner->label(a, b, g);
   }
 };
@@ -46,7 +47,8 @@ struct threads_only {
 
 int main(int argc, char** argv) {
   if (argc != 11) {
-    std::fprintf(stderr, "usage: %s STORE ACKS CALLS RUN PAIRS IN_FLIGHT DELAY FAIL RETRY MODE\n", argv[0]);
+    std::fprintf(stderr, "usage: %s STORE ACKS CALLS RUN PAIRS IN_FLIGHT DELAY FAIL RETRY MODE\n",
+                 argv[0]);
     return 2;
   }
   const std::string run = argv[4];
@@ -82,7 +84,8 @@ int main(int argc, char** argv) {
       res = plare::run_labelling(ds, sampler, plare_test::three_frames{}, t, opt, cb);
     }
     std::printf("done mode=%s labelled=%lld failed=%lld asked=%lld\n", res.summary.mode.c_str(),
-                static_cast<long long>(res.summary.labelled), static_cast<long long>(res.summary.failed),
+                static_cast<long long>(res.summary.labelled),
+                static_cast<long long>(res.summary.failed),
                 static_cast<long long>(res.summary.asked));
     return 0;
   } catch (const std::exception& e) {

@@ -22,7 +22,7 @@
 
 namespace {
 
-constexpr int N = 600;             // pairs
+constexpr int N = 600;  // pairs
 constexpr int in_flight = 8;
 constexpr double delay = 0.03;     // seconds per answer (uniform 15-45 ms)
 constexpr double fail_rate = 0.1;  // seeded failures
@@ -64,8 +64,9 @@ TEST_CASE("kill -9 at random moments: nothing acknowledged lost, nothing asked t
   const auto store = dir.path / "labels.store";
   const auto acks = dir.path / "acks.txt";
   const auto calls = dir.path / "calls.txt";
-  const std::uint64_t seed = std::getenv("PLARE_KILL_SEED") ? std::strtoull(std::getenv("PLARE_KILL_SEED"), nullptr, 10)
-                                                             : 20261213;
+  const std::uint64_t seed = std::getenv("PLARE_KILL_SEED")
+                                 ? std::strtoull(std::getenv("PLARE_KILL_SEED"), nullptr, 10)
+                                 : 20261213;
   MESSAGE("kill schedule seed " << seed << " (set PLARE_KILL_SEED to replay another)");
   plare::rng g(seed);
 
@@ -104,24 +105,34 @@ TEST_CASE("kill -9 at random moments: nothing acknowledged lost, nothing asked t
     const auto c = plare::read_label_store(store);  // throws on corruption: the test fails
     std::map<std::pair<int, int>, int> count;
     for (const auto& r : c.records) count[{static_cast<int>(r.pair_index), r.attempt}]++;
-    for (const auto& entry : count)  // no structured bindings: clang 14 cannot capture them in doctest's lambdas
-      CHECK_MESSAGE(entry.second == 1, "pair " << entry.first.first << " attempt " << entry.first.second << " recorded "
-                                               << entry.second << " times");
+    for (const auto& entry :
+         count)  // no structured bindings: clang 14 cannot capture them in doctest's lambdas
+      CHECK_MESSAGE(entry.second == 1, "pair " << entry.first.first << " attempt "
+                                               << entry.first.second << " recorded " << entry.second
+                                               << " times");
     std::size_t acked = 0;
     for (const auto& w : read_lines(acks)) {
       REQUIRE(w.size() == 3);
       const std::pair<int, int> key{std::stoi(w[1]), std::stoi(w[2])};
-      CHECK_MESSAGE(count.count(key) == 1, "run " << run << ": acknowledged pair " << key.first << " attempt "
-                                                  << key.second << " is missing from the store");
+      CHECK_MESSAGE(count.count(key) == 1, "run " << run << ": acknowledged pair " << key.first
+                                                  << " attempt " << key.second
+                                                  << " is missing from the store");
       ++acked;
     }
     return std::pair<std::size_t, std::uint64_t>{acked, c.torn_bytes};
   };
 
   auto args = [&](int run, bool retry) {
-    return std::vector<std::string>{PLARE_LABEL_KILL_DRIVER, store.string(), acks.string(), calls.string(),
-                                    std::to_string(run), std::to_string(N), std::to_string(in_flight),
-                                    std::to_string(delay), std::to_string(fail_rate), retry ? "1" : "0",
+    return std::vector<std::string>{PLARE_LABEL_KILL_DRIVER,
+                                    store.string(),
+                                    acks.string(),
+                                    calls.string(),
+                                    std::to_string(run),
+                                    std::to_string(N),
+                                    std::to_string(in_flight),
+                                    std::to_string(delay),
+                                    std::to_string(fail_rate),
+                                    retry ? "1" : "0",
                                     run % 3 == 2 ? "threads" : "async"};
   };
 
@@ -142,13 +153,15 @@ TEST_CASE("kill -9 at random moments: nothing acknowledged lost, nothing asked t
       ++kills;
     else {
       ++finished_early;
-      CHECK_MESSAGE((WIFEXITED(status) && WEXITSTATUS(status) == 0), "driver run " << run << " failed, status " << status);
+      CHECK_MESSAGE((WIFEXITED(status) && WEXITSTATUS(status) == 0),
+                    "driver run " << run << " failed, status " << status);
     }
     const auto [acked, torn] = check_store(run);
     if (torn) ++torn_seen;
     ++run;
   }
-  const double kill_phase = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const double kill_phase =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   const auto after_kills = plare::read_label_store(store);
   std::set<int> labelled_after_kills;
   for (const auto& r : after_kills.records)
@@ -165,7 +178,8 @@ TEST_CASE("kill -9 at random moments: nothing acknowledged lost, nothing asked t
     const pid_t pid = spawn(args(run, true));
     int status = 0;
     REQUIRE(::waitpid(pid, &status, 0) == pid);
-    REQUIRE_MESSAGE((WIFEXITED(status) && WEXITSTATUS(status) == 0), "finishing run " << run << " status " << status);
+    REQUIRE_MESSAGE((WIFEXITED(status) && WEXITSTATUS(status) == 0),
+                    "finishing run " << run << " status " << status);
     check_store(run);
     ++run;
   }
@@ -179,14 +193,16 @@ TEST_CASE("kill -9 at random moments: nothing acknowledged lost, nothing asked t
     if (r.result.ok()) labels_per_pair[static_cast<int>(r.pair_index)]++;
   CHECK(labels_per_pair.size() == N);
   for (const auto& entry : labels_per_pair)
-    CHECK_MESSAGE(entry.second == 1, "pair " << entry.first << " has " << entry.second << " labels");
+    CHECK_MESSAGE(entry.second == 1,
+                  "pair " << entry.first << " has " << entry.second << " labels");
 
   // ---- the teacher's calls: per run, only pairs without a record (or failed, when retrying)
   std::map<int, std::multiset<int>> asked;  // run -> pairs
   long long total_calls = 0;
   for (const auto& w : read_lines(calls)) {
     REQUIRE(w.size() == 5);
-    const auto it = index_of.find({std::stol(w[1]), std::stol(w[2]), std::stol(w[3]), std::stol(w[4])});
+    const auto it =
+        index_of.find({std::stol(w[1]), std::stol(w[2]), std::stol(w[3]), std::stol(w[4])});
     REQUIRE(it != index_of.end());
     asked[std::stoi(w[0])].insert(it->second);
     ++total_calls;
@@ -197,9 +213,9 @@ TEST_CASE("kill -9 at random moments: nothing acknowledged lost, nothing asked t
     REQUIRE(r < static_cast<int>(runs.size()));
     const auto& b = runs[static_cast<std::size_t>(r)];
     for (int k : std::set<int>(pairs.begin(), pairs.end())) {
-      if (pairs.count(k) != 1) ++violations;                                   // asked twice in one run
-      if (b.labelled.count(k)) ++violations;                                   // asked after its label was stored
-      if (b.failed.count(k) && !b.retry) ++violations;                         // failure retried unasked
+      if (pairs.count(k) != 1) ++violations;            // asked twice in one run
+      if (b.labelled.count(k)) ++violations;            // asked after its label was stored
+      if (b.failed.count(k) && !b.retry) ++violations;  // failure retried unasked
     }
   }
   CHECK(violations == 0);
@@ -220,24 +236,28 @@ TEST_CASE("kill -9 at random moments: nothing acknowledged lost, nothing asked t
   opt.max_in_flight = 8;
   opt.dataset_path = "random_dataset(40,50,123)";
   for (int i = 0; i < 30; ++i) {
-    if (plare::run_labelling(ds, sampler, plare_test::three_frames{}, teacher, opt).summary.labelled == N) break;
+    if (plare::run_labelling(ds, sampler, plare_test::three_frames{}, teacher, opt)
+            .summary.labelled == N)
+      break;
     opt.retry_failed = true;
   }
   const auto ref = plare::read_label_store(opt.store);
   auto history = [](const plare::store_contents& s) {
     std::map<int, std::vector<std::pair<int, int>>> h;
     for (const auto& r : s.records)
-      h[static_cast<int>(r.pair_index)].push_back({r.attempt, r.result.ok() ? r.result.value->code() : 99});
+      h[static_cast<int>(r.pair_index)].push_back(
+          {r.attempt, r.result.ok() ? r.result.value->code() : 99});
     for (auto& [k, v] : h) std::sort(v.begin(), v.end());
     return h;
   };
   CHECK(history(c) == history(ref));
 
-  MESSAGE("kills " << kills << ", runs that finished before their kill " << finished_early << ", stores with a torn tail "
-                   << torn_seen << ", labelled after the kill phase " << labelled_after_kills.size() << "/" << N
-                   << ", finishing runs " << finishing_runs << ", records " << c.records.size() << " ("
-                   << c.records.size() - N << " failures kept), teacher calls " << total_calls
-                   << ", lost in flight at kills " << lost_in_flight << ", kill phase " << kill_phase
-                   << " s, total " << total << " s");
+  MESSAGE("kills " << kills << ", runs that finished before their kill " << finished_early
+                   << ", stores with a torn tail " << torn_seen
+                   << ", labelled after the kill phase " << labelled_after_kills.size() << "/" << N
+                   << ", finishing runs " << finishing_runs << ", records " << c.records.size()
+                   << " (" << c.records.size() - N << " failures kept), teacher calls "
+                   << total_calls << ", lost in flight at kills " << lost_in_flight
+                   << ", kill phase " << kill_phase << " s, total " << total << " s");
   CHECK(kills >= 20);
 }

@@ -16,7 +16,8 @@ namespace plare_test {
 
 /// `episodes` episodes of `T` steps with seeded random rewards (so return comparisons are
 /// rarely ties), 2-D observations, 1-D actions, no states.
-inline plare::trajectory_dataset<float> random_dataset(plare::index episodes, plare::index T, std::uint64_t seed) {
+inline plare::trajectory_dataset<float> random_dataset(plare::index episodes, plare::index T,
+                                                       std::uint64_t seed) {
   plare::trajectory_dataset<float> ds(2, 1, 0, true);
   plare::rng g(seed);
   for (plare::index e = 0; e < episodes; ++e) {
@@ -28,7 +29,8 @@ inline plare::trajectory_dataset<float> random_dataset(plare::index episodes, pl
       act(0, t) = static_cast<float>(plare::uniform(g, -1, 1));
       rew(t) = static_cast<float>(plare::uniform01(g));
     }
-    ds.add_episode(obs, act, rew, Eigen::MatrixXd(0, T), std::vector<std::uint8_t>(static_cast<std::size_t>(T), 0));
+    ds.add_episode(obs, act, rew, Eigen::MatrixXd(0, T),
+                   std::vector<std::uint8_t>(static_cast<std::size_t>(T), 0));
   }
   return ds;
 }
@@ -44,7 +46,8 @@ struct three_frames {
 struct temp_dir {
   std::filesystem::path path;
   explicit temp_dir(const std::string& name) {
-    path = std::filesystem::path(PLARE_TEST_BINARY_DIR) / ("tmp_" + name + "_" + std::to_string(::getpid()));
+    path = std::filesystem::path(PLARE_TEST_BINARY_DIR) /
+           ("tmp_" + name + "_" + std::to_string(::getpid()));
     std::filesystem::remove_all(path);
     std::filesystem::create_directories(path);
   }

@@ -22,7 +22,9 @@ struct sync_wrapper {
   static constexpr bool thread_safe = ThreadSafe;
   plare::slow_teacher<>* inner;
   std::string name() const { return inner->name(); }
-  plare::teacher_result label(const seg& a, const seg& b, plare::rng& g) { return inner->label(a, b, g); }
+  plare::teacher_result label(const seg& a, const seg& b, plare::rng& g) {
+    return inner->label(a, b, g);
+  }
 };
 
 plare::slow_teacher_options slow(double delay, double fail) {
@@ -32,7 +34,8 @@ plare::slow_teacher_options slow(double delay, double fail) {
   return o;
 }
 
-plare::label_run_options options(const std::filesystem::path& store, plare::index n, plare::index k) {
+plare::label_run_options options(const std::filesystem::path& store, plare::index n,
+                                 plare::index k) {
   plare::label_run_options o;
   o.store = store;
   o.pairs = n;
@@ -66,9 +69,12 @@ TEST_CASE("serial, thread-pool and async runs give the same answers for every pa
   sync_wrapper<false> t_serial{&t_inner};
   sync_wrapper<true> t_threads{&t_inner};
 
-  const auto a = plare::run_labelling(ds, sampler, frames, t_serial, options(dir.path / "serial", N, 8));
-  const auto b = plare::run_labelling(ds, sampler, frames, t_threads, options(dir.path / "threads", N, 8));
-  const auto c = plare::run_labelling(ds, sampler, frames, t_async, options(dir.path / "async", N, 16));
+  const auto a =
+      plare::run_labelling(ds, sampler, frames, t_serial, options(dir.path / "serial", N, 8));
+  const auto b =
+      plare::run_labelling(ds, sampler, frames, t_threads, options(dir.path / "threads", N, 8));
+  const auto c =
+      plare::run_labelling(ds, sampler, frames, t_async, options(dir.path / "async", N, 16));
   CHECK(a.summary.mode == "serial");
   CHECK(b.summary.mode == "threads(8)");
   CHECK(c.summary.mode == "async(16)");
@@ -82,7 +88,8 @@ TEST_CASE("serial, thread-pool and async runs give the same answers for every pa
   CHECK(t_inner.calls() == 2 * N);
   // labels agree with the return order of the two segments
   for (const auto& r : a.preferences.records) {
-    const double ra = seg(ds, r.pair.first).rewards().sum(), rb = seg(ds, r.pair.second).rewards().sum();
+    const double ra = seg(ds, r.pair.first).rewards().sum(),
+                 rb = seg(ds, r.pair.second).rewards().sum();
     CHECK(r.value == (rb > ra ? plare::label::second() : plare::label::first()));
   }
 }
@@ -128,7 +135,8 @@ TEST_CASE("a stopped run resumes where it stopped and asks nothing twice") {
 
   // and the result equals one uninterrupted run
   plare::slow_teacher<> t4(slow(0.0, 0.0));
-  const auto whole = plare::run_labelling(ds, sampler, frames, t4, options(dir.path / "whole", N, 4));
+  const auto whole =
+      plare::run_labelling(ds, sampler, frames, t4, options(dir.path / "whole", N, 4));
   CHECK(answers(whole) == answers(again));
 }
 
@@ -180,10 +188,11 @@ TEST_CASE("different settings are refused, naming the setting and both values") 
     CHECK(e.option() == "seed");
     CHECK(std::string(e.what()).find("seed: 42 in the store, 43 now") != std::string::npos);
   }
-  CHECK_THROWS_WITH_AS(plare::run_labelling(ds, plare::uniform_pair_sampler{9, 3}, frames, t, options(store, 20, 2)),
-                       doctest::Contains("sampler: \"uniform(length=8,seed=3)\" in the store, "
-                                         "\"uniform(length=9,seed=3)\" now"),
-                       plare::config_error);
+  CHECK_THROWS_WITH_AS(
+      plare::run_labelling(ds, plare::uniform_pair_sampler{9, 3}, frames, t, options(store, 20, 2)),
+      doctest::Contains("sampler: \"uniform(length=8,seed=3)\" in the store, "
+                        "\"uniform(length=9,seed=3)\" now"),
+      plare::config_error);
   plare::slow_teacher<> other(slow(0.0, 0.5));
   CHECK_THROWS_WITH_AS(plare::run_labelling(ds, sampler, frames, other, options(store, 20, 2)),
                        doctest::Contains("teacher:"), plare::config_error);
@@ -201,16 +210,20 @@ TEST_CASE("different settings are refused, naming the setting and both values") 
 plare::trajectory_dataset<float> with_states(double offset) {
   plare::trajectory_dataset<float> out(2, 1, 3, true);
   for (plare::index e = 0; e < ds.episode_count(); ++e) {
-    const auto b = ds.episode_offsets()[static_cast<std::size_t>(e)], n = ds.episode_offsets()[static_cast<std::size_t>(e) + 1] - b;
+    const auto b = ds.episode_offsets()[static_cast<std::size_t>(e)],
+               n = ds.episode_offsets()[static_cast<std::size_t>(e) + 1] - b;
     Eigen::MatrixXd st(3, n);
     for (plare::index t = 0; t < n; ++t) st.col(t).setConstant(offset + static_cast<double>(t));
-    out.add_episode(ds.observations().middleCols(b, n), ds.actions().middleCols(b, n), ds.rewards().middleCols(b, n), st,
+    out.add_episode(ds.observations().middleCols(b, n), ds.actions().middleCols(b, n),
+                    ds.rewards().middleCols(b, n), st,
                     std::vector<std::uint8_t>(static_cast<std::size_t>(n), 0));
   }
   return out;
 }
 
-TEST_CASE("the store is bound to the dataset's states too: other states are refused, naming dataset.states_crc32c") {
+TEST_CASE(
+    "the store is bound to the dataset's states too: other states are refused, naming "
+    "dataset.states_crc32c") {
   plare_test::temp_dir dir("states");
   const auto store = dir.path / "s";
   plare::slow_teacher<> t(slow(0.0, 0.0));
@@ -221,10 +234,13 @@ TEST_CASE("the store is bound to the dataset's states too: other states are refu
   CHECK(plare::read_label_store(store).settings["dataset"]["state_dim"] == 3);
   CHECK_THROWS_WITH_AS(plare::run_labelling(b, sampler, frames, t, options(store, 20, 2)),
                        doctest::Contains("dataset.states_crc32c"), plare::config_error);
-  CHECK(plare::run_labelling(a, sampler, frames, t, options(store, 20, 2)).summary.resumed_labels == 20);
+  CHECK(plare::run_labelling(a, sampler, frames, t, options(store, 20, 2)).summary.resumed_labels ==
+        20);
 }
 
-TEST_CASE("a store from before the states fingerprint resumes on the rest of the dataset and says the states went unchecked") {
+TEST_CASE(
+    "a store from before the states fingerprint resumes on the rest of the dataset and says the "
+    "states went unchecked") {
   plare_test::temp_dir dir("old_store");
   const auto store = dir.path / "s";
   plare::slow_teacher<> t(slow(0.0, 0.0));
@@ -233,15 +249,15 @@ TEST_CASE("a store from before the states fingerprint resumes on the rest of the
   auto old = plare::label_run_settings(a, sampler, frames, t, options(store, 20, 2));
   REQUIRE(old["dataset"].erase("states_crc32c") == 1);
   REQUIRE(old["dataset"].erase("state_dim") == 1);
-  {
-    auto s = plare::label_store::open_or_create(store, old);
-  }
+  { auto s = plare::label_store::open_or_create(store, old); }
   const auto r = plare::run_labelling(a, sampler, frames, t, options(store, 20, 2));
   CHECK(r.summary.states_unchecked);
   CHECK(r.summary.labelled == 20);
-  CHECK(plare::run_labelling(with_states(0.5), sampler, frames, t, options(store, 20, 2)).summary.resumed_labels == 20);
+  CHECK(plare::run_labelling(with_states(0.5), sampler, frames, t, options(store, 20, 2))
+            .summary.resumed_labels == 20);
   // the rest is still compared
-  CHECK_THROWS_WITH_AS(plare::run_labelling(plare_test::random_dataset(30, 40, 8), sampler, frames, t, options(store, 20, 2)),
+  CHECK_THROWS_WITH_AS(plare::run_labelling(plare_test::random_dataset(30, 40, 8), sampler, frames,
+                                            t, options(store, 20, 2)),
                        doctest::Contains("dataset.crc32c"), plare::config_error);
 }
 
@@ -253,7 +269,8 @@ TEST_CASE("a fixed pair list (CPL's layout) is a sampler too") {
   const auto r = plare::run_labelling(ds, fixed, frames, t, options(dir.path / "s", 30, 3));
   REQUIRE(r.preferences.size() == 30);
   for (std::size_t i = 0; i < 30; ++i) CHECK(r.preferences.records[i].pair == fixed.pairs[i]);
-  CHECK_THROWS_AS(plare::run_labelling(ds, fixed, frames, t, options(dir.path / "s2", 31, 3)), plare::config_error);
+  CHECK_THROWS_AS(plare::run_labelling(ds, fixed, frames, t, options(dir.path / "s2", 31, 3)),
+                  plare::config_error);
 }
 
 TEST_CASE("a teacher that fails everything stops the run after max_failures_in_a_row") {
@@ -275,7 +292,8 @@ TEST_CASE("a teacher that fails everything stops the run after max_failures_in_a
   CHECK(plare::run_labelling(ds, sampler, frames, flaky, o2).summary.labelled > 100);
 }
 
-TEST_CASE("N is not a setting: a larger N asks only the new pairs, a smaller one returns the first N") {
+TEST_CASE(
+    "N is not a setting: a larger N asks only the new pairs, a smaller one returns the first N") {
   plare_test::temp_dir dir("grow");
   const auto store = dir.path / "s";
   plare::slow_teacher<> t(slow(0.0, 0.0));
@@ -285,7 +303,8 @@ TEST_CASE("N is not a setting: a larger N asks only the new pairs, a smaller one
   CHECK(t.calls() == 50);
   CHECK(big.summary.resumed_labels == 30);
   CHECK(big.preferences.size() == 50);
-  for (std::size_t i = 0; i < 30; ++i) CHECK(big.preferences.records[i].pair == small.preferences.records[i].pair);
+  for (std::size_t i = 0; i < 30; ++i)
+    CHECK(big.preferences.records[i].pair == small.preferences.records[i].pair);
   const auto fewer = plare::run_labelling(ds, sampler, frames, t, options(store, 10, 2));
   CHECK(t.calls() == 50);
   CHECK(fewer.preferences.size() == 10);

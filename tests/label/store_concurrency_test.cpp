@@ -63,7 +63,9 @@ TEST_CASE("runs creating the same store at once: one file, no acknowledged recor
           appended[static_cast<std::size_t>(t)] = 1;
         } catch (const plare::error& e) {
           // the lock is held by another instance: refused, nothing written
-          CHECK_MESSAGE(std::string(e.what()).find("open for writing by another process") != std::string::npos, e.what());
+          CHECK_MESSAGE(std::string(e.what()).find("open for writing by another process") !=
+                            std::string::npos,
+                        e.what());
         }
       });
     for (auto& th : pool) th.join();
@@ -79,7 +81,8 @@ TEST_CASE("runs creating the same store at once: one file, no acknowledged recor
     CHECK(acked >= 1);
     CHECK(c.records.size() == static_cast<std::size_t>(acked));
     int leftovers = 0;
-    for (const auto& e : std::filesystem::directory_iterator(dir.path)) leftovers += e.path() != path;
+    for (const auto& e : std::filesystem::directory_iterator(dir.path))
+      leftovers += e.path() != path;
     CHECK(leftovers == 0);  // no temporary files left behind
   }
 }

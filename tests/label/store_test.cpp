@@ -15,9 +15,10 @@ plare::store_record make_record(plare::index k, bool ok) {
   r.pair_index = k;
   r.attempt = 0;
   r.pair = {{k % 7, k % 5, 8}, {(k + 3) % 7, (k * 3) % 5, 8}};
-  r.result = ok ? plare::teacher_result::success(k % 2 ? plare::label::second() : plare::label::first(),
-                                                 "analysis of pair " + std::to_string(k) + " \xce\xbb\n")
-                : plare::teacher_result::failure("HTTP 503 for pair " + std::to_string(k));
+  r.result =
+      ok ? plare::teacher_result::success(k % 2 ? plare::label::second() : plare::label::first(),
+                                          "analysis of pair " + std::to_string(k) + " \xce\xbb\n")
+         : plare::teacher_result::failure("HTTP 503 for pair " + std::to_string(k));
   r.result.latency_seconds = 0.25 * static_cast<double>(k);
   r.result.input_tokens = ok ? 1000 + k : -1;
   r.result.output_tokens = ok ? 10 : -1;
@@ -45,8 +46,8 @@ TEST_CASE("crc32c matches the standard check value") {
   // incremental == one shot, across the 8-byte fast path boundary
   const std::string s = "The quick brown fox jumps over the lazy dog, twice over.";
   for (std::size_t cut = 0; cut <= s.size(); ++cut)
-    CHECK(plare::detail::crc32c_update(plare::detail::crc32c(s.data(), cut), s.data() + cut, s.size() - cut) ==
-          plare::detail::crc32c(s));
+    CHECK(plare::detail::crc32c_update(plare::detail::crc32c(s.data(), cut), s.data() + cut,
+                                       s.size() - cut) == plare::detail::crc32c(s));
 }
 
 TEST_CASE("records round-trip with every field") {
@@ -90,7 +91,8 @@ TEST_CASE("a torn last record is ignored on read and truncated away on reopen") 
   const auto path = dir.path / "labels.store";
   {
     // no fsync needed to test the format
-    auto store = plare::label_store::open_or_create(path, settings, plare::durability::process_crash);
+    auto store =
+        plare::label_store::open_or_create(path, settings, plare::durability::process_crash);
     for (int k = 0; k < 5; ++k) store.append(make_record(k, true));
   }
   const std::string whole = slurp(path);
@@ -127,7 +129,8 @@ TEST_CASE("a corrupted byte anywhere before the tail is an error naming its fram
   plare_test::temp_dir dir("corrupt");
   const auto path = dir.path / "labels.store";
   {
-    auto store = plare::label_store::open_or_create(path, settings, plare::durability::process_crash);
+    auto store =
+        plare::label_store::open_or_create(path, settings, plare::durability::process_crash);
     for (int k = 0; k < 10; ++k) store.append(make_record(k, k != 4));
   }
   const std::string whole = slurp(path);
@@ -137,7 +140,8 @@ TEST_CASE("a corrupted byte anywhere before the tail is an error naming its fram
   for (std::size_t i = 2; i < c.offsets.size(); ++i) {
     const auto begin = c.offsets[i];
     const auto end = i + 1 < c.offsets.size() ? c.offsets[i + 1] : whole.size();
-    for (auto at : {begin, begin + 4, begin + 5, begin + 9, begin + 13, begin + 16, (begin + end) / 2, end - 1}) {
+    for (auto at : {begin, begin + 4, begin + 5, begin + 9, begin + 13, begin + 16,
+                    (begin + end) / 2, end - 1}) {
       std::string bad = whole;
       bad[at] = static_cast<char>(bad[at] ^ 0x20);
       spit(path, bad);
@@ -147,7 +151,8 @@ TEST_CASE("a corrupted byte anywhere before the tail is an error naming its fram
       } catch (const plare::store_corruption& e) {
         thrown = true;
         CHECK(e.offset() == begin);
-        CHECK(std::string(e.what()).find("byte offset " + std::to_string(begin)) != std::string::npos);
+        CHECK(std::string(e.what()).find("byte offset " + std::to_string(begin)) !=
+              std::string::npos);
         CHECK(std::string(e.what()).find(path.string()) != std::string::npos);
       }
       CHECK_MESSAGE(thrown, "flipped byte at offset " << at << " was not reported");
@@ -169,20 +174,27 @@ TEST_CASE("not a store, a missing store, a second writer") {
                        plare::format_error);
   std::filesystem::remove(path);
   auto a = plare::label_store::open_or_create(path, settings);
-  CHECK_THROWS_WITH_AS(plare::label_store::open(path), doctest::Contains("open for writing by another process"),
-                       plare::error);
+  CHECK_THROWS_WITH_AS(plare::label_store::open(path),
+                       doctest::Contains("open for writing by another process"), plare::error);
 }
 
-TEST_CASE("run entries (the Batch API's jobs) are kept apart from the records; a store without them reads as before") {
+TEST_CASE(
+    "run entries (the Batch API's jobs) are kept apart from the records; a store without them "
+    "reads as before") {
   plare_test::temp_dir dir("entries");
   const auto path = dir.path / "labels.store";
   {
     auto store = plare::label_store::open_or_create(path, settings);
     store.append(make_record(0, true));
-    store.append_entry({{"type", "batch_submit"}, {"display_name", "plare-x-stage1"}, {"stage", 1}, {"items", {{1, 0}, {2, 0}}}});
-    store.append_entry({{"type", "batch_job"}, {"display_name", "plare-x-stage1"}, {"name", "batches/abc"}});
+    store.append_entry({{"type", "batch_submit"},
+                        {"display_name", "plare-x-stage1"},
+                        {"stage", 1},
+                        {"items", {{1, 0}, {2, 0}}}});
+    store.append_entry(
+        {{"type", "batch_job"}, {"display_name", "plare-x-stage1"}, {"name", "batches/abc"}});
     store.append(make_record(1, false));
-    store.append_entry_async({{"type", "batch_analysis"}, {"pair", 2}, {"attempt", 0}, {"analysis", "clip 2 \xce\xbb"}});
+    store.append_entry_async(
+        {{"type", "batch_analysis"}, {"pair", 2}, {"attempt", 0}, {"analysis", "clip 2 \xce\xbb"}});
     store.flush();
     // only entry types: a record type or anything else is refused before it is written
     CHECK_THROWS_AS(store.append_entry({{"type", "label"}, {"pair", 3}}), plare::error);

@@ -12,7 +12,8 @@
 
 TEST_CASE("a training step with stable shapes allocates nothing (BC phase, CPL phase, switch)") {
   const auto ds = plare_test::point_mass_data<float>(20, 1);
-  const auto pairs = plare::make_training_pairs(plare_test::oracle_labels(ds, 40, 8, 2), plare::soft_equal{});
+  const auto pairs =
+      plare::make_training_pairs(plare_test::oracle_labels(ds, 40, 8, 2), plare::soft_equal{});
   plare::train_config c;
   c.hidden = {32, 32};
   c.dropout = 0.25;
@@ -53,7 +54,8 @@ TEST_CASE("a training step with stable shapes allocates nothing (BC phase, CPL p
 
 TEST_CASE("alpha auto: only the choice at the end of BC allocates; the steps around it do not") {
   const auto ds = plare_test::point_mass_data<float>(20, 1);
-  const auto pairs = plare::make_training_pairs(plare_test::oracle_labels(ds, 40, 8, 2), plare::soft_equal{});
+  const auto pairs =
+      plare::make_training_pairs(plare_test::oracle_labels(ds, 40, 8, 2), plare::soft_equal{});
   plare::train_config c;
   c.hidden = {32, 32};
   c.dropout = 0.25;
@@ -84,9 +86,11 @@ TEST_CASE("alpha auto: only the choice at the end of BC allocates; the steps aro
   CHECK(t.alpha_state().chosen);
 }
 
-TEST_CASE("RL-VLM-F's updates allocate nothing after the first of each phase (reward model, then IQL)") {
+TEST_CASE(
+    "RL-VLM-F's updates allocate nothing after the first of each phase (reward model, then IQL)") {
   const auto ds = plare_test::point_mass_data<float>(20, 1);
-  const auto pairs = plare::make_training_pairs(plare_test::oracle_labels(ds, 40, 8, 2), plare::soft_equal{});
+  const auto pairs =
+      plare::make_training_pairs(plare_test::oracle_labels(ds, 40, 8, 2), plare::soft_equal{});
   plare::train_config c;
   c.algo = plare::algorithm::rlvlmf;
   c.hidden = c.reward_hidden = c.critic_hidden = {32, 32};
@@ -100,7 +104,8 @@ TEST_CASE("RL-VLM-F's updates allocate nothing after the first of each phase (re
   while (!t->done()) {
     // the first update of a phase sizes its buffers; the last reward update relabels the
     // transitions (a chunk buffer, once)
-    const bool allowed = t->step() == 0 || t->step() == c.reward_steps - 1 || t->step() == c.reward_steps;
+    const bool allowed =
+        t->step() == 0 || t->step() == c.reward_steps - 1 || t->step() == c.reward_steps;
     Eigen::internal::set_is_malloc_allowed(allowed);
     const long n0 = news.load(), e0 = eigen_mallocs.load();
     t->train_step();

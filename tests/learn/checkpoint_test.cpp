@@ -37,9 +37,11 @@ bool same_bits(const T& a, const U& b) {
 }
 }  // namespace
 
-TEST_CASE("checkpoint: a run stopped at step k and resumed from disk equals an unbroken run (memcmp)") {
+TEST_CASE(
+    "checkpoint: a run stopped at step k and resumed from disk equals an unbroken run (memcmp)") {
   const auto ds = plare_test::point_mass_data<float>(20, 3);
-  const auto pairs = plare::make_training_pairs(plare_test::oracle_labels(ds, 40, 8, 4), plare::soft_equal{});
+  const auto pairs =
+      plare::make_training_pairs(plare_test::oracle_labels(ds, 40, 8, 4), plare::soft_equal{});
   plare::trainer<float> full(small_config(), ds, pairs);
   full.run();
   for (plare::index k : {4, 10, 17}) {
@@ -72,7 +74,8 @@ TEST_CASE("checkpoint: a run stopped at step k and resumed from disk equals an u
 
 TEST_CASE("checkpoint: load_policy gives the trained policy") {
   const auto ds = plare_test::point_mass_data<double>(10, 5);
-  const auto pairs = plare::make_training_pairs(plare_test::oracle_labels(ds, 20, 8, 6), plare::soft_equal{});
+  const auto pairs =
+      plare::make_training_pairs(plare_test::oracle_labels(ds, 20, 8, 6), plare::soft_equal{});
   auto c = small_config();
   c.steps = 5;
   plare::trainer<double> t(c, ds, pairs);
@@ -81,12 +84,15 @@ TEST_CASE("checkpoint: load_policy gives the trained policy") {
   plare::save_checkpoint(dir, t);
   const auto p = plare::load_policy<double>(dir);
   CHECK(same_bits(p.parameters(), t.policy().parameters()));
-  CHECK_THROWS_WITH_AS(plare::load_policy<float>(dir), doctest::Contains("precision"), plare::format_error);
+  CHECK_THROWS_WITH_AS(plare::load_policy<float>(dir), doctest::Contains("precision"),
+                       plare::format_error);
 }
 
-TEST_CASE("checkpoint: another shape, version or truncated file is an error naming file and field") {
+TEST_CASE(
+    "checkpoint: another shape, version or truncated file is an error naming file and field") {
   const auto ds = plare_test::point_mass_data<float>(10, 7);
-  const auto pairs = plare::make_training_pairs(plare_test::oracle_labels(ds, 20, 8, 8), plare::soft_equal{});
+  const auto pairs =
+      plare::make_training_pairs(plare_test::oracle_labels(ds, 20, 8, 8), plare::soft_equal{});
   auto c = small_config();
   c.steps = 3;
   plare::trainer<float> t(c, ds, pairs);
@@ -133,7 +139,8 @@ TEST_CASE("checkpoint: another shape, version or truncated file is an error nami
 
 TEST_CASE("checkpoint format 1 (policy fields at the top level, no file list) is still read") {
   const auto ds = plare_test::point_mass_data<float>(10, 7);
-  const auto pairs = plare::make_training_pairs(plare_test::oracle_labels(ds, 20, 8, 8), plare::soft_equal{});
+  const auto pairs =
+      plare::make_training_pairs(plare_test::oracle_labels(ds, 20, 8, 8), plare::soft_equal{});
   auto c = small_config();
   c.steps = 12;
   plare::trainer<float> t(c, ds, pairs);
@@ -149,7 +156,8 @@ TEST_CASE("checkpoint format 1 (policy fields at the top level, no file list) is
   for (const char* k : {"networks", "precision", "files", "generation", "inputs"}) v1.erase(k);
   v1["format_version"] = 1;
   v1["scalar"] = "float32";
-  for (const char* k : {"observation_dim", "action_dim", "hidden", "dropout", "parameter_count"}) v1[k] = net[k];
+  for (const char* k : {"observation_dim", "action_dim", "hidden", "dropout", "parameter_count"})
+    v1[k] = net[k];
   v1["adam_step"] = net["optimizer"]["step"];
   v1["adam_lr"] = net["optimizer"]["lr"];
   plare::io::write_manifest(dir, v1);
@@ -163,7 +171,8 @@ TEST_CASE("checkpoint format 1 (policy fields at the top level, no file list) is
 
 TEST_CASE("checkpoint: a flipped byte or a NaN in the parameters names the file") {
   const auto ds = plare_test::point_mass_data<float>(10, 7);
-  const auto pairs = plare::make_training_pairs(plare_test::oracle_labels(ds, 20, 8, 8), plare::soft_equal{});
+  const auto pairs =
+      plare::make_training_pairs(plare_test::oracle_labels(ds, 20, 8, 8), plare::soft_equal{});
   auto c = small_config();
   c.steps = 3;
   plare::trainer<float> t(c, ds, pairs);
@@ -176,10 +185,12 @@ TEST_CASE("checkpoint: a flipped byte or a NaN in the parameters names the file"
     f.put('\x55');
   }
   plare::trainer<float> r(c, ds, pairs);
-  CHECK_THROWS_WITH_AS(plare::load_checkpoint(dir, r), doctest::Contains("adam_v.npy: field 'adam_v': checksum mismatch"),
+  CHECK_THROWS_WITH_AS(plare::load_checkpoint(dir, r),
+                       doctest::Contains("adam_v.npy: field 'adam_v': checksum mismatch"),
                        plare::data_error);
   // a NaN written with a matching checksum (a diverged run saved by other code) is still refused
   t.policy().parameters()[5] = std::numeric_limits<float>::quiet_NaN();
   plare::save_checkpoint(dir, t);
-  CHECK_THROWS_WITH_AS(plare::load_policy<float>(dir), doctest::Contains("non-finite value nan at row 5"), plare::data_error);
+  CHECK_THROWS_WITH_AS(plare::load_policy<float>(dir),
+                       doctest::Contains("non-finite value nan at row 5"), plare::data_error);
 }

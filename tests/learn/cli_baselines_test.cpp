@@ -1,5 +1,6 @@
 // SPDX-License-Identifier: MIT
-// `plare train --algo sft | iql | rlvlmf` (issue 19) as a user runs them: real processes, real files.
+// `plare train --algo sft | iql | rlvlmf` (issue 19) as a user runs them: real processes, real
+// files.
 #include <doctest/doctest.h>
 
 #include <cstdlib>
@@ -21,23 +22,31 @@ inline std::string slurp(const fs::path& p) { return slurp_binary(p); }
 result plare(const std::string& args) { return plare_cli_test::run_in(work, args); }
 nlohmann::json last_line(const std::string& out) { return plare_cli_test::last_json_line(out); }
 const std::string common =
-    "--dataset data --labels labels --hidden 32,32 --reward-hidden 32,32 --critic-hidden 32,32 --dropout 0.1 --batch 16 "
+    "--dataset data --labels labels --hidden 32,32 --reward-hidden 32,32 --critic-hidden 32,32 "
+    "--dropout 0.1 --batch 16 "
     "--iql-batch 64 --seed 3 --eval-episodes 5 --eval-every 0 --quiet";
 }  // namespace
 
-TEST_CASE("plare train --algo rlvlmf / iql / sft: summaries, checkpoints with every network, resume byte for byte") {
+TEST_CASE(
+    "plare train --algo rlvlmf / iql / sft: summaries, checkpoints with every network, resume byte "
+    "for byte") {
   fs::remove_all(work);
   fs::create_directories(work);
-  REQUIRE(plare("generate --task point-mass --episodes 40 --seed 1 --mix expert=0.5,biased=0.5 --out data --quiet").code == 0);
-  REQUIRE(plare("label --dataset data --pairs 200 --segment-length 16 --layout cpl --seed 2 --teacher oracle --score expert "
-                "--out labels --quiet").code == 0);
+  REQUIRE(plare("generate --task point-mass --episodes 40 --seed 1 --mix expert=0.5,biased=0.5 "
+                "--out data --quiet")
+              .code == 0);
+  REQUIRE(plare("label --dataset data --pairs 200 --segment-length 16 --layout cpl --seed 2 "
+                "--teacher oracle --score expert "
+                "--out labels --quiet")
+              .code == 0);
 
-  const auto full = plare("train " + common + " --algo rlvlmf --steps 80 --reward-steps 30 --out rlvlmf --json");
+  const auto full =
+      plare("train " + common + " --algo rlvlmf --steps 80 --reward-steps 30 --out rlvlmf --json");
   REQUIRE(full.code == 0);
   const auto s = last_line(full.out);
   CHECK(s["algo"] == "rlvlmf");
   CHECK(s["config"]["reward_steps"] == 30);
-  CHECK(s["config"]["lr"] == 3e-4);  // IQL's rate unless --lr is given
+  CHECK(s["config"]["lr"] == 3e-4);    // IQL's rate unless --lr is given
   CHECK(s["filter"] == "soft-equal");  // PLARE's RL-VLM-F keeps equal labels as 0.5
   CHECK(s["iql"]["relabelled"] == true);
   CHECK(s["iql"]["transitions"].get<int>() > 0);
@@ -53,21 +62,26 @@ TEST_CASE("plare train --algo rlvlmf / iql / sft: summaries, checkpoints with ev
   CHECK(reward);
   CHECK(iql);
   const auto m = nlohmann::json::parse(slurp(work / "rlvlmf/checkpoint/manifest.json"));
-  for (const std::string n : {"policy", "reward_0", "value", "q1", "q2", "q1_target", "q2_target"}) {
+  for (const std::string n :
+       {"policy", "reward_0", "value", "q1", "q2", "q1_target", "q2_target"}) {
     CAPTURE(n);
     CHECK(m["networks"].contains(n));
   }
 
   // stopped inside the reward phase and again inside IQL, resumed: the unbroken run's bytes
-  REQUIRE(plare("train " + common + " --algo rlvlmf --steps 20 --reward-steps 30 --out part").code == 2);  // reward_steps > steps
-  const std::string piece = "train " + common + " --algo rlvlmf --steps 80 --reward-steps 30 --out part2";
-  REQUIRE(plare(piece + " --stop-at 20").code == 0);  // inside the reward phase
-  const auto second = plare(piece + " --stop-at 50 --json");   // inside IQL
+  REQUIRE(
+      plare("train " + common + " --algo rlvlmf --steps 20 --reward-steps 30 --out part").code ==
+      2);  // reward_steps > steps
+  const std::string piece =
+      "train " + common + " --algo rlvlmf --steps 80 --reward-steps 30 --out part2";
+  REQUIRE(plare(piece + " --stop-at 20").code == 0);          // inside the reward phase
+  const auto second = plare(piece + " --stop-at 50 --json");  // inside IQL
   REQUIRE(second.code == 0);
   CHECK(last_line(second.out)["resumed_from"] == 20);
   CHECK(last_line(second.out)["steps"] == 50);
   REQUIRE(plare(piece).code == 0);
-  for (const std::string f : {"parameters.npy", "q1.npy", "value.npy", "reward_0.npy", "q2_target_adam_m.npy"}) {
+  for (const std::string f :
+       {"parameters.npy", "q1.npy", "value.npy", "reward_0.npy", "q2_target_adam_m.npy"}) {
     if (f == "q2_target_adam_m.npy") {
       CHECK_FALSE(fs::exists(work / "rlvlmf/checkpoint" / f));  // a target network has no optimizer
       continue;
@@ -80,11 +94,14 @@ TEST_CASE("plare train --algo rlvlmf / iql / sft: summaries, checkpoints with ev
   REQUIRE(iql_full.code == 0);
   CHECK(last_line(iql_full.out)["iql"]["relabelled"] == false);
   // the cosine schedule spans --steps: a run in pieces keeps it with --stop-at
-  REQUIRE(plare("train " + common + " --algo iql --steps 60 --stop-at 25 --out iql_part").code == 0);
-  const auto iql_resumed = plare("train " + common + " --algo iql --steps 60 --out iql_part --json");
+  REQUIRE(plare("train " + common + " --algo iql --steps 60 --stop-at 25 --out iql_part").code ==
+          0);
+  const auto iql_resumed =
+      plare("train " + common + " --algo iql --steps 60 --out iql_part --json");
   REQUIRE(iql_resumed.code == 0);
   CHECK(last_line(iql_resumed.out)["resumed_from"] == 25);
-  for (const std::string f : {"parameters.npy", "adam_v.npy", "q1.npy", "q1_target.npy", "value_adam_m.npy"}) {
+  for (const std::string f :
+       {"parameters.npy", "adam_v.npy", "q1.npy", "q1_target.npy", "value_adam_m.npy"}) {
     CAPTURE(f);
     CHECK(slurp(work / "iql_part/checkpoint" / f) == slurp(work / "iql/checkpoint" / f));
   }
@@ -93,11 +110,13 @@ TEST_CASE("plare train --algo rlvlmf / iql / sft: summaries, checkpoints with ev
   CHECK(longer.code == 2);
   CHECK(longer.err.find("another configuration") != std::string::npos);
   // an iql run folder is not resumed as another algorithm
-  const auto clash = plare("train " + common + " --algo rlvlmf --steps 60 --reward-steps 10 --out iql");
+  const auto clash =
+      plare("train " + common + " --algo rlvlmf --steps 60 --reward-steps 10 --out iql");
   CHECK(clash.code == 2);
   CHECK(clash.err.find("--out") != std::string::npos);
 
-  const auto sft = plare("train " + common + " --algo sft --steps 40 --bc-steps 20 --lr 1e-3 --out sft --json");
+  const auto sft =
+      plare("train " + common + " --algo sft --steps 40 --bc-steps 20 --lr 1e-3 --out sft --json");
   REQUIRE(sft.code == 0);
   const auto j = last_line(sft.out);
   CHECK(j["algo"] == "sft");
@@ -109,10 +128,14 @@ TEST_CASE("plare train --algo rlvlmf / iql / sft: summaries, checkpoints with ev
   CHECK(bc);
   CHECK(pos);
   // IQL on similarity rewards (the progress test embedder)
-  const auto sim = plare("train " + common + " --algo iql --rewards similarity --clip 2 --steps 30 --out sim --json");
+  const auto sim = plare("train " + common +
+                         " --algo iql --rewards similarity --clip 2 --steps 30 --out sim --json");
   REQUIRE(sim.code == 0);
-  CHECK(last_line(sim.out)["config"]["rewards"] == "similarity:point-mass-progress:clip2:the point is at the goal");
-  CHECK(plare("train " + common + " --algo cpl --rewards similarity --steps 30 --out sim_cpl").code == 2);
+  CHECK(last_line(sim.out)["config"]["rewards"] ==
+        "similarity:point-mass-progress:clip2:the point is at the goal");
+  CHECK(
+      plare("train " + common + " --algo cpl --rewards similarity --steps 30 --out sim_cpl").code ==
+      2);
   // the trained policies evaluate like any other
   const auto e = plare("eval --task point-mass --policy rlvlmf --episodes 5 --seed 4 --json");
   CHECK(e.code == 0);

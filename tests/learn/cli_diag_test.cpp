@@ -30,11 +30,14 @@ std::size_t count(const std::string& s, const std::string& what) {
   return n;
 }
 const std::string common =
-    "train --dataset data --labels labels --algo cpl --hidden 32,32 --dropout 0.1 --batch 16 --bc-steps 60 --warmup 10 "
+    "train --dataset data --labels labels --algo cpl --hidden 32,32 --dropout 0.1 --batch 16 "
+    "--bc-steps 60 --warmup 10 "
     "--lr 3e-3 --seed 9 --log-every 20 --eval-episodes 0 --quiet --json";
 }  // namespace
 
-TEST_CASE("plare train on noisy data: saturation in the log and one warning; --alpha auto fixes it and is checkpointed") {
+TEST_CASE(
+    "plare train on noisy data: saturation in the log and one warning; --alpha auto fixes it and "
+    "is checkpointed") {
   fs::remove_all(work);
   fs::create_directories(work);
   {
@@ -63,12 +66,14 @@ TEST_CASE("plare train on noisy data: saturation in the log and one warning; --a
   CHECK(d["saturated"].get<double>() > 0.95);
   CHECK(d["logit_mean"].get<double>() < -4.6);
   CHECK(d["grad_norm"].get<double>() > 0);
-  for (const char* k : {"score_mean", "score_std", "logit_mean", "saturated", "grad_norm", "accuracy", "loss", "lr"})
+  for (const char* k : {"score_mean", "score_std", "logit_mean", "saturated", "grad_norm",
+                        "accuracy", "loss", "lr"})
     CHECK(d.contains(k));
   // the training log file holds the same records
   std::ifstream log(work / "fixed" / "train_log.jsonl");
   std::size_t lines = 0;
-  for (std::string line; std::getline(log, line); ++lines) CHECK(nlohmann::json::parse(line) == s["log"][lines]);
+  for (std::string line; std::getline(log, line); ++lines)
+    CHECK(nlohmann::json::parse(line) == s["log"][lines]);
   CHECK(lines == 5);
   // one warning, naming the numbers and the options
   CHECK(count(fixed.err, "plare: warning:") == 1);
@@ -94,7 +99,8 @@ TEST_CASE("plare train on noisy data: saturation in the log and one warning; --a
   CHECK(a["diagnostics"]["saturated"].get<double>() < 0.05);
   CHECK(a["warnings"].empty());
   CHECK(count(autod.err, "plare: warning:") == 0);
-  const auto manifest = nlohmann::json::parse(slurp(work / "auto" / "checkpoint" / "manifest.json"));
+  const auto manifest =
+      nlohmann::json::parse(slurp(work / "auto" / "checkpoint" / "manifest.json"));
   CHECK(manifest["config"]["alpha"] == alpha);
   CHECK(manifest["config"]["alpha_target"] == 2.3);
 
@@ -105,7 +111,8 @@ TEST_CASE("plare train on noisy data: saturation in the log and one warning; --a
   const auto r = last_line(resumed.out);
   CHECK(r["resumed_from"] == 70);
   CHECK(r["alpha"]["value"] == alpha);
-  CHECK(slurp(work / "part/checkpoint/parameters.npy") == slurp(work / "auto/checkpoint/parameters.npy"));
+  CHECK(slurp(work / "part/checkpoint/parameters.npy") ==
+        slurp(work / "auto/checkpoint/parameters.npy"));
   // the log keeps the records up to the checkpoint (20, 40, 60, 70); the first window after it
   // covers the 10 updates since, and the next one is the unbroken run's
   REQUIRE(r["log"].size() == 6);
@@ -128,11 +135,13 @@ TEST_CASE("plare train on noisy data: saturation in the log and one warning; --a
   struct bad {
     std::string args, flag;
   };
-  for (const auto& b : {bad{"--alpha fast", "--alpha"}, bad{"--alpha-target 1", "--alpha-target"},
-                        bad{"--alpha auto --alpha-target -1", "--alpha-target"}, bad{"--val-fraction 1", "--val-fraction"},
-                        bad{"--log-every 0", "--log-every"}}) {
+  for (const auto& b :
+       {bad{"--alpha fast", "--alpha"}, bad{"--alpha-target 1", "--alpha-target"},
+        bad{"--alpha auto --alpha-target -1", "--alpha-target"},
+        bad{"--val-fraction 1", "--val-fraction"}, bad{"--log-every 0", "--log-every"}}) {
     CAPTURE(b.args);
-    const auto e = run_plare(common + " --steps 80 --out bad " + b.args);  // a warm-up that can finish
+    const auto e =
+        run_plare(common + " --steps 80 --out bad " + b.args);  // a warm-up that can finish
     CHECK(e.code == 2);
     CHECK(e.err.find(b.flag) != std::string::npos);
   }

@@ -21,16 +21,21 @@ inline std::string slurp(const fs::path& p) { return slurp_binary(p); }
 result plare(const std::string& args) { return plare_cli_test::run_in(work, args); }
 nlohmann::json last_line(const std::string& out) { return plare_cli_test::last_json_line(out); }
 const std::string common =
-    "--dataset data --labels labels --hidden 32,32 --dropout 0.1 --bc-steps 40 --warmup 20 --lr 2e-3 --batch 16 "
+    "--dataset data --labels labels --hidden 32,32 --dropout 0.1 --bc-steps 40 --warmup 20 --lr "
+    "2e-3 --batch 16 "
     "--seed 3 --eval-episodes 10 --quiet";
 }  // namespace
 
 TEST_CASE("plare train / eval: CPL and BC on point-mass labels, resume, errors naming the flag") {
   fs::remove_all(work);
   fs::create_directories(work);
-  REQUIRE(plare("generate --task point-mass --episodes 60 --seed 1 --mix expert=0.5,biased=0.5 --out data --quiet").code == 0);
-  REQUIRE(plare("label --dataset data --pairs 300 --segment-length 16 --layout cpl --seed 2 --teacher oracle --score expert "
-                "--out labels --quiet").code == 0);
+  REQUIRE(plare("generate --task point-mass --episodes 60 --seed 1 --mix expert=0.5,biased=0.5 "
+                "--out data --quiet")
+              .code == 0);
+  REQUIRE(plare("label --dataset data --pairs 300 --segment-length 16 --layout cpl --seed 2 "
+                "--teacher oracle --score expert "
+                "--out labels --quiet")
+              .code == 0);
 
   const auto cpl = plare("train " + common + " --algo cpl --steps 100 --out cpl --json");
   REQUIRE(cpl.code == 0);
@@ -48,7 +53,8 @@ TEST_CASE("plare train / eval: CPL and BC on point-mass labels, resume, errors n
   const auto resumed = plare("train " + common + " --algo cpl --steps 100 --out part --json");
   REQUIRE(resumed.code == 0);
   CHECK(last_line(resumed.out)["resumed_from"] == 60);
-  CHECK(slurp(work / "part/checkpoint/parameters.npy") == slurp(work / "cpl/checkpoint/parameters.npy"));
+  CHECK(slurp(work / "part/checkpoint/parameters.npy") ==
+        slurp(work / "cpl/checkpoint/parameters.npy"));
   CHECK(slurp(work / "part/checkpoint/adam_m.npy") == slurp(work / "cpl/checkpoint/adam_m.npy"));
 
   // another configuration in the same --out is refused
@@ -70,22 +76,26 @@ TEST_CASE("plare train / eval: CPL and BC on point-mass labels, resume, errors n
   struct bad {
     std::string args, flag;
   };
-  for (const auto& b : {bad{"--bias 0", "--bias"}, bad{"--dropout -0.5", "--dropout"}, bad{"--hidden ''", "--hidden"},
-                        bad{"--batch 301", "--batch"}}) {
+  for (const auto& b : {bad{"--bias 0", "--bias"}, bad{"--dropout -0.5", "--dropout"},
+                        bad{"--hidden ''", "--hidden"}, bad{"--batch 301", "--batch"}}) {
     CAPTURE(b.args);
-    const auto r = plare("train --dataset data --labels labels --algo cpl --steps 5 --bc-steps 0 --out bad " + b.args);
+    const auto r =
+        plare("train --dataset data --labels labels --algo cpl --steps 5 --bc-steps 0 --out bad " +
+              b.args);
     CHECK(r.code == 2);
     CHECK(r.err.find("invalid " + b.flag) != std::string::npos);
   }
   // PLARE's default schedule (200k BC + 10k warm-up) does not fit 50 steps: refused, naming
   // --warmup and the numbers; --scale-schedule gives PLARE's proportions (20 BC, 1 warm-up)
-  const auto unfinished = plare("train --dataset data --labels labels --algo cpl --steps 50 --batch 16 --out short");
+  const auto unfinished =
+      plare("train --dataset data --labels labels --algo cpl --steps 50 --batch 16 --out short");
   CHECK(unfinished.code == 2);
   CHECK(unfinished.err.find("invalid --warmup") != std::string::npos);
   CHECK(unfinished.err.find("210000") != std::string::npos);
   CHECK_FALSE(fs::exists(work / "short"));
-  const auto scaled = plare("train --dataset data --labels labels --algo cpl --steps 50 --batch 16 --hidden 8 "
-                            "--scale-schedule --eval-every 25 --eval-episodes 3 --seed 9 --out short --json --quiet");
+  const auto scaled = plare(
+      "train --dataset data --labels labels --algo cpl --steps 50 --batch 16 --hidden 8 "
+      "--scale-schedule --eval-every 25 --eval-episodes 3 --seed 9 --out short --json --quiet");
   REQUIRE(scaled.code == 0);
   const auto sj = last_line(scaled.out);
   CHECK(sj["schedule"]["scaled"] == true);
@@ -95,11 +105,13 @@ TEST_CASE("plare train / eval: CPL and BC on point-mass labels, resume, errors n
   CHECK(sj["config"]["batch"] == 16);
   CHECK(sj["build"]["threads"].get<int>() >= 1);
   CHECK(sj["steps_per_second"].get<double>() > 0);
-  // evaluation points 0, 25, 50 draw their episodes from different seeds, the final one from step 50's
+  // evaluation points 0, 25, 50 draw their episodes from different seeds, the final one from step
+  // 50's
   std::vector<std::uint64_t> seeds;
   {
     std::ifstream in(work / "short" / "evaluations.jsonl");
-    for (std::string line; std::getline(in, line);) seeds.push_back(nlohmann::json::parse(line)["seed"].get<std::uint64_t>());
+    for (std::string line; std::getline(in, line);)
+      seeds.push_back(nlohmann::json::parse(line)["seed"].get<std::uint64_t>());
   }
   REQUIRE(seeds.size() == 3);
   CHECK(seeds[0] != seeds[1]);

@@ -54,7 +54,8 @@ double median_abs_sum(const plare::mlp_policy<float>& p, const plare::trajectory
 }
 }  // namespace
 
-TEST_CASE("cpl_loss::batch_stats: score mean and spread, biased logit of the target, saturated share") {
+TEST_CASE(
+    "cpl_loss::batch_stats: score mean and spread, biased logit of the target, saturated share") {
   // L = 2, B = 3, alpha = 1: first segments score -1, -20, -3; second segments -2, -4, -30
   plare::matrix<double> logp(2, 6);
   logp << -0.5, -10, -1, -1, -2, -10,  //
@@ -76,7 +77,9 @@ TEST_CASE("cpl_loss::batch_stats: score mean and spread, biased logit of the tar
   CHECK(plare::cpl_saturation_logit == doctest::Approx(std::log(99.0)));
 }
 
-TEST_CASE("split_preferences: held-out labels never overlap the training pairs; the seed decides the split") {
+TEST_CASE(
+    "split_preferences: held-out labels never overlap the training pairs; the seed decides the "
+    "split") {
   const auto ds = plare_test::point_mass_data<float>(20, 1);
   auto prefs = plare_test::oracle_labels(ds, 200, 8, 2);
   // copies of comparisons, also in swapped order: they must stay on one side
@@ -158,11 +161,13 @@ TEST_CASE("preference_evaluator: held-out accuracy and loss as a direct computat
   CHECK(m.loss == doctest::Approx(loss / 89).epsilon(1e-4));
 }
 
-TEST_CASE("noisy data (action noise 1.4, 64-step segments): CPL's alpha saturates nearly every pair") {
+TEST_CASE(
+    "noisy data (action noise 1.4, 64-step segments): CPL's alpha saturates nearly every pair") {
   noisy_fixture f;
   plare::trainer<float> t(noisy_config(), f.ds, f.pairs);
   std::vector<plare::step_stats> windows;
-  plare::log_window_every logger{20, [&](const plare::step_stats& m, plare::index) { windows.push_back(m); }};
+  plare::log_window_every logger{
+      20, [&](const plare::step_stats& m, plare::index) { windows.push_back(m); }};
   t.run(logger);
   REQUIRE(windows.size() == 5);  // steps 20, 40, 60 (BC), 80, 100 (CPL)
   CHECK(windows[2].bc_phase);
@@ -171,8 +176,11 @@ TEST_CASE("noisy data (action noise 1.4, 64-step segments): CPL's alpha saturate
     CHECK(std::isfinite(w.grad_norm));
     CHECK(w.grad_norm > 0);
     if (w.bc_phase) continue;
-    std::printf("noisy data, alpha 0.1: step %lld A %.2f +- %.2f, logit %.2f, saturated %.3f, grad norm %.3g\n",
-                static_cast<long long>(w.step + 1), w.score_mean, w.score_std, w.logit_mean, w.saturated, w.grad_norm);
+    std::printf(
+        "noisy data, alpha 0.1: step %lld A %.2f +- %.2f, logit %.2f, saturated %.3f, grad norm "
+        "%.3g\n",
+        static_cast<long long>(w.step + 1), w.score_mean, w.score_std, w.logit_mean, w.saturated,
+        w.grad_norm);
     CHECK(w.saturated > 0.95);
     CHECK(w.score_mean < -10);  // about 64 x -2.3 x 0.1
     CHECK(w.logit_mean < -plare::cpl_saturation_logit);
@@ -200,7 +208,8 @@ TEST_CASE("alpha auto: at the end of BC the median |A| over the training segment
   CHECK(std::abs(median - 2.3) < 0.1 * 2.3);
   // the CPL phase then runs unsaturated
   std::vector<plare::step_stats> windows;
-  plare::log_window_every logger{20, [&](const plare::step_stats& m, plare::index) { windows.push_back(m); }};
+  plare::log_window_every logger{
+      20, [&](const plare::step_stats& m, plare::index) { windows.push_back(m); }};
   t.run(logger);
   REQUIRE(windows.size() == 2);
   for (const auto& w : windows) {

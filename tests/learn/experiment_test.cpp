@@ -25,11 +25,13 @@ namespace fs = std::filesystem;
 namespace {
 using noisy_return = plare::noisy_teacher<plare::oracle_teacher<plare::partial_return>>;
 using pm_experiment =
-    plare::experiment<plare::mlp_policy<float>, plare::cpl_loss, plare::ignore_equal, noisy_return, plare::first_middle_last>;
+    plare::experiment<plare::mlp_policy<float>, plare::cpl_loss, plare::ignore_equal, noisy_return,
+                      plare::first_middle_last>;
 
 struct temp_dir {
   fs::path path;
-  temp_dir() : path(fs::temp_directory_path() / ("plare_experiment_" + std::to_string(::getpid()))) {
+  temp_dir()
+      : path(fs::temp_directory_path() / ("plare_experiment_" + std::to_string(::getpid()))) {
     fs::remove_all(path);
     fs::create_directories(path);
   }
@@ -62,7 +64,9 @@ bool same_weights(std::span<const float> a, std::span<const float> b) {
 }
 }  // namespace
 
-TEST_CASE("experiment: the program's run-time names resolve to the experiment's types, labels and weights") {
+TEST_CASE(
+    "experiment: the program's run-time names resolve to the experiment's types, labels and "
+    "weights") {
   temp_dir tmp;
   // the program generates in double, labels the double data and trains on the same files as float
   const auto ds_d = plare_test::point_mass_data<double>(40, 7);
@@ -88,16 +92,20 @@ TEST_CASE("experiment: the program's run-time names resolve to the experiment's 
   const auto filter = plare::builtin_label_filters().make("ignore-equal", {});
   const plare::train_config c = small_config();
   const auto loss = plare::builtin_preference_losses<float>().make(
-      "cpl", {{"alpha", c.cpl.alpha}, {"bias", c.cpl.contrastive_bias}, {"discount", c.cpl.discount}});
+      "cpl",
+      {{"alpha", c.cpl.alpha}, {"bias", c.cpl.contrastive_bias}, {"discount", c.cpl.discount}});
   // the same types (the registered teacher scores through a type-erased callable)
   CHECK(teacher.target<plare::noisy_teacher<plare::oracle_teacher<plare::any_score>>>() != nullptr);
   CHECK(frames.target<pm_experiment::frame_selector_type>() != nullptr);
   CHECK(filter.target<pm_experiment::filter_type>() != nullptr);
   CHECK(loss.target<pm_experiment::loss_type>() != nullptr);
   CHECK(filter.target<plare::drop_equal>() == nullptr);  // and target<> can say no
-  REQUIRE(teacher.target<plare::noisy_teacher<plare::oracle_teacher<plare::any_score>>>()->model().flip == 0.2);
+  REQUIRE(teacher.target<plare::noisy_teacher<plare::oracle_teacher<plare::any_score>>>()
+              ->model()
+              .flip == 0.2);
 
-  const auto lb = plare::run_labelling(ds_d, sampler, frames, teacher, run_options(tmp.path / "b.labels"));
+  const auto lb =
+      plare::run_labelling(ds_d, sampler, frames, teacher, run_options(tmp.path / "b.labels"));
   REQUIRE(la.preferences.records.size() == lb.preferences.records.size());
   int equal_labels = 0, firsts = 0;
   for (std::size_t k = 0; k < la.preferences.records.size(); ++k) {
@@ -124,16 +132,18 @@ TEST_CASE("experiment: the program's run-time names resolve to the experiment's 
 
 TEST_CASE("basic_trainer: SGD with a cosine schedule through the concepts") {
   const auto ds = plare_test::point_mass_data<float>(30, 1);
-  auto pairs = plare::make_training_pairs(plare_test::oracle_labels(ds, 60, 8, 2), plare::ignore_equal{});
+  auto pairs =
+      plare::make_training_pairs(plare_test::oracle_labels(ds, 60, 8, 2), plare::ignore_equal{});
   plare::train_config c = small_config();
   c.steps = 60;
   const plare::cosine_schedule sched{.lr = 0.05, .total = c.steps};
   CHECK(sched.learning_rate(0) == doctest::Approx(0.05));
   CHECK(sched.learning_rate(30) == doctest::Approx(0.025));
   CHECK(sched.learning_rate(60) == doctest::Approx(0.0));
-  using bc_sgd = plare::basic_trainer<plare::mlp_policy<float>, plare::bc_algorithm<float>, plare::sgd<float>,
-                                      plare::cosine_schedule>;
-  bc_sgd t(c, plare::make_policy<float>(ds, c), plare::bc_algorithm<float>(ds, pairs, plare::pair_options(c)),
+  using bc_sgd = plare::basic_trainer<plare::mlp_policy<float>, plare::bc_algorithm<float>,
+                                      plare::sgd<float>, plare::cosine_schedule>;
+  bc_sgd t(c, plare::make_policy<float>(ds, c),
+           plare::bc_algorithm<float>(ds, pairs, plare::pair_options(c)),
            plare::sgd<float>(plare::sgd_options{.momentum = 0.9}), sched);
   double first = 0, last = 0;
   struct recorder {
@@ -147,12 +157,14 @@ TEST_CASE("basic_trainer: SGD with a cosine schedule through the concepts") {
   const std::vector<float> before(t.policy().parameters().begin(), t.policy().parameters().end());
   CHECK(t.run(rec) == 60);
   CHECK(std::string(t.phase()) == "bc");
-  CHECK(t.optimizer().learning_rate() == doctest::Approx(sched.learning_rate(59)));  // the schedule reached SGD
-  CHECK(last < 0.85 * first);  // BC's NLL falls
+  CHECK(t.optimizer().learning_rate() ==
+        doctest::Approx(sched.learning_rate(59)));  // the schedule reached SGD
+  CHECK(last < 0.85 * first);                       // BC's NLL falls
   CHECK(!same_weights(before, t.policy().parameters()));
 }
 
-TEST_CASE("two_phase_schedule is CPL's: BC phase, restart, linear warm-up; with no BC phase no warm-up") {
+TEST_CASE(
+    "two_phase_schedule is CPL's: BC phase, restart, linear warm-up; with no BC phase no warm-up") {
   const plare::two_phase_schedule s{.lr = 1e-3, .first_phase = 10, .warmup = 20};
   CHECK(s.phase(9) == 0);
   CHECK(s.phase(10) == 1);

@@ -47,7 +47,9 @@ plare::train_config iql_config(plare::algorithm a) {
 }
 }  // namespace
 
-TEST_CASE("transitions: s' is the next observation, the final one at an episode's end; old datasets drop the last step") {
+TEST_CASE(
+    "transitions: s' is the next observation, the final one at an episode's end; old datasets drop "
+    "the last step") {
   const auto ds = plare_test::point_mass_data<double>(4, 1);
   REQUIRE(ds.has_episode_ends());
   const auto all = plare::make_transitions(ds, nullptr);
@@ -55,8 +57,10 @@ TEST_CASE("transitions: s' is the next observation, the final one at an episode'
   CHECK(all.dropped_without_next == 0);
   const auto e0 = ds.episode(0);
   CHECK(all.next[0] == 1);
-  CHECK(all.next[static_cast<std::size_t>(e0.length - 1)] == -1);  // the final observation of episode 0
-  CHECK(all.timeout[static_cast<std::size_t>(e0.length - 1)] == 1);  // point-mass ends by its horizon
+  CHECK(all.next[static_cast<std::size_t>(e0.length - 1)] ==
+        -1);  // the final observation of episode 0
+  CHECK(all.timeout[static_cast<std::size_t>(e0.length - 1)] ==
+        1);  // point-mass ends by its horizon
   CHECK(all.terminal[static_cast<std::size_t>(e0.length - 1)] == 0);
   CHECK(all.reward[3] == ds.rewards()(0, 3));
   // the final observation is the one after the last action: it is not any stored observation
@@ -66,8 +70,10 @@ TEST_CASE("transitions: s' is the next observation, the final one at an episode'
   plare::trajectory_dataset<double> old(ds.observation_dim(), ds.action_dim(), 0, true);
   for (plare::index e = 0; e < ds.episode_count(); ++e) {
     const auto sp = ds.episode(e);
-    old.add_episode(ds.observations().middleCols(sp.begin, sp.length), ds.actions().middleCols(sp.begin, sp.length),
-                    ds.rewards().middleCols(sp.begin, sp.length), plare::matrix<double>(0, sp.length),
+    old.add_episode(ds.observations().middleCols(sp.begin, sp.length),
+                    ds.actions().middleCols(sp.begin, sp.length),
+                    ds.rewards().middleCols(sp.begin, sp.length),
+                    plare::matrix<double>(0, sp.length),
                     std::vector<std::uint8_t>(static_cast<std::size_t>(sp.length), 0));
   }
   const auto dir = scratch("old_dataset");
@@ -100,7 +106,7 @@ TEST_CASE("Bradley-Terry: a hand-computed pair, equal labels as 0.5, and finite 
   const std::vector<double> y1{1.0}, w{1.0};
   auto res = plare::bradley_terry<double>(r, y1, w, d);
   CHECK(res.loss == doctest::Approx(2 + std::log1p(std::exp(-2.0))));  // softplus(2)
-  const double g = 1 / (1 + std::exp(2.0)) - 1;                          // sigmoid(-2) - 1
+  const double g = 1 / (1 + std::exp(2.0)) - 1;                        // sigmoid(-2) - 1
   CHECK(d(0, 1) == doctest::Approx(g));
   CHECK(d(1, 1) == doctest::Approx(g));
   CHECK(d(0, 0) == doctest::Approx(-g));
@@ -108,7 +114,8 @@ TEST_CASE("Bradley-Terry: a hand-computed pair, equal labels as 0.5, and finite 
   CHECK(res.decided == 1);
   const std::vector<double> half{0.5};
   res = plare::bradley_terry<double>(r, half, w, d);
-  CHECK(res.loss == doctest::Approx(0.5 * (2 + std::log1p(std::exp(-2.0))) + 0.5 * std::log1p(std::exp(-2.0))));
+  CHECK(res.loss ==
+        doctest::Approx(0.5 * (2 + std::log1p(std::exp(-2.0))) + 0.5 * std::log1p(std::exp(-2.0))));
   CHECK(res.decided == 0);
 
   plare::rng gen(3);
@@ -165,13 +172,21 @@ TEST_CASE("IQL's losses: hand-computed cases and finite differences") {
       CHECK(da[i] == doctest::Approx((up - down) / (2 * h)).epsilon(1e-6));
     }
   };
-  fd([&](std::vector<double>& x, std::vector<double>& d) { return plare::expectile_loss<double>(b, x, 0.7, d); });
-  fd([&](std::vector<double>& x, std::vector<double>& d) { return plare::squared_td_loss<double>(x, b, d); });
+  fd([&](std::vector<double>& x, std::vector<double>& d) {
+    return plare::expectile_loss<double>(b, x, 0.7, d);
+  });
+  fd([&](std::vector<double>& x, std::vector<double>& d) {
+    return plare::squared_td_loss<double>(x, b, d);
+  });
   for (auto& x : b) x = std::abs(x);  // AWR weights are positive
-  fd([&](std::vector<double>& x, std::vector<double>& d) { return plare::awr_loss<double>(x, b, d); });
+  fd([&](std::vector<double>& x, std::vector<double>& d) {
+    return plare::awr_loss<double>(x, b, d);
+  });
 }
 
-TEST_CASE("a linear-output critic's parameter gradient through the Bradley-Terry loss matches finite differences") {
+TEST_CASE(
+    "a linear-output critic's parameter gradient through the Bradley-Terry loss matches finite "
+    "differences") {
   plare::rng g(4);
   auto net = plare::make_critic<double>(3, 1, {6, 5}, g);
   const plare::index l = 3, b = 2;
@@ -181,7 +196,9 @@ TEST_CASE("a linear-output critic's parameter gradient through the Bradley-Terry
   auto loss = [&](plare::matrix<double>* d) {
     const auto& r = net.forward_train(sa, g);
     plare::matrix<double> scratch;
-    return plare::bradley_terry<double>(Eigen::Map<const plare::matrix<double>>(r.data(), l, 2 * b), y, w, d ? *d : scratch).loss;
+    return plare::bradley_terry<double>(Eigen::Map<const plare::matrix<double>>(r.data(), l, 2 * b),
+                                        y, w, d ? *d : scratch)
+        .loss;
   };
   loss(&d_r);
   std::vector<double> grad(static_cast<std::size_t>(net.parameter_count()));
@@ -205,10 +222,13 @@ TEST_CASE("a linear-output critic's parameter gradient through the Bradley-Terry
 
 TEST_CASE("the reward model learns oracle preferences on point-mass (held-out accuracy)") {
   const auto ds = plare_test::point_mass_data<float>(60, 11);
-  const auto train = plare::make_training_pairs(plare_test::oracle_labels(ds, 300, 10, 12), plare::soft_equal{});
-  const auto held = plare::make_training_pairs(plare_test::oracle_labels(ds, 200, 10, 13), plare::soft_equal{});
+  const auto train =
+      plare::make_training_pairs(plare_test::oracle_labels(ds, 300, 10, 12), plare::soft_equal{});
+  const auto held =
+      plare::make_training_pairs(plare_test::oracle_labels(ds, 200, 10, 13), plare::soft_equal{});
   plare::rng g(1);
-  plare::reward_model<float> m(ds.observation_dim(), ds.action_dim(), {.hidden = {32, 32}, .ensemble = 2, .lr = 3e-3}, g);
+  plare::reward_model<float> m(ds.observation_dim(), ds.action_dim(),
+                               {.hidden = {32, 32}, .ensemble = 2, .lr = 3e-3}, g);
   CHECK(m.size() == 2);
   plare::pair_batch<float> batch(ds, train, 32);
   plare::epoch_sampler sampler(static_cast<plare::index>(train.size()), 32, 2);
@@ -224,14 +244,17 @@ TEST_CASE("the reward model learns oracle preferences on point-mass (held-out ac
     last_loss = r.loss;
   }
   const double after = plare::reward_accuracy(m, ds, held);
-  MESSAGE("held-out accuracy " << before << " -> " << after << ", loss " << first_loss << " -> " << last_loss);
+  MESSAGE("held-out accuracy " << before << " -> " << after << ", loss " << first_loss << " -> "
+                               << last_loss);
   CHECK(last_loss < first_loss);
   CHECK(after > 0.8);
 }
 
-TEST_CASE("IQL and RL-VLM-F: resumed from a checkpoint equal an unbroken run (memcmp), every network") {
+TEST_CASE(
+    "IQL and RL-VLM-F: resumed from a checkpoint equal an unbroken run (memcmp), every network") {
   const auto ds = plare_test::point_mass_data<float>(20, 3);
-  const auto pairs = plare::make_training_pairs(plare_test::oracle_labels(ds, 40, 8, 4), plare::soft_equal{});
+  const auto pairs =
+      plare::make_training_pairs(plare_test::oracle_labels(ds, 40, 8, 4), plare::soft_equal{});
   for (auto algo : {plare::algorithm::iql, plare::algorithm::rlvlmf}) {
     CAPTURE(plare::to_string(algo));
     const auto c = iql_config(algo);
@@ -257,16 +280,19 @@ TEST_CASE("IQL and RL-VLM-F: resumed from a checkpoint equal an unbroken run (me
       REQUIRE(a.size() == b.size());
       for (std::size_t i = 0; i < a.size(); ++i) {
         CAPTURE(a[i].name);
-        CHECK(same_bits(std::as_const(*a[i].net).parameters(), std::as_const(*b[i].net).parameters()));
+        CHECK(same_bits(std::as_const(*a[i].net).parameters(),
+                        std::as_const(*b[i].net).parameters()));
       }
     }
-    CHECK(std::string(full->algorithm().phase_name(0)) == (algo == plare::algorithm::rlvlmf ? "reward" : "iql"));
+    CHECK(std::string(full->algorithm().phase_name(0)) ==
+          (algo == plare::algorithm::rlvlmf ? "reward" : "iql"));
   }
 }
 
 TEST_CASE("a checkpoint missing one of the algorithm's networks is refused, naming it") {
   const auto ds = plare_test::point_mass_data<float>(10, 3);
-  const auto pairs = plare::make_training_pairs(plare_test::oracle_labels(ds, 20, 8, 4), plare::soft_equal{});
+  const auto pairs =
+      plare::make_training_pairs(plare_test::oracle_labels(ds, 20, 8, 4), plare::soft_equal{});
   auto cpl_cfg = iql_config(plare::algorithm::cpl);
   cpl_cfg.bc_steps = 5;
   cpl_cfg.warmup_steps = 5;
@@ -275,12 +301,14 @@ TEST_CASE("a checkpoint missing one of the algorithm's networks is refused, nami
   const auto dir = scratch("cpl_for_iql");
   plare::save_checkpoint(dir, t);
   auto iql = plare::make_iql_trainer<float>(iql_config(plare::algorithm::iql), ds, pairs);
-  CHECK_THROWS_WITH_AS(plare::load_checkpoint(dir, *iql), doctest::Contains("\"value\""), plare::data_error);
+  CHECK_THROWS_WITH_AS(plare::load_checkpoint(dir, *iql), doctest::Contains("\"value\""),
+                       plare::data_error);
 }
 
 TEST_CASE("IQL on true rewards: V tracks the data's values and the critics' losses fall") {
   const auto ds = plare_test::point_mass_data<float>(40, 21);
-  const auto pairs = plare::make_training_pairs(plare_test::oracle_labels(ds, 60, 10, 4), plare::soft_equal{});
+  const auto pairs =
+      plare::make_training_pairs(plare_test::oracle_labels(ds, 60, 10, 4), plare::soft_equal{});
   auto c = iql_config(plare::algorithm::iql);
   c.hidden = {32, 32};
   c.critic_hidden = {32, 32};
@@ -304,9 +332,12 @@ TEST_CASE("IQL on true rewards: V tracks the data's values and the critics' loss
   CHECK(v.minCoeff() > 0.0f);
 }
 
-TEST_CASE("SFT: BC on all segments, then on the preferred ones, with the optimizer restarted at the switch") {
+TEST_CASE(
+    "SFT: BC on all segments, then on the preferred ones, with the optimizer restarted at the "
+    "switch") {
   const auto ds = plare_test::point_mass_data<float>(10, 3);
-  const auto pairs = plare::make_training_pairs(plare_test::oracle_labels(ds, 20, 8, 4), plare::soft_equal{});
+  const auto pairs =
+      plare::make_training_pairs(plare_test::oracle_labels(ds, 20, 8, 4), plare::soft_equal{});
   auto c = iql_config(plare::algorithm::sft);
   c.bc_steps = 3;
   c.warmup_steps = 0;
@@ -322,7 +353,9 @@ TEST_CASE("SFT: BC on all segments, then on the preferred ones, with the optimiz
   CHECK(t.learning_rate_at(4) == c.lr);  // no warm-up
 }
 
-TEST_CASE("similarity rewards: the progress test embedder's similarity rises as the point nears the goal") {
+TEST_CASE(
+    "similarity rewards: the progress test embedder's similarity rises as the point nears the "
+    "goal") {
   static_assert(plare::Embedder<plare::point_mass_progress_embedder>);
   plare::task_registry reg;
   plare::register_point_mass(reg);
@@ -333,7 +366,8 @@ TEST_CASE("similarity rewards: the progress test embedder's similarity rises as 
   REQUIRE(static_cast<plare::index>(r.size()) == ds.step_count());
   // similarity and the true (distance) reward move together over the data
   double mr = 0, ms = 0;
-  for (plare::index t = 0; t < ds.step_count(); ++t) mr += ds.rewards()(0, t), ms += r[static_cast<std::size_t>(t)];
+  for (plare::index t = 0; t < ds.step_count(); ++t)
+    mr += ds.rewards()(0, t), ms += r[static_cast<std::size_t>(t)];
   mr /= static_cast<double>(ds.step_count());
   ms /= static_cast<double>(ds.step_count());
   double cov = 0, vr = 0, vs = 0;
@@ -359,7 +393,8 @@ TEST_CASE("similarity rewards: the progress test embedder's similarity rises as 
 
 TEST_CASE("IQL and RL-VLM-F in double precision") {
   const auto ds = plare_test::point_mass_data<double>(10, 3);
-  const auto pairs = plare::make_training_pairs(plare_test::oracle_labels(ds, 20, 8, 4), plare::soft_equal{});
+  const auto pairs =
+      plare::make_training_pairs(plare_test::oracle_labels(ds, 20, 8, 4), plare::soft_equal{});
   auto c = iql_config(plare::algorithm::rlvlmf);
   c.steps = 20;
   c.reward_steps = 10;
@@ -375,21 +410,25 @@ TEST_CASE("IQL and RL-VLM-F in double precision") {
   // a float program refuses the double checkpoint, naming the field
   const auto fds = plare_test::point_mass_data<float>(10, 3);
   auto f = plare::make_iql_trainer<float>(c, fds, pairs);
-  CHECK_THROWS_WITH_AS(plare::load_checkpoint(dir, *f), doctest::Contains("precision"), plare::data_error);
+  CHECK_THROWS_WITH_AS(plare::load_checkpoint(dir, *f), doctest::Contains("precision"),
+                       plare::data_error);
 }
 
 TEST_CASE("a diverged IQL update stops the run, naming the phase and the batch of transitions") {
   const auto ds = plare_test::point_mass_data<float>(10, 3);
-  const auto pairs = plare::make_training_pairs(plare_test::oracle_labels(ds, 20, 8, 4), plare::soft_equal{});
+  const auto pairs =
+      plare::make_training_pairs(plare_test::oracle_labels(ds, 20, 8, 4), plare::soft_equal{});
   auto c = iql_config(plare::algorithm::iql);
   c.steps = 10;
   auto t = plare::make_iql_trainer<float>(c, ds, pairs);
   t->train_step();
-  t->policy().parameters()[3] = std::numeric_limits<float>::quiet_NaN();  // as a non-finite gradient would leave it
+  t->policy().parameters()[3] =
+      std::numeric_limits<float>::quiet_NaN();  // as a non-finite gradient would leave it
   plare::stop_on_non_finite<float> finite;
   CHECK_THROWS_WITH_AS(t->run(finite), doctest::Contains("iql phase"), plare::training_diverged);
   auto t2 = plare::make_iql_trainer<float>(c, ds, pairs);
   t2->train_step();
   t2->policy().parameters()[3] = std::numeric_limits<float>::quiet_NaN();
-  CHECK_THROWS_WITH_AS(t2->run(finite), doctest::Contains("batch of transitions"), plare::training_diverged);
+  CHECK_THROWS_WITH_AS(t2->run(finite), doctest::Contains("batch of transitions"),
+                       plare::training_diverged);
 }

@@ -14,7 +14,8 @@
 
 namespace {
 /// Mean over held-out steps of |pi(s) - expert(s)|^2 (eval mode).
-double held_out_error(const plare::mlp_policy<float>& p, const plare::trajectory_dataset<float>& test) {
+double held_out_error(const plare::mlp_policy<float>& p,
+                      const plare::trajectory_dataset<float>& test) {
   const plare::index n = test.step_count();
   plare::matrix<float> out(2, n);
   p.act(test.observations(), out);
@@ -43,9 +44,12 @@ plare::train_config config(plare::algorithm algo, std::uint64_t seed) {
   return c;
 }
 
-double train_and_measure(plare::algorithm algo, std::uint64_t seed, const plare::trajectory_dataset<float>& ds,
-                         const plare::preference_dataset& prefs, const plare::trajectory_dataset<float>& test) {
-  plare::trainer<float> t(config(algo, seed), ds, plare::make_training_pairs(prefs, plare::soft_equal{}));
+double train_and_measure(plare::algorithm algo, std::uint64_t seed,
+                         const plare::trajectory_dataset<float>& ds,
+                         const plare::preference_dataset& prefs,
+                         const plare::trajectory_dataset<float>& test) {
+  plare::trainer<float> t(config(algo, seed), ds,
+                          plare::make_training_pairs(prefs, plare::soft_equal{}));
   t.run();
   return held_out_error(t.policy(), test);
 }
@@ -63,12 +67,15 @@ TEST_CASE("learning: CPL beats BC on mixed point-mass data, also with 30% flippe
     const double bc = train_and_measure(plare::algorithm::bc, seed, ds, clean, test);
     const double cpl = train_and_measure(plare::algorithm::cpl, seed, ds, clean, test);
     const double cpl_noisy = train_and_measure(plare::algorithm::cpl, seed, ds, noisy, test);
-    std::printf("seed %d: held-out action error to the expert: BC %.4f, CPL %.4f (%.3f x BC), CPL with 30%% flipped %.4f (%.3f x BC)\n",
-                static_cast<int>(seed), bc, cpl, cpl / bc, cpl_noisy, cpl_noisy / bc);
+    std::printf(
+        "seed %d: held-out action error to the expert: BC %.4f, CPL %.4f (%.3f x BC), CPL with "
+        "30%% flipped %.4f (%.3f x BC)\n",
+        static_cast<int>(seed), bc, cpl, cpl / bc, cpl_noisy, cpl_noisy / bc);
     CHECK(cpl <= 0.3 * bc);
     CHECK(cpl_noisy < bc);
   }
-  const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  const double secs =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   const double cpu = static_cast<double>(std::clock() - cpu_start) / CLOCKS_PER_SEC;
   std::printf("learning test: %.2f s wall, %.2f s CPU\n", secs, cpu);
   // printed, not asserted: speed is measured in the benchmarks (as ratios within one run), and

@@ -54,7 +54,8 @@ TEST_CASE("cpl_loss: values against hand-computed cases") {
   CHECK(loss.value(logp, y, w) == doctest::Approx(0.77095705).epsilon(1e-7));
   // y = 0.5: the average of both (CPL's soft label)
   y = {0.5};
-  CHECK(loss.value(logp, y, w) == doctest::Approx(0.5 * (std::log(2.0) + 0.77095705)).epsilon(1e-7));
+  CHECK(loss.value(logp, y, w) ==
+        doctest::Approx(0.5 * (std::log(2.0) + 0.77095705)).epsilon(1e-7));
   // gamma = 0.5: A1 = 0.1 * (-1 - 0.5) = -0.15, A2 = 0.1 * (-0.5 - 0.25) = -0.075
   // y = 1: softplus(-(-0.075 + 0.075)) = log 2
   const plare::cpl_loss discounted({.alpha = 0.1, .contrastive_bias = 0.5, .discount = 0.5});
@@ -140,7 +141,8 @@ TEST_CASE("cpl_loss: bad options name the option") {
   } catch (const plare::config_error& e) {
     CHECK(e.option() == "bias");
   }
-  CHECK_THROWS_AS(plare::cpl_loss({.alpha = 0.1, .contrastive_bias = 1.5, .discount = 1.0}), plare::config_error);
+  CHECK_THROWS_AS(plare::cpl_loss({.alpha = 0.1, .contrastive_bias = 1.5, .discount = 1.0}),
+                  plare::config_error);
   CHECK_THROWS_WITH_AS(plare::cpl_loss({.alpha = -1.0, .contrastive_bias = 0.5, .discount = 1.0}),
                        doctest::Contains("alpha"), plare::config_error);
   CHECK_THROWS_WITH_AS(plare::cpl_loss({.alpha = 0.1, .contrastive_bias = 0.5, .discount = 0.0}),
@@ -153,8 +155,10 @@ TEST_CASE("cpl_score_loss: hand-computed case and finite differences") {
   logp << -1.0, -2.0, -3.0;
   // scores rank segment 2 < segment 0 < segment 1: pairs (2,0), (2,1), (0,1), later preferred
   std::vector<double> scores{0.5, 0.9, 0.1};
-  const double expect = (plare::detail::softplus(-(-1.0 + 0.5 * 3.0)) + plare::detail::softplus(-(-2.0 + 0.5 * 3.0)) +
-                         plare::detail::softplus(-(-2.0 + 0.5 * 1.0))) / 3.0;
+  const double expect =
+      (plare::detail::softplus(-(-1.0 + 0.5 * 3.0)) + plare::detail::softplus(-(-2.0 + 0.5 * 3.0)) +
+       plare::detail::softplus(-(-2.0 + 0.5 * 1.0))) /
+      3.0;
   CHECK(loss.value(logp, scores) == doctest::Approx(expect).epsilon(1e-14));
   CHECK(std::abs(std::log1p(std::exp(-0.5)) - plare::detail::softplus(-0.5)) < 1e-15);
   plare::rng g(4);
@@ -177,7 +181,8 @@ TEST_CASE("bc_loss: mean NLL on all data or on the preferred segments; finite di
   md d(2, 4);
   const plare::bc_loss all(plare::bc_data::all), pos(plare::bc_data::preferred);
   CHECK(all.value_and_gradient(logp, y, d) == doctest::Approx(2.5));
-  // preferred: pair 0 -> segment 2 (col 2, -3), pair 1 equal -> both (cols 1 and 3): (3 + 2 + 4) / 3
+  // preferred: pair 0 -> segment 2 (col 2, -3), pair 1 equal -> both (cols 1 and 3): (3 + 2 + 4) /
+  // 3
   CHECK(pos.value_and_gradient(logp, y, d) == doctest::Approx(3.0));
   CHECK(d(0, 0) == 0.0);
   plare::rng g(8);
@@ -202,8 +207,8 @@ TEST_CASE("squared-error log-likelihood and its backward pass") {
   md dl(1, 3);
   dl << 1.0, 2.0, 3.0;
   plare::squared_error_backward<double>(diff, dl, dmu);
-  CHECK(dmu(0, 0) == doctest::Approx(-1.0));   // -2 * 1 * 0.5
-  CHECK(dmu(1, 2) == doctest::Approx(6.0));    // -2 * 3 * (0 - 1)
+  CHECK(dmu(0, 0) == doctest::Approx(-1.0));  // -2 * 1 * 0.5
+  CHECK(dmu(1, 2) == doctest::Approx(6.0));   // -2 * 3 * (0 - 1)
   md clipped = a;
   plare::clip_actions<double>(clipped);
   CHECK(clipped(1, 2) == doctest::Approx(1.0 - 1e-5).epsilon(1e-15));

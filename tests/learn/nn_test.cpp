@@ -16,7 +16,8 @@ plare::mlp_config small_config(double dropout) {
   c.dropout = dropout;
   return c;
 }
-plare::matrix<double> random_matrix(plare::index r, plare::index c, plare::rng& g, double scale = 1.0) {
+plare::matrix<double> random_matrix(plare::index r, plare::index c, plare::rng& g,
+                                    double scale = 1.0) {
   plare::matrix<double> m(r, c);
   for (plare::index i = 0; i < m.size(); ++i) m.data()[i] = scale * plare::normal(g);
   return m;
@@ -32,9 +33,11 @@ TEST_CASE("mlp_policy: orthogonal weights, zero biases, one contiguous parameter
   CHECK(p.parameter_count() == 35 * 512 + 512 + 512 * 512 + 512 + 512 * 4 + 4);  // about 283.7k
   for (plare::index l = 0; l < p.layer_count(); ++l) {
     const plare::matrix<double> w = p.weight(l);
-    const plare::matrix<double> gram = w.rows() >= w.cols() ? plare::matrix<double>(w.transpose() * w)
-                                                             : plare::matrix<double>(w * w.transpose());
-    CHECK((gram - plare::matrix<double>::Identity(gram.rows(), gram.cols())).cwiseAbs().maxCoeff() < 1e-10);
+    const plare::matrix<double> gram = w.rows() >= w.cols()
+                                           ? plare::matrix<double>(w.transpose() * w)
+                                           : plare::matrix<double>(w * w.transpose());
+    CHECK((gram - plare::matrix<double>::Identity(gram.rows(), gram.cols())).cwiseAbs().maxCoeff() <
+          1e-10);
     CHECK(p.bias(l).cwiseAbs().maxCoeff() == 0.0);
   }
   // views alias the flat vector
@@ -44,15 +47,19 @@ TEST_CASE("mlp_policy: orthogonal weights, zero biases, one contiguous parameter
 
 TEST_CASE("mlp_policy: same seed gives identical weights bit for bit; float and double") {
   plare::rng g1(3), g2(3), g3(4);
-  plare::mlp_policy<float> a(small_config(0.2), g1), b(small_config(0.2), g2), c(small_config(0.2), g3);
-  CHECK(std::memcmp(a.parameters().data(), b.parameters().data(), a.parameters().size_bytes()) == 0);
-  CHECK(std::memcmp(a.parameters().data(), c.parameters().data(), a.parameters().size_bytes()) != 0);
+  plare::mlp_policy<float> a(small_config(0.2), g1), b(small_config(0.2), g2),
+      c(small_config(0.2), g3);
+  CHECK(std::memcmp(a.parameters().data(), b.parameters().data(), a.parameters().size_bytes()) ==
+        0);
+  CHECK(std::memcmp(a.parameters().data(), c.parameters().data(), a.parameters().size_bytes()) !=
+        0);
 }
 
 TEST_CASE("mlp_policy: bad configurations name the option") {
   plare::rng g(1);
   auto c = small_config(-0.1);
-  CHECK_THROWS_WITH_AS(plare::mlp_policy<float>(c, g), doctest::Contains("dropout"), plare::config_error);
+  CHECK_THROWS_WITH_AS(plare::mlp_policy<float>(c, g), doctest::Contains("dropout"),
+                       plare::config_error);
   c = small_config(1.0);
   CHECK_THROWS_AS(plare::mlp_policy<float>(c, g), plare::config_error);
   c = small_config(0.1);
@@ -118,7 +125,8 @@ TEST_CASE("mlp_policy: backward matches finite differences (double, fixed dropou
     p.prepare(n);
     if (dropout > 0)
       for (auto& m : p.masks())
-        for (plare::index i = 0; i < m.size(); ++i) m.data()[i] = plare::uniform01(g) < dropout ? 0.0 : 1.0 / (1 - dropout);
+        for (plare::index i = 0; i < m.size(); ++i)
+          m.data()[i] = plare::uniform01(g) < dropout ? 0.0 : 1.0 / (1 - dropout);
     auto loss = [&] { return (c.array() * p.forward_fixed_masks(x).array()).sum(); };
     loss();
     std::vector<double> grad(static_cast<std::size_t>(p.parameter_count()));

@@ -11,14 +11,17 @@ TEST_CASE("adam: two steps computed by hand (PyTorch semantics)") {
   plare::adam<double> opt({.learning_rate = 0.1});
   std::vector<double> p{1.0}, g{0.5};
   opt.step(p, g);
-  // m = 0.05, v = 0.00025, step size = 0.1 / 0.1 = 1, denom = sqrt(0.00025 / 0.001) + 1e-8 = 0.5 + 1e-8
+  // m = 0.05, v = 0.00025, step size = 0.1 / 0.1 = 1, denom = sqrt(0.00025 / 0.001) + 1e-8 = 0.5 +
+  // 1e-8
   CHECK(p[0] == doctest::Approx(1.0 - 0.05 / (0.5 + 1e-8)).epsilon(1e-15));
   g[0] = -1.0;
   opt.step(p, g);
   // m = 0.045 - 0.1 = -0.055, v = 0.00024975 + 0.001 = 0.00124975,
   // step size = 0.1 / (1 - 0.81) , denom = sqrt(0.00124975 / (1 - 0.998001)) + 1e-8
   const double p1 = 1.0 - 0.05 / (0.5 + 1e-8);
-  CHECK(p[0] == doctest::Approx(p1 + (0.1 / 0.19) * 0.055 / (std::sqrt(0.00124975 / 0.001999) + 1e-8)).epsilon(1e-13));
+  CHECK(p[0] ==
+        doctest::Approx(p1 + (0.1 / 0.19) * 0.055 / (std::sqrt(0.00124975 / 0.001999) + 1e-8))
+            .epsilon(1e-13));
   CHECK(opt.step_count() == 2);
   opt.reset();
   CHECK(opt.step_count() == 0);

@@ -25,7 +25,8 @@ plare::train_config tiny_config() {
 }
 struct fixture {
   plare::trajectory_dataset<float> ds = plare_test::point_mass_data<float>(30, 1);
-  std::vector<plare::training_pair> pairs = plare::make_training_pairs(plare_test::oracle_labels(ds, 60, 8, 2), plare::soft_equal{});
+  std::vector<plare::training_pair> pairs =
+      plare::make_training_pairs(plare_test::oracle_labels(ds, 60, 8, 2), plare::soft_equal{});
 };
 bool same_bits(std::span<const float> a, std::span<const float> b) {
   return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size_bytes()) == 0;
@@ -93,8 +94,8 @@ TEST_CASE("trainer: the two-phase schedule of CPL") {
   std::vector<plare::step_stats> log;
   for (int i = 0; i < 10; ++i) log.push_back(t.train_step());
   CHECK(log[9].bc_phase);
-  CHECK(log[9].cpl_loss == 0.0);               // not used in the BC phase, logged as 0
-  CHECK(t.optimizer().step_count() == 0);      // Adam recreated after step bc_steps - 1
+  CHECK(log[9].cpl_loss == 0.0);           // not used in the BC phase, logged as 0
+  CHECK(t.optimizer().step_count() == 0);  // Adam recreated after step bc_steps - 1
   CHECK(std::string(t.phase()) == "cpl");
   const auto s = t.train_step();
   CHECK_FALSE(s.bc_phase);
@@ -152,7 +153,8 @@ TEST_CASE("trainer: callbacks log, evaluate every K steps and stop early") {
   plare::trainer<float> t(tiny_config(), f.ds, f.pairs);
   std::vector<plare::index> logged;
   plare::log_every logger{10, [&](const plare::step_stats& s) { logged.push_back(s.step); }};
-  plare::evaluate_every eval{15, [](plare::trainer<float>& tr) { return static_cast<double>(tr.step()); }, true};
+  plare::evaluate_every eval{
+      15, [](plare::trainer<float>& tr) { return static_cast<double>(tr.step()); }, true};
   int calls = 0;
   plare::early_stop stopper{5, 2, [&](plare::trainer<float>&) { return ++calls == 1 ? 1.0 : 0.0; }};
   struct counter {

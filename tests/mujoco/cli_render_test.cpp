@@ -26,7 +26,8 @@ TEST_CASE("plare render: a dataset step re-rendered from its stored state") {
   fs::remove_all(dir);
   fs::create_directories(dir);
   const auto ds_dir = dir / "ds";
-  REQUIRE(run("generate --task drawer-open --episodes 2 --seed 3 --mix expert=1:noise=0 --noise 0 --epsilon 0 --dtype float64 --out " +
+  REQUIRE(run("generate --task drawer-open --episodes 2 --seed 3 --mix expert=1:noise=0 --noise 0 "
+              "--epsilon 0 --dtype float64 --out " +
               ds_dir.string()) == 0);
   const auto ds = plare::io::load_dataset<double>(ds_dir);
   CHECK(ds.task == "drawer-open");
@@ -55,12 +56,13 @@ TEST_CASE("plare render: a dataset step re-rendered from its stored state") {
     CHECK(same);
   }
   const auto first = dir / "first.png", last = dir / "last.png";
-  if (run("render --dataset " + ds_dir.string() + " --episode 1 --step 0 --out " + first.string()) != 0) {
+  if (run("render --dataset " + ds_dir.string() + " --episode 1 --step 0 --out " +
+          first.string()) != 0) {
     MESSAGE("plare render failed (no GL context here?): skipped");
     return;
   }
-  REQUIRE(run("render --dataset " + ds_dir.string() + " --episode 1 --step 249 --width 120 --height 90 --out " +
-              last.string()) == 0);
+  REQUIRE(run("render --dataset " + ds_dir.string() +
+              " --episode 1 --step 249 --width 120 --height 90 --out " + last.string()) == 0);
   const auto a = plare::read_png(first.string());
   const auto b = plare::read_png(last.string());
   CHECK(a.width == 200);
@@ -68,8 +70,11 @@ TEST_CASE("plare render: a dataset step re-rendered from its stored state") {
   CHECK(b.width == 120);
   CHECK(b.height == 90);
   // out of range: a usage error (exit 2)
-  CHECK(run("render --dataset " + ds_dir.string() + " --episode 2 --step 0 --out " + (dir / "x.png").string()) == 2);
-  CHECK(run("render --dataset " + ds_dir.string() + " --episode 0 --step 250 --out " + (dir / "x.png").string()) == 2);
+  CHECK(run("render --dataset " + ds_dir.string() + " --episode 2 --step 0 --out " +
+            (dir / "x.png").string()) == 2);
+  CHECK(run("render --dataset " + ds_dir.string() + " --episode 0 --step 250 --out " +
+            (dir / "x.png").string()) == 2);
   // a missing dataset: a runtime error naming the file (exit 1)
-  CHECK(run("render --dataset " + (dir / "nope").string() + " --episode 0 --step 0 --out " + (dir / "x.png").string()) == 1);
+  CHECK(run("render --dataset " + (dir / "nope").string() + " --episode 0 --step 0 --out " +
+            (dir / "x.png").string()) == 1);
 }

@@ -50,7 +50,8 @@ double door_reward_by_hand(const plare::vector<double>& obs, double theta, doubl
   const double dx = hx - ox, dy = hy - oy - 0.03, dz = hz - oz + 0.01;
   const double in_place = tol_by_hand(std::sqrt(dx * dx + dy * dy + dz * dz), 0, 0.06, 0.5);
   const double ready = hamacher_by_hand(above, in_place);
-  const double opened = 0.2 * (theta < -pi / 90) + 0.8 * tol_by_hand(2 * pi / 3 - std::abs(theta), 0, 0.5, pi / 3);
+  const double opened =
+      0.2 * (theta < -pi / 90) + 0.8 * tol_by_hand(2 * pi / 3 - std::abs(theta), 0, 0.5, pi / 3);
   return 2 * hamacher_by_hand(ready, grab) + 8 * opened;
 }
 }  // namespace
@@ -101,7 +102,8 @@ TEST_CASE("door-open: reset randomisation x0 in [0, 0.1], y0 in [0.85, 0.95], do
     CHECK(x0 < 0.1);
     CHECK(y0 >= 0.85);
     CHECK(y0 < 0.95);
-    xlo = std::min(xlo, x0), xhi = std::max(xhi, x0), ylo = std::min(ylo, y0), yhi = std::max(yhi, y0);
+    xlo = std::min(xlo, x0), xhi = std::max(xhi, x0), ylo = std::min(ylo, y0),
+    yhi = std::max(yhi, y0);
     // shut, though CPL's randomised hand reset (after the door is placed) may sweep through the
     // handle and nudge it open, as it may in the reference
     const double theta = env.task().angle(env.data());
@@ -134,8 +136,9 @@ TEST_CASE("door-open: success is the angle window, reward by tasks.md at constru
     double theta, dx;
     bool success;
   };
-  for (const point p : {point{-1.6, -0.0080, true}, point{-2.0, -0.1450, false}, point{-1.2, 0.1483, false},
-                        point{-1.38, 0.0771, true}, point{-1.79, -0.0770, true}, point{0.0, 0.495, false}}) {
+  for (const point p :
+       {point{-1.6, -0.0080, true}, point{-2.0, -0.1450, false}, point{-1.2, 0.1483, false},
+        point{-1.38, 0.0771, true}, point{-1.79, -0.0770, true}, point{0.0, 0.495, false}}) {
     set_angle(env, p.theta);
     CAPTURE(p.theta);
     const auto& o = env.full_observation();
@@ -165,7 +168,8 @@ TEST_CASE("door-open: success is the angle window, reward by tasks.md at constru
   set_angle(env, 0.0);
   const auto h = handle_by_hand(x0, y0, 0.0);
   for (int t = 0; t < 60; ++t) plare_test::steer(env, {h[0] + 0.01, h[1] + 0.02, h[2] + 0.2}, 1.0);
-  for (int t = 0; t < 40; ++t) plare_test::steer(env, {h[0] + 0.01, h[1] + 0.02, h[2] - 0.01}, 1.0, 10);
+  for (int t = 0; t < 40; ++t)
+    plare_test::steer(env, {h[0] + 0.01, h[1] + 0.02, h[2] - 0.01}, 1.0, 10);
   const double theta = env.task().angle(env.data());
   CHECK(std::abs(theta) < 0.05);
   const double want = door_reward_by_hand(env.full_observation(), theta, 1.0);
@@ -175,9 +179,11 @@ TEST_CASE("door-open: success is the angle window, reward by tasks.md at constru
 
 TEST_CASE("door-open: the expert succeeds, random actions do not") {
   const int n = plare_test::episode_count();
-  const double expert = plare_test::success_rate<door_open_env>(plare::mujoco::door_open_expert, n, 2024);
+  const double expert =
+      plare_test::success_rate<door_open_env>(plare::mujoco::door_open_expert, n, 2024);
   const double random = plare_test::success_rate<door_open_env>(nullptr, n, 2024);
-  MESSAGE("door-open: expert success " << expert << ", random " << random << " (" << n << " episodes of 250 steps)");
+  MESSAGE("door-open: expert success " << expert << ", random " << random << " (" << n
+                                       << " episodes of 250 steps)");
   CHECK(expert >= 0.9);
   CHECK(random <= 0.1);
 }
@@ -248,7 +254,8 @@ TEST_CASE("door-open: registry entry and the behaviour policies") {
   plare::mujoco::register_tasks(r);
   const auto& t = r.find("door-open");
   CHECK(t.description == "open the door of the safe");
-  for (const char* p : {"expert", "reach", "push-closed", "partial"}) CHECK(t.policies.count(p) == 1);
+  for (const char* p : {"expert", "reach", "push-closed", "partial"})
+    CHECK(t.policies.count(p) == 1);
   auto any = t.make_environment({});
   CHECK(any.stateful());
   CHECK(any.renderable());
@@ -326,9 +333,11 @@ TEST_CASE("door-open: start and solved frames differ where the door swings, nowh
   const auto [x0, y0] = env.task().safe_position();
   const double hx = x0 - 0.185, hy = y0 - 0.1;  // the hinge
   // the middle of the swung-out door (theta about -pi/2: along -y from the hinge)
-  const double swung = plare_test::region_change(env, start, done, {hx - 0.02, hy - 0.25, 0.08}, {hx + 0.02, hy - 0.12, 0.22});
+  const double swung = plare_test::region_change(env, start, done, {hx - 0.02, hy - 0.25, 0.08},
+                                                 {hx + 0.02, hy - 0.12, 0.22});
   // the near-left corner of the table, far from door and arm
-  const double still = plare_test::region_change(env, start, done, {0.45, 0.25, 0.0}, {0.6, 0.35, 0.0});
+  const double still =
+      plare_test::region_change(env, start, done, {0.45, 0.25, 0.0}, {0.6, 0.35, 0.0});
   MESSAGE("mean pixel change where the door swings " << swung << ", elsewhere " << still);
   CHECK(swung > 25.0);
   CHECK(still < 3.0);
@@ -348,7 +357,8 @@ TEST_CASE("dynamics: the free door decays like 2.23 kg with Izz ~0.15 kg m^2 on 
   const double omega = env.data()->qvel[env.task().hinge_dof()];
   REQUIRE(omega < 0);
   // MuJoCo's Euler integrates damping implicitly: omega <- omega / (1 + h b / I) per substep
-  const double inertia = 0.0025 * 2.0 / (std::pow(-1.0 / omega, 1.0 / 20) - 1);  // Izz + armature 0.001
+  const double inertia =
+      0.0025 * 2.0 / (std::pow(-1.0 / omega, 1.0 / 20) - 1);  // Izz + armature 0.001
   MESSAGE("door inertia about the hinge from its decay: " << inertia << " kg m^2");
   CHECK(inertia == doctest::Approx(0.151).epsilon(0.02));  // tasks.md 3.2: Izz ~0.150 (derived)
 }

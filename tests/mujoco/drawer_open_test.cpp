@@ -25,16 +25,20 @@ double tol(double x, double lo, double hi, double margin) {
   return 1.0 / (1.0 + 9.0 * d * d);
 }
 /// tasks.md 3.1's reward from the 39-dim observation and the TCP at reset.
-double drawer_reward_by_hand(const plare::vector<double>& obs, const std::array<double, 3>& init_tcp) {
+double drawer_reward_by_hand(const plare::vector<double>& obs,
+                             const std::array<double, 3>& init_tcp) {
   const double hx = obs[0], hy = obs[1], hz = obs[2];
   const double ox = obs[4], oy = obs[5], oz = obs[6];
   const double gx = obs[36], gy = obs[37], gz = obs[38];
-  const double to_goal = std::sqrt((ox - gx) * (ox - gx) + (oy - gy) * (oy - gy) + (oz - gz) * (oz - gz));
+  const double to_goal =
+      std::sqrt((ox - gx) * (ox - gx) + (oy - gy) * (oy - gy) + (oz - gz) * (oz - gz));
   const double opening = tol(to_goal, 0, 0.02, 0.2);
   const double h0x = gx, h0y = gy + 0.2, h0z = gz;
   const double margin = std::sqrt(9 * (h0x - init_tcp[0]) * (h0x - init_tcp[0]) +
-                                  9 * (h0y - init_tcp[1]) * (h0y - init_tcp[1]) + (h0z - init_tcp[2]) * (h0z - init_tcp[2]));
-  const double reach = std::sqrt(9 * (ox - hx) * (ox - hx) + 9 * (oy - hy) * (oy - hy) + (oz - hz) * (oz - hz));
+                                  9 * (h0y - init_tcp[1]) * (h0y - init_tcp[1]) +
+                                  (h0z - init_tcp[2]) * (h0z - init_tcp[2]));
+  const double reach =
+      std::sqrt(9 * (ox - hx) * (ox - hx) + 9 * (oy - hy) * (oy - hy) + (oz - hz) * (oz - hz));
   return 5 * (tol(reach, 0, 0.01, margin) + opening);
 }
 void set_opening(drawer_open_env& env, double q) {
@@ -147,7 +151,8 @@ TEST_CASE("drawer-open: success exactly at the stop, reward by tasks.md at const
   set_opening(env, 0.0);
   const auto& o = env.full_observation();
   const std::array<double, 3> handle{o[4], o[5], o[6]};
-  for (int t = 0; t < 60; ++t) plare_test::move_towards(env, {handle[0], handle[1], handle[2] + 0.2}, -1);
+  for (int t = 0; t < 60; ++t)
+    plare_test::move_towards(env, {handle[0], handle[1], handle[2] + 0.2}, -1);
   for (int t = 0; t < 40; ++t) plare_test::move_towards(env, handle, -1, 10);
   const auto r = env.evaluate();
   const double want = drawer_reward_by_hand(env.full_observation(), env.init_tcp());
@@ -169,12 +174,14 @@ TEST_CASE("drawer-open: the expert succeeds, random actions do not") {
   const int n = env_n ? std::max(1, std::atoi(env_n)) : 20;
   const double expert = plare_test::success_rate(true, n, 2024);
   const double random = plare_test::success_rate(false, n, 2024);
-  MESSAGE("expert success " << expert << ", random " << random << " (" << n << " episodes of 250 steps)");
+  MESSAGE("expert success " << expert << ", random " << random << " (" << n
+                            << " episodes of 250 steps)");
   CHECK(expert >= 0.9);
   CHECK(random <= 0.1);
 }
 
-TEST_CASE("drawer-open: save/restore replays a trajectory bit for bit, in the same and a fresh env") {
+TEST_CASE(
+    "drawer-open: save/restore replays a trajectory bit for bit, in the same and a fresh env") {
   drawer_open_env env;
   plare::rng g(9);
   env.reset(g);
@@ -258,7 +265,9 @@ TEST_CASE("drawer-open: the task registry builds it behind any_environment") {
   CHECK(static_cast<plare::index>(env.save_state().size()) == env.state_dim());
 }
 
-TEST_CASE("drawer-open: the default behaviour mixture succeeds about half the time, no component dominates") {
+TEST_CASE(
+    "drawer-open: the default behaviour mixture succeeds about half the time, no component "
+    "dominates") {
   plare::task_registry r;
   plare::mujoco::register_tasks(r);
   const auto& t = r.find("drawer-open");
@@ -274,19 +283,21 @@ TEST_CASE("drawer-open: the default behaviour mixture succeeds about half the ti
   }
   plare::rng g(99);
   const auto res = plare::generate_behaviour(t, env, opt, g);
-  MESSAGE("episode success of the default mixture: " << res.dataset.success_rate() << ", mean |a - expert(s)| "
-                                                       << res.stats.action_distance);
+  MESSAGE("episode success of the default mixture: "
+          << res.dataset.success_rate() << ", mean |a - expert(s)| " << res.stats.action_distance);
   CHECK(res.dataset.success_rate() >= 0.25);
   CHECK(res.dataset.success_rate() <= 0.75);
   CHECK(res.stats.action_distance > 0.1);
   for (const auto& c : res.stats.components) {
-    MESSAGE(c.spec << ": " << c.episodes << " episodes, success " << c.success_rate() << ", |a - expert| "
-                   << c.action_distance);
+    MESSAGE(c.spec << ": " << c.episodes << " episodes, success " << c.success_rate()
+                   << ", |a - expert| " << c.action_distance);
     if (c.spec.rfind("reach", 0) == 0 || c.spec.rfind("lift", 0) == 0) CHECK(c.successes == 0);
   }
 }
 
-TEST_CASE("door-open / plate-slide / sweep-into: the default failure mixtures succeed about half the time") {
+TEST_CASE(
+    "door-open / plate-slide / sweep-into: the default failure mixtures succeed about half the "
+    "time") {
   plare::task_registry r;
   plare::mujoco::register_tasks(r);
   // 200 episodes in the note (examples/docs/mujoco.md: 44.0 %, 43.5 %); 30 here, loose bounds
@@ -307,17 +318,19 @@ TEST_CASE("door-open / plate-slide / sweep-into: the default failure mixtures su
     }
     plare::rng g(7);
     const auto res = plare::generate_behaviour(t, env, opt, g);
-    MESSAGE(std::string(name) << ": episode success " << res.dataset.success_rate() << ", mean |a - expert(s)| "
-                 << res.stats.action_distance);
+    MESSAGE(std::string(name) << ": episode success " << res.dataset.success_rate()
+                              << ", mean |a - expert(s)| " << res.stats.action_distance);
     CHECK(res.dataset.success_rate() >= 0.2);
     CHECK(res.dataset.success_rate() <= 0.8);
     CHECK(res.stats.action_distance > 0.1);
     for (const auto& c : res.stats.components)
-      if (c.spec.rfind("expert", 0) != 0) CHECK(c.success_rate() <= 0.25);  // reach and the wrong way fail
+      if (c.spec.rfind("expert", 0) != 0)
+        CHECK(c.success_rate() <= 0.25);  // reach and the wrong way fail
   }
 }
 
-TEST_CASE("drawer-open: the lift policy gets to the handle, pulls it up, and the drawer stays closed") {
+TEST_CASE(
+    "drawer-open: the lift policy gets to the handle, pulls it up, and the drawer stays closed") {
   drawer_open_env env;
   plare::rng g(32);
   Eigen::Vector4d a;
@@ -334,7 +347,7 @@ TEST_CASE("drawer-open: the lift policy gets to the handle, pulls it up, and the
     CHECK_FALSE(success);
     CHECK(std::abs(env.task().opening(env.data())) < 0.01);
     CHECK(std::hypot(o[0] - o[4], o[1] - o[5]) < 0.06);  // at the handle
-    CHECK(lifting > 10);  // and pulling up, the wrong way
+    CHECK(lifting > 10);                                 // and pulling up, the wrong way
   }
 }
 

@@ -76,7 +76,8 @@ TEST_CASE("dynamics: the gripper closes in about 15 steps and opens again") {
   // closed on nothing: (0.1 - 0.04 - 0.03) / 0.1 = 0.3 (tasks.md 1.5)
   CHECK(closed == doctest::Approx(0.3).epsilon(0.03));
   int steps = 0;
-  while (steps < 40 && opening[static_cast<std::size_t>(steps)] > closed + 0.05 * (1.0 - closed)) ++steps;
+  while (steps < 40 && opening[static_cast<std::size_t>(steps)] > closed + 0.05 * (1.0 - closed))
+    ++steps;
   MESSAGE("gripper 95% closed after " << steps + 1 << " steps");
   CHECK(steps + 1 >= 10);
   CHECK(steps + 1 <= 20);
@@ -112,7 +113,8 @@ TEST_CASE("dynamics: a closed gripper holds the handle and the drawer follows th
   const double x0 = o[4], bar_y = o[5] + 0.01, bar_z = o[6];
   // the closed gap is centred 5 mm towards +y of the hand (tasks.md 2.2)
   const std::array<double, 3> grasp{x0, bar_y - 0.005, bar_z};
-  for (int t = 0; t < 60; ++t) plare_test::move_towards(env, {grasp[0], grasp[1], grasp[2] + 0.15}, -1);
+  for (int t = 0; t < 60; ++t)
+    plare_test::move_towards(env, {grasp[0], grasp[1], grasp[2] + 0.15}, -1);
   for (int t = 0; t < 40; ++t) plare_test::move_towards(env, grasp, -1, 10);
   CHECK(dist(env.hand_position(), grasp) < 0.01);
   CHECK(std::abs(env.task().opening(env.data())) < 0.005);
@@ -121,16 +123,19 @@ TEST_CASE("dynamics: a closed gripper holds the handle and the drawer follows th
   CHECK(env.gripper_opening() < 0.32);
   // pull 8 cm towards the robot, then push 4 cm back: the drawer moves with the hand both ways
   const double q0 = env.task().opening(env.data()), y0 = env.hand_position()[1];
-  for (int t = 0; t < 30; ++t) plare_test::move_towards(env, {grasp[0], grasp[1] - 0.08, grasp[2]}, 1, 10);
+  for (int t = 0; t < 30; ++t)
+    plare_test::move_towards(env, {grasp[0], grasp[1] - 0.08, grasp[2]}, 1, 10);
   const double q1 = env.task().opening(env.data()), y1 = env.hand_position()[1];
   CHECK(q1 - q0 == doctest::Approx(y1 - y0).epsilon(0.1));
   CHECK(q1 - q0 < -0.07);
-  for (int t = 0; t < 30; ++t) plare_test::move_towards(env, {grasp[0], grasp[1] - 0.04, grasp[2]}, 1, 10);
+  for (int t = 0; t < 30; ++t)
+    plare_test::move_towards(env, {grasp[0], grasp[1] - 0.04, grasp[2]}, 1, 10);
   const double q2 = env.task().opening(env.data()), y2 = env.hand_position()[1];
   CHECK(q2 - q1 == doctest::Approx(y2 - y1).epsilon(0.15));
   CHECK(q2 - q1 > 0.03);
   // lifting a little keeps the grip (the drawer cannot rise, the bar stays between the pads)
-  for (int t = 0; t < 10; ++t) plare_test::move_towards(env, {grasp[0], grasp[1] - 0.04, grasp[2] + 0.01}, 1, 10);
+  for (int t = 0; t < 10; ++t)
+    plare_test::move_towards(env, {grasp[0], grasp[1] - 0.04, grasp[2] + 0.01}, 1, 10);
   CHECK(env.gripper_opening() < 0.32);
   CHECK(std::abs(env.hand_position()[1] - (bar_y - 0.005 + q2)) < 0.01);
 }

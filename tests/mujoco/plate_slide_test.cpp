@@ -59,7 +59,8 @@ TEST_CASE("plate-slide: observation layout, plate and goal by tasks.md 3.3") {
   for (int i = 0; i < 18; ++i) CHECK(obs[i] == full[i]);
   for (int i = 18; i < 35; ++i) CHECK(obs[i] == full[i + 4]);
   for (int i = 0; i < 18; ++i) CHECK(full[18 + i] == full[i]);
-  // the plate at its start (0, 0.6, 0.015) (a low random hand may nudge it), quaternion (0, 0, 0, 1)
+  // the plate at its start (0, 0.6, 0.015) (a low random hand may nudge it), quaternion (0, 0, 0,
+  // 1)
   CHECK(std::abs(full[4]) < 0.01);
   CHECK(std::abs(full[5] - 0.6) < 0.01);
   CHECK(full[6] == doctest::Approx(0.015).epsilon(1e-9));
@@ -105,7 +106,8 @@ TEST_CASE("plate-slide: reset randomisation g_x in [-0.1, 0.1], g_y in [0.85, 0.
     CHECK(goal[0] < 0.1);
     CHECK(goal[1] >= 0.85);
     CHECK(goal[1] < 0.9);
-    xlo = std::min(xlo, goal[0]), xhi = std::max(xhi, goal[0]), ylo = std::min(ylo, goal[1]), yhi = std::max(yhi, goal[1]);
+    xlo = std::min(xlo, goal[0]), xhi = std::max(xhi, goal[0]), ylo = std::min(ylo, goal[1]),
+    yhi = std::max(yhi, goal[1]);
   }
   CHECK(xhi - xlo > 0.1);
   CHECK(yhi - ylo > 0.025);
@@ -114,7 +116,8 @@ TEST_CASE("plate-slide: reset randomisation g_x in [-0.1, 0.1], g_y in [0.85, 0.
   CHECK(env.reset(g1) == other.reset(g2));
 }
 
-TEST_CASE("plate-slide: the 3-D success rule with its 1.5 cm offset, reward at constructed states") {
+TEST_CASE(
+    "plate-slide: the 3-D success rule with its 1.5 cm offset, reward at constructed states") {
   auto env = fixed_hand_env();
   plare::rng g(3);
   env.reset(g);
@@ -125,8 +128,9 @@ TEST_CASE("plate-slide: the 3-D success rule with its 1.5 cm offset, reward at c
     double xy, d3;
     bool success;
   };
-  for (const point p : {point{0.068, 0.06963, true}, point{0.069, 0.07061, false}, point{0.072, 0.07355, false},
-                        point{0.0, 0.015, true}, point{0.04, 0.04272, true}}) {
+  for (const point p :
+       {point{0.068, 0.06963, true}, point{0.069, 0.07061, false}, point{0.072, 0.07355, false},
+        point{0.0, 0.015, true}, point{0.04, 0.04272, true}}) {
     for (double angle : {-1.2, 0.4}) {  // directions from the goal reachable by the slides
       const double x = goal[0] + p.xy * std::sin(angle), y = goal[1] - p.xy * std::cos(angle);
       set_plate(env, x, y);
@@ -136,30 +140,37 @@ TEST_CASE("plate-slide: the 3-D success rule with its 1.5 cm offset, reward at c
       CHECK(norm(o[4] - o[36], o[5] - o[37], o[6] - o[38]) == doctest::Approx(p.d3).epsilon(1e-4));
       const auto ev = env.evaluate();
       CHECK(ev.success == p.success);
-      CHECK(ev.reward == doctest::Approx(plate_reward_by_hand(o, env.tcp(), env.init_tcp())).epsilon(1e-12));
+      CHECK(ev.reward ==
+            doctest::Approx(plate_reward_by_hand(o, env.tcp(), env.init_tcp())).epsilon(1e-12));
       if (p.d3 < 0.05) CHECK(ev.reward == 10.0);
     }
   }
   // at the start, hand at its reset pose: a little reach reward, nothing for the plate
   set_plate(env, 0.0, 0.6);
   const double start = env.evaluate().reward;
-  CHECK(start == doctest::Approx(plate_reward_by_hand(env.full_observation(), env.tcp(), env.init_tcp())).epsilon(1e-12));
+  CHECK(start ==
+        doctest::Approx(plate_reward_by_hand(env.full_observation(), env.tcp(), env.init_tcp()))
+            .epsilon(1e-12));
   CHECK(start < 1.0);
   // the TCP right behind the plate: reach is ~1 and the reward grows as the plate nears the goal
   const std::array<double, 3> behind{0.0, 0.6 - 0.055, 0.075};
-  for (int t = 0; t < 40; ++t) plare_test::steer(env, {behind[0], behind[1], behind[2] + 0.05}, -1.0, 10);
+  for (int t = 0; t < 40; ++t)
+    plare_test::steer(env, {behind[0], behind[1], behind[2] + 0.05}, -1.0, 10);
   set_plate(env, 0.0, 0.6);
   const auto& o = env.full_observation();
   const double near_start = env.evaluate().reward;
-  CHECK(near_start == doctest::Approx(plate_reward_by_hand(o, env.tcp(), env.init_tcp())).epsilon(1e-12));
+  CHECK(near_start ==
+        doctest::Approx(plate_reward_by_hand(o, env.tcp(), env.init_tcp())).epsilon(1e-12));
   CHECK(near_start > start);
 }
 
 TEST_CASE("plate-slide: the expert succeeds, random actions do not") {
   const int n = plare_test::episode_count();
-  const double expert = plare_test::success_rate<plate_slide_env>(plare::mujoco::plate_slide_expert, n, 2024);
+  const double expert =
+      plare_test::success_rate<plate_slide_env>(plare::mujoco::plate_slide_expert, n, 2024);
   const double random = plare_test::success_rate<plate_slide_env>(nullptr, n, 2024);
-  MESSAGE("plate-slide: expert success " << expert << ", random " << random << " (" << n << " episodes of 250 steps)");
+  MESSAGE("plate-slide: expert success " << expert << ", random " << random << " (" << n
+                                         << " episodes of 250 steps)");
   CHECK(expert >= 0.9);
   CHECK(random <= 0.1);
 }
@@ -185,7 +196,8 @@ TEST_CASE("dynamics: the plate rests in the table plane until pushed, then slide
   CHECK(first < 150);
   // the viscous slide damping (1 N s/m on 0.05 kg: time constant 0.05 s) stops it soon after
   // the hand lets go: lift the hand and let it settle
-  for (int t = 0; t < 30; ++t) plare_test::steer(env, {env.hand_position()[0], env.hand_position()[1], 0.25}, -1);
+  for (int t = 0; t < 30; ++t)
+    plare_test::steer(env, {env.hand_position()[0], env.hand_position()[1], 0.25}, -1);
   const auto before = env.task().slides(env.data());
   for (int t = 0; t < 20; ++t) env.step(Eigen::Vector4d(0, 0, 0, -1));
   const auto after = env.task().slides(env.data());
@@ -296,8 +308,10 @@ TEST_CASE("plate-slide: start and solved frames differ where the plate was and w
   REQUIRE(solved);
   const auto done = env.render();
   // the plate's start, now bare table
-  const double left = plare_test::region_change(env, start, done, {-0.04, 0.56, 0.0}, {0.04, 0.64, 0.03});
-  const double still = plare_test::region_change(env, start, done, {0.45, 0.25, 0.0}, {0.6, 0.35, 0.0});
+  const double left =
+      plare_test::region_change(env, start, done, {-0.04, 0.56, 0.0}, {0.04, 0.64, 0.03});
+  const double still =
+      plare_test::region_change(env, start, done, {0.45, 0.25, 0.0}, {0.6, 0.35, 0.0});
   MESSAGE("mean pixel change where the plate started " << left << ", elsewhere " << still);
   CHECK(left > 25.0);
   CHECK(still < 3.0);
@@ -314,7 +328,8 @@ TEST_CASE("dynamics: the free plate decays like 0.05 kg on damping 1 along both 
     const double v = env.data()->qvel[env.task().slide_dof(axis)];
     REQUIRE(v > 0);
     // MuJoCo's Euler integrates damping implicitly: v <- v / (1 + h b / m) per 2.5 ms substep
-    const double mass = 0.0025 * 1.0 / (std::pow(0.5 / v, 1.0 / 20) - 1);  // plate 0.05 + armature 0.001
+    const double mass =
+        0.0025 * 1.0 / (std::pow(0.5 / v, 1.0 / 20) - 1);  // plate 0.05 + armature 0.001
     CAPTURE(axis);
     MESSAGE("plate mass from its decay along axis " << axis << ": " << mass << " kg");
     CHECK(mass == doctest::Approx(0.051).epsilon(0.01));

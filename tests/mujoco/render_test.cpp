@@ -24,7 +24,8 @@ std::optional<plare::rgb_image> try_render(drawer_open_env& env, int w, int h) {
 }
 
 /// Pixel (u, v) (v = 0 the top row) of world point p through the fixed camera `cam`.
-std::array<double, 2> project(const drawer_open_env& env, int cam, const std::array<double, 3>& p, int w, int h) {
+std::array<double, 2> project(const drawer_open_env& env, int cam, const std::array<double, 3>& p,
+                              int w, int h) {
   const mjData* d = env.data();
   const double* pos = d->cam_xpos + 3 * cam;
   const double* R = d->cam_xmat + 9 * cam;  // columns: camera x (right), y (up), z (backwards)
@@ -39,13 +40,15 @@ std::array<double, 2> project(const drawer_open_env& env, int cam, const std::ar
 struct box2 {
   int u0, v0, u1, v1;
 };
-box2 image_box(const drawer_open_env& env, int cam, const std::array<double, 3>& lo, const std::array<double, 3>& hi,
-               int w, int h) {
+box2 image_box(const drawer_open_env& env, int cam, const std::array<double, 3>& lo,
+               const std::array<double, 3>& hi, int w, int h) {
   double u0 = 1e9, v0 = 1e9, u1 = -1e9, v1 = -1e9;
   for (int k = 0; k < 8; ++k) {
-    const std::array<double, 3> p{k & 1 ? hi[0] : lo[0], k & 2 ? hi[1] : lo[1], k & 4 ? hi[2] : lo[2]};
+    const std::array<double, 3> p{k & 1 ? hi[0] : lo[0], k & 2 ? hi[1] : lo[1],
+                                  k & 4 ? hi[2] : lo[2]};
     const auto uv = project(env, cam, p, w, h);
-    u0 = std::min(u0, uv[0]), u1 = std::max(u1, uv[0]), v0 = std::min(v0, uv[1]), v1 = std::max(v1, uv[1]);
+    u0 = std::min(u0, uv[0]), u1 = std::max(u1, uv[0]), v0 = std::min(v0, uv[1]),
+    v1 = std::max(v1, uv[1]);
   }
   auto c = [](double x, int n) { return std::clamp(static_cast<int>(x), 0, n - 1); };
   return {c(u0, w), c(v0, h), c(u1, w), c(v1, h)};
@@ -69,7 +72,8 @@ TEST_CASE("render: 200x200 default, any size, deterministic, a saved state rende
   if (!first) return;
   CHECK(first->width == 200);
   CHECK(first->height == 200);
-  CHECK(env.render().pixels == first->pixels);  // the default size, and nothing changes between calls
+  CHECK(env.render().pixels ==
+        first->pixels);  // the default size, and nothing changes between calls
   const auto small = env.render(64, 48);
   CHECK(small.width == 64);
   CHECK(small.height == 48);
@@ -88,7 +92,8 @@ TEST_CASE("render: 200x200 default, any size, deterministic, a saved state rende
   CHECK(env.render().pixels == first->pixels);
 }
 
-TEST_CASE("render: upright and not mirrored; start and solved frames differ where the drawer opens") {
+TEST_CASE(
+    "render: upright and not mirrored; start and solved frames differ where the drawer opens") {
   plare::mujoco::sawyer_config c;
   c.randomize_hand = false;
   drawer_open_env env(c);

@@ -26,7 +26,8 @@ TEST_CASE("plare generate/render --task sweep-into: stored states replay and re-
   fs::remove_all(dir);
   fs::create_directories(dir);
   const auto ds_dir = dir / "ds";
-  REQUIRE(run_cli("generate --task sweep-into --episodes 1 --seed 5 --mix expert=1 --noise 0 --epsilon 0 --dtype float64 --out " +
+  REQUIRE(run_cli("generate --task sweep-into --episodes 1 --seed 5 --mix expert=1 --noise 0 "
+                  "--epsilon 0 --dtype float64 --out " +
                   ds_dir.string()) == 0);
   const auto ds = plare::io::load_dataset<double>(ds_dir);
   CHECK(ds.task == "sweep-into");
@@ -43,7 +44,9 @@ TEST_CASE("plare generate/render --task sweep-into: stored states replay and re-
   // data and this test (separately compiled binaries); in one process replay is bit for bit
   // (sweep_into_test.cpp).
   int same_obs = 0, same_reward = 0, same_next = 0, n = 0;
-  auto close = [](const plare::vector<double>& a, const auto& b) { return (a - b).cwiseAbs().maxCoeff() <= 1e-12; };
+  auto close = [](const plare::vector<double>& a, const auto& b) {
+    return (a - b).cwiseAbs().maxCoeff() <= 1e-12;
+  };
   for (plare::index t = 0; t + 1 < span.length; t += 31, ++n) {
     const auto col = ds.states().col(span.begin + t);
     env.restore_state(std::span<const double>(col.data(), static_cast<std::size_t>(col.size())));
@@ -56,11 +59,13 @@ TEST_CASE("plare generate/render --task sweep-into: stored states replay and re-
   CHECK(same_reward == n);
   CHECK(same_next == n);
   const auto first = dir / "first.png", last = dir / "last.png";
-  if (run_cli("render --dataset " + ds_dir.string() + " --episode 0 --step 0 --out " + first.string()) != 0) {
+  if (run_cli("render --dataset " + ds_dir.string() + " --episode 0 --step 0 --out " +
+              first.string()) != 0) {
     MESSAGE("plare render failed (no GL context here?): skipped");
     return;
   }
-  REQUIRE(run_cli("render --dataset " + ds_dir.string() + " --episode 0 --step 249 --out " + last.string()) == 0);
+  REQUIRE(run_cli("render --dataset " + ds_dir.string() + " --episode 0 --step 249 --out " +
+                  last.string()) == 0);
   const auto a = plare::read_png(first.string());
   const auto b = plare::read_png(last.string());
   CHECK(a.width == 200);

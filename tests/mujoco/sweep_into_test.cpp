@@ -47,7 +47,8 @@ double sweep_reward_by_hand(const sweep_into_env& env) {
   const auto& it = env.init_tcp();
   const auto& o0 = env.task().cube_init();
   const double to_t = std::sqrt(ox * ox + (oy - 0.84) * (oy - 0.84));
-  const double margin = std::sqrt(o0[0] * o0[0] + (o0[1] - 0.84) * (o0[1] - 0.84) + (o0[2] - oz) * (o0[2] - oz));
+  const double margin =
+      std::sqrt(o0[0] * o0[0] + (o0[1] - 0.84) * (o0[1] - 0.84) + (o0[2] - oz) * (o0[2] - oz));
   const double in_place = tol(to_t, 0, 0.05, margin);
   const double pr = d->geom_xpos[3 * env.task().right_pad_geom() + 1];
   const double pl = d->geom_xpos[3 * env.task().left_pad_geom() + 1];
@@ -57,7 +58,8 @@ double sweep_reward_by_hand(const sweep_into_env& env) {
   const double y_cage = ham(tol(dr, 0.02, 0.05, mr), tol(dl, 0.02, 0.05, ml));
   const double y_grip = ham(tol(dr, 0.02, 0.025, mr), tol(dl, 0.02, 0.025, ml));
   const double xz = std::sqrt((tcp[0] - ox) * (tcp[0] - ox) + (tcp[2] - oz) * (tcp[2] - oz));
-  const double xz_margin = std::sqrt((o0[0] - it[0]) * (o0[0] - it[0]) + (o0[2] - it[2]) * (o0[2] - it[2])) - 0.01;
+  const double xz_margin =
+      std::sqrt((o0[0] - it[0]) * (o0[0] - it[0]) + (o0[2] - it[2]) * (o0[2] - it[2])) - 0.01;
   const double cage = ham(y_cage, tol(xz, 0, 0.01, xz_margin));
   const double grip = cage > 0.95 ? y_grip : 0.0;
   const double grasped = (cage + grip) / 2;
@@ -75,10 +77,13 @@ void place_cube(sweep_into_env& env, double x, double y, double z) {
 }
 
 /// One P-controlled step of the hand towards `target` with gripper command `grip`.
-plare::step_result move_towards(sweep_into_env& env, const std::array<double, 3>& target, double grip, double gain = 25) {
+plare::step_result move_towards(sweep_into_env& env, const std::array<double, 3>& target,
+                                double grip, double gain = 25) {
   const auto h = env.hand_position();
   Eigen::Vector4d a;
-  for (int i = 0; i < 3; ++i) a[i] = std::clamp(gain * (target[static_cast<std::size_t>(i)] - h[static_cast<std::size_t>(i)]), -1.0, 1.0);
+  for (int i = 0; i < 3; ++i)
+    a[i] = std::clamp(gain * (target[static_cast<std::size_t>(i)] - h[static_cast<std::size_t>(i)]),
+                      -1.0, 1.0);
   a[3] = grip;
   return env.step(a);
 }
@@ -91,8 +96,8 @@ bool in_hole(const plare::vector<double>& obs) {
 using policy_fn = void (*)(plare::const_vector_ref<double>, plare::vector_ref<double>);
 
 struct rollout_stats {
-  double success = 0;      ///< episodes with success at any step
-  double dropped = 0;      ///< episodes whose cube is in the hole within 20 steps of the first success
+  double success = 0;  ///< episodes with success at any step
+  double dropped = 0;  ///< episodes whose cube is in the hole within 20 steps of the first success
   double ended_in_hole = 0;
 };
 /// `episodes` seeded 250-step episodes of `policy` (nullptr: uniform random actions).
@@ -105,7 +110,8 @@ rollout_stats rollouts(policy_fn policy, int episodes, std::uint64_t seed) {
     env.reset(g);
     int first = -1, drop = -1;
     for (int t = 0; t < 250; ++t) {
-      if (policy) policy(env.observation(), a);
+      if (policy)
+        policy(env.observation(), a);
       else
         for (int i = 0; i < 4; ++i) a[i] = plare::uniform(g, -1.0, 1.0);
       if (env.step(a).success && first < 0) first = t;
@@ -161,7 +167,8 @@ TEST_CASE("sweep-into: observation layout, cube, goal and the table with the hol
     return 0.5 - dist;
   };
   const double pad_clear = 0.3;  // rays start far from the hand (x = 0.3 is outside it)
-  CHECK(ray_down(0.0, 0.84) == doctest::Approx(0.001).epsilon(1e-6));      // the dark floor plate (visual)
+  CHECK(ray_down(0.0, 0.84) ==
+        doctest::Approx(0.001).epsilon(1e-6));  // the dark floor plate (visual)
   CHECK(ray_down(0.075, 0.84) == doctest::Approx(0.001).epsilon(1e-6));    // still inside
   CHECK(ray_down(0.085, 0.84) == doctest::Approx(0.05).epsilon(1e-6));     // the slab beside it
   CHECK(ray_down(0.0, 0.925) == doctest::Approx(0.05).epsilon(1e-6));      // behind it
@@ -169,7 +176,9 @@ TEST_CASE("sweep-into: observation layout, cube, goal and the table with the hol
   CHECK(m->body_mass[mj_name2id(m, mjOBJ_BODY, "plr_cube")] == doctest::Approx(0.01));
 }
 
-TEST_CASE("sweep-into: reset randomisation stays in range, rejects starts near the hole, follows the seed") {
+TEST_CASE(
+    "sweep-into: reset randomisation stays in range, rejects starts near the hole, follows the "
+    "seed") {
   sweep_into_env env;
   plare::rng g(5);
   double xlo = 1, xhi = -1, ylo = 1, yhi = -1;
@@ -183,7 +192,8 @@ TEST_CASE("sweep-into: reset randomisation stays in range, rejects starts near t
     CHECK(o0[1] >= 0.6);
     CHECK(o0[1] < 0.7);
     CHECK(std::hypot(o0[0], o0[1] - 0.84) >= 0.15);
-    xlo = std::min(xlo, o0[0]), xhi = std::max(xhi, o0[0]), ylo = std::min(ylo, o0[1]), yhi = std::max(yhi, o0[1]);
+    xlo = std::min(xlo, o0[0]), xhi = std::max(xhi, o0[0]), ylo = std::min(ylo, o0[1]),
+    yhi = std::max(yhi, o0[1]);
     // the randomised hand reset may nudge the cube (as in CPL's wrapper), mostly it does not
     const auto& o = env.full_observation();
     resting += std::hypot(o[4] - o0[0], o[5] - o0[1]) < 1e-3 && std::abs(o[6] - 0.07) < 1e-3;
@@ -214,8 +224,11 @@ TEST_CASE("sweep-into: success within 0.05 of the hole centre horizontally; rewa
     CHECK_FALSE(env.evaluate().success);
   }
   // the reward at constructed states (hand at the reset pose: caging small), against tasks.md
-  for (const auto& p : std::vector<std::array<double, 3>>{
-           {0.05, 0.65, 0.07}, {-0.02, 0.75, 0.07}, {0.051, 0.84, 0.03}, {0.2, 0.9, 0.07}, {0.0, 0.6, 0.07}}) {
+  for (const auto& p : std::vector<std::array<double, 3>>{{0.05, 0.65, 0.07},
+                                                          {-0.02, 0.75, 0.07},
+                                                          {0.051, 0.84, 0.03},
+                                                          {0.2, 0.9, 0.07},
+                                                          {0.0, 0.6, 0.07}}) {
     place_cube(env, p[0], p[1], p[2]);
     CAPTURE(p[0]);
     CAPTURE(p[1]);
@@ -252,15 +265,18 @@ TEST_CASE("sweep-into: the expert succeeds and its cube drops into the hole; ran
   const int n = episode_count(20);
   const auto expert = rollouts(&plare::mujoco::sweep_into_expert, n, 2024);
   const auto random = rollouts(nullptr, n, 2024);
-  MESSAGE("expert success " << expert.success << " (cube in the hole within 20 steps " << expert.dropped
-                            << ", at the end " << expert.ended_in_hole << "), random " << random.success << " (" << n
+  MESSAGE("expert success " << expert.success << " (cube in the hole within 20 steps "
+                            << expert.dropped << ", at the end " << expert.ended_in_hole
+                            << "), random " << random.success << " (" << n
                             << " episodes of 250 steps)");
   CHECK(expert.success >= 0.9);
   CHECK(expert.dropped >= 0.85);
   CHECK(random.success <= 0.1);
 }
 
-TEST_CASE("sweep-into dynamics: the cube rests on the table top until it is pushed, then slides and drops") {
+TEST_CASE(
+    "sweep-into dynamics: the cube rests on the table top until it is pushed, then slides and "
+    "drops") {
   auto env = fixed_env();
   plare::rng g(4);
   env.reset(g);
@@ -299,7 +315,8 @@ TEST_CASE("sweep-into dynamics: the cube rests on the table top until it is push
   CHECK(in_hole(env.full_observation()));
 }
 
-TEST_CASE("sweep-into: save/restore replays a trajectory bit for bit, in the same and a fresh env") {
+TEST_CASE(
+    "sweep-into: save/restore replays a trajectory bit for bit, in the same and a fresh env") {
   sweep_into_env env;
   plare::rng g(9);
   env.reset(g);
@@ -374,13 +391,15 @@ TEST_CASE("sweep-into: the task registry builds it with its policies behind any_
   CHECK(success);
 }
 
-TEST_CASE("sweep-into: the failure policies go to the cube but (almost) never get it into the hole") {
+TEST_CASE(
+    "sweep-into: the failure policies go to the cube but (almost) never get it into the hole") {
   sweep_into_env env;
   Eigen::Vector4d a;
   // reach: leaves the cube where it is; beside: ends it beside the hole; short: in front of it
-  const std::vector<std::pair<std::string, policy_fn>> policies{{"reach", &plare::mujoco::sweep_into_reach},
-                                                                {"beside", &plare::mujoco::sweep_into_beside},
-                                                                {"short", &plare::mujoco::sweep_into_short}};
+  const std::vector<std::pair<std::string, policy_fn>> policies{
+      {"reach", &plare::mujoco::sweep_into_reach},
+      {"beside", &plare::mujoco::sweep_into_beside},
+      {"short", &plare::mujoco::sweep_into_short}};
   for (const auto& [name, f] : policies) {
     plare::rng g(31);
     int where = 0, successes = 0, near = 0;
@@ -400,8 +419,10 @@ TEST_CASE("sweep-into: the failure policies go to the cube but (almost) never ge
       successes += success;
       near += closest < 0.04;
       if (name == "reach") where += std::hypot(o[4] - start[4], o[5] - start[5]) < 0.01;
-      if (name == "beside") where += std::abs(o[4]) > 0.12 && o[5] > 0.7 && std::abs(o[6] - 0.07) < 2e-3;
-      if (name == "short") where += std::abs(o[4]) < 0.06 && o[5] > 0.66 && std::abs(o[6] - 0.07) < 2e-3;
+      if (name == "beside")
+        where += std::abs(o[4]) > 0.12 && o[5] > 0.7 && std::abs(o[6] - 0.07) < 2e-3;
+      if (name == "short")
+        where += std::abs(o[4]) < 0.06 && o[5] > 0.66 && std::abs(o[6] - 0.07) < 2e-3;
     }
     CAPTURE(name);
     CHECK(near == n);
@@ -413,7 +434,8 @@ TEST_CASE("sweep-into: the failure policies go to the cube but (almost) never ge
 
 namespace {
 /// Pixel (u, v) (v = 0 the top row) of world point p through the fixed camera `cam`.
-std::array<double, 2> project(const sweep_into_env& env, int cam, const std::array<double, 3>& p, int w, int h) {
+std::array<double, 2> project(const sweep_into_env& env, int cam, const std::array<double, 3>& p,
+                              int w, int h) {
   const mjData* d = env.data();
   const double* pos = d->cam_xpos + 3 * cam;
   const double* R = d->cam_xmat + 9 * cam;  // columns: camera x (right), y (up), z (backwards)

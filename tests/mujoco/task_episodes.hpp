@@ -17,7 +17,9 @@ inline double tol_by_hand(double x, double lo, double hi, double margin) {
   const double d = (x < lo ? lo - x : x - hi) / margin;
   return 1.0 / (1.0 + 9.0 * d * d);
 }
-inline double hamacher_by_hand(double a, double b) { return a + b - a * b > 0 ? a * b / (a + b - a * b) : 0.0; }
+inline double hamacher_by_hand(double a, double b) {
+  return a + b - a * b > 0 ? a * b / (a + b - a * b) : 0.0;
+}
 
 /// Episodes per success-rate check: 20 for CI, PLARE_MUJOCO_EPISODES=100 for the figures.
 inline int episode_count() {
@@ -27,7 +29,8 @@ inline int episode_count() {
 
 /// One P-controlled step of the hand towards `target` with gripper command `grip`.
 template <class Env>
-plare::step_result steer(Env& env, const std::array<double, 3>& target, double grip, double gain = 25.0) {
+plare::step_result steer(Env& env, const std::array<double, 3>& target, double grip,
+                         double gain = 25.0) {
   const auto h = env.hand_position();
   Eigen::Vector4d a;
   for (int i = 0; i < 3; ++i) a[i] = std::clamp(gain * (target[i] - h[i]), -1.0, 1.0);

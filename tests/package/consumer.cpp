@@ -20,7 +20,8 @@ int main(int argc, char** argv) {
   const auto back = plare::io::load_dataset<float>(argv[1]);
   plare::oracle_teacher<plare::partial_return> oracle(plare::partial_return{});
   const auto pairs = plare::sample_uniform_pairs(back, 4, 10, g);
-  const auto r = oracle.label(plare::segment_view<float>(back, pairs[0].first), plare::segment_view<float>(back, pairs[0].second), g);
+  const auto r = oracle.label(plare::segment_view<float>(back, pairs[0].first),
+                              plare::segment_view<float>(back, pairs[0].second), g);
   if (!r.ok() || back.episode_count() != 3) return 1;
   std::printf("consumer ok: %ld episodes\n", static_cast<long>(back.episode_count()));
   return 0;

@@ -123,7 +123,8 @@ struct threads_fixture {
 
 }  // namespace
 
-TEST_CASE_FIXTURE(threads_fixture, "fast path == reference: fixed dropout masks, forward and backward (double)") {
+TEST_CASE_FIXTURE(threads_fixture,
+                  "fast path == reference: fixed dropout masks, forward and backward (double)") {
   for (double p_drop : {0.0, 0.25}) {
     CAPTURE(p_drop);
     plare::rng g(31);
@@ -135,7 +136,8 @@ TEST_CASE_FIXTURE(threads_fixture, "fast path == reference: fixed dropout masks,
     reference ref{p, {}, {}, {}};
     if (p_drop > 0)
       for (auto& m : p.masks()) {
-        for (index i = 0; i < m.size(); ++i) m.data()[i] = plare::uniform01(g) < p_drop ? 0.0 : 1.0 / (1 - p_drop);
+        for (index i = 0; i < m.size(); ++i)
+          m.data()[i] = plare::uniform01(g) < p_drop ? 0.0 : 1.0 / (1 - p_drop);
         ref.masks.push_back(m);
       }
     const mat y = p.forward_fixed_masks(x);
@@ -146,7 +148,8 @@ TEST_CASE_FIXTURE(threads_fixture, "fast path == reference: fixed dropout masks,
   }
 }
 
-TEST_CASE_FIXTURE(threads_fixture, "fast path == reference: masks drawn in the pass, written out by masks()") {
+TEST_CASE_FIXTURE(threads_fixture,
+                  "fast path == reference: masks drawn in the pass, written out by masks()") {
   plare::rng g(32);
   plare::mlp_policy<double> p(config(0.25), g);
   for (auto& v : p.parameters()) v += 0.05 * plare::normal(g);
@@ -179,7 +182,8 @@ TEST_CASE_FIXTURE(threads_fixture, "fast path == reference: masks drawn in the p
   CHECK(p.forward_train(x, d2) != y);
 }
 
-TEST_CASE_FIXTURE(threads_fixture, "fast path == reference: eval-mode act, one column and a batch") {
+TEST_CASE_FIXTURE(threads_fixture,
+                  "fast path == reference: eval-mode act, one column and a batch") {
   plare::rng g(33);
   plare::mlp_policy<double> p(config(0.25), g);
   for (auto& v : p.parameters()) v += 0.05 * plare::normal(g);
@@ -193,7 +197,8 @@ TEST_CASE_FIXTURE(threads_fixture, "fast path == reference: eval-mode act, one c
   }
 }
 
-TEST_CASE_FIXTURE(threads_fixture, "fast path == reference: likelihood + CPL loss + policy, the full gradient") {
+TEST_CASE_FIXTURE(threads_fixture,
+                  "fast path == reference: likelihood + CPL loss + policy, the full gradient") {
   // B = 6 pairs of L = 50 steps: 600 columns (3 tiles); the reference writes CPL's loss out
   // per pair (algorithm.md A.2-A.3) with the squared-error log-likelihood of A.1
   constexpr index b = 6, len = 50, n = 2 * b * len;
@@ -210,7 +215,8 @@ TEST_CASE_FIXTURE(threads_fixture, "fast path == reference: likelihood + CPL los
   p.prepare(n);
   reference ref{p, {}, {}, {}};
   for (auto& m : p.masks()) {
-    for (index i = 0; i < m.size(); ++i) m.data()[i] = plare::uniform01(g) < 0.25 ? 0.0 : 1.0 / 0.75;
+    for (index i = 0; i < m.size(); ++i)
+      m.data()[i] = plare::uniform01(g) < 0.25 ? 0.0 : 1.0 / 0.75;
     ref.masks.push_back(m);
   }
   // optimised chain, as the trainer runs it
@@ -226,15 +232,19 @@ TEST_CASE_FIXTURE(threads_fixture, "fast path == reference: likelihood + CPL los
   // reference chain
   const mat& mu_ref = ref.forward(x);
   std::vector<double> score(2 * b, 0.0);
-  for (index c = 0; c < n; ++c) score[static_cast<std::size_t>(c / len)] += -o.alpha * (mu_ref.col(c) - act.col(c)).squaredNorm();
+  for (index c = 0; c < n; ++c)
+    score[static_cast<std::size_t>(c / len)] +=
+        -o.alpha * (mu_ref.col(c) - act.col(c)).squaredNorm();
   double total = 0;
   std::vector<double> d_score(2 * b, 0.0);
   const double lam = o.contrastive_bias;
   for (index k = 0; k < b; ++k) {
     const auto i1 = static_cast<std::size_t>(k), i2 = static_cast<std::size_t>(b + k);
     const double u1 = score[i2] - lam * score[i1], u2 = score[i1] - lam * score[i2];
-    const auto sp = [](double u) { return std::log1p(std::exp(-std::abs(u))) + std::max(-u, 0.0); };  // softplus(-u)
-    const auto sg = [](double u) { return 1.0 / (1.0 + std::exp(u)); };                                  // sigmoid(-u)
+    const auto sp = [](double u) {
+      return std::log1p(std::exp(-std::abs(u))) + std::max(-u, 0.0);
+    };                                                                   // softplus(-u)
+    const auto sg = [](double u) { return 1.0 / (1.0 + std::exp(u)); };  // sigmoid(-u)
     total += w[i1] * (y[i1] * sp(u1) + (1 - y[i1]) * sp(u2));
     const double s = w[i1] / b;
     d_score[i2] += s * (-y[i1] * sg(u1) + (1 - y[i1]) * lam * sg(u2));
@@ -243,7 +253,8 @@ TEST_CASE_FIXTURE(threads_fixture, "fast path == reference: likelihood + CPL los
   CHECK(std::abs(value - total / b) <= 1e-12 * std::abs(total / b));
   mat d_mu_ref(4, n);
   for (index c = 0; c < n; ++c)
-    d_mu_ref.col(c) = -2.0 * o.alpha * d_score[static_cast<std::size_t>(c / len)] * (mu_ref.col(c) - act.col(c));
+    d_mu_ref.col(c) =
+        -2.0 * o.alpha * d_score[static_cast<std::size_t>(c / len)] * (mu_ref.col(c) - act.col(c));
   CHECK(rel_err(d_mu, d_mu_ref) < 1e-12);
   check_blocks(split(p, grad), ref.backward(x, d_mu_ref));
 }

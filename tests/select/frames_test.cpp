@@ -30,10 +30,12 @@ TEST_CASE("frame selectors follow numpy linspace truncation and stay in range") 
 }
 
 TEST_CASE("frame selector errors name the option") {
-  CHECK_THROWS_WITH_AS(plare::given_frames({3, 70}).select(64), doctest::Contains("frame 70 is outside a segment of 64 steps"),
+  CHECK_THROWS_WITH_AS(plare::given_frames({3, 70}).select(64),
+                       doctest::Contains("frame 70 is outside a segment of 64 steps"),
                        plare::config_error);
   CHECK_THROWS_AS(plare::uniform_frames(0), plare::config_error);
   CHECK_THROWS_AS(plare::all_frames().select(0), plare::config_error);
-  CHECK_THROWS_WITH_AS((plare::subset_frames<plare::uniform_frames>(plare::uniform_frames(3), {0, 5}).select(64)),
-                       doctest::Contains("subset position 5 is outside the 3 frames"), plare::config_error);
+  CHECK_THROWS_WITH_AS(
+      (plare::subset_frames<plare::uniform_frames>(plare::uniform_frames(3), {0, 5}).select(64)),
+      doctest::Contains("subset position 5 is outside the 3 frames"), plare::config_error);
 }

@@ -12,8 +12,8 @@ static_assert(plare::Teacher<plare::noisy_teacher<return_oracle>, seg>);
 static_assert(plare::is_thread_safe_teacher<plare::noisy_teacher<return_oracle>>);
 
 namespace {
-plare::agreement measure(const plare::noisy_teacher<return_oracle>& t, const std::vector<plare::pair_ref>& pairs,
-                         std::uint64_t seed) {
+plare::agreement measure(const plare::noisy_teacher<return_oracle>& t,
+                         const std::vector<plare::pair_ref>& pairs, std::uint64_t seed) {
   const auto& ds = plare_test::point_mass_data();
   plare::agreement a;
   for (std::size_t i = 0; i < pairs.size(); ++i) {
@@ -32,10 +32,16 @@ TEST_CASE("calibrated noisy teachers hit the paper's VLM rates within 2 points o
   plare::rng g(77);
   const auto calib_pairs = plare::sample_uniform_pairs(ds, 20000, 16, g);
   const auto test_pairs = plare::sample_uniform_pairs(ds, 20000, 16, g);  // held out
-  const auto diffs = plare::score_differences(oracle, ds, std::span<const plare::pair_ref>(calib_pairs));
-  struct target { const char* task; double accuracy, equal, flip, bias; };
-  for (auto t : {target{"drawer-open", 0.7002, 0.0303, 0.0, 0.0}, target{"sweep-into", 0.6942, 0.1141, 0.0, 0.1},
-                 target{"plate-slide", 0.8067, 0.3553, 0.05, 0.0}, target{"door-open", 0.7001, 0.1032, 0.0, -0.15}}) {
+  const auto diffs =
+      plare::score_differences(oracle, ds, std::span<const plare::pair_ref>(calib_pairs));
+  struct target {
+    const char* task;
+    double accuracy, equal, flip, bias;
+  };
+  for (auto t : {target{"drawer-open", 0.7002, 0.0303, 0.0, 0.0},
+                 target{"sweep-into", 0.6942, 0.1141, 0.0, 0.1},
+                 target{"plate-slide", 0.8067, 0.3553, 0.05, 0.0},
+                 target{"door-open", 0.7001, 0.1032, 0.0, -0.15}}) {
     CAPTURE(t.task);
     const auto m = plare::calibrate_noise(diffs, t.accuracy, t.equal, t.flip, t.bias);
     plare::noisy_teacher<return_oracle> noisy(oracle, m);
@@ -65,7 +71,8 @@ TEST_CASE("the error model: threshold, temperature, flip and position bias") {
   int second = 0;
   const int n = 40000;
   for (int i = 0; i < n; ++i) second += bt.apply(2.0, g) == plare::label::second();
-  CHECK(second / static_cast<double>(n) == doctest::Approx(1.0 / (1.0 + std::exp(-1.0))).epsilon(0.02));
+  CHECK(second / static_cast<double>(n) ==
+        doctest::Approx(1.0 / (1.0 + std::exp(-1.0))).epsilon(0.02));
 }
 
 TEST_CASE("noisy labels are deterministic per pair stream") {
@@ -94,27 +101,34 @@ TEST_CASE("noisy labels are deterministic per pair stream") {
 TEST_CASE("bad noise settings and unreachable targets name the option") {
   plare::noise_model m;
   m.flip = 1.5;
-  CHECK_THROWS_WITH_AS(plare::noisy_teacher<return_oracle>(return_oracle(plare::partial_return{}), m),
-                       doctest::Contains("invalid flip"), plare::config_error);
+  CHECK_THROWS_WITH_AS(
+      plare::noisy_teacher<return_oracle>(return_oracle(plare::partial_return{}), m),
+      doctest::Contains("invalid flip"), plare::config_error);
   const std::vector<double> d = {1, -2, 3, -4, 5, 6};
-  CHECK_THROWS_WITH_AS(plare::calibrate_noise(d, 0.99, 0.0, 0.2), doctest::Contains("invalid accuracy"), plare::config_error);
-  CHECK_THROWS_WITH_AS(plare::calibrate_noise(d, 0.8, 1.5), doctest::Contains("invalid equal_rate"), plare::config_error);
+  CHECK_THROWS_WITH_AS(plare::calibrate_noise(d, 0.99, 0.0, 0.2),
+                       doctest::Contains("invalid accuracy"), plare::config_error);
+  CHECK_THROWS_WITH_AS(plare::calibrate_noise(d, 0.8, 1.5), doctest::Contains("invalid equal_rate"),
+                       plare::config_error);
   CHECK_THROWS_AS(plare::calibrate_noise(std::vector<double>{}, 0.8, 0.1), plare::config_error);
 }
 
-TEST_CASE("equal-label models: calibrated rates on held-out pairs, and where the equal labels fall") {
+TEST_CASE(
+    "equal-label models: calibrated rates on held-out pairs, and where the equal labels fall") {
   const auto& ds = plare_test::point_mass_data();
   return_oracle oracle(plare::partial_return{});
   plare::rng g(78);
   const auto calib_pairs = plare::sample_uniform_pairs(ds, 20000, 16, g);
   const auto test_pairs = plare::sample_uniform_pairs(ds, 20000, 16, g);  // held out
-  const auto diffs = plare::score_differences(oracle, ds, std::span<const plare::pair_ref>(calib_pairs));
-  const auto held = plare::score_differences(oracle, ds, std::span<const plare::pair_ref>(test_pairs));
+  const auto diffs =
+      plare::score_differences(oracle, ds, std::span<const plare::pair_ref>(calib_pairs));
+  const auto held =
+      plare::score_differences(oracle, ds, std::span<const plare::pair_ref>(test_pairs));
   std::vector<double> mags;
   for (double d : held) mags.push_back(std::abs(d));
   std::sort(mags.begin(), mags.end());
   const double median_gap = mags[mags.size() / 2];
-  for (auto model : {plare::equal_label_model::gap, plare::equal_label_model::random, plare::equal_label_model::mix}) {
+  for (auto model : {plare::equal_label_model::gap, plare::equal_label_model::random,
+                     plare::equal_label_model::mix}) {
     for (double equal : {0.0303, 0.1141, 0.3553}) {
       CAPTURE(plare::to_string(model));
       CAPTURE(equal);
@@ -145,6 +159,6 @@ TEST_CASE("equal-label models: calibrated rates on held-out pairs, and where the
     }
   }
   CHECK(plare::parse_equal_label_model("mix") == plare::equal_label_model::mix);
-  CHECK_THROWS_WITH_AS(plare::parse_equal_label_model("never", "--equal-model"), doctest::Contains("--equal-model"),
-                       plare::usage_error);
+  CHECK_THROWS_WITH_AS(plare::parse_equal_label_model("never", "--equal-model"),
+                       doctest::Contains("--equal-model"), plare::usage_error);
 }

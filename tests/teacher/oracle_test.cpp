@@ -42,9 +42,12 @@ TEST_CASE("ties within the tolerance are equal") {
   CHECK(O(plare::partial_return{}, 1e9).label(a, a, g).value->is_equal());
 }
 
-TEST_CASE("the agreement oracle scores 0 for the reference's own actions and prefers expert segments") {
+TEST_CASE(
+    "the agreement oracle scores 0 for the reference's own actions and prefers expert segments") {
   const auto& ds = plare_test::point_mass_data();
-  auto expert = [](plare::const_vector_ref<double> o, plare::vector_ref<double> a) { plare::point_mass_expert(o, a); };
+  auto expert = [](plare::const_vector_ref<double> o, plare::vector_ref<double> a) {
+    plare::point_mass_expert(o, a);
+  };
   plare::oracle_teacher oracle(plare::reference_agreement{expert, "expert"});
   CHECK(oracle.name() == "oracle(agreement(expert))");
   // a clean expert episode has score 0

@@ -15,9 +15,12 @@ plare::task_registry point_mass_registry() {
 }
 }  // namespace
 
-static_assert(plare::ScoredTeacher<plare::oracle_teacher<plare::regret_score<double>>, plare::segment_view<double>>);
+static_assert(plare::ScoredTeacher<plare::oracle_teacher<plare::regret_score<double>>,
+                                   plare::segment_view<double>>);
 
-TEST_CASE("rollout value: V(s) is the expert's discounted return from s, exactly, on the expert's own episode") {
+TEST_CASE(
+    "rollout value: V(s) is the expert's discounted return from s, exactly, on the expert's own "
+    "episode") {
   const auto reg = point_mass_registry();
   const auto& task = reg.find("point-mass");
   auto env = task.make_environment({});
@@ -27,12 +30,14 @@ TEST_CASE("rollout value: V(s) is the expert's discounted return from s, exactly
   plare::rng g(5);
   const auto ds = plare::generate_dataset(task, env, opt, g);
   const double gamma = 0.99;
-  plare::rollout_value<double> v(ds, [&] { return task.make_environment({}); }, task.policies.at("expert"), gamma);
+  plare::rollout_value<double> v(
+      ds, [&] { return task.make_environment({}); }, task.policies.at("expert"), gamma);
   for (plare::index e = 0; e < ds.episode_count(); ++e) {
     const auto ep = ds.episode(e);
     for (plare::index t : {plare::index{0}, plare::index{7}, ep.length - 1}) {
       double expect = 0, w = 1;
-      for (plare::index k = t; k < ep.length; ++k, w *= gamma) expect += w * ds.rewards()(0, ep.begin + k);
+      for (plare::index k = t; k < ep.length; ++k, w *= gamma)
+        expect += w * ds.rewards()(0, ep.begin + k);
       CHECK(v.value(ep.begin + t) == doctest::Approx(expect).epsilon(1e-12));
     }
   }
@@ -43,13 +48,17 @@ TEST_CASE("rollout value: V(s) is the expert's discounted return from s, exactly
   CHECK(v.stats().rollouts == 9);
 }
 
-TEST_CASE("regret score: CPL's rl_sum, the same values on worker threads, and it ranks the expert above the biased policy") {
+TEST_CASE(
+    "regret score: CPL's rl_sum, the same values on worker threads, and it ranks the expert above "
+    "the biased policy") {
   const auto& ds = plare_test::point_mass_data();  // half expert, half biased, noise 0.3
   const auto reg = point_mass_registry();
   const auto& task = reg.find("point-mass");
   auto make = [&] { return task.make_environment({}); };
-  auto serial = std::make_shared<plare::rollout_value<double>>(ds, make, task.policies.at("expert"));
-  auto threaded = std::make_shared<plare::rollout_value<double>>(ds, make, task.policies.at("expert"));
+  auto serial =
+      std::make_shared<plare::rollout_value<double>>(ds, make, task.policies.at("expert"));
+  auto threaded =
+      std::make_shared<plare::rollout_value<double>>(ds, make, task.policies.at("expert"));
   plare::rng g(3);
   const auto pairs = plare::sample_uniform_pairs(ds, 200, 16, g);
   threaded->prefetch(threaded->segment_ends(pairs), 3);
@@ -62,7 +71,8 @@ TEST_CASE("regret score: CPL's rl_sum, the same values on worker threads, and it
     const double sa = rs(a);
     CHECK(sa == rt(a));  // bit for bit whichever thread computed V
     const double ret = a.rewards().leftCols(15).sum();
-    CHECK(sa == doctest::Approx(ret + serial->value(a.global_begin() + 15) - serial->value(a.global_begin())));
+    CHECK(sa == doctest::Approx(ret + serial->value(a.global_begin() + 15) -
+                                serial->value(a.global_begin())));
     const double ra = plare::partial_return{}(a), rb = plare::partial_return{}(b);
     agree_with_return += ((rs(b) > sa) == (rb > ra));
   }
@@ -70,7 +80,8 @@ TEST_CASE("regret score: CPL's rl_sum, the same values on worker threads, and it
   for (const auto& p : pairs) (void)rt(plare::segment_view<double>(ds, p.first));
   CHECK(threaded->stats().rollouts == hits_before);  // all prefetched
   // the two scores agree on many pairs, not all: the regret does not reward where a segment is
-  MESSAGE("regret and partial return agree on " << agree_with_return << " of " << pairs.size() << " pairs");
+  MESSAGE("regret and partial return agree on " << agree_with_return << " of " << pairs.size()
+                                                << " pairs");
   CHECK(agree_with_return > 100);
   CHECK(agree_with_return < 200);
   // expert episodes have higher regret scores than biased ones (behaviour index per step)
@@ -88,7 +99,9 @@ TEST_CASE("regret score: CPL's rl_sum, the same values on worker threads, and it
   CHECK(expert_sum / static_cast<double>(ne) > biased_sum / static_cast<double>(nb));
 }
 
-TEST_CASE("advantage score: zero on the noiseless expert's own segments, the formula, and it ranks the expert first") {
+TEST_CASE(
+    "advantage score: zero on the noiseless expert's own segments, the formula, and it ranks the "
+    "expert first") {
   const auto reg = point_mass_registry();
   const auto& task = reg.find("point-mass");
   auto make = [&] { return task.make_environment({}); };
@@ -99,7 +112,8 @@ TEST_CASE("advantage score: zero on the noiseless expert's own segments, the for
     opt.noise = 0.0;
     plare::rng g(5);
     const auto ds = plare::generate_dataset(task, env, opt, g);
-    auto v = std::make_shared<plare::rollout_value<double>>(ds, make, task.policies.at("expert"), 0.99);
+    auto v =
+        std::make_shared<plare::rollout_value<double>>(ds, make, task.policies.at("expert"), 0.99);
     plare::advantage_score<double> adv{v};
     plare::regret_score<double> reg_score{v};
     double max_abs = 0, min_regret = 1e300, max_regret = -1e300;
@@ -116,7 +130,8 @@ TEST_CASE("advantage score: zero on the noiseless expert's own segments, the for
     CHECK(max_regret - min_regret > 1e-3);
   }
   const auto& ds = plare_test::point_mass_data();  // half expert, half biased, noise 0.3
-  auto v = std::make_shared<plare::rollout_value<double>>(ds, make, task.policies.at("expert"), 0.9);
+  auto v =
+      std::make_shared<plare::rollout_value<double>>(ds, make, task.policies.at("expert"), 0.9);
   plare::advantage_score<double> adv{v};
   const plare::segment_view<double> s(ds, {1, 3, 12});
   double expect = 0, w = 1;
@@ -141,11 +156,13 @@ TEST_CASE("regret score: clear errors for data it cannot value") {
   const auto reg = point_mass_registry();
   const auto& task = reg.find("point-mass");
   plare::trajectory_dataset<double> no_states(4, 2, 0, true);
-  CHECK_THROWS_WITH_AS(plare::rollout_value<double>(no_states, [&] { return task.make_environment({}); },
-                                                    task.policies.at("expert")),
-                       doctest::Contains("no"), plare::usage_error);
+  CHECK_THROWS_WITH_AS(
+      plare::rollout_value<double>(
+          no_states, [&] { return task.make_environment({}); }, task.policies.at("expert")),
+      doctest::Contains("no"), plare::usage_error);
   const auto& ds = plare_test::point_mass_data();
-  CHECK_THROWS_WITH_AS(plare::rollout_value<double>(ds, [&] { return task.make_environment({}); },
-                                                    task.policies.at("expert"), 1.5),
-                       doctest::Contains("discount"), plare::usage_error);
+  CHECK_THROWS_WITH_AS(
+      plare::rollout_value<double>(
+          ds, [&] { return task.make_environment({}); }, task.policies.at("expert"), 1.5),
+      doctest::Contains("discount"), plare::usage_error);
 }

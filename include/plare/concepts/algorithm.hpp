@@ -16,17 +16,19 @@ struct algorithm_tag {};
 
 namespace detail {
 template <class A>
-concept opts_into_algorithm = requires { typename A::algorithm_concept; } &&
-                              std::derived_from<typename A::algorithm_concept, algorithm_tag>;
+concept opts_into_algorithm = requires {
+  typename A::algorithm_concept;
+}
+&&std::derived_from<typename A::algorithm_concept, algorithm_tag>;
 template <class A, class P, class O>
 concept updates_policy = requires(A& a, P& p, O& o, const step_context& c) {
   { a.update(p, o, c) } -> std::same_as<step_stats>;
 };
 template <class A, class P>
-concept keeps_state = requires(A& a, const A& ca, P& p, trainer_state& out, const trainer_state& in, const step_context& at,
-                               index phase) {
-  { ca.save_state(out) };
-  { a.restore_state(in, p, at) };
+concept keeps_state = requires(A& a, const A& ca, P& p, trainer_state& out, const trainer_state& in,
+                               const step_context& at, index phase) {
+  {ca.save_state(out)};
+  {a.restore_state(in, p, at)};
   { ca.phase_name(phase) } -> std::convertible_to<const char*>;
 };
 }  // namespace detail
@@ -44,19 +46,24 @@ concept keeps_state = requires(A& a, const A& ca, P& p, trainer_state& out, cons
 /// 4. `a.phase_name(k)` names phase k for logs ("bc", "cpl").
 template <class A, class P, class O>
 concept Algorithm = detail::opts_into_algorithm<A> && DifferentiablePolicy<P> &&
-                    Optimizer<O, typename P::scalar_type> && detail::updates_policy<A, P, O> && detail::keeps_state<A, P>;
+    Optimizer<O, typename P::scalar_type> && detail::updates_policy<A, P, O> &&
+    detail::keeps_state<A, P>;
 
 /// Entry-point check: one sentence per missing requirement.
 template <class A, class P, class O>
 consteval bool check_algorithm() {
-  static_assert(detail::opts_into_algorithm<A>,
-                "plare: Algorithm requirement failed: add `using algorithm_concept = plare::algorithm_tag;`");
+  static_assert(
+      detail::opts_into_algorithm<A>,
+      "plare: Algorithm requirement failed: add `using algorithm_concept = plare::algorithm_tag;`");
   static_assert(detail::updates_policy<A, P, O>,
-                "plare: Algorithm requirement failed: add `plare::step_stats update(Policy&, Optimizer&, const "
+                "plare: Algorithm requirement failed: add `plare::step_stats update(Policy&, "
+                "Optimizer&, const "
                 "plare::step_context&)`");
   static_assert(detail::keeps_state<A, P>,
-                "plare: Algorithm requirement failed: add `void save_state(plare::trainer_state&) const`, `void "
-                "restore_state(const plare::trainer_state&, Policy&, const plare::step_context&)` and `const char* phase_name(plare::index) const`");
+                "plare: Algorithm requirement failed: add `void save_state(plare::trainer_state&) "
+                "const`, `void "
+                "restore_state(const plare::trainer_state&, Policy&, const plare::step_context&)` "
+                "and `const char* phase_name(plare::index) const`");
   return true;
 }
 

@@ -20,8 +20,10 @@ struct embedder_tag {};
 
 namespace detail {
 template <class E>
-concept opts_into_embedder = requires { typename E::embedder_concept; } &&
-                             std::derived_from<typename E::embedder_concept, embedder_tag>;
+concept opts_into_embedder = requires {
+  typename E::embedder_concept;
+}
+&&std::derived_from<typename E::embedder_concept, embedder_tag>;
 template <class E>
 concept embeds = requires(const E& e, std::span<const rgb_image> clip, std::string_view text) {
   { e.embed_frames(clip) } -> std::same_as<std::vector<float>>;
@@ -43,11 +45,14 @@ concept Embedder = detail::opts_into_embedder<E> && detail::embeds<E>;
 
 template <class E>
 consteval bool check_embedder() {
-  static_assert(detail::opts_into_embedder<E>,
-                "plare: Embedder requirement failed: add `using embedder_concept = plare::embedder_tag;`");
+  static_assert(
+      detail::opts_into_embedder<E>,
+      "plare: Embedder requirement failed: add `using embedder_concept = plare::embedder_tag;`");
   static_assert(detail::embeds<E>,
-                "plare: Embedder requirement failed: add `std::vector<float> embed_frames(std::span<const plare::rgb_image>) "
-                "const`, `std::vector<float> embed_text(std::string_view) const`, `index dimension() const` and "
+                "plare: Embedder requirement failed: add `std::vector<float> "
+                "embed_frames(std::span<const plare::rgb_image>) "
+                "const`, `std::vector<float> embed_text(std::string_view) const`, `index "
+                "dimension() const` and "
                 "`std::string name() const`");
   return true;
 }

@@ -27,8 +27,10 @@ struct step_result {
 
 namespace detail {
 template <class E>
-concept opts_into_environment = requires { typename E::environment_concept; } &&
-                                std::derived_from<typename E::environment_concept, environment_tag>;
+concept opts_into_environment = requires {
+  typename E::environment_concept;
+}
+&&std::derived_from<typename E::environment_concept, environment_tag>;
 template <class E>
 concept has_environment_dims = requires(const E& e) {
   { e.observation_dim() } -> std::convertible_to<index>;
@@ -52,14 +54,16 @@ concept steps = requires(E& e, const E& ce, rng& g, const_vector_ref<double> a) 
 ///    success and done (done after max_episode_steps() steps at the latest).
 /// @see RenderableEnvironment, StatefulEnvironment
 template <class E>
-concept Environment = detail::opts_into_environment<E> && detail::has_environment_dims<E> && detail::steps<E>;
+concept Environment =
+    detail::opts_into_environment<E> && detail::has_environment_dims<E> && detail::steps<E>;
 
 /// An `Environment` that renders its current state: `e.render(width, height)` -> `rgb_image`
 /// from its default view, `e.render(width, height, camera)` from the camera named `camera`
 /// (a `std::string_view`; empty means the default view; an unknown name throws `usage_error`
 /// naming the known ones), and `e.cameras()` lists the names.
 template <class E>
-concept RenderableEnvironment = Environment<E> && requires(E& e, const E& ce, int w, int h, std::string_view camera) {
+concept RenderableEnvironment = Environment<E> &&
+    requires(E& e, const E& ce, int w, int h, std::string_view camera) {
   { e.render(w, h) } -> std::same_as<rgb_image>;
   { e.render(w, h, camera) } -> std::same_as<rgb_image>;
   { ce.cameras() } -> std::convertible_to<std::vector<std::string>>;
@@ -68,22 +72,26 @@ concept RenderableEnvironment = Environment<E> && requires(E& e, const E& ce, in
 /// An `Environment` whose full state can be saved and restored for exact replay:
 /// `e.save_state()` -> `std::vector<double>` of `e.state_dim()` values, `e.restore_state(s)`.
 template <class E>
-concept StatefulEnvironment = Environment<E> && requires(E& e, const E& ce, std::span<const double> s) {
+concept StatefulEnvironment = Environment<E> &&
+    requires(E& e, const E& ce, std::span<const double> s) {
   { ce.state_dim() } -> std::convertible_to<index>;
   { ce.save_state() } -> std::same_as<std::vector<double>>;
-  { e.restore_state(s) };
+  {e.restore_state(s)};
 };
 
 template <class E>
 consteval bool check_environment() {
   static_assert(detail::opts_into_environment<E>,
-                "plare: Environment requirement failed: add `using environment_concept = plare::environment_tag;`");
-  static_assert(detail::has_environment_dims<E>,
-                "plare: Environment requirement failed: add `observation_dim()`, `action_dim()` and "
-                "`max_episode_steps()`");
-  static_assert(detail::steps<E>,
-                "plare: Environment requirement failed: add `reset(plare::rng&)`, `observation()` and "
-                "`plare::step_result step(plare::const_vector_ref<double>)`");
+                "plare: Environment requirement failed: add `using environment_concept = "
+                "plare::environment_tag;`");
+  static_assert(
+      detail::has_environment_dims<E>,
+      "plare: Environment requirement failed: add `observation_dim()`, `action_dim()` and "
+      "`max_episode_steps()`");
+  static_assert(
+      detail::steps<E>,
+      "plare: Environment requirement failed: add `reset(plare::rng&)`, `observation()` and "
+      "`plare::step_result step(plare::const_vector_ref<double>)`");
   return true;
 }
 

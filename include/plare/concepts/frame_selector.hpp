@@ -15,8 +15,10 @@ struct frame_selector_tag {};
 
 namespace detail {
 template <class F>
-concept opts_into_frame_selector = requires { typename F::frame_selector_concept; } &&
-                                   std::derived_from<typename F::frame_selector_concept, frame_selector_tag>;
+concept opts_into_frame_selector = requires {
+  typename F::frame_selector_concept;
+}
+&&std::derived_from<typename F::frame_selector_concept, frame_selector_tag>;
 template <class F>
 concept selects_frames = requires(const F& f, index length) {
   { f.select(length) } -> std::same_as<std::vector<index>>;
@@ -34,14 +36,17 @@ concept names_frame_selector = requires(const F& f) {
 ///    reproducible and resumable);
 /// 3. `f.name()` describes it (stored with the labels).
 template <class F>
-concept FrameSelector = detail::opts_into_frame_selector<F> && detail::selects_frames<F> && detail::names_frame_selector<F>;
+concept FrameSelector = detail::opts_into_frame_selector<F> && detail::selects_frames<F> &&
+    detail::names_frame_selector<F>;
 
 template <class F>
 consteval bool check_frame_selector() {
   static_assert(detail::opts_into_frame_selector<F>,
-                "plare: FrameSelector requirement failed: add `using frame_selector_concept = plare::frame_selector_tag;`");
+                "plare: FrameSelector requirement failed: add `using frame_selector_concept = "
+                "plare::frame_selector_tag;`");
   static_assert(detail::selects_frames<F>,
-                "plare: FrameSelector requirement failed: add `std::vector<plare::index> select(plare::index length) const`");
+                "plare: FrameSelector requirement failed: add `std::vector<plare::index> "
+                "select(plare::index length) const`");
   static_assert(detail::names_frame_selector<F>,
                 "plare: FrameSelector requirement failed: add `std::string name() const`");
   return true;

@@ -14,8 +14,10 @@ struct label_filter_tag {};
 
 namespace detail {
 template <class F>
-concept opts_into_label_filter = requires { typename F::label_filter_concept; } &&
-                                 std::derived_from<typename F::label_filter_concept, label_filter_tag>;
+concept opts_into_label_filter = requires {
+  typename F::label_filter_concept;
+}
+&&std::derived_from<typename F::label_filter_concept, label_filter_tag>;
 template <class F>
 concept filters_labels = requires(const F& f, label l) {
   { f.keep(l) } -> std::convertible_to<bool>;
@@ -46,17 +48,21 @@ concept names_label_filter = requires(const F& f) {
 /// };
 /// @endcode
 template <class F>
-concept LabelFilter = detail::opts_into_label_filter<F> && detail::filters_labels<F> && detail::names_label_filter<F>;
+concept LabelFilter =
+    detail::opts_into_label_filter<F> && detail::filters_labels<F> && detail::names_label_filter<F>;
 
 /// Entry-point check: one sentence per missing requirement.
 template <class F>
 consteval bool check_label_filter() {
   static_assert(detail::opts_into_label_filter<F>,
-                "plare: LabelFilter requirement failed: add `using label_filter_concept = plare::label_filter_tag;`");
+                "plare: LabelFilter requirement failed: add `using label_filter_concept = "
+                "plare::label_filter_tag;`");
   static_assert(detail::filters_labels<F>,
-                "plare: LabelFilter requirement failed: add `bool keep(plare::label) const`, `double weight(plare::label) "
+                "plare: LabelFilter requirement failed: add `bool keep(plare::label) const`, "
+                "`double weight(plare::label) "
                 "const` and `double target(plare::label) const`");
-  static_assert(detail::names_label_filter<F>, "plare: LabelFilter requirement failed: add `std::string name() const`");
+  static_assert(detail::names_label_filter<F>,
+                "plare: LabelFilter requirement failed: add `std::string name() const`");
   return true;
 }
 

@@ -14,11 +14,13 @@ struct preference_loss_tag {};
 
 namespace detail {
 template <class L>
-concept opts_into_preference_loss = requires { typename L::preference_loss_concept; } &&
-                                    std::derived_from<typename L::preference_loss_concept, preference_loss_tag>;
+concept opts_into_preference_loss = requires {
+  typename L::preference_loss_concept;
+}
+&&std::derived_from<typename L::preference_loss_concept, preference_loss_tag>;
 template <class L, class S>
-concept scores_preferences = requires(const L& l, const_matrix_ref<S> logp, std::span<const S> y, std::span<const S> w,
-                                      matrix_ref<S> d_logp) {
+concept scores_preferences = requires(const L& l, const_matrix_ref<S> logp, std::span<const S> y,
+                                      std::span<const S> w, matrix_ref<S> d_logp) {
   { l.value_and_gradient(logp, y, w, d_logp) } -> std::convertible_to<S>;
 };
 }  // namespace detail
@@ -38,16 +40,20 @@ concept scores_preferences = requires(const L& l, const_matrix_ref<S> logp, std:
 /// };
 /// @endcode
 template <class L, class S>
-concept PreferenceLoss = Real<S> && detail::opts_into_preference_loss<L> && detail::scores_preferences<L, S>;
+concept PreferenceLoss =
+    Real<S> && detail::opts_into_preference_loss<L> && detail::scores_preferences<L, S>;
 
 /// Entry-point check: one sentence per missing requirement.
 template <class L, class S>
 consteval bool check_preference_loss() {
-  static_assert(Real<S>, "plare: PreferenceLoss requirement failed: the scalar type must be float or double");
+  static_assert(
+      Real<S>, "plare: PreferenceLoss requirement failed: the scalar type must be float or double");
   static_assert(detail::opts_into_preference_loss<L>,
-                "plare: PreferenceLoss requirement failed: add `using preference_loss_concept = plare::preference_loss_tag;`");
+                "plare: PreferenceLoss requirement failed: add `using preference_loss_concept = "
+                "plare::preference_loss_tag;`");
   static_assert(detail::scores_preferences<L, S>,
-                "plare: PreferenceLoss requirement failed: add `S value_and_gradient(plare::const_matrix_ref<S> logp, "
+                "plare: PreferenceLoss requirement failed: add `S "
+                "value_and_gradient(plare::const_matrix_ref<S> logp, "
                 "std::span<const S> y, std::span<const S> w, plare::matrix_ref<S> d_logp) const`");
   return true;
 }

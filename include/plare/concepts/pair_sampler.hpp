@@ -15,8 +15,10 @@ struct pair_sampler_tag {};
 
 namespace detail {
 template <class P>
-concept opts_into_pair_sampler = requires { typename P::pair_sampler_concept; } &&
-                                 std::derived_from<typename P::pair_sampler_concept, pair_sampler_tag>;
+concept opts_into_pair_sampler = requires {
+  typename P::pair_sampler_concept;
+}
+&&std::derived_from<typename P::pair_sampler_concept, pair_sampler_tag>;
 template <class P>
 concept names_pair_sampler = requires(const P& p) {
   { p.name() } -> std::convertible_to<std::string>;
@@ -44,14 +46,16 @@ concept samples_pairs = requires(const P& p, const trajectory_dataset<Scalar>& d
 /// };
 /// @endcode
 template <class P, class Scalar>
-concept PairSampler =
-    Real<Scalar> && detail::opts_into_pair_sampler<P> && detail::names_pair_sampler<P> && detail::samples_pairs<P, Scalar>;
+concept PairSampler = Real<Scalar> && detail::opts_into_pair_sampler<P> &&
+    detail::names_pair_sampler<P> && detail::samples_pairs<P, Scalar>;
 
 template <class P, class Scalar>
 consteval bool check_pair_sampler() {
   static_assert(detail::opts_into_pair_sampler<P>,
-                "plare: PairSampler requirement failed: add `using pair_sampler_concept = plare::pair_sampler_tag;`");
-  static_assert(detail::names_pair_sampler<P>, "plare: PairSampler requirement failed: add `std::string name() const`");
+                "plare: PairSampler requirement failed: add `using pair_sampler_concept = "
+                "plare::pair_sampler_tag;`");
+  static_assert(detail::names_pair_sampler<P>,
+                "plare: PairSampler requirement failed: add `std::string name() const`");
   static_assert(detail::samples_pairs<P, Scalar>,
                 "plare: PairSampler requirement failed: add `plare::pair_ref pair(const "
                 "plare::trajectory_dataset<Scalar>&, plare::index k) const`");

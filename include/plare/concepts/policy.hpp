@@ -15,8 +15,10 @@ struct policy_tag {};
 
 namespace detail {
 template <class P>
-concept opts_into_policy = requires { typename P::policy_concept; } &&
-                           std::derived_from<typename P::policy_concept, policy_tag>;
+concept opts_into_policy = requires {
+  typename P::policy_concept;
+}
+&&std::derived_from<typename P::policy_concept, policy_tag>;
 template <class P>
 concept has_policy_dims = requires(const P& p) {
   typename P::scalar_type;
@@ -26,10 +28,10 @@ concept has_policy_dims = requires(const P& p) {
 };
 template <class P>
 concept acts = has_policy_dims<P> &&
-               requires(const P& p, const_matrix_ref<typename P::scalar_type> obs,
-                        matrix_ref<typename P::scalar_type> out) {
-                 { p.act(obs, out) };
-               };
+    requires(const P& p, const_matrix_ref<typename P::scalar_type> obs,
+             matrix_ref<typename P::scalar_type> out) {
+  {p.act(obs, out)};
+};
 }  // namespace detail
 
 /// A type P satisfies `Policy` if:
@@ -48,18 +50,19 @@ concept Policy = detail::opts_into_policy<P> && detail::acts<P>;
 /// 3. `p.backward(d_out, grad)` takes dLoss/dmeans (A x N) and writes dLoss/dparameters into
 ///    `grad` (same size as `parameters()`).
 template <class P>
-concept DifferentiablePolicy =
-    Policy<P> && requires(P& p, const_matrix_ref<typename P::scalar_type> x, rng& g,
-                          std::span<typename P::scalar_type> grad) {
-      { p.parameters() } -> std::same_as<std::span<typename P::scalar_type>>;
-      { p.forward_train(x, g) } -> std::convertible_to<const matrix<typename P::scalar_type>&>;
-      { p.backward(x, grad) };
-    };
+concept DifferentiablePolicy = Policy<P> &&
+    requires(P& p, const_matrix_ref<typename P::scalar_type> x, rng& g,
+             std::span<typename P::scalar_type> grad) {
+  { p.parameters() } -> std::same_as<std::span<typename P::scalar_type>>;
+  { p.forward_train(x, g) } -> std::convertible_to<const matrix<typename P::scalar_type>&>;
+  {p.backward(x, grad)};
+};
 
 template <class P>
 consteval bool check_policy() {
-  static_assert(detail::opts_into_policy<P>,
-                "plare: Policy requirement failed: add `using policy_concept = plare::policy_tag;`");
+  static_assert(
+      detail::opts_into_policy<P>,
+      "plare: Policy requirement failed: add `using policy_concept = plare::policy_tag;`");
   static_assert(detail::has_policy_dims<P>,
                 "plare: Policy requirement failed: add `scalar_type` (float or double), "
                 "`observation_dim()` and `action_dim()`");

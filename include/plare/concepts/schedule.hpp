@@ -14,8 +14,10 @@ struct schedule_tag {};
 
 namespace detail {
 template <class T>
-concept opts_into_schedule = requires { typename T::schedule_concept; } &&
-                             std::derived_from<typename T::schedule_concept, schedule_tag>;
+concept opts_into_schedule = requires {
+  typename T::schedule_concept;
+}
+&&std::derived_from<typename T::schedule_concept, schedule_tag>;
 template <class T>
 concept schedules_steps = requires(const T& s, index step) {
   { s.learning_rate(step) } -> std::convertible_to<double>;
@@ -39,11 +41,13 @@ concept Schedule = detail::opts_into_schedule<T> && detail::schedules_steps<T>;
 /// Entry-point check: one sentence per missing requirement.
 template <class T>
 consteval bool check_schedule() {
-  static_assert(detail::opts_into_schedule<T>,
-                "plare: Schedule requirement failed: add `using schedule_concept = plare::schedule_tag;`");
-  static_assert(detail::schedules_steps<T>,
-                "plare: Schedule requirement failed: add `double learning_rate(plare::index) const`, "
-                "`plare::index phase(plare::index) const` and `bool restarts_after(plare::index) const`");
+  static_assert(
+      detail::opts_into_schedule<T>,
+      "plare: Schedule requirement failed: add `using schedule_concept = plare::schedule_tag;`");
+  static_assert(
+      detail::schedules_steps<T>,
+      "plare: Schedule requirement failed: add `double learning_rate(plare::index) const`, "
+      "`plare::index phase(plare::index) const` and `bool restarts_after(plare::index) const`");
   return true;
 }
 

@@ -14,10 +14,15 @@ struct segment_tag {};
 
 namespace detail {
 template <class S>
-concept opts_into_segment = requires { typename S::segment_concept; } &&
-                            std::derived_from<typename S::segment_concept, segment_tag>;
+concept opts_into_segment = requires {
+  typename S::segment_concept;
+}
+&&std::derived_from<typename S::segment_concept, segment_tag>;
 template <class S>
-concept has_real_scalar = requires { typename S::scalar_type; } && Real<typename S::scalar_type>;
+concept has_real_scalar = requires {
+  typename S::scalar_type;
+}
+&&Real<typename S::scalar_type>;
 template <class S>
 concept views_steps = requires(const S& s) {
   { s.length() } -> std::convertible_to<index>;
@@ -46,17 +51,20 @@ concept views_steps = requires(const S& s) {
 /// @endcode
 /// Shipped model: `segment_view<Scalar>`.
 template <class S>
-concept Segment = detail::opts_into_segment<S> && detail::has_real_scalar<S> && detail::views_steps<S>;
+concept Segment =
+    detail::opts_into_segment<S> && detail::has_real_scalar<S> && detail::views_steps<S>;
 
 /// Entry-point check: one sentence per missing requirement.
 template <class S>
 consteval bool check_segment() {
-  static_assert(detail::opts_into_segment<S>,
-                "plare: Segment requirement failed: add `using segment_concept = plare::segment_tag;`");
+  static_assert(
+      detail::opts_into_segment<S>,
+      "plare: Segment requirement failed: add `using segment_concept = plare::segment_tag;`");
   static_assert(detail::has_real_scalar<S>,
                 "plare: Segment requirement failed: add `using scalar_type = float;` (or double)");
   static_assert(detail::views_steps<S>,
-                "plare: Segment requirement failed: add `length()`, `observations()`, `actions()`, `rewards()` "
+                "plare: Segment requirement failed: add `length()`, `observations()`, `actions()`, "
+                "`rewards()` "
                 "and `states()` (Eigen expressions with one column per step)");
   return true;
 }

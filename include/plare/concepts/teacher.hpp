@@ -20,8 +20,10 @@ struct teacher_tag {};
 
 namespace detail {
 template <class T>
-concept opts_into_teacher = requires { typename T::teacher_concept; } &&
-                            std::derived_from<typename T::teacher_concept, teacher_tag>;
+concept opts_into_teacher = requires {
+  typename T::teacher_concept;
+}
+&&std::derived_from<typename T::teacher_concept, teacher_tag>;
 template <class T>
 concept names_itself = requires(const T& t) {
   { t.name() } -> std::convertible_to<std::string>;
@@ -53,7 +55,8 @@ concept labels_pairs = requires(T& t, const S& a, const S& b, rng& g) {
 /// from several threads at once (see `is_thread_safe_teacher`).
 /// @see ScoredTeacher
 template <class T, class S>
-concept Teacher = Segment<S> && detail::opts_into_teacher<T> && detail::names_itself<T> && detail::labels_pairs<T, S>;
+concept Teacher = Segment<S> && detail::opts_into_teacher<T> && detail::names_itself<T> &&
+    detail::labels_pairs<T, S>;
 
 /// A teacher that labels by comparing a per-segment score: `t.score(s)` (higher is better) and
 /// `t.tolerance()` (scores closer than this are equal). The noisy teacher wraps these.
@@ -65,7 +68,9 @@ concept ScoredTeacher = Teacher<T, S> && requires(const T& t, const S& s) {
 
 /// True if T declares `static constexpr bool thread_safe = true`.
 template <class T>
-inline constexpr bool is_thread_safe_teacher = requires { requires bool(T::thread_safe); };
+inline constexpr bool is_thread_safe_teacher = requires {
+  requires bool(T::thread_safe);
+};
 
 /// The callback an asynchronous teacher calls with its answer.
 using teacher_completion = std::function<void(teacher_result)>;
@@ -116,22 +121,25 @@ concept AsyncTeacher = Teacher<T, S> && detail::submits_pairs<T, S>;
 template <class T, class S>
 consteval bool check_teacher() {
   static_assert(check_segment<S>());
-  static_assert(detail::opts_into_teacher<T>,
-                "plare: Teacher requirement failed: add `using teacher_concept = plare::teacher_tag;`");
+  static_assert(
+      detail::opts_into_teacher<T>,
+      "plare: Teacher requirement failed: add `using teacher_concept = plare::teacher_tag;`");
   static_assert(detail::names_itself<T>,
                 "plare: Teacher requirement failed: add `std::string name() const`");
-  static_assert(detail::labels_pairs<T, S>,
-                "plare: Teacher requirement failed: add `plare::teacher_result label(const S&, const S&, "
-                "plare::rng&)`");
+  static_assert(
+      detail::labels_pairs<T, S>,
+      "plare: Teacher requirement failed: add `plare::teacher_result label(const S&, const S&, "
+      "plare::rng&)`");
   return true;
 }
 
 template <class T, class S>
 consteval bool check_async_teacher() {
   static_assert(check_teacher<T, S>());
-  static_assert(detail::submits_pairs<T, S>,
-                "plare: AsyncTeacher requirement failed: add `void submit(const S&, const S&, plare::rng, "
-                "plare::teacher_completion)`");
+  static_assert(
+      detail::submits_pairs<T, S>,
+      "plare: AsyncTeacher requirement failed: add `void submit(const S&, const S&, plare::rng, "
+      "plare::teacher_completion)`");
   return true;
 }
 

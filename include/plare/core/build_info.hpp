@@ -22,14 +22,14 @@
 PLARE_BEGIN_NAMESPACE
 
 struct build_info {
-  std::string isa;                  ///< widest vector extension compiled in ("avx512f", "avx2", "sse2", "generic")
-  std::vector<std::string> features;  ///< the compiled-in extensions that matter for speed
-  std::string eigen_simd;           ///< Eigen's own account of the instruction sets in use
-  std::string cpu;                  ///< the processor's brand string
+  std::string isa;  ///< widest vector extension compiled in ("avx512f", "avx2", "sse2", "generic")
+  std::vector<std::string> features;     ///< the compiled-in extensions that matter for speed
+  std::string eigen_simd;                ///< Eigen's own account of the instruction sets in use
+  std::string cpu;                       ///< the processor's brand string
   std::vector<std::string> cpu_missing;  ///< compiled-in extensions this CPU lacks (would SIGILL)
-  bool openmp = false;              ///< built with -fopenmp
-  int threads = 1;                  ///< threads the training step uses (core/parallel.hpp)
-  unsigned hardware_threads = 0;    ///< std::thread::hardware_concurrency()
+  bool openmp = false;                   ///< built with -fopenmp
+  int threads = 1;                       ///< threads the training step uses (core/parallel.hpp)
+  unsigned hardware_threads = 0;         ///< std::thread::hardware_concurrency()
   std::string compiler;
 };
 
@@ -74,7 +74,8 @@ inline std::string cpu_brand() {
   unsigned max_ext = __get_cpuid_max(0x80000000u, nullptr);
   if (max_ext >= 0x80000004u) {
     for (unsigned i = 0; i < 3; ++i)
-      __get_cpuid(0x80000002u + i, &regs[4 * i], &regs[4 * i + 1], &regs[4 * i + 2], &regs[4 * i + 3]);
+      __get_cpuid(0x80000002u + i, &regs[4 * i], &regs[4 * i + 1], &regs[4 * i + 2],
+                  &regs[4 * i + 3]);
     std::string s(reinterpret_cast<const char*>(regs), sizeof regs);
     s = s.c_str();
     const auto b = s.find_first_not_of(' ');

@@ -50,10 +50,14 @@ class trajectory_dataset {
   /// @param has_rewards whether episodes carry per-step rewards
   trajectory_dataset(index observation_dim, index action_dim, index state_dim = 0,
                      bool has_rewards = true)
-      : obs_dim_(observation_dim), act_dim_(action_dim), state_dim_(state_dim),
+      : obs_dim_(observation_dim),
+        act_dim_(action_dim),
+        state_dim_(state_dim),
         has_rewards_(has_rewards) {
-    detail::require(observation_dim > 0, "observation_dim", "must be positive, got " + std::to_string(observation_dim));
-    detail::require(action_dim > 0, "action_dim", "must be positive, got " + std::to_string(action_dim));
+    detail::require(observation_dim > 0, "observation_dim",
+                    "must be positive, got " + std::to_string(observation_dim));
+    detail::require(action_dim > 0, "action_dim",
+                    "must be positive, got " + std::to_string(action_dim));
     detail::require(state_dim >= 0, "state_dim", "must be >= 0, got " + std::to_string(state_dim));
   }
 
@@ -84,21 +88,27 @@ class trajectory_dataset {
     const index T = obs.cols();
     detail::require(T > 0, "episode", "an episode needs at least one step");
     detail::require(obs.rows() == obs_dim_, "observations", [&] {
-      return "episode has " + std::to_string(obs.rows()) + " rows, dataset observation_dim is " + std::to_string(obs_dim_);
+      return "episode has " + std::to_string(obs.rows()) + " rows, dataset observation_dim is " +
+             std::to_string(obs_dim_);
     });
     detail::require(act.rows() == act_dim_ && act.cols() == T, "actions", [&] {
-      return "episode actions are " + std::to_string(act.rows()) + "x" + std::to_string(act.cols()) + ", expected " +
-             std::to_string(act_dim_) + "x" + std::to_string(T);
+      return "episode actions are " + std::to_string(act.rows()) + "x" +
+             std::to_string(act.cols()) + ", expected " + std::to_string(act_dim_) + "x" +
+             std::to_string(T);
     });
     detail::require(!has_rewards_ || rewards.size() == T, "rewards", [&] {
-      return "episode has " + std::to_string(rewards.size()) + " rewards for " + std::to_string(T) + " steps";
+      return "episode has " + std::to_string(rewards.size()) + " rewards for " + std::to_string(T) +
+             " steps";
     });
-    detail::require(state_dim_ == 0 || (states.rows() == state_dim_ && states.cols() == T), "states", [&] {
-      return "episode states are " + std::to_string(states.rows()) + "x" + std::to_string(states.cols()) + ", expected " +
-             std::to_string(state_dim_) + "x" + std::to_string(T);
-    });
+    detail::require(state_dim_ == 0 || (states.rows() == state_dim_ && states.cols() == T),
+                    "states", [&] {
+                      return "episode states are " + std::to_string(states.rows()) + "x" +
+                             std::to_string(states.cols()) + ", expected " +
+                             std::to_string(state_dim_) + "x" + std::to_string(T);
+                    });
     detail::require(static_cast<index>(step_success.size()) == T, "success", [&] {
-      return "episode has " + std::to_string(step_success.size()) + " success flags for " + std::to_string(T) + " steps";
+      return "episode has " + std::to_string(step_success.size()) + " success flags for " +
+             std::to_string(T) + " steps";
     });
     append(obs_, obs);
     append(act_, act);
@@ -118,12 +128,15 @@ class trajectory_dataset {
   /// `add_episode` or never.
   template <class V>
   void end_episode(const Eigen::MatrixBase<V>& final_observation, bool terminal) {
-    detail::require(final_obs_.size() == static_cast<std::size_t>((episode_count() - 1) * obs_dim_), "episode_end",
+    detail::require(final_obs_.size() == static_cast<std::size_t>((episode_count() - 1) * obs_dim_),
+                    "episode_end",
                     "end_episode must follow add_episode, once per episode, for every episode");
     detail::require(final_observation.size() == obs_dim_, "final_observation", [&] {
-      return "has " + std::to_string(final_observation.size()) + " entries, dataset observation_dim is " + std::to_string(obs_dim_);
+      return "has " + std::to_string(final_observation.size()) +
+             " entries, dataset observation_dim is " + std::to_string(obs_dim_);
     });
-    for (index i = 0; i < obs_dim_; ++i) final_obs_.push_back(static_cast<Scalar>(final_observation(i)));
+    for (index i = 0; i < obs_dim_; ++i)
+      final_obs_.push_back(static_cast<Scalar>(final_observation(i)));
     terminal_.push_back(terminal ? 1 : 0);
   }
   /// Whether every episode has its final observation and terminal flag.
@@ -156,7 +169,9 @@ class trajectory_dataset {
   const_map actions() const { return {act_.data(), act_dim_, step_count()}; }
   /// Rewards as a 1 x step_count map (0 columns when the dataset has none).
   const_map rewards() const { return {rew_.data(), 1, has_rewards_ ? step_count() : 0}; }
-  const_state_map states() const { return {states_.data(), state_dim_, has_states() ? step_count() : 0}; }
+  const_state_map states() const {
+    return {states_.data(), state_dim_, has_states() ? step_count() : 0};
+  }
   const std::vector<std::uint8_t>& step_success() const noexcept { return step_success_; }
   const std::vector<std::uint8_t>& episode_success() const noexcept { return episode_success_; }
   const std::vector<index>& episode_offsets() const noexcept { return offsets_; }
@@ -192,7 +207,8 @@ class trajectory_dataset {
     std::vector<std::uint8_t>* terminals;     ///< empty, or one per episode
   };
   raw_storage raw() noexcept {
-    return {&obs_, &act_, &rew_, &states_, &step_success_, &episode_success_, &offsets_, &final_obs_, &terminal_};
+    return {&obs_,     &act_,       &rew_,     &states_, &step_success_, &episode_success_,
+            &offsets_, &final_obs_, &terminal_};
   }
 
  private:
@@ -200,13 +216,13 @@ class trajectory_dataset {
   static void append(std::vector<V>& dst, const Eigen::MatrixBase<M>& m) {
     const auto old = dst.size();
     dst.resize(old + static_cast<std::size_t>(m.size()));
-    Eigen::Map<Eigen::Matrix<V, Eigen::Dynamic, Eigen::Dynamic>>(dst.data() + old, m.rows(), m.cols()) =
-        m.template cast<V>();
+    Eigen::Map<Eigen::Matrix<V, Eigen::Dynamic, Eigen::Dynamic>>(dst.data() + old, m.rows(),
+                                                                 m.cols()) = m.template cast<V>();
   }
   void check_episode(index e) const {
     if (e < 0 || e >= episode_count())
       throw usage_error("episode", "index " + std::to_string(e) + " is out of range [0, " +
-                                        std::to_string(episode_count()) + ")");
+                                       std::to_string(episode_count()) + ")");
   }
 
   index obs_dim_ = 0, act_dim_ = 0, state_dim_ = 0;

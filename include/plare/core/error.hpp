@@ -55,7 +55,9 @@ class error : public std::runtime_error {
 class usage_error : public error {
  public:
   usage_error(std::string option, const std::string& what)
-      : error("invalid " + option + ": " + what, error_kind::usage), option_(std::move(option)), reason_(what) {}
+      : error("invalid " + option + ": " + what, error_kind::usage),
+        option_(std::move(option)),
+        reason_(what) {}
   const std::string& option() const noexcept { return option_; }
   /// What is wrong with the option, without "plare: invalid <option>: ".
   const std::string& reason() const noexcept { return reason_; }
@@ -89,7 +91,8 @@ class data_error : public error {
 /// A broken invariant inside plare: a bug to report, never the user's input.
 class internal_error : public error {
  public:
-  explicit internal_error(const std::string& what) : error("internal error: " + what, error_kind::internal) {}
+  explicit internal_error(const std::string& what)
+      : error("internal error: " + what, error_kind::internal) {}
 };
 
 /// Release 0.1 names, kept for one release.
@@ -99,9 +102,12 @@ using format_error = data_error;
 /// The `plare` program's exit code for an error of this kind.
 constexpr int exit_code(error_kind k) noexcept {
   switch (k) {
-    case error_kind::usage: return 2;
-    case error_kind::internal: return 3;
-    default: return 1;
+    case error_kind::usage:
+      return 2;
+    case error_kind::internal:
+      return 3;
+    default:
+      return 1;
   }
 }
 
@@ -112,7 +118,7 @@ inline void require(bool ok, const char* option, const std::string& what) {
 }
 /// Lazy form for hot paths: `make_what` (a callable returning the message) runs only on failure.
 template <class F>
-  requires std::is_invocable_r_v<std::string, F>
+requires std::is_invocable_r_v<std::string, F>
 inline void require(bool ok, const char* option, F&& make_what) {
   if (!ok) [[unlikely]]
     throw usage_error(option, std::forward<F>(make_what)());

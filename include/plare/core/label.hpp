@@ -28,9 +28,12 @@ struct label {
   /// CPL's target: 0 (first preferred), 1 (second preferred) or 0.5 (equal).
   constexpr double y() const noexcept {
     switch (value) {
-      case preference::first: return 0.0;
-      case preference::second: return 1.0;
-      case preference::equal: break;
+      case preference::first:
+        return 0.0;
+      case preference::second:
+        return 1.0;
+      case preference::equal:
+        break;
     }
     return 0.5;
   }
@@ -55,9 +58,12 @@ struct label {
 
 constexpr std::string_view to_string(preference p) noexcept {
   switch (p) {
-    case preference::first: return "first";
-    case preference::second: return "second";
-    case preference::equal: break;
+    case preference::first:
+      return "first";
+    case preference::second:
+      return "second";
+    case preference::equal:
+      break;
   }
   return "equal";
 }
@@ -65,10 +71,10 @@ constexpr std::string_view to_string(preference p) noexcept {
 /// The outcome of asking a teacher about one pair: a label, or a failure with its reason.
 /// Both keep the raw answer text (a VLM's analysis and reply) and the costs when known.
 struct teacher_result {
-  std::optional<label> value;  ///< empty: the teacher failed; see `error`
-  std::string raw;             ///< raw answer text (analysis, reply), kept for audit
-  std::string error;           ///< why it failed (empty on success)
-  double latency_seconds = 0;  ///< wall time of the call, when measured
+  std::optional<label> value;       ///< empty: the teacher failed; see `error`
+  std::string raw;                  ///< raw answer text (analysis, reply), kept for audit
+  std::string error;                ///< why it failed (empty on success)
+  double latency_seconds = 0;       ///< wall time of the call, when measured
   std::int64_t input_tokens = -1;   ///< -1: unknown
   std::int64_t output_tokens = -1;  ///< -1: unknown
 

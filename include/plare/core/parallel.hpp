@@ -46,8 +46,7 @@ template <class F>
 void run_serial(F&& f) {
 #ifdef _OPENMP
   if (thread_count() > 1 && !omp_in_parallel()) {
-    _Pragma("omp parallel num_threads(2)")
-    {
+    _Pragma("omp parallel num_threads(2)") {
       if (omp_get_thread_num() == 0) f();
     }
     return;
@@ -60,14 +59,15 @@ void run_serial(F&& f) {
 /// `max_parts` parts, none empty). `f` must not throw.
 template <class F>
 void parallel_ranges(index n, F&& f, int max_parts = 1 << 30) {
-  const int parts = static_cast<int>(std::min<index>({static_cast<index>(thread_count()), n, static_cast<index>(max_parts)}));
+  const int parts = static_cast<int>(
+      std::min<index>({static_cast<index>(thread_count()), n, static_cast<index>(max_parts)}));
   if (parts <= 1) {
     if (n > 0) run_serial([&] { f(index{0}, n); });
     return;
   }
 #ifdef _OPENMP
-  _Pragma("omp parallel for schedule(static, 1) num_threads(parts)")
-  for (int t = 0; t < parts; ++t) {
+  _Pragma("omp parallel for schedule(static, 1) num_threads(parts)") for (int t = 0; t < parts;
+                                                                          ++t) {
     const index b = n * t / parts, e = n * (t + 1) / parts;
     f(b, e);
   }
@@ -90,8 +90,8 @@ void parallel_items(index n, F&& f) {
     return;
   }
 #ifdef _OPENMP
-  _Pragma("omp parallel for schedule(dynamic, 1) num_threads(threads)")
-  for (index i = 0; i < n; ++i) f(i);
+  _Pragma("omp parallel for schedule(dynamic, 1) num_threads(threads)") for (index i = 0; i < n;
+                                                                             ++i) f(i);
 #endif
 }
 

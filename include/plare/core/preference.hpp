@@ -44,9 +44,15 @@ struct preference_dataset {
     label_counts c;
     for (const auto& r : records) {
       switch (r.value.value) {
-        case preference::first: ++c.first; break;
-        case preference::second: ++c.second; break;
-        case preference::equal: ++c.equal; break;
+        case preference::first:
+          ++c.first;
+          break;
+        case preference::second:
+          ++c.second;
+          break;
+        case preference::equal:
+          ++c.equal;
+          break;
       }
     }
     return c;
@@ -55,7 +61,8 @@ struct preference_dataset {
   /// Checks every pair against `ds`: episode in range, segment inside its episode.
   /// @throws data_error naming `file` (the preference dataset's path) and `pairs[k]`.
   template <Real Scalar>
-  void validate_against(const trajectory_dataset<Scalar>& ds, const std::string& file = "preference dataset") const {
+  void validate_against(const trajectory_dataset<Scalar>& ds,
+                        const std::string& file = "preference dataset") const {
     for (std::size_t i = 0; i < records.size(); ++i)
       for (const auto* s : {&records[i].pair.first, &records[i].pair.second})
         if (auto p = detail::check_segment_ref(ds, *s)) [[unlikely]]

@@ -49,16 +49,19 @@ inline option_spec real_option(std::string name, std::string help, std::optional
   if (fallback) s.fallback = *fallback;
   return s;
 }
-inline option_spec integer_option(std::string name, std::string help, std::optional<long long> fallback,
+inline option_spec integer_option(std::string name, std::string help,
+                                  std::optional<long long> fallback,
                                   double min = -std::numeric_limits<double>::infinity(),
                                   double max = std::numeric_limits<double>::infinity()) {
   option_spec s{std::move(name), option_type::integer, std::move(help), std::nullopt, min, max, {}};
   if (fallback) s.fallback = *fallback;
   return s;
 }
-inline option_spec text_option(std::string name, std::string help, std::optional<std::string> fallback,
+inline option_spec text_option(std::string name, std::string help,
+                               std::optional<std::string> fallback,
                                std::vector<std::string> choices = {}) {
-  option_spec s{std::move(name), option_type::text, std::move(help), std::nullopt, 0, 0, std::move(choices)};
+  option_spec s{std::move(name),   option_type::text, std::move(help), std::nullopt, 0, 0,
+                std::move(choices)};
   if (fallback) s.fallback = std::move(*fallback);
   return s;
 }
@@ -71,7 +74,8 @@ inline option_spec flag_option(std::string name, std::string help) {
 class option_values {
  public:
   option_values() = default;
-  option_values(std::initializer_list<std::pair<const std::string, option_value>> init) : values_(init) {}
+  option_values(std::initializer_list<std::pair<const std::string, option_value>> init)
+      : values_(init) {}
 
   option_values& set(const std::string& name, option_value v) {
     values_[name] = std::move(v);
@@ -88,7 +92,8 @@ class option_values {
   template <class T>
   const T& get(const std::string& name) const {
     const auto it = values_.find(name);
-    if (it == values_.end()) throw internal_error("option '" + name + "' was read but has no value");
+    if (it == values_.end())
+      throw internal_error("option '" + name + "' was read but has no value");
     const T* v = std::get_if<T>(&it->second);
     if (!v) throw internal_error("option '" + name + "' was read with another type than its spec");
     return *v;
@@ -99,10 +104,14 @@ class option_values {
 namespace detail {
 inline const char* type_name(option_type t) noexcept {
   switch (t) {
-    case option_type::flag: return "a flag";
-    case option_type::integer: return "an integer";
-    case option_type::real: return "a number";
-    default: return "a text";
+    case option_type::flag:
+      return "a flag";
+    case option_type::integer:
+      return "an integer";
+    case option_type::real:
+      return "a number";
+    default:
+      return "a text";
   }
 }
 inline std::string show(const option_value& v) {
@@ -116,8 +125,8 @@ inline std::string show(const option_value& v) {
 /// `given` checked against `specs` and completed with fallbacks. An unknown name, a value of the
 /// wrong type, out of range or not among the choices is a `usage_error` naming the option as
 /// `<part> '<entry>' option <name>`. An integer given for a real option is converted.
-inline option_values resolve_options(const std::vector<option_spec>& specs, const option_values& given,
-                                     const std::string& owner) {
+inline option_values resolve_options(const std::vector<option_spec>& specs,
+                                     const option_values& given, const std::string& owner) {
   option_values out;
   std::map<std::string, const option_spec*> by_name;
   for (const auto& s : specs) by_name[s.name] = &s;
@@ -137,9 +146,12 @@ inline option_values resolve_options(const std::vector<option_spec>& specs, cons
                          (s.type == option_type::integer && std::holds_alternative<long long>(v)) ||
                          (s.type == option_type::real && std::holds_alternative<double>(v)) ||
                          (s.type == option_type::text && std::holds_alternative<std::string>(v));
-    if (!type_ok) throw usage_error(name, owner + " expects " + detail::type_name(s.type) + ", got " + detail::show(v));
+    if (!type_ok)
+      throw usage_error(
+          name, owner + " expects " + detail::type_name(s.type) + ", got " + detail::show(v));
     if (s.type == option_type::integer || s.type == option_type::real) {
-      const double x = s.type == option_type::real ? std::get<double>(v) : static_cast<double>(std::get<long long>(v));
+      const double x = s.type == option_type::real ? std::get<double>(v)
+                                                   : static_cast<double>(std::get<long long>(v));
       if (!(x >= s.min && x <= s.max))  // NaN fails too
         throw usage_error(name, detail::show(v) + " is outside [" + std::to_string(s.min) + ", " +
                                     std::to_string(s.max) + "] (" + owner + ")");
@@ -169,7 +181,8 @@ class registry;
 /// @code
 /// plare::registry<plare::any_label_filter()> filters("label filter", "filter");
 /// filters.add({"ignore-equal", "PLARE: equal pairs get weight 0", {},
-///              [](const plare::option_values&) { return plare::any_label_filter(plare::ignore_equal{}); }});
+///              [](const plare::option_values&) { return
+///              plare::any_label_filter(plare::ignore_equal{}); }});
 /// auto f = filters.make("ignore-equal", {});
 /// @endcode
 template <class Product, class... Context>
@@ -186,13 +199,16 @@ class registry<Product(Context...)> {
 
   /// `part` names what is registered ("teacher"), `option` the option that picks one ("teacher":
   /// an unknown name is a usage_error of `option`).
-  explicit registry(std::string part, std::string option) : part_(std::move(part)), option_(std::move(option)) {}
+  explicit registry(std::string part, std::string option)
+      : part_(std::move(part)), option_(std::move(option)) {}
 
   /// Adds or replaces (a program may override a built-in) the entry `e.name`.
   registry& add(entry e) {
-    if (e.name.empty() || !e.make) throw usage_error(option_, "a " + part_ + " needs a name and a factory");
+    if (e.name.empty() || !e.make)
+      throw usage_error(option_, "a " + part_ + " needs a name and a factory");
     for (const auto& o : e.options)
-      if (o.name.empty()) throw usage_error(option_, part_ + " '" + e.name + "' has an option without a name");
+      if (o.name.empty())
+        throw usage_error(option_, part_ + " '" + e.name + "' has an option without a name");
     auto name = e.name;
     entries_[name] = std::move(e);
     return *this;
@@ -208,7 +224,8 @@ class registry<Product(Context...)> {
   /// Resolves `given` against the entry's options and calls its factory.
   Product make(const std::string& name, const option_values& given, Context... ctx) const {
     const entry& e = find(name);
-    return e.make(resolve_options(e.options, given, part_ + " '" + name + "'"), std::forward<Context>(ctx)...);
+    return e.make(resolve_options(e.options, given, part_ + " '" + name + "'"),
+                  std::forward<Context>(ctx)...);
   }
   std::string names() const {
     std::string s;

@@ -79,12 +79,12 @@ class rng {
 };
 
 /// Uniform double in [0, 1) from the top 53 bits.
-inline double uniform01(rng& g) noexcept {
-  return static_cast<double>(g() >> 11) * 0x1.0p-53;
-}
+inline double uniform01(rng& g) noexcept { return static_cast<double>(g() >> 11) * 0x1.0p-53; }
 
 /// Uniform double in [lo, hi).
-inline double uniform(rng& g, double lo, double hi) noexcept { return lo + (hi - lo) * uniform01(g); }
+inline double uniform(rng& g, double lo, double hi) noexcept {
+  return lo + (hi - lo) * uniform01(g);
+}
 
 /// Uniform integer in [0, n) without modulo bias (Lemire's method), n > 0.
 inline std::uint64_t uniform_index(rng& g, std::uint64_t n) noexcept {

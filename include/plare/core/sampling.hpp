@@ -21,8 +21,10 @@ template <Real Scalar>
 std::vector<segment_ref> sample_segments(const trajectory_dataset<Scalar>& ds, index count,
                                          index length, rng& g) {
   // lazy messages: the uniform pair sampler calls this once per pair
-  detail::require(count >= 0, "count", [&] { return "must be >= 0, got " + std::to_string(count); });
-  detail::require(length > 0, "segment_length", [&] { return "must be positive, got " + std::to_string(length); });
+  detail::require(count >= 0, "count",
+                  [&] { return "must be >= 0, got " + std::to_string(count); });
+  detail::require(length > 0, "segment_length",
+                  [&] { return "must be positive, got " + std::to_string(length); });
   // cumulative valid-start counts, one per episode
   std::vector<index> cum(static_cast<std::size_t>(ds.episode_count()));
   index total = 0, longest = 0;
@@ -34,8 +36,8 @@ std::vector<segment_ref> sample_segments(const trajectory_dataset<Scalar>& ds, i
   }
   if (total == 0)
     throw usage_error("segment_length", "segments of " + std::to_string(length) +
-                                             " steps do not fit in any episode (longest has " +
-                                             std::to_string(longest) + " steps)");
+                                            " steps do not fit in any episode (longest has " +
+                                            std::to_string(longest) + " steps)");
   std::vector<segment_ref> out;
   out.reserve(static_cast<std::size_t>(count));
   for (index i = 0; i < count; ++i) {
@@ -56,7 +58,8 @@ std::vector<pair_ref> sample_uniform_pairs(const trajectory_dataset<Scalar>& ds,
   std::vector<pair_ref> out;
   out.reserve(static_cast<std::size_t>(count));
   for (index i = 0; i < count; ++i)
-    out.push_back({segs[static_cast<std::size_t>(2 * i)], segs[static_cast<std::size_t>(2 * i + 1)]});
+    out.push_back(
+        {segs[static_cast<std::size_t>(2 * i)], segs[static_cast<std::size_t>(2 * i + 1)]});
   return out;
 }
 

@@ -44,14 +44,17 @@ struct segment_problem {
 template <Real Scalar>
 segment_problem check_segment_ref(const trajectory_dataset<Scalar>& ds, const segment_ref& s) {
   if (s.episode < 0 || s.episode >= ds.episode_count()) [[unlikely]]
-    return {"segment.episode", describe(s) + ": the dataset has " + std::to_string(ds.episode_count()) + " episodes"};
+    return {"segment.episode",
+            describe(s) + ": the dataset has " + std::to_string(ds.episode_count()) + " episodes"};
   const index T = ds.episode(s.episode).length;
   if (s.length <= 0) [[unlikely]]
     return {"segment.length", describe(s) + ": length must be positive"};
   if (s.length > T) [[unlikely]]
-    return {"segment.length", describe(s) + " is longer than its episode (" + std::to_string(T) + " steps)"};
+    return {"segment.length",
+            describe(s) + " is longer than its episode (" + std::to_string(T) + " steps)"};
   if (s.start < 0 || s.start + s.length > T) [[unlikely]]
-    return {"segment.start", describe(s) + " runs past the end of its episode (" + std::to_string(T) + " steps)"};
+    return {"segment.start",
+            describe(s) + " runs past the end of its episode (" + std::to_string(T) + " steps)"};
   return {};
 }
 }  // namespace detail
@@ -89,7 +92,8 @@ class segment_view {
 
   /// observation_dim x L
   const_map observations() const {
-    return {ds_->observations().data() + begin_ * ds_->observation_dim(), ds_->observation_dim(), ref_.length};
+    return {ds_->observations().data() + begin_ * ds_->observation_dim(), ds_->observation_dim(),
+            ref_.length};
   }
   /// action_dim x L
   const_map actions() const {

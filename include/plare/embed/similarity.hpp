@@ -27,7 +27,8 @@ PLARE_BEGIN_NAMESPACE
 /// Cosine similarity of two vectors of equal length (0 if either is zero).
 inline double cosine_similarity(const std::vector<float>& a, const std::vector<float>& b) {
   if (!(a.size() == b.size())) [[unlikely]]
-    throw usage_error("embedding", "vectors of " + std::to_string(a.size()) + " and " + std::to_string(b.size()) + " entries");
+    throw usage_error("embedding", "vectors of " + std::to_string(a.size()) + " and " +
+                                       std::to_string(b.size()) + " entries");
   double ab = 0, aa = 0, bb = 0;
   for (std::size_t i = 0; i < a.size(); ++i) {
     ab += static_cast<double>(a[i]) * b[i];
@@ -50,13 +51,17 @@ struct similarity_options {
 /// together. `env` must be stateful and renderable (it is restored to the dataset's states).
 /// @throws usage_error if the dataset has no states or the environment cannot render them.
 template <Real S, class E>
-std::vector<S> similarity_rewards(const trajectory_dataset<S>& ds, any_environment& env, const E& embedder,
-                                  std::string_view text, const similarity_options& o = {}) {
+std::vector<S> similarity_rewards(const trajectory_dataset<S>& ds, any_environment& env,
+                                  const E& embedder, std::string_view text,
+                                  const similarity_options& o = {}) {
   static_assert(check_embedder<E>());
   if (!ds.has_states()) [[unlikely]]
-    throw usage_error("rewards", "similarity rewards render the dataset's simulator states, and this dataset has none");
+    throw usage_error(
+        "rewards",
+        "similarity rewards render the dataset's simulator states, and this dataset has none");
   if (!(env.stateful() && env.renderable())) [[unlikely]]
-    throw usage_error("rewards", "similarity rewards need an environment that restores states and renders");
+    throw usage_error("rewards",
+                      "similarity rewards need an environment that restores states and renders");
   if (!(o.clip >= 1)) [[unlikely]]
     throw usage_error("clip", "must be >= 1, got " + std::to_string(o.clip));
   const std::vector<float> goal = embedder.embed_text(text);
@@ -82,7 +87,8 @@ std::vector<S> similarity_rewards(const trajectory_dataset<S>& ds, any_environme
 template <Real S>
 trajectory_dataset<S> with_rewards(trajectory_dataset<S> ds, const std::vector<S>& rewards) {
   if (!(static_cast<index>(rewards.size()) == ds.step_count())) [[unlikely]]
-    throw usage_error("rewards", std::to_string(rewards.size()) + " rewards for " + std::to_string(ds.step_count()) + " steps");
+    throw usage_error("rewards", std::to_string(rewards.size()) + " rewards for " +
+                                     std::to_string(ds.step_count()) + " steps");
   if (!ds.has_rewards()) [[unlikely]]
     throw usage_error("rewards", "the dataset was built without a reward array");
   *ds.raw().rewards = rewards;

@@ -30,8 +30,8 @@ class any_environment {
   using environment_concept = environment_tag;
 
   template <Environment E>
-    requires(!std::same_as<std::remove_cvref_t<E>, any_environment>)
-  explicit any_environment(E env) : impl_(std::make_unique<model<E>>(std::move(env))) {}
+  requires(!std::same_as<std::remove_cvref_t<E>, any_environment>) explicit any_environment(E env)
+      : impl_(std::make_unique<model<E>>(std::move(env))) {}
 
   index observation_dim() const { return impl_->observation_dim(); }
   index action_dim() const { return impl_->action_dim(); }
@@ -43,7 +43,9 @@ class any_environment {
   bool renderable() const { return impl_->renderable(); }
   rgb_image render(int width, int height) { return impl_->render(width, height, {}); }
   /// From the camera named `camera` (empty: the default view).
-  rgb_image render(int width, int height, std::string_view camera) { return impl_->render(width, height, camera); }
+  rgb_image render(int width, int height, std::string_view camera) {
+    return impl_->render(width, height, camera);
+  }
   /// The camera names `render` takes (empty if the environment does not render).
   std::vector<std::string> cameras() const { return impl_->cameras(); }
   bool stateful() const { return impl_->stateful(); }
@@ -92,30 +94,44 @@ class any_environment {
     const vector<double>& observation() const override { return env.observation(); }
     bool renderable() const override { return RenderableEnvironment<E>; }
     rgb_image render(int w, int h, std::string_view camera) override {
-      if constexpr (RenderableEnvironment<E>) return camera.empty() ? env.render(w, h) : env.render(w, h, camera);
-      else throw error("plare: this environment does not render");
+      if constexpr (RenderableEnvironment<E>)
+        return camera.empty() ? env.render(w, h) : env.render(w, h, camera);
+      else
+        throw error("plare: this environment does not render");
     }
     std::vector<std::string> cameras() const override {
-      if constexpr (RenderableEnvironment<E>) return env.cameras();
-      else return {};
+      if constexpr (RenderableEnvironment<E>)
+        return env.cameras();
+      else
+        return {};
     }
     bool stateful() const override { return StatefulEnvironment<E>; }
     index state_dim() const override {
-      if constexpr (StatefulEnvironment<E>) return env.state_dim();
-      else return 0;
+      if constexpr (StatefulEnvironment<E>)
+        return env.state_dim();
+      else
+        return 0;
     }
     std::vector<double> save_state() const override {
-      if constexpr (StatefulEnvironment<E>) return env.save_state();
-      else throw error("plare: this environment cannot save its state");
+      if constexpr (StatefulEnvironment<E>)
+        return env.save_state();
+      else
+        throw error("plare: this environment cannot save its state");
     }
     void restore_state(std::span<const double> s) override {
-      if constexpr (StatefulEnvironment<E>) env.restore_state(s);
-      else throw error("plare: this environment cannot restore a state");
+      if constexpr (StatefulEnvironment<E>)
+        env.restore_state(s);
+      else
+        throw error("plare: this environment cannot restore a state");
     }
-    bool has_full_observation() const override { return requires { env.full_observation(); }; }
+    bool has_full_observation() const override {
+      return requires { env.full_observation(); };
+    }
     const vector<double>& full_observation() const override {
-      if constexpr (requires { env.full_observation(); }) return env.full_observation();
-      else return env.observation();
+      if constexpr (requires { env.full_observation(); })
+        return env.full_observation();
+      else
+        return env.observation();
     }
     E env;
   };
@@ -177,13 +193,17 @@ class task_registry {
   }
   const task_info& find(const std::string& name) const {
     auto it = tasks_.find(name);
-    if (it == tasks_.end()) throw usage_error("task", "unknown task '" + name + "' (known: " + names() + ")");
+    if (it == tasks_.end())
+      throw usage_error("task", "unknown task '" + name + "' (known: " + names() + ")");
     return it->second;
   }
   bool contains(const std::string& name) const { return tasks_.count(name) != 0; }
   std::string names() const {
     std::string s;
-    for (const auto& [k, v] : tasks_) { if (!s.empty()) s += ", "; s += k; }
+    for (const auto& [k, v] : tasks_) {
+      if (!s.empty()) s += ", ";
+      s += k;
+    }
     return s;
   }
   const std::map<std::string, task_info>& all() const noexcept { return tasks_; }

@@ -52,21 +52,26 @@ struct behaviour_component {
     if (epsilon >= 0) s += ":eps=" + fmt(epsilon);
     if (stop_min >= 0) s += ":stop=" + std::to_string(stop_min) + ".." + std::to_string(stop_max);
     if (stop_dims > 0) s += ":dims=" + std::to_string(stop_dims);
-    for (const auto& o : offsets) s += ":obs" + std::to_string(o.dim) + "=" + fmt(o.low) + ".." + fmt(o.high);
+    for (const auto& o : offsets)
+      s += ":obs" + std::to_string(o.dim) + "=" + fmt(o.low) + ".." + fmt(o.high);
     return s;
   }
 
   void validate(index action_dim = -1, index observation_dim = -1) const {
     const std::string who = "component '" + spec() + "': ";
-    detail::require(std::isfinite(weight) && weight >= 0, "mix", [&] { return who + "weight must be >= 0"; });
+    detail::require(std::isfinite(weight) && weight >= 0, "mix",
+                    [&] { return who + "weight must be >= 0"; });
     detail::require(std::isfinite(noise), "mix", [&] { return who + "noise must be finite"; });
     detail::require(epsilon <= 1, "mix", [&] { return who + "eps must be <= 1"; });
-    detail::require(stop_min < 0 || stop_max >= stop_min, "mix", [&] { return who + "stop range is empty"; });
-    detail::require(stop_dims >= 0 && (action_dim < 0 || stop_dims <= action_dim), "mix",
-                    [&] { return who + "dims must be in [0, " + std::to_string(action_dim) + "]"; });
+    detail::require(stop_min < 0 || stop_max >= stop_min, "mix",
+                    [&] { return who + "stop range is empty"; });
+    detail::require(stop_dims >= 0 && (action_dim < 0 || stop_dims <= action_dim), "mix", [&] {
+      return who + "dims must be in [0, " + std::to_string(action_dim) + "]";
+    });
     for (const auto& o : offsets) {
-      detail::require(o.dim >= 0 && (observation_dim < 0 || o.dim < observation_dim), "mix",
-                      [&] { return who + "observation index " + std::to_string(o.dim) + " is out of range"; });
+      detail::require(o.dim >= 0 && (observation_dim < 0 || o.dim < observation_dim), "mix", [&] {
+        return who + "observation index " + std::to_string(o.dim) + " is out of range";
+      });
       detail::require(std::isfinite(o.low) && std::isfinite(o.high) && o.low <= o.high, "mix",
                       [&] { return who + "offset range is empty"; });
     }
@@ -130,8 +135,10 @@ inline std::vector<behaviour_component> parse_behaviour_mix(const std::string& t
     for (std::size_t k = 1; k < fields.size(); ++k) {
       const auto& f = fields[k];
       const auto e = f.find('=');
-      if (e == std::string::npos) throw usage_error("--mix", "'" + f + "' in '" + item + "' is not key=value");
-      const std::string key = f.substr(0, e), val = f.substr(e + 1), what = "'" + key + "' of '" + c.policy + "'";
+      if (e == std::string::npos)
+        throw usage_error("--mix", "'" + f + "' in '" + item + "' is not key=value");
+      const std::string key = f.substr(0, e), val = f.substr(e + 1),
+                        what = "'" + key + "' of '" + c.policy + "'";
       if (key == "noise") {
         c.noise = detail::parse_number(val, what);
       } else if (key == "eps") {
@@ -139,20 +146,24 @@ inline std::vector<behaviour_component> parse_behaviour_mix(const std::string& t
       } else if (key == "stop") {
         const auto [a, b] = detail::parse_range(val, what);
         if (a < 0 || a != std::floor(a) || b != std::floor(b) || b < a)
-          throw usage_error("--mix", what + ": '" + val + "' is not a step range A..B with 0 <= A <= B");
+          throw usage_error("--mix",
+                            what + ": '" + val + "' is not a step range A..B with 0 <= A <= B");
         c.stop_min = static_cast<index>(a);
         c.stop_max = static_cast<index>(b);
       } else if (key == "dims") {
         const double d = detail::parse_number(val, what);
-        if (d < 0 || d != std::floor(d)) throw usage_error("--mix", what + ": '" + val + "' is not a count");
+        if (d < 0 || d != std::floor(d))
+          throw usage_error("--mix", what + ": '" + val + "' is not a count");
         c.stop_dims = static_cast<index>(d);
       } else if (key.rfind("obs", 0) == 0 && key.size() > 3) {
         const double i = detail::parse_number(key.substr(3), "observation index in '" + key + "'");
-        if (i < 0 || i != std::floor(i)) throw usage_error("--mix", "'" + key + "' does not name an observation index");
+        if (i < 0 || i != std::floor(i))
+          throw usage_error("--mix", "'" + key + "' does not name an observation index");
         const auto [lo, hi] = detail::parse_range(val, what);
         c.offsets.push_back({static_cast<index>(i), lo, hi});
       } else {
-        throw usage_error("--mix", "unknown key '" + key + "' in '" + item + "' (known: noise, eps, stop, dims, obsI)");
+        throw usage_error("--mix", "unknown key '" + key + "' in '" + item +
+                                       "' (known: noise, eps, stop, dims, obsI)");
       }
     }
     c.validate();

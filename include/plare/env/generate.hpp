@@ -48,7 +48,8 @@ struct behaviour_options {
   void validate() const {
     detail::require(episodes > 0, "episodes", "must be positive, got " + std::to_string(episodes));
     detail::require(noise >= 0, "noise", "must be >= 0, got " + std::to_string(noise));
-    detail::require(epsilon >= 0 && epsilon <= 1, "epsilon", "must be in [0, 1], got " + std::to_string(epsilon));
+    detail::require(epsilon >= 0 && epsilon <= 1, "epsilon",
+                    "must be in [0, 1], got " + std::to_string(epsilon));
     detail::require(!mix.empty() || !components.empty(), "mix", "needs at least one policy");
     for (const auto& [name, w] : mix)
       detail::require(w >= 0, "mix", "weight of '" + name + "' is negative");
@@ -59,11 +60,13 @@ struct behaviour_options {
 /// What a generated mixture turned out to be, per component and overall.
 struct behaviour_stats {
   struct component {
-    std::string spec;       ///< the component in `--mix` syntax
-    double share = 0;       ///< its normalised weight
+    std::string spec;  ///< the component in `--mix` syntax
+    double share = 0;  ///< its normalised weight
     index episodes = 0, successes = 0, steps = 0;
     double action_distance = 0;  ///< mean over steps and components of |a - reference(s)|
-    double success_rate() const noexcept { return episodes ? static_cast<double>(successes) / static_cast<double>(episodes) : 0.0; }
+    double success_rate() const noexcept {
+      return episodes ? static_cast<double>(successes) / static_cast<double>(episodes) : 0.0;
+    }
   };
   std::vector<component> components;
   bool has_reference = false;
@@ -83,11 +86,15 @@ struct behaviour_result {
 /// it always did (one per episode for the policy, the environment's, then noise per step).
 /// `on_episode(e)` is called after each episode (progress reporting).
 template <Real Scalar = double, class OnEpisode = void (*)(index)>
-behaviour_result<Scalar> generate_behaviour(const task_info& task, any_environment& env, const behaviour_options& opt,
-                                            rng& g, OnEpisode on_episode = [](index) {}) {
-  static_assert(Real<Scalar>, "plare: generate_behaviour requirement failed: the storage type must be float or double");
+behaviour_result<Scalar> generate_behaviour(
+    const task_info& task, any_environment& env, const behaviour_options& opt, rng& g,
+    OnEpisode on_episode = [](index) {}) {
+  static_assert(
+      Real<Scalar>,
+      "plare: generate_behaviour requirement failed: the storage type must be float or double");
   static_assert(std::is_invocable_v<OnEpisode&, index>,
-                "plare: generate_behaviour requirement failed: `on_episode` must be callable as `on_episode(plare::index)`");
+                "plare: generate_behaviour requirement failed: `on_episode` must be callable as "
+                "`on_episode(plare::index)`");
   opt.validate();
   const auto comps = opt.resolved();
   const index D = env.observation_dim(), A = env.action_dim(), T = env.max_episode_steps();
@@ -96,8 +103,12 @@ behaviour_result<Scalar> generate_behaviour(const task_info& task, any_environme
     auto it = task.policies.find(name);
     if (it == task.policies.end()) {
       std::string known;
-      for (const auto& [k, v] : task.policies) { if (!known.empty()) known += ", "; known += k; }
-      throw usage_error("policy", "task '" + task.name + "' has no scripted policy '" + name + "' (known: " + known + ")");
+      for (const auto& [k, v] : task.policies) {
+        if (!known.empty()) known += ", ";
+        known += k;
+      }
+      throw usage_error("policy", "task '" + task.name + "' has no scripted policy '" + name +
+                                      "' (known: " + known + ")");
     }
     return it->second(env);
   };
@@ -147,9 +158,12 @@ behaviour_result<Scalar> generate_behaviour(const task_info& task, any_environme
     env.reset(g);
     // the component's own draws come after the environment's, so the simple form is unchanged
     index stop_at = T + 1;
-    if (c.stop_min >= 0) stop_at = c.stop_min + static_cast<index>(uniform01(g) * static_cast<double>(c.stop_max - c.stop_min + 1));
+    if (c.stop_min >= 0)
+      stop_at = c.stop_min +
+                static_cast<index>(uniform01(g) * static_cast<double>(c.stop_max - c.stop_min + 1));
     std::fill(offset.begin(), offset.end(), 0.0);
-    for (const auto& o : c.offsets) offset[static_cast<std::size_t>(o.dim)] += uniform(g, o.low, o.high);
+    for (const auto& o : c.offsets)
+      offset[static_cast<std::size_t>(o.dim)] += uniform(g, o.low, o.high);
     const bool offsets = !c.offsets.empty();
     const index stop_dims = c.stop_dims > 0 ? c.stop_dims : A;
     succ.clear();
@@ -222,19 +236,23 @@ behaviour_result<Scalar> generate_behaviour(const task_info& task, any_environme
     }
     ds.extras()["observations_full"] = std::move(all);
   }
-  ds.extras()["behaviour"] = Eigen::Map<const matrix<Scalar>>(which.data(), 1, static_cast<index>(which.size()));
+  ds.extras()["behaviour"] =
+      Eigen::Map<const matrix<Scalar>>(which.data(), 1, static_cast<index>(which.size()));
   out.stats = std::move(stats);
   return out;
 }
 
 /// `generate_behaviour` without the statistics.
 template <Real Scalar = double, class OnEpisode = void (*)(index)>
-trajectory_dataset<Scalar> generate_dataset(const task_info& task, any_environment& env,
-                                            const behaviour_options& opt, rng& g,
-                                            OnEpisode on_episode = [](index) {}) {
-  static_assert(Real<Scalar>, "plare: generate_dataset requirement failed: the storage type must be float or double");
+trajectory_dataset<Scalar> generate_dataset(
+    const task_info& task, any_environment& env, const behaviour_options& opt, rng& g,
+    OnEpisode on_episode = [](index) {}) {
+  static_assert(
+      Real<Scalar>,
+      "plare: generate_dataset requirement failed: the storage type must be float or double");
   static_assert(std::is_invocable_v<OnEpisode&, index>,
-                "plare: generate_dataset requirement failed: `on_episode` must be callable as `on_episode(plare::index)`");
+                "plare: generate_dataset requirement failed: `on_episode` must be callable as "
+                "`on_episode(plare::index)`");
   return generate_behaviour<Scalar>(task, env, opt, g, std::move(on_episode)).dataset;
 }
 

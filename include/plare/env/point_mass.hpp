@@ -29,14 +29,16 @@ PLARE_BEGIN_NAMESPACE
 /// Settings of the point-mass task.
 struct point_mass_config {
   index episode_length = 50;
-  double speed = 0.05;              ///< distance per step at |a| = 1
+  double speed = 0.05;  ///< distance per step at |a| = 1
   double success_radius = 0.05;
-  double min_goal_distance = 0.5;   ///< start-to-goal distance at reset, at least
+  double min_goal_distance = 0.5;  ///< start-to-goal distance at reset, at least
   void validate() const {
-    detail::require(episode_length > 0, "episode_length", "must be positive, got " + std::to_string(episode_length));
+    detail::require(episode_length > 0, "episode_length",
+                    "must be positive, got " + std::to_string(episode_length));
     detail::require(speed > 0, "speed", "must be positive");
     detail::require(success_radius > 0, "success_radius", "must be positive");
-    detail::require(min_goal_distance >= 0 && min_goal_distance < 2.0, "min_goal_distance", "must be in [0, 2)");
+    detail::require(min_goal_distance >= 0 && min_goal_distance < 2.0, "min_goal_distance",
+                    "must be in [0, 2)");
   }
 };
 
@@ -70,7 +72,8 @@ class point_mass_env {
 
   step_result step(const_vector_ref<double> a) {
     if (a.size() != act_dim)
-      throw usage_error("action", "point-mass actions have 2 components, got " + std::to_string(a.size()));
+      throw usage_error("action",
+                        "point-mass actions have 2 components, got " + std::to_string(a.size()));
     for (int i = 0; i < 2; ++i) {
       const double ai = std::isfinite(a[i]) ? std::clamp(a[i], -1.0, 1.0) : 0.0;
       p_[i] = std::clamp(p_[i] + cfg_.speed * ai, -1.0, 1.0);
@@ -83,14 +86,19 @@ class point_mass_env {
 
   const vector<double>& observation() const noexcept { return obs_; }
   double distance() const noexcept { return std::hypot(p_[0] - goal_[0], p_[1] - goal_[1]); }
-  static double reward_at(double distance) noexcept { return 1.0 - distance / (2.0 * std::sqrt(2.0)); }
+  static double reward_at(double distance) noexcept {
+    return 1.0 - distance / (2.0 * std::sqrt(2.0));
+  }
 
   // --- StatefulEnvironment: [p_x, p_y, g_x, g_y, t]
   index state_dim() const noexcept { return 5; }
-  std::vector<double> save_state() const { return {p_[0], p_[1], goal_[0], goal_[1], static_cast<double>(t_)}; }
+  std::vector<double> save_state() const {
+    return {p_[0], p_[1], goal_[0], goal_[1], static_cast<double>(t_)};
+  }
   void restore_state(std::span<const double> s) {
     if (s.size() != 5)
-      throw usage_error("state", "point-mass states have 5 values, got " + std::to_string(s.size()));
+      throw usage_error("state",
+                        "point-mass states have 5 values, got " + std::to_string(s.size()));
     p_ = {s[0], s[1]};
     goal_ = {s[2], s[3]};
     t_ = static_cast<index>(s[4]);
@@ -102,14 +110,17 @@ class point_mass_env {
   std::vector<std::string> cameras() const { return {"top"}; }
   rgb_image render(int width, int height, std::string_view camera) const {
     if (!camera.empty() && camera != "top")
-      throw usage_error("camera", "unknown camera '" + std::string(camera) + "' (point-mass has: top)");
+      throw usage_error("camera",
+                        "unknown camera '" + std::string(camera) + "' (point-mass has: top)");
     return render(width, height);
   }
   rgb_image render(int width, int height) const {
     if (width <= 0 || height <= 0)
-      throw usage_error("render size", std::to_string(width) + "x" + std::to_string(height) + " is not positive");
+      throw usage_error("render size",
+                        std::to_string(width) + "x" + std::to_string(height) + " is not positive");
     rgb_image img(width, height, 235);
-    auto disc = [&](const std::array<double, 2>& c, double radius, std::uint8_t r, std::uint8_t gr, std::uint8_t b) {
+    auto disc = [&](const std::array<double, 2>& c, double radius, std::uint8_t r, std::uint8_t gr,
+                    std::uint8_t b) {
       const double cx = (c[0] + 1.0) * 0.5 * width, cy = (1.0 - c[1]) * 0.5 * height;  // +y is up
       const double rad = radius * 0.5 * std::min(width, height);
       for (int y = 0; y < height; ++y)
@@ -134,12 +145,14 @@ class point_mass_env {
 };
 
 /// The expert: full speed straight at the goal (proportional inside the last step).
-inline void point_mass_expert(const_vector_ref<double> obs, vector_ref<double> action, double speed = 0.05) {
+inline void point_mass_expert(const_vector_ref<double> obs, vector_ref<double> action,
+                              double speed = 0.05) {
   for (int i = 0; i < 2; ++i) action[i] = std::clamp((obs[2 + i] - obs[i]) / speed, -1.0, 1.0);
 }
 
 /// The biased policy: the expert's direction rotated by `angle` radians, at full speed.
-inline void point_mass_biased(const_vector_ref<double> obs, vector_ref<double> action, double angle = 1.3962634015954636) {
+inline void point_mass_biased(const_vector_ref<double> obs, vector_ref<double> action,
+                              double angle = 1.3962634015954636) {
   const double dx = obs[2] - obs[0], dy = obs[3] - obs[1];
   const double n = std::max(std::hypot(dx, dy), 1e-12);
   const double c = std::cos(angle), s = std::sin(angle);
@@ -158,10 +171,12 @@ inline void register_point_mass(task_registry& registry) {
     return any_environment(point_mass_env(c));
   };
   t.policies["expert"] = [](const any_environment&) {
-    return scripted_policy{[](const_vector_ref<double> o, vector_ref<double> a) { point_mass_expert(o, a); }};
+    return scripted_policy{
+        [](const_vector_ref<double> o, vector_ref<double> a) { point_mass_expert(o, a); }};
   };
   t.policies["biased"] = [](const any_environment&) {
-    return scripted_policy{[](const_vector_ref<double> o, vector_ref<double> a) { point_mass_biased(o, a); }};
+    return scripted_policy{
+        [](const_vector_ref<double> o, vector_ref<double> a) { point_mass_biased(o, a); }};
   };
   t.default_noise = 0.3;
   t.default_epsilon = 0.0;

@@ -22,8 +22,8 @@ PLARE_BEGIN_NAMESPACE
 
 struct evaluation_result {
   index episodes = 0;
-  double success_rate = 0;  ///< fraction of episodes with success at some step
-  double mean_return = 0;   ///< mean undiscounted episode return
+  double success_rate = 0;            ///< fraction of episodes with success at some step
+  double mean_return = 0;             ///< mean undiscounted episode return
   std::vector<std::uint8_t> success;  ///< per episode
 };
 
@@ -33,24 +33,28 @@ struct evaluation_result {
 /// each episode. An episode runs until `done` (at most `max_episode_steps()`).
 namespace detail {
 template <Environment E, class Act, class Begin>
-evaluation_result evaluate_episodes_impl(E& env, Act&& act, Begin&& begin_episode, index episodes, std::uint64_t seed);
+evaluation_result evaluate_episodes_impl(E& env, Act&& act, Begin&& begin_episode, index episodes,
+                                         std::uint64_t seed);
 template <Policy P, Environment E>
 evaluation_result evaluate_policy_impl(const P& policy, E& env, index episodes, std::uint64_t seed);
 }  // namespace detail
 
 template <class E, class Act, class Begin>
-evaluation_result evaluate_episodes(E& env, Act&& act, Begin&& begin_episode, index episodes, std::uint64_t seed) {
+evaluation_result evaluate_episodes(E& env, Act&& act, Begin&& begin_episode, index episodes,
+                                    std::uint64_t seed) {
   static_assert(check_environment<E>());
   if constexpr (Environment<E>)
-    return detail::evaluate_episodes_impl(env, std::forward<Act>(act), std::forward<Begin>(begin_episode), episodes, seed);
+    return detail::evaluate_episodes_impl(env, std::forward<Act>(act),
+                                          std::forward<Begin>(begin_episode), episodes, seed);
   else
     return {};  // not reached: the check failed
 }
 
 template <Environment E, class Act, class Begin>
-evaluation_result detail::evaluate_episodes_impl(E& env, Act&& act, Begin&& begin_episode, index episodes,
-                                                 std::uint64_t seed) {
-  detail::require(episodes > 0, "episodes", [&] { return "must be positive, got " + std::to_string(episodes); });
+evaluation_result detail::evaluate_episodes_impl(E& env, Act&& act, Begin&& begin_episode,
+                                                 index episodes, std::uint64_t seed) {
+  detail::require(episodes > 0, "episodes",
+                  [&] { return "must be positive, got " + std::to_string(episodes); });
   evaluation_result r;
   r.episodes = episodes;
   vector<double> a(env.action_dim());
@@ -97,14 +101,15 @@ evaluation_result evaluate_policy(const P& policy, E& env, index episodes, std::
 }
 
 template <Policy P, Environment E>
-evaluation_result detail::evaluate_policy_impl(const P& policy, E& env, index episodes, std::uint64_t seed) {
+evaluation_result detail::evaluate_policy_impl(const P& policy, E& env, index episodes,
+                                               std::uint64_t seed) {
   using S = typename P::scalar_type;
   detail::require(policy.observation_dim() == env.observation_dim(), "policy",
-                  "observation_dim " + std::to_string(policy.observation_dim()) + " does not match the environment's " +
-                      std::to_string(env.observation_dim()));
+                  "observation_dim " + std::to_string(policy.observation_dim()) +
+                      " does not match the environment's " + std::to_string(env.observation_dim()));
   detail::require(policy.action_dim() == env.action_dim(), "policy",
-                  "action_dim " + std::to_string(policy.action_dim()) + " does not match the environment's " +
-                      std::to_string(env.action_dim()));
+                  "action_dim " + std::to_string(policy.action_dim()) +
+                      " does not match the environment's " + std::to_string(env.action_dim()));
   matrix<S> o(env.observation_dim(), 1), out(env.action_dim(), 1);
   return evaluate_episodes(
       env,
@@ -118,17 +123,18 @@ evaluation_result detail::evaluate_policy_impl(const P& policy, E& env, index ep
 
 /// Evaluates a scripted policy (an expert, a random policy).
 template <Environment E>
-evaluation_result evaluate_scripted(scripted_policy& p, E& env, index episodes, std::uint64_t seed) {
+evaluation_result evaluate_scripted(scripted_policy& p, E& env, index episodes,
+                                    std::uint64_t seed) {
   return evaluate_episodes(
-      env, [&](const vector<double>& obs, vector<double>& a) { p.act(obs, a); }, [&] { p.reset(); }, episodes,
-      seed);
+      env, [&](const vector<double>& obs, vector<double>& a) { p.act(obs, a); }, [&] { p.reset(); },
+      episodes, seed);
 }
 
 /// CPL's reported number: "max average over a window of evaluation points".
 struct report_summary {
-  double max_mean = 0;       ///< max over time of the across-seed mean of the smoothed curves
-  double std_at_max = 0;     ///< across-seed standard deviation (population, numpy's default) there
-  index argmax = 0;          ///< index into `mean_curve`; eval point argmax + window - 1 ends the window
+  double max_mean = 0;    ///< max over time of the across-seed mean of the smoothed curves
+  double std_at_max = 0;  ///< across-seed standard deviation (population, numpy's default) there
+  index argmax = 0;  ///< index into `mean_curve`; eval point argmax + window - 1 ends the window
   std::vector<double> mean_curve;
 };
 
@@ -141,11 +147,14 @@ inline report_summary cpl_report(const std::vector<std::vector<double>>& curves,
   detail::require(window > 0, "window", "must be positive, got " + std::to_string(window));
   const auto n = static_cast<index>(curves.front().size());
   for (const auto& c : curves)
-    detail::require(static_cast<index>(c.size()) == n, "curves", "seeds have different numbers of evaluation points");
+    detail::require(static_cast<index>(c.size()) == n, "curves",
+                    "seeds have different numbers of evaluation points");
   detail::require(n >= window, "window",
-                  "is " + std::to_string(window) + " but there are only " + std::to_string(n) + " evaluation points");
+                  "is " + std::to_string(window) + " but there are only " + std::to_string(n) +
+                      " evaluation points");
   const index m = n - window + 1;
-  std::vector<std::vector<double>> smooth(curves.size(), std::vector<double>(static_cast<std::size_t>(m)));
+  std::vector<std::vector<double>> smooth(curves.size(),
+                                          std::vector<double>(static_cast<std::size_t>(m)));
   for (std::size_t s = 0; s < curves.size(); ++s)
     for (index i = 0; i < m; ++i) {
       double sum = 0;
@@ -159,7 +168,8 @@ inline report_summary cpl_report(const std::vector<std::vector<double>>& curves,
     for (const auto& c : smooth) sum += c[static_cast<std::size_t>(i)];
     r.mean_curve[static_cast<std::size_t>(i)] = sum / static_cast<double>(smooth.size());
   }
-  r.argmax = static_cast<index>(std::max_element(r.mean_curve.begin(), r.mean_curve.end()) - r.mean_curve.begin());
+  r.argmax = static_cast<index>(std::max_element(r.mean_curve.begin(), r.mean_curve.end()) -
+                                r.mean_curve.begin());
   r.max_mean = r.mean_curve[static_cast<std::size_t>(r.argmax)];
   double var = 0;
   for (const auto& c : smooth) {

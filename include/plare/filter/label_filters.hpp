@@ -59,7 +59,8 @@ std::vector<training_pair> make_training_pairs(const preference_dataset& prefs, 
   if constexpr (LabelFilter<F>) {  // else the check above has said what is missing
     out.reserve(prefs.records.size());
     for (const auto& r : prefs.records)
-      if (filter.keep(r.value)) out.push_back({r.pair, filter.target(r.value), filter.weight(r.value)});
+      if (filter.keep(r.value))
+        out.push_back({r.pair, filter.target(r.value), filter.weight(r.value)});
   }
   return out;
 }

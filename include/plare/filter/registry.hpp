@@ -22,8 +22,7 @@ class any_label_filter {
   using label_filter_concept = label_filter_tag;
 
   template <class F>
-    requires(!std::same_as<std::remove_cvref_t<F>, any_label_filter>)
-  explicit any_label_filter(F f) {
+  requires(!std::same_as<std::remove_cvref_t<F>, any_label_filter>) explicit any_label_filter(F f) {
     static_assert(check_label_filter<F>());
     if constexpr (LabelFilter<F>) impl_ = std::make_shared<model<F>>(std::move(f));
   }
@@ -65,12 +64,17 @@ using label_filter_registry = registry<any_label_filter()>;
 
 /// Adds the shipped filters: ignore-equal (PLARE), drop-equal, soft-equal (CPL).
 inline void register_label_filters(label_filter_registry& r) {
-  r.add({"ignore-equal", "PLARE: equal pairs get weight 0 (kept in the batch and the BC phase)", {},
+  r.add({"ignore-equal",
+         "PLARE: equal pairs get weight 0 (kept in the batch and the BC phase)",
+         {},
          [](const option_values&) { return any_label_filter(ignore_equal{}); }});
-  r.add({"drop-equal", "equal pairs are removed from the training set", {},
-         [](const option_values&) { return any_label_filter(drop_equal{}); }});
-  r.add({"soft-equal", "CPL: equal pairs train towards y = 0.5", {},
-         [](const option_values&) { return any_label_filter(soft_equal{}); }});
+  r.add(
+      {"drop-equal", "equal pairs are removed from the training set", {}, [](const option_values&) {
+         return any_label_filter(drop_equal{});
+       }});
+  r.add({"soft-equal", "CPL: equal pairs train towards y = 0.5", {}, [](const option_values&) {
+           return any_label_filter(soft_equal{});
+         }});
 }
 
 /// A registry holding the shipped filters.

@@ -49,8 +49,10 @@ struct cpl_npz_keys {
 /// states (qpos, qvel, mocap, rand_vec of MetaWorld's own XML), which plare's MJCF models of the
 /// tasks cannot replay, and the file names no task to render.
 inline constexpr const char* cpl_npz_not_renderable =
-    "its 'state' arrays are MetaWorld simulator states (MetaWorld's own models, mujoco-py), which plare's "
-    "MJCF task models cannot replay or render; use an oracle or noisy teacher, or the file's own labels";
+    "its 'state' arrays are MetaWorld simulator states (MetaWorld's own models, mujoco-py), which "
+    "plare's "
+    "MJCF task models cannot replay or render; use an oracle or noisy teacher, or the file's own "
+    "labels";
 
 /// What a CPL segment file holds beside its arrays: enough to make its pairs and labels.
 struct cpl_npz_index {
@@ -82,17 +84,19 @@ inline std::string key_list(const std::vector<std::string>& keys) {
 
 /// An (N, L, rest...) member, its trailing dimensions flattened into one (N, L, D).
 template <class T>
-io::npy_array<T> read_segments(const npz_reader& z, const std::string& key, std::int64_t n, std::int64_t l,
-                               bool per_step_vector) {
+io::npy_array<T> read_segments(const npz_reader& z, const std::string& key, std::int64_t n,
+                               std::int64_t l, bool per_step_vector) {
   auto a = z.read<T>(key);
   const std::string member = key + ".npy";
   const std::size_t min_rank = per_step_vector ? 3 : 2;
   if (a.shape.size() < min_rank || (!per_step_vector && a.shape.size() != 2))
-    throw data_error(z.file(), member, "has shape " + io::detail::shape_string(a.shape) + ", expected " +
-                                           (per_step_vector ? "(segments, steps, dim)" : "(segments, steps)"));
+    throw data_error(z.file(), member,
+                     "has shape " + io::detail::shape_string(a.shape) + ", expected " +
+                         (per_step_vector ? "(segments, steps, dim)" : "(segments, steps)"));
   if ((n >= 0 && a.shape[0] != n) || (l >= 0 && a.shape[1] != l))
-    throw data_error(z.file(), member, "has shape " + io::detail::shape_string(a.shape) + ", the observations are (" +
-                                           std::to_string(n) + ", " + std::to_string(l) + ", ...)");
+    throw data_error(z.file(), member,
+                     "has shape " + io::detail::shape_string(a.shape) + ", the observations are (" +
+                         std::to_string(n) + ", " + std::to_string(l) + ", ...)");
   if (per_step_vector) {
     std::int64_t d = 1;
     for (std::size_t i = 2; i < a.shape.size(); ++i) d *= a.shape[i];
@@ -102,18 +106,21 @@ io::npy_array<T> read_segments(const npz_reader& z, const std::string& key, std:
 }
 
 template <class T>
-void require_finite_member(const std::vector<T>& v, const std::string& file, const std::string& member) {
+void require_finite_member(const std::vector<T>& v, const std::string& file,
+                           const std::string& member) {
   for (std::size_t i = 0; i < v.size(); ++i)
     if (!std::isfinite(v[i])) [[unlikely]]
-      throw data_error(file, member, "non-finite value " + std::to_string(v[i]) + " at flat index " + std::to_string(i) +
-                                         " (plare trains only on finite numbers)");
+      throw data_error(file, member,
+                       "non-finite value " + std::to_string(v[i]) + " at flat index " +
+                           std::to_string(i) + " (plare trains only on finite numbers)");
 }
 }  // namespace detail
 
 /// Reads the CPL segment file `file`. @throws data_error naming the archive and the member
 /// (missing member, wrong rank, shape or dtype, a truncated or damaged member, non-finite values).
 template <Real Scalar>
-cpl_npz_data<Scalar> read_cpl_npz(const std::filesystem::path& file, const cpl_npz_keys& keys = {}) {
+cpl_npz_data<Scalar> read_cpl_npz(const std::filesystem::path& file,
+                                  const cpl_npz_keys& keys = {}) {
   const npz_reader z(file);
   cpl_npz_data<Scalar> out;
   out.file = z.file();
@@ -127,8 +134,8 @@ cpl_npz_data<Scalar> read_cpl_npz(const std::filesystem::path& file, const cpl_n
       if (k.rfind(keys.observations + ".", 0) == 0) obs_parts.push_back(k);
     if (obs_parts.empty())
       throw data_error(z.file(), keys.observations + ".npy",
-                       "missing: a CPL segment file has '" + keys.observations + "' (segments, steps, dim); the archive holds " +
-                           z.list_keys());
+                       "missing: a CPL segment file has '" + keys.observations +
+                           "' (segments, steps, dim); the archive holds " + z.list_keys());
   }
   std::int64_t n = -1, l = -1, d = 0;
   std::vector<io::npy_array<Scalar>> parts;
@@ -140,10 +147,12 @@ cpl_npz_data<Scalar> read_cpl_npz(const std::filesystem::path& file, const cpl_n
     detail::require_finite_member(parts.back().data, z.file(), k + ".npy");
   }
   if (n <= 0 || l <= 0 || d <= 0)
-    throw data_error(z.file(), obs_parts.front() + ".npy", "holds no segments (shape " + io::detail::shape_string({n, l, d}) + ")");
+    throw data_error(z.file(), obs_parts.front() + ".npy",
+                     "holds no segments (shape " + io::detail::shape_string({n, l, d}) + ")");
   if (!z.contains(keys.actions))
-    throw data_error(z.file(), keys.actions + ".npy", "missing: a CPL segment file has '" + keys.actions +
-                                                          "' (segments, steps, action_dim); the archive holds " + z.list_keys());
+    throw data_error(z.file(), keys.actions + ".npy",
+                     "missing: a CPL segment file has '" + keys.actions +
+                         "' (segments, steps, action_dim); the archive holds " + z.list_keys());
   auto act = detail::read_segments<Scalar>(z, keys.actions, n, l, true);
   detail::require_finite_member(act.data, z.file(), keys.actions + ".npy");
   const std::int64_t a_dim = act.shape[2];
@@ -167,7 +176,8 @@ cpl_npz_data<Scalar> read_cpl_npz(const std::filesystem::path& file, const cpl_n
   out.dataset = trajectory_dataset<Scalar>(d, a_dim, s_dim, rew.has_value());
   auto raw = out.dataset.raw();
   const auto steps = static_cast<std::size_t>(n * l);
-  // (N, L, D) C order is plare's D x (N L) column-major storage: step t of segment i is column i L + t
+  // (N, L, D) C order is plare's D x (N L) column-major storage: step t of segment i is column i L
+  // + t
   if (parts.size() == 1) {
     *raw.observations = std::move(parts.front().data);
     parts.clear();
@@ -189,25 +199,30 @@ cpl_npz_data<Scalar> read_cpl_npz(const std::filesystem::path& file, const cpl_n
   raw.episode_success->assign(static_cast<std::size_t>(n), 0);
   raw.offsets->resize(static_cast<std::size_t>(n) + 1);
   for (std::int64_t i = 0; i <= n; ++i) (*raw.offsets)[static_cast<std::size_t>(i)] = i * l;
-  if (ts) out.dataset.extras()["timestep"] = Eigen::Map<const matrix<Scalar>>(ts->data.data(), 1, n * l);
+  if (ts)
+    out.dataset.extras()["timestep"] = Eigen::Map<const matrix<Scalar>>(ts->data.data(), 1, n * l);
 
   // the 1-D members: scores, labels, done, discount
   for (const auto& k : z.keys()) {
-    if (k == keys.observations || k == keys.actions || k == keys.rewards || k == keys.states || k == keys.timestep) continue;
+    if (k == keys.observations || k == keys.actions || k == keys.rewards || k == keys.states ||
+        k == keys.timestep)
+      continue;
     const io::npy_header h = z.header(k);
     if (h.shape.size() != 1 || h.shape[0] > n) continue;
     const bool floating = h.type == io::dtype::f4 || h.type == io::dtype::f8;
-    if (floating) out.per_segment[k] = z.read<double>(k).data;
+    if (floating)
+      out.per_segment[k] = z.read<double>(k).data;
     else {
       const auto v = z.read<std::int64_t>(k).data;
       out.per_segment[k].assign(v.begin(), v.end());
     }
   }
-  out.dataset.generator_json =
-      nlohmann::json{{"imported_from", {{"format", "cpl-npz"}, {"path", out.file}, {"segments", n}, {"segment_length", l}}},
-                     {"renderable", false},
-                     {"not_renderable_because", cpl_npz_not_renderable}}
-          .dump();
+  out.dataset.generator_json = nlohmann::json{
+      {"imported_from",
+       {{"format", "cpl-npz"}, {"path", out.file}, {"segments", n}, {"segment_length", l}}},
+      {"renderable", false},
+      {"not_renderable_because",
+       cpl_npz_not_renderable}}.dump();
   return out;
 }
 
@@ -220,18 +235,20 @@ inline std::optional<std::string> default_label_key(const cpl_npz_index& data) {
 
 /// The pairs of the comparison layout and their labels from `label_key` (see the file comment).
 /// @throws usage_error (option `label_key`) for a key that is not there; data_error naming the
-///         member and the entry for a value that is not a label, or a length that fits neither rule.
+///         member and the entry for a value that is not a label, or a length that fits neither
+///         rule.
 inline preference_dataset cpl_preferences(const cpl_npz_index& data, const std::string& label_key) {
   const auto it = data.per_segment.find(label_key);
   if (it == data.per_segment.end()) {
     std::vector<std::string> names;
     for (const auto& [k, v] : data.per_segment) names.push_back(k);
     const bool exists = std::find(data.keys.begin(), data.keys.end(), label_key) != data.keys.end();
-    throw usage_error("label_key", "'" + label_key + "' " +
-                                       (exists ? "is not a 1-D array of at most one value per segment"
-                                               : "is not a member") +
-                                       " of " + data.file + " (its per-segment keys: " +
-                                       (names.empty() ? std::string("none") : detail::key_list(names)) + ")");
+    throw usage_error(
+        "label_key",
+        "'" + label_key + "' " +
+            (exists ? "is not a 1-D array of at most one value per segment" : "is not a member") +
+            " of " + data.file + " (its per-segment keys: " +
+            (names.empty() ? std::string("none") : detail::key_list(names)) + ")");
   }
   const auto& v = it->second;
   const index n = data.segments, l = data.segment_length;
@@ -252,28 +269,37 @@ inline preference_dataset cpl_preferences(const cpl_npz_index& data, const std::
     for (index i = 0; i < cap; ++i) {
       const double a = v[static_cast<std::size_t>(i)], b = v[static_cast<std::size_t>(i + cap)];
       if (!std::isfinite(a) || !std::isfinite(b))
-        throw data_error(data.file, member, "score " + std::to_string(std::isfinite(a) ? i + cap : i) + " is not finite");
+        throw data_error(
+            data.file, member,
+            "score " + std::to_string(std::isfinite(a) ? i + cap : i) + " is not finite");
       add(i, cap, a < b ? preference::second : (a > b ? preference::first : preference::equal));
     }
-    p.settings_json = nlohmann::json{{"label_key", label_key}, {"kind", "scores"}, {"capacity", cap}}.dump();
+    p.settings_json =
+        nlohmann::json{{"label_key", label_key}, {"kind", "scores"}, {"capacity", cap}}.dump();
   } else if (size >= 1 && 2 * size <= n) {  // PLARE's vlm_label: one label per pair
     for (index i = 0; i < size; ++i) {
       const double x = v[static_cast<std::size_t>(i)];
       preference y;
-      if (x == 0) y = preference::first;
-      else if (x == 1) y = preference::second;
-      else if (x == -1 || x == 0.5) y = preference::equal;
+      if (x == 0)
+        y = preference::first;
+      else if (x == 1)
+        y = preference::second;
+      else if (x == -1 || x == 0.5)
+        y = preference::equal;
       else
-        throw data_error(data.file, member, "entry " + std::to_string(i) + " is " + std::to_string(x) +
-                                                ", not a label (0: segment i better, 1: segment i + " + std::to_string(size) +
-                                                " better, -1: equal)");
+        throw data_error(data.file, member,
+                         "entry " + std::to_string(i) + " is " + std::to_string(x) +
+                             ", not a label (0: segment i better, 1: segment i + " +
+                             std::to_string(size) + " better, -1: equal)");
       add(i, size, y);
     }
-    p.settings_json = nlohmann::json{{"label_key", label_key}, {"kind", "labels"}, {"capacity", size}}.dump();
+    p.settings_json =
+        nlohmann::json{{"label_key", label_key}, {"kind", "labels"}, {"capacity", size}}.dump();
   } else {
-    throw data_error(data.file, member, "has " + std::to_string(size) + " values for " + std::to_string(n) +
-                                            " segments: neither one score per segment (" + std::to_string(n) +
-                                            ") nor at most one label per pair (" + std::to_string(n / 2) + ")");
+    throw data_error(data.file, member,
+                     "has " + std::to_string(size) + " values for " + std::to_string(n) +
+                         " segments: neither one score per segment (" + std::to_string(n) +
+                         ") nor at most one label per pair (" + std::to_string(n / 2) + ")");
   }
   return p;
 }
@@ -289,8 +315,8 @@ inline preference_dataset cpl_preferences(const cpl_npz_index& data, const std::
 /// the same length (CPL's arrays are (N, L, ...)). Durable: temporary file, fsync, rename.
 /// @throws data_error naming `labels_file` and the pair for segments of another length.
 template <Real Scalar>
-void write_cpl_npz(const std::filesystem::path& file, const trajectory_dataset<Scalar>& ds, const preference_dataset& p,
-                   const std::string& labels_file = "labels") {
+void write_cpl_npz(const std::filesystem::path& file, const trajectory_dataset<Scalar>& ds,
+                   const preference_dataset& p, const std::string& labels_file = "labels") {
   const auto K = static_cast<std::int64_t>(p.records.size());
   if (K == 0) throw data_error(labels_file, "pairs", "no pairs to write");
   p.validate_against(ds, labels_file);
@@ -299,7 +325,8 @@ void write_cpl_npz(const std::filesystem::path& file, const trajectory_dataset<S
     for (const auto* s : {&p.records[k].pair.first, &p.records[k].pair.second})
       if (s->length != L)
         throw data_error(labels_file, "pairs[" + std::to_string(k) + "]",
-                         "a segment of " + std::to_string(s->length) + " steps; a CPL file stores segments of one length (" +
+                         "a segment of " + std::to_string(s->length) +
+                             " steps; a CPL file stores segments of one length (" +
                              std::to_string(L) + ", from pair 0)");
   const std::int64_t N = 2 * K, D = ds.observation_dim(), A = ds.action_dim(), S = ds.state_dim();
   std::vector<float> obs, act, rew, st, ts, label_scores(static_cast<std::size_t>(N), 0.f);
@@ -316,7 +343,8 @@ void write_cpl_npz(const std::filesystem::path& file, const trajectory_dataset<S
         for (index r = 0; r < A; ++r) act.push_back(static_cast<float>(ds.actions()(r, t)));
         rew.push_back(ds.has_rewards() ? static_cast<float>(ds.rewards()(0, t)) : 0.f);
         for (index r = 0; r < S; ++r) st.push_back(static_cast<float>(ds.states()(r, t)));
-        ts.push_back(timestep ? static_cast<float>((*timestep)(0, t)) : static_cast<float>(s.start + (t - begin)));
+        ts.push_back(timestep ? static_cast<float>((*timestep)(0, t))
+                              : static_cast<float>(s.start + (t - begin)));
       }
     }
   }
@@ -327,11 +355,13 @@ void write_cpl_npz(const std::filesystem::path& file, const trajectory_dataset<S
     if (r.value.value == preference::first) label_scores[static_cast<std::size_t>(k)] = 1.f;
     if (r.value.value == preference::second) label_scores[static_cast<std::size_t>(k + K)] = 1.f;
   }
-  std::vector<float> done(static_cast<std::size_t>(N), 0.f), discount(static_cast<std::size_t>(N), 1.f);
+  std::vector<float> done(static_cast<std::size_t>(N), 0.f),
+      discount(static_cast<std::size_t>(N), 1.f);
   npz_writer w;
   w.add<float>("obs", obs, {N, L, D});
   w.add<float>("action", act, {N, L, A});
-  w.add<float>("reward", rew, {N, L});  // CPL's and PLARE's loaders need it (zeros for a dataset without rewards)
+  w.add<float>("reward", rew,
+               {N, L});  // CPL's and PLARE's loaders need it (zeros for a dataset without rewards)
   if (S > 0) w.add<float>("state", st, {N, L, S});
   w.add<float>("timestep", ts, {N, L});
   w.add<float>("done", done, {N});

@@ -7,7 +7,8 @@
 #pragma once
 
 #if !defined(PLARE_HAS_HDF5)
-#error "plare/formats/hdf5.hpp needs the plare::hdf5 CMake target (it defines PLARE_HAS_HDF5; libhdf5-dev)"
+#error \
+    "plare/formats/hdf5.hpp needs the plare::hdf5 CMake target (it defines PLARE_HAS_HDF5; libhdf5-dev)"
 #endif
 
 #include <hdf5.h>
@@ -84,8 +85,10 @@ class h5_reader {
     detail::quiet_hdf5 quiet;
     std::error_code ec;
     if (!std::filesystem::exists(file, ec)) throw data_error(file_, "", "file is missing");
-    if (std::filesystem::is_directory(file, ec)) throw data_error(file_, "", "is a directory, not an HDF5 file");
-    if (H5Fis_hdf5(file_.c_str()) <= 0) throw data_error(file_, "", "not an HDF5 file (no HDF5 signature)");
+    if (std::filesystem::is_directory(file, ec))
+      throw data_error(file_, "", "is a directory, not an HDF5 file");
+    if (H5Fis_hdf5(file_.c_str()) <= 0)
+      throw data_error(file_, "", "not an HDF5 file (no HDF5 signature)");
     const hid_t f = H5Fopen(file_.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
     if (f < 0) throw data_error(file_, "", "cannot open as HDF5 (damaged or truncated?)");
     f_ = detail::h5id(f, H5Fclose);
@@ -127,10 +130,12 @@ class h5_reader {
     if (H5Gget_info(g, &info) < 0) throw data_error(file_, path, "cannot list group");
     std::vector<std::string> out;
     for (hsize_t i = 0; i < info.nlinks; ++i) {
-      const ssize_t n = H5Lget_name_by_idx(g, ".", H5_INDEX_NAME, H5_ITER_INC, i, nullptr, 0, H5P_DEFAULT);
+      const ssize_t n =
+          H5Lget_name_by_idx(g, ".", H5_INDEX_NAME, H5_ITER_INC, i, nullptr, 0, H5P_DEFAULT);
       if (n < 0) throw data_error(file_, path, "cannot read link " + std::to_string(i));
       std::string name(static_cast<std::size_t>(n), '\0');
-      H5Lget_name_by_idx(g, ".", H5_INDEX_NAME, H5_ITER_INC, i, name.data(), static_cast<std::size_t>(n) + 1, H5P_DEFAULT);
+      H5Lget_name_by_idx(g, ".", H5_INDEX_NAME, H5_ITER_INC, i, name.data(),
+                         static_cast<std::size_t>(n) + 1, H5P_DEFAULT);
       out.push_back(std::move(name));
     }
     return out;
@@ -143,7 +148,8 @@ class h5_reader {
   h5_array<T> read(const std::string& path, const std::vector<std::int64_t>& expected = {}) const {
     detail::quiet_hdf5 quiet;
     if (!exists(path)) throw data_error(file_, path, "missing");
-    if (is_group(path)) throw data_error(file_, path, "is a group, not a dataset (dict spaces are not supported)");
+    if (is_group(path))
+      throw data_error(file_, path, "is a group, not a dataset (dict spaces are not supported)");
     const hid_t d = H5Dopen2(f_.get(), path.c_str(), H5P_DEFAULT);
     if (d < 0) throw data_error(file_, path, "cannot open dataset");
     detail::h5id di(d, H5Dclose);
@@ -162,26 +168,36 @@ class h5_reader {
     }
     if (!expected.empty()) {
       bool ok = expected.size() == out.shape.size();
-      for (std::size_t i = 0; ok && i < expected.size(); ++i) ok = expected[i] < 0 || expected[i] == out.shape[i];
+      for (std::size_t i = 0; ok && i < expected.size(); ++i)
+        ok = expected[i] < 0 || expected[i] == out.shape[i];
       if (!ok)
-        throw data_error(file_, path, "has shape " + io::detail::shape_string(out.shape) + ", expected " +
-                                          io::detail::shape_string(expected) + " (-1: any)");
+        throw data_error(file_, path,
+                         "has shape " + io::detail::shape_string(out.shape) + ", expected " +
+                             io::detail::shape_string(expected) + " (-1: any)");
     }
-    if (n > (std::size_t{1} << 36)) throw data_error(file_, path, "implausibly large (" + std::to_string(n) + " elements)");
+    if (n > (std::size_t{1} << 36))
+      throw data_error(file_, path, "implausibly large (" + std::to_string(n) + " elements)");
     const H5T_class_t cls = H5Tget_class(type.get());
     constexpr bool want_float = std::is_floating_point_v<T>;
-    const char* kind = cls == H5T_FLOAT ? "float" : cls == H5T_INTEGER ? "integer" : cls == H5T_ENUM ? "enum/bool"
-                     : cls == H5T_STRING ? "string" : cls == H5T_COMPOUND ? "compound" : "non-numeric";
+    const char* kind = cls == H5T_FLOAT      ? "float"
+                       : cls == H5T_INTEGER  ? "integer"
+                       : cls == H5T_ENUM     ? "enum/bool"
+                       : cls == H5T_STRING   ? "string"
+                       : cls == H5T_COMPOUND ? "compound"
+                                             : "non-numeric";
     if (want_float ? cls != H5T_FLOAT : (cls != H5T_INTEGER && cls != H5T_ENUM))
-      throw data_error(file_, path, std::string("has ") + kind + " elements, expected " + (want_float ? "float" : "integer or bool"));
+      throw data_error(file_, path,
+                       std::string("has ") + kind + " elements, expected " +
+                           (want_float ? "float" : "integer or bool"));
     out.data.resize(n);
     if (n == 0) return out;
     herr_t r;
     if constexpr (want_float) {
-      r = H5Dread(d, std::is_same_v<T, float> ? H5T_NATIVE_FLOAT : H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT,
-                  out.data.data());
+      r = H5Dread(d, std::is_same_v<T, float> ? H5T_NATIVE_FLOAT : H5T_NATIVE_DOUBLE, H5S_ALL,
+                  H5S_ALL, H5P_DEFAULT, out.data.data());
     } else {
-      // integers and enums: read the stored values as 64-bit integers (an enum through its base type)
+      // integers and enums: read the stored values as 64-bit integers (an enum through its base
+      // type)
       detail::h5id base(cls == H5T_ENUM ? H5Tget_super(type.get()) : H5Tcopy(type.get()), H5Tclose);
       const bool is_signed = H5Tget_sign(base.get()) == H5T_SGN_2;
       const std::size_t size = H5Tget_size(base.get());
@@ -192,11 +208,31 @@ class h5_reader {
         std::int64_t v = 0;
         const unsigned char* p = raw.data() + i * size;
         switch (size) {
-          case 1: v = is_signed ? static_cast<std::int64_t>(static_cast<std::int8_t>(p[0])) : p[0]; break;
-          case 2: { std::int16_t s; std::uint16_t u; std::memcpy(&s, p, 2); std::memcpy(&u, p, 2); v = is_signed ? s : u; break; }
-          case 4: { std::int32_t s; std::uint32_t u; std::memcpy(&s, p, 4); std::memcpy(&u, p, 4); v = is_signed ? s : u; break; }
-          case 8: std::memcpy(&v, p, 8); break;
-          default: throw data_error(file_, path, "integers of " + std::to_string(size) + " bytes are not supported");
+          case 1:
+            v = is_signed ? static_cast<std::int64_t>(static_cast<std::int8_t>(p[0])) : p[0];
+            break;
+          case 2: {
+            std::int16_t s;
+            std::uint16_t u;
+            std::memcpy(&s, p, 2);
+            std::memcpy(&u, p, 2);
+            v = is_signed ? s : u;
+            break;
+          }
+          case 4: {
+            std::int32_t s;
+            std::uint32_t u;
+            std::memcpy(&s, p, 4);
+            std::memcpy(&u, p, 4);
+            v = is_signed ? s : u;
+            break;
+          }
+          case 8:
+            std::memcpy(&v, p, 8);
+            break;
+          default:
+            throw data_error(file_, path,
+                             "integers of " + std::to_string(size) + " bytes are not supported");
         }
         out.data[i] = static_cast<T>(v);
       }
@@ -206,23 +242,31 @@ class h5_reader {
   }
 
   /// The integer attribute `name` of object `path`, if there is one.
-  std::optional<std::int64_t> int_attribute(const std::string& path, const std::string& name) const {
+  std::optional<std::int64_t> int_attribute(const std::string& path,
+                                            const std::string& name) const {
     detail::quiet_hdf5 quiet;
-    if (H5Aexists_by_name(f_.get(), path.c_str(), name.c_str(), H5P_DEFAULT) <= 0) return std::nullopt;
-    detail::h5id a(H5Aopen_by_name(f_.get(), path.c_str(), name.c_str(), H5P_DEFAULT, H5P_DEFAULT), H5Aclose);
+    if (H5Aexists_by_name(f_.get(), path.c_str(), name.c_str(), H5P_DEFAULT) <= 0)
+      return std::nullopt;
+    detail::h5id a(H5Aopen_by_name(f_.get(), path.c_str(), name.c_str(), H5P_DEFAULT, H5P_DEFAULT),
+                   H5Aclose);
     if (!a) throw data_error(file_, path + "@" + name, "cannot open attribute");
     detail::h5id t(H5Aget_type(a.get()), H5Tclose);
-    if (H5Tget_class(t.get()) != H5T_INTEGER) throw data_error(file_, path + "@" + name, "is not an integer attribute");
+    if (H5Tget_class(t.get()) != H5T_INTEGER)
+      throw data_error(file_, path + "@" + name, "is not an integer attribute");
     std::int64_t v = 0;
-    if (H5Aread(a.get(), H5T_NATIVE_INT64, &v) < 0) throw data_error(file_, path + "@" + name, "cannot read attribute");
+    if (H5Aread(a.get(), H5T_NATIVE_INT64, &v) < 0)
+      throw data_error(file_, path + "@" + name, "cannot read attribute");
     return v;
   }
 
   /// The string attribute `name` of object `path`, if there is one.
-  std::optional<std::string> string_attribute(const std::string& path, const std::string& name) const {
+  std::optional<std::string> string_attribute(const std::string& path,
+                                              const std::string& name) const {
     detail::quiet_hdf5 quiet;
-    if (H5Aexists_by_name(f_.get(), path.c_str(), name.c_str(), H5P_DEFAULT) <= 0) return std::nullopt;
-    detail::h5id a(H5Aopen_by_name(f_.get(), path.c_str(), name.c_str(), H5P_DEFAULT, H5P_DEFAULT), H5Aclose);
+    if (H5Aexists_by_name(f_.get(), path.c_str(), name.c_str(), H5P_DEFAULT) <= 0)
+      return std::nullopt;
+    detail::h5id a(H5Aopen_by_name(f_.get(), path.c_str(), name.c_str(), H5P_DEFAULT, H5P_DEFAULT),
+                   H5Aclose);
     detail::h5id t(H5Aget_type(a.get()), H5Tclose);
     if (!a || H5Tget_class(t.get()) != H5T_STRING) return std::nullopt;
     if (H5Tis_variable_str(t.get()) > 0) {
@@ -260,15 +304,20 @@ class h5_writer {
   }
 
   void group(const std::string& path) {
-    detail::h5id g(H5Gcreate2(f_.get(), path.c_str(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose);
+    detail::h5id g(H5Gcreate2(f_.get(), path.c_str(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT),
+                   H5Gclose);
     if (!g) throw error("cannot create HDF5 group " + path);
   }
 
   /// A float dataset (C order) of `shape` at `path`.
   template <class T>
-  void dataset(const std::string& path, const std::vector<T>& data, const std::vector<std::int64_t>& shape) {
-    static_assert(std::is_same_v<T, float> || std::is_same_v<T, double> || std::is_same_v<T, std::int64_t>);
-    const hid_t t = std::is_same_v<T, float> ? H5T_NATIVE_FLOAT : std::is_same_v<T, double> ? H5T_NATIVE_DOUBLE : H5T_NATIVE_INT64;
+  void dataset(const std::string& path, const std::vector<T>& data,
+               const std::vector<std::int64_t>& shape) {
+    static_assert(std::is_same_v<T, float> || std::is_same_v<T, double> ||
+                  std::is_same_v<T, std::int64_t>);
+    const hid_t t = std::is_same_v<T, float>    ? H5T_NATIVE_FLOAT
+                    : std::is_same_v<T, double> ? H5T_NATIVE_DOUBLE
+                                                : H5T_NATIVE_INT64;
     write_dataset(path, t, data.data(), data.size(), shape);
   }
 
@@ -284,21 +333,23 @@ class h5_writer {
 
   void attribute(const std::string& path, const std::string& name, std::int64_t v) {
     detail::h5id s(H5Screate(H5S_SCALAR), H5Sclose);
-    detail::h5id a(H5Acreate_by_name(f_.get(), path.c_str(), name.c_str(), H5T_NATIVE_INT64, s.get(), H5P_DEFAULT,
-                                     H5P_DEFAULT, H5P_DEFAULT),
+    detail::h5id a(H5Acreate_by_name(f_.get(), path.c_str(), name.c_str(), H5T_NATIVE_INT64,
+                                     s.get(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT),
                    H5Aclose);
-    if (!a || H5Awrite(a.get(), H5T_NATIVE_INT64, &v) < 0) throw error("cannot write HDF5 attribute " + path + "@" + name);
+    if (!a || H5Awrite(a.get(), H5T_NATIVE_INT64, &v) < 0)
+      throw error("cannot write HDF5 attribute " + path + "@" + name);
   }
   void attribute(const std::string& path, const std::string& name, const std::string& v) {
     detail::h5id t(H5Tcopy(H5T_C_S1), H5Tclose);
     H5Tset_size(t.get(), H5T_VARIABLE);
     H5Tset_cset(t.get(), H5T_CSET_UTF8);
     detail::h5id s(H5Screate(H5S_SCALAR), H5Sclose);
-    detail::h5id a(H5Acreate_by_name(f_.get(), path.c_str(), name.c_str(), t.get(), s.get(), H5P_DEFAULT, H5P_DEFAULT,
-                                     H5P_DEFAULT),
+    detail::h5id a(H5Acreate_by_name(f_.get(), path.c_str(), name.c_str(), t.get(), s.get(),
+                                     H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT),
                    H5Aclose);
     const char* c = v.c_str();
-    if (!a || H5Awrite(a.get(), t.get(), &c) < 0) throw error("cannot write HDF5 attribute " + path + "@" + name);
+    if (!a || H5Awrite(a.get(), t.get(), &c) < 0)
+      throw error("cannot write HDF5 attribute " + path + "@" + name);
   }
 
   /// The file's bytes (flushed).
@@ -307,7 +358,8 @@ class h5_writer {
     const ssize_t n = H5Fget_file_image(f_.get(), nullptr, 0);
     if (n < 0) throw error("cannot take the image of an in-memory HDF5 file");
     std::string out(static_cast<std::size_t>(n), '\0');
-    if (H5Fget_file_image(f_.get(), out.data(), out.size()) < 0) throw error("cannot take the image of an in-memory HDF5 file");
+    if (H5Fget_file_image(f_.get(), out.data(), out.size()) < 0)
+      throw error("cannot take the image of an in-memory HDF5 file");
     return out;
   }
 
@@ -317,7 +369,9 @@ class h5_writer {
     io::check_npy_shape(n, shape, path);
     std::vector<hsize_t> dims(shape.begin(), shape.end());
     detail::h5id s(H5Screate_simple(static_cast<int>(dims.size()), dims.data(), nullptr), H5Sclose);
-    detail::h5id d(H5Dcreate2(f_.get(), path.c_str(), type, s.get(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Dclose);
+    detail::h5id d(
+        H5Dcreate2(f_.get(), path.c_str(), type, s.get(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT),
+        H5Dclose);
     if (!d || (n > 0 && H5Dwrite(d.get(), type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data) < 0))
       throw error("cannot write HDF5 dataset " + path);
   }

@@ -37,11 +37,13 @@ namespace formats {
 
 /// Why a VLM teacher cannot label an imported Minari or D4RL dataset.
 inline constexpr const char* hdf5_not_renderable =
-    "it was imported from an HDF5 dataset (Minari or D4RL), which stores observations but no simulator states of "
+    "it was imported from an HDF5 dataset (Minari or D4RL), which stores observations but no "
+    "simulator states of "
     "plare's task models, so nothing can be rendered; use an oracle or noisy teacher";
 
 namespace detail {
-inline std::string import_generator(const std::string& format, const std::string& path, const std::string& id) {
+inline std::string import_generator(const std::string& format, const std::string& path,
+                                    const std::string& id) {
   return nlohmann::json{{"imported_from", {{"format", format}, {"path", path}, {"dataset_id", id}}},
                         {"renderable", false},
                         {"not_renderable_because", hdf5_not_renderable}}
@@ -59,8 +61,9 @@ template <class T>
 void require_finite_h5(const std::vector<T>& v, const std::string& file, const std::string& path) {
   for (std::size_t i = 0; i < v.size(); ++i)
     if (!std::isfinite(v[i])) [[unlikely]]
-      throw data_error(file, path, "non-finite value " + std::to_string(v[i]) + " at flat index " + std::to_string(i) +
-                                       " (plare trains only on finite numbers)");
+      throw data_error(file, path,
+                       "non-finite value " + std::to_string(v[i]) + " at flat index " +
+                           std::to_string(i) + " (plare trains only on finite numbers)");
 }
 
 inline std::string sanitized_id(std::string s) {
@@ -78,9 +81,11 @@ trajectory_dataset<Scalar> read_minari(const std::filesystem::path& input) {
   fs::path file = input;
   std::error_code ec;
   if (fs::is_directory(input, ec)) {
-    file = fs::exists(input / "data" / "main_data.hdf5", ec) ? input / "data" / "main_data.hdf5" : input / "main_data.hdf5";
+    file = fs::exists(input / "data" / "main_data.hdf5", ec) ? input / "data" / "main_data.hdf5"
+                                                             : input / "main_data.hdf5";
     if (!fs::exists(file, ec))
-      throw data_error((input / "data" / "main_data.hdf5").string(), "", "file is missing (not a Minari dataset folder)");
+      throw data_error((input / "data" / "main_data.hdf5").string(), "",
+                       "file is missing (not a Minari dataset folder)");
   }
   const h5_reader h(file);
   std::string dataset_id;
@@ -106,7 +111,8 @@ trajectory_dataset<Scalar> read_minari(const std::filesystem::path& input) {
     episodes.emplace_back(std::stoll(num), name);
   }
   std::sort(episodes.begin(), episodes.end());
-  if (episodes.empty()) throw data_error(h.file(), "/", "holds no episode_{i} groups (not a Minari main_data.hdf5)");
+  if (episodes.empty())
+    throw data_error(h.file(), "/", "holds no episode_{i} groups (not a Minari main_data.hdf5)");
 
   trajectory_dataset<Scalar> ds;
   matrix<Scalar> next_all;
@@ -117,21 +123,24 @@ trajectory_dataset<Scalar> read_minari(const std::filesystem::path& input) {
     if (!h.is_group(g)) throw data_error(h.file(), g, "is not a group");
     const auto obs = h.read<Scalar>(g + "/observations");
     if (obs.shape.empty() || obs.shape[0] < 2)
-      throw data_error(h.file(), g + "/observations", "has shape " + io::detail::shape_string(obs.shape) +
-                                                           ", expected (T + 1, dim) with T >= 1 steps");
+      throw data_error(h.file(), g + "/observations",
+                       "has shape " + io::detail::shape_string(obs.shape) +
+                           ", expected (T + 1, dim) with T >= 1 steps");
     const std::int64_t T = obs.shape[0] - 1, D = detail::flat_dim(obs.shape);
     const auto act = h.read<Scalar>(g + "/actions");
     if (act.shape.empty() || act.shape[0] != T)
-      throw data_error(h.file(), g + "/actions", "has shape " + io::detail::shape_string(act.shape) + ", expected (" +
-                                                      std::to_string(T) + ", dim): one action per step, T = " +
-                                                      std::to_string(T) + " (observations has T + 1 rows)");
+      throw data_error(h.file(), g + "/actions",
+                       "has shape " + io::detail::shape_string(act.shape) + ", expected (" +
+                           std::to_string(T) + ", dim): one action per step, T = " +
+                           std::to_string(T) + " (observations has T + 1 rows)");
     const std::int64_t A = detail::flat_dim(act.shape);
     const auto rew = h.read<Scalar>(g + "/rewards", {T});
     h.read<std::int64_t>(g + "/terminations", {T});
     h.read<std::int64_t>(g + "/truncations", {T});
     if (auto steps = h.int_attribute(g, "total_steps"); steps && *steps != T)
-      throw data_error(h.file(), g + "@total_steps", "is " + std::to_string(*steps) + ", the episode has " +
-                                                          std::to_string(T) + " steps");
+      throw data_error(
+          h.file(), g + "@total_steps",
+          "is " + std::to_string(*steps) + ", the episode has " + std::to_string(T) + " steps");
     detail::require_finite_h5(obs.data, h.file(), g + "/observations");
     detail::require_finite_h5(act.data, h.file(), g + "/actions");
     detail::require_finite_h5(rew.data, h.file(), g + "/rewards");
@@ -144,16 +153,20 @@ trajectory_dataset<Scalar> read_minari(const std::filesystem::path& input) {
       ds = trajectory_dataset<Scalar>(D, A, 0, true);
       first = false;
     } else if (D != ds.observation_dim() || A != ds.action_dim()) {
-      throw data_error(h.file(), g, "has observation " + std::to_string(D) + " and action " + std::to_string(A) +
-                                        " dimensions, the first episode " + std::to_string(ds.observation_dim()) + " and " +
-                                        std::to_string(ds.action_dim()));
+      throw data_error(h.file(), g,
+                       "has observation " + std::to_string(D) + " and action " + std::to_string(A) +
+                           " dimensions, the first episode " +
+                           std::to_string(ds.observation_dim()) + " and " +
+                           std::to_string(ds.action_dim()));
     }
     const Eigen::Map<const matrix<Scalar>> o(obs.data.data(), D, T + 1);
     ds.add_episode(o.leftCols(T), Eigen::Map<const matrix<Scalar>>(act.data.data(), A, T),
-                   Eigen::Map<const matrix<Scalar>>(rew.data.data(), 1, T).transpose(), matrix<double>(0, 0), success);
+                   Eigen::Map<const matrix<Scalar>>(rew.data.data(), 1, T).transpose(),
+                   matrix<double>(0, 0), success);
     next.insert(next.end(), obs.data.begin() + D, obs.data.end());
   }
-  ds.extras()["next_observations"] = Eigen::Map<const matrix<Scalar>>(next.data(), ds.observation_dim(), ds.step_count());
+  ds.extras()["next_observations"] =
+      Eigen::Map<const matrix<Scalar>>(next.data(), ds.observation_dim(), ds.step_count());
   ds.task = dataset_id;
   ds.generator_json = detail::import_generator("minari", file.string(), dataset_id);
   return ds;
@@ -165,12 +178,15 @@ trajectory_dataset<Scalar> read_d4rl(const std::filesystem::path& file) {
   const h5_reader h(file);
   const auto obs = h.read<Scalar>("/observations");
   if (obs.shape.empty() || obs.shape[0] < 1)
-    throw data_error(h.file(), "/observations", "has shape " + io::detail::shape_string(obs.shape) + ", expected (steps, dim)");
+    throw data_error(
+        h.file(), "/observations",
+        "has shape " + io::detail::shape_string(obs.shape) + ", expected (steps, dim)");
   const std::int64_t N = obs.shape[0], D = detail::flat_dim(obs.shape);
   const auto act = h.read<Scalar>("/actions");
   if (act.shape.empty() || act.shape[0] != N)
-    throw data_error(h.file(), "/actions", "has shape " + io::detail::shape_string(act.shape) + ", expected (" +
-                                                std::to_string(N) + ", dim) like /observations");
+    throw data_error(h.file(), "/actions",
+                     "has shape " + io::detail::shape_string(act.shape) + ", expected (" +
+                         std::to_string(N) + ", dim) like /observations");
   const std::int64_t A = detail::flat_dim(act.shape);
   const auto rew = h.read<Scalar>("/rewards", {N});
   const auto term = h.read<std::int64_t>("/terminals", {N});
@@ -182,18 +198,21 @@ trajectory_dataset<Scalar> read_d4rl(const std::filesystem::path& file) {
   detail::require_finite_h5(act.data, h.file(), "/actions");
   detail::require_finite_h5(rew.data, h.file(), "/rewards");
   trajectory_dataset<Scalar> ds(D, A, 0, true);
-  const Eigen::Map<const matrix<Scalar>> o(obs.data.data(), D, N), a(act.data.data(), A, N), r(rew.data.data(), 1, N);
+  const Eigen::Map<const matrix<Scalar>> o(obs.data.data(), D, N), a(act.data.data(), A, N),
+      r(rew.data.data(), 1, N);
   std::int64_t begin = 0;
   for (std::int64_t i = 0; i < N; ++i) {
     const auto k = static_cast<std::size_t>(i);
     if (term.data[k] != 0 || timeouts[k] != 0 || i == N - 1) {
       const std::int64_t T = i + 1 - begin;
-      ds.add_episode(o.middleCols(begin, T), a.middleCols(begin, T), r.middleCols(begin, T).transpose(), matrix<double>(0, 0),
+      ds.add_episode(o.middleCols(begin, T), a.middleCols(begin, T),
+                     r.middleCols(begin, T).transpose(), matrix<double>(0, 0),
                      std::vector<std::uint8_t>(static_cast<std::size_t>(T), 0));
       begin = i + 1;
     }
   }
-  if (next) ds.extras()["next_observations"] = Eigen::Map<const matrix<Scalar>>(next->data.data(), D, N);
+  if (next)
+    ds.extras()["next_observations"] = Eigen::Map<const matrix<Scalar>>(next->data.data(), D, N);
   ds.task = h.string_attribute("/", "env_name").value_or("");
   ds.generator_json = detail::import_generator("d4rl", h.file(), ds.task);
   return ds;
@@ -217,7 +236,8 @@ enum class final_observation { next_observations, repeated };
 /// (returned, and recorded in the metadata as "plare_final_observation"). Each file is written
 /// durably (temporary file, fsync, rename).
 template <Real Scalar>
-final_observation write_minari(const std::filesystem::path& dir, const trajectory_dataset<Scalar>& ds,
+final_observation write_minari(const std::filesystem::path& dir,
+                               const trajectory_dataset<Scalar>& ds,
                                const std::string& dataset_id) {
   namespace fs = std::filesystem;
   const auto it = ds.extras().find("next_observations");
@@ -240,20 +260,26 @@ final_observation write_minari(const std::filesystem::path& dir, const trajector
     }
     const index last = sp.begin + sp.length - 1;
     for (index j = 0; j < D; ++j)
-      obs.push_back(static_cast<float>(has_next ? it->second(j, last) : ds.observations()(j, last)));
+      obs.push_back(
+          static_cast<float>(has_next ? it->second(j, last) : ds.observations()(j, last)));
     w.dataset(g + "/observations", obs, {sp.length + 1, D});
     w.dataset(g + "/actions", act, {sp.length, A});
     w.dataset(g + "/rewards", rew, {sp.length});
-    std::vector<std::uint8_t> term(static_cast<std::size_t>(sp.length), 0), trunc(term), success(term);
+    std::vector<std::uint8_t> term(static_cast<std::size_t>(sp.length), 0), trunc(term),
+        success(term);
     trunc.back() = 1;
-    for (index t = 0; t < sp.length; ++t) success[static_cast<std::size_t>(t)] = ds.step_success()[static_cast<std::size_t>(sp.begin + t)];
+    for (index t = 0; t < sp.length; ++t)
+      success[static_cast<std::size_t>(t)] =
+          ds.step_success()[static_cast<std::size_t>(sp.begin + t)];
     w.bool_dataset(g + "/terminations", term);
     w.bool_dataset(g + "/truncations", trunc);
     w.group(g + "/infos");
     w.bool_dataset(g + "/infos/success", success);
   }
   auto box = [](index dim) {
-    return nlohmann::json{{"type", "Box"}, {"dtype", "float32"}, {"shape", {dim}},
+    return nlohmann::json{{"type", "Box"},
+                          {"dtype", "float32"},
+                          {"shape", {dim}},
                           {"low", std::vector<double>(static_cast<std::size_t>(dim), -1e30)},
                           {"high", std::vector<double>(static_cast<std::size_t>(dim), 1e30)}}
         .dump();

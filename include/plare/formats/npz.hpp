@@ -10,7 +10,8 @@
 #pragma once
 
 #if !defined(PLARE_HAS_NPZ)
-#error "plare/formats/npz.hpp needs the plare::npz CMake target (it defines PLARE_HAS_NPZ; libzip-dev)"
+#error \
+    "plare/formats/npz.hpp needs the plare::npz CMake target (it defines PLARE_HAS_NPZ; libzip-dev)"
 #endif
 
 #include <zip.h>
@@ -44,43 +45,61 @@ inline std::string zip_error_text(int code) {
 
 /// Decodes the npy bytes of one member into T (same checks as io::read_npy).
 template <class T>
-io::npy_array<T> decode_npy(const std::string& bytes, const std::string& archive, const std::string& member,
-                            const std::vector<std::int64_t>& expected) {
+io::npy_array<T> decode_npy(const std::string& bytes, const std::string& archive,
+                            const std::string& member, const std::vector<std::int64_t>& expected) {
   std::istringstream in(bytes);
   const io::npy_header h = io::read_npy_header(in, archive, member);
   if (!expected.empty()) {
     bool ok = expected.size() == h.shape.size();
-    for (std::size_t i = 0; ok && i < expected.size(); ++i) ok = expected[i] < 0 || expected[i] == h.shape[i];
+    for (std::size_t i = 0; ok && i < expected.size(); ++i)
+      ok = expected[i] < 0 || expected[i] == h.shape[i];
     if (!ok)
-      throw data_error(archive, member, "dimension mismatch: shape " + io::detail::shape_string(h.shape) +
-                                            ", expected " + io::detail::shape_string(expected) + " (-1: any)");
+      throw data_error(archive, member,
+                       "dimension mismatch: shape " + io::detail::shape_string(h.shape) +
+                           ", expected " + io::detail::shape_string(expected) + " (-1: any)");
   }
   constexpr bool want_float = std::is_floating_point_v<T>;
   const bool member_float = h.type == io::dtype::f4 || h.type == io::dtype::f8;
   if (want_float != member_float)
-    throw data_error(archive, member, std::string("dtype ") + io::detail::descr(h.type) + " cannot be read as " +
-                                          (want_float ? "floating point" : "integer"));
+    throw data_error(archive, member,
+                     std::string("dtype ") + io::detail::descr(h.type) + " cannot be read as " +
+                         (want_float ? "floating point" : "integer"));
   for (auto d : h.shape)
     if (d < 0 || (d > 0 && static_cast<std::uint64_t>(d) > (std::uint64_t{1} << 40)))
-      throw data_error(archive, member, "implausible dimension " + std::to_string(d) + " in shape " +
-                                            io::detail::shape_string(h.shape));
+      throw data_error(archive, member,
+                       "implausible dimension " + std::to_string(d) + " in shape " +
+                           io::detail::shape_string(h.shape));
   const auto n = static_cast<std::size_t>(h.element_count());
   const std::size_t want = n * io::detail::item_size(h.type);
   const std::size_t have = bytes.size() > h.data_offset ? bytes.size() - h.data_offset : 0;
   if (have < want)
-    throw data_error(archive, member, "truncated: the header promises " + std::to_string(want) +
-                                          " data bytes for shape " + io::detail::shape_string(h.shape) +
-                                          ", the member has " + std::to_string(have));
+    throw data_error(archive, member,
+                     "truncated: the header promises " + std::to_string(want) +
+                         " data bytes for shape " + io::detail::shape_string(h.shape) +
+                         ", the member has " + std::to_string(have));
   const char* p = bytes.data() + h.data_offset;
   io::npy_array<T> out;
   out.shape = h.shape;
   switch (h.type) {
-    case io::dtype::f4: io::detail::convert_into<T, float>(out.data, p, n); break;
-    case io::dtype::f8: io::detail::convert_into<T, double>(out.data, p, n); break;
-    case io::dtype::i1: io::detail::convert_into<T, std::int8_t>(out.data, p, n); break;
-    case io::dtype::u1: case io::dtype::b1: io::detail::convert_into<T, std::uint8_t>(out.data, p, n); break;
-    case io::dtype::i4: io::detail::convert_into<T, std::int32_t>(out.data, p, n); break;
-    case io::dtype::i8: io::detail::convert_into<T, std::int64_t>(out.data, p, n); break;
+    case io::dtype::f4:
+      io::detail::convert_into<T, float>(out.data, p, n);
+      break;
+    case io::dtype::f8:
+      io::detail::convert_into<T, double>(out.data, p, n);
+      break;
+    case io::dtype::i1:
+      io::detail::convert_into<T, std::int8_t>(out.data, p, n);
+      break;
+    case io::dtype::u1:
+    case io::dtype::b1:
+      io::detail::convert_into<T, std::uint8_t>(out.data, p, n);
+      break;
+    case io::dtype::i4:
+      io::detail::convert_into<T, std::int32_t>(out.data, p, n);
+      break;
+    case io::dtype::i8:
+      io::detail::convert_into<T, std::int64_t>(out.data, p, n);
+      break;
   }
   return out;
 }
@@ -94,13 +113,16 @@ class npz_reader {
   explicit npz_reader(const std::filesystem::path& file) : file_(file.string()) {
     std::error_code ec;
     if (!std::filesystem::exists(file, ec)) throw data_error(file_, "", "file is missing");
-    if (std::filesystem::is_directory(file, ec)) throw data_error(file_, "", "is a directory, not an .npz archive");
+    if (std::filesystem::is_directory(file, ec))
+      throw data_error(file_, "", "is a directory, not an .npz archive");
     int code = 0;
     zip_t* z = zip_open(file_.c_str(), ZIP_RDONLY | ZIP_CHECKCONS, &code);
     if (!z) {
       if (code == ZIP_ER_NOZIP)
-        throw data_error(file_, "", "not a zip archive (an .npz is one, as np.savez_compressed writes it; "
-                                    "a truncated archive has lost its central directory and is not one either)");
+        throw data_error(
+            file_, "",
+            "not a zip archive (an .npz is one, as np.savez_compressed writes it; "
+            "a truncated archive has lost its central directory and is not one either)");
       throw data_error(file_, "", "cannot open as a zip archive: " + detail::zip_error_text(code));
     }
     zip_.reset(z);
@@ -109,7 +131,8 @@ class npz_reader {
       const char* name = zip_get_name(z, static_cast<zip_uint64_t>(i), 0);
       if (!name) continue;
       std::string s = name;
-      if (s.size() > 4 && s.compare(s.size() - 4, 4, ".npy") == 0) keys_.push_back(s.substr(0, s.size() - 4));
+      if (s.size() > 4 && s.compare(s.size() - 4, 4, ".npy") == 0)
+        keys_.push_back(s.substr(0, s.size() - 4));
     }
     std::sort(keys_.begin(), keys_.end());
   }
@@ -117,7 +140,9 @@ class npz_reader {
   const std::string& file() const noexcept { return file_; }
   /// The member names without `.npy`, sorted.
   const std::vector<std::string>& keys() const noexcept { return keys_; }
-  bool contains(const std::string& key) const { return std::binary_search(keys_.begin(), keys_.end(), key); }
+  bool contains(const std::string& key) const {
+    return std::binary_search(keys_.begin(), keys_.end(), key);
+  }
 
   /// The raw bytes of member `key.npy` (its first `limit` bytes when a limit is given, without
   /// the CRC check). @throws data_error naming the archive and the member.
@@ -127,10 +152,13 @@ class npz_reader {
     zip_stat_init(&st);
     if (zip_stat(zip_.get(), member.c_str(), 0, &st) != 0)
       throw data_error(file_, member, "no such member (the archive holds " + list_keys() + ")");
-    if ((st.valid & ZIP_STAT_SIZE) == 0) throw data_error(file_, member, "the archive does not record its size");
-    if (st.size > (std::uint64_t{1} << 40)) throw data_error(file_, member, "implausible size " + std::to_string(st.size));
+    if ((st.valid & ZIP_STAT_SIZE) == 0)
+      throw data_error(file_, member, "the archive does not record its size");
+    if (st.size > (std::uint64_t{1} << 40))
+      throw data_error(file_, member, "implausible size " + std::to_string(st.size));
     zip_file_t* f = zip_fopen(zip_.get(), member.c_str(), 0);
-    if (!f) throw data_error(file_, member, std::string("cannot open: ") + zip_strerror(zip_.get()));
+    if (!f)
+      throw data_error(file_, member, std::string("cannot open: ") + zip_strerror(zip_.get()));
     std::string out(std::min(static_cast<std::size_t>(st.size), limit), '\0');
     const bool whole = out.size() == static_cast<std::size_t>(st.size);
     std::size_t got = 0;
@@ -150,18 +178,23 @@ class npz_reader {
       if (zip_fread(f, &probe, 1) < 0) failure = zip_file_strerror(f);
     }
     const int closed = zip_fclose(f);
-    if (!failure.empty()) throw data_error(file_, member, "cannot decompress (damaged or truncated member): " + failure);
+    if (!failure.empty())
+      throw data_error(file_, member,
+                       "cannot decompress (damaged or truncated member): " + failure);
     if (got != out.size())
-      throw data_error(file_, member, "truncated member: " + std::to_string(got) + " of " + std::to_string(out.size()) +
-                                          " bytes");
-    if (closed != 0) throw data_error(file_, member, "damaged member: " + detail::zip_error_text(closed));
+      throw data_error(file_, member,
+                       "truncated member: " + std::to_string(got) + " of " +
+                           std::to_string(out.size()) + " bytes");
+    if (closed != 0)
+      throw data_error(file_, member, "damaged member: " + detail::zip_error_text(closed));
     return out;
   }
 
   /// Member `key` as an array of T (floating types convert between f4 and f8; integer types
   /// accept any integer or bool member). `expected`: the shape the caller needs, -1 for any.
   template <class T>
-  io::npy_array<T> read(const std::string& key, const std::vector<std::int64_t>& expected = {}) const {
+  io::npy_array<T> read(const std::string& key,
+                        const std::vector<std::int64_t>& expected = {}) const {
     return detail::decode_npy<T>(member_bytes(key), file_, key + ".npy", expected);
   }
 
@@ -196,7 +229,8 @@ class npz_writer {
 
   /// Adds member `key.npy` holding `data` (C order) with `shape`.
   template <class T>
-  void add(const std::string& key, std::span<const T> data, const std::vector<std::int64_t>& shape) {
+  void add(const std::string& key, std::span<const T> data,
+           const std::vector<std::int64_t>& shape) {
     io::check_npy_shape(data.size(), shape, key + ".npy");
     std::string bytes = io::npy_header_bytes(io::detail::dtype_of<T>(), shape, key + ".npy");
     bytes.append(reinterpret_cast<const char*>(data.data()), data.size_bytes());
@@ -217,7 +251,8 @@ class npz_writer {
     zip_source_keep(src);  // still ours after zip_close, to read the bytes back
     for (const auto& m : members_) {
       zip_source_t* s = zip_source_buffer(z, m.bytes.data(), m.bytes.size(), 0);
-      const zip_int64_t idx = s ? zip_file_add(z, m.name.c_str(), s, ZIP_FL_ENC_UTF_8 | ZIP_FL_OVERWRITE) : -1;
+      const zip_int64_t idx =
+          s ? zip_file_add(z, m.name.c_str(), s, ZIP_FL_ENC_UTF_8 | ZIP_FL_OVERWRITE) : -1;
       if (idx < 0) {
         const std::string what = zip_strerror(z);
         if (s) zip_source_free(s);

@@ -24,7 +24,8 @@ inline std::string base64_encode(const void* data, std::size_t n) {
   std::size_t i = 0;
   for (; i + 3 <= n; i += 3) {
     const std::uint32_t v = (std::uint32_t{p[i]} << 16) | (std::uint32_t{p[i + 1]} << 8) | p[i + 2];
-    out += abc[(v >> 18) & 63], out += abc[(v >> 12) & 63], out += abc[(v >> 6) & 63], out += abc[v & 63];
+    out += abc[(v >> 18) & 63], out += abc[(v >> 12) & 63], out += abc[(v >> 6) & 63],
+        out += abc[v & 63];
   }
   if (i + 1 == n) {
     const std::uint32_t v = std::uint32_t{p[i]} << 16;
@@ -36,7 +37,9 @@ inline std::string base64_encode(const void* data, std::size_t n) {
   return out;
 }
 inline std::string base64_encode(std::string_view s) { return base64_encode(s.data(), s.size()); }
-inline std::string base64_encode(const std::vector<std::uint8_t>& v) { return base64_encode(v.data(), v.size()); }
+inline std::string base64_encode(const std::vector<std::uint8_t>& v) {
+  return base64_encode(v.data(), v.size());
+}
 
 /// Decodes standard or URL-safe base64, padded or not; nullopt for anything else (a character
 /// outside the alphabet, a misplaced '=', an impossible length).

@@ -69,7 +69,7 @@ struct batch_options {
 
 /// One answer of a batch job's output.
 struct batch_item {
-  std::string key;        ///< the request's `metadata.key` (empty: matched by position)
+  std::string key;  ///< the request's `metadata.key` (empty: matched by position)
   bool has_response = false;
   nlohmann::json response;  ///< a GenerateContentResponse
   std::string error;        ///< the item's error status, as text
@@ -101,13 +101,17 @@ namespace detail {
 /// A google.rpc.Status as "STATUS (code N): message".
 inline std::string status_text(const nlohmann::json& e) {
   if (!e.is_object()) return e.dump();
-  std::string t = e.contains("status") && e["status"].is_string() ? e["status"].get<std::string>() : std::string();
+  std::string t = e.contains("status") && e["status"].is_string() ? e["status"].get<std::string>()
+                                                                  : std::string();
   if (e.contains("code") && e["code"].is_number_integer())
-    t += (t.empty() ? "" : " ") + std::string("(code ") + std::to_string(e["code"].get<long long>()) + ")";
-  if (e.contains("message") && e["message"].is_string()) t += (t.empty() ? "" : ": ") + e["message"].get<std::string>();
+    t += (t.empty() ? "" : " ") + std::string("(code ") +
+         std::to_string(e["code"].get<long long>()) + ")";
+  if (e.contains("message") && e["message"].is_string())
+    t += (t.empty() ? "" : ": ") + e["message"].get<std::string>();
   return t.empty() ? e.dump() : t;
 }
-inline const nlohmann::json* path_of(const nlohmann::json& j, std::initializer_list<const char*> keys) {
+inline const nlohmann::json* path_of(const nlohmann::json& j,
+                                     std::initializer_list<const char*> keys) {
   const nlohmann::json* p = &j;
   for (const char* k : keys) {
     if (!p->is_object() || !p->contains(k)) return nullptr;
@@ -117,13 +121,16 @@ inline const nlohmann::json* path_of(const nlohmann::json& j, std::initializer_l
 }
 }  // namespace detail
 
-/// Reads a batch operation (an object already parsed); never throws. The responses are looked for where the API
-/// puts them (`response.inlinedResponses.inlinedResponses`, also `metadata.output...`).
+/// Reads a batch operation (an object already parsed); never throws. The responses are looked for
+/// where the API puts them (`response.inlinedResponses.inlinedResponses`, also
+/// `metadata.output...`).
 inline batch_status batch_status_of(const nlohmann::json& j) {
   batch_status s;
   if (!j.is_object()) return s;
   s.parsed = true;
-  auto str = [](const nlohmann::json* o) { return o && o->is_string() ? o->get<std::string>() : std::string(); };
+  auto str = [](const nlohmann::json* o) {
+    return o && o->is_string() ? o->get<std::string>() : std::string();
+  };
   const nlohmann::json md = j.contains("metadata") && j["metadata"].is_object() ? j["metadata"] : j;
   s.name = str(detail::path_of(j, {"name"}));
   if (s.name.empty()) s.name = str(detail::path_of(md, {"name"}));
@@ -131,13 +138,16 @@ inline batch_status batch_status_of(const nlohmann::json& j) {
   if (s.state.empty()) s.state = str(detail::path_of(j, {"state"}));
   s.display_name = str(detail::path_of(md, {"displayName"}));
   if (s.display_name.empty()) s.display_name = str(detail::path_of(md, {"display_name"}));
-  s.done = (j.contains("done") && j["done"].is_boolean() && j["done"].get<bool>()) || batch_state_final(s.state);
+  s.done = (j.contains("done") && j["done"].is_boolean() && j["done"].get<bool>()) ||
+           batch_state_final(s.state);
   if (j.contains("error")) s.error = detail::status_text(j["error"]);
   const nlohmann::json* list = nullptr;
-  for (auto keys : {std::initializer_list<const char*>{"response", "inlinedResponses", "inlinedResponses"},
-                    std::initializer_list<const char*>{"response", "inlinedResponses"},
-                    std::initializer_list<const char*>{"metadata", "output", "inlinedResponses", "inlinedResponses"},
-                    std::initializer_list<const char*>{"response", "output", "inlinedResponses", "responses"}})
+  for (auto keys :
+       {std::initializer_list<const char*>{"response", "inlinedResponses", "inlinedResponses"},
+        std::initializer_list<const char*>{"response", "inlinedResponses"},
+        std::initializer_list<const char*>{"metadata", "output", "inlinedResponses",
+                                           "inlinedResponses"},
+        std::initializer_list<const char*>{"response", "output", "inlinedResponses", "responses"}})
     if (const auto* p = detail::path_of(j, keys); p && p->is_array()) {
       list = p;
       break;
@@ -161,7 +171,8 @@ inline batch_status batch_status_of(const nlohmann::json& j) {
   }
   for (auto keys : {std::initializer_list<const char*>{"response", "responsesFile"},
                     std::initializer_list<const char*>{"metadata", "output", "responsesFile"}})
-    if (const auto* p = detail::path_of(j, keys); p && p->is_string()) s.responses_file = p->get<std::string>();
+    if (const auto* p = detail::path_of(j, keys); p && p->is_string())
+      s.responses_file = p->get<std::string>();
   return s;
 }
 /// Parses a batch operation body (a create's or get's answer); never throws.
@@ -220,7 +231,7 @@ struct batch_run_result {
   long long creates = 0;  ///< create requests that made a job (this run)
   long long polls = 0;
   std::int64_t prompt_tokens = 0, output_tokens = 0;
-  double cost = 0;  ///< at the batch price (`price_factor` of the teacher's prices)
+  double cost = 0;   ///< at the batch price (`price_factor` of the teacher's prices)
   std::string note;  ///< why fewer pairs were submitted than pending (max_cost), or empty
 };
 
@@ -259,17 +270,23 @@ inline response send_and_wait(client& c, request r) {
 ///         other settings; plare::error when the API refuses the key or a job cannot be
 ///         created (the pairs stay submitted; a rerun looks the job up or submits it again).
 template <Real Scalar, class Sampler, FrameSelector F, class R>
-  requires PairSampler<Sampler, Scalar> && FrameRenderer<R, Scalar>
-batch_run_result run_batch_labelling(const trajectory_dataset<Scalar>& ds, const Sampler& sampler, const F& frames,
-                                     const R& renderer, gemini_teacher& teacher, const label_run_options& opt,
-                                     const batch_options& bopt = {}, const label_run_callbacks& cb = {}) {
+requires PairSampler<Sampler, Scalar> && FrameRenderer<R, Scalar> batch_run_result
+run_batch_labelling(const trajectory_dataset<Scalar>& ds, const Sampler& sampler, const F& frames,
+                    const R& renderer, gemini_teacher& teacher, const label_run_options& opt,
+                    const batch_options& bopt = {}, const label_run_callbacks& cb = {}) {
   using clk = std::chrono::steady_clock;
   plare::detail::check_run_options(opt);
   const auto& to = teacher.options();
-  if (to.both_orders) throw usage_error("batch-api", "--both-orders is not supported with --batch-api yet; label online for it");
+  if (to.both_orders)
+    throw usage_error("batch-api",
+                      "--both-orders is not supported with --batch-api yet; label online for it");
   if (to.stage2 == stage2_mode::conversation)
-    throw usage_error("batch-api", "--stage2 conversation is not supported with --batch-api yet; use --stage2 text");
-  plare::detail::require(bopt.poll_initial_seconds > 0 && bopt.poll_max_seconds >= bopt.poll_initial_seconds && bopt.poll_factor >= 1,
+    throw usage_error(
+        "batch-api",
+        "--stage2 conversation is not supported with --batch-api yet; use --stage2 text");
+  plare::detail::require(bopt.poll_initial_seconds > 0 &&
+                             bopt.poll_max_seconds >= bopt.poll_initial_seconds &&
+                             bopt.poll_factor >= 1,
                          "batch-poll", "needs 0 < initial <= max and a factor >= 1");
   auto settings = plare::label_run_settings(ds, sampler, frames, teacher, opt);
   settings["render"] = nlohmann::json::parse(renderer.settings());
@@ -315,15 +332,18 @@ batch_run_result run_batch_labelling(const trajectory_dataset<Scalar>& ds, const
         auto& s = subs[dn];
         s.display_name = dn;
         s.stage = e.at("stage").get<int>();
-        for (const auto& it : e.at("items")) s.items.push_back({it.at(0).get<index>(), it.at(1).get<int>()});
+        for (const auto& it : e.at("items"))
+          s.items.push_back({it.at(0).get<index>(), it.at(1).get<int>()});
         s.submitted_ms = e.value("unix_ms", std::int64_t{0});
         order.push_back(dn);
         continue;
       }
-      if (!subs.count(dn)) throw std::runtime_error("a " + type + " entry for a job never submitted (" + dn + ")");
+      if (!subs.count(dn))
+        throw std::runtime_error("a " + type + " entry for a job never submitted (" + dn + ")");
       if (type == "batch_job") {
         subs[dn].name = e.at("name").get<std::string>();
-        if (!valid_batch_name(subs[dn].name)) throw std::runtime_error("'" + subs[dn].name + "' is not a batch job id");
+        if (!valid_batch_name(subs[dn].name))
+          throw std::runtime_error("'" + subs[dn].name + "' is not a batch job id");
       } else if (type == "batch_end") {
         subs[dn].ended = true;
       }
@@ -338,8 +358,9 @@ batch_run_result run_batch_labelling(const trajectory_dataset<Scalar>& ds, const
     index top = -1;
     for (const auto& ka : subs[dn].items) top = std::max(top, ka.first);
     if (top >= opt.pairs)
-      throw usage_error("pairs", "the label store " + file + " has batch job " + dn + " (not yet collected) covering pair " +
-                                     std::to_string(top) + ": rerun with --pairs " + std::to_string(top + 1) +
+      throw usage_error("pairs", "the label store " + file + " has batch job " + dn +
+                                     " (not yet collected) covering pair " + std::to_string(top) +
+                                     ": rerun with --pairs " + std::to_string(top + 1) +
                                      " or more to collect its answers");
   }
 
@@ -354,14 +375,17 @@ batch_run_result run_batch_labelling(const trajectory_dataset<Scalar>& ds, const
   auto api_error_text = [&](const response& r) {
     const auto e = parse_api_error(r.body);
     std::string t = r.describe();
-    if (e.json) t += " " + e.status + ": " + e.message;
-    else if (!r.body.empty()) t += ": " + r.body.substr(0, 300);
+    if (e.json)
+      t += " " + e.status + ": " + e.message;
+    else if (!r.body.empty())
+      t += ": " + r.body.substr(0, 300);
     return redact(t, to.api_key);
   };
   auto fatal_if_refused = [&](const response& r, const std::string& what) {
     if (r.curl_code != 0) return;
     const std::string why = teacher.protocol().fatal_reason(r);
-    if (!why.empty()) throw error("plare: " + what + ": " + why + ". Every answer so far is in " + file);
+    if (!why.empty())
+      throw error("plare: " + what + ": " + why + ". Every answer so far is in " + file);
   };
   // every batch's display name -> id, from the list (all pages)
   auto list_batches = [&]() {
@@ -371,8 +395,8 @@ batch_run_result run_batch_labelling(const trajectory_dataset<Scalar>& ds, const
       const response r = detail::send_and_wait(http_get, batch_list_request(to, token));
       if (!r.ok()) {
         fatal_if_refused(r, "listing the batch jobs failed");
-        throw error("plare: listing the batch jobs (to find one a killed run created) failed: " + api_error_text(r) +
-                    "; rerun later. Every answer so far is in " + file);
+        throw error("plare: listing the batch jobs (to find one a killed run created) failed: " +
+                    api_error_text(r) + "; rerun later. Every answer so far is in " + file);
       }
       const auto j = nlohmann::json::parse(r.body, nullptr, false);
       const nlohmann::json* ops = detail::path_of(j, {"operations"});
@@ -380,7 +404,8 @@ batch_run_result run_batch_labelling(const trajectory_dataset<Scalar>& ds, const
       if (ops && ops->is_array())
         for (const auto& op : *ops) {
           const auto st = batch_status_of(op);
-          if (!st.display_name.empty() && valid_batch_name(st.name)) found[st.display_name] = st.name;
+          if (!st.display_name.empty() && valid_batch_name(st.name))
+            found[st.display_name] = st.name;
         }
       const auto* next = detail::path_of(j, {"nextPageToken"});
       if (!next || !next->is_string() || next->get<std::string>().empty()) break;
@@ -430,19 +455,24 @@ batch_run_result run_batch_labelling(const trajectory_dataset<Scalar>& ds, const
     rec.pair_index = k;
     rec.attempt = a;
     rec.pair = sampler.pair(ds, k);
-    if (r.latency_seconds <= 0 && submitted_ms > 0) r.latency_seconds = static_cast<double>(now_ms() - submitted_ms) / 1000.0;
+    if (r.latency_seconds <= 0 && submitted_ms > 0)
+      r.latency_seconds = static_cast<double>(now_ms() - submitted_ms) / 1000.0;
     rec.result = std::move(r);
     rec.teacher = teacher_name;
     rec.unix_ms = now_ms();
     return rec;
   };
-  auto raw_json = [&](const nlohmann::json& j) { return redact(j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace), to.api_key); };
+  auto raw_json = [&](const nlohmann::json& j) {
+    return redact(j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace), to.api_key);
+  };
 
   // files one finished job's answers (idempotent: pairs already answered are skipped)
   auto file_job = [&](detail::batch_submission& s, const batch_status& st) {
     const std::string state = batch_state_short(st.state);
     const bool label_stage = s.stage == 2 || to.stages == 1;
-    const std::string where = to.stages == 1 ? "label request" : s.stage == 1 ? "stage 1 (analysis)" : "stage 2 (label)";
+    const std::string where = to.stages == 1 ? "label request"
+                              : s.stage == 1 ? "stage 1 (analysis)"
+                                             : "stage 2 (label)";
     std::map<std::string, const batch_item*> by_key;
     for (const auto& it : st.items)
       if (!it.key.empty()) by_key[it.key] = &it;
@@ -456,35 +486,44 @@ batch_run_result run_batch_labelling(const trajectory_dataset<Scalar>& ds, const
       const detail::stored_analysis* first = nullptr;
       if (s.stage == 2) {
         auto it = analyses.find({k, a});
-        if (it == analyses.end()) throw data_error(file, "batch", "stage-2 job " + s.display_name + " covers pair " + std::to_string(k) + " attempt " + std::to_string(a) + ", which has no stored analysis");
+        if (it == analyses.end())
+          throw data_error(file, "batch",
+                           "stage-2 job " + s.display_name + " covers pair " + std::to_string(k) +
+                               " attempt " + std::to_string(a) + ", which has no stored analysis");
         first = &it->second;
       }
       auto fail = [&](const std::string& why, nlohmann::json raw = nlohmann::json::object()) {
         raw["batch"] = s.name;
         if (first) raw["analysis"] = first->text;
         auto r = teacher_result::failure(redact(why, to.api_key), raw_json(raw));
-        recs.push_back(make_record(k, a, std::move(r), first ? first->submitted_ms : s.submitted_ms));
+        recs.push_back(
+            make_record(k, a, std::move(r), first ? first->submitted_ms : s.submitted_ms));
       };
       if (state != "SUCCEEDED") {
-        fail("batch job " + s.name + " (" + where + ") ended " + st.state + (st.error.empty() ? std::string() : " (" + st.error + ")") +
+        fail("batch job " + s.name + " (" + where + ") ended " + st.state +
+             (st.error.empty() ? std::string() : " (" + st.error + ")") +
              ": no answer; rerun with --retry-failed to submit the pair again");
         continue;
       }
       if (!st.has_inline) {
-        fail("batch job " + s.name + " succeeded but its output is " +
-             (st.responses_file.empty() ? std::string("missing") : "the file " + st.responses_file) +
-             ", which plare does not read (it sends inline requests and reads inline responses)");
+        fail(
+            "batch job " + s.name + " succeeded but its output is " +
+            (st.responses_file.empty() ? std::string("missing") : "the file " + st.responses_file) +
+            ", which plare does not read (it sends inline requests and reads inline responses)");
         continue;
       }
       const batch_item* item = nullptr;
-      if (auto it = by_key.find(detail::batch_item_key(k, a)); it != by_key.end()) item = it->second;
-      else if (by_key.empty() && pos < st.items.size()) item = &st.items[pos];  // no keys: in request order
+      if (auto it = by_key.find(detail::batch_item_key(k, a)); it != by_key.end())
+        item = it->second;
+      else if (by_key.empty() && pos < st.items.size())
+        item = &st.items[pos];  // no keys: in request order
       if (!item) {
         fail(where + ": batch job " + s.name + " has no answer for this request in its output");
         continue;
       }
       if (!item->error.empty() || !item->has_response) {
-        fail(where + " failed in batch job " + s.name + ": " + (item->error.empty() ? std::string("no response") : item->error));
+        fail(where + " failed in batch job " + s.name + ": " +
+             (item->error.empty() ? std::string("no response") : item->error));
         continue;
       }
       const std::string body = item->response.dump();
@@ -493,14 +532,18 @@ batch_run_result run_batch_labelling(const trajectory_dataset<Scalar>& ds, const
       if (ans.output_tokens > 0) res.output_tokens += ans.output_tokens;
       const std::string excerpt = body.size() <= 2000 ? body : body.substr(0, 2000) + "...";
       if (!ans.has_text()) {
-        teacher_result r = teacher_result::failure(where + ": " + ans.no_text + " (batch job " + s.name + ")", redact(excerpt, to.api_key));
-        recs.push_back(make_record(k, a, std::move(r), first ? first->submitted_ms : s.submitted_ms));
+        teacher_result r =
+            teacher_result::failure(where + ": " + ans.no_text + " (batch job " + s.name + ")",
+                                    redact(excerpt, to.api_key));
+        recs.push_back(
+            make_record(k, a, std::move(r), first ? first->submitted_ms : s.submitted_ms));
         continue;
       }
       if (!label_stage) {  // an analysis for the stage-2 job
-        nlohmann::json e = {{"type", "batch_analysis"}, {"pair", k},           {"attempt", a},
-                            {"analysis", ans.text},     {"job", s.name},       {"submitted_unix_ms", s.submitted_ms},
-                            {"unix_ms", now_ms()}};
+        nlohmann::json e = {
+            {"type", "batch_analysis"}, {"pair", k},     {"attempt", a},
+            {"analysis", ans.text},     {"job", s.name}, {"submitted_unix_ms", s.submitted_ms},
+            {"unix_ms", now_ms()}};
         if (!ans.thoughts.empty()) e["thoughts"] = ans.thoughts;
         if (!ans.model_version.empty()) e["model_version"] = ans.model_version;
         if (ans.prompt_tokens >= 0) e["input_tokens"] = ans.prompt_tokens;
@@ -511,15 +554,21 @@ batch_run_result run_batch_labelling(const trajectory_dataset<Scalar>& ds, const
       nlohmann::json raw;
       if (first) raw["analysis"] = first->text;
       raw["answer"] = ans.text;
-      const std::string mv = !ans.model_version.empty() ? ans.model_version : first ? first->model_version : std::string();
+      const std::string mv = !ans.model_version.empty() ? ans.model_version
+                             : first                    ? first->model_version
+                                                        : std::string();
       if (!mv.empty()) raw["model_version"] = mv;
       const std::string thoughts = (first ? first->thoughts : std::string()) + ans.thoughts;
       if (!thoughts.empty()) raw["thoughts"] = thoughts;
-      raw["batch"] = first ? nlohmann::json{{"stage1", first->job}, {"stage2", s.name}} : nlohmann::json{{"stage1", s.name}};
+      raw["batch"] = first ? nlohmann::json{{"stage1", first->job}, {"stage2", s.name}}
+                           : nlohmann::json{{"stage1", s.name}};
       const auto l = parse_label(ans.text);
-      teacher_result r = l ? teacher_result::success(*l, raw_json(raw)) : teacher_result::failure(where + ": unparseable answer", raw_json(raw));
-      const std::int64_t in = std::max<std::int64_t>(ans.prompt_tokens, 0) + (first ? std::max<std::int64_t>(first->in, 0) : 0);
-      const std::int64_t o = std::max<std::int64_t>(ans.output_tokens, 0) + (first ? std::max<std::int64_t>(first->out, 0) : 0);
+      teacher_result r = l ? teacher_result::success(*l, raw_json(raw))
+                           : teacher_result::failure(where + ": unparseable answer", raw_json(raw));
+      const std::int64_t in = std::max<std::int64_t>(ans.prompt_tokens, 0) +
+                              (first ? std::max<std::int64_t>(first->in, 0) : 0);
+      const std::int64_t o = std::max<std::int64_t>(ans.output_tokens, 0) +
+                             (first ? std::max<std::int64_t>(first->out, 0) : 0);
       if (ans.prompt_tokens >= 0 || (first && first->in >= 0)) r.input_tokens = in;
       if (ans.output_tokens >= 0 || (first && first->out >= 0)) r.output_tokens = o;
       recs.push_back(make_record(k, a, std::move(r), first ? first->submitted_ms : s.submitted_ms));
@@ -536,12 +585,16 @@ batch_run_result run_batch_labelling(const trajectory_dataset<Scalar>& ds, const
       a.out = e.value("output_tokens", std::int64_t{-1});
       a.submitted_ms = s.submitted_ms;
     }
-    store.append_entry({{"type", "batch_end"}, {"display_name", s.display_name}, {"name", s.name}, {"state", st.state},
+    store.append_entry({{"type", "batch_end"},
+                        {"display_name", s.display_name},
+                        {"name", s.name},
+                        {"state", st.state},
                         {"unix_ms", now_ms()}});
     s.ended = true;
     res.jobs[s.report].state = st.state;
-    event("batch job " + s.name + " (stage " + std::to_string(s.stage) + ", " + std::to_string(s.items.size()) + " requests) ended " +
-          st.state + (st.error.empty() ? std::string() : ": " + st.error));
+    event("batch job " + s.name + " (stage " + std::to_string(s.stage) + ", " +
+          std::to_string(s.items.size()) + " requests) ended " + st.state +
+          (st.error.empty() ? std::string() : ": " + st.error));
   };
 
   for (const auto& dn : order) {
@@ -565,14 +618,23 @@ batch_run_result run_batch_labelling(const trajectory_dataset<Scalar>& ds, const
         if (s.ended || !s.name.empty()) continue;
         if (auto it = found.find(dn); it != found.end()) {
           s.name = it->second;
-          store.append_entry({{"type", "batch_job"}, {"display_name", dn}, {"name", s.name}, {"unix_ms", now_ms()}, {"found_by", "list"}});
+          store.append_entry({{"type", "batch_job"},
+                              {"display_name", dn},
+                              {"name", s.name},
+                              {"unix_ms", now_ms()},
+                              {"found_by", "list"}});
           res.jobs[s.report].name = s.name;
-          event("found batch job " + s.name + " (" + dn + "), created by a run that was stopped before it recorded the id");
+          event("found batch job " + s.name + " (" + dn +
+                "), created by a run that was stopped before it recorded the id");
         } else {
-          store.append_entry({{"type", "batch_end"}, {"display_name", dn}, {"state", "NOT_CREATED"}, {"unix_ms", now_ms()}});
+          store.append_entry({{"type", "batch_end"},
+                              {"display_name", dn},
+                              {"state", "NOT_CREATED"},
+                              {"unix_ms", now_ms()}});
           s.ended = true;
           res.jobs[s.report].state = "NOT_CREATED";
-          event("batch job " + dn + " was never created (not in the list of batches): its pairs are submitted again");
+          event("batch job " + dn +
+                " was never created (not in the list of batches): its pairs are submitted again");
         }
       }
     }
@@ -597,12 +659,16 @@ batch_run_result run_batch_labelling(const trajectory_dataset<Scalar>& ds, const
     work.push_back({ka.first, ka.second, sampler.pair(ds, ka.first)});
   }
   if (to.max_cost > 0 && !work.empty()) {
-    const auto images = static_cast<std::int64_t>(to.images == image_mode::composite ? 2 : 2 * frames.select(work.front().pair.first.length).size());
+    const auto images =
+        static_cast<std::int64_t>(to.images == image_mode::composite
+                                      ? 2
+                                      : 2 * frames.select(work.front().pair.first.length).size());
     const double per_pair = teacher.estimated_pair_cost(images) * bopt.price_factor;
     const auto affordable = static_cast<std::size_t>(std::max(0.0, to.max_cost / per_pair));
     if (affordable < work.size()) {
       res.note = "submitted " + std::to_string(affordable) + " of " + std::to_string(work.size()) +
-                 " pending pairs: more would take the estimated spend past --max-cost " + std::to_string(to.max_cost) + " USD";
+                 " pending pairs: more would take the estimated spend past --max-cost " +
+                 std::to_string(to.max_cost) + " USD";
       work.resize(affordable);
     }
   }
@@ -618,9 +684,11 @@ batch_run_result run_batch_labelling(const trajectory_dataset<Scalar>& ds, const
         if (!subs[dn].ended && !subs[dn].name.empty()) open.push_back(&subs[dn]);
       if (open.empty()) return;
       // wait in short slices, so that a progress callback (which may stop the run) runs
-      const auto until = clk::now() + std::chrono::duration_cast<clk::duration>(std::chrono::duration<double>(wait));
+      const auto until = clk::now() + std::chrono::duration_cast<clk::duration>(
+                                          std::chrono::duration<double>(wait));
       while (clk::now() < until) {
-        std::this_thread::sleep_for(std::min<clk::duration>(until - clk::now(), std::chrono::milliseconds(200)));
+        std::this_thread::sleep_for(
+            std::min<clk::duration>(until - clk::now(), std::chrono::milliseconds(200)));
         prog.elapsed_seconds = std::chrono::duration<double>(clk::now() - t0).count();
         if (cb.on_progress) cb.on_progress(prog);
       }
@@ -645,7 +713,8 @@ batch_run_result run_batch_labelling(const trajectory_dataset<Scalar>& ds, const
           continue;
         }
         if (!st.done) {
-          if (res.jobs[s->report].state != st.state) event("batch job " + s->name + ": " + st.state);
+          if (res.jobs[s->report].state != st.state)
+            event("batch job " + s->name + ": " + st.state);
           res.jobs[s->report].state = st.state;
           continue;
         }
@@ -660,9 +729,12 @@ batch_run_result run_batch_labelling(const trajectory_dataset<Scalar>& ds, const
     static std::atomic<unsigned> counter{0};
     std::size_t i = 0;
     while (i < bodies.size()) {
-      const std::string dn = "plare-" + plare::detail::hex32(static_cast<std::uint32_t>(now_ms() & 0xffffffffu)) + "-" +
-                             std::to_string(::getpid()) + "-" + std::to_string(counter.fetch_add(1)) + "-stage" + std::to_string(stage);
-      std::string body = "{\"batch\":{\"displayName\":" + nlohmann::json(dn).dump() + ",\"inputConfig\":{\"requests\":{\"requests\":[";
+      const std::string dn =
+          "plare-" + plare::detail::hex32(static_cast<std::uint32_t>(now_ms() & 0xffffffffu)) +
+          "-" + std::to_string(::getpid()) + "-" + std::to_string(counter.fetch_add(1)) + "-stage" +
+          std::to_string(stage);
+      std::string body = "{\"batch\":{\"displayName\":" + nlohmann::json(dn).dump() +
+                         ",\"inputConfig\":{\"requests\":{\"requests\":[";
       const std::size_t head = body.size();
       nlohmann::json items = nlohmann::json::array();
       detail::batch_submission s;
@@ -670,7 +742,8 @@ batch_run_result run_batch_labelling(const trajectory_dataset<Scalar>& ds, const
       s.stage = stage;
       for (; i < bodies.size(); ++i) {
         const auto& [ka, b] = bodies[i];
-        std::string one = "{\"request\":" + b + ",\"metadata\":{\"key\":\"" + detail::batch_item_key(ka.first, ka.second) + "\"}}";
+        std::string one = "{\"request\":" + b + ",\"metadata\":{\"key\":\"" +
+                          detail::batch_item_key(ka.first, ka.second) + "\"}}";
         if (body.size() > head && body.size() + one.size() + 8 > bopt.max_job_bytes) break;
         if (body.size() > head) body += ",";
         body += one;
@@ -678,39 +751,55 @@ batch_run_result run_batch_labelling(const trajectory_dataset<Scalar>& ds, const
         s.items.push_back(ka);
       }
       body += "]}}}}";
-      for (std::size_t j = i - s.items.size(); j < i; ++j) std::string().swap(bodies[j].second);  // in `body` now
+      for (std::size_t j = i - s.items.size(); j < i; ++j)
+        std::string().swap(bodies[j].second);  // in `body` now
       s.submitted_ms = now_ms();
-      store.append_entry({{"type", "batch_submit"}, {"display_name", dn}, {"stage", stage}, {"model", to.model},
-                          {"items", items}, {"requests", s.items.size()}, {"bytes", body.size()}, {"unix_ms", s.submitted_ms}});
+      store.append_entry({{"type", "batch_submit"},
+                          {"display_name", dn},
+                          {"stage", stage},
+                          {"model", to.model},
+                          {"items", items},
+                          {"requests", s.items.size()},
+                          {"bytes", body.size()},
+                          {"unix_ms", s.submitted_ms}});
       // the create: on a retryable failure, the job may exist all the same; look before resending
       for (int attempt = 1;; ++attempt) {
         const response r = detail::send_and_wait(http_create, batch_create_request(to, body));
         if (r.ok()) {
           const auto st = parse_batch_operation(r.body);
           if (!valid_batch_name(st.name))
-            throw error("plare: the Batch API's answer to creating " + dn + " has no job id: " + r.body.substr(0, 300) +
-                        ". Rerun: the job is looked up by its name");
+            throw error("plare: the Batch API's answer to creating " + dn + " has no job id: " +
+                        r.body.substr(0, 300) + ". Rerun: the job is looked up by its name");
           s.name = st.name;
           break;
         }
         fatal_if_refused(r, "creating batch job " + dn + " failed");
         const bool retryable = r.curl_code != 0 ? plare::http::detail::retryable_curl(r.curl_code)
-                                                : plare::http::detail::retryable_status(r.status) && !gemini_protocol::permanent(r);
+                                                : plare::http::detail::retryable_status(r.status) &&
+                                                      !gemini_protocol::permanent(r);
         if (!retryable || attempt >= std::max(to.http.retry.max_attempts, 1))
-          throw error("plare: creating batch job " + dn + " (" + std::to_string(s.items.size()) + " requests) failed: " + api_error_text(r) +
-                      ". The pairs are recorded as submitted; a rerun looks the job up and submits them again if it was never made");
+          throw error("plare: creating batch job " + dn + " (" + std::to_string(s.items.size()) +
+                      " requests) failed: " + api_error_text(r) +
+                      ". The pairs are recorded as submitted; a rerun looks the job up and submits "
+                      "them again if it was never made");
         if (auto found = list_batches(); found.count(dn)) {
           s.name = found[dn];
           break;
         }
-        const double hint = std::max(gemini_protocol::retry_hint(r), plare::http::detail::parse_retry_after(r.retry_after));
-        const double backoff = std::max(hint, std::min(to.http.retry.cap_seconds, to.http.retry.base_seconds * std::pow(2.0, attempt - 1)));
-        std::this_thread::sleep_for(to.http.time->real(std::chrono::duration_cast<clk::duration>(std::chrono::duration<double>(backoff))));
+        const double hint = std::max(gemini_protocol::retry_hint(r),
+                                     plare::http::detail::parse_retry_after(r.retry_after));
+        const double backoff =
+            std::max(hint, std::min(to.http.retry.cap_seconds,
+                                    to.http.retry.base_seconds * std::pow(2.0, attempt - 1)));
+        std::this_thread::sleep_for(to.http.time->real(
+            std::chrono::duration_cast<clk::duration>(std::chrono::duration<double>(backoff))));
       }
       ++res.creates;
-      store.append_entry({{"type", "batch_job"}, {"display_name", dn}, {"name", s.name}, {"unix_ms", now_ms()}});
-      event("submitted batch job " + s.name + " (stage " + std::to_string(stage) + ", " + std::to_string(s.items.size()) + " requests, " +
-            std::to_string(body.size() / 1024) + " KiB)");
+      store.append_entry(
+          {{"type", "batch_job"}, {"display_name", dn}, {"name", s.name}, {"unix_ms", now_ms()}});
+      event("submitted batch job " + s.name + " (stage " + std::to_string(stage) + ", " +
+            std::to_string(s.items.size()) + " requests, " + std::to_string(body.size() / 1024) +
+            " KiB)");
       s.report = res.jobs.size();
       res.jobs.push_back({dn, s.name, "BATCH_STATE_PENDING", stage, s.items.size(), false});
       order.push_back(dn);
@@ -728,7 +817,8 @@ batch_run_result run_batch_labelling(const trajectory_dataset<Scalar>& ds, const
       std::vector<pair_ref> pairs;
       for (const auto& w : work) pairs.push_back(w.pair);
       const auto window = static_cast<std::size_t>(2 + 2 * std::max<index>(renderer.threads(), 1));
-      plare::detail::render_source<Scalar, R, F, gemini_teacher> source(ds, renderer, frames, teacher, window);
+      plare::detail::render_source<Scalar, R, F, gemini_teacher> source(ds, renderer, frames,
+                                                                        teacher, window);
       source.start(pairs);
       // a job is submitted as soon as its requests are built: memory holds one job's worth
       std::size_t bytes = 200;
@@ -739,8 +829,10 @@ batch_run_result run_batch_labelling(const trajectory_dataset<Scalar>& ds, const
           body = teacher.stage1_body(v.first, v.second).dump();
           if (!to.dump_images.empty()) teacher.write_images(v.first, v.second);
         } catch (const std::exception& e) {
-          failed.push_back(make_record(work[i].k, work[i].attempt,
-                                       teacher_result::failure(std::string("could not build the request: ") + e.what()), now_ms()));
+          failed.push_back(make_record(
+              work[i].k, work[i].attempt,
+              teacher_result::failure(std::string("could not build the request: ") + e.what()),
+              now_ms()));
         }
         source.release(i);
         if (body.empty()) continue;
@@ -766,7 +858,8 @@ batch_run_result run_batch_labelling(const trajectory_dataset<Scalar>& ds, const
         for (const auto& ka : subs[dn].items) in_stage2.insert(ka);
     std::vector<std::pair<std::pair<index, int>, std::string>> bodies;
     for (const auto& [ka, a] : analyses)
-      if (pending(ka.first, ka.second) && !in_stage2.count(ka)) bodies.push_back({ka, teacher.stage2_body(a.text).dump()});
+      if (pending(ka.first, ka.second) && !in_stage2.count(ka))
+        bodies.push_back({ka, teacher.stage2_body(a.text).dump()});
     if (!bodies.empty()) {
       submit(2, bodies);
       poll_open();
@@ -778,7 +871,8 @@ batch_run_result run_batch_labelling(const trajectory_dataset<Scalar>& ds, const
   sum.asked = prog.asked;
   sum.retried = prog.retried;
   sum.seconds = std::chrono::duration<double>(clk::now() - t0).count();
-  sum.mode = "batch(" + std::to_string(res.creates) + " job(s) created, " + std::to_string(res.polls) + " polls)";
+  sum.mode = "batch(" + std::to_string(res.creates) + " job(s) created, " +
+             std::to_string(res.polls) + " polls)";
   return res;
 }
 

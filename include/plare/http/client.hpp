@@ -59,7 +59,9 @@ class fast_clock final : public clock {
     const auto real_elapsed = std::chrono::steady_clock::now() - start_;
     return start_ + std::chrono::duration_cast<duration>(real_elapsed * factor_);
   }
-  duration real(duration d) const override { return std::chrono::duration_cast<duration>(d / factor_); }
+  duration real(duration d) const override {
+    return std::chrono::duration_cast<duration>(d / factor_);
+  }
 
  private:
   double factor_;
@@ -67,14 +69,14 @@ class fast_clock final : public clock {
 };
 
 struct request {
-  std::string method = "POST";       ///< POST or GET
+  std::string method = "POST";  ///< POST or GET
   std::string url;
   std::vector<std::string> headers;  ///< "Name: value" (secrets allowed: they are never echoed)
   std::string body;
 };
 
 struct response {
-  long status = 0;            ///< HTTP status; 0 when no response arrived (see curl_code)
+  long status = 0;  ///< HTTP status; 0 when no response arrived (see curl_code)
   std::string body;
   std::string content_type;
   std::string retry_after;    ///< the Retry-After header, if any
@@ -86,14 +88,15 @@ struct response {
   bool ok() const noexcept { return curl_code == 0 && status >= 200 && status < 300; }
   /// One line for messages: "HTTP 503" or "network error (28: Timeout was reached)".
   std::string describe() const {
-    if (curl_code != 0) return "network error (" + std::to_string(curl_code) + ": " + curl_error + ")";
+    if (curl_code != 0)
+      return "network error (" + std::to_string(curl_code) + ": " + curl_error + ")";
     return "HTTP " + std::to_string(status);
   }
 };
 
 struct retry_policy {
-  int max_attempts = 5;                  ///< including the first (the Gemini SDK's default)
-  double base_seconds = 1.0;             ///< backoff before attempt k+1: U(0, min(cap, base 2^k))
+  int max_attempts = 5;       ///< including the first (the Gemini SDK's default)
+  double base_seconds = 1.0;  ///< backoff before attempt k+1: U(0, min(cap, base 2^k))
   double cap_seconds = 60.0;
   double overloaded_base_seconds = 5.0;  ///< the base after a 503 (overload lasts)
 };
@@ -106,7 +109,7 @@ struct client_options {
   /// time, so a burst does not open every connection at once (a small listen backlog drops SYNs).
   long ramp_start = 4;
   long ramp_step_ms = 50;
-  double rpm = 0;                   ///< requests (attempts) started per minute of clock time; 0: no cap
+  double rpm = 0;  ///< requests (attempts) started per minute of clock time; 0: no cap
   retry_policy retry;
   std::size_t max_response_bytes = std::size_t{32} << 20;
   std::shared_ptr<const clock> time = std::make_shared<clock>();
@@ -125,9 +128,16 @@ inline bool retryable_status(long s) noexcept {
 /// Transport errors worth another attempt (vlm-api.md 5.6).
 inline bool retryable_curl(int c) noexcept {
   switch (c) {
-    case CURLE_COULDNT_RESOLVE_HOST: case CURLE_COULDNT_CONNECT: case CURLE_OPERATION_TIMEDOUT:
-    case CURLE_SSL_CONNECT_ERROR: case CURLE_GOT_NOTHING: case CURLE_SEND_ERROR: case CURLE_RECV_ERROR:
-    case CURLE_PARTIAL_FILE: case CURLE_HTTP2: case CURLE_HTTP2_STREAM:
+    case CURLE_COULDNT_RESOLVE_HOST:
+    case CURLE_COULDNT_CONNECT:
+    case CURLE_OPERATION_TIMEDOUT:
+    case CURLE_SSL_CONNECT_ERROR:
+    case CURLE_GOT_NOTHING:
+    case CURLE_SEND_ERROR:
+    case CURLE_RECV_ERROR:
+    case CURLE_PARTIAL_FILE:
+    case CURLE_HTTP2:
+    case CURLE_HTTP2_STREAM:
       return true;
     default:
       return false;
@@ -255,8 +265,10 @@ class client {
     j->content_type.clear();
     j->too_big = false;
     j->errbuf[0] = 0;
-    if (!j->easy) j->easy = curl_easy_init();
-    else curl_easy_reset(j->easy);
+    if (!j->easy)
+      j->easy = curl_easy_init();
+    else
+      curl_easy_reset(j->easy);
     CURL* e = j->easy;
     curl_easy_setopt(e, CURLOPT_URL, j->req.url.c_str());
     curl_easy_setopt(e, CURLOPT_HTTPHEADER, j->headers);
@@ -283,7 +295,8 @@ class client {
     curl_easy_setopt(e, CURLOPT_ERRORBUFFER, j->errbuf);
     curl_easy_setopt(e, CURLOPT_PROTOCOLS_STR, "https,http");
     curl_easy_setopt(e, CURLOPT_PRIVATE, j);
-    if (is_loopback(j->req.url)) curl_easy_setopt(e, CURLOPT_PROXY, "");  // a CI proxy variable cannot break tests
+    if (is_loopback(j->req.url))
+      curl_easy_setopt(e, CURLOPT_PROXY, "");  // a CI proxy variable cannot break tests
     j->started = std::chrono::steady_clock::now();
     ++j->attempt;
     attempts_.fetch_add(1);
@@ -295,7 +308,8 @@ class client {
   static bool is_loopback(const std::string& url) {
     const auto p = url.find("://");
     const std::string host = p == std::string::npos ? url : url.substr(p + 3);
-    return host.rfind("127.", 0) == 0 || host.rfind("localhost", 0) == 0 || host.rfind("[::1]", 0) == 0;
+    return host.rfind("127.", 0) == 0 || host.rfind("localhost", 0) == 0 ||
+           host.rfind("[::1]", 0) == 0;
   }
 
   double backoff(job* j, const response& r) {
@@ -314,12 +328,18 @@ class client {
     when = now;
     if (now < pause_until_) when = pause_until_;
     if (opt_.rpm > 0) {
-      const auto spacing = std::chrono::duration_cast<clock::duration>(std::chrono::duration<double>(60.0 / opt_.rpm));
-      if (have_last_start_ && now < last_start_ + spacing) when = std::max(when, last_start_ + spacing);
+      const auto spacing = std::chrono::duration_cast<clock::duration>(
+          std::chrono::duration<double>(60.0 / opt_.rpm));
+      if (have_last_start_ && now < last_start_ + spacing)
+        when = std::max(when, last_start_ + spacing);
     }
     if (when > now) return false;
-    const auto ramp_ms = std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::steady_clock::now() - started_).count();
-    const long limit = opt_.ramp_step_ms > 0 ? opt_.ramp_start + static_cast<long>(ramp_ms / opt_.ramp_step_ms) : 1L << 30;
+    const auto ramp_ms = std::chrono::duration_cast<std::chrono::milliseconds>(
+                             std::chrono::steady_clock::now() - started_)
+                             .count();
+    const long limit = opt_.ramp_step_ms > 0
+                           ? opt_.ramp_start + static_cast<long>(ramp_ms / opt_.ramp_step_ms)
+                           : 1L << 30;
     return active_ < limit;
   }
 
@@ -355,23 +375,31 @@ class client {
     long status = 0;
     curl_easy_getinfo(j->easy, CURLINFO_RESPONSE_CODE, &status);
     j->res.curl_code = static_cast<int>(code);
-    j->res.curl_error = code == CURLE_OK ? std::string() : (j->errbuf[0] ? std::string(j->errbuf) : curl_easy_strerror(code));
-    if (j->too_big) j->res.curl_error = "response larger than " + std::to_string(opt_.max_response_bytes) + " bytes";
+    j->res.curl_error = code == CURLE_OK
+                            ? std::string()
+                            : (j->errbuf[0] ? std::string(j->errbuf) : curl_easy_strerror(code));
+    if (j->too_big)
+      j->res.curl_error =
+          "response larger than " + std::to_string(opt_.max_response_bytes) + " bytes";
     j->res.status = code == CURLE_OK ? status : 0;
-    j->res.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - j->started).count();
+    j->res.seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - j->started).count();
     response view;
     view.status = j->res.status;
     view.curl_code = j->res.curl_code;
     view.body = j->body;
     view.retry_after = j->retry_after;
-    const bool retry_kind = code == CURLE_OK ? detail::retryable_status(status) : detail::retryable_curl(code);
+    const bool retry_kind =
+        code == CURLE_OK ? detail::retryable_status(status) : detail::retryable_curl(code);
     const bool permanent = code == CURLE_OK && opt_.permanent && opt_.permanent(view);
     if (retry_kind && !permanent && j->attempt < opt_.retry.max_attempts && !closing_now()) {
       const double wait = backoff(j, view);
       const auto now = opt_.time->now();
-      j->due = now + std::chrono::duration_cast<clock::duration>(std::chrono::duration<double>(wait));
+      j->due =
+          now + std::chrono::duration_cast<clock::duration>(std::chrono::duration<double>(wait));
       j->res.waited_seconds += wait;
-      if (status == 429 && code == CURLE_OK) pause_until_ = std::max(pause_until_, j->due);  // shared throttle
+      if (status == 429 && code == CURLE_OK)
+        pause_until_ = std::max(pause_until_, j->due);  // shared throttle
       waiting_.push(j);
       return;
     }
@@ -411,8 +439,10 @@ class client {
           next_wake = std::min(next_wake, when > now ? when : now + std::chrono::milliseconds(5));
           break;
         }
-        if (from_waiting) waiting_.pop();
-        else ready.pop_front();
+        if (from_waiting)
+          waiting_.pop();
+        else
+          ready.pop_front();
         last_start_ = now;
         have_last_start_ = true;
         start(j);
@@ -429,7 +459,8 @@ class client {
         continue;
       }
       const auto wait_real = opt_.time->real(next_wake - opt_.time->now());
-      long ms = static_cast<long>(std::chrono::duration_cast<std::chrono::milliseconds>(wait_real).count());
+      long ms = static_cast<long>(
+          std::chrono::duration_cast<std::chrono::milliseconds>(wait_real).count());
       // every wake-up that matters is covered: socket activity and libcurl's own timers end the
       // poll, `send` and the destructor call curl_multi_wakeup, and `next_wake` is the next due
       // retry, throttle end, rate slot or ramp step; the cap only bounds an idle loop's sleep

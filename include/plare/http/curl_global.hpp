@@ -33,7 +33,8 @@ struct curl_features {
 /// @throws plare::error if libcurl cannot initialise.
 inline void ensure_curl_initialised() {
   static const CURLcode rc = curl_global_init(CURL_GLOBAL_DEFAULT);
-  if (rc != CURLE_OK) throw error(std::string("plare: curl_global_init failed: ") + curl_easy_strerror(rc));
+  if (rc != CURLE_OK)
+    throw error(std::string("plare: curl_global_init failed: ") + curl_easy_strerror(rc));
 }
 
 inline curl_features linked_curl() {

@@ -31,14 +31,14 @@ namespace http {
 
 struct openai_options {
   std::string base_url = "http://127.0.0.1:8080/v1";  ///< llama-server's default address
-  std::string model;                                   ///< the served model id (required)
+  std::string model;                                  ///< the served model id (required)
   std::string api_key;  ///< sent only as `Authorization: Bearer`; empty: no header
   prompt_templates prompts;
   int stages = 2;
   image_mode images = image_mode::composite;
   stage2_mode stage2 = stage2_mode::text;
   bool both_orders = false;
-  double temperature = 0;        ///< < 0: not sent (the server's default)
+  double temperature = 0;          ///< < 0: not sent (the server's default)
   int max_tokens_analysis = 2048;  ///< <= 0: not sent
   int max_tokens_label = 256;
   /// How the label is constrained: "json_schema" (OpenAI, vLLM, llama.cpp, Gemini),
@@ -62,7 +62,9 @@ inline openai_error parse_openai_error(const std::string& body) {
   auto j = nlohmann::json::parse(body, nullptr, false);
   if (j.is_array() && j.size() == 1) j = j[0];
   if (j.is_discarded() || !j.is_object()) return e;
-  const nlohmann::json* err = j.contains("error") && j["error"].is_object() ? &j["error"] : j.contains("message") ? &j : nullptr;
+  const nlohmann::json* err = j.contains("error") && j["error"].is_object() ? &j["error"]
+                              : j.contains("message")                       ? &j
+                                                                            : nullptr;
   if (!err) return e;
   e.json = true;
   auto text = [](const nlohmann::json& o, const char* k) {
@@ -84,10 +86,12 @@ inline openai_error parse_openai_error(const std::string& body) {
 inline bool rejects_response_format(const response& r) {
   if (r.curl_code != 0 || (r.status != 400 && r.status != 422 && r.status != 501)) return false;
   const auto j = nlohmann::json::parse(r.body, nullptr, false);
-  if (j.is_object() && j.contains("error") && j["error"].is_object() && j["error"].value("param", nlohmann::json()) == "response_format")
+  if (j.is_object() && j.contains("error") && j["error"].is_object() &&
+      j["error"].value("param", nlohmann::json()) == "response_format")
     return true;
   const auto e = parse_openai_error(r.body);
-  std::string text = e.json ? e.message : r.body;  // a non-JSON body (a proxy, FastAPI's detail) as it is
+  std::string text =
+      e.json ? e.message : r.body;  // a non-JSON body (a proxy, FastAPI's detail) as it is
   if (!e.json && j.is_object()) text = j.dump();
   for (auto& c : text) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
   for (const char* k : {"response_format", "response format", "json_schema", "structured output"})
@@ -102,17 +106,23 @@ class openai_protocol {
 
   explicit openai_protocol(const openai_options& o) : o_(&o) {
     if (o.model.empty()) throw usage_error("model", "is empty: give the served model id (--model)");
-    if (o.api_key.find_first_of("\r\n") != std::string::npos) throw usage_error("OPENAI_API_KEY", "contains a line break");
-    if (o.response_format != "json_schema" && o.response_format != "json_object" && o.response_format != "none")
-      throw usage_error("response-format", "'" + o.response_format + "' is not json_schema, json_object or none");
-    if (!o.image_detail.empty() && o.image_detail != "auto" && o.image_detail != "low" && o.image_detail != "high")
+    if (o.api_key.find_first_of("\r\n") != std::string::npos)
+      throw usage_error("OPENAI_API_KEY", "contains a line break");
+    if (o.response_format != "json_schema" && o.response_format != "json_object" &&
+        o.response_format != "none")
+      throw usage_error("response-format",
+                        "'" + o.response_format + "' is not json_schema, json_object or none");
+    if (!o.image_detail.empty() && o.image_detail != "auto" && o.image_detail != "low" &&
+        o.image_detail != "high")
       throw usage_error("image-detail", "'" + o.image_detail + "' is not auto, low or high");
   }
 
   std::string name() const {
     const auto& o = *o_;
-    std::string n = "openai(model=" + o.model + ",stages=" + std::to_string(o.stages) + ",images=" + to_string(o.images) +
-                    ",prompts=" + o.prompts.hash(o.stage2 == stage2_mode::conversation) + ",temperature=" + temperature_text() + ",format=" + o.response_format;
+    std::string n = "openai(model=" + o.model + ",stages=" + std::to_string(o.stages) +
+                    ",images=" + to_string(o.images) +
+                    ",prompts=" + o.prompts.hash(o.stage2 == stage2_mode::conversation) +
+                    ",temperature=" + temperature_text() + ",format=" + o.response_format;
     if (!o.reasoning_effort.empty()) n += ",reasoning=" + o.reasoning_effort;
     if (!o.image_detail.empty()) n += ",detail=" + o.image_detail;
     return n + ")";
@@ -171,7 +181,8 @@ class openai_protocol {
   }
   /// Option A of vlm-api.md 1.9 in chat form: the stage-1 messages, the analysis as the
   /// assistant's turn (its text; reasoning is not sent back), the question.
-  nlohmann::json conversation_body(const nlohmann::json& first, const vlm_answer& a, const std::string& question) const {
+  nlohmann::json conversation_body(const nlohmann::json& first, const vlm_answer& a,
+                                   const std::string& question) const {
     nlohmann::json b = first;
     b["messages"].push_back({{"role", "assistant"}, {"content", a.text}});
     b["messages"].push_back({{"role", "user"}, {"content", question}});
@@ -192,7 +203,8 @@ class openai_protocol {
       if (fallback_->why.empty()) {
         const auto e = parse_openai_error(r.body);
         std::string msg = e.json ? e.message : r.body.substr(0, 300);
-        fallback_->why = "the server rejected response_format " + o_->response_format + " (HTTP " + std::to_string(r.status) +
+        fallback_->why = "the server rejected response_format " + o_->response_format + " (HTTP " +
+                         std::to_string(r.status) +
                          (msg.empty() ? std::string() : ": " + redact(msg, o_->api_key)) +
                          "); the labels were asked without it and parsed from plain text";
       }
@@ -213,10 +225,12 @@ class openai_protocol {
     if (j.is_discarded() || !j.is_object()) return a;
     a.parsed = true;
     auto str = [](const nlohmann::json& o, const char* k) {
-      return o.is_object() && o.contains(k) && o[k].is_string() ? o[k].get<std::string>() : std::string();
+      return o.is_object() && o.contains(k) && o[k].is_string() ? o[k].get<std::string>()
+                                                                : std::string();
     };
     auto num = [](const nlohmann::json& o, const char* k) -> std::int64_t {
-      return o.is_object() && o.contains(k) && o[k].is_number_integer() ? o[k].get<std::int64_t>() : -1;
+      return o.is_object() && o.contains(k) && o[k].is_number_integer() ? o[k].get<std::int64_t>()
+                                                                        : -1;
     };
     a.model_version = str(j, "model");
     if (j.contains("usage")) {
@@ -229,11 +243,14 @@ class openai_protocol {
     }
     const auto& c = j["choices"][0];
     const std::string finish = str(c, "finish_reason");
-    const nlohmann::json msg = c.is_object() && c.contains("message") && c["message"].is_object() ? c["message"] : nlohmann::json::object();
+    const nlohmann::json msg = c.is_object() && c.contains("message") && c["message"].is_object()
+                                   ? c["message"]
+                                   : nlohmann::json::object();
     a.turn = msg;
     if (msg.contains("content")) {
       const auto& content = msg["content"];
-      if (content.is_string()) a.text = content.get<std::string>();
+      if (content.is_string())
+        a.text = content.get<std::string>();
       else if (content.is_array())  // some servers answer with typed parts
         for (const auto& p : content)
           if (p.is_object() && p.value("type", std::string()) == "text") a.text += str(p, "text");
@@ -249,19 +266,22 @@ class openai_protocol {
     if (a.text.find_first_not_of(" \t\r\n") == std::string::npos) a.text.clear();
     if (a.text.empty()) {
       const std::string refusal = str(msg, "refusal");
-      a.no_text = !refusal.empty()             ? "the model refused (" + refusal.substr(0, 200) + ")"
-                  : finish == "length"         ? "finish_reason length without text (max_tokens too small, or reasoning used it)"
-                  : finish == "content_filter" ? "blocked by the content filter (finish_reason content_filter)"
-                  : !finish.empty()            ? "no text (finish_reason " + finish + ")"
-                                               : "no text";
+      a.no_text =
+          !refusal.empty() ? "the model refused (" + refusal.substr(0, 200) + ")"
+          : finish == "length"
+              ? "finish_reason length without text (max_tokens too small, or reasoning used it)"
+          : finish == "content_filter"
+              ? "blocked by the content filter (finish_reason content_filter)"
+          : !finish.empty() ? "no text (finish_reason " + finish + ")"
+                            : "no text";
     }
     return a;
   }
   std::string error_text(const std::string& body) const {
     const auto e = parse_openai_error(body);
     if (!e.json) return {};
-    return " " + (e.type.empty() ? std::string("error") : e.type) + (e.code.empty() || e.code == e.type ? "" : " (" + e.code + ")") +
-           ": " + e.message;
+    return " " + (e.type.empty() ? std::string("error") : e.type) +
+           (e.code.empty() || e.code == e.type ? "" : " (" + e.code + ")") + ": " + e.message;
   }
   /// Google's RetryInfo on Gemini's endpoint; `Retry-After` (what OpenAI-compatible servers
   /// send) the client honours itself.
@@ -269,7 +289,8 @@ class openai_protocol {
   /// A used-up quota: OpenAI's `insufficient_quota` or Google's daily quota.
   static bool permanent(const response& r) {
     if (r.status != 429) return false;
-    return parse_openai_error(r.body).code == "insufficient_quota" || is_daily_quota(parse_api_error(r.body));
+    return parse_openai_error(r.body).code == "insufficient_quota" ||
+           is_daily_quota(parse_api_error(r.body));
   }
 
   /// Non-empty for an answer that means no later request can succeed either.
@@ -282,13 +303,17 @@ class openai_protocol {
     bad_key |= e.code == "invalid_api_key";
     const std::string msg = redact(e.message, o_->api_key);
     if (r.status == 401 || r.status == 403 || (r.status == 400 && bad_key))
-      return "the server at " + o_->base_url + " refused the key (HTTP " + std::to_string(r.status) + ": " + msg + "): " +
-             (o_->api_key.empty() ? "set OPENAI_API_KEY" : "check OPENAI_API_KEY") + ", then rerun with --retry-failed";
+      return "the server at " + o_->base_url + " refused the key (HTTP " +
+             std::to_string(r.status) + ": " + msg +
+             "): " + (o_->api_key.empty() ? "set OPENAI_API_KEY" : "check OPENAI_API_KEY") +
+             ", then rerun with --retry-failed";
     if (r.status == 404)
-      return "model " + o_->model + " or " + o_->base_url + "/chat/completions is not available (HTTP 404: " + msg +
+      return "model " + o_->model + " or " + o_->base_url +
+             "/chat/completions is not available (HTTP 404: " + msg +
              "): check --model and --base-url";
     if (permanent(r))
-      return "the quota is used up (HTTP 429: " + msg + "): rerun the same command once it is restored";
+      return "the quota is used up (HTTP 429: " + msg +
+             "): rerun the same command once it is restored";
     return {};
   }
 
@@ -307,31 +332,40 @@ class openai_protocol {
       if (!j.is_object() || !j.contains("data") || !j["data"].is_array()) return;
       std::string ids;
       for (const auto& m : j["data"]) {
-        const std::string id = m.is_object() && m.contains("id") && m["id"].is_string() ? m["id"].get<std::string>() : "";
+        const std::string id = m.is_object() && m.contains("id") && m["id"].is_string()
+                                   ? m["id"].get<std::string>()
+                                   : "";
         if (id == o_->model || id == "models/" + o_->model) return;
         if (ids.size() < 300) ids += (ids.empty() ? "" : ", ") + id;
       }
-      throw usage_error("model", o_->model + " is not among the models " + o_->base_url + " serves (" + ids + "): pass one with --model");
+      throw usage_error("model", o_->model + " is not among the models " + o_->base_url +
+                                     " serves (" + ids + "): pass one with --model");
     }
     if (res.curl_code == 0 && res.status == 404) return;
     if (res.curl_code == 0 && (res.status == 401 || res.status == 403 || res.status == 400))
-      throw usage_error("OPENAI_API_KEY", fatal_reason(res).empty() ? "the server refused the model list (HTTP " +
-                                                                          std::to_string(res.status) + ")"
-                                                                    : fatal_reason(res));
+      throw usage_error("OPENAI_API_KEY", fatal_reason(res).empty()
+                                              ? "the server refused the model list (HTTP " +
+                                                    std::to_string(res.status) + ")"
+                                              : fatal_reason(res));
     const std::string body = res.body.size() <= 2000 ? res.body : res.body.substr(0, 2000) + "...";
-    throw usage_error("base-url", "the model check at " + o_->base_url + "/models failed: " + res.describe() +
-                                      (body.empty() ? std::string() : ": " + redact(body, o_->api_key)));
+    throw usage_error("base-url",
+                      "the model check at " + o_->base_url + "/models failed: " + res.describe() +
+                          (body.empty() ? std::string() : ": " + redact(body, o_->api_key)));
   }
 
  private:
-  std::string temperature_text() const { return o_->temperature >= 0 ? std::to_string(o_->temperature) : "default"; }
+  std::string temperature_text() const {
+    return o_->temperature >= 0 ? std::to_string(o_->temperature) : "default";
+  }
 
   void configure(nlohmann::json& b, bool label_stage) const {
     const auto& o = *o_;
     if (o.temperature >= 0) b["temperature"] = o.temperature;
     const int max_tokens = label_stage ? o.max_tokens_label : o.max_tokens_analysis;
-    if (max_tokens > 0) b["max_tokens"] = max_tokens;
-    else b.erase("max_tokens");
+    if (max_tokens > 0)
+      b["max_tokens"] = max_tokens;
+    else
+      b.erase("max_tokens");
     if (!o.reasoning_effort.empty()) b["reasoning_effort"] = o.reasoning_effort;
     b.erase("response_format");
     if (!label_stage || o.response_format == "none" || fallback_->dropped.load()) return;
@@ -346,7 +380,8 @@ class openai_protocol {
           {"strict", true},
           {"schema",
            {{"type", "object"},
-            {"properties", {{"label", {{"type", "string"}, {"enum", {"first", "second", "no difference"}}}}}},
+            {"properties",
+             {{"label", {{"type", "string"}, {"enum", {"first", "second", "no difference"}}}}}},
             {"required", {"label"}},
             {"additionalProperties", false}}}}}};
   }

@@ -118,24 +118,30 @@ inline prompt_templates parse_prompt_templates(const std::string& text, const st
   };
   while (std::getline(in, line)) {
     ++line_no;
-    if (line.size() >= 3 && line.front() == '[' && line.back() == ']' && line.find(' ') == std::string::npos) {
+    if (line.size() >= 3 && line.front() == '[' && line.back() == ']' &&
+        line.find(' ') == std::string::npos) {
       close();
       current = line.substr(1, line.size() - 2);
       body.clear();
       if (t.sections.count(current))
-        throw data_error(source, current, "section [" + current + "] appears twice (line " + std::to_string(line_no) + ")");
+        throw data_error(
+            source, current,
+            "section [" + current + "] appears twice (line " + std::to_string(line_no) + ")");
       continue;
     }
     if (current.empty()) {
       if (line.find_first_not_of(" \t") != std::string::npos && line.rfind("#", 0) != 0)
-        throw data_error(source, "", "line " + std::to_string(line_no) + ": text before the first [section]");
+        throw data_error(source, "",
+                         "line " + std::to_string(line_no) + ": text before the first [section]");
       continue;
     }
     body += line + "\n";
   }
   close();
-  for (const char* need : {"description", "stage1.intro", "stage1.second", "stage1.questions", "stage2", "single"})
-    if (!t.sections.count(need)) throw data_error(source, need, "the prompt file has no [" + std::string(need) + "] section");
+  for (const char* need :
+       {"description", "stage1.intro", "stage1.second", "stage1.questions", "stage2", "single"})
+    if (!t.sections.count(need))
+      throw data_error(source, need, "the prompt file has no [" + std::string(need) + "] section");
   return t;
 }
 
@@ -151,7 +157,8 @@ inline prompt_templates load_prompt_templates(const std::filesystem::path& p) {
 inline std::string fill(std::string text, const std::map<std::string, std::string>& slots) {
   for (const auto& [k, v] : slots) {
     const std::string key = "{" + k + "}";
-    for (std::size_t pos = 0; (pos = text.find(key, pos)) != std::string::npos; pos += v.size()) text.replace(pos, key.size(), v);
+    for (std::size_t pos = 0; (pos = text.find(key, pos)) != std::string::npos; pos += v.size())
+      text.replace(pos, key.size(), v);
   }
   return text;
 }
@@ -162,7 +169,8 @@ inline std::string fill(std::string text, const std::map<std::string, std::strin
 /// Every occurrence of `secret` in `text` replaced by "[redacted]" (nothing for an empty secret).
 inline std::string redact(std::string text, const std::string& secret) {
   if (secret.empty()) return text;
-  for (std::size_t pos = 0; (pos = text.find(secret, pos)) != std::string::npos; pos += 10) text.replace(pos, secret.size(), "[redacted]");
+  for (std::size_t pos = 0; (pos = text.find(secret, pos)) != std::string::npos; pos += 10)
+    text.replace(pos, secret.size(), "[redacted]");
   return text;
 }
 
@@ -178,17 +186,21 @@ inline std::string strip_decorations(std::string s) {
   std::string out;
   for (char c : s)
     if (c != '"' && c != '\'' && c != '`' && c != '*') out += c;
-  while (!out.empty() && (out.back() == '.' || out.back() == ' ' || out.back() == '\n')) out.pop_back();
+  while (!out.empty() && (out.back() == '.' || out.back() == ' ' || out.back() == '\n'))
+    out.pop_back();
   while (!out.empty() && (out.front() == ' ' || out.front() == '\n')) out.erase(out.begin());
   return out;
 }
 inline std::optional<label> label_word(const std::string& w) {
-  static const char* first[] = {"first", "1", "segment 1", "clip 1", "the first", "first segment", "first clip",
-                                "segment a", "a", "video 1", "image 1"};
-  static const char* second[] = {"second", "2", "segment 2", "clip 2", "the second", "second segment", "second clip",
-                                 "segment b", "b", "video 2", "image 2"};
-  static const char* equal[] = {"no difference", "no_difference", "none", "equal", "same", "tie", "unsure", "neither",
-                                "-1", "no preference", "cannot tell"};
+  static const char* first[] = {"first",         "1",          "segment 1", "clip 1", "the first",
+                                "first segment", "first clip", "segment a", "a",      "video 1",
+                                "image 1"};
+  static const char* second[] = {
+      "second",      "2",         "segment 2", "clip 2",  "the second", "second segment",
+      "second clip", "segment b", "b",         "video 2", "image 2"};
+  static const char* equal[] = {
+      "no difference", "no_difference", "none", "equal",         "same",       "tie",
+      "unsure",        "neither",       "-1",   "no preference", "cannot tell"};
   for (auto* x : first)
     if (w == x) return label::first();
   for (auto* x : second)
@@ -214,7 +226,8 @@ inline std::optional<label> parse_label(std::string_view text) {
     if (w.rfind("```", 0) == 0) {  // a fenced block: its inside
       const auto nl = w.find('\n');
       const auto end = w.rfind("```");
-      if (nl != std::string::npos && end > nl) w = detail::lower_trim(w.substr(nl + 1, end - nl - 1));
+      if (nl != std::string::npos && end > nl)
+        w = detail::lower_trim(w.substr(nl + 1, end - nl - 1));
     }
     if (!w.empty() && (w.front() == '{' || w.front() == '[')) {
       const auto j = nlohmann::json::parse(w, nullptr, false);
@@ -224,13 +237,16 @@ inline std::optional<label> parse_label(std::string_view text) {
           for (const char* k : {"label", "answer", "preference", "choice"})
             if (j.contains(k)) v = &j[k];
         if (j.is_array() && j.size() == 1) v = &j[0];
-        if (v && v->is_string()) return detail::label_word(detail::lower_trim(v->get<std::string>()));
-        if (v && v->is_number_integer()) return detail::label_word(std::to_string(v->get<long long>()));
+        if (v && v->is_string())
+          return detail::label_word(detail::lower_trim(v->get<std::string>()));
+        if (v && v->is_number_integer())
+          return detail::label_word(std::to_string(v->get<long long>()));
       }
     }
     w = detail::strip_decorations(w);
     for (const char* prefix : {"answer:", "label:", "final answer:", "preference:"})
-      if (w.rfind(prefix, 0) == 0) w = detail::strip_decorations(detail::lower_trim(w.substr(std::strlen(prefix))));
+      if (w.rfind(prefix, 0) == 0)
+        w = detail::strip_decorations(detail::lower_trim(w.substr(std::strlen(prefix))));
     return detail::label_word(w);
   };
   if (auto l = one(t)) return l;
@@ -243,7 +259,6 @@ inline std::optional<label> parse_label(std::string_view text) {
   return std::nullopt;
 }
 
-
 // ------------------------------------------------------------------------------------------
 // Google error envelopes (the native API and its OpenAI-compatible endpoint)
 
@@ -251,7 +266,7 @@ inline std::optional<label> parse_label(std::string_view text) {
 struct api_error {
   long code = 0;
   std::string status, message;
-  std::vector<std::string> reasons;    ///< ErrorInfo reasons (API_KEY_INVALID, SERVICE_DISABLED, ...)
+  std::vector<std::string> reasons;  ///< ErrorInfo reasons (API_KEY_INVALID, SERVICE_DISABLED, ...)
   std::vector<std::string> quota_ids;  ///< QuotaFailure violations
   double retry_delay = -1;             ///< RetryInfo.retryDelay in seconds
   bool json = false;
@@ -268,19 +283,24 @@ inline api_error parse_api_error(const std::string& body) {
   api_error e;
   auto j = nlohmann::json::parse(body, nullptr, false);
   if (j.is_array() && j.size() == 1) j = j[0];
-  if (j.is_discarded() || !j.is_object() || !j.contains("error") || !j["error"].is_object()) return e;
+  if (j.is_discarded() || !j.is_object() || !j.contains("error") || !j["error"].is_object())
+    return e;
   const auto& err = j["error"];
   e.json = true;
   if (err.contains("code") && err["code"].is_number_integer()) e.code = err["code"].get<long>();
-  if (err.contains("status") && err["status"].is_string()) e.status = err["status"].get<std::string>();
-  if (err.contains("message") && err["message"].is_string()) e.message = err["message"].get<std::string>();
+  if (err.contains("status") && err["status"].is_string())
+    e.status = err["status"].get<std::string>();
+  if (err.contains("message") && err["message"].is_string())
+    e.message = err["message"].get<std::string>();
   if (err.contains("details") && err["details"].is_array())
     for (const auto& d : err["details"]) {
       if (!d.is_object()) continue;
-      if (d.contains("reason") && d["reason"].is_string()) e.reasons.push_back(d["reason"].get<std::string>());
+      if (d.contains("reason") && d["reason"].is_string())
+        e.reasons.push_back(d["reason"].get<std::string>());
       if (d.contains("violations") && d["violations"].is_array())
         for (const auto& v : d["violations"])
-          if (v.is_object() && v.contains("quotaId") && v["quotaId"].is_string()) e.quota_ids.push_back(v["quotaId"].get<std::string>());
+          if (v.is_object() && v.contains("quotaId") && v["quotaId"].is_string())
+            e.quota_ids.push_back(v["quotaId"].get<std::string>());
       if (d.contains("retryDelay") && d["retryDelay"].is_string())
         e.retry_delay = parse_duration_seconds(d["retryDelay"].get<std::string>());
     }
@@ -298,17 +318,22 @@ inline bool is_daily_quota(const api_error& e) {
 // the shared teacher
 
 enum class image_mode { composite, separate };
-inline std::string to_string(image_mode m) { return m == image_mode::composite ? "composite" : "separate"; }
+inline std::string to_string(image_mode m) {
+  return m == image_mode::composite ? "composite" : "separate";
+}
 
 /// Stage 2 of a two-stage query (vlm-api.md 1.9): `text` sends the analysis as text only
 /// (option B, PLARE's, cheaper); `conversation` re-sends the stage-1 turn with its images, the
 /// model's answer as its own turn, and the question (option A: the images are paid again).
 enum class stage2_mode { text, conversation };
-inline std::string to_string(stage2_mode m) { return m == stage2_mode::text ? "text" : "conversation"; }
+inline std::string to_string(stage2_mode m) {
+  return m == stage2_mode::text ? "text" : "conversation";
+}
 
 /// Running totals (thread-safe snapshot).
 struct vlm_usage {
-  long long requests = 0, answered_pairs = 0;  ///< answered_pairs counts each order of --both-orders
+  long long requests = 0,
+            answered_pairs = 0;  ///< answered_pairs counts each order of --both-orders
   long long prompt_tokens = 0, output_tokens = 0;
   double cost = 0;
   double seconds = 0;  ///< sum of per-pair latencies
@@ -328,13 +353,13 @@ struct prompt_content {
 
 /// What an answer body says, in common terms.
 struct vlm_answer {
-  bool parsed = false;        ///< the body was a JSON object
-  std::string text;           ///< the answer's text (thoughts excluded)
-  std::string thoughts;       ///< thought summaries / reasoning_content
-  std::string no_text;        ///< why there is no text, when `text` is empty
+  bool parsed = false;   ///< the body was a JSON object
+  std::string text;      ///< the answer's text (thoughts excluded)
+  std::string thoughts;  ///< thought summaries / reasoning_content
+  std::string no_text;   ///< why there is no text, when `text` is empty
   std::string model_version;
   std::int64_t prompt_tokens = -1, output_tokens = -1;
-  nlohmann::json turn;        ///< the model's turn as received (replayed by --stage2 conversation)
+  nlohmann::json turn;  ///< the model's turn as received (replayed by --stage2 conversation)
   bool has_text() const { return !text.empty(); }
 };
 
@@ -346,16 +371,23 @@ struct both_orders_stats {
   /// Counts one stored raw answer (anything but a both-orders answer is ignored).
   void add(const std::string& raw) {
     const auto j = nlohmann::json::parse(raw, nullptr, false);
-    if (!j.is_object() || j.value("orders", std::string()) != "both" || !j.contains("answer_ab") || !j.contains("answer_ba"))
+    if (!j.is_object() || j.value("orders", std::string()) != "both" || !j.contains("answer_ab") ||
+        !j.contains("answer_ba"))
       return;
     ++pairs;
     agreed += j.value("agree", false) ? 1 : 0;
     first_ab += j["answer_ab"] == "first" ? 1 : 0;
     first_ba += j["answer_ba"] == "first" ? 1 : 0;
   }
-  double agreement() const { return pairs ? static_cast<double>(agreed) / static_cast<double>(pairs) : 0.0; }
-  double first_share_ab() const { return pairs ? static_cast<double>(first_ab) / static_cast<double>(pairs) : 0.0; }
-  double first_share_ba() const { return pairs ? static_cast<double>(first_ba) / static_cast<double>(pairs) : 0.0; }
+  double agreement() const {
+    return pairs ? static_cast<double>(agreed) / static_cast<double>(pairs) : 0.0;
+  }
+  double first_share_ab() const {
+    return pairs ? static_cast<double>(first_ab) / static_cast<double>(pairs) : 0.0;
+  }
+  double first_share_ba() const {
+    return pairs ? static_cast<double>(first_ba) / static_cast<double>(pairs) : 0.0;
+  }
 };
 
 namespace detail {
@@ -388,8 +420,9 @@ class vlm_teacher {
     if (opt_.stage2 == stage2_mode::conversation) {
       plare::detail::require(opt_.stages == 2, "stage2", "conversation needs two stages");
       if (!opt_.prompts.has("stage2.conversation"))
-        throw data_error(opt_.prompts.source, "stage2.conversation",
-                         "--stage2 conversation needs a [stage2.conversation] section in the prompt file");
+        throw data_error(
+            opt_.prompts.source, "stage2.conversation",
+            "--stage2 conversation needs a [stage2.conversation] section in the prompt file");
     }
     task_ = opt_.prompts.at("description");
     auto http_opt = opt_.http;
@@ -426,8 +459,10 @@ class vlm_teacher {
   const Protocol& protocol() const noexcept { return proto_; }
   /// Why label requests go without constrained output (the server rejected it), or empty.
   std::string format_fallback() const {
-    if constexpr (detail::has_format_fallback<Protocol>) return proto_.format_fallback();
-    else return {};
+    if constexpr (detail::has_format_fallback<Protocol>)
+      return proto_.format_fallback();
+    else
+      return {};
   }
 
   /// Why the run must stop (an invalid key, a daily quota, max cost), or empty.
@@ -442,7 +477,8 @@ class vlm_teacher {
   /// The cost of `in` input and `out` output tokens at the configured prices.
   double cost_of(std::int64_t in, std::int64_t out) const {
     return (static_cast<double>(std::max<std::int64_t>(in, 0)) * opt_.price_in +
-            static_cast<double>(std::max<std::int64_t>(out, 0)) * opt_.price_out) / 1e6;
+            static_cast<double>(std::max<std::int64_t>(out, 0)) * opt_.price_out) /
+           1e6;
   }
 
   /// One cheap call that fails early on a retired model or a bad key (the protocol's check).
@@ -477,7 +513,9 @@ class vlm_teacher {
       }
       for (std::size_t i = 0; i < imgs.size(); ++i) {
         if (P.has("caption"))
-          text(fill(P.at("caption"), {{"segment", std::to_string(which)}, {"frame", std::to_string(i + 1)}, {"frames", frames},
+          text(fill(P.at("caption"), {{"segment", std::to_string(which)},
+                                      {"frame", std::to_string(i + 1)},
+                                      {"frames", frames},
                                       {"step", std::to_string(s.frame_steps()[i])}}));
         c.items.push_back({{}, imgs[i]});
       }
@@ -507,7 +545,8 @@ class vlm_teacher {
   /// The conversation stage-2 body: the stage-1 request, the model's answer as its turn, the
   /// question.
   nlohmann::json conversation_body(const nlohmann::json& first, const vlm_answer& analysis) const {
-    return proto_.conversation_body(first, analysis, fill(opt_.prompts.at("stage2.conversation"), {{"task", task_}}));
+    return proto_.conversation_body(
+        first, analysis, fill(opt_.prompts.at("stage2.conversation"), {{"task", task_}}));
   }
 
   template <FramedSegment S>
@@ -537,19 +576,23 @@ class vlm_teacher {
   template <FramedSegment S>
   void write_images(const S& a, const S& b) const {
     auto name = [](const S& s) {
-      return "ep" + std::to_string(s.episode()) + "_t" + std::to_string(s.start()) + "_l" + std::to_string(s.length());
+      return "ep" + std::to_string(s.episode()) + "_t" + std::to_string(s.start()) + "_l" +
+             std::to_string(s.length());
     };
     int which = 1;
     for (const S* s : {&a, &b}) {
       const auto imgs = images_of(*s);
       for (std::size_t i = 0; i < imgs.size(); ++i) {
         const auto bytes = base64_decode(imgs[i]);
-        const auto file = opt_.dump_images / (name(a) + "__" + name(b) + "__seg" + std::to_string(which) +
-                                              (imgs.size() > 1 ? "_frame" + std::to_string(i) : std::string()) + ".png");
+        const auto file =
+            opt_.dump_images /
+            (name(a) + "__" + name(b) + "__seg" + std::to_string(which) +
+             (imgs.size() > 1 ? "_frame" + std::to_string(i) : std::string()) + ".png");
         const auto tmp = file.string() + ".tmp";
         {
           std::ofstream f(tmp, std::ios::binary);
-          f.write(reinterpret_cast<const char*>(bytes->data()), static_cast<std::streamsize>(bytes->size()));
+          f.write(reinterpret_cast<const char*>(bytes->data()),
+                  static_cast<std::streamsize>(bytes->size()));
           if (!f) throw data_error(tmp, "", "cannot write a dumped image");
         }
         std::filesystem::rename(tmp, file);
@@ -577,9 +620,9 @@ class vlm_teacher {
     bool tokens_known = false;
     double reserved = 0;
     int http_attempts = 0;
-    std::string resend;      ///< a label request's body, kept for `retry_body`
-    bool resent = false;     ///< sent again without a rejected feature
-    bool plain = false;      ///< the label request went without response_format
+    std::string resend;   ///< a label request's body, kept for `retry_body`
+    bool resent = false;  ///< sent again without a rejected feature
+    bool plain = false;   ///< the label request went without response_format
     void finish(teacher_result r) { done(std::move(r)); }
   };
   struct both_state {
@@ -592,20 +635,25 @@ class vlm_teacher {
     plare::detail::require(o.stages == 1 || o.stages == 2, "stages", "must be 1 or 2");
     plare::detail::require(!o.model.empty(), "model", "is empty");
     plare::detail::require(!o.base_url.empty(), "base-url", "is empty");
-    plare::detail::require(o.max_cost >= 0 && o.price_in >= 0 && o.price_out >= 0, "price", "must be >= 0");
+    plare::detail::require(o.max_cost >= 0 && o.price_in >= 0 && o.price_out >= 0, "price",
+                           "must be >= 0");
     while (!o.base_url.empty() && o.base_url.back() == '/') o.base_url.pop_back();
-    if (o.base_url.find('?') != std::string::npos) throw usage_error("base-url", "must not have a query (keys go in a header)");
+    if (o.base_url.find('?') != std::string::npos)
+      throw usage_error("base-url", "must not have a query (keys go in a header)");
     return o;
   }
 
   double flow_cost_estimate(std::int64_t images) const {
     const bool conv = opt_.stages == 2 && opt_.stage2 == stage2_mode::conversation;
-    const std::int64_t in = images * 258 + 700 + (opt_.stages == 2 ? 1200 + (conv ? images * 258 : 0) : 0);
+    const std::int64_t in =
+        images * 258 + 700 + (opt_.stages == 2 ? 1200 + (conv ? images * 258 : 0) : 0);
     return cost_of(in, opt_.stages == 2 ? 600 : 20);
   }
   template <FramedSegment S>
   double prior_flow_cost(const S& a) const {
-    return flow_cost_estimate(opt_.images == image_mode::composite ? 2 : 2 * static_cast<std::int64_t>(a.frames().size()));
+    return flow_cost_estimate(opt_.images == image_mode::composite
+                                  ? 2
+                                  : 2 * static_cast<std::int64_t>(a.frames().size()));
   }
 
   static std::string excerpt(const std::string& s, std::size_t n = 2000) {
@@ -618,7 +666,8 @@ class vlm_teacher {
       if (!s.images.empty()) return s.images;
     }
     std::vector<std::string> out;
-    if (opt_.images == image_mode::composite) out.push_back(base64_encode(encode_png(vision::composite(s.frames()))));
+    if (opt_.images == image_mode::composite)
+      out.push_back(base64_encode(encode_png(vision::composite(s.frames()))));
     else
       for (const auto& f : s.frames()) out.push_back(base64_encode(encode_png(f)));
     return out;
@@ -644,10 +693,13 @@ class vlm_teacher {
         return;
       }
       if (opt_.max_cost > 0) {
-        const double per_flow = usage_.answered_pairs > 0 ? usage_.cost / static_cast<double>(usage_.answered_pairs) : prior_flow_cost(a);
+        const double per_flow = usage_.answered_pairs > 0
+                                    ? usage_.cost / static_cast<double>(usage_.answered_pairs)
+                                    : prior_flow_cost(a);
         if (usage_.cost + reserved_ + per_flow > opt_.max_cost) {
-          stop_ = "the next pair would take the estimated spend past --max-cost " + std::to_string(opt_.max_cost) +
-                  " USD (spent " + std::to_string(usage_.cost) + ", " + std::to_string(reserved_) + " in flight)";
+          stop_ = "the next pair would take the estimated spend past --max-cost " +
+                  std::to_string(opt_.max_cost) + " USD (spent " + std::to_string(usage_.cost) +
+                  ", " + std::to_string(reserved_) + " in flight)";
           st->finish(teacher_result::failure("not sent: " + stop_));
           return;
         }
@@ -659,10 +711,12 @@ class vlm_teacher {
     try {
       auto first = stage1_body(a, b);
       body = first.dump();
-      if (opt_.stages == 2 && opt_.stage2 == stage2_mode::conversation) st->first = std::move(first);
+      if (opt_.stages == 2 && opt_.stage2 == stage2_mode::conversation)
+        st->first = std::move(first);
       if (!opt_.dump_images.empty()) write_images(a, b);
     } catch (const std::exception& e) {
-      finish_pair(st, teacher_result::failure(std::string("could not build the request: ") + e.what()));
+      finish_pair(st,
+                  teacher_result::failure(std::string("could not build the request: ") + e.what()));
       return;
     }
     send_stage(st, std::move(body), 1);
@@ -686,22 +740,29 @@ class vlm_teacher {
       const plare::label la = *ab.value, lb = detail::swapped(*ba.value);
       const bool agree = la == lb;
       raw["answer_ab"] = std::string(to_string(la.value));
-      raw["answer_ba"] = std::string(to_string(ba.value->value));  // as answered, in the swapped order
+      raw["answer_ba"] =
+          std::string(to_string(ba.value->value));  // as answered, in the swapped order
       raw["agree"] = agree;
-      out = teacher_result::success(agree ? la : plare::label::equal(), redact(raw.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace), opt_.api_key));
+      out = teacher_result::success(
+          agree ? la : plare::label::equal(),
+          redact(raw.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace), opt_.api_key));
     } else {
       std::string why;
       if (!ab.ok()) why += "order (a, b): " + ab.error;
       if (!ba.ok()) why += std::string(why.empty() ? "" : "; ") + "order (b, a): " + ba.error;
       if (ab.ok()) raw["answer_ab"] = std::string(to_string(ab.value->value));
       if (ba.ok()) raw["answer_ba"] = std::string(to_string(ba.value->value));
-      out = teacher_result::failure(why, redact(raw.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace), opt_.api_key));
+      out = teacher_result::failure(
+          why,
+          redact(raw.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace), opt_.api_key));
     }
     out.latency_seconds = std::max(ab.latency_seconds, ba.latency_seconds);
     if (ab.input_tokens >= 0 || ba.input_tokens >= 0)
-      out.input_tokens = std::max<std::int64_t>(ab.input_tokens, 0) + std::max<std::int64_t>(ba.input_tokens, 0);
+      out.input_tokens =
+          std::max<std::int64_t>(ab.input_tokens, 0) + std::max<std::int64_t>(ba.input_tokens, 0);
     if (ab.output_tokens >= 0 || ba.output_tokens >= 0)
-      out.output_tokens = std::max<std::int64_t>(ab.output_tokens, 0) + std::max<std::int64_t>(ba.output_tokens, 0);
+      out.output_tokens =
+          std::max<std::int64_t>(ab.output_tokens, 0) + std::max<std::int64_t>(ba.output_tokens, 0);
     auto done = std::move(both->done);
     done(std::move(out));
   }
@@ -709,11 +770,13 @@ class vlm_teacher {
   void send_stage(const std::shared_ptr<pair_state>& st, std::string body, int stage) {
     if constexpr (detail::has_format_fallback<Protocol>) {
       if ((stage == 2 || opt_.stages == 1) && !st->resent) {
-        st->plain = !proto_.format_fallback().empty() && body.find("\"response_format\"") == std::string::npos;
+        st->plain = !proto_.format_fallback().empty() &&
+                    body.find("\"response_format\"") == std::string::npos;
         st->resend = body;
       }
     }
-    client_->send(proto_.make_request(std::move(body)), [this, st, stage](response r) { on_response(st, std::move(r), stage); });
+    client_->send(proto_.make_request(std::move(body)),
+                  [this, st, stage](response r) { on_response(st, std::move(r), stage); });
   }
 
   void on_response(const std::shared_ptr<pair_state>& st, response r, int stage) {
@@ -746,9 +809,11 @@ class vlm_teacher {
         std::lock_guard lk(m_);
         if (stop_.empty()) stop_ = fatal;
       }
-      std::string msg = where + " failed after " + std::to_string(r.attempts) + " attempt(s): " + r.describe();
+      std::string msg =
+          where + " failed after " + std::to_string(r.attempts) + " attempt(s): " + r.describe();
       msg += proto_.error_text(r.body);
-      finish_pair(st, teacher_result::failure(redact(msg, opt_.api_key), redact(excerpt(r.body), opt_.api_key)));
+      finish_pair(st, teacher_result::failure(redact(msg, opt_.api_key),
+                                              redact(excerpt(r.body), opt_.api_key)));
       return;
     }
     const vlm_answer a = proto_.parse(r.body);
@@ -756,11 +821,13 @@ class vlm_teacher {
     if (a.output_tokens >= 0) st->out += a.output_tokens, st->tokens_known = true;
     if (!a.model_version.empty()) st->model_version = a.model_version;
     if (!a.parsed) {
-      finish_pair(st, teacher_result::failure(where + ": the response body is not JSON", redact(excerpt(r.body), opt_.api_key)));
+      finish_pair(st, teacher_result::failure(where + ": the response body is not JSON",
+                                              redact(excerpt(r.body), opt_.api_key)));
       return;
     }
     if (!a.has_text()) {
-      finish_pair(st, teacher_result::failure(where + ": " + a.no_text, redact(excerpt(r.body), opt_.api_key)));
+      finish_pair(st, teacher_result::failure(where + ": " + a.no_text,
+                                              redact(excerpt(r.body), opt_.api_key)));
       return;
     }
     st->thoughts += a.thoughts;
@@ -769,9 +836,11 @@ class vlm_teacher {
       std::string body;
       try {
         body = (conv ? conversation_body(st->first, a) : stage2_body(a.text)).dump();
-        st->first = nlohmann::json();  // the images are in the body now; free them
+        st->first = nlohmann::json();      // the images are in the body now; free them
       } catch (const std::exception& e) {  // e.g. invalid UTF-8 in the analysis
-        finish_pair(st, teacher_result::failure(std::string("could not build the stage-2 request: ") + e.what(), raw_of(*st)));
+        finish_pair(
+            st, teacher_result::failure(
+                    std::string("could not build the stage-2 request: ") + e.what(), raw_of(*st)));
         return;
       }
       send_stage(st, std::move(body), 2);
@@ -792,13 +861,16 @@ class vlm_teacher {
     j["answer"] = st.answer;
     if (!st.model_version.empty()) j["model_version"] = st.model_version;
     if (!st.thoughts.empty()) j["thoughts"] = st.thoughts;
-    if (st.plain && st.resent) j["response_format"] = "none (the server rejected it; the answer was parsed from plain text)";
-    else if (st.plain) j["response_format"] = "none (left out after the server rejected it)";
+    if (st.plain && st.resent)
+      j["response_format"] = "none (the server rejected it; the answer was parsed from plain text)";
+    else if (st.plain)
+      j["response_format"] = "none (left out after the server rejected it)";
     return redact(j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace), opt_.api_key);
   }
 
   void finish_pair(const std::shared_ptr<pair_state>& st, teacher_result r, bool answered = false) {
-    r.latency_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - st->t0).count();
+    r.latency_seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - st->t0).count();
     if (st->tokens_known) {
       r.input_tokens = st->in;
       r.output_tokens = st->out;
@@ -822,7 +894,8 @@ class vlm_teacher {
   std::string stop_;
   vlm_usage usage_;
   double reserved_ = 0;
-  std::unique_ptr<client> client_;  // last: destroyed first, while the state its callbacks use lives
+  std::unique_ptr<client>
+      client_;  // last: destroyed first, while the state its callbacks use lives
 };
 
 }  // namespace http

@@ -27,9 +27,11 @@ PLARE_BEGIN_NAMESPACE
 namespace detail {
 inline void check_image(const rgb_image& img, const std::string& where) {
   if (img.width <= 0 || img.height <= 0 ||
-      img.pixels.size() != static_cast<std::size_t>(img.width) * static_cast<std::size_t>(img.height) * 3)
-    throw usage_error("image", where + ": " + std::to_string(img.width) + "x" + std::to_string(img.height) +
-                                    " image with " + std::to_string(img.pixels.size()) + " bytes is inconsistent");
+      img.pixels.size() !=
+          static_cast<std::size_t>(img.width) * static_cast<std::size_t>(img.height) * 3)
+    throw usage_error("image", where + ": " + std::to_string(img.width) + "x" +
+                                   std::to_string(img.height) + " image with " +
+                                   std::to_string(img.pixels.size()) + " bytes is inconsistent");
 }
 struct stbi_free_deleter {
   void operator()(unsigned char* p) const noexcept { stbi_image_free(p); }
@@ -45,22 +47,27 @@ inline std::vector<std::uint8_t> encode_png(const rgb_image& img) {
     const auto* b = static_cast<const std::uint8_t*>(data);
     v->insert(v->end(), b, b + size);
   };
-  if (!stbi_write_png_to_func(sink, &out, img.width, img.height, 3, img.pixels.data(), img.width * 3))
+  if (!stbi_write_png_to_func(sink, &out, img.width, img.height, 3, img.pixels.data(),
+                              img.width * 3))
     throw error("plare: PNG encoding failed");
   return out;
 }
 
-/// Decodes PNG (or any format stb reads) bytes into an RGB image; `name` names the source in errors.
-inline rgb_image decode_png(const std::uint8_t* data, std::size_t size, const std::string& name = "PNG data") {
+/// Decodes PNG (or any format stb reads) bytes into an RGB image; `name` names the source in
+/// errors.
+inline rgb_image decode_png(const std::uint8_t* data, std::size_t size,
+                            const std::string& name = "PNG data") {
   int w = 0, h = 0, n = 0;
   std::unique_ptr<unsigned char, detail::stbi_free_deleter> px(
       stbi_load_from_memory(data, static_cast<int>(size), &w, &h, &n, 3));
-  if (!px) throw data_error(name, "", std::string("not a readable image: ") + stbi_failure_reason());
+  if (!px)
+    throw data_error(name, "", std::string("not a readable image: ") + stbi_failure_reason());
   rgb_image img(w, h);
   std::memcpy(img.pixels.data(), px.get(), img.pixels.size());
   return img;
 }
-inline rgb_image decode_png(const std::vector<std::uint8_t>& bytes, const std::string& name = "PNG data") {
+inline rgb_image decode_png(const std::vector<std::uint8_t>& bytes,
+                            const std::string& name = "PNG data") {
   return decode_png(bytes.data(), bytes.size(), name);
 }
 
@@ -77,7 +84,8 @@ inline void write_png(const std::string& path, const rgb_image& img) {
 inline rgb_image read_png(const std::string& path) {
   std::ifstream f(path, std::ios::binary);
   if (!f) throw data_error(path, "", "cannot open for reading");
-  std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(f)),
+                                  std::istreambuf_iterator<char>());
   return decode_png(bytes, path);
 }
 

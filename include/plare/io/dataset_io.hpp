@@ -77,33 +77,43 @@ void save_dataset(const std::filesystem::path& dir, const trajectory_dataset<Sca
     using E = typename decltype(span)::element_type;
     const std::string file = (dir / (name + ".npy")).string();
     check_npy_shape(span.size(), shape, file);
-    const std::string header = npy_header_bytes(detail::dtype_of<std::remove_cv_t<E>>(), shape, file);
-    w.add(name + ".npy", {std::string_view(header), std::string_view(reinterpret_cast<const char*>(span.data()), span.size_bytes())});
+    const std::string header =
+        npy_header_bytes(detail::dtype_of<std::remove_cv_t<E>>(), shape, file);
+    w.add(name + ".npy",
+          {std::string_view(header),
+           std::string_view(reinterpret_cast<const char*>(span.data()), span.size_bytes())});
   };
-  put("observations", std::span<const Scalar>(ds.observations().data(), static_cast<std::size_t>(ds.observations().size())),
+  put("observations",
+      std::span<const Scalar>(ds.observations().data(),
+                              static_cast<std::size_t>(ds.observations().size())),
       {T, ds.observation_dim()});
-  put("actions", std::span<const Scalar>(ds.actions().data(), static_cast<std::size_t>(ds.actions().size())),
+  put("actions",
+      std::span<const Scalar>(ds.actions().data(), static_cast<std::size_t>(ds.actions().size())),
       {T, ds.action_dim()});
   if (ds.has_rewards())
     put("rewards", std::span<const Scalar>(ds.rewards().data(), static_cast<std::size_t>(T)), {T});
   if (ds.has_states())
-    put("states", std::span<const double>(ds.states().data(), static_cast<std::size_t>(ds.states().size())),
+    put("states",
+        std::span<const double>(ds.states().data(), static_cast<std::size_t>(ds.states().size())),
         {T, ds.state_dim()});
   put("success", std::span<const std::uint8_t>(ds.step_success()), {T});
   std::vector<std::int64_t> offsets(ds.episode_offsets().begin(), ds.episode_offsets().end());
-  put("episode_starts", std::span<const std::int64_t>(offsets), {static_cast<std::int64_t>(offsets.size())});
+  put("episode_starts", std::span<const std::int64_t>(offsets),
+      {static_cast<std::int64_t>(offsets.size())});
   if (ds.has_episode_ends()) {  // issue 19: optional, absent in older datasets
     const auto E = static_cast<std::int64_t>(ds.episode_count());
     put("final_observations",
-        std::span<const Scalar>(ds.final_observations().data(), static_cast<std::size_t>(ds.final_observations().size())),
+        std::span<const Scalar>(ds.final_observations().data(),
+                                static_cast<std::size_t>(ds.final_observations().size())),
         {E, ds.observation_dim()});
     put("terminals", std::span<const std::uint8_t>(ds.terminals()), {E});
   }
   json extras = json::object();
   for (const auto& [name, m] : ds.extras()) {
     if (m.cols() != ds.step_count())
-      throw data_error((dir / (name + ".npy")).string(), name, "extra array has " + std::to_string(m.cols()) +
-                                                                    " columns for " + std::to_string(T) + " steps");
+      throw data_error((dir / (name + ".npy")).string(), name,
+                       "extra array has " + std::to_string(m.cols()) + " columns for " +
+                           std::to_string(T) + " steps");
     put(name, std::span<const Scalar>(m.data(), static_cast<std::size_t>(m.size())), {T, m.rows()});
     extras[name] = {{"file", name + ".npy"}, {"rows", m.rows()}};
   }
@@ -130,7 +140,8 @@ void save_dataset(const std::filesystem::path& dir, const trajectory_dataset<Sca
 /// An interrupted write is recovered first (`recover_artifact`). `info` receives the manifest
 /// and the content digest.
 template <Real Scalar>
-trajectory_dataset<Scalar> load_dataset(const std::filesystem::path& dir, artifact_info* info = nullptr) {
+trajectory_dataset<Scalar> load_dataset(const std::filesystem::path& dir,
+                                        artifact_info* info = nullptr) {
   recover_artifact(dir);
   const json m = read_manifest(dir, "plare.trajectories", trajectories_format_version);
   const std::string mf = (dir / "manifest.json").string();
@@ -155,7 +166,8 @@ trajectory_dataset<Scalar> load_dataset(const std::filesystem::path& dir, artifa
 
   trajectory_dataset<Scalar> ds(D, A, S, has_rewards);
   auto raw = ds.raw();
-  auto floats = [&]<class U>(std::vector<U>& into, const std::string& name, std::vector<std::int64_t> shape) {
+  auto floats = [&]<class U>(std::vector<U>& into, const std::string& name,
+                             std::vector<std::int64_t> shape) {
     into = read_npy<U>(dir / (name + ".npy"), name, shape, entry(name + ".npy")).data;
     require_finite(into, shape.size() > 1 ? shape[1] : 0, (dir / (name + ".npy")).string(), name);
   };
@@ -163,28 +175,37 @@ trajectory_dataset<Scalar> load_dataset(const std::filesystem::path& dir, artifa
   floats(*raw.actions, "actions", {T, A});
   if (has_rewards) floats(*raw.rewards, "rewards", {T});
   if (S > 0) floats(*raw.states, "states", {T, S});
-  *raw.step_success = read_npy<std::uint8_t>(dir / "success.npy", "success", {T}, entry("success.npy")).data;
-  const auto starts =
-      read_npy<std::int64_t>(dir / "episode_starts.npy", "episode_starts", {E + 1}, entry("episode_starts.npy")).data;
+  *raw.step_success =
+      read_npy<std::uint8_t>(dir / "success.npy", "success", {T}, entry("success.npy")).data;
+  const auto starts = read_npy<std::int64_t>(dir / "episode_starts.npy", "episode_starts", {E + 1},
+                                             entry("episode_starts.npy"))
+                          .data;
   const std::string sf = (dir / "episode_starts.npy").string();
-  if (starts.front() != 0) throw data_error(sf, "episode_starts", "must start at 0, starts at " + std::to_string(starts.front()));
+  if (starts.front() != 0)
+    throw data_error(sf, "episode_starts",
+                     "must start at 0, starts at " + std::to_string(starts.front()));
   if (starts.back() != T)
-    throw data_error(sf, "episode_starts", "ends at " + std::to_string(starts.back()) + ", the manifest has " +
-                                                 std::to_string(T) + " steps");
+    throw data_error(sf, "episode_starts",
+                     "ends at " + std::to_string(starts.back()) + ", the manifest has " +
+                         std::to_string(T) + " steps");
   raw.offsets->assign(starts.begin(), starts.end());
   raw.episode_success->clear();
   for (std::size_t e = 0; e + 1 < starts.size(); ++e) {
     if (starts[e + 1] <= starts[e])
-      throw data_error(sf, "episode_starts", "episode " + std::to_string(e) + " is empty or negative");
+      throw data_error(sf, "episode_starts",
+                       "episode " + std::to_string(e) + " is empty or negative");
     bool any = false;
-    for (auto t = starts[e]; t < starts[e + 1]; ++t) any = any || (*raw.step_success)[static_cast<std::size_t>(t)];
+    for (auto t = starts[e]; t < starts[e + 1]; ++t)
+      any = any || (*raw.step_success)[static_cast<std::size_t>(t)];
     raw.episode_success->push_back(any ? 1 : 0);
   }
   // issue 19: final observations and terminal flags; a dataset without them (written before)
   // loads with none, and its episodes count as timeouts without a next observation
   if (m.value("episode_ends", false)) {
     floats(*raw.final_observations, "final_observations", {E, D});
-    *raw.terminals = read_npy<std::uint8_t>(dir / "terminals.npy", "terminals", {E}, entry("terminals.npy")).data;
+    *raw.terminals =
+        read_npy<std::uint8_t>(dir / "terminals.npy", "terminals", {E}, entry("terminals.npy"))
+            .data;
   }
   if (m.contains("extras")) {
     for (const auto& [name, info] : m["extras"].items()) {
@@ -204,7 +225,8 @@ trajectory_dataset<Scalar> load_dataset(const std::filesystem::path& dir, artifa
 /// Writes a preference dataset as the artifact `dir`, replacing any there atomically. `inputs`
 /// is recorded as the manifest's "inputs" (the program records the source dataset's digest).
 inline void save_preferences(const std::filesystem::path& dir, const preference_dataset& p,
-                             const json& inputs = json::object(), file_system& fs = default_file_system()) {
+                             const json& inputs = json::object(),
+                             file_system& fs = default_file_system()) {
   artifact_writer w(dir, fs);
   const auto N = static_cast<std::int64_t>(p.records.size());
   std::vector<std::int64_t> pairs;
@@ -220,15 +242,19 @@ inline void save_preferences(const std::filesystem::path& dir, const preference_
   }
   auto put = [&](const std::string& name, auto span, std::vector<std::int64_t> shape) {
     using E = typename decltype(span)::element_type;
-    const std::string header = npy_header_bytes(detail::dtype_of<std::remove_cv_t<E>>(), shape, (dir / name).string());
-    w.add(name, {std::string_view(header), std::string_view(reinterpret_cast<const char*>(span.data()), span.size_bytes())});
+    const std::string header =
+        npy_header_bytes(detail::dtype_of<std::remove_cv_t<E>>(), shape, (dir / name).string());
+    w.add(name, {std::string_view(header),
+                 std::string_view(reinterpret_cast<const char*>(span.data()), span.size_bytes())});
   };
   put("pairs.npy", std::span<const std::int64_t>(pairs), {N, 6});
   put("labels.npy", std::span<const std::int8_t>(labels), {N});
   {
     std::string lines;
     for (const auto& r : p.records)
-      lines += json{{"teacher", r.teacher}, {"raw", r.raw}}.dump(-1, ' ', false, json::error_handler_t::replace) + '\n';
+      lines += json{{"teacher", r.teacher}, {"raw", r.raw}}.dump(-1, ' ', false,
+                                                                 json::error_handler_t::replace) +
+               '\n';
     w.add("annotations.jsonl", lines);
   }
   const auto c = p.counts();
@@ -249,7 +275,8 @@ inline void save_preferences(const std::filesystem::path& dir, const preference_
 
 /// Reads the preference dataset in `dir`.
 /// Files are verified against the manifest's list; `info` receives the manifest and digest.
-inline preference_dataset load_preferences(const std::filesystem::path& dir, artifact_info* info = nullptr) {
+inline preference_dataset load_preferences(const std::filesystem::path& dir,
+                                           artifact_info* info = nullptr) {
   recover_artifact(dir);
   const json m = read_manifest(dir, "plare.preferences", preferences_format_version);
   const std::string mf = (dir / "manifest.json").string();
@@ -262,8 +289,10 @@ inline preference_dataset load_preferences(const std::filesystem::path& dir, art
   };
   const auto N = get_field<std::int64_t>(m, mf, "pairs");
   if (N < 0) throw data_error(mf, "pairs", "is negative (" + std::to_string(N) + ")");
-  const auto pairs = read_npy<std::int64_t>(dir / "pairs.npy", "pairs", {N, 6}, entry("pairs.npy")).data;
-  const auto labels = read_npy<std::int64_t>(dir / "labels.npy", "labels", {N}, entry("labels.npy")).data;
+  const auto pairs =
+      read_npy<std::int64_t>(dir / "pairs.npy", "pairs", {N, 6}, entry("pairs.npy")).data;
+  const auto labels =
+      read_npy<std::int64_t>(dir / "labels.npy", "labels", {N}, entry("labels.npy")).data;
   preference_dataset p;
   p.source_dataset = m.value("source_dataset", std::string());
   p.settings_json = m.contains("settings") ? m["settings"].dump() : "{}";
@@ -283,17 +312,20 @@ inline preference_dataset load_preferences(const std::filesystem::path& dir, art
     std::size_t i = 0;
     for (; std::getline(in, line); ++i) {
       if (i >= p.records.size())
-        throw data_error(af.string(), "annotations", "has more lines than the " + std::to_string(N) + " pairs");
+        throw data_error(af.string(), "annotations",
+                         "has more lines than the " + std::to_string(N) + " pairs");
       try {
         const json a = json::parse(line);
         p.records[i].teacher = a.value("teacher", std::string());
         p.records[i].raw = a.value("raw", std::string());
       } catch (const json::exception& e) {
-        throw data_error(af.string(), "annotations", "line " + std::to_string(i + 1) + ": " + e.what());
+        throw data_error(af.string(), "annotations",
+                         "line " + std::to_string(i + 1) + ": " + e.what());
       }
     }
     if (i != p.records.size())
-      throw data_error(af.string(), "annotations", "has " + std::to_string(i) + " lines for " + std::to_string(N) + " pairs");
+      throw data_error(af.string(), "annotations",
+                       "has " + std::to_string(i) + " lines for " + std::to_string(N) + " pairs");
   }
   if (info) *info = {m, artifact_digest(m)};
   return p;

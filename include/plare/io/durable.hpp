@@ -103,10 +103,11 @@ class write_error : public data_error {
  public:
   /// `cause`: what the system said ("write failed: No space left on device"); `consequence`:
   /// what it means for the artifact ("DIR is unchanged ...").
-  write_error(const std::filesystem::path& file, const std::string& cause, const std::string& consequence,
-              std::filesystem::path artifact)
+  write_error(const std::filesystem::path& file, const std::string& cause,
+              const std::string& consequence, std::filesystem::path artifact)
       : data_error(file.string(), "", consequence.empty() ? cause : cause + "; " + consequence),
-        artifact_(std::move(artifact)), cause_(cause) {}
+        artifact_(std::move(artifact)),
+        cause_(cause) {}
   const std::filesystem::path& artifact() const noexcept { return artifact_; }
   const std::string& cause() const noexcept { return cause_; }
 
@@ -166,7 +167,8 @@ class posix_file_system : public file_system {
     return false;
   }
   void rename(const std::filesystem::path& from, const std::filesystem::path& to) override {
-    if (::rename(from.c_str(), to.c_str()) != 0) fail(to, "cannot rename " + from.string() + " to it", errno);
+    if (::rename(from.c_str(), to.c_str()) != 0)
+      fail(to, "cannot rename " + from.string() + " to it", errno);
   }
   void remove_all(const std::filesystem::path& p) override {
     std::error_code ec;
@@ -195,7 +197,10 @@ struct file_entry {
 /// The CRC-32C and size of a file on disk. @throws data_error naming the file.
 inline file_entry checksum_file(const std::filesystem::path& p) {
   const int fd = ::open(p.c_str(), O_RDONLY | O_CLOEXEC);
-  if (fd < 0) throw data_error(p.string(), "", errno == ENOENT ? "file is missing" : "cannot open: " + detail::errno_string(errno));
+  if (fd < 0)
+    throw data_error(
+        p.string(), "",
+        errno == ENOENT ? "file is missing" : "cannot open: " + detail::errno_string(errno));
   std::vector<char> buf(1 << 20);
   file_entry e;
   for (;;) {
@@ -216,7 +221,8 @@ inline file_entry checksum_file(const std::filesystem::path& p) {
 
 /// The `files` object of a manifest: name -> {size, crc32c}. Empty optional for a manifest of
 /// a format version that had no file list.
-inline std::optional<std::map<std::string, file_entry>> manifest_files(const nlohmann::json& m, const std::string& file) {
+inline std::optional<std::map<std::string, file_entry>> manifest_files(const nlohmann::json& m,
+                                                                       const std::string& file) {
   if (!m.contains("files")) return std::nullopt;
   std::map<std::string, file_entry> out;
   const auto& f = m["files"];
@@ -226,24 +232,30 @@ inline std::optional<std::map<std::string, file_entry>> manifest_files(const nlo
     try {
       file_entry e;
       e.size = v.at("size").get<std::uint64_t>();
-      e.crc32c = static_cast<std::uint32_t>(std::stoul(v.at("crc32c").get<std::string>(), nullptr, 16));
+      e.crc32c =
+          static_cast<std::uint32_t>(std::stoul(v.at("crc32c").get<std::string>(), nullptr, 16));
       out[it.key()] = e;
     } catch (const std::exception&) {
-      throw data_error(file, "files." + it.key(), "is not {\"size\": N, \"crc32c\": \"hex\"} (value " + v.dump() + ")");
+      throw data_error(file, "files." + it.key(),
+                       "is not {\"size\": N, \"crc32c\": \"hex\"} (value " + v.dump() + ")");
     }
   }
   return out;
 }
 
 /// Compares `p` with its listed entry. @throws data_error naming the file (and `field`).
-inline void verify_file(const std::filesystem::path& p, const std::string& field, const file_entry& want) {
+inline void verify_file(const std::filesystem::path& p, const std::string& field,
+                        const file_entry& want) {
   const file_entry got = checksum_file(p);
   if (got.size != want.size)
-    throw data_error(p.string(), field, "has " + std::to_string(got.size) + " bytes, the manifest lists " +
-                                            std::to_string(want.size) + " (truncated or replaced?)");
+    throw data_error(p.string(), field,
+                     "has " + std::to_string(got.size) + " bytes, the manifest lists " +
+                         std::to_string(want.size) + " (truncated or replaced?)");
   if (got.crc32c != want.crc32c)
-    throw data_error(p.string(), field, "checksum mismatch: CRC-32C " + detail::hex8(got.crc32c) + ", the manifest lists " +
-                                            detail::hex8(want.crc32c) + " (the file was changed or damaged)");
+    throw data_error(p.string(), field,
+                     "checksum mismatch: CRC-32C " + detail::hex8(got.crc32c) +
+                         ", the manifest lists " + detail::hex8(want.crc32c) +
+                         " (the file was changed or damaged)");
 }
 
 /// Verifies every file the manifest of `dir` lists. @throws data_error naming the first bad one.
@@ -262,7 +274,9 @@ inline std::string artifact_digest(const nlohmann::json& manifest) {
 }
 
 /// The digest of a JSON value (configurations).
-inline std::string json_digest(const nlohmann::json& j) { return detail::hex8(plare::detail::crc32c(j.dump())); }
+inline std::string json_digest(const nlohmann::json& j) {
+  return detail::hex8(plare::detail::crc32c(j.dump()));
+}
 
 namespace detail {
 
@@ -277,7 +291,8 @@ inline artifact_names names_of(const std::filesystem::path& dir) {
   if (!n.target.has_filename()) n.target = n.target.parent_path();  // "a/b/" -> "a/b"
   n.name = n.target.filename().string();
   if (n.name.empty() || n.name == "." || n.name == "..")
-    throw usage_error("path", "'" + dir.string() + "' does not name a directory plare can replace (give it a name)");
+    throw usage_error("path", "'" + dir.string() +
+                                  "' does not name a directory plare can replace (give it a name)");
   n.parent = n.target.parent_path();
   if (n.parent.empty()) n.parent = ".";
   return n;
@@ -329,20 +344,25 @@ class artifact_lock {
     auto h = std::make_shared<detail::lock_holder>();
     for (int attempt = 0;; ++attempt) {
       const int fd = ::open(file.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
-      if (fd < 0) throw data_error(file.string(), "", "cannot create the lock file: " + detail::errno_string(errno));
+      if (fd < 0)
+        throw data_error(file.string(), "",
+                         "cannot create the lock file: " + detail::errno_string(errno));
       if (::flock(fd, LOCK_EX | LOCK_NB) != 0) {
         const int e = errno;
         ::close(fd);
         if (e == EWOULDBLOCK) return l;
         throw data_error(file.string(), "", "cannot lock: " + detail::errno_string(e));
       }
-      struct stat a {}, b {};
-      if (::fstat(fd, &a) == 0 && ::stat(file.c_str(), &b) == 0 && a.st_ino == b.st_ino && a.st_dev == b.st_dev) {
+      struct stat a {
+      }, b{};
+      if (::fstat(fd, &a) == 0 && ::stat(file.c_str(), &b) == 0 && a.st_ino == b.st_ino &&
+          a.st_dev == b.st_dev) {
         h->fd = fd;
         break;
       }
       ::close(fd);  // the previous holder removed that file while we opened it: take the new one
-      if (attempt > 100) throw data_error(file.string(), "", "cannot lock: the lock file keeps changing");
+      if (attempt > 100)
+        throw data_error(file.string(), "", "cannot lock: the lock file keeps changing");
     }
     h->file = file;
     // informational: who holds it
@@ -353,7 +373,8 @@ class artifact_lock {
     return l;
   }
   /// Takes the lock. @throws error naming the output if another process writes it.
-  static artifact_lock acquire(const std::filesystem::path& dir, const std::string& option = "--out") {
+  static artifact_lock acquire(const std::filesystem::path& dir,
+                               const std::string& option = "--out") {
     auto l = try_acquire(dir);
     if (!l.held()) {
       const auto n = detail::names_of(dir);
@@ -403,7 +424,8 @@ inline std::vector<std::filesystem::path> stage_siblings(const artifact_names& n
   std::vector<std::filesystem::path> out;
   std::error_code ec;
   const std::string prefix = stage_prefix(n.name);
-  for (std::filesystem::directory_iterator it(n.parent, ec), end; !ec && it != end; it.increment(ec))
+  for (std::filesystem::directory_iterator it(n.parent, ec), end; !ec && it != end;
+       it.increment(ec))
     if (it->path().filename().string().rfind(prefix, 0) == 0) out.push_back(it->path());
   std::sort(out.begin(), out.end());
   return out;
@@ -432,7 +454,8 @@ inline std::string recover_locked(const artifact_names& n, file_system& fs) {
       if (s.extension() == ".old" && std::filesystem::is_directory(s, ec)) {
         fs.rename(s, n.target);
         fs.sync_dir(n.parent);
-        return "recovered " + n.target.string() + ": put back the version an interrupted replacement had moved aside" +
+        return "recovered " + n.target.string() +
+               ": put back the version an interrupted replacement had moved aside" +
                (recover_locked(n, fs).empty() ? std::string() : ", removed the rest");
       }
   std::string said;
@@ -448,8 +471,8 @@ inline std::string recover_locked(const artifact_names& n, file_system& fs) {
       fs.rename(*best, n.target);
     }
     fs.sync_dir(n.parent);
-    said = "recovered " + n.target.string() + ": took the complete version " + std::to_string(best_gen) +
-           " an interrupted write had left";
+    said = "recovered " + n.target.string() + ": took the complete version " +
+           std::to_string(best_gen) + " an interrupted write had left";
   }
   std::size_t removed = 0;
   for (const auto& s : stage_siblings(n)) {
@@ -474,11 +497,14 @@ inline std::function<void(const std::string&)>& recovery_reporter() {
 }  // namespace detail
 
 /// Sets the function that hears the one-line account of each recovery (default: nobody).
-inline void on_recovery(std::function<void(const std::string&)> f) { detail::recovery_reporter() = std::move(f); }
+inline void on_recovery(std::function<void(const std::string&)> f) {
+  detail::recovery_reporter() = std::move(f);
+}
 
 /// Repairs whatever an interrupted write left around `dir` (see the file comment) if no other
 /// process is writing it. Returns the one-line account, empty when there was nothing to do.
-inline std::string recover_artifact(const std::filesystem::path& dir, file_system& fs = default_file_system()) {
+inline std::string recover_artifact(const std::filesystem::path& dir,
+                                    file_system& fs = default_file_system()) {
   const auto n = detail::names_of(dir);
   std::error_code ec;
   if (!std::filesystem::is_directory(n.parent, ec)) return {};
@@ -523,7 +549,8 @@ inline void commit_directory(const std::filesystem::path& stage, const std::file
 /// is removed and `dir` is untouched.
 class artifact_writer {
  public:
-  explicit artifact_writer(const std::filesystem::path& dir, file_system& fs = default_file_system())
+  explicit artifact_writer(const std::filesystem::path& dir,
+                           file_system& fs = default_file_system())
       : names_(detail::names_of(dir)), fs_(&fs), lock_(artifact_lock::acquire(dir)) {
     std::filesystem::create_directories(names_.parent);
     const std::string said = detail::recover_locked(names_, *fs_);
@@ -583,7 +610,8 @@ class artifact_writer {
   /// Adds "files" and "generation" to `manifest`, writes it, and switches the new version in.
   void commit(nlohmann::json manifest) {
     nlohmann::json files = nlohmann::json::object();
-    for (const auto& [name, e] : files_) files[name] = {{"size", e.size}, {"crc32c", detail::hex8(e.crc32c)}};
+    for (const auto& [name, e] : files_)
+      files[name] = {{"size", e.size}, {"crc32c", detail::hex8(e.crc32c)}};
     manifest["files"] = files;
     manifest["generation"] = generation_;
     add("manifest.json", manifest.dump(2) + "\n");
@@ -599,9 +627,10 @@ class artifact_writer {
 
  private:
   write_error unchanged(const std::filesystem::path& file, const data_error& err) const {
-    return write_error(file, err.reason(),
-                       names_.target.string() + " is unchanged (the new version, staged beside it, is removed)",
-                       names_.target);
+    return write_error(
+        file, err.reason(),
+        names_.target.string() + " is unchanged (the new version, staged beside it, is removed)",
+        names_.target);
   }
 
   detail::artifact_names names_;
@@ -622,7 +651,8 @@ inline std::vector<std::filesystem::path> stale_temporaries(const std::filesyste
   std::vector<std::filesystem::path> out;
   std::error_code ec;
   for (std::filesystem::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec))
-    if (it->path().filename().string().find(".plare-tmp-") != std::string::npos) out.push_back(it->path());
+    if (it->path().filename().string().find(".plare-tmp-") != std::string::npos)
+      out.push_back(it->path());
   return out;
 }
 
@@ -674,7 +704,9 @@ inline void write_file_atomic(const std::filesystem::path& file, const std::stri
 /// run cuts a log back to a byte offset (`truncate_log`), never rewrites it from the start.
 inline void append_log_line(const std::filesystem::path& file, const std::string& line) {
   const int fd = ::open(file.c_str(), O_WRONLY | O_CREAT | O_APPEND | O_CLOEXEC, 0644);
-  if (fd < 0) throw data_error(file.string(), "", "cannot open for appending: " + detail::errno_string(errno));
+  if (fd < 0)
+    throw data_error(file.string(), "",
+                     "cannot open for appending: " + detail::errno_string(errno));
   const std::string data = line + "\n";
   posix_file_system p;
   try {
@@ -682,7 +714,8 @@ inline void append_log_line(const std::filesystem::path& file, const std::string
     p.sync(fd, file);
   } catch (const data_error& err) {
     ::close(fd);
-    throw write_error(file, err.reason(), "", file.parent_path().empty() ? std::filesystem::path(".") : file.parent_path());
+    throw write_error(file, err.reason(), "",
+                      file.parent_path().empty() ? std::filesystem::path(".") : file.parent_path());
   }
   ::close(fd);
 }
@@ -703,14 +736,17 @@ inline void truncate_log(const std::filesystem::path& file, std::uint64_t bytes)
 /// The first non-finite element of a (rows, cols) C-order array, as a data_error naming the
 /// file, the field, the row and the column; nothing if all are finite.
 template <class T>
-void require_finite(const std::vector<T>& v, std::int64_t cols, const std::string& file, const std::string& field) {
+void require_finite(const std::vector<T>& v, std::int64_t cols, const std::string& file,
+                    const std::string& field) {
   for (std::size_t i = 0; i < v.size(); ++i) {
     if (!std::isfinite(v[i])) [[unlikely]] {
       const auto c = cols > 0 ? cols : 1;
       const auto row = static_cast<std::int64_t>(i) / c, col = static_cast<std::int64_t>(i) % c;
-      throw data_error(file, field, "non-finite value " + std::to_string(v[i]) + " at row " + std::to_string(row) +
-                                        (cols > 0 ? ", column " + std::to_string(col) : std::string()) +
-                                        " (plare trains only on finite numbers)");
+      throw data_error(file, field,
+                       "non-finite value " + std::to_string(v[i]) + " at row " +
+                           std::to_string(row) +
+                           (cols > 0 ? ", column " + std::to_string(col) : std::string()) +
+                           " (plare trains only on finite numbers)");
     }
   }
 }

@@ -37,7 +37,8 @@ inline void write_manifest(const std::filesystem::path& dir, const json& j) {
 }
 
 /// Reads `dir/manifest.json` and checks its `format` and `format_version` (1..max_version).
-inline json read_manifest(const std::filesystem::path& dir, const std::string& format, int max_version) {
+inline json read_manifest(const std::filesystem::path& dir, const std::string& format,
+                          int max_version) {
   const auto file = dir / "manifest.json";
   const std::string name = file.string();
   if (!std::filesystem::exists(dir)) throw data_error(dir.string(), "", "directory does not exist");
@@ -53,13 +54,15 @@ inline json read_manifest(const std::filesystem::path& dir, const std::string& f
   if (!j.contains("format") || !j["format"].is_string())
     throw data_error(name, "format", "missing (expected \"" + format + "\")");
   if (j["format"] != format)
-    throw data_error(name, "format", "is \"" + j["format"].get<std::string>() + "\", expected \"" + format + "\"");
+    throw data_error(name, "format",
+                     "is \"" + j["format"].get<std::string>() + "\", expected \"" + format + "\"");
   if (!j.contains("format_version") || !j["format_version"].is_number_integer())
     throw data_error(name, "format_version", "missing or not an integer");
   const int v = j["format_version"].get<int>();
   if (v < 1 || v > max_version)
-    throw data_error(name, "format_version", "unknown version " + std::to_string(v) + " (this plare reads 1.." +
-                                                   std::to_string(max_version) + ")");
+    throw data_error(name, "format_version",
+                     "unknown version " + std::to_string(v) + " (this plare reads 1.." +
+                         std::to_string(max_version) + ")");
   return j;
 }
 

@@ -53,7 +53,9 @@ inline std::uint32_t crc32c_update(std::uint32_t crc, const void* data, std::siz
   return ~c;
 }
 
-inline std::uint32_t crc32c(const void* data, std::size_t n) noexcept { return crc32c_update(0, data, n); }
+inline std::uint32_t crc32c(const void* data, std::size_t n) noexcept {
+  return crc32c_update(0, data, n);
+}
 inline std::uint32_t crc32c(std::string_view s) noexcept { return crc32c(s.data(), s.size()); }
 
 }  // namespace detail

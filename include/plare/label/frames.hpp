@@ -35,7 +35,8 @@ PLARE_BEGIN_NAMESPACE
 template <Real Scalar>
 class rendered_segment : public segment_view<Scalar> {
  public:
-  rendered_segment(segment_view<Scalar> view, std::vector<index> steps, std::vector<rgb_image> frames)
+  rendered_segment(segment_view<Scalar> view, std::vector<index> steps,
+                   std::vector<rgb_image> frames)
       : segment_view<Scalar>(view), steps_(std::move(steps)), frames_(std::move(frames)) {
     if (steps_.size() != frames_.size())
       throw internal_error("rendered_segment: " + std::to_string(steps_.size()) + " steps but " +
@@ -66,15 +67,17 @@ template <class R, class Scalar>
 concept FrameRenderer = requires(const R& r) {
   { r.threads() } -> std::convertible_to<index>;
   { r.settings() } -> std::convertible_to<std::string>;
-  { r.make_worker()(std::declval<const segment_view<Scalar>&>(), std::declval<const std::vector<index>&>()) }
-      -> std::same_as<std::vector<rgb_image>>;
+  {
+    r.make_worker()(std::declval<const segment_view<Scalar>&>(),
+                    std::declval<const std::vector<index>&>())
+    } -> std::same_as<std::vector<rgb_image>>;
 };
 
 struct state_renderer_options {
   std::string camera;  ///< camera name (empty: the environment's default view)
   int width = 200;     ///< PLARE's 200 x 200
   int height = 200;
-  index threads = 2;   ///< rendering threads, each with its own environment and GL context
+  index threads = 2;  ///< rendering threads, each with its own environment and GL context
   /// Keep up to this many rendered frames, shared by the threads, so a state that several
   /// pairs show is rendered once (0: no cache). A 200 x 200 frame takes 120 kB.
   std::size_t cache_frames = 0;
@@ -86,13 +89,17 @@ class state_renderer {
  public:
   state_renderer(std::function<any_environment()> make_environment, state_renderer_options o)
       : make_(std::move(make_environment)), opt_(std::move(o)) {
-    detail::require(opt_.width > 0 && opt_.height > 0, "size",
-                    [&] { return std::to_string(opt_.width) + "x" + std::to_string(opt_.height) + " is not positive"; });
+    detail::require(opt_.width > 0 && opt_.height > 0, "size", [&] {
+      return std::to_string(opt_.width) + "x" + std::to_string(opt_.height) + " is not positive";
+    });
     detail::require(opt_.threads >= 1, "render-threads", "must be >= 1");
     // one environment now: checks that it renders, knows the camera and saves states
     auto env = make_();
-    if (!env.renderable()) throw usage_error("teacher", "the task does not render, so a VLM teacher cannot see it");
-    if (!env.stateful()) throw usage_error("teacher", "the task cannot restore states, so its frames cannot be re-rendered");
+    if (!env.renderable())
+      throw usage_error("teacher", "the task does not render, so a VLM teacher cannot see it");
+    if (!env.stateful())
+      throw usage_error("teacher",
+                        "the task cannot restore states, so its frames cannot be re-rendered");
     if (!opt_.camera.empty()) {
       const auto cams = env.cameras();
       bool known = false;
@@ -101,7 +108,9 @@ class state_renderer {
         known |= c == opt_.camera;
         list += (list.empty() ? "" : ", ") + c;
       }
-      if (!known) throw usage_error("camera", "unknown camera '" + opt_.camera + "' (the task has: " + list + ")");
+      if (!known)
+        throw usage_error("camera",
+                          "unknown camera '" + opt_.camera + "' (the task has: " + list + ")");
     }
     state_dim_ = env.state_dim();
     cache_ = std::make_shared<frame_cache>(opt_.cache_frames);
@@ -111,10 +120,12 @@ class state_renderer {
   template <Real Scalar>
   void check(const trajectory_dataset<Scalar>& ds, const std::string& where) const {
     if (!ds.has_states())
-      throw data_error(where, "state_dim", "is 0: the dataset has no simulator states to render frames from");
+      throw data_error(where, "state_dim",
+                       "is 0: the dataset has no simulator states to render frames from");
     if (ds.state_dim() != state_dim_)
       throw data_error(where, "state_dim",
-                       std::to_string(ds.state_dim()) + " values per state, the task saves " + std::to_string(state_dim_));
+                       std::to_string(ds.state_dim()) + " values per state, the task saves " +
+                           std::to_string(state_dim_));
   }
 
   index threads() const noexcept { return opt_.threads; }
@@ -133,14 +144,16 @@ class state_renderer {
       const auto states = seg.states();
       for (const auto t : steps) {
         if (t < 0 || t >= seg.length())
-          throw usage_error("frames", "step " + std::to_string(t) + " is outside a segment of " + std::to_string(seg.length()));
+          throw usage_error("frames", "step " + std::to_string(t) + " is outside a segment of " +
+                                          std::to_string(seg.length()));
         const auto col = states.col(t);
         const frame_cache::key k{col.data(), static_cast<std::uint64_t>(seg.global_begin() + t)};
         if (auto hit = cache->find(k)) {
           out.push_back(*hit);
           continue;
         }
-        env->restore_state(std::span<const double>(col.data(), static_cast<std::size_t>(col.size())));
+        env->restore_state(
+            std::span<const double>(col.data(), static_cast<std::size_t>(col.size())));
         out.push_back(env->render(o.width, o.height, o.camera));
         cache->insert(k, out.back());
       }

@@ -58,7 +58,8 @@ struct uniform_pair_sampler {
   std::uint64_t seed = 0;
 
   std::string name() const {
-    return "uniform(length=" + std::to_string(segment_length) + ",seed=" + std::to_string(seed) + ")";
+    return "uniform(length=" + std::to_string(segment_length) + ",seed=" + std::to_string(seed) +
+           ")";
   }
   template <Real Scalar>
   pair_ref pair(const trajectory_dataset<Scalar>& ds, index k) const {
@@ -79,10 +80,12 @@ struct fixed_pair_sampler {
     flat.reserve(pairs.size() * 6);
     for (const auto& p : pairs)
       for (const auto* s : {&p.first, &p.second})
-        flat.insert(flat.end(), {static_cast<std::int64_t>(s->episode), static_cast<std::int64_t>(s->start),
-                                 static_cast<std::int64_t>(s->length)});
+        flat.insert(flat.end(),
+                    {static_cast<std::int64_t>(s->episode), static_cast<std::int64_t>(s->start),
+                     static_cast<std::int64_t>(s->length)});
     char buf[16];
-    std::snprintf(buf, sizeof buf, "%08x", detail::crc32c(flat.data(), flat.size() * sizeof(std::int64_t)));
+    std::snprintf(buf, sizeof buf, "%08x",
+                  detail::crc32c(flat.data(), flat.size() * sizeof(std::int64_t)));
     return "fixed(n=" + std::to_string(pairs.size()) + ",crc32c=" + buf + ")";
   }
   template <Real Scalar>
@@ -109,19 +112,20 @@ struct label_run_options {
   /// 0: never stop.
   index max_failures_in_a_row = 0;
   durability store_durability = durability::sync;
-  std::string dataset_path;     ///< recorded in the settings (not compared: the data are fingerprinted)
+  std::string
+      dataset_path;  ///< recorded in the settings (not compared: the data are fingerprinted)
   /// Further settings that must match on resume (e.g. the CLI's teacher options).
   nlohmann::json extra_settings = nlohmann::json::object();
 };
 
 /// Counts at a moment of the run; `labelled` and `failed` are over all N pairs.
 struct label_run_progress {
-  index total = 0;         ///< N
-  index labelled = 0;      ///< pairs with a label
-  index failed = 0;        ///< pairs whose latest record is a failure
-  index asked = 0;         ///< requests finished in this run
-  index retried = 0;       ///< of those, retries of failed pairs
-  index to_ask = 0;        ///< requests this run set out to make
+  index total = 0;     ///< N
+  index labelled = 0;  ///< pairs with a label
+  index failed = 0;    ///< pairs whose latest record is a failure
+  index asked = 0;     ///< requests finished in this run
+  index retried = 0;   ///< of those, retries of failed pairs
+  index to_ask = 0;    ///< requests this run set out to make
   index in_flight = 0;
   double elapsed_seconds = 0;
 };
@@ -209,7 +213,8 @@ nlohmann::json dataset_settings(const trajectory_dataset<Scalar>& ds, const std:
 }
 
 /// Leaves that differ between `a` (the store) and `b` (this run), as "key: old vs new" lines.
-inline void diff_settings(const nlohmann::json& a, const nlohmann::json& b, const std::string& prefix,
+inline void diff_settings(const nlohmann::json& a, const nlohmann::json& b,
+                          const std::string& prefix,
                           std::vector<std::pair<std::string, std::string>>& out) {
   if (a.is_object() && b.is_object()) {
     std::map<std::string, int> keys;
@@ -221,7 +226,8 @@ inline void diff_settings(const nlohmann::json& a, const nlohmann::json& b, cons
       // depend on N; a sampler whose pairs do, like CPL's layout, carries N in its name)
       if (key == "dataset.path" || key == "pairs") continue;
       if (where != 3)
-        out.push_back({key, (where & 1 ? a[k].dump() : std::string("(absent)")) + " in the store, " +
+        out.push_back({key, (where & 1 ? a[k].dump() : std::string("(absent)")) +
+                                " in the store, " +
                                 (where & 2 ? b[k].dump() : std::string("(absent)")) + " now"});
       else
         diff_settings(a[k], b[k], key, out);
@@ -237,14 +243,17 @@ template <class T>
 bool thread_safe_now(const T& t) {
   if constexpr (is_thread_safe_teacher<T>)
     return true;
-  else if constexpr (requires { { t.thread_safe() } -> std::convertible_to<bool>; })
+  else if constexpr (requires {
+                       { t.thread_safe() } -> std::convertible_to<bool>;
+                     })
     return t.thread_safe();
   else
     return false;
 }
 
 inline std::int64_t unix_ms_now() {
-  return std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::system_clock::now().time_since_epoch())
+  return std::chrono::duration_cast<std::chrono::milliseconds>(
+             std::chrono::system_clock::now().time_since_epoch())
       .count();
 }
 
@@ -252,8 +261,8 @@ inline std::int64_t unix_ms_now() {
 
 /// The settings a run records in its store header and compares on resume.
 template <Real Scalar, class Sampler, FrameSelector F, class T>
-nlohmann::json label_run_settings(const trajectory_dataset<Scalar>& ds, const Sampler& sampler, const F& frames,
-                                  const T& teacher, const label_run_options& opt) {
+nlohmann::json label_run_settings(const trajectory_dataset<Scalar>& ds, const Sampler& sampler,
+                                  const F& frames, const T& teacher, const label_run_options& opt) {
   nlohmann::json s;
   s["dataset"] = detail::dataset_settings(ds, opt.dataset_path);
   s["sampler"] = std::string(sampler.name());
@@ -274,7 +283,8 @@ class view_source {
   using segment_type = segment_view<Scalar>;
   view_source(const trajectory_dataset<Scalar>& ds) : ds_(&ds) {}
   void start(const std::vector<pair_ref>& pairs) {
-    for (const auto& p : pairs) views_.emplace_back(segment_type(*ds_, p.first), segment_type(*ds_, p.second));
+    for (const auto& p : pairs)
+      views_.emplace_back(segment_type(*ds_, p.first), segment_type(*ds_, p.second));
   }
   std::pair<segment_type, segment_type>& get(std::size_t i) { return views_[i]; }
   void release(std::size_t) noexcept {}
@@ -294,9 +304,13 @@ template <Real Scalar, class Renderer, FrameSelector F, class T>
 class render_source {
  public:
   using segment_type = rendered_segment<Scalar>;
-  render_source(const trajectory_dataset<Scalar>& ds, const Renderer& r, const F& frames, const T& teacher,
-                std::size_t window)
-      : ds_(&ds), renderer_(&r), frames_(&frames), teacher_(&teacher), window_(std::max<std::size_t>(window, 1)) {}
+  render_source(const trajectory_dataset<Scalar>& ds, const Renderer& r, const F& frames,
+                const T& teacher, std::size_t window)
+      : ds_(&ds),
+        renderer_(&r),
+        frames_(&frames),
+        teacher_(&teacher),
+        window_(std::max<std::size_t>(window, 1)) {}
   render_source(const render_source&) = delete;
   ~render_source() {
     {
@@ -311,8 +325,9 @@ class render_source {
     pairs_ = pairs;
     slots_.resize(pairs.size());
     errors_.resize(pairs.size());
-    const auto n = std::min<std::size_t>(static_cast<std::size_t>(std::max<index>(renderer_->threads(), 1)),
-                                         std::max<std::size_t>(pairs.size(), 1));
+    const auto n =
+        std::min<std::size_t>(static_cast<std::size_t>(std::max<index>(renderer_->threads(), 1)),
+                              std::max<std::size_t>(pairs.size(), 1));
     for (std::size_t t = 0; t < n; ++t) threads_.emplace_back([this] { loop(); });
   }
 
@@ -390,16 +405,17 @@ class render_source {
 /// sampler and the attempt sequence, and fills `out.latest`, `next_attempt` (per pair) and the
 /// summary's resumed counts. Shared by the online run and the Batch API's (http/batch.hpp).
 template <Real Scalar, class Sampler>
-void resume_run(label_store& store, const label_run_options& opt, const nlohmann::json& settings, const Sampler& sampler,
-                const trajectory_dataset<Scalar>& ds, label_run_result& out, std::vector<int>& next_attempt) {
+void resume_run(label_store& store, const label_run_options& opt, const nlohmann::json& settings,
+                const Sampler& sampler, const trajectory_dataset<Scalar>& ds, label_run_result& out,
+                std::vector<int>& next_attempt) {
   {
     // a store from before the states were fingerprinted: its answers are bound to the rest of
     // the dataset (observations, actions, rewards, episodes), which is compared; the states
     // cannot be, and the summary says so (the program prints it)
     nlohmann::json now = settings;
     const auto& stored = store.settings();
-    if (stored.contains("dataset") && stored["dataset"].is_object() && !stored["dataset"].contains("states_crc32c") &&
-        now.contains("dataset")) {
+    if (stored.contains("dataset") && stored["dataset"].is_object() &&
+        !stored["dataset"].contains("states_crc32c") && now.contains("dataset")) {
       now["dataset"].erase("states_crc32c");
       now["dataset"].erase("state_dim");
       out.summary.states_unchecked = true;
@@ -425,18 +441,23 @@ void resume_run(label_store& store, const label_run_options& opt, const nlohmann
   for (std::size_t i = 0; i < old.records.size(); ++i) {
     const auto& r = old.records[i];
     const std::string where = "record at byte offset " + std::to_string(old.offsets[i]);
-    if (r.pair_index < 0) throw data_error(file, "pair", where + ": negative pair " + std::to_string(r.pair_index));
-    if (r.pair_index >= opt.pairs) {  // labelled by a run with a larger N: kept, not part of this one
+    if (r.pair_index < 0)
+      throw data_error(file, "pair", where + ": negative pair " + std::to_string(r.pair_index));
+    if (r.pair_index >=
+        opt.pairs) {  // labelled by a run with a larger N: kept, not part of this one
       ++sum.beyond;
       continue;
     }
     const auto k = static_cast<std::size_t>(r.pair_index);
     if (!(r.pair == sampler.pair(ds, r.pair_index)))
-      throw data_error(file, "pair", where + ": pair " + std::to_string(k) + " is not the pair the sampler gives");
+      throw data_error(
+          file, "pair",
+          where + ": pair " + std::to_string(k) + " is not the pair the sampler gives");
     if (r.attempt != next_attempt[k] || (out.latest[k] && out.latest[k]->result.ok()))
-      throw data_error(file, "attempt", where + ": pair " + std::to_string(k) + " attempt " +
-                                              std::to_string(r.attempt) + " out of sequence (expected " +
-                                              std::to_string(next_attempt[k]) + ", or none after a label)");
+      throw data_error(file, "attempt",
+                       where + ": pair " + std::to_string(k) + " attempt " +
+                           std::to_string(r.attempt) + " out of sequence (expected " +
+                           std::to_string(next_attempt[k]) + ", or none after a label)");
     next_attempt[k] = r.attempt + 1;
     out.latest[k] = r;
   }
@@ -447,7 +468,8 @@ void resume_run(label_store& store, const label_run_options& opt, const nlohmann
 
 /// The labelled pairs of `out.latest` as the run's preference dataset, with the summary's final
 /// counts (labelled, failed, unasked, label counts).
-inline void collect_preferences(label_run_result& out, const label_run_options& opt, const nlohmann::json& settings) {
+inline void collect_preferences(label_run_result& out, const label_run_options& opt,
+                                const nlohmann::json& settings) {
   auto& sum = out.summary;
   sum.labelled = sum.failed = sum.unasked = 0;
   for (const auto& l : out.latest) {
@@ -468,9 +490,10 @@ inline void collect_preferences(label_run_result& out, const label_run_options& 
 }
 
 template <Real Scalar, class Sampler, class T, class Source>
-label_run_result run_labelling_with(const trajectory_dataset<Scalar>& ds, const Sampler& sampler, T& teacher,
-                                    const label_run_options& opt, const label_run_callbacks& cb,
-                                    const nlohmann::json& settings, Source& source) {
+label_run_result run_labelling_with(const trajectory_dataset<Scalar>& ds, const Sampler& sampler,
+                                    T& teacher, const label_run_options& opt,
+                                    const label_run_callbacks& cb, const nlohmann::json& settings,
+                                    Source& source) {
   using seg = typename Source::segment_type;
   const auto t0 = std::chrono::steady_clock::now();
 
@@ -479,9 +502,11 @@ label_run_result run_labelling_with(const trajectory_dataset<Scalar>& ds, const 
   std::vector<int> next_attempt;
   resume_run(store, opt, settings, sampler, ds, out, next_attempt);
   if (const auto open = open_batch_jobs(store.contents()); !open.empty())
-    throw usage_error("batch-api", "the label store " + opt.store.string() + " has " + std::to_string(open.size()) +
-                                       " Gemini batch job(s) not yet collected (the first: " + open.front() +
-                                       "); rerun with --batch-api to collect their answers first");
+    throw usage_error("batch-api",
+                      "the label store " + opt.store.string() + " has " +
+                          std::to_string(open.size()) +
+                          " Gemini batch job(s) not yet collected (the first: " + open.front() +
+                          "); rerun with --batch-api to collect their answers first");
   const auto N = static_cast<std::size_t>(opt.pairs);
   label_run_summary& sum = out.summary;
 
@@ -500,7 +525,8 @@ label_run_result run_labelling_with(const trajectory_dataset<Scalar>& ds, const 
   for (std::size_t k = 0; k < N; ++k) {
     const auto& l = out.latest[k];
     if (!l || (opt.retry_failed && !l->result.ok()))
-      work.push_back({static_cast<index>(k), next_attempt[k], sampler.pair(ds, static_cast<index>(k))});
+      work.push_back(
+          {static_cast<index>(k), next_attempt[k], sampler.pair(ds, static_cast<index>(k))});
   }
   prog.to_ask = static_cast<index>(work.size());
   // segments live in the source until their request is finished (an async teacher reads them later)
@@ -535,8 +561,9 @@ label_run_result run_labelling_with(const trajectory_dataset<Scalar>& ds, const 
       r = teacher_result::failure(std::string("teacher threw: ") + e.what());
     }
     source.release(i);
-    return make_record(w, std::move(r),
-                       std::chrono::duration<double>(std::chrono::steady_clock::now() - c0).count());
+    return make_record(
+        w, std::move(r),
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - c0).count());
   };
 
   // durable records come back here; only this thread consumes them
@@ -603,24 +630,30 @@ label_run_result run_labelling_with(const trajectory_dataset<Scalar>& ds, const 
     } else {
       ++prog.failed;
       ++sum.new_failures;
-      if (opt.max_failures_in_a_row > 0 && ++failures_in_a_row >= opt.max_failures_in_a_row && !failure)
-        failure = std::make_exception_ptr(error(
-            "stopped labelling after " + std::to_string(failures_in_a_row) +
-            " failed requests in a row (the teacher looks broken); the last: " + e.rec.result.error +
-            ". Every answer so far is in " + opt.store.string() + "; fix the teacher and rerun with --retry-failed"));
+      if (opt.max_failures_in_a_row > 0 && ++failures_in_a_row >= opt.max_failures_in_a_row &&
+          !failure)
+        failure = std::make_exception_ptr(
+            error("stopped labelling after " + std::to_string(failures_in_a_row) +
+                  " failed requests in a row (the teacher looks broken); the last: " +
+                  e.rec.result.error + ". Every answer so far is in " + opt.store.string() +
+                  "; fix the teacher and rerun with --retry-failed"));
     }
     out.latest[k] = e.rec;
     // a teacher that knows no later request can succeed (an invalid key, a daily quota, a cost
     // cap) says why: stop asking, keep what is in flight
-    if constexpr (requires { { teacher.stop_reason() } -> std::convertible_to<std::string>; }) {
+    if constexpr (requires {
+                    { teacher.stop_reason() } -> std::convertible_to<std::string>;
+                  }) {
       if (!failure) {
         const std::string why = teacher.stop_reason();
         if (!why.empty())
-          failure = std::make_exception_ptr(error("plare: stopped labelling: " + why + ". Every answer so far is in " +
-                                                  opt.store.string()));
+          failure =
+              std::make_exception_ptr(error("plare: stopped labelling: " + why +
+                                            ". Every answer so far is in " + opt.store.string()));
       }
     }
-    prog.elapsed_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    prog.elapsed_seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     // a callback that throws stops the run: nothing new is asked, what is in flight is still
     // recorded, then the exception comes out of run_labelling
     try {
@@ -658,7 +691,8 @@ label_run_result run_labelling_with(const trajectory_dataset<Scalar>& ds, const 
     std::unique_lock lk(m);
     auto can_submit = [&] { return next < work.size() && outstanding < K && !failure; };
     for (;;) {
-      // answers first: a stop (a callback's exception, a failure limit) takes effect before more is sent
+      // answers first: a stop (a callback's exception, a failure limit) takes effect before more is
+      // sent
       consume_queued(lk);
       while (can_submit()) {
         const std::size_t i = next++;
@@ -666,13 +700,15 @@ label_run_result run_labelling_with(const trajectory_dataset<Scalar>& ds, const 
         lk.unlock();
         const auto c0 = std::chrono::steady_clock::now();
         auto done = [&, i, c0](teacher_result r) {
-          const double dt = std::chrono::duration<double>(std::chrono::steady_clock::now() - c0).count();
+          const double dt =
+              std::chrono::duration<double>(std::chrono::steady_clock::now() - c0).count();
           source.release(i);
           to_store(make_record(work[i], std::move(r), dt));  // `outstanding` drops when durable
         };
         try {
           auto& v = source.get(i);
-          teacher.submit(v.first, v.second, detail::pair_stream(opt.seed, work[i].k, work[i].attempt), done);
+          teacher.submit(v.first, v.second,
+                         detail::pair_stream(opt.seed, work[i].k, work[i].attempt), done);
         } catch (const std::exception& e) {
           done(teacher_result::failure(std::string("teacher threw: ") + e.what()));
         }
@@ -740,7 +776,8 @@ label_run_result run_labelling_with(const trajectory_dataset<Scalar>& ds, const 
 
 inline void check_run_options(const label_run_options& opt) {
   detail::require(opt.pairs > 0, "pairs", "must be positive, got " + std::to_string(opt.pairs));
-  detail::require(opt.max_in_flight >= 1, "max-in-flight", "must be >= 1, got " + std::to_string(opt.max_in_flight));
+  detail::require(opt.max_in_flight >= 1, "max-in-flight",
+                  "must be >= 1, got " + std::to_string(opt.max_in_flight));
   detail::require(!opt.store.empty(), "store", "a label store path is needed");
 }
 
@@ -762,12 +799,14 @@ inline void check_run_options(const label_run_options& opt) {
 /// Unconstrained on purpose: a sampler, frame selector or teacher that misses a requirement
 /// gets one `static_assert` sentence saying what to add (cpp-style 4.5), not a note tree.
 template <Real Scalar, class Sampler, class F, class T>
-label_run_result run_labelling(const trajectory_dataset<Scalar>& ds, const Sampler& sampler, const F& frames,
-                               T& teacher, const label_run_options& opt, const label_run_callbacks& cb = {}) {
+label_run_result run_labelling(const trajectory_dataset<Scalar>& ds, const Sampler& sampler,
+                               const F& frames, T& teacher, const label_run_options& opt,
+                               const label_run_callbacks& cb = {}) {
   static_assert(check_pair_sampler<Sampler, Scalar>());
   static_assert(check_frame_selector<F>());
   static_assert(check_teacher<T, segment_view<Scalar>>());
-  if constexpr (PairSampler<Sampler, Scalar> && FrameSelector<F> && Teacher<T, segment_view<Scalar>>) {
+  if constexpr (PairSampler<Sampler, Scalar> && FrameSelector<F> &&
+                Teacher<T, segment_view<Scalar>>) {
     detail::check_run_options(opt);
     const auto settings = plare::label_run_settings(ds, sampler, frames, teacher, opt);
     detail::view_source<Scalar> source(ds);
@@ -782,14 +821,17 @@ label_run_result run_labelling(const trajectory_dataset<Scalar>& ds, const Sampl
 /// threads ahead of the requests (a bounded window of `max_in_flight` + 2 x threads pairs).
 /// The renderer's settings (camera, size) join the stored settings under "render".
 template <Real Scalar, class Sampler, FrameSelector F, class R, class T>
-  requires PairSampler<Sampler, Scalar> && FrameRenderer<R, Scalar> && Teacher<T, rendered_segment<Scalar>>
-label_run_result run_labelling(const trajectory_dataset<Scalar>& ds, const Sampler& sampler, const F& frames,
-                               const R& renderer, T& teacher, const label_run_options& opt,
-                               const label_run_callbacks& cb = {}) {
+requires PairSampler<Sampler, Scalar> && FrameRenderer<R, Scalar> &&
+    Teacher<T, rendered_segment<Scalar>>
+        label_run_result run_labelling(const trajectory_dataset<Scalar>& ds, const Sampler& sampler,
+                                       const F& frames, const R& renderer, T& teacher,
+                                       const label_run_options& opt,
+                                       const label_run_callbacks& cb = {}) {
   detail::check_run_options(opt);
   auto settings = plare::label_run_settings(ds, sampler, frames, teacher, opt);
   settings["render"] = nlohmann::json::parse(renderer.settings());
-  const auto window = static_cast<std::size_t>(opt.max_in_flight + 2 * std::max<index>(renderer.threads(), 1));
+  const auto window =
+      static_cast<std::size_t>(opt.max_in_flight + 2 * std::max<index>(renderer.threads(), 1));
   detail::render_source<Scalar, R, F, T> source(ds, renderer, frames, teacher, window);
   return detail::run_labelling_with(ds, sampler, teacher, opt, cb, settings, source);
 }

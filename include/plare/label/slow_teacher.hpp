@@ -65,7 +65,8 @@ class slow_teacher {
       : opt_(std::move(o)), inner_(std::move(inner)) {
     detail::require(opt_.delay_seconds >= 0, "delay_seconds", "must be >= 0");
     detail::require(opt_.jitter >= 0 && opt_.jitter <= 1, "jitter", "must be in [0, 1]");
-    detail::require(opt_.failure_rate >= 0 && opt_.failure_rate <= 1, "failure_rate", "must be in [0, 1]");
+    detail::require(opt_.failure_rate >= 0 && opt_.failure_rate <= 1, "failure_rate",
+                    "must be in [0, 1]");
   }
   slow_teacher(const slow_teacher&) = delete;
   slow_teacher& operator=(const slow_teacher&) = delete;
@@ -81,7 +82,8 @@ class slow_teacher {
 
   /// The delay is left out: it changes when answers come, not what they are.
   std::string name() const {
-    return "slow(fail=" + std::to_string(opt_.failure_rate) + "," + std::string(inner_.name()) + ")";
+    return "slow(fail=" + std::to_string(opt_.failure_rate) + "," + std::string(inner_.name()) +
+           ")";
   }
 
   template <Segment S>
@@ -97,7 +99,8 @@ class slow_teacher {
     double delay = 0;
     auto r = answer(a, b, g, delay);
     const auto due = std::chrono::steady_clock::now() +
-                     std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(delay));
+                     std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                         std::chrono::duration<double>(delay));
     std::lock_guard lk(m_);
     if (!timer_.joinable()) timer_ = std::thread([this] { timer_loop(); });
     due_.push({due, seq_++, std::move(r), std::move(done)});
@@ -125,9 +128,10 @@ class slow_teacher {
     // fixed draw order: fail?, delay, then the inner teacher's own draws
     const bool fail = bernoulli(g, opt_.failure_rate);
     delay = opt_.delay_seconds * (1.0 + opt_.jitter * (2.0 * uniform01(g) - 1.0));
-    teacher_result r = fail ? teacher_result::failure("simulated HTTP 503 UNAVAILABLE: The model is overloaded.",
-                                                      "{\"error\":{\"code\":503,\"status\":\"UNAVAILABLE\"}}")
-                            : inner_.label(a, b, g);
+    teacher_result r =
+        fail ? teacher_result::failure("simulated HTTP 503 UNAVAILABLE: The model is overloaded.",
+                                       "{\"error\":{\"code\":503,\"status\":\"UNAVAILABLE\"}}")
+             : inner_.label(a, b, g);
     if (r.ok() && r.raw.empty()) r.raw = std::string("answer: ") + std::to_string(r.value->code());
     r.latency_seconds = delay;
     r.input_tokens = 2 * 3 * 258 + 120;  // two segments of three 258-token images plus a prompt

@@ -72,7 +72,8 @@
 
 PLARE_BEGIN_NAMESPACE
 
-/// One finished request: the pair, and the teacher's label or failure with its raw answer and costs.
+/// One finished request: the pair, and the teacher's label or failure with its raw answer and
+/// costs.
 struct store_record {
   index pair_index = 0;  ///< position of the pair in the run (its rng stream)
   int attempt = 0;       ///< 0: first ask; k: the k-th retry of a failed pair
@@ -94,13 +95,16 @@ enum class durability {
 /// A corrupted store: `offset()` is the byte offset of the damaged frame, `size()` its extent.
 class store_corruption : public data_error {
  public:
-  store_corruption(const std::string& file, std::uint64_t offset, std::uint64_t size, const std::string& what)
-      : data_error(file, "record", "corrupted frame at byte offset " + std::to_string(offset) +
-                                         (size ? " (bytes " + std::to_string(offset) + ".." +
-                                                     std::to_string(offset + size - 1) + ")"
-                                               : std::string()) +
-                                         ": " + what),
-        offset_(offset), size_(size) {}
+  store_corruption(const std::string& file, std::uint64_t offset, std::uint64_t size,
+                   const std::string& what)
+      : data_error(file, "record",
+                   "corrupted frame at byte offset " + std::to_string(offset) +
+                       (size ? " (bytes " + std::to_string(offset) + ".." +
+                                   std::to_string(offset + size - 1) + ")"
+                             : std::string()) +
+                       ": " + what),
+        offset_(offset),
+        size_(size) {}
   std::uint64_t offset() const noexcept { return offset_; }
   std::uint64_t size() const noexcept { return size_; }
 
@@ -110,13 +114,13 @@ class store_corruption : public data_error {
 
 /// What a store holds, as read from disk.
 struct store_contents {
-  nlohmann::json settings;                ///< the header record's run settings
-  std::vector<store_record> records;      ///< in append order
-  std::vector<std::uint64_t> offsets;     ///< byte offset of each record's frame
-  std::vector<nlohmann::json> entries;    ///< run entries (not answers), in append order
+  nlohmann::json settings;                   ///< the header record's run settings
+  std::vector<store_record> records;         ///< in append order
+  std::vector<std::uint64_t> offsets;        ///< byte offset of each record's frame
+  std::vector<nlohmann::json> entries;       ///< run entries (not answers), in append order
   std::vector<std::uint64_t> entry_offsets;  ///< byte offset of each entry's frame
-  std::uint64_t valid_bytes = 0;          ///< end of the last intact frame
-  std::uint64_t torn_bytes = 0;           ///< bytes after it (a torn tail), 0 if none
+  std::uint64_t valid_bytes = 0;             ///< end of the last intact frame
+  std::uint64_t torn_bytes = 0;              ///< bytes after it (a torn tail), 0 if none
 };
 
 namespace detail {
@@ -151,7 +155,8 @@ inline void append_frame(std::string& out, const std::string& payload) {
 
 /// The types of run entries (records that are not answers; see the file comment).
 inline bool is_entry_type(const std::string& type) {
-  return type == "batch_submit" || type == "batch_job" || type == "batch_end" || type == "batch_analysis";
+  return type == "batch_submit" || type == "batch_job" || type == "batch_end" ||
+         type == "batch_analysis";
 }
 
 inline std::string dump_json(const nlohmann::json& j) {
@@ -159,7 +164,9 @@ inline std::string dump_json(const nlohmann::json& j) {
   return j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
 }
 
-inline nlohmann::json segment_to_json(const segment_ref& s) { return {s.episode, s.start, s.length}; }
+inline nlohmann::json segment_to_json(const segment_ref& s) {
+  return {s.episode, s.start, s.length};
+}
 
 inline nlohmann::json record_to_json(const store_record& r) {
   nlohmann::json j;
@@ -240,12 +247,14 @@ class unique_fd {
   int fd_ = -1;
 };
 
-inline void write_all(int fd, const char* p, std::size_t n, std::uint64_t offset, const std::string& file) {
+inline void write_all(int fd, const char* p, std::size_t n, std::uint64_t offset,
+                      const std::string& file) {
   while (n > 0) {
     const ssize_t w = ::pwrite(fd, p, n, static_cast<off_t>(offset));
     if (w < 0) {
       if (errno == EINTR) continue;
-      throw error(file + ": write failed at byte offset " + std::to_string(offset) + ": " + errno_text());
+      throw error(file + ": write failed at byte offset " + std::to_string(offset) + ": " +
+                  errno_text());
     }
     p += w;
     n -= static_cast<std::size_t>(w);
@@ -291,7 +300,8 @@ inline store_contents parse_store(const std::string& data, const std::string& fi
   store_contents out;
   if (data.size() < sizeof(store_magic) ||
       std::memcmp(data.data(), store_magic, sizeof(store_magic)) != 0)
-    throw data_error(file, "magic", "not a plare label store (the file does not start with \"PLRLOG01\")");
+    throw data_error(file, "magic",
+                     "not a plare label store (the file does not start with \"PLRLOG01\")");
   std::uint64_t p = sizeof(store_magic);
   const std::uint64_t size = data.size();
   bool have_header = false;
@@ -309,9 +319,10 @@ inline store_contents parse_store(const std::string& data, const std::string& fi
                         hcrc = get_u32(f + 12);
     if (magic != frame_magic || crc32c(f, 12) != hcrc) {
       if (zero_tail()) break;  // a crash after the size grew but before the data landed
-      throw store_corruption(file, p, 0,
-                             "frame header checksum mismatch (record #" + std::to_string(n) +
-                                 " after the header); the store is damaged, restore it or remove the damaged part");
+      throw store_corruption(
+          file, p, 0,
+          "frame header checksum mismatch (record #" + std::to_string(n) +
+              " after the header); the store is damaged, restore it or remove the damaged part");
     }
     if (len > max_payload)
       throw store_corruption(file, p, 0, "frame claims " + std::to_string(len) + " payload bytes");
@@ -328,7 +339,8 @@ inline store_contents parse_store(const std::string& data, const std::string& fi
     try {
       j = nlohmann::json::parse(payload);
     } catch (const std::exception& e) {
-      throw store_corruption(file, p, frame_header_size + len, std::string("payload is not JSON: ") + e.what());
+      throw store_corruption(file, p, frame_header_size + len,
+                             std::string("payload is not JSON: ") + e.what());
     }
     try {
       const auto type = j.at("type").get<std::string>();
@@ -336,7 +348,7 @@ inline store_contents parse_store(const std::string& data, const std::string& fi
         if (type != "header") throw bad_record("the first record is not the header");
         if (j.value("format", 0) != 1)
           throw bad_record("store format " + j.value("format", nlohmann::json()).dump() +
-                                   " is not 1 (written by a newer plare?)");
+                           " is not 1 (written by a newer plare?)");
         out.settings = j.at("settings");
         have_header = true;
       } else {
@@ -351,15 +363,18 @@ inline store_contents parse_store(const std::string& data, const std::string& fi
         ++n;
       }
     } catch (const error& e) {  // e.g. a label code: its text without a second "plare: "
-      throw store_corruption(file, p, frame_header_size + len, "bad record: " + std::string(e.message()));
+      throw store_corruption(file, p, frame_header_size + len,
+                             "bad record: " + std::string(e.message()));
     } catch (const std::exception& e) {  // bad_record, or nlohmann's type and key errors
-      throw store_corruption(file, p, frame_header_size + len, std::string("bad record: ") + e.what());
+      throw store_corruption(file, p, frame_header_size + len,
+                             std::string("bad record: ") + e.what());
     }
     p += frame_header_size + len;
   }
   if (!have_header)
-    throw data_error(file, "header", "the store has no complete header record (" + std::to_string(size) +
-                                           " bytes); it was never finished being created");
+    throw data_error(file, "header",
+                     "the store has no complete header record (" + std::to_string(size) +
+                         " bytes); it was never finished being created");
   out.valid_bytes = p;
   out.torn_bytes = size - p;
   return out;
@@ -371,7 +386,8 @@ inline store_contents parse_store(const std::string& data, const std::string& fi
 /// @throws data_error if the file is missing or not a store, store_corruption if damaged.
 inline store_contents read_label_store(const std::filesystem::path& path) {
   detail::unique_fd fd(::open(path.c_str(), O_RDONLY | O_CLOEXEC));
-  if (fd.get() < 0) throw data_error(path.string(), "", "cannot open label store: " + detail::errno_text());
+  if (fd.get() < 0)
+    throw data_error(path.string(), "", "cannot open label store: " + detail::errno_text());
   return detail::parse_store(detail::read_whole(fd.get(), path.string()), path.string());
 }
 
@@ -381,7 +397,8 @@ inline std::vector<std::string> open_batch_jobs(const store_contents& c) {
   std::vector<std::string> submitted;
   std::map<std::string, int> ended;
   for (const auto& e : c.entries) {
-    const std::string type = e.value("type", std::string()), name = e.value("display_name", std::string());
+    const std::string type = e.value("type", std::string()),
+                      name = e.value("display_name", std::string());
     if (type == "batch_submit") submitted.push_back(name);
     if (type == "batch_end") ended[name] = 1;
   }
@@ -406,7 +423,8 @@ class label_store {
 
   /// Opens `path`, creating it with `settings` if it does not exist. An existing store keeps its
   /// own settings (compare them with `settings()`); a torn tail is truncated away.
-  static label_store open_or_create(const std::filesystem::path& path, const nlohmann::json& settings,
+  static label_store open_or_create(const std::filesystem::path& path,
+                                    const nlohmann::json& settings,
                                     durability d = durability::sync) {
     if (!std::filesystem::exists(path)) create_file(path, settings);
     return label_store(path, d);
@@ -459,7 +477,8 @@ class label_store {
   void check_entry(const nlohmann::json& entry) const {
     if (!entry.is_object() || !entry.contains("type") || !entry["type"].is_string() ||
         !detail::is_entry_type(entry["type"].get<std::string>()))
-      throw error("label store " + path_.string() + ": not a run entry: " + detail::dump_json(entry).substr(0, 200));
+      throw error("label store " + path_.string() +
+                  ": not a run entry: " + detail::dump_json(entry).substr(0, 200));
   }
   void enqueue(std::string payload, completion done) {
     std::string frame;
@@ -523,7 +542,8 @@ class label_store {
   label_store(const std::filesystem::path& path, durability d) : path_(path), durability_(d) {
     const std::string file = path.string();
     fd_ = detail::unique_fd(::open(path.c_str(), O_RDWR | O_CLOEXEC));
-    if (fd_.get() < 0) throw data_error(file, "", "cannot open label store: " + detail::errno_text());
+    if (fd_.get() < 0)
+      throw data_error(file, "", "cannot open label store: " + detail::errno_text());
     if (::flock(fd_.get(), LOCK_EX | LOCK_NB) != 0)
       throw error("label store " + file + " is open for writing by another process (" +
                   detail::errno_text() + ")");
@@ -559,13 +579,15 @@ class label_store {
     detail::append_frame(data, detail::dump_json(h));
     {
       detail::unique_fd fd(::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644));
-      if (fd.get() < 0) throw error(tmp.string() + ": cannot create label store: " + detail::errno_text());
+      if (fd.get() < 0)
+        throw error(tmp.string() + ": cannot create label store: " + detail::errno_text());
       detail::write_all(fd.get(), data.data(), data.size(), 0, tmp.string());
       detail::sync_fd(fd.get(), tmp.string());
     }
     int linked = ::link(tmp.c_str(), path.c_str());
     int link_errno = errno;
-    if (linked != 0 && (link_errno == EPERM || link_errno == EOPNOTSUPP) && !std::filesystem::exists(path)) {
+    if (linked != 0 && (link_errno == EPERM || link_errno == EOPNOTSUPP) &&
+        !std::filesystem::exists(path)) {
       // a filesystem without hard links (FAT, some network mounts): rename, racy only there
       linked = ::rename(tmp.c_str(), path.c_str());
       link_errno = errno;

@@ -24,7 +24,8 @@ class bc_loss {
   explicit bc_loss(bc_data data = bc_data::all) : data_(data) {}
   bc_data data() const noexcept { return data_; }
 
-  float value_and_gradient(const_matrix_ref<float> logp, std::span<const float> y, matrix_ref<float> d_logp) const {
+  float value_and_gradient(const_matrix_ref<float> logp, std::span<const float> y,
+                           matrix_ref<float> d_logp) const {
     return static_cast<float>(impl(logp, y, d_logp));
   }
   double value_and_gradient(const_matrix_ref<double> logp, std::span<const double> y,
@@ -46,7 +47,8 @@ class bc_loss {
       return -static_cast<double>(logp.template cast<double>().sum()) / n;
     }
     if (!(static_cast<index>(y.size()) == b)) [[unlikely]]
-      throw usage_error("labels", "has " + std::to_string(y.size()) + " targets for " + std::to_string(b) + " pairs");
+      throw usage_error("labels", "has " + std::to_string(y.size()) + " targets for " +
+                                      std::to_string(b) + " pairs");
     index count = 0;
     for (index k = 0; k < b; ++k) {
       const double yk = static_cast<double>(y[static_cast<std::size_t>(k)]);

@@ -34,7 +34,8 @@ inline double sigmoid(double x) noexcept {
   return z / (1.0 + z);
 }
 inline void require_finite_positive(double v, const char* option) {
-  require(std::isfinite(v) && v > 0, option, "must be positive and finite, got " + std::to_string(v));
+  require(std::isfinite(v) && v > 0, option,
+          "must be positive and finite, got " + std::to_string(v));
 }
 }  // namespace detail
 
@@ -51,7 +52,8 @@ struct cpl_batch_stats {
   double score_mean = 0;  ///< mean segment score A over the 2B segments
   double score_std = 0;   ///< their standard deviation (population)
   /// Mean over the weighted pairs of the biased logit of the target: A+ - lambda A- for a hard
-  /// label; a soft label y mixes the two as the loss does: y (A2 - lambda A1) + (1 - y) (A1 - lambda A2).
+  /// label; a soft label y mixes the two as the loss does: y (A2 - lambda A1) + (1 - y) (A1 -
+  /// lambda A2).
   double logit_mean = 0;
   /// Share of the weighted pairs whose |logit| exceeds `cpl_saturation_logit` (soft labels
   /// count each side with its weight in the loss).
@@ -73,7 +75,8 @@ struct cpl_options {
   void validate() const {
     detail::require_finite_positive(alpha, "alpha");
     if (!(contrastive_bias > 0 && contrastive_bias <= 1)) [[unlikely]]
-      throw usage_error("bias", "the contrastive bias lambda must lie in (0, 1], got " + std::to_string(contrastive_bias));
+      throw usage_error("bias", "the contrastive bias lambda must lie in (0, 1], got " +
+                                    std::to_string(contrastive_bias));
     if (!(discount > 0 && discount <= 1)) [[unlikely]]
       throw usage_error("discount", "must lie in (0, 1], got " + std::to_string(discount));
   }
@@ -82,7 +85,8 @@ struct cpl_options {
 namespace detail {
 /// A(sigma_k) = alpha * sum_t gamma^t logp(t, k) for each column k of the L x K `logp`.
 template <Real S>
-void segment_scores(const cpl_options& o, const const_matrix_ref<S>& logp, std::vector<double>& out) {
+void segment_scores(const cpl_options& o, const const_matrix_ref<S>& logp,
+                    std::vector<double>& out) {
   out.assign(static_cast<std::size_t>(logp.cols()), 0.0);
   for (index k = 0; k < logp.cols(); ++k) {
     double s = 0, d = 1;
@@ -95,7 +99,8 @@ void segment_scores(const cpl_options& o, const const_matrix_ref<S>& logp, std::
 }
 /// d_logp(t, k) = dA_k * alpha * gamma^t.
 template <Real S>
-void scatter_score_gradient(const cpl_options& o, const std::vector<double>& d_score, matrix_ref<S>& d_logp) {
+void scatter_score_gradient(const cpl_options& o, const std::vector<double>& d_score,
+                            matrix_ref<S>& d_logp) {
   for (index k = 0; k < d_logp.cols(); ++k) {
     double d = o.alpha * d_score[static_cast<std::size_t>(k)];
     for (index t = 0; t < d_logp.rows(); ++t) {
@@ -108,12 +113,14 @@ template <Real S>
 void check_pair_batch(const const_matrix_ref<S>& logp, std::size_t ny, std::size_t nw) {
   if (logp.cols() % 2 != 0 || logp.cols() == 0) [[unlikely]]
     throw usage_error("logp", "needs 2B columns (B first segments, then B second segments), got " +
-                                   std::to_string(logp.cols()));
+                                  std::to_string(logp.cols()));
   const auto b = static_cast<std::size_t>(logp.cols() / 2);
   if (ny != b) [[unlikely]]
-    throw usage_error("labels", "has " + std::to_string(ny) + " targets for " + std::to_string(b) + " pairs");
+    throw usage_error("labels",
+                      "has " + std::to_string(ny) + " targets for " + std::to_string(b) + " pairs");
   if (nw != b) [[unlikely]]
-    throw usage_error("weights", "has " + std::to_string(nw) + " weights for " + std::to_string(b) + " pairs");
+    throw usage_error("weights",
+                      "has " + std::to_string(nw) + " weights for " + std::to_string(b) + " pairs");
 }
 }  // namespace detail
 
@@ -133,31 +140,38 @@ class cpl_loss {
   explicit cpl_loss(cpl_options o = {}) : o_(o) { o_.validate(); }
   const cpl_options& options() const noexcept { return o_; }
 
-  float value_and_gradient(const_matrix_ref<float> logp, std::span<const float> y, std::span<const float> w,
-                           matrix_ref<float> d_logp) const {
+  float value_and_gradient(const_matrix_ref<float> logp, std::span<const float> y,
+                           std::span<const float> w, matrix_ref<float> d_logp) const {
     return static_cast<float>(impl(logp, y, w, &d_logp));
   }
-  double value_and_gradient(const_matrix_ref<double> logp, std::span<const double> y, std::span<const double> w,
-                            matrix_ref<double> d_logp) const {
+  double value_and_gradient(const_matrix_ref<double> logp, std::span<const double> y,
+                            std::span<const double> w, matrix_ref<double> d_logp) const {
     return impl(logp, y, w, &d_logp);
   }
-  double value(const_matrix_ref<float> logp, std::span<const float> y, std::span<const float> w) const {
+  double value(const_matrix_ref<float> logp, std::span<const float> y,
+               std::span<const float> w) const {
     return impl<float>(logp, y, w, nullptr);
   }
-  double value(const_matrix_ref<double> logp, std::span<const double> y, std::span<const double> w) const {
+  double value(const_matrix_ref<double> logp, std::span<const double> y,
+               std::span<const double> w) const {
     return impl<double>(logp, y, w, nullptr);
   }
 
   /// CPL's logged preference accuracy: mean_k [ [A2 > A1] == round(y_k) ], with the unbiased
   /// comparison (lambda not applied) and torch's round-half-to-even, so y = 0.5 counts as
   /// "first preferred". Weights are ignored, as in CPL.
-  double accuracy(const_matrix_ref<float> logp, std::span<const float> y) const { return acc(logp, y); }
-  double accuracy(const_matrix_ref<double> logp, std::span<const double> y) const { return acc(logp, y); }
+  double accuracy(const_matrix_ref<float> logp, std::span<const float> y) const {
+    return acc(logp, y);
+  }
+  double accuracy(const_matrix_ref<double> logp, std::span<const double> y) const {
+    return acc(logp, y);
+  }
 
   /// CPL's accuracy and the loss's regime on one batch: score mean and spread, mean biased
   /// logit and the saturated share (weights as in the loss: weight-0 pairs are left out of the
   /// logit statistics). One pass over the scores; no allocation once shapes are stable.
-  cpl_batch_stats batch_stats(const_matrix_ref<float> logp, std::span<const float> y, std::span<const float> w) const {
+  cpl_batch_stats batch_stats(const_matrix_ref<float> logp, std::span<const float> y,
+                              std::span<const float> w) const {
     return stats(logp, y, w);
   }
   cpl_batch_stats batch_stats(const_matrix_ref<double> logp, std::span<const double> y,
@@ -201,7 +215,8 @@ class cpl_loss {
     detail::segment_scores(o_, logp, scores_);
     index hits = 0;
     for (index k = 0; k < b; ++k) {
-      const bool second_better = scores_[static_cast<std::size_t>(b + k)] > scores_[static_cast<std::size_t>(k)];
+      const bool second_better =
+          scores_[static_cast<std::size_t>(b + k)] > scores_[static_cast<std::size_t>(k)];
       // round half to even on [0, 1]: only y > 0.5 rounds to 1
       const bool target_second = static_cast<double>(y[static_cast<std::size_t>(k)]) > 0.5;
       hits += second_better == target_second ? 1 : 0;
@@ -210,7 +225,8 @@ class cpl_loss {
   }
 
   template <Real S>
-  cpl_batch_stats stats(const const_matrix_ref<S>& logp, std::span<const S> y, std::span<const S> w) const {
+  cpl_batch_stats stats(const const_matrix_ref<S>& logp, std::span<const S> y,
+                        std::span<const S> w) const {
     detail::check_pair_batch(logp, y.size(), w.size());
     const index b = logp.cols() / 2;
     detail::segment_scores(o_, logp, scores_);
@@ -232,7 +248,8 @@ class cpl_loss {
       const double u1 = a2 - lam * a1, u2 = a1 - lam * a2;  // "second preferred", "first preferred"
       wsum += wk;
       logit += wk * (yk * u1 + (1 - yk) * u2);
-      saturated += wk * (yk * (std::abs(u1) > sat ? 1.0 : 0.0) + (1 - yk) * (std::abs(u2) > sat ? 1.0 : 0.0));
+      saturated += wk * (yk * (std::abs(u1) > sat ? 1.0 : 0.0) +
+                         (1 - yk) * (std::abs(u2) > sat ? 1.0 : 0.0));
     }
     st.accuracy = static_cast<double>(hits) / static_cast<double>(b);
     if (wsum > 0) {
@@ -273,12 +290,15 @@ class cpl_score_loss {
 
  private:
   template <Real S>
-  double impl(const const_matrix_ref<S>& logp, std::span<const double> scores, matrix_ref<S>* d_logp) const {
+  double impl(const const_matrix_ref<S>& logp, std::span<const double> scores,
+              matrix_ref<S>* d_logp) const {
     const index b = logp.cols();
     if (!(b >= 2)) [[unlikely]]
-      throw usage_error("logp", "the score variant needs at least 2 segments, got " + std::to_string(b));
+      throw usage_error("logp",
+                        "the score variant needs at least 2 segments, got " + std::to_string(b));
     if (!(static_cast<index>(scores.size()) == b)) [[unlikely]]
-      throw usage_error("scores", "has " + std::to_string(scores.size()) + " scores for " + std::to_string(b) + " segments");
+      throw usage_error("scores", "has " + std::to_string(scores.size()) + " scores for " +
+                                      std::to_string(b) + " segments");
     if (d_logp)
       if (!(d_logp->rows() == logp.rows() && d_logp->cols() == logp.cols())) [[unlikely]]
         throw usage_error("d_logp", "must have the shape of logp");

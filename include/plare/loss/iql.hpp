@@ -24,7 +24,8 @@ PLARE_BEGIN_NAMESPACE
 namespace detail {
 inline void require_batch(std::size_t have, std::size_t want, const char* what) {
   if (!(have == want)) [[unlikely]]
-    throw usage_error(what, "has " + std::to_string(have) + " entries for a batch of " + std::to_string(want));
+    throw usage_error(
+        what, "has " + std::to_string(have) + " entries for a batch of " + std::to_string(want));
 }
 }  // namespace detail
 
@@ -42,10 +43,12 @@ struct bradley_terry_result {
 /// (y = 1: the second segment preferred; equal labels as y = 0.5, a soft 50/50 target).
 /// `d_r(t, k)` = dloss/dr(t, k) = dloss/dR_k, constant over t.
 template <Real S>
-bradley_terry_result bradley_terry(const_matrix_ref<S> r, std::span<const S> y, std::span<const S> w, matrix<S>& d_r) {
+bradley_terry_result bradley_terry(const_matrix_ref<S> r, std::span<const S> y,
+                                   std::span<const S> w, matrix<S>& d_r) {
   const index b = r.cols() / 2, l = r.rows();
   if (!(r.cols() == 2 * b && b > 0)) [[unlikely]]
-    throw usage_error("rewards", "need 2B columns (the pairs' two segments), got " + std::to_string(r.cols()));
+    throw usage_error("rewards",
+                      "need 2B columns (the pairs' two segments), got " + std::to_string(r.cols()));
   detail::require_batch(y.size(), static_cast<std::size_t>(b), "y");
   detail::require_batch(w.size(), static_cast<std::size_t>(b), "weights");
   if (d_r.rows() != l || d_r.cols() != 2 * b) d_r.resize(l, 2 * b);
@@ -112,7 +115,8 @@ double squared_td_loss(std::span<const S> q, std::span<const S> target, std::spa
 /// AWR's weights exp(adv / beta) clipped at `max_weight` (IQL; beta = 1/3 and 100 in PLARE's
 /// RL-VLM-F, i.e. exp(3 adv) as in IQL's temperature 3). Returns their mean.
 template <Real S>
-double awr_weights(std::span<const S> advantage, double beta, double max_weight, std::span<S> weight) {
+double awr_weights(std::span<const S> advantage, double beta, double max_weight,
+                   std::span<S> weight) {
   detail::require_batch(weight.size(), advantage.size(), "weights");
   if (!(beta > 0)) [[unlikely]]
     throw usage_error("beta", "must be positive, got " + std::to_string(beta));

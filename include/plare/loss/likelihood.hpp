@@ -22,10 +22,12 @@ template <Real S>
 void squared_error_log_likelihood(const_matrix_ref<S> mu, const_matrix_ref<S> a, matrix<S>& diff,
                                   matrix_ref<S> logp) {
   if (!(mu.rows() == a.rows() && mu.cols() == a.cols())) [[unlikely]]
-    throw usage_error("actions", "means are " + std::to_string(mu.rows()) + "x" + std::to_string(mu.cols()) + ", actions " +
-        std::to_string(a.rows()) + "x" + std::to_string(a.cols()));
+    throw usage_error("actions", "means are " + std::to_string(mu.rows()) + "x" +
+                                     std::to_string(mu.cols()) + ", actions " +
+                                     std::to_string(a.rows()) + "x" + std::to_string(a.cols()));
   if (!(logp.size() == mu.cols())) [[unlikely]]
-    throw usage_error("logp", "has " + std::to_string(logp.size()) + " entries for " + std::to_string(mu.cols()) + " steps");
+    throw usage_error("logp", "has " + std::to_string(logp.size()) + " entries for " +
+                                  std::to_string(mu.cols()) + " steps");
   if (diff.rows() != mu.rows() || diff.cols() != mu.cols()) diff.resize(mu.rows(), mu.cols());
   diff.noalias() = mu - a;
   // a batch's logp buffer is contiguous; a strided Ref (a block) is handled column by column
@@ -33,7 +35,8 @@ void squared_error_log_likelihood(const_matrix_ref<S> mu, const_matrix_ref<S> a,
     Eigen::Map<row_vector<S>> l(logp.data(), mu.cols());
     l.noalias() = -diff.colwise().squaredNorm();
   } else {
-    for (index c = 0; c < mu.cols(); ++c) logp(c % logp.rows(), c / logp.rows()) = -diff.col(c).squaredNorm();
+    for (index c = 0; c < mu.cols(); ++c)
+      logp(c % logp.rows(), c / logp.rows()) = -diff.col(c).squaredNorm();
   }
 }
 
@@ -41,8 +44,10 @@ void squared_error_log_likelihood(const_matrix_ref<S> mu, const_matrix_ref<S> a,
 template <Real S>
 void squared_error_backward(const matrix<S>& diff, const_matrix_ref<S> d_logp, matrix<S>& d_mu) {
   if (!(d_logp.size() == diff.cols())) [[unlikely]]
-    throw usage_error("d_logp", "has " + std::to_string(d_logp.size()) + " entries for " + std::to_string(diff.cols()) + " steps");
-  if (d_mu.rows() != diff.rows() || d_mu.cols() != diff.cols()) d_mu.resize(diff.rows(), diff.cols());
+    throw usage_error("d_logp", "has " + std::to_string(d_logp.size()) + " entries for " +
+                                    std::to_string(diff.cols()) + " steps");
+  if (d_mu.rows() != diff.rows() || d_mu.cols() != diff.cols())
+    d_mu.resize(diff.rows(), diff.cols());
   for (index c = 0; c < diff.cols(); ++c) {
     const S s = S(-2) * d_logp(c % d_logp.rows(), c / d_logp.rows());
     d_mu.col(c).noalias() = s * diff.col(c);

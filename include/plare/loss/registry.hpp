@@ -24,12 +24,13 @@ class any_preference_loss {
   using preference_loss_concept = preference_loss_tag;
 
   template <class L>
-    requires(!std::same_as<std::remove_cvref_t<L>, any_preference_loss>)
-  explicit any_preference_loss(L l) {
+  requires(!std::same_as<std::remove_cvref_t<L>, any_preference_loss>) explicit any_preference_loss(
+      L l) {
     static_assert(check_preference_loss<L, S>());
     if constexpr (PreferenceLoss<L, S>) impl_ = std::make_shared<model<L>>(std::move(l));
   }
-  S value_and_gradient(const_matrix_ref<S> logp, std::span<const S> y, std::span<const S> w, matrix_ref<S> d_logp) const {
+  S value_and_gradient(const_matrix_ref<S> logp, std::span<const S> y, std::span<const S> w,
+                       matrix_ref<S> d_logp) const {
     return impl_->value_and_gradient(logp, y, w, d_logp);
   }
 
@@ -44,7 +45,8 @@ class any_preference_loss {
  private:
   struct base {
     virtual ~base() = default;
-    virtual S value_and_gradient(const_matrix_ref<S>, std::span<const S>, std::span<const S>, matrix_ref<S>) const = 0;
+    virtual S value_and_gradient(const_matrix_ref<S>, std::span<const S>, std::span<const S>,
+                                 matrix_ref<S>) const = 0;
   };
   template <class L>
   struct model final : base {
@@ -72,8 +74,9 @@ void register_preference_losses(preference_loss_registry<S>& r) {
           real_option("bias", "contrastive bias lambda in (0, 1]", d.contrastive_bias, 0.0, 1.0),
           real_option("discount", "per-step discount gamma in (0, 1]", d.discount, 0.0, 1.0)},
          [](const option_values& o) {
-           return any_preference_loss<S>(cpl_loss(
-               cpl_options{.alpha = o.real("alpha"), .contrastive_bias = o.real("bias"), .discount = o.real("discount")}));
+           return any_preference_loss<S>(cpl_loss(cpl_options{.alpha = o.real("alpha"),
+                                                              .contrastive_bias = o.real("bias"),
+                                                              .discount = o.real("discount")}));
          }});
 }
 

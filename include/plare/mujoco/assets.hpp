@@ -207,7 +207,8 @@ inline constexpr std::string_view plain_table_xml = R"(
 /// sweep-into brings its table with a hole), the task's own worldbody elements (`objects`) and
 /// top-level sections (`extra`, e.g. sensors).
 inline std::string sawyer_model_xml(std::string_view model_name, std::string_view objects,
-                                    std::string_view extra = {}, std::string_view table = plain_table_xml) {
+                                    std::string_view extra = {},
+                                    std::string_view table = plain_table_xml) {
   std::string x;
   x.reserve(16384);
   x += "<mujoco model=\"";

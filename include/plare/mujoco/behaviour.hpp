@@ -15,7 +15,8 @@
 #pragma once
 
 #if !defined(PLARE_HAS_MUJOCO)
-#error "plare/mujoco/behaviour.hpp needs the plare::mujoco CMake target (it defines PLARE_HAS_MUJOCO)"
+#error \
+    "plare/mujoco/behaviour.hpp needs the plare::mujoco CMake target (it defines PLARE_HAS_MUJOCO)"
 #endif
 
 #include <string>
@@ -56,7 +57,8 @@ inline std::vector<behaviour_component> sawyer_behaviour(const sawyer_mix& m) {
     c->stop_max = m.stop_max;
     c->stop_dims = 3;
   }
-  if (auto* c = add("expert", m.miscalibrated)) c->offsets.push_back(observation_offset{m.offset_dim, m.offset_low, m.offset_high});
+  if (auto* c = add("expert", m.miscalibrated))
+    c->offsets.push_back(observation_offset{m.offset_dim, m.offset_low, m.offset_high});
   add("reach", m.reach);
   add(m.wrong_way_policy, m.wrong_way);
   return out;

@@ -7,7 +7,8 @@
 #pragma once
 
 #if !defined(PLARE_HAS_MUJOCO)
-#error "plare/mujoco/door_open.hpp needs the plare::mujoco CMake target (it defines PLARE_HAS_MUJOCO)"
+#error \
+    "plare/mujoco/door_open.hpp needs the plare::mujoco CMake target (it defines PLARE_HAS_MUJOCO)"
 #endif
 
 #include <algorithm>
@@ -127,17 +128,19 @@ struct door_open_task {
     const double r = std::hypot(h[0] - (o[0] - 0.05), h[1] - o[1]);
     const double floor = r <= 0.12 ? 0.0 : 0.04 * std::log(r - 0.12) + 0.4;
     const double above = h[2] >= floor ? 1.0 : tolerance(floor - h[2], 0.0, 0.01, floor / 2.0);
-    const double in_place = tolerance(detail::norm3(h[0] - o[0], h[1] - o[1] - 0.03, h[2] - o[2] + 0.01), 0.0, 0.06, 0.5);
+    const double in_place = tolerance(
+        detail::norm3(h[0] - o[0], h[1] - o[1] - 0.03, h[2] - o[2] + 0.01), 0.0, 0.06, 0.5);
     const double ready = hamacher(above, in_place);
     constexpr double pi = std::numbers::pi;
-    const double opened =
-        0.2 * (theta < -pi / 90.0 ? 1.0 : 0.0) + 0.8 * tolerance(2.0 * pi / 3.0 - std::abs(theta), 0.0, 0.5, pi / 3.0);
+    const double opened = 0.2 * (theta < -pi / 90.0 ? 1.0 : 0.0) +
+                          0.8 * tolerance(2.0 * pi / 3.0 - std::abs(theta), 0.0, 0.5, pi / 3.0);
     const bool success = std::abs(o[0] - f.goal[0]) <= success_window;
     return {success ? 10.0 : 2.0 * hamacher(ready, grab) + 8.0 * opened, success};
   }
 
  private:
-  int safe_body_ = -1, door_body_ = -1, handle_site_ = -1, goal_site_ = -1, hinge_qpos_ = -1, hinge_dof_ = -1;
+  int safe_body_ = -1, door_body_ = -1, handle_site_ = -1, goal_site_ = -1, hinge_qpos_ = -1,
+      hinge_dof_ = -1;
   double safe_z_ = 0.15;
   double x0_ = 0.0, y0_ = 0.9;
 };
@@ -145,8 +148,8 @@ struct door_open_task {
 using door_open_env = sawyer_env<door_open_task>;
 
 namespace detail {
-inline void door_move(const_vector_ref<double> obs, vector_ref<double> action, double tx, double ty, double tz, double p,
-                      double grip) {
+inline void door_move(const_vector_ref<double> obs, vector_ref<double> action, double tx, double ty,
+                      double tz, double p, double grip) {
   action[0] = std::clamp(p * (tx - obs[0]), -1.0, 1.0);
   action[1] = std::clamp(p * (ty - obs[1]), -1.0, 1.0);
   action[2] = std::clamp(p * (tz - obs[2]), -1.0, 1.0);
@@ -162,17 +165,22 @@ inline void door_move(const_vector_ref<double> obs, vector_ref<double> action, d
 /// follows the handle. If the handle gets more than 12 cm away in x-y it starts over.
 inline void door_open_expert(const_vector_ref<double> obs, vector_ref<double> action) {
   const double dx = obs[4] - 0.05, dy = obs[5], dz = obs[6];
-  if (std::hypot(obs[0] - dx, obs[1] - dy) > 0.12) detail::door_move(obs, action, dx + 0.06, dy + 0.02, dz + 0.2, 25.0, 1.0);
-  else if (std::abs(obs[2] - dz) > 0.04) detail::door_move(obs, action, dx + 0.06, dy + 0.02, dz, 25.0, 1.0);
-  else detail::door_move(obs, action, dx, dy, dz, 25.0, 1.0);
+  if (std::hypot(obs[0] - dx, obs[1] - dy) > 0.12)
+    detail::door_move(obs, action, dx + 0.06, dy + 0.02, dz + 0.2, 25.0, 1.0);
+  else if (std::abs(obs[2] - dz) > 0.04)
+    detail::door_move(obs, action, dx + 0.06, dy + 0.02, dz, 25.0, 1.0);
+  else
+    detail::door_move(obs, action, dx, dy, dz, 25.0, 1.0);
 }
 
 /// Behaviour for preference data: the expert's approach, then it hovers 10 cm over the gap
 /// between the grip bar and the door without going down (the door stays shut).
 inline void door_open_reach(const_vector_ref<double> obs, vector_ref<double> action) {
   const double dx = obs[4] - 0.05, dy = obs[5], dz = obs[6];
-  if (std::hypot(obs[0] - dx, obs[1] - dy) > 0.12) detail::door_move(obs, action, dx + 0.06, dy + 0.02, dz + 0.2, 25.0, 1.0);
-  else detail::door_move(obs, action, dx + 0.06, dy + 0.02, dz + 0.1, 25.0, 1.0);
+  if (std::hypot(obs[0] - dx, obs[1] - dy) > 0.12)
+    detail::door_move(obs, action, dx + 0.06, dy + 0.02, dz + 0.2, 25.0, 1.0);
+  else
+    detail::door_move(obs, action, dx + 0.06, dy + 0.02, dz + 0.1, 25.0, 1.0);
 }
 
 /// Behaviour for preference data: pushes the wrong way. It comes down in front of the door's
@@ -183,7 +191,8 @@ inline void door_open_reach(const_vector_ref<double> obs, vector_ref<double> act
 /// broke through the 2 cm panel.
 inline void door_open_push_closed(const_vector_ref<double> obs, vector_ref<double> action) {
   const index n = obs.size();
-  const double px = obs[n - 3] + 0.115 + 0.2;   // 1.5 cm from the panel's middle towards its free edge
+  const double px =
+      obs[n - 3] + 0.115 + 0.2;  // 1.5 cm from the panel's middle towards its free edge
   const double face = obs[n - 2] + 0.35 - 0.01;  // the panel's front face when shut
   const double fy = face - 0.07, z = obs[6];
   const bool lined_up = std::abs(obs[0] - px) <= 0.03 && obs[1] < face - 0.015;
@@ -198,7 +207,8 @@ inline void door_open_push_closed(const_vector_ref<double> obs, vector_ref<doubl
 /// Behaviour for preference data: the expert, but it lets go once the door is open by about
 /// `angle` rad (estimated from the handle point and the safe, which it infers from the goal):
 /// partial progress that fails. Default ~0.8 rad, half-way to the success window.
-inline void door_open_partial(const_vector_ref<double> obs, vector_ref<double> action, double angle = 0.8) {
+inline void door_open_partial(const_vector_ref<double> obs, vector_ref<double> action,
+                              double angle = 0.8) {
   // the hinge is at goal + (0.3 - 0.185, 0.45 - 0.1) in x-y; the goal is the last three entries
   const index n = obs.size();
   const double hx = obs[n - 3] + 0.115, hy = obs[n - 2] + 0.35;
@@ -240,7 +250,8 @@ inline task_info door_open_task_info() {
   t.policies["expert"] = policy(door_open_expert);
   t.policies["reach"] = policy(door_open_reach);
   t.policies["push-closed"] = policy(door_open_push_closed);
-  t.policies["partial"] = policy([](const_vector_ref<double> obs, vector_ref<double> a) { door_open_partial(obs, a); });
+  t.policies["partial"] =
+      policy([](const_vector_ref<double> obs, vector_ref<double> a) { door_open_partial(obs, a); });
   t.default_noise = door_open_default_noise;
   t.default_epsilon = door_open_default_epsilon;
   return t;

@@ -5,7 +5,8 @@
 #pragma once
 
 #if !defined(PLARE_HAS_MUJOCO)
-#error "plare/mujoco/drawer_open.hpp needs the plare::mujoco CMake target (it defines PLARE_HAS_MUJOCO)"
+#error \
+    "plare/mujoco/drawer_open.hpp needs the plare::mujoco CMake target (it defines PLARE_HAS_MUJOCO)"
 #endif
 
 #include <algorithm>
@@ -86,8 +87,10 @@ struct drawer_open_task {
     const double to_target = detail::norm3(o[0] - g[0], o[1] - g[1], o[2] - g[2]);
     const double opened = tolerance(to_target, 0.0, 0.02, 0.2);
     const std::array<double, 3> h0{g[0], g[1] + 0.2, g[2]};
-    const double margin = detail::norm3(3 * (h0[0] - f.init_tcp[0]), 3 * (h0[1] - f.init_tcp[1]), h0[2] - f.init_tcp[2]);
-    const double reach = detail::norm3(3 * (o[0] - f.hand[0]), 3 * (o[1] - f.hand[1]), o[2] - f.hand[2]);
+    const double margin = detail::norm3(3 * (h0[0] - f.init_tcp[0]), 3 * (h0[1] - f.init_tcp[1]),
+                                        h0[2] - f.init_tcp[2]);
+    const double reach =
+        detail::norm3(3 * (o[0] - f.hand[0]), 3 * (o[1] - f.hand[1]), o[2] - f.hand[2]);
     const double caging = tolerance(reach, 0.0, 0.01, margin);
     return {5.0 * (caging + opened), to_target <= 0.03 + success_epsilon};
   }

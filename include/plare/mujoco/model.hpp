@@ -49,7 +49,9 @@ using data_ptr = std::unique_ptr<mjData, detail::data_deleter>;
 /// MuJoCo's default warning handler prints to stdout (and appends to MUJOCO_LOG.TXT), which
 /// would corrupt a program's one-line JSON output; plare sends warnings to stderr instead,
 /// unless the application installed its own handler.
-inline void warning_to_stderr(const char* msg) { std::fprintf(stderr, "MuJoCo warning: %s\n", msg); }
+inline void warning_to_stderr(const char* msg) {
+  std::fprintf(stderr, "MuJoCo warning: %s\n", msg);
+}
 inline void install_warning_handler() {
   if (!mju_user_warning) mju_user_warning = warning_to_stderr;
 }
@@ -65,7 +67,8 @@ inline void check_version() {
 
 /// Compiles the MJCF text `xml` into a model. `name` names the model in error messages (and is the
 /// file name inside the VFS). A broken model throws `plare::error` carrying MuJoCo's own message.
-inline model_ptr load_model_from_string(std::string_view xml, const std::string& name = "model.xml") {
+inline model_ptr load_model_from_string(std::string_view xml,
+                                        const std::string& name = "model.xml") {
   check_version();
   install_warning_handler();
   std::unique_ptr<mjVFS, detail::vfs_deleter> vfs(new mjVFS);
@@ -77,11 +80,14 @@ inline model_ptr load_model_from_string(std::string_view xml, const std::string&
   std::memcpy(vfs->filedata[slot], xml.data(), xml.size());
   char err[1024] = {};
   mjModel* m = mj_loadXML(name.c_str(), vfs.get(), err, sizeof err);
-  if (!m) throw error("plare: MuJoCo could not load model '" + name + "': " + (err[0] ? err : "unknown error"));
+  if (!m)
+    throw error("plare: MuJoCo could not load model '" + name +
+                "': " + (err[0] ? err : "unknown error"));
   return model_ptr(m);
 }
 
-/// A deep copy of `m` (environments that change their model, e.g. a randomised object pose, own one).
+/// A deep copy of `m` (environments that change their model, e.g. a randomised object pose, own
+/// one).
 inline model_ptr copy_model(const mjModel* m) {
   mjModel* c = mj_copyModel(nullptr, m);
   if (!c) throw error("plare: MuJoCo could not copy a model");
@@ -95,7 +101,8 @@ inline data_ptr make_data(const mjModel* m) {
   return data_ptr(d);
 }
 
-/// Id of the named object of type `type` (mjOBJ_BODY, mjOBJ_SITE, ...); throws if the model has none.
+/// Id of the named object of type `type` (mjOBJ_BODY, mjOBJ_SITE, ...); throws if the model has
+/// none.
 inline int require_id(const mjModel* m, int type, const char* name) {
   const int id = mj_name2id(m, type, name);
   if (id < 0) throw error(std::string("plare: MuJoCo model has no object named '") + name + "'");

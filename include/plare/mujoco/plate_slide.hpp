@@ -7,7 +7,8 @@
 #pragma once
 
 #if !defined(PLARE_HAS_MUJOCO)
-#error "plare/mujoco/plate_slide.hpp needs the plare::mujoco CMake target (it defines PLARE_HAS_MUJOCO)"
+#error \
+    "plare/mujoco/plate_slide.hpp needs the plare::mujoco CMake target (it defines PLARE_HAS_MUJOCO)"
 #endif
 
 #include <algorithm>
@@ -83,7 +84,9 @@ struct plate_slide_task {
   static constexpr double success_distance = 0.07;
   static constexpr std::array<double, 3> object_init{0.0, 0.6, 0.0};
 
-  std::string model_xml() const { return sawyer_model_xml("plare_plate_slide", plate_xml, plate_contact_xml); }
+  std::string model_xml() const {
+    return sawyer_model_xml("plare_plate_slide", plate_xml, plate_contact_xml);
+  }
 
   void bind(const mjModel* m) {
     plate_geom_ = require_id(m, mjOBJ_GEOM, "plr_plate_geom");
@@ -105,7 +108,8 @@ struct plate_slide_task {
   void apply_random_values(mjModel* m, const double* in) {
     gx_ = in[0], gy_ = in[1];
     const auto g = goal();
-    for (int i = 0; i < 3; ++i) m->body_pos[3 * goal_body_ + i] = g[i], m->site_pos[3 * goal_site_ + i] = g[i];
+    for (int i = 0; i < 3; ++i)
+      m->body_pos[3 * goal_body_ + i] = g[i], m->site_pos[3 * goal_site_ + i] = g[i];
   }
 
   void object(const mjModel*, const mjData* d, double* pos, double* quat) const {
@@ -116,7 +120,9 @@ struct plate_slide_task {
   }
   std::array<double, 3> goal() const { return {gx_, gy_, 0.0}; }
   /// The slide positions (q_x, q_y), from `d`.
-  std::array<double, 2> slides(const mjData* d) const noexcept { return {d->qpos[qpos_[0]], d->qpos[qpos_[1]]}; }
+  std::array<double, 2> slides(const mjData* d) const noexcept {
+    return {d->qpos[qpos_[0]], d->qpos[qpos_[1]]};
+  }
   int slide_qpos(int axis) const noexcept { return qpos_[axis]; }
   int slide_dof(int axis) const noexcept { return dof_[axis]; }
 
@@ -127,10 +133,11 @@ struct plate_slide_task {
     const double init_to_goal =
         detail::norm3(object_init[0] - g[0], object_init[1] - g[1], object_init[2] - g[2]);
     const double in_place = tolerance(to_goal, 0.0, 0.05, init_to_goal);
-    const double reach_margin = detail::norm3(f.init_tcp[0] - object_init[0], f.init_tcp[1] - object_init[1],
-                                              f.init_tcp[2] - object_init[2]);
-    const double reach =
-        tolerance(detail::norm3(f.tcp[0] - o[0], f.tcp[1] - o[1], f.tcp[2] - o[2]), 0.0, 0.05, reach_margin);
+    const double reach_margin =
+        detail::norm3(f.init_tcp[0] - object_init[0], f.init_tcp[1] - object_init[1],
+                      f.init_tcp[2] - object_init[2]);
+    const double reach = tolerance(detail::norm3(f.tcp[0] - o[0], f.tcp[1] - o[1], f.tcp[2] - o[2]),
+                                   0.0, 0.05, reach_margin);
     return {to_goal < 0.05 ? 10.0 : 8.0 * hamacher(reach, in_place), to_goal <= success_distance};
   }
 
@@ -143,8 +150,8 @@ struct plate_slide_task {
 using plate_slide_env = sawyer_env<plate_slide_task>;
 
 namespace detail {
-inline void plate_move(const_vector_ref<double> obs, vector_ref<double> action, double tx, double ty, double tz, double p,
-                       double grip) {
+inline void plate_move(const_vector_ref<double> obs, vector_ref<double> action, double tx,
+                       double ty, double tz, double p, double grip) {
   action[0] = std::clamp(p * (tx - obs[0]), -1.0, 1.0);
   action[1] = std::clamp(p * (ty - obs[1]), -1.0, 1.0);
   action[2] = std::clamp(p * (tz - obs[2]), -1.0, 1.0);
@@ -153,9 +160,12 @@ inline void plate_move(const_vector_ref<double> obs, vector_ref<double> action, 
 /// The plate expert's three phases, pushing towards x = `aim_x` (the goal's x for the expert).
 inline void plate_push(const_vector_ref<double> obs, vector_ref<double> action, double aim_x) {
   const double sx = obs[4], sy = obs[5] - 0.055, sz = obs[6] + 0.03;
-  if (std::hypot(obs[0] - sx, obs[1] - sy) > 0.03) plate_move(obs, action, sx, sy, sz + 0.1, 10.0, -1.0);
-  else if (std::abs(obs[2] - sz) > 0.04) plate_move(obs, action, sx, sy, sz, 10.0, -1.0);
-  else plate_move(obs, action, aim_x, 0.9, sz, 10.0, -1.0);
+  if (std::hypot(obs[0] - sx, obs[1] - sy) > 0.03)
+    plate_move(obs, action, sx, sy, sz + 0.1, 10.0, -1.0);
+  else if (std::abs(obs[2] - sz) > 0.04)
+    plate_move(obs, action, sx, sy, sz, 10.0, -1.0);
+  else
+    plate_move(obs, action, aim_x, 0.9, sz, 10.0, -1.0);
 }
 }  // namespace detail
 

@@ -41,9 +41,12 @@ namespace detail {
 class gl_context {
  public:
   gl_context() {
-    auto query = reinterpret_cast<PFNEGLQUERYDEVICESEXTPROC>(eglGetProcAddress("eglQueryDevicesEXT"));
-    auto get_display = reinterpret_cast<PFNEGLGETPLATFORMDISPLAYEXTPROC>(eglGetProcAddress("eglGetPlatformDisplayEXT"));
-    if (!query || !get_display) throw error("plare: EGL has no device enumeration (EGL_EXT_device_enumeration)");
+    auto query =
+        reinterpret_cast<PFNEGLQUERYDEVICESEXTPROC>(eglGetProcAddress("eglQueryDevicesEXT"));
+    auto get_display = reinterpret_cast<PFNEGLGETPLATFORMDISPLAYEXTPROC>(
+        eglGetProcAddress("eglGetPlatformDisplayEXT"));
+    if (!query || !get_display)
+      throw error("plare: EGL has no device enumeration (EGL_EXT_device_enumeration)");
     EGLDeviceEXT devices[16];
     EGLint n = 0;
     if (!query(16, devices, &n) || n <= 0) throw error("plare: EGL found no devices");
@@ -53,12 +56,29 @@ class gl_context {
       if (d != EGL_NO_DISPLAY && eglInitialize(d, &major, &minor)) display_ = d;
     }
     if (display_ == EGL_NO_DISPLAY) throw error("plare: no EGL device could be initialised");
-    const EGLint attributes[] = {EGL_RED_SIZE, 8, EGL_GREEN_SIZE, 8, EGL_BLUE_SIZE, 8, EGL_ALPHA_SIZE, 8,
-                                 EGL_DEPTH_SIZE, 24, EGL_STENCIL_SIZE, 8, EGL_COLOR_BUFFER_TYPE, EGL_RGB_BUFFER,
-                                 EGL_SURFACE_TYPE, EGL_PBUFFER_BIT, EGL_RENDERABLE_TYPE, EGL_OPENGL_BIT, EGL_NONE};
+    const EGLint attributes[] = {EGL_RED_SIZE,
+                                 8,
+                                 EGL_GREEN_SIZE,
+                                 8,
+                                 EGL_BLUE_SIZE,
+                                 8,
+                                 EGL_ALPHA_SIZE,
+                                 8,
+                                 EGL_DEPTH_SIZE,
+                                 24,
+                                 EGL_STENCIL_SIZE,
+                                 8,
+                                 EGL_COLOR_BUFFER_TYPE,
+                                 EGL_RGB_BUFFER,
+                                 EGL_SURFACE_TYPE,
+                                 EGL_PBUFFER_BIT,
+                                 EGL_RENDERABLE_TYPE,
+                                 EGL_OPENGL_BIT,
+                                 EGL_NONE};
     EGLConfig config;
     EGLint found = 0;
-    if (!eglChooseConfig(display_, attributes, &config, 1, &found) || found < 1 || !eglBindAPI(EGL_OPENGL_API)) {
+    if (!eglChooseConfig(display_, attributes, &config, 1, &found) || found < 1 ||
+        !eglBindAPI(EGL_OPENGL_API)) {
       eglTerminate(display_);
       throw error("plare: EGL has no suitable OpenGL configuration");
     }
@@ -119,7 +139,8 @@ class gl_context {
 class offscreen_renderer {
  public:
   /// Creates the GL context; throws `plare::error` if it cannot (tests skip on that).
-  explicit offscreen_renderer(mjModel* m, int max_geoms = 2000) : model_(m), gl_(std::make_unique<detail::gl_context>()) {
+  explicit offscreen_renderer(mjModel* m, int max_geoms = 2000)
+      : model_(m), gl_(std::make_unique<detail::gl_context>()) {
     mjv_defaultScene(&scene_);
     mjr_defaultContext(&con_);
     mjv_defaultOption(&opt_);
@@ -144,7 +165,8 @@ class offscreen_renderer {
   /// `camera` (a model camera id; -1 is MuJoCo's free camera) at width x height.
   rgb_image render(const mjData* d, int camera, int width, int height) {
     if (width <= 0 || height <= 0)
-      throw usage_error("render size", std::to_string(width) + "x" + std::to_string(height) + " is not positive");
+      throw usage_error("render size",
+                        std::to_string(width) + "x" + std::to_string(height) + " is not positive");
     if (width > con_.offWidth || height > con_.offHeight) {
       // the offscreen buffer is sized from the model at context creation: grow and rebuild
       model_->vis.global.offwidth = std::max(width, con_.offWidth);
@@ -154,7 +176,7 @@ class offscreen_renderer {
       build_context();
       if (width > con_.offWidth || height > con_.offHeight)
         throw usage_error("render size", std::to_string(width) + "x" + std::to_string(height) +
-                                              " exceeds the GL framebuffer limit");
+                                             " exceeds the GL framebuffer limit");
     } else {
       make_current(con_.offWidth, con_.offHeight);
     }
@@ -183,7 +205,8 @@ class offscreen_renderer {
   void build_context() {
     mjr_makeContext(model_, &con_, mjFONTSCALE_100);
     mjr_setBuffer(mjFB_OFFSCREEN, &con_);
-    if (con_.currentBuffer != mjFB_OFFSCREEN) throw error("plare: MuJoCo has no offscreen framebuffer in this GL context");
+    if (con_.currentBuffer != mjFB_OFFSCREEN)
+      throw error("plare: MuJoCo has no offscreen framebuffer in this GL context");
   }
   void release() noexcept {
     if (gl_) {

@@ -58,11 +58,13 @@ struct sawyer_config {
   /// CPL's hand randomisation at reset: the hand target (0, 0.6, 0.2) + U(+-(0.25, 0.15, 0.2)),
   /// clipped to the hand bounds, reached in 50 x 5 substeps with the gripper open.
   bool randomize_hand = true;
-  double reward_scale = 1.0;   ///< MetaWorld's rewards lie in [0, 10]; 0.1 gives CPL's [0, 1]
+  double reward_scale = 1.0;  ///< MetaWorld's rewards lie in [0, 10]; 0.1 gives CPL's [0, 1]
   int frame_skip = 5;
   void validate() const {
-    plare::detail::require(episode_length > 0, "episode_length", "must be positive, got " + std::to_string(episode_length));
-    plare::detail::require(frame_skip > 0, "frame_skip", "must be positive, got " + std::to_string(frame_skip));
+    plare::detail::require(episode_length > 0, "episode_length",
+                           "must be positive, got " + std::to_string(episode_length));
+    plare::detail::require(frame_skip > 0, "frame_skip",
+                           "must be positive, got " + std::to_string(frame_skip));
     plare::detail::require(reward_scale > 0, "reward_scale", "must be positive");
   }
 };
@@ -74,7 +76,7 @@ struct sawyer_frame {
   std::array<double, 3> init_tcp;  ///< the TCP after the default hand reset (reward margins)
   std::array<double, 3> object;    ///< obs 4..6
   std::array<double, 3> goal;
-  double gripper = 0;              ///< obs 3
+  double gripper = 0;  ///< obs 3
   std::array<double, 4> action{};
   const mjModel* model = nullptr;  ///< for task rewards that need more (contacts, joint angles)
   const mjData* data = nullptr;
@@ -86,7 +88,9 @@ struct task_evaluation {
 };
 
 namespace detail {
-inline double norm3(double x, double y, double z) noexcept { return std::sqrt(x * x + y * y + z * z); }
+inline double norm3(double x, double y, double z) noexcept {
+  return std::sqrt(x * x + y * y + z * z);
+}
 inline constexpr double hand_quat[4] = {0.70710678118654752, 0, 0.70710678118654752, 0};
 }  // namespace detail
 
@@ -120,8 +124,8 @@ class sawyer_env {
     const int weld = require_id(m, mjOBJ_EQUALITY, "plr_hand_weld");
     mjtNum* eq = model_->eq_data + weld * mjNEQDATA;
     std::fill(eq, eq + mjNEQDATA, 0.0);
-    eq[6] = 1.0;      // relative quaternion (1, 0, 0, 0) after anchor(3) and relative position(3)
-    eq[10] = 1.0;     // torquescale
+    eq[6] = 1.0;   // relative quaternion (1, 0, 0, 0) after anchor(3) and relative position(3)
+    eq[10] = 1.0;  // torquescale
     obs_.setZero(obs_dim);
     full_.setZero(full_dim);
     // the default hand reset from qpos0 is the same every episode: do it once, keep the result
@@ -150,11 +154,13 @@ class sawyer_env {
     if (cfg_.randomize_hand) {
       std::array<double, 3> target;
       for (int i = 0; i < 3; ++i)
-        target[i] = std::clamp(hand_init[i] + uniform(g, -hand_random_range[i], hand_random_range[i]), hand_low[i],
-                               hand_high[i]);
+        target[i] =
+            std::clamp(hand_init[i] + uniform(g, -hand_random_range[i], hand_random_range[i]),
+                       hand_low[i], hand_high[i]);
       hand_reset(target);
     }
-    if constexpr (requires { task_.after_reset(model_.get(), data_.get()); }) task_.after_reset(model_.get(), data_.get());
+    if constexpr (requires { task_.after_reset(model_.get(), data_.get()); })
+      task_.after_reset(model_.get(), data_.get());
     mj_kinematics(model_.get(), data_.get());
     t_ = 0;
     refresh_observation(true);
@@ -163,14 +169,15 @@ class sawyer_env {
 
   step_result step(const_vector_ref<double> a) {
     if (a.size() != act_dim)
-      throw usage_error("action", std::string(Task::name) + " actions have 4 components, got " + std::to_string(a.size()));
+      throw usage_error("action", std::string(Task::name) + " actions have 4 components, got " +
+                                      std::to_string(a.size()));
     std::array<double, 4> act;
     for (int i = 0; i < 4; ++i) act[i] = std::isfinite(a[i]) ? std::clamp(a[i], -1.0, 1.0) : 0.0;
     mjData* d = data_.get();
     const mjModel* m = model_.get();
     for (int i = 0; i < 3; ++i)
-      d->mocap_pos[3 * mocap_ + i] =
-          std::clamp(d->mocap_pos[3 * mocap_ + i] + action_scale * act[i], hand_low[i], hand_high[i]);
+      d->mocap_pos[3 * mocap_ + i] = std::clamp(
+          d->mocap_pos[3 * mocap_ + i] + action_scale * act[i], hand_low[i], hand_high[i]);
     std::copy(detail::hand_quat, detail::hand_quat + 4, d->mocap_quat + 4 * mocap_);
     d->ctrl[0] = act[3];
     d->ctrl[1] = -act[3];
@@ -184,7 +191,8 @@ class sawyer_env {
       apply_gravity_compensation();
       return {0.0, false, done};
     }
-    if constexpr (requires { task_.after_step(model_.get(), d); }) task_.after_step(model_.get(), d);
+    if constexpr (requires { task_.after_step(model_.get(), d); })
+      task_.after_step(model_.get(), d);
     mj_kinematics(m, d);  // positions of the new state, so observations match a restored state
     refresh_observation(false);
     const task_evaluation ev = task_.evaluate(frame(act));
@@ -210,7 +218,8 @@ class sawyer_env {
   /// reads, so a restored state replays bit for bit.
   index state_dim() const noexcept {
     const mjModel* m = model_.get();
-    return 2 + m->nq + 2 * m->nv + m->na + m->nu + 7 * m->nmocap + 18 + static_cast<index>(Task::random_dim);
+    return 2 + m->nq + 2 * m->nv + m->na + m->nu + 7 * m->nmocap + 18 +
+           static_cast<index>(Task::random_dim);
   }
   std::vector<double> save_state() const {
     const mjModel* m = model_.get();
@@ -234,13 +243,15 @@ class sawyer_env {
   }
   void restore_state(std::span<const double> s) {
     if (static_cast<index>(s.size()) != state_dim())
-      throw usage_error("state", std::string(Task::name) + " states have " + std::to_string(state_dim()) +
-                                      " values, got " + std::to_string(s.size()));
+      throw usage_error("state", std::string(Task::name) + " states have " +
+                                     std::to_string(state_dim()) + " values, got " +
+                                     std::to_string(s.size()));
     const mjModel* m = model_.get();
     mjData* d = data_.get();
     const double* p = s.data();
     const double step = *p++;
-    if (!(step >= 0) || step != std::floor(step)) throw usage_error("state", "step count is not a non-negative integer");
+    if (!(step >= 0) || step != std::floor(step))
+      throw usage_error("state", "step count is not a non-negative integer");
     t_ = static_cast<index>(step);
     d->time = *p++;
     auto take = [&p](mjtNum* dst, int n) {
@@ -272,16 +283,19 @@ class sawyer_env {
     return render(width, height, camera_id(camera));
   }
   /// The names `render` takes.
-  std::vector<std::string> cameras() const { return {std::begin(sawyer_cameras), std::end(sawyer_cameras)}; }
+  std::vector<std::string> cameras() const {
+    return {std::begin(sawyer_cameras), std::end(sawyer_cameras)};
+  }
   /// The model camera id of a camera name.
   int camera_id(std::string_view camera) const {
     if (camera.empty()) return camera_;
     for (auto c : sawyer_cameras)
-      if (c == camera) return require_id(model_.get(), mjOBJ_CAMERA, ("plr_" + std::string(c)).c_str());
+      if (c == camera)
+        return require_id(model_.get(), mjOBJ_CAMERA, ("plr_" + std::string(c)).c_str());
     std::string known;
     for (auto c : sawyer_cameras) known += (known.empty() ? "" : ", ") + std::string(c);
-    throw usage_error("camera", "unknown camera '" + std::string(camera) + "' (" + std::string(Task::name) +
-                                    " has: " + known + ")");
+    throw usage_error("camera", "unknown camera '" + std::string(camera) + "' (" +
+                                    std::string(Task::name) + " has: " + known + ")");
   }
   /// ... from model camera `camera` (-1: MuJoCo's free camera).
   rgb_image render(int width, int height, int camera) {
@@ -377,7 +391,8 @@ class sawyer_env {
   }
   int instability_count() const noexcept {
     const mjData* d = data_.get();
-    return d->warning[mjWARN_BADQACC].number + d->warning[mjWARN_BADQVEL].number + d->warning[mjWARN_BADQPOS].number;
+    return d->warning[mjWARN_BADQACC].number + d->warning[mjWARN_BADQVEL].number +
+           d->warning[mjWARN_BADQPOS].number;
   }
   sawyer_frame frame(const std::array<double, 4>& action) const {
     sawyer_frame f;

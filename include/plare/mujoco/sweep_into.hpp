@@ -6,7 +6,8 @@
 #pragma once
 
 #if !defined(PLARE_HAS_MUJOCO)
-#error "plare/mujoco/sweep_into.hpp needs the plare::mujoco CMake target (it defines PLARE_HAS_MUJOCO)"
+#error \
+    "plare/mujoco/sweep_into.hpp needs the plare::mujoco CMake target (it defines PLARE_HAS_MUJOCO)"
 #endif
 
 #include <algorithm>
@@ -117,7 +118,8 @@ struct sweep_into_task {
     right_pad_ = require_id(m, mjOBJ_GEOM, "plr_right_pad");
     left_pad_ = require_id(m, mjOBJ_GEOM, "plr_left_pad");
     // the open pads' offsets from the hand centre in y (hand local y = world y)
-    const int rc = require_id(m, mjOBJ_BODY, "plr_right_claw"), lc = require_id(m, mjOBJ_BODY, "plr_left_claw");
+    const int rc = require_id(m, mjOBJ_BODY, "plr_right_claw"),
+              lc = require_id(m, mjOBJ_BODY, "plr_left_claw");
     right_pad_dy_ = m->body_pos[3 * rc + 1] + m->geom_pos[3 * right_pad_ + 1];
     left_pad_dy_ = m->body_pos[3 * lc + 1] + m->geom_pos[3 * left_pad_ + 1];
   }
@@ -183,7 +185,8 @@ struct sweep_into_task {
     const mjtNum* pl = f.data->geom_xpos + 3 * left_pad_;
     const double dr = o[1] - pr[1], dl = pl[1] - o[1];
     const double init_r = f.init_tcp[1] + right_pad_dy_, init_l = f.init_tcp[1] + left_pad_dy_;
-    const double mr = std::abs(std::abs(o[1] - init_r) - 0.05), ml = std::abs(std::abs(o[1] - init_l) - 0.05);
+    const double mr = std::abs(std::abs(o[1] - init_r) - 0.05),
+                 ml = std::abs(std::abs(o[1] - init_l) - 0.05);
     const double y_cage = hamacher(tolerance(dr, 0.02, 0.05, mr), tolerance(dl, 0.02, 0.05, ml));
     const double y_grip = hamacher(tolerance(dr, 0.02, 0.025, mr), tolerance(dl, 0.02, 0.025, ml));
     const double xz = std::hypot(f.tcp[0] - o[0], f.tcp[2] - o[2]);
@@ -210,11 +213,14 @@ struct sweep_into_task {
 using sweep_into_env = sawyer_env<sweep_into_task>;
 
 namespace detail {
-inline void sweep_move(const_vector_ref<double> obs, const std::array<double, 3>& t, double p, vector_ref<double> a) {
-  for (int i = 0; i < 3; ++i) a[i] = std::clamp(p * (t[static_cast<std::size_t>(i)] - obs[i]), -1.0, 1.0);
+inline void sweep_move(const_vector_ref<double> obs, const std::array<double, 3>& t, double p,
+                       vector_ref<double> a) {
+  for (int i = 0; i < 3; ++i)
+    a[i] = std::clamp(p * (t[static_cast<std::size_t>(i)] - obs[i]), -1.0, 1.0);
 }
 /// The expert's phase targets: above the cube, down to it, then `push` (the hole for the expert).
-inline std::array<double, 3> sweep_target(const_vector_ref<double> obs, const std::array<double, 3>& push) {
+inline std::array<double, 3> sweep_target(const_vector_ref<double> obs,
+                                          const std::array<double, 3>& push) {
   const double hx = obs[0], hy = obs[1], hz = obs[2];
   const std::array<double, 3> c{obs[4] - 0.005, obs[5], obs[6] + 0.01};
   if (std::hypot(hx - c[0], hy - c[1]) > 0.04) return {c[0], c[1], c[2] + 0.3};
@@ -224,7 +230,8 @@ inline std::array<double, 3> sweep_target(const_vector_ref<double> obs, const st
 /// The expert's gripper: open (-1) away from the cube, +0.7 (a partial close that grips the 4 cm
 /// cube) at it.
 inline double sweep_grip(const_vector_ref<double> obs) {
-  const bool away = std::hypot(obs[0] - obs[4], obs[1] - obs[5]) > 0.04 || std::abs(obs[2] - obs[6]) > 0.15;
+  const bool away =
+      std::hypot(obs[0] - obs[4], obs[1] - obs[5]) > 0.04 || std::abs(obs[2] - obs[6]) > 0.15;
   return away ? -1.0 : 0.7;
 }
 }  // namespace detail

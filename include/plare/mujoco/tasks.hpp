@@ -62,7 +62,8 @@ inline task_info with_mix(task_info t, const sawyer_mix& m) {
 }  // namespace detail
 
 /// Adds "drawer-open" (scripted policies "expert", "reach": approach, then hover at the handle,
-/// and "lift": approach, then pull the handle up instead of out) to `registry`, with its default mixture.
+/// and "lift": approach, then pull the handle up instead of out) to `registry`, with its default
+/// mixture.
 inline void register_tasks(task_registry& registry) {
   task_info t;
   t.name = drawer_open_task::name;
@@ -73,13 +74,16 @@ inline void register_tasks(task_registry& registry) {
     return any_environment(drawer_open_env(c));
   };
   t.policies["expert"] = [](const any_environment&) {
-    return scripted_policy{[](const_vector_ref<double> obs, vector_ref<double> a) { drawer_open_expert(obs, a); }};
+    return scripted_policy{
+        [](const_vector_ref<double> obs, vector_ref<double> a) { drawer_open_expert(obs, a); }};
   };
   t.policies["reach"] = [](const any_environment&) {
-    return scripted_policy{[](const_vector_ref<double> obs, vector_ref<double> a) { drawer_open_reach(obs, a); }};
+    return scripted_policy{
+        [](const_vector_ref<double> obs, vector_ref<double> a) { drawer_open_reach(obs, a); }};
   };
   t.policies["lift"] = [](const any_environment&) {
-    return scripted_policy{[](const_vector_ref<double> obs, vector_ref<double> a) { drawer_open_lift(obs, a); }};
+    return scripted_policy{
+        [](const_vector_ref<double> obs, vector_ref<double> a) { drawer_open_lift(obs, a); }};
   };
   t.default_noise = drawer_open_default_mix().noise;
   t.default_epsilon = 0.0;

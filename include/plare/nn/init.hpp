@@ -51,7 +51,8 @@ void orthogonal_init(Scalar* w, index rows, index cols, double gain, rng& g) {
   detail::orthonormalise_columns(a.data(), r, c);
   for (index j = 0; j < cols; ++j)
     for (index i = 0; i < rows; ++i) {
-      const double v = tall ? a[static_cast<std::size_t>(j * r + i)] : a[static_cast<std::size_t>(i * r + j)];
+      const double v =
+          tall ? a[static_cast<std::size_t>(j * r + i)] : a[static_cast<std::size_t>(i * r + j)];
       w[j * rows + i] = static_cast<Scalar>(gain * v);
     }
 }

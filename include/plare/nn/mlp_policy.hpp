@@ -61,11 +61,14 @@ struct mlp_config {
   /// @throws usage_error naming the option (`observation_dim`, `action_dim`, `hidden`, `dropout`).
   void validate() const {
     if (!(observation_dim > 0)) [[unlikely]]
-      throw usage_error("observation_dim", "must be positive, got " + std::to_string(observation_dim));
+      throw usage_error("observation_dim",
+                        "must be positive, got " + std::to_string(observation_dim));
     if (!(action_dim > 0)) [[unlikely]]
       throw usage_error("action_dim", "must be positive, got " + std::to_string(action_dim));
     if (hidden.empty()) [[unlikely]]
-      throw usage_error("hidden", "the list of hidden layer sizes is empty (the policy needs at least one hidden layer)");
+      throw usage_error(
+          "hidden",
+          "the list of hidden layer sizes is empty (the policy needs at least one hidden layer)");
     for (index h : hidden)
       if (!(h > 0)) [[unlikely]]
         throw usage_error("hidden", "layer sizes must be positive, got " + std::to_string(h));
@@ -102,7 +105,8 @@ class mlp_policy {
     }
     params_ = vector<Scalar>::Zero(off);
     for (index l = 0; l < layer_count(); ++l)
-      orthogonal_init(params_.data() + w_off_[static_cast<std::size_t>(l)], out_dim(l), in_dim(l), 1.0, g);
+      orthogonal_init(params_.data() + w_off_[static_cast<std::size_t>(l)], out_dim(l), in_dim(l),
+                      1.0, g);
     const auto nh = config_.hidden.size();
     h_.resize(nh);
     mask_.resize(nh);
@@ -119,14 +123,18 @@ class mlp_policy {
   index out_dim(index l) const noexcept { return sizes_[static_cast<std::size_t>(l) + 1]; }
   index parameter_count() const noexcept { return params_.size(); }
 
-  std::span<Scalar> parameters() noexcept { return {params_.data(), static_cast<std::size_t>(params_.size())}; }
+  std::span<Scalar> parameters() noexcept {
+    return {params_.data(), static_cast<std::size_t>(params_.size())};
+  }
   std::span<const Scalar> parameters() const noexcept {
     return {params_.data(), static_cast<std::size_t>(params_.size())};
   }
 
   /// Layer l's weight (out x in) and bias (out), views into `parameters()`.
   map weight(index l) noexcept { return {params_.data() + w_off(l), out_dim(l), in_dim(l)}; }
-  const_map weight(index l) const noexcept { return {params_.data() + w_off(l), out_dim(l), in_dim(l)}; }
+  const_map weight(index l) const noexcept {
+    return {params_.data() + w_off(l), out_dim(l), in_dim(l)};
+  }
   vector_map bias(index l) noexcept { return {params_.data() + b_off(l), out_dim(l)}; }
   const_vector_map bias(index l) const noexcept { return {params_.data() + b_off(l), out_dim(l)}; }
 
@@ -137,8 +145,10 @@ class mlp_policy {
   void act(const_matrix_ref<Scalar> obs, matrix_ref<Scalar> out) const {
     check_input(obs, "observations");
     if (!(out.rows() == action_dim() && out.cols() == obs.cols())) [[unlikely]]
-      throw usage_error("actions", "output is " + std::to_string(out.rows()) + "x" + std::to_string(out.cols()) + ", expected " +
-          std::to_string(action_dim()) + "x" + std::to_string(obs.cols()));
+      throw usage_error("actions", "output is " + std::to_string(out.rows()) + "x" +
+                                       std::to_string(out.cols()) + ", expected " +
+                                       std::to_string(action_dim()) + "x" +
+                                       std::to_string(obs.cols()));
     const index widest = *std::max_element(config_.hidden.begin(), config_.hidden.end());
     if (widest * obs.cols() <= act_stack_entries) {
       alignas(64) Scalar a[act_stack_entries], b[act_stack_entries];
@@ -179,7 +189,9 @@ class mlp_policy {
         const auto thr = threshold();
         const Scalar keep = keep_scale();
         for (index i = 0; i < m.size(); ++i)
-          m.data()[i] = detail::dropout_bits(keys_[l], static_cast<std::uint64_t>(i)) < thr ? Scalar(0) : keep;
+          m.data()[i] = detail::dropout_bits(keys_[l], static_cast<std::uint64_t>(i)) < thr
+                            ? Scalar(0)
+                            : keep;
       }
       masks_written_ = true;
     }
@@ -189,7 +201,8 @@ class mlp_policy {
   void prepare(index n) {
     ensure_shapes(n);
     if (config_.dropout > 0) {
-      for (std::size_t l = 0; l < mask_.size(); ++l) mask_[l].setConstant(h_[l].rows(), n, keep_scale());
+      for (std::size_t l = 0; l < mask_.size(); ++l)
+        mask_[l].setConstant(h_[l].rows(), n, keep_scale());
       mode_ = mask_mode::fixed;
     }
   }
@@ -197,11 +210,13 @@ class mlp_policy {
   const matrix<Scalar>& forward_fixed_masks(const_matrix_ref<Scalar> x) {
     check_input(x, "observations");
     if (h_.empty() || h_[0].cols() != x.cols()) [[unlikely]]
-      throw usage_error("masks", "call prepare(" + std::to_string(x.cols()) + ") before forward_fixed_masks");
+      throw usage_error(
+          "masks", "call prepare(" + std::to_string(x.cols()) + ") before forward_fixed_masks");
     if (config_.dropout > 0) {
       for (const auto& m : mask_)
         if (!(m.cols() == x.cols())) [[unlikely]]
-          throw usage_error("masks", "call prepare(" + std::to_string(x.cols()) + ") before forward_fixed_masks");
+          throw usage_error(
+              "masks", "call prepare(" + std::to_string(x.cols()) + ") before forward_fixed_masks");
       mode_ = mask_mode::fixed;
     }
     return forward_with_masks(x);
@@ -211,11 +226,13 @@ class mlp_policy {
   /// dLoss/dparameters into `grad` (laid out like `parameters()`; overwritten, not added to).
   void backward(const_matrix_ref<Scalar> d_out, std::span<Scalar> grad) {
     if (!(d_out.rows() == action_dim() && d_out.cols() == y_.cols())) [[unlikely]]
-      throw usage_error("d_out", "gradient is " + std::to_string(d_out.rows()) + "x" + std::to_string(d_out.cols()) +
-          ", the last forward pass gave " + std::to_string(y_.rows()) + "x" + std::to_string(y_.cols()));
+      throw usage_error("d_out", "gradient is " + std::to_string(d_out.rows()) + "x" +
+                                     std::to_string(d_out.cols()) +
+                                     ", the last forward pass gave " + std::to_string(y_.rows()) +
+                                     "x" + std::to_string(y_.cols()));
     if (!(static_cast<index>(grad.size()) == parameter_count())) [[unlikely]]
       throw usage_error("grad", "has " + std::to_string(grad.size()) + " entries, the policy has " +
-          std::to_string(parameter_count()) + " parameters");
+                                    std::to_string(parameter_count()) + " parameters");
     // 1. per tile: dz of every layer, top down (each dz tile feeds the next GEMM from cache)
     for_tiles(y_.cols(), [&](index c0, index w) { backward_tile(d_out, c0, w); });
     // 2. weight and bias gradients: reductions over all N columns, one GEMM per layer with its
@@ -236,17 +253,26 @@ class mlp_policy {
   /// Where the dropout masks of the last forward pass come from.
   enum class mask_mode { none, fixed, drawn };
 
-  std::size_t w_off(index l) const noexcept { return static_cast<std::size_t>(w_off_[static_cast<std::size_t>(l)]); }
-  std::size_t b_off(index l) const noexcept { return static_cast<std::size_t>(b_off_[static_cast<std::size_t>(l)]); }
+  std::size_t w_off(index l) const noexcept {
+    return static_cast<std::size_t>(w_off_[static_cast<std::size_t>(l)]);
+  }
+  std::size_t b_off(index l) const noexcept {
+    return static_cast<std::size_t>(b_off_[static_cast<std::size_t>(l)]);
+  }
   Scalar keep_scale() const noexcept { return static_cast<Scalar>(1.0 / (1.0 - config_.dropout)); }
   /// An entry is dropped iff its 32-bit draw is below p 2^32.
-  std::uint64_t threshold() const noexcept { return static_cast<std::uint64_t>(config_.dropout * 4294967296.0); }
-  input_map input() const noexcept { return {x_data_, x_rows_, x_cols_, Eigen::OuterStride<>(x_stride_)}; }
+  std::uint64_t threshold() const noexcept {
+    return static_cast<std::uint64_t>(config_.dropout * 4294967296.0);
+  }
+  input_map input() const noexcept {
+    return {x_data_, x_rows_, x_cols_, Eigen::OuterStride<>(x_stride_)};
+  }
 
   void check_input(const const_matrix_ref<Scalar>& x, const char* what) const {
     if (!(x.rows() == observation_dim())) [[unlikely]]
-      throw usage_error(what, "have " + std::to_string(x.rows()) + " rows, the policy's observation_dim is " +
-          std::to_string(observation_dim()));
+      throw usage_error(what, "have " + std::to_string(x.rows()) +
+                                  " rows, the policy's observation_dim is " +
+                                  std::to_string(observation_dim()));
   }
 
   void ensure_shapes(index n) {
@@ -274,7 +300,8 @@ class mlp_policy {
   }
 
   /// Evaluation-mode layers on caller-provided scratch (`a`, `b`: widest hidden x N each).
-  void eval_layers(const const_matrix_ref<Scalar>& obs, matrix_ref<Scalar>& out, Scalar* a, Scalar* b) const {
+  void eval_layers(const const_matrix_ref<Scalar>& obs, matrix_ref<Scalar>& out, Scalar* a,
+                   Scalar* b) const {
     const index n = obs.cols(), last = layer_count() - 1;
     for (index l = 0; l < last; ++l) {
       map z(b, out_dim(l), n);
@@ -288,7 +315,8 @@ class mlp_policy {
     }
     out.noalias() = weight(last) * const_map(a, in_dim(last), n);
     out.colwise() += bias(last);
-    if (!config_.linear_output) out = out.array().tanh().cwiseMax(Scalar(-1)).cwiseMin(Scalar(1)).matrix();
+    if (!config_.linear_output)
+      out = out.array().tanh().cwiseMax(Scalar(-1)).cwiseMin(Scalar(1)).matrix();
   }
 
   const matrix<Scalar>& forward_with_masks(const_matrix_ref<Scalar> x) {
@@ -336,7 +364,8 @@ class mlp_policy {
       auto e = static_cast<std::uint64_t>(c0 * r);  // global index of the entry, column-major
       for (index c = 0; c < w; ++c, h += r, e += static_cast<std::uint64_t>(r))
         for (index i = 0; i < r; ++i) {
-          const Scalar m = detail::dropout_bits(key, e + static_cast<std::uint64_t>(i)) < thr ? Scalar(0) : keep;
+          const Scalar m =
+              detail::dropout_bits(key, e + static_cast<std::uint64_t>(i)) < thr ? Scalar(0) : keep;
           h[i] = std::max((h[i] + b[i]) * m, Scalar(0));
         }
     }
@@ -348,7 +377,8 @@ class mlp_policy {
     if (config_.linear_output)
       dz_out = d_out.middleCols(c0, w);
     else
-      dz_out.array() = d_out.middleCols(c0, w).array() * (Scalar(1) - y_.middleCols(c0, w).array().square());
+      dz_out.array() =
+          d_out.middleCols(c0, w).array() * (Scalar(1) - y_.middleCols(c0, w).array().square());
     for (index l = last; l > 0; --l) {
       const auto lp = static_cast<std::size_t>(l) - 1;
       auto dh = d_[lp].middleCols(c0, w);
@@ -399,12 +429,13 @@ class mlp_policy {
   mlp_config config_;
   std::vector<index> sizes_, w_off_, b_off_;
   vector<Scalar> params_;
-  std::vector<matrix<Scalar>> h_;     ///< post-activation of each hidden layer
-  std::vector<matrix<Scalar>> mask_;  ///< fixed dropout masks, or drawn ones written out by `masks()`
-  std::vector<std::uint64_t> keys_;   ///< per hidden layer: the key of the drawn masks
+  std::vector<matrix<Scalar>> h_;  ///< post-activation of each hidden layer
+  std::vector<matrix<Scalar>>
+      mask_;  ///< fixed dropout masks, or drawn ones written out by `masks()`
+  std::vector<std::uint64_t> keys_;  ///< per hidden layer: the key of the drawn masks
   mask_mode mode_ = mask_mode::none;
   bool masks_written_ = false;
-  std::vector<matrix<Scalar>> d_;     ///< backward scratch per layer (dz_l)
+  std::vector<matrix<Scalar>> d_;  ///< backward scratch per layer (dz_l)
   matrix<Scalar> y_;
   vector<Scalar> ones_;  ///< N ones: bias gradients as one GEMV
   const Scalar* x_data_ = nullptr;

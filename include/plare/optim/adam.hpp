@@ -68,8 +68,8 @@ class adam {
 
   void step(std::span<S> params, std::span<const S> grad) {
     if (!(params.size() == grad.size())) [[unlikely]]
-      throw usage_error("grad", "has " + std::to_string(grad.size()) + " entries for " + std::to_string(params.size()) +
-          " parameters");
+      throw usage_error("grad", "has " + std::to_string(grad.size()) + " entries for " +
+                                    std::to_string(params.size()) + " parameters");
     if (m_.size() != params.size()) {
       if (!(t_ == 0)) [[unlikely]]
         throw usage_error("params", "the parameter count changed between steps");

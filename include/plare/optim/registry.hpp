@@ -25,8 +25,7 @@ class any_optimizer {
   using scalar_type = S;
 
   template <class O>
-    requires(!std::same_as<std::remove_cvref_t<O>, any_optimizer>)
-  explicit any_optimizer(O o) {
+  requires(!std::same_as<std::remove_cvref_t<O>, any_optimizer>) explicit any_optimizer(O o) {
     static_assert(check_optimizer<O, S>());
     if constexpr (Optimizer<O, S>) impl_ = std::make_unique<model<O>>(std::move(o));
   }
@@ -86,8 +85,10 @@ void register_optimizers(optimizer_registry<S>& r) {
   const adam_options a{};
   r.add({"adam",
          "Adam (CPL, PLARE)",
-         {real_option("lr", "learning rate", a.learning_rate, 0.0), real_option("beta1", "first-moment decay", a.beta1, 0.0, 1.0),
-          real_option("beta2", "second-moment decay", a.beta2, 0.0, 1.0), real_option("eps", "denominator epsilon", a.eps, 0.0),
+         {real_option("lr", "learning rate", a.learning_rate, 0.0),
+          real_option("beta1", "first-moment decay", a.beta1, 0.0, 1.0),
+          real_option("beta2", "second-moment decay", a.beta2, 0.0, 1.0),
+          real_option("eps", "denominator epsilon", a.eps, 0.0),
           real_option("weight-decay", "L2 weight decay", a.weight_decay, 0.0)},
          [](const option_values& o) {
            return any_optimizer<S>(adam<S>(adam_options{.learning_rate = o.real("lr"),
@@ -99,11 +100,13 @@ void register_optimizers(optimizer_registry<S>& r) {
   const sgd_options s{};
   r.add({"sgd",
          "stochastic gradient descent with optional momentum",
-         {real_option("lr", "learning rate", s.learning_rate, 0.0), real_option("momentum", "momentum in [0, 1)", s.momentum, 0.0, 1.0),
+         {real_option("lr", "learning rate", s.learning_rate, 0.0),
+          real_option("momentum", "momentum in [0, 1)", s.momentum, 0.0, 1.0),
           real_option("weight-decay", "L2 weight decay", s.weight_decay, 0.0)},
          [](const option_values& o) {
-           return any_optimizer<S>(sgd<S>(
-               sgd_options{.learning_rate = o.real("lr"), .momentum = o.real("momentum"), .weight_decay = o.real("weight-decay")}));
+           return any_optimizer<S>(sgd<S>(sgd_options{.learning_rate = o.real("lr"),
+                                                      .momentum = o.real("momentum"),
+                                                      .weight_decay = o.real("weight-decay")}));
          }});
 }
 

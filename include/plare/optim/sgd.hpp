@@ -49,8 +49,8 @@ class sgd {
 
   void step(std::span<S> params, std::span<const S> grad) {
     if (!(params.size() == grad.size())) [[unlikely]]
-      throw usage_error("grad", "has " + std::to_string(grad.size()) + " entries for " + std::to_string(params.size()) +
-          " parameters");
+      throw usage_error("grad", "has " + std::to_string(grad.size()) + " entries for " +
+                                    std::to_string(params.size()) + " parameters");
     const S lr = static_cast<S>(o_.learning_rate), mu = static_cast<S>(o_.momentum),
             wd = static_cast<S>(o_.weight_decay);
     const bool first = buf_.size() != params.size();

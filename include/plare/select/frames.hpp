@@ -20,7 +20,9 @@ PLARE_BEGIN_NAMESPACE
 
 namespace detail {
 inline void check_length(index length) {
-  if (length <= 0) throw usage_error("segment_length", "must be positive to select frames, got " + std::to_string(length));
+  if (length <= 0)
+    throw usage_error("segment_length",
+                      "must be positive to select frames, got " + std::to_string(length));
 }
 inline std::vector<index> ascending_unique(std::vector<index> v) {
   std::sort(v.begin(), v.end());
@@ -43,7 +45,8 @@ struct uniform_frames {
   using frame_selector_concept = frame_selector_tag;
   index count = 3;
   explicit uniform_frames(index k = 3) : count(k) {
-    detail::require(k >= 1, "frames", "a uniform selector needs at least 1 frame, got " + std::to_string(k));
+    detail::require(k >= 1, "frames",
+                    "a uniform selector needs at least 1 frame, got " + std::to_string(k));
   }
   std::vector<index> select(index length) const {
     detail::check_length(length);
@@ -85,12 +88,16 @@ struct given_frames {
     detail::check_length(length);
     for (auto s : steps)
       if (s < 0 || s >= length)
-        throw usage_error("frames", "frame " + std::to_string(s) + " is outside a segment of " + std::to_string(length) + " steps");
+        throw usage_error("frames", "frame " + std::to_string(s) + " is outside a segment of " +
+                                        std::to_string(length) + " steps");
     return detail::ascending_unique(steps);
   }
   std::string name() const {
     std::string n = "given(";
-    for (std::size_t i = 0; i < steps.size(); ++i) { if (i) n += ","; n += std::to_string(steps[i]); }
+    for (std::size_t i = 0; i < steps.size(); ++i) {
+      if (i) n += ",";
+      n += std::to_string(steps[i]);
+    }
     return n + ")";
   }
 };
@@ -111,14 +118,17 @@ struct subset_frames {
     for (auto p : picks) {
       if (p < 0 || p >= static_cast<index>(all.size()))
         throw usage_error("frames", "subset position " + std::to_string(p) + " is outside the " +
-                                         std::to_string(all.size()) + " frames of " + inner.name());
+                                        std::to_string(all.size()) + " frames of " + inner.name());
       out.push_back(all[static_cast<std::size_t>(p)]);
     }
     return detail::ascending_unique(std::move(out));
   }
   std::string name() const {
     std::string n = "subset(" + inner.name() + ";";
-    for (std::size_t i = 0; i < picks.size(); ++i) { if (i) n += ","; n += std::to_string(picks[i]); }
+    for (std::size_t i = 0; i < picks.size(); ++i) {
+      if (i) n += ",";
+      n += std::to_string(picks[i]);
+    }
     return n + ")";
   }
 
@@ -136,7 +146,8 @@ struct subset_frames {
 /// PLARE's three frames: positions 0, 4, 7 of linspace(0, L-1, 8); t = 0, 36, 63 for L = 64.
 inline subset_frames<uniform_frames> plare_frames() { return {uniform_frames(8), {0, 4, 7}}; }
 
-static_assert(FrameSelector<uniform_frames> && FrameSelector<first_middle_last> && FrameSelector<all_frames> &&
-              FrameSelector<given_frames> && FrameSelector<subset_frames<uniform_frames>>);
+static_assert(FrameSelector<uniform_frames> && FrameSelector<first_middle_last> &&
+              FrameSelector<all_frames> && FrameSelector<given_frames> &&
+              FrameSelector<subset_frames<uniform_frames>>);
 
 PLARE_END_NAMESPACE

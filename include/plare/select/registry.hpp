@@ -20,8 +20,8 @@ class any_frame_selector {
   using frame_selector_concept = frame_selector_tag;
 
   template <class F>
-    requires(!std::same_as<std::remove_cvref_t<F>, any_frame_selector>)
-  explicit any_frame_selector(F f) {
+  requires(!std::same_as<std::remove_cvref_t<F>, any_frame_selector>) explicit any_frame_selector(
+      F f) {
     static_assert(check_frame_selector<F>());
     if constexpr (FrameSelector<F>) impl_ = std::make_shared<model<F>>(std::move(f));
   }
@@ -58,15 +58,22 @@ using frame_selector_registry = registry<any_frame_selector()>;
 /// Adds the shipped selectors: plare (t = 0, 36, 63 for L = 64), first-middle-last, all, and
 /// uniform (option frame-count).
 inline void register_frame_selectors(frame_selector_registry& r) {
-  r.add({"plare", "PLARE's three frames: positions 0, 4, 7 of linspace(0, L-1, 8)", {},
+  r.add({"plare",
+         "PLARE's three frames: positions 0, 4, 7 of linspace(0, L-1, 8)",
+         {},
          [](const option_values&) { return any_frame_selector(plare_frames()); }});
-  r.add({"first-middle-last", "the first, middle and last step", {},
-         [](const option_values&) { return any_frame_selector(first_middle_last{}); }});
-  r.add({"all", "every step of the segment", {}, [](const option_values&) { return any_frame_selector(all_frames{}); }});
+  r.add({"first-middle-last", "the first, middle and last step", {}, [](const option_values&) {
+           return any_frame_selector(first_middle_last{});
+         }});
+  r.add({"all", "every step of the segment", {}, [](const option_values&) {
+           return any_frame_selector(all_frames{});
+         }});
   r.add({"uniform",
          "frame-count frames at linspace(0, L-1, frame-count)",
          {integer_option("frame-count", "uniform frames: how many", 3, 1)},
-         [](const option_values& o) { return any_frame_selector(uniform_frames(static_cast<index>(o.integer("frame-count")))); }});
+         [](const option_values& o) {
+           return any_frame_selector(uniform_frames(static_cast<index>(o.integer("frame-count"))));
+         }});
 }
 
 /// A registry holding the shipped selectors.

@@ -19,8 +19,7 @@ class any_teacher {
 
   /// Any `Teacher<T, S>`; a type that is not one gets the check's sentence saying what to add.
   template <class T>
-    requires(!std::same_as<std::remove_cvref_t<T>, any_teacher>)
-  explicit any_teacher(T t) {
+  requires(!std::same_as<std::remove_cvref_t<T>, any_teacher>) explicit any_teacher(T t) {
     static_assert(check_teacher<T, S>());
     if constexpr (Teacher<T, S>) impl_ = std::make_shared<model<T>>(std::move(t));
   }

@@ -46,7 +46,8 @@ struct noise_model {
                     "must be finite and >= 0, got " + std::to_string(temperature));
     detail::require(std::isfinite(equal_threshold) && equal_threshold >= 0, "equal_threshold",
                     "must be finite and >= 0, got " + std::to_string(equal_threshold));
-    detail::require(flip >= 0 && flip <= 1, "flip", "must be a probability in [0, 1], got " + std::to_string(flip));
+    detail::require(flip >= 0 && flip <= 1, "flip",
+                    "must be a probability in [0, 1], got " + std::to_string(flip));
     detail::require(position_bias >= -1 && position_bias <= 1, "position_bias",
                     "must be in [-1, 1], got " + std::to_string(position_bias));
   }
@@ -55,7 +56,8 @@ struct noise_model {
   /// branch, so changing one parameter does not shift the random numbers of later pairs (the
   /// fourth, for random equal labels, comes last: the first three are what they always were).
   label apply(double d, rng& g) const {
-    const double u_bias = uniform01(g), u_choice = uniform01(g), u_flip = uniform01(g), u_equal = uniform01(g);
+    const double u_bias = uniform01(g), u_choice = uniform01(g), u_flip = uniform01(g),
+                 u_equal = uniform01(g);
     if (std::abs(d) < equal_threshold || u_equal < equal_probability) return label::equal();
     bool second;
     if (u_bias < std::abs(position_bias)) {
@@ -83,7 +85,9 @@ class noisy_teacher {
   using teacher_concept = teacher_tag;
   static constexpr bool thread_safe = is_thread_safe_teacher<Inner>;
 
-  noisy_teacher(Inner inner, noise_model model) : inner_(std::move(inner)), model_(model) { model_.validate(); }
+  noisy_teacher(Inner inner, noise_model model) : inner_(std::move(inner)), model_(model) {
+    model_.validate();
+  }
 
   const Inner& inner() const noexcept { return inner_; }
   const noise_model& model() const noexcept { return model_; }
@@ -101,12 +105,16 @@ class noisy_teacher {
 
 /// How a set of labels compares with the truth.
 struct agreement {
-  index labels = 0;       ///< labels compared
-  index equal = 0;        ///< of which the teacher said equal
-  index compared = 0;     ///< non-equal labels whose truth is not a tie
-  index correct = 0;      ///< of those, agreeing with the truth
-  double equal_rate() const noexcept { return labels ? static_cast<double>(equal) / static_cast<double>(labels) : 0.0; }
-  double accuracy() const noexcept { return compared ? static_cast<double>(correct) / static_cast<double>(compared) : 0.0; }
+  index labels = 0;    ///< labels compared
+  index equal = 0;     ///< of which the teacher said equal
+  index compared = 0;  ///< non-equal labels whose truth is not a tie
+  index correct = 0;   ///< of those, agreeing with the truth
+  double equal_rate() const noexcept {
+    return labels ? static_cast<double>(equal) / static_cast<double>(labels) : 0.0;
+  }
+  double accuracy() const noexcept {
+    return compared ? static_cast<double>(correct) / static_cast<double>(compared) : 0.0;
+  }
   void add(label given, label truth) noexcept {
     ++labels;
     if (given.is_equal()) {
@@ -127,7 +135,8 @@ inline double expected_accuracy(std::span<const double> d, const noise_model& m)
   const double b = std::abs(m.position_bias);
   for (double x : d) {
     if (std::abs(x) < m.equal_threshold || x == 0.0) continue;
-    const double q = m.temperature == 0.0 ? 1.0 : 1.0 / (1.0 + std::exp(-std::abs(x) / m.temperature));
+    const double q =
+        m.temperature == 0.0 ? 1.0 : 1.0 / (1.0 + std::exp(-std::abs(x) / m.temperature));
     const double bt = (1 - m.flip) * q + m.flip * (1 - q);
     const bool truth_second = x > 0;
     const bool favoured_second = m.position_bias > 0;
@@ -142,8 +151,8 @@ inline double expected_accuracy(std::span<const double> d, const noise_model& m)
 /// The gap-threshold and temperature part of `calibrate_noise`.
 namespace detail {
 inline noise_model calibrate_gap_noise(std::span<const double> differences, double target_accuracy,
-                                       double target_equal_rate, double requested_equal_rate, double flip,
-                                       double position_bias) {
+                                       double target_equal_rate, double requested_equal_rate,
+                                       double flip, double position_bias) {
   detail::require(!differences.empty(), "pairs", "calibration needs at least one pair");
   detail::require(requested_equal_rate >= 0 && requested_equal_rate < 1, "equal_rate",
                   "must be in [0, 1), got " + std::to_string(requested_equal_rate));
@@ -154,9 +163,11 @@ inline noise_model calibrate_gap_noise(std::span<const double> differences, doub
   m.position_bias = position_bias;
   m.validate();
   std::vector<double> mag(differences.size());
-  std::transform(differences.begin(), differences.end(), mag.begin(), [](double x) { return std::abs(x); });
+  std::transform(differences.begin(), differences.end(), mag.begin(),
+                 [](double x) { return std::abs(x); });
   std::sort(mag.begin(), mag.end());
-  const auto k = static_cast<std::size_t>(std::llround(target_equal_rate * static_cast<double>(mag.size())));
+  const auto k =
+      static_cast<std::size_t>(std::llround(target_equal_rate * static_cast<double>(mag.size())));
   if (k == 0) {
     m.equal_threshold = 0.0;
   } else {
@@ -164,24 +175,36 @@ inline noise_model calibrate_gap_noise(std::span<const double> differences, doub
     const double lo = mag[k - 1], hi = k < mag.size() ? mag[k] : mag[k - 1] * 2 + 1;
     if (hi <= lo)
       throw usage_error("equal_rate", "cannot be hit exactly: " + std::to_string(k) +
-                                           " pairs share the score difference " + std::to_string(lo));
+                                          " pairs share the score difference " +
+                                          std::to_string(lo));
     m.equal_threshold = 0.5 * (lo + hi);
   }
-  const double best = [&] { auto t = m; t.temperature = 0; return detail::expected_accuracy(differences, t); }();
+  const double best = [&] {
+    auto t = m;
+    t.temperature = 0;
+    return detail::expected_accuracy(differences, t);
+  }();
   double scale = 0;
   for (double x : mag) scale = std::max(scale, x);
   if (scale == 0) scale = 1;
-  const double worst = [&] { auto t = m; t.temperature = scale * 1e12; return detail::expected_accuracy(differences, t); }();
+  const double worst = [&] {
+    auto t = m;
+    t.temperature = scale * 1e12;
+    return detail::expected_accuracy(differences, t);
+  }();
   if (target_accuracy > best + 1e-12 || target_accuracy < worst - 1e-12)
-    throw usage_error("accuracy", std::to_string(target_accuracy) + " is outside the reachable range [" +
-                                       std::to_string(worst) + ", " + std::to_string(best) +
-                                       "] for this flip and position bias");
+    throw usage_error("accuracy", std::to_string(target_accuracy) +
+                                      " is outside the reachable range [" + std::to_string(worst) +
+                                      ", " + std::to_string(best) +
+                                      "] for this flip and position bias");
   double lo = std::log(scale * 1e-12), hi = std::log(scale * 1e12);
   for (int it = 0; it < 200; ++it) {
     const double mid = 0.5 * (lo + hi);
     m.temperature = std::exp(mid);
-    if (detail::expected_accuracy(differences, m) > target_accuracy) lo = mid;
-    else hi = mid;
+    if (detail::expected_accuracy(differences, m) > target_accuracy)
+      lo = mid;
+    else
+      hi = mid;
   }
   m.temperature = std::exp(0.5 * (lo + hi));
   if (target_accuracy >= best - 1e-12) m.temperature = 0;
@@ -201,7 +224,8 @@ inline const char* to_string(equal_label_model m) noexcept {
   return m == equal_label_model::gap ? "gap" : m == equal_label_model::random ? "random" : "mix";
 }
 /// @throws usage_error naming `option` for an unknown name.
-inline equal_label_model parse_equal_label_model(const std::string& s, const std::string& option = "equal_model") {
+inline equal_label_model parse_equal_label_model(const std::string& s,
+                                                 const std::string& option = "equal_model") {
   if (s == "gap") return equal_label_model::gap;
   if (s == "random") return equal_label_model::random;
   if (s == "mix") return equal_label_model::mix;
@@ -214,16 +238,23 @@ inline equal_label_model parse_equal_label_model(const std::string& s, const std
 /// from `equal_model` (`gap_share`: the share of the gap's in `mix`). Deterministic (no sampling).
 /// @throws usage_error naming `accuracy` or `equal_rate` when the target cannot be reached.
 inline noise_model calibrate_noise(std::span<const double> differences, double target_accuracy,
-                                   double target_equal_rate, double flip = 0.0, double position_bias = 0.0,
-                                   equal_label_model equal_model = equal_label_model::gap, double gap_share = 0.5) {
-  detail::require(gap_share >= 0 && gap_share <= 1, "gap_share", "must be in [0, 1], got " + std::to_string(gap_share));
+                                   double target_equal_rate, double flip = 0.0,
+                                   double position_bias = 0.0,
+                                   equal_label_model equal_model = equal_label_model::gap,
+                                   double gap_share = 0.5) {
+  detail::require(gap_share >= 0 && gap_share <= 1, "gap_share",
+                  "must be in [0, 1], got " + std::to_string(gap_share));
   // random equal labels do not depend on the gap, so they leave the accuracy over the other
   // labels unchanged: calibrate the gap part and the temperature, then add them
-  const double share = equal_model == equal_label_model::gap ? 1.0 : equal_model == equal_label_model::random ? 0.0 : gap_share;
+  const double share = equal_model == equal_label_model::gap      ? 1.0
+                       : equal_model == equal_label_model::random ? 0.0
+                                                                  : gap_share;
   const double gap_rate = share * target_equal_rate;
-  noise_model m = detail::calibrate_gap_noise(differences, target_accuracy, gap_rate, target_equal_rate, flip, position_bias);
+  noise_model m = detail::calibrate_gap_noise(differences, target_accuracy, gap_rate,
+                                              target_equal_rate, flip, position_bias);
   if (share < 1 && target_equal_rate > 0) {
-    // the gap takes round(gap_rate * n) of n pairs exactly; the random part the rest, in expectation
+    // the gap takes round(gap_rate * n) of n pairs exactly; the random part the rest, in
+    // expectation
     const double n = static_cast<double>(differences.size());
     const double taken = std::round(gap_rate * n) / n;
     m.equal_probability = std::clamp((target_equal_rate - taken) / (1.0 - taken), 0.0, 1.0 - 1e-12);
@@ -238,7 +269,8 @@ std::vector<double> score_differences(const Teacher& teacher, const trajectory_d
   std::vector<double> d;
   d.reserve(pairs.size());
   for (const auto& p : pairs)
-    d.push_back(teacher.score(segment_view<Scalar>(ds, p.second)) - teacher.score(segment_view<Scalar>(ds, p.first)));
+    d.push_back(teacher.score(segment_view<Scalar>(ds, p.second)) -
+                teacher.score(segment_view<Scalar>(ds, p.first)));
   return d;
 }
 

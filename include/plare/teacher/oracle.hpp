@@ -22,7 +22,8 @@ struct partial_return {
   template <Segment S>
   double operator()(const S& s) const {
     if (s.rewards().cols() != s.length())
-      throw usage_error("score", "the partial-return score needs per-step rewards, and the dataset has none");
+      throw usage_error(
+          "score", "the partial-return score needs per-step rewards, and the dataset has none");
     return static_cast<double>(s.rewards().sum());
   }
   std::string name() const { return "return"; }
@@ -47,7 +48,8 @@ struct reference_agreement {
       matrix<P> o = obs.template cast<P>();
       matrix<P> out(act.rows(), act.cols());
       reference.act(o, out);
-      return -static_cast<double>((out.template cast<double>() - act.template cast<double>()).squaredNorm());
+      return -static_cast<double>(
+          (out.template cast<double>() - act.template cast<double>()).squaredNorm());
     } else {
       vector<double> o(obs.rows()), a(act.rows());
       double total = 0;
@@ -75,8 +77,10 @@ class oracle_teacher {
   using teacher_concept = teacher_tag;
   static constexpr bool thread_safe = true;
 
-  explicit oracle_teacher(Score score, double tolerance = 0.0) : score_(std::move(score)), tolerance_(tolerance) {
-    detail::require(tolerance >= 0 && std::isfinite(tolerance), "tolerance", "must be finite and >= 0, got " + std::to_string(tolerance));
+  explicit oracle_teacher(Score score, double tolerance = 0.0)
+      : score_(std::move(score)), tolerance_(tolerance) {
+    detail::require(tolerance >= 0 && std::isfinite(tolerance), "tolerance",
+                    "must be finite and >= 0, got " + std::to_string(tolerance));
   }
 
   template <Segment S>

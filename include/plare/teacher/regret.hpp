@@ -43,18 +43,25 @@ class rollout_value {
 
   /// @param ds the dataset whose stored states are valued (it must outlive this object and
   ///        have states); @param make_env an environment of the dataset's task and horizon.
-  rollout_value(const trajectory_dataset<Scalar>& ds, make_environment_fn make_env, make_policy_fn make_policy,
-                double discount = 0.99)
-      : ds_(&ds), make_env_(std::move(make_env)), make_policy_(std::move(make_policy)), discount_(discount),
+  rollout_value(const trajectory_dataset<Scalar>& ds, make_environment_fn make_env,
+                make_policy_fn make_policy, double discount = 0.99)
+      : ds_(&ds),
+        make_env_(std::move(make_env)),
+        make_policy_(std::move(make_policy)),
+        discount_(discount),
         cache_(static_cast<std::size_t>(ds.step_count())) {
-    detail::require(discount > 0 && discount <= 1, "discount", "must be in (0, 1], got " + std::to_string(discount));
+    detail::require(discount > 0 && discount <= 1, "discount",
+                    "must be in (0, 1], got " + std::to_string(discount));
     detail::require(ds.has_states(), "score",
-                    "the regret score rolls the expert out from stored simulator states, and the dataset has none");
-    for (auto& c : cache_) c.store(std::numeric_limits<double>::quiet_NaN(), std::memory_order_relaxed);
+                    "the regret score rolls the expert out from stored simulator states, and the "
+                    "dataset has none");
+    for (auto& c : cache_)
+      c.store(std::numeric_limits<double>::quiet_NaN(), std::memory_order_relaxed);
     // check now, with a clear message, that the task's environment restores these states
     auto env = acquire();
     detail::require(env->env.stateful() && env->env.state_dim() == ds.state_dim(), "score", [&] {
-      return "the dataset's states have " + std::to_string(ds.state_dim()) + " values, its task's environment " +
+      return "the dataset's states have " + std::to_string(ds.state_dim()) +
+             " values, its task's environment " +
              std::to_string(env->env.stateful() ? env->env.state_dim() : 0);
     });
     release(std::move(env));
@@ -69,7 +76,8 @@ class rollout_value {
   /// V of the state stored at global step `step` of the dataset.
   double value(index step) const {
     detail::require(step >= 0 && step < ds_->step_count(), "step", [&] {
-      return "step " + std::to_string(step) + " is outside the dataset's " + std::to_string(ds_->step_count());
+      return "step " + std::to_string(step) + " is outside the dataset's " +
+             std::to_string(ds_->step_count());
     });
     auto& slot = cache_[static_cast<std::size_t>(step)];
     const double v = slot.load(std::memory_order_acquire);
@@ -90,7 +98,8 @@ class rollout_value {
     std::vector<index> todo;
     todo.reserve(steps.size());
     for (index s : steps)
-      if (s >= 0 && s < ds_->step_count() && std::isnan(cache_[static_cast<std::size_t>(s)].load(std::memory_order_relaxed)))
+      if (s >= 0 && s < ds_->step_count() &&
+          std::isnan(cache_[static_cast<std::size_t>(s)].load(std::memory_order_relaxed)))
         todo.push_back(s);
     std::sort(todo.begin(), todo.end());
     todo.erase(std::unique(todo.begin(), todo.end()), todo.end());
@@ -140,7 +149,8 @@ class rollout_value {
     double seconds = 0;
   };
   statistics stats() const {
-    return {rollouts_.load(), steps_.load(), hits_.load(), static_cast<double>(nanos_.load()) * 1e-9};
+    return {rollouts_.load(), steps_.load(), hits_.load(),
+            static_cast<double>(nanos_.load()) * 1e-9};
   }
 
  private:
@@ -189,8 +199,10 @@ class rollout_value {
     }
     rollouts_.fetch_add(1, std::memory_order_relaxed);
     steps_.fetch_add(n, std::memory_order_relaxed);
-    nanos_.fetch_add(std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now() - t0).count(),
-                     std::memory_order_relaxed);
+    nanos_.fetch_add(
+        std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now() - t0)
+            .count(),
+        std::memory_order_relaxed);
     return v;
   }
 
@@ -214,9 +226,11 @@ struct regret_score {
 
   double operator()(const segment_view<Scalar>& s) const {
     if (&s.dataset() != &value->dataset())
-      throw usage_error("score", "the regret score was built for another dataset than this segment's");
+      throw usage_error("score",
+                        "the regret score was built for another dataset than this segment's");
     if (s.rewards().cols() != s.length())
-      throw usage_error("score", "the regret score needs per-step rewards, and the dataset has none");
+      throw usage_error("score",
+                        "the regret score needs per-step rewards, and the dataset has none");
     const index L = s.length();
     const double ret = L > 1 ? static_cast<double>(s.rewards().leftCols(L - 1).sum()) : 0.0;
     return ret + value->value(s.global_begin() + L - 1) - value->value(s.global_begin());
@@ -224,12 +238,12 @@ struct regret_score {
   std::string name() const { return "regret"; }
 };
 
-/// Score = sum_{t=0}^{L-2} gamma^t r_t + gamma^{L-1} V(s_{L-1}) - V(s_0) = sum_t gamma^t A(s_t, a_t),
-/// the discounted advantage of the segment's actions under the expert's V (gamma = V's discount).
-/// Why beside `regret_score`: rl_sum mixes an undiscounted return with a discounted V, so it
-/// telescopes to sum_t A_t + (1 - gamma) sum_t V(s_{t+1}); with V up to ~900 on the Sawyer tasks
-/// (reward up to 10 a step) the second term, "how valuable the states were", dominates, and it
-/// shrinks with the time left in the episode (measured on drawer-open: regret agrees with the
+/// Score = sum_{t=0}^{L-2} gamma^t r_t + gamma^{L-1} V(s_{L-1}) - V(s_0) = sum_t gamma^t A(s_t,
+/// a_t), the discounted advantage of the segment's actions under the expert's V (gamma = V's
+/// discount). Why beside `regret_score`: rl_sum mixes an undiscounted return with a discounted V,
+/// so it telescopes to sum_t A_t + (1 - gamma) sum_t V(s_{t+1}); with V up to ~900 on the Sawyer
+/// tasks (reward up to 10 a step) the second term, "how valuable the states were", dominates, and
+/// it shrinks with the time left in the episode (measured on drawer-open: regret agrees with the
 /// partial return on 53.6 % of pairs). This score is exactly the segment's loss against
 /// following the expert from s_0 (0 for the expert's own deterministic segment, wherever it is
 /// in the episode), which is the regret CPL's loss assumes. Thread-safe.
@@ -239,9 +253,11 @@ struct advantage_score {
 
   double operator()(const segment_view<Scalar>& s) const {
     if (&s.dataset() != &value->dataset())
-      throw usage_error("score", "the advantage score was built for another dataset than this segment's");
+      throw usage_error("score",
+                        "the advantage score was built for another dataset than this segment's");
     if (s.rewards().cols() != s.length())
-      throw usage_error("score", "the advantage score needs per-step rewards, and the dataset has none");
+      throw usage_error("score",
+                        "the advantage score needs per-step rewards, and the dataset has none");
     const index L = s.length();
     const double g = value->discount();
     double ret = 0, w = 1;

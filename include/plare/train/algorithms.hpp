@@ -44,18 +44,18 @@ PLARE_BEGIN_NAMESPACE
 /// How alpha was chosen (`alpha_target > 0`).
 struct alpha_choice {
   bool chosen = false;
-  double alpha = 0;            ///< the alpha in use
-  double median_abs_sum = 0;   ///< median |sum_t gamma^t log pi| over the segments (alpha = 1)
-  index segments = 0;          ///< segments measured (0: restored from a checkpoint)
-  index at_step = 0;           ///< updates done when it was chosen
+  double alpha = 0;           ///< the alpha in use
+  double median_abs_sum = 0;  ///< median |sum_t gamma^t log pi| over the segments (alpha = 1)
+  index segments = 0;         ///< segments measured (0: restored from a checkpoint)
+  index at_step = 0;          ///< updates done when it was chosen
 };
 
 /// What the pair algorithms share: the batch, the sampler and the seed of the run.
 struct pair_algorithm_options {
-  index batch = 96;             ///< pairs per batch
-  std::uint64_t seed = 0;       ///< the run's seed (the sampler's stream is derived from it)
-  cpl_options stats{};          ///< the alpha, bias and discount of the logged CPL statistics
-  bc_data bc_on = bc_data::all; ///< BC on all segments or on the preferred ones
+  index batch = 96;              ///< pairs per batch
+  std::uint64_t seed = 0;        ///< the run's seed (the sampler's stream is derived from it)
+  cpl_options stats{};           ///< the alpha, bias and discount of the logged CPL statistics
+  bc_data bc_on = bc_data::all;  ///< BC on all segments or on the preferred ones
 };
 
 namespace detail {
@@ -65,7 +65,8 @@ namespace detail {
 template <Real S>
 class pair_update {
  public:
-  pair_update(const trajectory_dataset<S>& ds, std::vector<training_pair> pairs, const pair_algorithm_options& o)
+  pair_update(const trajectory_dataset<S>& ds, std::vector<training_pair> pairs,
+              const pair_algorithm_options& o)
       : pairs_(std::make_unique<std::vector<training_pair>>(std::move(pairs))),
         batch_(ds, *pairs_, o.batch),
         sampler_(static_cast<index>(pairs_->size()), o.batch, o.seed ^ 0x5A3B1E5D0C9F7A21ull),
@@ -139,7 +140,8 @@ class pair_update {
     sums.reserve(static_cast<std::size_t>(2 * n));
     for (index first = 0; first < n; first += b) {
       const index real = std::min(b, n - first);
-      for (index k = 0; k < b; ++k) idx[static_cast<std::size_t>(k)] = (first + k) % n;  // the tail wraps round
+      for (index k = 0; k < b; ++k)
+        idx[static_cast<std::size_t>(k)] = (first + k) % n;  // the tail wraps round
       batch_.gather(idx);
       const matrix<S>& mu = policy.forward_train(batch_.obs, g);
       squared_error_log_likelihood<S>(mu, batch_.act, diff_, logp_);
@@ -157,7 +159,8 @@ class pair_update {
     std::nth_element(sums.begin(), sums.begin() + static_cast<std::ptrdiff_t>(m), sums.end());
     double median = sums[m];
     if (sums.size() % 2 == 0)
-      median = 0.5 * (median + *std::max_element(sums.begin(), sums.begin() + static_cast<std::ptrdiff_t>(m)));
+      median = 0.5 * (median + *std::max_element(sums.begin(),
+                                                 sums.begin() + static_cast<std::ptrdiff_t>(m)));
     segments = static_cast<index>(sums.size());
     return median;
   }
@@ -183,7 +186,8 @@ class bc_algorithm {
   using algorithm_concept = algorithm_tag;
   using scalar_type = S;
 
-  bc_algorithm(const trajectory_dataset<S>& ds, std::vector<training_pair> pairs, const pair_algorithm_options& o)
+  bc_algorithm(const trajectory_dataset<S>& ds, std::vector<training_pair> pairs,
+               const pair_algorithm_options& o)
       : u_(ds, std::move(pairs), o) {}
 
   template <class P, class O>
@@ -227,8 +231,10 @@ class bc_algorithm {
 template <Real S>
 class sft_algorithm : public bc_algorithm<S> {
  public:
-  sft_algorithm(const trajectory_dataset<S>& ds, std::vector<training_pair> pairs, pair_algorithm_options o)
-      : bc_algorithm<S>(ds, std::move(pairs), (o.bc_on = bc_data::all, o)), preferred_(bc_data::preferred) {}
+  sft_algorithm(const trajectory_dataset<S>& ds, std::vector<training_pair> pairs,
+                pair_algorithm_options o)
+      : bc_algorithm<S>(ds, std::move(pairs), (o.bc_on = bc_data::all, o)),
+        preferred_(bc_data::preferred) {}
 
   template <class P, class O>
   step_stats update(P& policy, O& opt, const step_context& c) {
@@ -257,20 +263,21 @@ class cpl_algorithm {
   using scalar_type = S;
   using loss_type = Loss;
 
-  cpl_algorithm(const trajectory_dataset<S>& ds, std::vector<training_pair> pairs, const pair_algorithm_options& o,
-                Loss loss, cpl_algorithm_options c = {})
+  cpl_algorithm(const trajectory_dataset<S>& ds, std::vector<training_pair> pairs,
+                const pair_algorithm_options& o, Loss loss, cpl_algorithm_options c = {})
       : u_(ds, std::move(pairs), o), loss_(std::move(loss)), c_(c), seed_(o.seed) {
     alpha_.alpha = o.stats.alpha;
   }
   /// CPL's loss with the statistics' options.
-  cpl_algorithm(const trajectory_dataset<S>& ds, std::vector<training_pair> pairs, const pair_algorithm_options& o,
-                cpl_algorithm_options c = {})
-    requires std::same_as<Loss, cpl_loss>
+  cpl_algorithm(const trajectory_dataset<S>& ds, std::vector<training_pair> pairs,
+                const pair_algorithm_options& o,
+                cpl_algorithm_options c = {}) requires std::same_as<Loss, cpl_loss>
       : cpl_algorithm(ds, std::move(pairs), o, cpl_loss(o.stats), c) {}
 
   template <class P, class O>
   step_stats update(P& policy, O& opt, const step_context& c) {
-    if (alpha_pending(c.phase)) choose_alpha(policy, c.step);  // no BC phase: before the first update
+    if (alpha_pending(c.phase))
+      choose_alpha(policy, c.step);  // no BC phase: before the first update
     step_stats st;
     st.step = c.step;
     st.bc_phase = c.phase == 0;
@@ -289,7 +296,8 @@ class cpl_algorithm {
       }
     }
     u_.backward_and_step(policy, opt, st);
-    if (alpha_pending(c.next_phase)) choose_alpha(policy, c.step + 1);  // the BC phase has just ended
+    if (alpha_pending(c.next_phase))
+      choose_alpha(policy, c.step + 1);  // the BC phase has just ended
     return st;
   }
 
@@ -300,7 +308,8 @@ class cpl_algorithm {
   void restore_state(const trainer_state& s, P&, const step_context& at) {
     if (c_.alpha_target > 0 && at.phase == 1 && s.step > 0) {
       if (!(std::isfinite(s.alpha) && s.alpha > 0)) [[unlikely]]
-        throw usage_error("alpha", "the restored alpha must be positive, got " + std::to_string(s.alpha));
+        throw usage_error("alpha",
+                          "the restored alpha must be positive, got " + std::to_string(s.alpha));
       set_alpha(s.alpha);
       alpha_ = {true, s.alpha, c_.alpha_target / s.alpha, 0, at.phase_begin};
     }
@@ -315,17 +324,21 @@ class cpl_algorithm {
   const alpha_choice& alpha_state() const noexcept { return alpha_; }
 
  private:
-  bool alpha_pending(index phase) const noexcept { return !alpha_.chosen && c_.alpha_target > 0 && phase == 1; }
+  bool alpha_pending(index phase) const noexcept {
+    return !alpha_.chosen && c_.alpha_target > 0 && phase == 1;
+  }
 
   /// The chosen alpha reaches both the optimised loss and the logged statistics.
   void set_alpha(double a) {
     u_.set_stats_alpha(a);
     if constexpr (std::is_same_v<Loss, cpl_loss>) {
       loss_ = cpl_loss(u_.stats_options());
-    } else if constexpr (requires(Loss& l) { l.set_alpha(a); }) {
+    } else if constexpr (requires(Loss & l) { l.set_alpha(a); }) {
       loss_.set_alpha(a);
     } else {
-      throw usage_error("alpha", "auto needs CPL's loss (or a loss with set_alpha); this trainer's loss has no alpha");
+      throw usage_error(
+          "alpha",
+          "auto needs CPL's loss (or a loss with set_alpha); this trainer's loss has no alpha");
     }
   }
 
@@ -333,10 +346,13 @@ class cpl_algorithm {
   void choose_alpha(P& policy, index at_step) {
     rng g = rng::stream(seed_, 2);
     index segments = 0;
-    const double median = u_.median_abs_segment_sum(policy, g, u_.stats_options().discount, segments);
+    const double median =
+        u_.median_abs_segment_sum(policy, g, u_.stats_options().discount, segments);
     if (!(std::isfinite(median) && median > 0)) [[unlikely]]
-      throw usage_error("alpha", "auto: the median |sum log pi| over the training segments is " + std::to_string(median) +
-                                     " (the policy reproduces the data exactly?); use a fixed alpha");
+      throw usage_error("alpha",
+                        "auto: the median |sum log pi| over the training segments is " +
+                            std::to_string(median) +
+                            " (the policy reproduces the data exactly?); use a fixed alpha");
     set_alpha(c_.alpha_target / median);
     alpha_ = {true, u_.stats_options().alpha, median, segments, at_step};
   }

@@ -1,6 +1,7 @@
 // SPDX-License-Identifier: MIT
 /// @file train/batch.hpp
-/// @brief The epoch sampler and the batch gather: B labelled pairs into D x (2*B*L) observation and A x (2*B*L) action matrices.
+/// @brief The epoch sampler and the batch gather: B labelled pairs into D x (2*B*L) observation and
+/// A x (2*B*L) action matrices.
 ///
 /// Batch layout (core/types.hpp): column k*L + t is step t of segment k; segments 0..B-1 are the
 /// first members of the pairs, B..2B-1 the second members. Each segment is contiguous in the
@@ -38,8 +39,8 @@ class epoch_sampler {
     if (!(batch > 0)) [[unlikely]]
       throw usage_error("batch", "must be positive, got " + std::to_string(batch));
     if (!(batch <= n)) [[unlikely]]
-      throw usage_error("batch", std::to_string(batch) + " pairs per batch is more than the " + std::to_string(n) +
-          " training pairs in the dataset");
+      throw usage_error("batch", std::to_string(batch) + " pairs per batch is more than the " +
+                                     std::to_string(n) + " training pairs in the dataset");
     perm_.resize(static_cast<std::size_t>(n));
     shuffle();
   }
@@ -95,8 +96,9 @@ class pair_batch {
     if (!(batch > 0)) [[unlikely]]
       throw usage_error("batch", "must be positive, got " + std::to_string(batch));
     if (!(batch <= static_cast<index>(pairs.size()))) [[unlikely]]
-      throw usage_error("batch", std::to_string(batch) + " pairs per batch is more than the " + std::to_string(pairs.size()) +
-          " training pairs in the dataset");
+      throw usage_error("batch", std::to_string(batch) + " pairs per batch is more than the " +
+                                     std::to_string(pairs.size()) +
+                                     " training pairs in the dataset");
     l_ = pairs.front().pair.first.length;
     begins_.reserve(2 * pairs.size());
     for (std::size_t i = 0; i < pairs.size(); ++i) {
@@ -105,13 +107,16 @@ class pair_batch {
         if (auto bad = detail::check_segment_ref(ds, *s)) [[unlikely]]
           throw usage_error("labels", "pair " + std::to_string(i) + ": " + bad.what);
         if (!(s->length == l_)) [[unlikely]]
-          throw usage_error("labels", "pair " + std::to_string(i) + " has a segment of " + std::to_string(s->length) +
-              " steps; all segments must have the same length (" + std::to_string(l_) + ")");
+          throw usage_error("labels", "pair " + std::to_string(i) + " has a segment of " +
+                                          std::to_string(s->length) +
+                                          " steps; all segments must have the same length (" +
+                                          std::to_string(l_) + ")");
         begins_.push_back(ds.episode(s->episode).begin + s->start);
       }
       const double y = pairs[i].y, w = pairs[i].weight;
       if (!(y >= 0 && y <= 1)) [[unlikely]]
-        throw usage_error("labels", "pair " + std::to_string(i) + " has target " + std::to_string(y) + " outside [0, 1]");
+        throw usage_error("labels", "pair " + std::to_string(i) + " has target " +
+                                        std::to_string(y) + " outside [0, 1]");
       if (!(w >= 0)) [[unlikely]]
         throw usage_error("labels", "pair " + std::to_string(i) + " has a negative weight");
     }
@@ -137,7 +142,8 @@ class pair_batch {
     const index d = ds_->observation_dim(), a = ds_->action_dim();
     const S* src_obs = ds_->observations().data();
     const S* src_act = clipped_.data();
-    const auto seg_obs = static_cast<std::size_t>(d * l_), seg_act = static_cast<std::size_t>(a * l_);
+    const auto seg_obs = static_cast<std::size_t>(d * l_),
+               seg_act = static_cast<std::size_t>(a * l_);
     for (index k = 0; k < b_; ++k) {
       const auto p = static_cast<std::size_t>(idx[static_cast<std::size_t>(k)]);
       for (int m = 0; m < 2; ++m) {

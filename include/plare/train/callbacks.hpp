@@ -34,8 +34,8 @@ struct log_every {
 /// the end of each window: after steps every-1, 2*every-1, ..., at the last step of the BC
 /// phase (so no window mixes the phases: the BC window's scores are what CPL starts from) and
 /// after the last update of a run. `mean.step`, `mean.bc_phase` and `mean.alpha` are the
-/// window's last step's; every other field is the mean over the window (`score_std` the mean within-batch
-/// spread). Sums of a few doubles: no allocation.
+/// window's last step's; every other field is the mean over the window (`score_std` the mean
+/// within-batch spread). Sums of a few doubles: no allocation.
 template <class F>
 struct log_window_every {
   log_window_every(index every_, F f_) : every(every_), f(std::move(f_)) {
@@ -85,9 +85,9 @@ struct log_window_every {
     m.bc_phase = last.bc_phase;
     m.alpha = last.alpha;
     m.phase = last.phase;
-    for (double* v : {&m.loss, &m.cpl_loss, &m.bc_loss, &m.accuracy, &m.lr, &m.score_mean, &m.score_std, &m.logit_mean,
-                      &m.saturated, &m.grad_norm, &m.reward_loss, &m.value_loss, &m.q_loss, &m.advantage_mean,
-                      &m.weight_mean})
+    for (double* v : {&m.loss, &m.cpl_loss, &m.bc_loss, &m.accuracy, &m.lr, &m.score_mean,
+                      &m.score_std, &m.logit_mean, &m.saturated, &m.grad_norm, &m.reward_loss,
+                      &m.value_loss, &m.q_loss, &m.advantage_mean, &m.weight_mean})
       *v /= n;
     f(m, count);
     sum = {};
@@ -123,8 +123,13 @@ struct evaluate_every {
 /// more than `min_delta` for `patience` evaluations (higher is better unless `minimise`).
 template <class F>
 struct early_stop {
-  early_stop(index every_, index patience_, F metric_, double min_delta_ = 0.0, bool minimise_ = false)
-      : every(every_), patience(patience_), metric(std::move(metric_)), min_delta(min_delta_), minimise(minimise_) {
+  early_stop(index every_, index patience_, F metric_, double min_delta_ = 0.0,
+             bool minimise_ = false)
+      : every(every_),
+        patience(patience_),
+        metric(std::move(metric_)),
+        min_delta(min_delta_),
+        minimise(minimise_) {
     detail::require(every > 0, "early_stop", "the evaluation interval must be positive");
     detail::require(patience > 0, "patience", "must be positive");
   }

@@ -93,9 +93,12 @@ inline train_config config_from_json(const io::json& j, const std::string& file)
   train_config c;
   const auto algo = io::get_field<std::string>(j, file, "algo");
   bool known = false;
-  for (algorithm a : {algorithm::cpl, algorithm::bc, algorithm::sft, algorithm::iql, algorithm::rlvlmf})
+  for (algorithm a :
+       {algorithm::cpl, algorithm::bc, algorithm::sft, algorithm::iql, algorithm::rlvlmf})
     if (algo == to_string(a)) c.algo = a, known = true;
-  if (!known) throw data_error(file, "config.algo", "is \"" + algo + "\", expected cpl, bc, sft, iql or rlvlmf");
+  if (!known)
+    throw data_error(file, "config.algo",
+                     "is \"" + algo + "\", expected cpl, bc, sft, iql or rlvlmf");
   c.hidden = io::get_field<std::vector<index>>(j, file, "hidden");
   c.dropout = io::get_field<double>(j, file, "dropout");
   c.cpl.alpha = io::get_field<double>(j, file, "alpha");
@@ -138,8 +141,8 @@ namespace detail {
 /// A network's description in the manifest, its arrays named `<stem>.npy` (and its Adam's
 /// `<stem>_adam_m.npy`, `<stem>_adam_v.npy`; the policy keeps version 1's names).
 template <Real S>
-io::json network_json(const mlp_policy<S>& p, const adam<S>* opt, const std::string& params, const std::string& m,
-                      const std::string& v) {
+io::json network_json(const mlp_policy<S>& p, const adam<S>* opt, const std::string& params,
+                      const std::string& m, const std::string& v) {
   io::json j = {{"kind", p.config().linear_output ? "mlp_linear" : "mlp_gaussian"},
                 {"observation_dim", p.observation_dim()},
                 {"action_dim", p.action_dim()},
@@ -148,7 +151,10 @@ io::json network_json(const mlp_policy<S>& p, const adam<S>* opt, const std::str
                 {"parameter_count", p.parameter_count()},
                 {"parameters", params}};
   if (opt)
-    j["optimizer"] = {{"kind", "adam"}, {"step", opt->step_count()}, {"lr", opt->learning_rate()}, {"first_moment", m},
+    j["optimizer"] = {{"kind", "adam"},
+                      {"step", opt->step_count()},
+                      {"lr", opt->learning_rate()},
+                      {"first_moment", m},
                       {"second_moment", v}};
   return j;
 }
@@ -169,14 +175,17 @@ auto owned_networks_of(const T& t) {
 /// `inputs` as its "inputs" (digests of what the run was made from, compared on resume).
 /// `T`: a `basic_trainer` with an `mlp_policy<S>` and `adam<S>` (`trainer<S>`, `iql_trainer<S>`).
 template <class T>
-void save_checkpoint(const std::filesystem::path& dir, const T& t, const io::json& extra = io::json::object(),
-                     const io::json& inputs = io::json::object(), io::file_system& fs = io::default_file_system()) {
+void save_checkpoint(const std::filesystem::path& dir, const T& t,
+                     const io::json& extra = io::json::object(),
+                     const io::json& inputs = io::json::object(),
+                     io::file_system& fs = io::default_file_system()) {
   using S = typename T::scalar_type;
   io::artifact_writer w(dir, fs);
   const auto& p = t.policy();
   auto put = [&](const std::string& name, std::span<const S> v) {
     const std::vector<std::int64_t> shape{static_cast<std::int64_t>(v.size())};
-    const std::string header = io::npy_header_bytes(io::detail::dtype_of<S>(), shape, (dir / name).string());
+    const std::string header =
+        io::npy_header_bytes(io::detail::dtype_of<S>(), shape, (dir / name).string());
     w.add(name, {std::string_view(header),
                  std::string_view(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(S))});
   };
@@ -184,7 +193,8 @@ void save_checkpoint(const std::filesystem::path& dir, const T& t, const io::jso
   put("adam_m.npy", t.optimizer().first_moment());
   put("adam_v.npy", t.optimizer().second_moment());
   const trainer_state st = t.state();
-  io::json nets = {{"policy", detail::network_json(p, &t.optimizer(), "parameters.npy", "adam_m.npy", "adam_v.npy")}};
+  io::json nets = {{"policy", detail::network_json(p, &t.optimizer(), "parameters.npy",
+                                                   "adam_m.npy", "adam_v.npy")}};
   for (const auto& n : detail::owned_networks_of(t)) {
     const std::string stem = n.name;
     put(stem + ".npy", std::as_const(*n.net).parameters());
@@ -192,7 +202,8 @@ void save_checkpoint(const std::filesystem::path& dir, const T& t, const io::jso
       put(stem + "_adam_m.npy", n.opt->first_moment());
       put(stem + "_adam_v.npy", n.opt->second_moment());
     }
-    nets[n.name] = detail::network_json(*n.net, n.opt, stem + ".npy", stem + "_adam_m.npy", stem + "_adam_v.npy");
+    nets[n.name] = detail::network_json(*n.net, n.opt, stem + ".npy", stem + "_adam_m.npy",
+                                        stem + "_adam_v.npy");
   }
   io::json j = {{"format", checkpoint_format},
                 {"format_version", checkpoint_format_version},
@@ -239,8 +250,10 @@ inline policy_view policy_of(const io::json& m, const std::string& file) {
   const int version = m.value("format_version", 1);
   if (version == 1) {
     io::json p = m;
-    p["optimizer"] = {{"step", m.value("adam_step", std::int64_t{0})}, {"lr", m.value("adam_lr", 0.0)},
-                      {"first_moment", "adam_m.npy"}, {"second_moment", "adam_v.npy"}};
+    p["optimizer"] = {{"step", m.value("adam_step", std::int64_t{0})},
+                      {"lr", m.value("adam_lr", 0.0)},
+                      {"first_moment", "adam_m.npy"},
+                      {"second_moment", "adam_v.npy"}};
     p["parameters"] = "parameters.npy";
     return {p, "", 1};
   }
@@ -250,21 +263,25 @@ inline policy_view policy_of(const io::json& m, const std::string& file) {
   return {nets["policy"], "networks.policy.", 2};
 }
 inline std::string precision_of(const io::json& m, const std::string& file) {
-  return io::get_field<std::string>(m, file, m.value("format_version", 1) == 1 ? "scalar" : "precision");
+  return io::get_field<std::string>(m, file,
+                                    m.value("format_version", 1) == 1 ? "scalar" : "precision");
 }
 
 template <Real S>
-void check_network_shape(const io::json& j, const std::string& file, const std::string& prefix, const mlp_policy<S>& p) {
+void check_network_shape(const io::json& j, const std::string& file, const std::string& prefix,
+                         const mlp_policy<S>& p) {
   auto check = [&](const std::string& field, index have, index want) {
     if (have != want)
-      throw data_error(file, prefix + field, "is " + std::to_string(have) + ", expected " + std::to_string(want));
+      throw data_error(file, prefix + field,
+                       "is " + std::to_string(have) + ", expected " + std::to_string(want));
   };
   check("observation_dim", io::get_field<index>(j, file, "observation_dim"), p.observation_dim());
   check("action_dim", io::get_field<index>(j, file, "action_dim"), p.action_dim());
   const auto hidden = io::get_field<std::vector<index>>(j, file, "hidden");
   if (hidden != p.config().hidden)
-    throw data_error(file, prefix + "hidden", "the checkpoint's hidden sizes are " + join_sizes(hidden) + ", expected " +
-                                                  join_sizes(p.config().hidden));
+    throw data_error(file, prefix + "hidden",
+                     "the checkpoint's hidden sizes are " + join_sizes(hidden) + ", expected " +
+                         join_sizes(p.config().hidden));
   check("parameter_count", io::get_field<index>(j, file, "parameter_count"), p.parameter_count());
 }
 
@@ -272,27 +289,31 @@ template <Real S>
 void check_checkpoint_shape(const io::json& m, const std::string& file, const mlp_policy<S>& p) {
   const auto scalar = precision_of(m, file);
   if (scalar != scalar_name<S>())
-    throw data_error(file, m.value("format_version", 1) == 1 ? "scalar" : "precision",
-                       "the checkpoint holds " + scalar + " parameters, this program uses " + scalar_name<S>());
+    throw data_error(
+        file, m.value("format_version", 1) == 1 ? "scalar" : "precision",
+        "the checkpoint holds " + scalar + " parameters, this program uses " + scalar_name<S>());
   const auto pv = policy_of(m, file);
   const auto& j = pv.j;
   auto check = [&](const std::string& field, index have, index want) {
     if (have != want)
-      throw data_error(file, pv.prefix + field, "is " + std::to_string(have) + ", expected " + std::to_string(want));
+      throw data_error(file, pv.prefix + field,
+                       "is " + std::to_string(have) + ", expected " + std::to_string(want));
   };
   check("observation_dim", io::get_field<index>(j, file, "observation_dim"), p.observation_dim());
   check("action_dim", io::get_field<index>(j, file, "action_dim"), p.action_dim());
   const auto hidden = io::get_field<std::vector<index>>(j, file, "hidden");
   if (hidden != p.config().hidden)
-    throw data_error(file, pv.prefix + "hidden", "the checkpoint's hidden sizes are " + join_sizes(hidden) + ", expected " +
-                                                       join_sizes(p.config().hidden));
+    throw data_error(file, pv.prefix + "hidden",
+                     "the checkpoint's hidden sizes are " + join_sizes(hidden) + ", expected " +
+                         join_sizes(p.config().hidden));
   check("parameter_count", io::get_field<index>(j, file, "parameter_count"), p.parameter_count());
 }
 
 /// Reads array `name` (a file listed in the manifest when it has a list), checked finite.
 template <Real S>
-std::vector<S> read_checkpoint_array(const std::filesystem::path& dir, const io::json& m, const std::string& name,
-                                     const std::string& field, std::int64_t n) {
+std::vector<S> read_checkpoint_array(const std::filesystem::path& dir, const io::json& m,
+                                     const std::string& name, const std::string& field,
+                                     std::int64_t n) {
   const std::string mf = (dir / "manifest.json").string();
   const auto files = io::manifest_files(m, mf);
   const io::file_entry* e = nullptr;
@@ -309,8 +330,8 @@ std::vector<S> read_checkpoint_array(const std::filesystem::path& dir, const io:
 template <Real S>
 void read_parameters(const std::filesystem::path& dir, const io::json& m, mlp_policy<S>& p) {
   const auto pv = policy_of(m, (dir / "manifest.json").string());
-  const auto a = read_checkpoint_array<S>(dir, m, pv.j.value("parameters", "parameters.npy"), "parameters",
-                                          p.parameter_count());
+  const auto a = read_checkpoint_array<S>(dir, m, pv.j.value("parameters", "parameters.npy"),
+                                          "parameters", p.parameter_count());
   std::copy(a.begin(), a.end(), p.parameters().begin());
 }
 }  // namespace detail
@@ -327,20 +348,24 @@ void load_checkpoint(const std::filesystem::path& dir, T& t) {
   detail::check_checkpoint_shape(j, file, t.policy());
   const auto seg = io::get_field<index>(j, file, "segment_length");
   if (seg != t.segment_length())
-    throw data_error(file, "segment_length", "is " + std::to_string(seg) + ", the training data's is " +
-                                                   std::to_string(t.segment_length()));
+    throw data_error(file, "segment_length",
+                     "is " + std::to_string(seg) + ", the training data's is " +
+                         std::to_string(t.segment_length()));
   const auto pairs = io::get_field<index>(j, file, "pair_count");
   if (pairs != t.pair_count())
-    throw data_error(file, "pair_count", "is " + std::to_string(pairs) + ", the training data has " +
-                                               std::to_string(t.pair_count()) + " pairs (other labels or filter?)");
+    throw data_error(file, "pair_count",
+                     "is " + std::to_string(pairs) + ", the training data has " +
+                         std::to_string(t.pair_count()) + " pairs (other labels or filter?)");
   detail::read_parameters(dir, j, t.policy());
   const auto pv = detail::policy_of(j, file);
   const auto opt = io::get_field<io::json>(pv.j, file, "optimizer");
   const auto adam_step = io::get_field<std::int64_t>(opt, file, "step");
   if (adam_step > 0) {
     const std::int64_t n = t.policy().parameter_count();
-    auto m = detail::read_checkpoint_array<S>(dir, j, opt.value("first_moment", "adam_m.npy"), "adam_m", n);
-    auto v = detail::read_checkpoint_array<S>(dir, j, opt.value("second_moment", "adam_v.npy"), "adam_v", n);
+    auto m = detail::read_checkpoint_array<S>(dir, j, opt.value("first_moment", "adam_m.npy"),
+                                              "adam_m", n);
+    auto v = detail::read_checkpoint_array<S>(dir, j, opt.value("second_moment", "adam_v.npy"),
+                                              "adam_v", n);
     t.optimizer().restore(adam_step, std::move(m), std::move(v));
   } else {
     // right after a reset the moments are empty ((0,) arrays): nothing to read
@@ -351,25 +376,31 @@ void load_checkpoint(const std::filesystem::path& dir, T& t) {
   for (const auto& n : detail::owned_networks_of(t)) {
     const auto nets = io::get_field<io::json>(j, file, "networks");
     if (!nets.contains(n.name))
-      throw data_error(file, "networks", "has no \"" + n.name + "\" network, which this algorithm needs (networks: " +
-                                             [&] {
-                                               std::string k;
-                                               for (const auto& [name, v] : nets.items()) k += (k.empty() ? "" : ", ") + name;
-                                               return k;
-                                             }() + ")");
+      throw data_error(
+          file, "networks",
+          "has no \"" + n.name + "\" network, which this algorithm needs (networks: " +
+              [&] {
+                std::string k;
+                for (const auto& [name, v] : nets.items()) k += (k.empty() ? "" : ", ") + name;
+                return k;
+              }() +
+              ")");
     const io::json& nj = nets[n.name];
     const std::string prefix = "networks." + n.name + ".";
     detail::check_network_shape(nj, file, prefix, *n.net);
-    const auto params = detail::read_checkpoint_array<S>(dir, j, io::get_field<std::string>(nj, file, "parameters"),
-                                                         prefix + "parameters", n.net->parameter_count());
+    const auto params =
+        detail::read_checkpoint_array<S>(dir, j, io::get_field<std::string>(nj, file, "parameters"),
+                                         prefix + "parameters", n.net->parameter_count());
     std::copy(params.begin(), params.end(), n.net->parameters().begin());
     if (n.opt) {
       const auto o = io::get_field<io::json>(nj, file, "optimizer");
       const auto k = io::get_field<std::int64_t>(o, file, "step");
       if (k > 0) {
         const std::int64_t np = n.net->parameter_count();
-        auto m1 = detail::read_checkpoint_array<S>(dir, j, io::get_field<std::string>(o, file, "first_moment"), prefix + "adam_m", np);
-        auto m2 = detail::read_checkpoint_array<S>(dir, j, io::get_field<std::string>(o, file, "second_moment"), prefix + "adam_v", np);
+        auto m1 = detail::read_checkpoint_array<S>(
+            dir, j, io::get_field<std::string>(o, file, "first_moment"), prefix + "adam_m", np);
+        auto m2 = detail::read_checkpoint_array<S>(
+            dir, j, io::get_field<std::string>(o, file, "second_moment"), prefix + "adam_v", np);
         n.opt->restore(k, std::move(m1), std::move(m2));
       } else {
         n.opt->restore(0, {}, {});

@@ -58,7 +58,7 @@ struct experiment_scalar {
   using type = float;
 };
 template <class Policy>
-  requires requires { typename Policy::scalar_type; }
+requires requires { typename Policy::scalar_type; }
 struct experiment_scalar<Policy> {
   using type = typename Policy::scalar_type;
 };
@@ -81,19 +81,27 @@ struct experiment {
   static constexpr bool labelled = !std::same_as<T, no_teacher>;
 
   // one line each, at the experiment's name, for the combinations that cannot work
-  static_assert(plare::Policy<P> && DifferentiablePolicy<P>,
-                "plare::experiment: Policy must model DifferentiablePolicy (e.g. plare::mlp_policy<float>)");
-  static_assert(PreferenceLoss<L, scalar_type>,
-                "plare::experiment: Loss must model PreferenceLoss<Loss, scalar> (e.g. plare::cpl_loss)");
-  static_assert(LabelFilter<F>, "plare::experiment: Filter must model LabelFilter (e.g. plare::ignore_equal)");
+  static_assert(
+      plare::Policy<P> && DifferentiablePolicy<P>,
+      "plare::experiment: Policy must model DifferentiablePolicy (e.g. plare::mlp_policy<float>)");
+  static_assert(
+      PreferenceLoss<L, scalar_type>,
+      "plare::experiment: Loss must model PreferenceLoss<Loss, scalar> (e.g. plare::cpl_loss)");
+  static_assert(LabelFilter<F>,
+                "plare::experiment: Filter must model LabelFilter (e.g. plare::ignore_equal)");
   static_assert(labelled || std::same_as<F, no_filter>,
-                "plare::experiment: a label filter needs labels, but Teacher is plare::no_teacher: use plare::no_filter");
-  static_assert(!labelled || plare::Teacher<T, segment_view<double>> || plare::Teacher<T, rendered_segment<double>>,
-                "plare::experiment: Teacher must model Teacher over segment_view<double> or rendered_segment<double>");
-  static_assert(plare::FrameSelector<FS>,
-                "plare::experiment: FrameSelector must model FrameSelector (e.g. plare::first_middle_last)");
+                "plare::experiment: a label filter needs labels, but Teacher is plare::no_teacher: "
+                "use plare::no_filter");
+  static_assert(!labelled || plare::Teacher<T, segment_view<double>> ||
+                    plare::Teacher<T, rendered_segment<double>>,
+                "plare::experiment: Teacher must model Teacher over segment_view<double> or "
+                "rendered_segment<double>");
+  static_assert(
+      plare::FrameSelector<FS>,
+      "plare::experiment: FrameSelector must model FrameSelector (e.g. plare::first_middle_last)");
 
-  using algorithm_type = std::conditional_t<labelled, cpl_algorithm<scalar_type, L>, bc_algorithm<scalar_type>>;
+  using algorithm_type =
+      std::conditional_t<labelled, cpl_algorithm<scalar_type, L>, bc_algorithm<scalar_type>>;
   using trainer_type = basic_trainer<P, algorithm_type, adam<scalar_type>, two_phase_schedule, F>;
 
   T teacher{};
@@ -103,10 +111,9 @@ struct experiment {
 
   /// Labels the pairs of `sampler` into the label store `opt.store` (resumable, as `plare label`).
   template <class Sampler>
-  label_run_result label(const trajectory_dataset<double>& ds, const Sampler& sampler, const label_run_options& opt,
-                         const label_run_callbacks& cb = {})
-    requires labelled
-  {
+  label_run_result label(const trajectory_dataset<double>& ds, const Sampler& sampler,
+                         const label_run_options& opt,
+                         const label_run_callbacks& cb = {}) requires labelled {
     return run_labelling(ds, sampler, frames, teacher, opt, cb);
   }
 
@@ -117,25 +124,30 @@ struct experiment {
 
   /// The trainer for `cfg` on `prefs`'s pairs of `ds` (the policy from `cfg`'s shape and seed, as
   /// `plare train` makes it). `cfg.algo` must be CPL for a labelled experiment.
-  std::unique_ptr<trainer_type> make_trainer(train_config cfg, const trajectory_dataset<scalar_type>& ds,
+  std::unique_ptr<trainer_type> make_trainer(train_config cfg,
+                                             const trajectory_dataset<scalar_type>& ds,
                                              const preference_dataset& prefs) const {
     return make_trainer(std::move(cfg), ds, training_pairs(prefs));
   }
-  std::unique_ptr<trainer_type> make_trainer(train_config cfg, const trajectory_dataset<scalar_type>& ds,
+  std::unique_ptr<trainer_type> make_trainer(train_config cfg,
+                                             const trajectory_dataset<scalar_type>& ds,
                                              std::vector<training_pair> pairs) const {
     cfg.validate();
     if (labelled && cfg.algo != algorithm::cpl) [[unlikely]]
-      throw usage_error("algo", "a labelled experiment trains CPL; use Teacher = plare::no_teacher for BC");
+      throw usage_error("algo",
+                        "a labelled experiment trains CPL; use Teacher = plare::no_teacher for BC");
     if (!labelled) cfg.algo = algorithm::bc;
     P policy = make_policy<scalar_type>(ds, cfg);
     auto sched = make_schedule(cfg);
     adam<scalar_type> opt(adam_options{.learning_rate = cfg.lr, .weight_decay = cfg.weight_decay});
     if constexpr (labelled) {
       algorithm_type algo(ds, std::move(pairs), pair_options(cfg), loss, cpl_options_of(cfg));
-      return std::make_unique<trainer_type>(std::move(cfg), std::move(policy), std::move(algo), std::move(opt), sched);
+      return std::make_unique<trainer_type>(std::move(cfg), std::move(policy), std::move(algo),
+                                            std::move(opt), sched);
     } else {
       algorithm_type algo(ds, std::move(pairs), pair_options(cfg));
-      return std::make_unique<trainer_type>(std::move(cfg), std::move(policy), std::move(algo), std::move(opt), sched);
+      return std::make_unique<trainer_type>(std::move(cfg), std::move(policy), std::move(algo),
+                                            std::move(opt), sched);
     }
   }
 };

@@ -35,8 +35,9 @@ template <Real S>
 struct stop_on_non_finite {
   template <class T>
   void on_step(T& t, const step_stats& st) {
-    const bool loss_ok = std::isfinite(st.loss) && std::isfinite(st.cpl_loss) && std::isfinite(st.bc_loss) &&
-                         std::isfinite(st.value_loss) && std::isfinite(st.q_loss);
+    const bool loss_ok = std::isfinite(st.loss) && std::isfinite(st.cpl_loss) &&
+                         std::isfinite(st.bc_loss) && std::isfinite(st.value_loss) &&
+                         std::isfinite(st.q_loss);
     const auto& p = t.policy().parameters();
     std::size_t bad = p.size();
     if (loss_ok) {
@@ -49,24 +50,28 @@ struct stop_on_non_finite {
     }
     const trainer_state s = t.state();
     // IQL's updates draw transitions from their own sampler (trainer_state's extra_*)
-    const bool transitions = t.config().algo == algorithm::iql || (t.config().algo == algorithm::rlvlmf && st.phase != 0);
+    const bool transitions = t.config().algo == algorithm::iql ||
+                             (t.config().algo == algorithm::rlvlmf && st.phase != 0);
     const index B = transitions ? t.config().iql_batch : t.config().batch;
     const index cursor = transitions ? s.extra_cursor : s.sampler_cursor;
     const std::int64_t epoch = transitions ? s.extra_epoch : s.sampler_epoch;
-    const std::string batch = std::string(transitions ? "batch of transitions " : "batch of pairs ") +
-                              std::to_string(cursor - B) + ".." + std::to_string(cursor - 1) + " of epoch " +
-                              std::to_string(epoch);
-    const std::string what =
-        loss_ok ? "weight " + std::to_string(bad) + " became " + std::to_string(p[bad]) + " (a non-finite gradient)"
-                : "the loss is " + std::to_string(st.loss) + " (cpl " + std::to_string(st.cpl_loss) + ", bc " +
-                      std::to_string(st.bc_loss) + ")";
+    const std::string batch =
+        std::string(transitions ? "batch of transitions " : "batch of pairs ") +
+        std::to_string(cursor - B) + ".." + std::to_string(cursor - 1) + " of epoch " +
+        std::to_string(epoch);
+    const std::string what = loss_ok ? "weight " + std::to_string(bad) + " became " +
+                                           std::to_string(p[bad]) + " (a non-finite gradient)"
+                                     : "the loss is " + std::to_string(st.loss) + " (cpl " +
+                                           std::to_string(st.cpl_loss) + ", bc " +
+                                           std::to_string(st.bc_loss) + ")";
     char lr[32];
     std::snprintf(lr, sizeof lr, "%g", st.lr);
-    throw training_diverged(st.step, "training diverged at step " + std::to_string(st.step) + " (" +
-                                         t.algorithm().phase_name(st.phase) + " phase, lr " + lr + ", " +
-                                         batch + "): " + what +
-                                         "; stopped before saving it, the last checkpoint is the last good state "
-                                         "(try a lower --lr)");
+    throw training_diverged(
+        st.step, "training diverged at step " + std::to_string(st.step) + " (" +
+                     t.algorithm().phase_name(st.phase) + " phase, lr " + lr + ", " + batch +
+                     "): " + what +
+                     "; stopped before saving it, the last checkpoint is the last good state "
+                     "(try a lower --lr)");
   }
 };
 

@@ -55,11 +55,11 @@ PLARE_BEGIN_NAMESPACE
 /// from its final observation).
 template <Real S>
 struct transition_set {
-  std::vector<index> step;           ///< global step of (s, a, r)
-  std::vector<index> next;           ///< global step of s', or -(e + 1): the final observation of episode e
+  std::vector<index> step;  ///< global step of (s, a, r)
+  std::vector<index> next;  ///< global step of s', or -(e + 1): the final observation of episode e
   std::vector<std::uint8_t> terminal, timeout;
-  std::vector<S> reward;             ///< the rewards training uses (true or relabelled)
-  index dropped_without_next = 0;    ///< last steps left out (no final observation)
+  std::vector<S> reward;           ///< the rewards training uses (true or relabelled)
+  index dropped_without_next = 0;  ///< last steps left out (no final observation)
 
   index size() const noexcept { return static_cast<index>(step.size()); }
 };
@@ -68,7 +68,8 @@ struct transition_set {
 /// the whole dataset when `pairs` is null. `reward` holds the dataset's rewards (zeros if it has
 /// none: relabel them).
 template <Real S>
-transition_set<S> make_transitions(const trajectory_dataset<S>& ds, const std::vector<training_pair>* pairs) {
+transition_set<S> make_transitions(const trajectory_dataset<S>& ds,
+                                   const std::vector<training_pair>* pairs) {
   std::vector<std::uint8_t> used(static_cast<std::size_t>(ds.step_count()), pairs ? 0 : 1);
   if (pairs)
     for (const auto& p : *pairs)
@@ -98,7 +99,8 @@ transition_set<S> make_transitions(const trajectory_dataset<S>& ds, const std::v
   }
   if (out.step.empty()) [[unlikely]]
     throw usage_error("transitions", "the segments hold no transition with a next observation (" +
-                                         std::to_string(out.dropped_without_next) + " last steps without one)");
+                                         std::to_string(out.dropped_without_next) +
+                                         " last steps without one)");
   return out;
 }
 
@@ -126,7 +128,7 @@ struct owned_network {
 /// The reward model's shape and training.
 struct reward_model_options {
   std::vector<index> hidden{512, 512};  ///< PLARE's RL-VLM-F: ContinuousMLPCritic [512, 512]
-  index ensemble = 1;                   ///< members (PLARE: 1; RL-VLM-F itself: 3), their mean is the reward
+  index ensemble = 1;  ///< members (PLARE: 1; RL-VLM-F itself: 3), their mean is the reward
   double lr = 3e-4;
 
   void validate() const {
@@ -136,7 +138,8 @@ struct reward_model_options {
       throw usage_error("reward_hidden", "the list of hidden layer sizes is empty");
     for (index h : hidden)
       if (!(h > 0)) [[unlikely]]
-        throw usage_error("reward_hidden", "layer sizes must be positive, got " + std::to_string(h));
+        throw usage_error("reward_hidden",
+                          "layer sizes must be positive, got " + std::to_string(h));
     if (!(std::isfinite(lr) && lr > 0)) [[unlikely]]
       throw usage_error("reward_lr", "must be positive, got " + std::to_string(lr));
   }
@@ -147,7 +150,8 @@ struct reward_model_options {
 template <Real S>
 class reward_model {
  public:
-  reward_model(index obs_dim, index act_dim, reward_model_options o, rng& g) : o_(std::move(o)), d_(obs_dim), a_(act_dim) {
+  reward_model(index obs_dim, index act_dim, reward_model_options o, rng& g)
+      : o_(std::move(o)), d_(obs_dim), a_(act_dim) {
     o_.validate();
     for (index k = 0; k < o_.ensemble; ++k) {
       nets_.push_back(make_critic<S>(d_ + a_, 1, o_.hidden, g));
@@ -163,7 +167,8 @@ class reward_model {
   /// One Bradley-Terry step of every member on the (D + A) x 2BL columns `sa` of a pair batch
   /// (segment-major: column k L + t is step t of segment k); returns the members' mean loss and
   /// the accuracy of their mean reward on the batch (before the step).
-  bradley_terry_result train_step(const_matrix_ref<S> sa, index segment_length, std::span<const S> y, std::span<const S> w) {
+  bradley_terry_result train_step(const_matrix_ref<S> sa, index segment_length,
+                                  std::span<const S> y, std::span<const S> w) {
     bradley_terry_result mean;
     const index l = segment_length, cols = sa.cols() / l;
     if (sum_r_.rows() != l || sum_r_.cols() != cols) sum_r_.setZero(l, cols);
@@ -192,7 +197,8 @@ class reward_model {
     matrix<S> r(1, sa.cols());
     for (const auto& n : nets_) {
       n.act(sa, r);
-      for (index c = 0; c < sa.cols(); ++c) out[static_cast<std::size_t>(c)] += r(0, c) / static_cast<S>(nets_.size());
+      for (index c = 0; c < sa.cols(); ++c)
+        out[static_cast<std::size_t>(c)] += r(0, c) / static_cast<S>(nets_.size());
     }
   }
 
@@ -209,8 +215,8 @@ class reward_model {
 /// Held-out accuracy of a reward model on labelled pairs: the share of the pairs with a
 /// decided label (y != 0.5) whose segment with the larger predicted reward sum is the preferred.
 template <Real S>
-double reward_accuracy(const reward_model<S>& m, const trajectory_dataset<S>& ds, const std::vector<training_pair>& pairs,
-                       index* decided = nullptr) {
+double reward_accuracy(const reward_model<S>& m, const trajectory_dataset<S>& ds,
+                       const std::vector<training_pair>& pairs, index* decided = nullptr) {
   index n = 0, right = 0;
   matrix<S> sa;
   std::vector<S> r;
@@ -248,7 +254,9 @@ struct reward_then_cosine_schedule {
     if (k < first_phase) return lr;
     const index span = std::max<index>(1, total - first_phase);
     if (k - first_phase >= span) return 0.0;
-    return lr * 0.5 * (1 + std::cos(std::numbers::pi * static_cast<double>(k - first_phase) / static_cast<double>(span)));
+    return lr * 0.5 *
+           (1 + std::cos(std::numbers::pi * static_cast<double>(k - first_phase) /
+                         static_cast<double>(span)));
   }
   index phase(index k) const noexcept { return k < first_phase ? 0 : 1; }
   bool restarts_after(index) const noexcept { return false; }
@@ -258,24 +266,30 @@ static_assert(Schedule<reward_then_cosine_schedule>);
 /// IQL's options (PLARE's configs/rlvlmf.yaml).
 struct iql_options {
   double expectile = 0.7;
-  double beta = 1.0 / 3.0;       ///< AWR temperature: weights exp(adv / beta)
-  double max_weight = 100;       ///< clip of exp(adv / beta)
-  double polyak = 0.005;         ///< target-network rate tau
+  double beta = 1.0 / 3.0;  ///< AWR temperature: weights exp(adv / beta)
+  double max_weight = 100;  ///< clip of exp(adv / beta)
+  double polyak = 0.005;    ///< target-network rate tau
   double discount = 0.99;
-  double critic_lr = 3e-4;       ///< Adam of V, Q1, Q2 (constant)
+  double critic_lr = 3e-4;  ///< Adam of V, Q1, Q2 (constant)
   std::vector<index> critic_hidden{512, 512};
-  index batch = 96;              ///< transitions per IQL update
-  bool whole_dataset = false;    ///< IQL on every transition of the dataset, not only the labelled segments'
-  bool relabel = true;           ///< rewards from the reward model (RL-VLM-F); false: the dataset's (IQL)
+  index batch = 96;  ///< transitions per IQL update
+  bool whole_dataset =
+      false;            ///< IQL on every transition of the dataset, not only the labelled segments'
+  bool relabel = true;  ///< rewards from the reward model (RL-VLM-F); false: the dataset's (IQL)
 
   void validate() const {
     auto bad = [](const char* o, const std::string& why) { throw usage_error(o, why); };
-    if (!(expectile > 0 && expectile < 1)) bad("expectile", "must lie in (0, 1), got " + std::to_string(expectile));
-    if (!(beta > 0 && std::isfinite(beta))) bad("beta", "must be positive, got " + std::to_string(beta));
+    if (!(expectile > 0 && expectile < 1))
+      bad("expectile", "must lie in (0, 1), got " + std::to_string(expectile));
+    if (!(beta > 0 && std::isfinite(beta)))
+      bad("beta", "must be positive, got " + std::to_string(beta));
     if (!(max_weight > 0)) bad("max_weight", "must be positive, got " + std::to_string(max_weight));
-    if (!(polyak > 0 && polyak <= 1)) bad("polyak", "must lie in (0, 1], got " + std::to_string(polyak));
-    if (!(discount > 0 && discount <= 1)) bad("iql_discount", "must lie in (0, 1], got " + std::to_string(discount));
-    if (!(std::isfinite(critic_lr) && critic_lr > 0)) bad("critic_lr", "must be positive, got " + std::to_string(critic_lr));
+    if (!(polyak > 0 && polyak <= 1))
+      bad("polyak", "must lie in (0, 1], got " + std::to_string(polyak));
+    if (!(discount > 0 && discount <= 1))
+      bad("iql_discount", "must lie in (0, 1], got " + std::to_string(discount));
+    if (!(std::isfinite(critic_lr) && critic_lr > 0))
+      bad("critic_lr", "must be positive, got " + std::to_string(critic_lr));
     if (!(batch > 0)) bad("batch", "must be positive, got " + std::to_string(batch));
     for (index h : critic_hidden)
       if (!(h > 0)) bad("critic_hidden", "layer sizes must be positive");
@@ -295,8 +309,8 @@ class iql_algorithm {
   /// `pairs`: the labelled pairs (the reward model's data, and whose segments IQL trains on).
   /// @throws usage_error for bad options, no transitions, or a batch larger than the data;
   ///         `relabel = false` on a dataset without rewards.
-  iql_algorithm(const trajectory_dataset<S>& ds, std::vector<training_pair> pairs, index pair_batch_size, iql_options o,
-                reward_model_options ro, std::uint64_t seed)
+  iql_algorithm(const trajectory_dataset<S>& ds, std::vector<training_pair> pairs,
+                index pair_batch_size, iql_options o, reward_model_options ro, std::uint64_t seed)
       : ds_(&ds),
         pairs_(std::make_unique<std::vector<training_pair>>(std::move(pairs))),
         o_((o.validate(), std::move(o))),
@@ -313,14 +327,17 @@ class iql_algorithm {
         q1_opt_(adam_options{.learning_rate = o_.critic_lr}),
         q2_opt_(adam_options{.learning_rate = o_.critic_lr}) {
     if (!o_.relabel && !ds.has_rewards()) [[unlikely]]
-      throw usage_error("algo", "IQL on the dataset's rewards needs a dataset with rewards (this one has none)");
+      throw usage_error(
+          "algo", "IQL on the dataset's rewards needs a dataset with rewards (this one has none)");
     trans_ = make_transitions(ds, o_.whole_dataset ? nullptr : pairs_.get());
     if (!(o_.batch <= trans_.size())) [[unlikely]]
-      throw usage_error("batch", std::to_string(o_.batch) + " transitions per batch is more than the " +
+      throw usage_error("batch", std::to_string(o_.batch) +
+                                     " transitions per batch is more than the " +
                                      std::to_string(trans_.size()) + " transitions");
     if (o_.relabel) {
       pair_batch_ = std::make_unique<pair_batch<S>>(ds, *pairs_, pair_batch_size);
-      pair_sampler_ = epoch_sampler(static_cast<index>(pairs_->size()), pair_batch_size, seed ^ 0x5A3B1E5D0C9F7A21ull);
+      pair_sampler_ = epoch_sampler(static_cast<index>(pairs_->size()), pair_batch_size,
+                                    seed ^ 0x5A3B1E5D0C9F7A21ull);
       pair_sa_.resize(d_ + a_, pair_batch_->obs.cols());
     }
     sampler_ = epoch_sampler(trans_.size(), o_.batch, seed ^ 0x1C3A5E7F9B2D4680ull);
@@ -332,7 +349,8 @@ class iql_algorithm {
     s2_.resize(d_, b);
     sa_.resize(d_ + a_, b);
     act_.resize(a_, b);
-    for (auto* v : {&r_, &done_, &qt_, &vn_, &v0_, &y_, &dv_, &dq_, &adv_, &w_, &logp_, &dlogp_}) v->resize(static_cast<std::size_t>(b));
+    for (auto* v : {&r_, &done_, &qt_, &vn_, &v0_, &y_, &dv_, &dq_, &adv_, &w_, &logp_, &dlogp_})
+      v->resize(static_cast<std::size_t>(b));
   }
   iql_algorithm(const iql_algorithm&) = delete;
   iql_algorithm(iql_algorithm&&) = default;
@@ -364,7 +382,9 @@ class iql_algorithm {
     sampler_.restore(s.extra_epoch, s.extra_cursor);
     relabelled_ = false;  // the restored reward model relabels at the next IQL update
   }
-  const char* phase_name(index phase) const noexcept { return phase == 0 && o_.relabel ? "reward" : "iql"; }
+  const char* phase_name(index phase) const noexcept {
+    return phase == 0 && o_.relabel ? "reward" : "iql";
+  }
 
   index segment_length() const noexcept { return pairs_->front().pair.first.length; }
   index pair_count() const noexcept { return static_cast<index>(pairs_->size()); }
@@ -407,7 +427,8 @@ class iql_algorithm {
         sa.col(k).head(d_) = ds_->observations().col(g);
         sa.col(k).tail(a_) = clipped_.col(g);
       }
-      rewards_.predict(sa.leftCols(m), std::span<S>(trans_.reward.data() + first, static_cast<std::size_t>(m)));
+      rewards_.predict(sa.leftCols(m),
+                       std::span<S>(trans_.reward.data() + first, static_cast<std::size_t>(m)));
     }
     relabelled_ = true;
   }
@@ -417,7 +438,8 @@ class iql_algorithm {
     pair_batch_->gather(pair_sampler_.next());
     pair_sa_.topRows(d_) = pair_batch_->obs;
     pair_sa_.bottomRows(a_) = pair_batch_->act;
-    const bradley_terry_result r = rewards_.train_step(pair_sa_, pair_batch_->segment_length(), pair_batch_->y, pair_batch_->w);
+    const bradley_terry_result r = rewards_.train_step(pair_sa_, pair_batch_->segment_length(),
+                                                       pair_batch_->y, pair_batch_->w);
     st.loss = st.reward_loss = r.loss;
     st.accuracy = r.accuracy;
   }
@@ -445,7 +467,8 @@ class iql_algorithm {
       const matrix<S>& t1 = q1t_.forward_train(sa_, no_dropout_);
       for (index k = 0; k < b; ++k) qt_[static_cast<std::size_t>(k)] = t1(0, k);
       const matrix<S>& t2 = q2t_.forward_train(sa_, no_dropout_);
-      for (index k = 0; k < b; ++k) qt_[static_cast<std::size_t>(k)] = std::min(qt_[static_cast<std::size_t>(k)], t2(0, k));
+      for (index k = 0; k < b; ++k)
+        qt_[static_cast<std::size_t>(k)] = std::min(qt_[static_cast<std::size_t>(k)], t2(0, k));
       const matrix<S>& vn = v_.forward_train(s2_, no_dropout_);
       for (index k = 0; k < b; ++k) vn_[static_cast<std::size_t>(k)] = vn(0, k);
     }
@@ -463,7 +486,8 @@ class iql_algorithm {
     st.q_loss = 0;
     for (auto [q, qo] : {std::pair{&q1_, &q1_opt_}, std::pair{&q2_, &q2_opt_}}) {
       const matrix<S>& qv = q->forward_train(sa_, no_dropout_);
-      st.q_loss += squared_td_loss<S>(std::span<const S>(qv.data(), static_cast<std::size_t>(b)), y_, dq_);
+      st.q_loss +=
+          squared_td_loss<S>(std::span<const S>(qv.data(), static_cast<std::size_t>(b)), y_, dq_);
       step_net(*q, *qo, dq_);
     }
     // 4. the actor: AWR
@@ -521,14 +545,16 @@ class iql_algorithm {
   std::unique_ptr<pair_batch<S>> pair_batch_;
   epoch_sampler pair_sampler_, sampler_;
   matrix<S> pair_sa_, clipped_, s_, s2_, sa_, act_, diff_, d_mu_;
-  std::vector<S> r_, done_, qt_, vn_, v0_, y_, dv_, dq_, adv_, w_, logp_, dlogp_, grad_, critic_grad_;
+  std::vector<S> r_, done_, qt_, vn_, v0_, y_, dv_, dq_, adv_, w_, logp_, dlogp_, grad_,
+      critic_grad_;
   rng no_dropout_{0};  ///< never drawn from: the critics have no dropout
 };
 
 /// The trainer of `algo = iql` and `algo = rlvlmf`: the `mlp_policy` actor with its Adam, the
 /// algorithm's own networks, phase 0 (rlvlmf: `reward_steps` updates) then cosine annealing.
 template <Real S>
-using iql_trainer = basic_trainer<mlp_policy<S>, iql_algorithm<S>, adam<S>, reward_then_cosine_schedule, soft_equal>;
+using iql_trainer = basic_trainer<mlp_policy<S>, iql_algorithm<S>, adam<S>,
+                                  reward_then_cosine_schedule, soft_equal>;
 
 /// IQL's and the reward model's options from a `train_config`.
 inline iql_options iql_options_of(const train_config& c) {
@@ -554,15 +580,19 @@ inline reward_then_cosine_schedule iql_schedule_of(const train_config& c) noexce
 /// An `iql_trainer` built from `c` (algo iql or rlvlmf) on `ds` and the labelled `pairs`.
 /// @throws usage_error for a bad configuration.
 template <Real S>
-std::unique_ptr<iql_trainer<S>> make_iql_trainer(const train_config& c, const trajectory_dataset<S>& ds,
+std::unique_ptr<iql_trainer<S>> make_iql_trainer(const train_config& c,
+                                                 const trajectory_dataset<S>& ds,
                                                  std::vector<training_pair> pairs) {
   c.validate();
   if (!(c.algo == algorithm::iql || c.algo == algorithm::rlvlmf)) [[unlikely]]
-    throw usage_error("algo", std::string("iql_trainer runs iql or rlvlmf, not ") + to_string(c.algo));
-  iql_algorithm<S> a(ds, std::move(pairs), c.batch, iql_options_of(c), reward_options_of(c), c.seed);
-  return std::make_unique<iql_trainer<S>>(c, make_policy<S>(ds, c), std::move(a),
-                                          adam<S>(adam_options{.learning_rate = c.lr, .weight_decay = c.weight_decay}),
-                                          iql_schedule_of(c));
+    throw usage_error("algo",
+                      std::string("iql_trainer runs iql or rlvlmf, not ") + to_string(c.algo));
+  iql_algorithm<S> a(ds, std::move(pairs), c.batch, iql_options_of(c), reward_options_of(c),
+                     c.seed);
+  return std::make_unique<iql_trainer<S>>(
+      c, make_policy<S>(ds, c), std::move(a),
+      adam<S>(adam_options{.learning_rate = c.lr, .weight_decay = c.weight_decay}),
+      iql_schedule_of(c));
 }
 
 PLARE_END_NAMESPACE

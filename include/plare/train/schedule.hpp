@@ -68,13 +68,15 @@ struct cosine_schedule {
 
   double learning_rate(index k) const noexcept {
     if (k >= total) return lr_min;
-    const double c = std::cos(std::numbers::pi * static_cast<double>(k) / static_cast<double>(total));
+    const double c =
+        std::cos(std::numbers::pi * static_cast<double>(k) / static_cast<double>(total));
     return lr_min + (lr - lr_min) * 0.5 * (1 + c);
   }
   index phase(index) const noexcept { return 0; }
   bool restarts_after(index) const noexcept { return false; }
 };
 
-static_assert(Schedule<constant_schedule> && Schedule<two_phase_schedule> && Schedule<cosine_schedule>);
+static_assert(Schedule<constant_schedule> && Schedule<two_phase_schedule> &&
+              Schedule<cosine_schedule>);
 
 PLARE_END_NAMESPACE

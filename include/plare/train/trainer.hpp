@@ -59,11 +59,16 @@ enum class algorithm { cpl, bc, sft, iql, rlvlmf };
 
 inline const char* to_string(algorithm a) noexcept {
   switch (a) {
-    case algorithm::cpl: return "cpl";
-    case algorithm::bc: return "bc";
-    case algorithm::sft: return "sft";
-    case algorithm::iql: return "iql";
-    case algorithm::rlvlmf: return "rlvlmf";
+    case algorithm::cpl:
+      return "cpl";
+    case algorithm::bc:
+      return "bc";
+    case algorithm::sft:
+      return "sft";
+    case algorithm::iql:
+      return "iql";
+    case algorithm::rlvlmf:
+      return "rlvlmf";
   }
   return "?";
 }
@@ -96,9 +101,9 @@ struct train_config {
   algorithm algo = algorithm::cpl;
   std::vector<index> hidden{512, 512};
   double dropout = 0.25;
-  cpl_options cpl{};            ///< alpha, contrastive bias lambda, discount gamma
-  double bc_coeff = 0.0;        ///< CPL-BC: weight of the BC term in the CPL phase
-  bc_data bc_on = bc_data::all; ///< BC on all segments or on the preferred ones
+  cpl_options cpl{};                 ///< alpha, contrastive bias lambda, discount gamma
+  double bc_coeff = 0.0;             ///< CPL-BC: weight of the BC term in the CPL phase
+  bc_data bc_on = bc_data::all;      ///< BC on all segments or on the preferred ones
   index bc_steps = paper::bc_steps;  ///< length of the BC phase
   index steps = paper::steps;        ///< number of updates
   index batch = paper::batch;        ///< pairs per batch
@@ -110,7 +115,7 @@ struct train_config {
   /// the policy's median |A| over the training segments is this (see the file comment).
   double alpha_target = 0;
   // the baselines (issue 19): RL-VLM-F's reward model and IQL (PLARE's configs/rlvlmf.yaml)
-  index reward_steps = 50000;              ///< rlvlmf: reward-model updates before IQL (within `steps`)
+  index reward_steps = 50000;  ///< rlvlmf: reward-model updates before IQL (within `steps`)
   std::vector<index> reward_hidden{512, 512};
   index reward_ensemble = 1;
   std::vector<index> critic_hidden{512, 512};
@@ -119,8 +124,8 @@ struct train_config {
   double iql_discount = 0.99;
   double polyak = 0.005;
   double critic_lr = 3e-4;
-  index iql_batch = 96;                    ///< transitions per IQL update
-  bool whole_dataset = false;              ///< IQL on every transition, not the labelled segments' only
+  index iql_batch = 96;        ///< transitions per IQL update
+  bool whole_dataset = false;  ///< IQL on every transition, not the labelled segments' only
   /// Where IQL's rewards come from: "dataset", or "similarity:<embedder>:clip<k>:<text>" (the
   /// rewards were replaced before training; recorded so a resume checks them)
   std::string rewards = "dataset";
@@ -128,7 +133,8 @@ struct train_config {
   /// Whether CPL's learning rate reaches its base value within `steps` (the warm-up ends with the
   /// update of step bc_steps + warmup_steps - 1). True when there is no warm-up at all.
   bool warmup_finishes() const noexcept {
-    return algo != algorithm::cpl || bc_steps == 0 || warmup_steps == 0 || bc_steps + warmup_steps <= steps;
+    return algo != algorithm::cpl || bc_steps == 0 || warmup_steps == 0 ||
+           bc_steps + warmup_steps <= steps;
   }
 
   /// PLARE's proportions for a run of `total` updates: the BC phase 40% (200k of 500k), the
@@ -136,7 +142,8 @@ struct train_config {
   void scale_schedule(index total) noexcept {
     steps = total;
     bc_steps = std::max<index>(1, (total * paper::bc_steps + paper::steps / 2) / paper::steps);
-    warmup_steps = std::max<index>(1, (total * paper::warmup_steps + paper::steps / 2) / paper::steps);
+    warmup_steps =
+        std::max<index>(1, (total * paper::warmup_steps + paper::steps / 2) / paper::steps);
   }
 
   /// @throws usage_error naming the option.
@@ -163,11 +170,14 @@ struct train_config {
     if (!(warmup_steps >= 0)) [[unlikely]]
       throw usage_error("warmup_steps", "must be >= 0");
     if (!(std::isfinite(alpha_target) && alpha_target >= 0)) [[unlikely]]
-      throw usage_error("alpha_target", "must be positive and finite (or 0: fixed alpha), got " + std::to_string(alpha_target));
+      throw usage_error("alpha_target", "must be positive and finite (or 0: fixed alpha), got " +
+                                            std::to_string(alpha_target));
     if (algo == algorithm::rlvlmf && !(reward_steps >= 0 && reward_steps <= steps)) [[unlikely]]
-      throw usage_error("reward_steps", "must lie in [0, steps = " + std::to_string(steps) + "], got " + std::to_string(reward_steps));
+      throw usage_error("reward_steps", "must lie in [0, steps = " + std::to_string(steps) +
+                                            "], got " + std::to_string(reward_steps));
     if (!(reward_ensemble > 0)) [[unlikely]]
-      throw usage_error("reward_ensemble", "must be positive, got " + std::to_string(reward_ensemble));
+      throw usage_error("reward_ensemble",
+                        "must be positive, got " + std::to_string(reward_ensemble));
     if (!(iql_batch > 0)) [[unlikely]]
       throw usage_error("iql_batch", "must be positive, got " + std::to_string(iql_batch));
   }
@@ -178,12 +188,14 @@ struct train_config {
   /// @throws usage_error naming warmup_steps and the numbers.
   void validate_schedule() const {
     if (!warmup_finishes()) [[unlikely]]
-      throw usage_error("warmup_steps",
-                        std::to_string(warmup_steps) + " warm-up steps after " + std::to_string(bc_steps) +
-                            " BC steps end at update " + std::to_string(bc_steps + warmup_steps) + ", but the run has " +
-                            std::to_string(steps) + " updates, so the learning rate would never reach " +
-                            std::to_string(lr) + "; give more steps, fewer BC or warm-up steps, or scale the "
-                            "schedule to PLARE's proportions (40% BC, 2% warm-up)");
+      throw usage_error(
+          "warmup_steps",
+          std::to_string(warmup_steps) + " warm-up steps after " + std::to_string(bc_steps) +
+              " BC steps end at update " + std::to_string(bc_steps + warmup_steps) +
+              ", but the run has " + std::to_string(steps) +
+              " updates, so the learning rate would never reach " + std::to_string(lr) +
+              "; give more steps, fewer BC or warm-up steps, or scale the "
+              "schedule to PLARE's proportions (40% BC, 2% warm-up)");
   }
 };
 
@@ -195,7 +207,7 @@ struct loss_type_of {
   using type = no_preference_loss;
 };
 template <class A>
-  requires requires { typename A::loss_type; }
+requires requires { typename A::loss_type; }
 struct loss_type_of<A> {
   using type = typename A::loss_type;
 };
@@ -211,7 +223,10 @@ index phase_begin(const Sched& s, index k) {
   index lo = 0, hi = k;  // the answer lies in [lo, hi]
   while (lo < hi) {
     const index mid = lo + (hi - lo) / 2;
-    if (s.phase(mid) == p) hi = mid; else lo = mid + 1;
+    if (s.phase(mid) == p)
+      hi = mid;
+    else
+      lo = mid + 1;
   }
   return lo;
 }
@@ -239,7 +254,8 @@ inline cpl_algorithm_options cpl_options_of(const train_config& c) noexcept {
 /// (`algo = sft`: the optimizer restarts at the switch, as after CPL's BC phase; no warm-up).
 inline two_phase_schedule make_schedule(const train_config& c) noexcept {
   if (c.algo == algorithm::sft) return two_phase_schedule{c.lr, c.bc_steps, 0};
-  return c.algo == algorithm::bc ? two_phase_schedule::constant(c.lr) : two_phase_schedule{c.lr, c.bc_steps, c.warmup_steps};
+  return c.algo == algorithm::bc ? two_phase_schedule::constant(c.lr)
+                                 : two_phase_schedule{c.lr, c.bc_steps, c.warmup_steps};
 }
 /// BC, SFT or CPL with `loss`, as `c.algo` says.
 /// @throws usage_error for iql and rlvlmf (`iql_trainer`).
@@ -247,11 +263,14 @@ template <Real S, class Loss>
 configured_algorithm<S, Loss> make_algorithm(const train_config& c, const trajectory_dataset<S>& ds,
                                              std::vector<training_pair> pairs, Loss loss) {
   if (c.algo == algorithm::iql || c.algo == algorithm::rlvlmf) [[unlikely]]
-    throw usage_error("algo", std::string(to_string(c.algo)) + " runs on iql_trainer (plare/train/iql.hpp), not trainer");
-  if (c.algo == algorithm::bc) return configured_algorithm<S, Loss>(bc_algorithm<S>(ds, std::move(pairs), pair_options(c)));
-  if (c.algo == algorithm::sft) return configured_algorithm<S, Loss>(sft_algorithm<S>(ds, std::move(pairs), pair_options(c)));
-  return configured_algorithm<S, Loss>(
-      cpl_algorithm<S, Loss>(ds, std::move(pairs), pair_options(c), std::move(loss), cpl_options_of(c)));
+    throw usage_error("algo", std::string(to_string(c.algo)) +
+                                  " runs on iql_trainer (plare/train/iql.hpp), not trainer");
+  if (c.algo == algorithm::bc)
+    return configured_algorithm<S, Loss>(bc_algorithm<S>(ds, std::move(pairs), pair_options(c)));
+  if (c.algo == algorithm::sft)
+    return configured_algorithm<S, Loss>(sft_algorithm<S>(ds, std::move(pairs), pair_options(c)));
+  return configured_algorithm<S, Loss>(cpl_algorithm<S, Loss>(ds, std::move(pairs), pair_options(c),
+                                                              std::move(loss), cpl_options_of(c)));
 }
 
 /// Trains a `Policy` with an `Algorithm`, an `Optimizer` and a `Schedule`, using nothing but
@@ -263,11 +282,14 @@ configured_algorithm<S, Loss> make_algorithm(const train_config& c, const trajec
 /// `cfg` describes the run for checkpoints and logs (`steps`, `seed`: the dropout stream is
 /// stream 1 of the seed); the components passed in are what runs. `trainer<S, Loss, Optimizer>`
 /// is the one the program uses: CPL or BC chosen by `cfg.algo` at run time.
-template <class Policy, class Algorithm, class Optimizer, class Schedule = two_phase_schedule, class Filter = ignore_equal>
+template <class Policy, class Algorithm, class Optimizer, class Schedule = two_phase_schedule,
+          class Filter = ignore_equal>
 class basic_trainer {
   // a wrong type fails here, with one sentence, instead of deep inside train_step
   static_assert(check_policy<Policy>());
-  static_assert(DifferentiablePolicy<Policy>, "plare: the trainer needs a DifferentiablePolicy (parameters(), forward_train(), backward())");
+  static_assert(DifferentiablePolicy<Policy>,
+                "plare: the trainer needs a DifferentiablePolicy (parameters(), forward_train(), "
+                "backward())");
   static_assert(check_optimizer<Optimizer, typename Policy::scalar_type>());
   static_assert(check_schedule<Schedule>());
   static_assert(check_label_filter<Filter>());
@@ -295,9 +317,12 @@ class basic_trainer {
   /// CPL's loss (or BC) and Adam from the configuration.
   /// @throws usage_error for a bad configuration, empty or inconsistent pairs, or a batch
   ///         larger than the number of pairs.
-  basic_trainer(train_config cfg, const trajectory_dataset<S>& ds, std::vector<training_pair> pairs)
-    requires(detail::is_mlp_policy<Policy>::value && std::same_as<Algorithm, configured_algorithm<S, cpl_loss>> &&
-             std::same_as<Optimizer, adam<S>> && std::same_as<Schedule, two_phase_schedule>)
+  basic_trainer(train_config cfg, const trajectory_dataset<S>& ds,
+                std::vector<training_pair>
+                    pairs) requires(detail::is_mlp_policy<Policy>::value&&
+                                        std::same_as<Algorithm, configured_algorithm<S, cpl_loss>>&&
+                                            std::same_as<Optimizer, adam<S>>&&
+                                                std::same_as<Schedule, two_phase_schedule>)
       : cfg_((cfg.validate(), std::move(cfg))),
         policy_(make_policy<S>(ds, cfg_)),
         algo_(make_algorithm<S>(cfg_, ds, std::move(pairs), cpl_loss(cfg_.cpl))),
@@ -306,17 +331,22 @@ class basic_trainer {
         dropout_rng_(rng::stream(cfg_.seed, 1)) {}
 
   /// The pairs `filter` makes of `prefs` (`make_training_pairs`), then as above.
-  basic_trainer(train_config cfg, const trajectory_dataset<S>& ds, const preference_dataset& prefs, Filter filter = {})
-    requires(detail::is_mlp_policy<Policy>::value && std::same_as<Algorithm, configured_algorithm<S, cpl_loss>> &&
-             std::same_as<Optimizer, adam<S>> && std::same_as<Schedule, two_phase_schedule>)
+  basic_trainer(
+      train_config cfg, const trajectory_dataset<S>& ds, const preference_dataset& prefs,
+      Filter filter = {}) requires(detail::is_mlp_policy<Policy>::value&&
+                                       std::same_as<Algorithm, configured_algorithm<S, cpl_loss>>&&
+                                           std::same_as<Optimizer, adam<S>>&&
+                                               std::same_as<Schedule, two_phase_schedule>)
       : basic_trainer(std::move(cfg), ds, make_training_pairs(prefs, filter)) {}
 
   /// A given preference loss and optimizer; the optimizer's learning rate is set from the
   /// schedule (`cfg.lr`, warm-up) before every update.
-  basic_trainer(train_config cfg, const trajectory_dataset<S>& ds, std::vector<training_pair> pairs, loss_type loss,
-                Optimizer optimizer)
-    requires(detail::is_mlp_policy<Policy>::value && std::same_as<Algorithm, configured_algorithm<S, loss_type>> &&
-             std::same_as<Schedule, two_phase_schedule>)
+  basic_trainer(train_config cfg, const trajectory_dataset<S>& ds, std::vector<training_pair> pairs,
+                loss_type loss,
+                Optimizer optimizer) requires(detail::is_mlp_policy<Policy>::value&&
+                                                  std::same_as<Algorithm,
+                                                               configured_algorithm<S, loss_type>>&&
+                                                      std::same_as<Schedule, two_phase_schedule>)
       : cfg_((cfg.validate(), std::move(cfg))),
         policy_(make_policy<S>(ds, cfg_)),
         algo_(make_algorithm<S>(cfg_, ds, std::move(pairs), std::move(loss))),
@@ -345,27 +375,15 @@ class basic_trainer {
 
   /// The preference loss: `cpl_algorithm` gives a reference, `configured_algorithm` a pointer
   /// (null in a BC run).
-  decltype(auto) loss() const noexcept
-    requires requires(const Algorithm& a) { a.loss(); }
-  {
-    return algo_.loss();
-  }
-  index segment_length() const
-    requires requires(const Algorithm& a) { a.segment_length(); }
-  {
-    return algo_.segment_length();
-  }
-  index pair_count() const
-    requires requires(const Algorithm& a) { a.pair_count(); }
-  {
-    return algo_.pair_count();
-  }
+  decltype(auto) loss() const noexcept requires requires(const Algorithm& a) { a.loss(); }
+  { return algo_.loss(); }
+  index segment_length() const requires requires(const Algorithm& a) { a.segment_length(); }
+  { return algo_.segment_length(); }
+  index pair_count() const requires requires(const Algorithm& a) { a.pair_count(); }
+  { return algo_.pair_count(); }
   /// The alpha in use and, with `alpha_target > 0`, how it was chosen.
-  alpha_choice alpha_state() const
-    requires requires(const Algorithm& a) { a.alpha_state(); }
-  {
-    return algo_.alpha_state();
-  }
+  alpha_choice alpha_state() const requires requires(const Algorithm& a) { a.alpha_state(); }
+  { return algo_.alpha_state(); }
 
   /// Runs one update.
   step_stats train_step() {
@@ -373,7 +391,9 @@ class basic_trainer {
       phase_ = sched_.phase(step_);
       phase_begin_ = detail::phase_begin(sched_, step_);
     }
-    const step_context c{step_, phase_, sched_.phase(step_ + 1), phase_begin_, sched_.learning_rate(step_), &dropout_rng_};
+    const step_context c{
+        step_,        phase_, sched_.phase(step_ + 1), phase_begin_, sched_.learning_rate(step_),
+        &dropout_rng_};
     opt_.set_learning_rate(c.lr);
     step_stats st = algo_.update(policy_, opt_, c);
     st.phase = phase_;
@@ -415,8 +435,12 @@ class basic_trainer {
     if (!(s.step >= 0)) [[unlikely]]
       throw usage_error("step", "must be >= 0");
     const index p = sched_.phase(s.step);
-    const step_context at{s.step, p, sched_.phase(s.step + 1), detail::phase_begin(sched_, s.step),
-                          sched_.learning_rate(s.step), nullptr};
+    const step_context at{s.step,
+                          p,
+                          sched_.phase(s.step + 1),
+                          detail::phase_begin(sched_, s.step),
+                          sched_.learning_rate(s.step),
+                          nullptr};
     algo_.restore_state(s, policy_, at);
     step_ = s.step;
     phase_ = p;
@@ -428,7 +452,8 @@ class basic_trainer {
  private:
   /// `config().cpl.alpha` is the alpha in use (checkpoints store the chosen one there).
   void sync_alpha() {
-    if constexpr (requires(const Algorithm& a) { a.alpha_state(); }) cfg_.cpl.alpha = algo_.alpha_state().alpha;
+    if constexpr (requires(const Algorithm& a) { a.alpha_state(); })
+      cfg_.cpl.alpha = algo_.alpha_state().alpha;
   }
 
   template <class C>
@@ -444,7 +469,9 @@ class basic_trainer {
   }
   template <class C>
   bool call_stop(C& c) {
-    if constexpr (requires { { c.should_stop() } -> std::convertible_to<bool>; })
+    if constexpr (requires {
+                    { c.should_stop() } -> std::convertible_to<bool>;
+                  })
       return static_cast<bool>(c.should_stop());
     else
       return false;
@@ -467,7 +494,8 @@ class basic_trainer {
 /// The trainer the program uses: an `mlp_policy<S>`, BC or CPL (with `Loss`) as `cfg.algo` says,
 /// `Optimizer`, CPL's two-phase schedule from the config. `trainer<float>(cfg, ds, pairs)`.
 template <Real S, class Loss = cpl_loss, class Optimizer = adam<S>>
-using trainer = basic_trainer<mlp_policy<S>, configured_algorithm<S, Loss>, Optimizer, two_phase_schedule, ignore_equal>;
+using trainer = basic_trainer<mlp_policy<S>, configured_algorithm<S, Loss>, Optimizer,
+                              two_phase_schedule, ignore_equal>;
 
 /// A trainer's scalar type, for code written over any trainer.
 template <class T>

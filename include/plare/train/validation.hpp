@@ -45,7 +45,8 @@ inline std::tuple<index, index, index, index, index, index> pair_key(const pair_
 /// same comparison (the same two segments, in either order) always land on the same side, so no
 /// held-out pair is also trained on. `fraction` = 0 keeps every record for training, unchanged.
 /// @throws usage_error `val_fraction` unless 0 <= fraction < 1.
-inline preference_split split_preferences(const preference_dataset& prefs, double fraction, std::uint64_t seed) {
+inline preference_split split_preferences(const preference_dataset& prefs, double fraction,
+                                          std::uint64_t seed) {
   detail::require(std::isfinite(fraction) && fraction >= 0 && fraction < 1, "val_fraction",
                   [&] { return "must lie in [0, 1), got " + std::to_string(fraction); });
   preference_split out;
@@ -66,32 +67,37 @@ inline preference_split split_preferences(const preference_dataset& prefs, doubl
   });
   std::vector<std::size_t> group_begin;  // into `order`
   for (std::size_t i = 0; i < n; ++i)
-    if (i == 0 || detail::pair_key(prefs.records[order[i]].pair) != detail::pair_key(prefs.records[order[i - 1]].pair))
+    if (i == 0 || detail::pair_key(prefs.records[order[i]].pair) !=
+                      detail::pair_key(prefs.records[order[i - 1]].pair))
       group_begin.push_back(i);
   group_begin.push_back(n);
   const std::size_t groups = group_begin.size() - 1;
   std::vector<std::size_t> perm(groups);
   for (std::size_t g = 0; g < groups; ++g) perm[g] = g;
   rng g = rng::stream(seed ^ 0x3C6EF372FE94F82Bull, 0);
-  for (std::size_t i = groups; i > 1; --i) std::swap(perm[i - 1], perm[uniform_index(g, i)]);  // Fisher-Yates
+  for (std::size_t i = groups; i > 1; --i)
+    std::swap(perm[i - 1], perm[uniform_index(g, i)]);  // Fisher-Yates
   std::vector<char> held(n, 0);
   std::size_t taken = 0;
   for (std::size_t k = 0; k < groups && taken < want; ++k)
-    for (std::size_t i = group_begin[perm[k]]; i < group_begin[perm[k] + 1]; ++i, ++taken) held[order[i]] = 1;
+    for (std::size_t i = group_begin[perm[k]]; i < group_begin[perm[k] + 1]; ++i, ++taken)
+      held[order[i]] = 1;
   if (taken == n) [[unlikely]]
-    throw usage_error("val_fraction", "holds out all " + std::to_string(n) + " labels (they are copies of one pair); "
-                                      "lower it or use 0");
-  for (std::size_t i = 0; i < n; ++i) (held[i] ? out.validation : out.train).records.push_back(prefs.records[i]);
+    throw usage_error("val_fraction", "holds out all " + std::to_string(n) +
+                                          " labels (they are copies of one pair); "
+                                          "lower it or use 0");
+  for (std::size_t i = 0; i < n; ++i)
+    (held[i] ? out.validation : out.train).records.push_back(prefs.records[i]);
   return out;
 }
 
 /// A policy's preferences on labelled pairs.
 struct preference_metrics {
-  index pairs = 0;         ///< strict pairs scored (equal labels have no right answer: left out)
-  double accuracy = 0;     ///< share with [A2 > A1] == [second preferred]
-  double loss = 0;         ///< mean CPL loss of the pairs (hard labels, weight 1)
-  double logit_mean = 0;   ///< mean biased logit A+ - lambda A-
-  double saturated = 0;    ///< share with |logit| > cpl_saturation_logit
+  index pairs = 0;        ///< strict pairs scored (equal labels have no right answer: left out)
+  double accuracy = 0;    ///< share with [A2 > A1] == [second preferred]
+  double loss = 0;        ///< mean CPL loss of the pairs (hard labels, weight 1)
+  double logit_mean = 0;  ///< mean biased logit A+ - lambda A-
+  double saturated = 0;   ///< share with |logit| > cpl_saturation_logit
 };
 
 /// Scores labelled pairs with a policy in evaluation mode (dropout off, deterministic), in
@@ -102,7 +108,8 @@ class preference_evaluator {
  public:
   /// `pairs`: the strict ones are kept (y = 0 or 1); `chunk` pairs are scored per pass.
   /// The dataset must outlive the evaluator.
-  preference_evaluator(const trajectory_dataset<S>& ds, const std::vector<training_pair>& pairs, index chunk = 64) {
+  preference_evaluator(const trajectory_dataset<S>& ds, const std::vector<training_pair>& pairs,
+                       index chunk = 64) {
     for (const auto& p : pairs)
       if (p.y == 0.0 || p.y == 1.0) pairs_.push_back(p);
     if (pairs_.empty()) return;
@@ -133,7 +140,8 @@ class preference_evaluator {
       squared_error_log_likelihood<S>(mu_, batch_->act, diff_, logp_);
       detail::segment_scores(o, const_matrix_ref<S>(logp_), scores_);
       for (index k = 0; k < real; ++k) {
-        const double a1 = scores_[static_cast<std::size_t>(k)], a2 = scores_[static_cast<std::size_t>(chunk_ + k)];
+        const double a1 = scores_[static_cast<std::size_t>(k)],
+                     a2 = scores_[static_cast<std::size_t>(chunk_ + k)];
         const bool second = pairs_[static_cast<std::size_t>(first + k)].y > 0.5;
         hits += (a2 > a1) == second ? 1 : 0;
         const double u = second ? a2 - o.contrastive_bias * a1 : a1 - o.contrastive_bias * a2;

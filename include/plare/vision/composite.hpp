@@ -29,9 +29,9 @@ namespace vision {
 /// Where the pieces of a composite lie.
 struct composite_layout {
   int frame_width = 0, frame_height = 0, frames = 0;
-  static constexpr int margin = 15;   ///< white pad on every side
-  static constexpr int top = 30;      ///< first frame row inside the inner canvas
-  static constexpr int gap = 10;      ///< between frames, and before the first
+  static constexpr int margin = 15;  ///< white pad on every side
+  static constexpr int top = 30;     ///< first frame row inside the inner canvas
+  static constexpr int gap = 10;     ///< between frames, and before the first
   static constexpr int caption_scale = 3;
 
   int inner_width() const noexcept { return frame_width * frames + gap * (frames - 1) + 2 * gap; }
@@ -46,8 +46,10 @@ struct composite_layout {
 };
 
 namespace detail {
-inline void fill_rect(rgb_image& img, int x0, int y0, int x1, int y1, std::uint8_t v) {  // [x0, x1) x [y0, y1)
-  x0 = std::max(x0, 0), y0 = std::max(y0, 0), x1 = std::min(x1, img.width), y1 = std::min(y1, img.height);
+inline void fill_rect(rgb_image& img, int x0, int y0, int x1, int y1,
+                      std::uint8_t v) {  // [x0, x1) x [y0, y1)
+  x0 = std::max(x0, 0), y0 = std::max(y0, 0), x1 = std::min(x1, img.width),
+  y1 = std::min(y1, img.height);
   for (int y = y0; y < y1; ++y)
     for (int x = x0; x < x1; ++x) {
       auto* p = img.at(x, y);
@@ -62,8 +64,9 @@ inline rgb_image composite(const std::vector<rgb_image>& frames) {
   composite_layout L{frames[0].width, frames[0].height, static_cast<int>(frames.size())};
   for (const auto& f : frames)
     plare::detail::require(f.width == L.frame_width && f.height == L.frame_height, "images", [&] {
-      return "composite frames differ in size: " + std::to_string(f.width) + "x" + std::to_string(f.height) + " and " +
-             std::to_string(L.frame_width) + "x" + std::to_string(L.frame_height);
+      return "composite frames differ in size: " + std::to_string(f.width) + "x" +
+             std::to_string(f.height) + " and " + std::to_string(L.frame_width) + "x" +
+             std::to_string(L.frame_height);
     });
   rgb_image img(L.width(), L.height(), 255);
   const int m = L.margin, W = L.inner_width(), H = L.inner_height();
@@ -74,7 +77,8 @@ inline rgb_image composite(const std::vector<rgb_image>& frames) {
   detail::fill_rect(img, m, m + H - 10, m + W, m + H - 7, 0);
   for (int i = 0; i < L.frames; ++i) {
     const int x = L.frame_x(i), y = L.frame_y();
-    detail::fill_rect(img, x - 1, y - 1, x + L.frame_width + 1, y + L.frame_height + 1, 0);  // border
+    detail::fill_rect(img, x - 1, y - 1, x + L.frame_width + 1, y + L.frame_height + 1,
+                      0);  // border
     const auto& f = frames[static_cast<std::size_t>(i)];
     const std::size_t row = static_cast<std::size_t>(L.frame_width) * 3;
     for (int r = 0; r < L.frame_height; ++r) std::memcpy(img.at(x, y + r), f.at(0, r), row);
@@ -87,11 +91,13 @@ inline rgb_image composite(const std::vector<rgb_image>& frames) {
 inline rgb_image composite_frame(const rgb_image& img, const composite_layout& L, int i) {
   rgb_image f(L.frame_width, L.frame_height);
   if (img.width != L.width() || img.height != L.height())
-    throw usage_error("images", "a " + std::to_string(img.width) + "x" + std::to_string(img.height) +
-                                    " image is not a composite of this layout (" + std::to_string(L.width()) + "x" +
-                                    std::to_string(L.height()) + ")");
+    throw usage_error("images",
+                      "a " + std::to_string(img.width) + "x" + std::to_string(img.height) +
+                          " image is not a composite of this layout (" + std::to_string(L.width()) +
+                          "x" + std::to_string(L.height()) + ")");
   const std::size_t row = static_cast<std::size_t>(L.frame_width) * 3;
-  for (int r = 0; r < L.frame_height; ++r) std::memcpy(f.at(0, r), img.at(L.frame_x(i), L.frame_y() + r), row);
+  for (int r = 0; r < L.frame_height; ++r)
+    std::memcpy(f.at(0, r), img.at(L.frame_x(i), L.frame_y() + r), row);
   return f;
 }
 
