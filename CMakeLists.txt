@@ -11,6 +11,8 @@ option(PLARE_INSTALL          "Add install rules"                        ${PROJE
 option(PLARE_WERROR           "Warnings are errors (plare's own targets only)" OFF)
 option(PLARE_SANITIZE         "Build tests with ASan + UBSan"            OFF)
 option(PLARE_UNITY_TESTS      "Compile each test executable as one translation unit" ON)
+option(PLARE_PCH_TESTS        "Build the tests with a precompiled header of the third-party headers (tests/pch.hpp)" ON)
+option(PLARE_UNITY_PROGRAM    "Compile the plare program as one translation unit (faster clean build; OFF for quicker edits of one subcommand)" ON)
 # plare's own executables (the program, examples, tests, benchmarks) are built for the machine
 # that builds them (PLARE_NATIVE) and with OpenMP when found (PLARE_OPENMP), so what users run is
 # as fast as the benchmarks. Never applied to consumers of the headers. PLARE_NATIVE=OFF gives a
@@ -33,8 +35,9 @@ if(PLARE_BUILD_TESTS OR PLARE_BUILD_EXAMPLES OR PLARE_BUILD_BENCHMARKS)
       -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
     target_link_options(plare_dev_flags INTERFACE -fsanitize=address,undefined)
   endif()
-  # plare_native_flags: the instruction set; plare_fast_flags: that plus OpenMP. Every
-  # translation unit of one executable must share the OpenMP setting (core/parallel.hpp).
+  # plare_native_flags: the instruction set; plare_fast_flags: that plus OpenMP. plare's inline
+  # code is tagged with the OpenMP setting (config.hpp; tests/core/abi_test.cpp), Eigen's is not:
+  # keep one setting per executable.
   add_library(plare_native_flags INTERFACE)
   add_library(plare_fast_flags INTERFACE)
   target_link_libraries(plare_fast_flags INTERFACE plare_native_flags)

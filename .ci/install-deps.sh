@@ -3,7 +3,7 @@
 # nothing when they are all present). Run as root.
 set -euo pipefail
 packages=(
-  build-essential cmake pkg-config ccache
+  build-essential cmake pkg-config ccache ninja-build
   libeigen3-dev                       # plare::core
   libxtensor-dev xtl-dev nlohmann-json3-dev   # plare::io
   libstb-dev                          # plare::image

@@ -5,9 +5,14 @@ plare_configure() {
   shift
   bash "$(dirname "${BASH_SOURCE[0]}")/install-deps.sh"
   mkdir -p "$build"
-  local launcher=()
+  local launcher=() generator=()
   command -v ccache >/dev/null && launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache)
-  cmake -S . -B "$build" "$@" "${launcher[@]}" > "$build/configure.log" 2>&1 \
+  # Ninja for a new build folder (its .ninja_log feeds .ci/compile_report.sh); a folder made
+  # before keeps the generator it has (CMake refuses to change it)
+  if [ ! -f "$build/CMakeCache.txt" ] && command -v ninja >/dev/null; then generator=(-G Ninja); fi
+  # the tests' precompiled header: ccache caches its users only with these
+  export CCACHE_SLOPPINESS=pch_defines,time_macros
+  cmake -S . -B "$build" "${generator[@]}" "$@" "${launcher[@]}" > "$build/configure.log" 2>&1 \
     || { cat "$build/configure.log"; return 1; }
   grep -E "plare components" "$build/configure.log" || true
 }

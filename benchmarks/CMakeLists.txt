@@ -15,9 +15,15 @@ endif()
 if(NOT TARGET PkgConfig::HTTPLIB OR NOT TARGET plare::http OR NOT TARGET plare::image OR NOT TARGET plare::mujoco)
   list(FILTER PLARE_BENCH_SOURCES EXCLUDE REGEX "vlm_throughput_bench\\.cpp$")
 endif()
+# Not part of the default build (`cmake --build`): build one (`--target bench_train_step_bench`)
+# or all (`--target plare_benchmarks`). CI compiles them in the sanitizer pass (.ci/sanitize.sh),
+# where an -O0 build costs a fraction of the -O3 one the Release stage paid for binaries it never
+# ran.
+add_custom_target(plare_benchmarks)
 foreach(src IN LISTS PLARE_BENCH_SOURCES)
   get_filename_component(stem ${src} NAME_WE)
-  add_executable(bench_${stem} ${src})
+  add_executable(bench_${stem} EXCLUDE_FROM_ALL ${src})
+  add_dependencies(plare_benchmarks bench_${stem})
   # the same flags as the program (plare_fast_flags: -march=native and OpenMP with PLARE_NATIVE)
   target_link_libraries(bench_${stem} PRIVATE plare::core benchmark::benchmark_main plare_dev_flags plare_fast_flags)
   target_compile_options(bench_${stem} PRIVATE -O3 -DNDEBUG)

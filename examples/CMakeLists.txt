@@ -6,12 +6,18 @@ if(NOT TARGET plare::io)
   return()
 endif()
 file(GLOB PLARE_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/plare/*.cpp)
-list(REMOVE_ITEM PLARE_CLI_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/plare/main.cpp)
-# everything but main as one object library: the program links it, and so does a test program
-# that adds a teacher of its own with one registration line (tests/cli); PUBLIC, so both get the
-# same flags (plare_fast_flags: -march=native, OpenMP)
+# the whole program (main.cpp too) as one object library: the program links it, and so does a
+# test program that adds a teacher of its own with one registration line (tests/cli), without
+# compiling any of it again; PUBLIC, so both get the same flags (plare_fast_flags: -march=native,
+# OpenMP)
 add_library(plare_cli_objects OBJECT ${PLARE_CLI_SOURCES})
 target_link_libraries(plare_cli_objects PUBLIC plare::core plare::io CLI11::CLI11 plare_dev_flags plare_fast_flags)
+# one translation unit: every cmd_*.cpp parses CLI11, nlohmann-json, Eigen and the plare headers
+# and emits the same inline code (CLI11's App and formatter, the JSON parser, Eigen's kernels);
+# joined, they are parsed and emitted once
+if(PLARE_UNITY_PROGRAM)
+  set_target_properties(plare_cli_objects PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 0)
+endif()
 # the Gemini teacher's per-task prompt files (plare label --teacher gemini)
 target_compile_definitions(plare_cli_objects PRIVATE PLARE_PROMPTS_DIR="${CMAKE_CURRENT_SOURCE_DIR}/prompts")
 foreach(component image mujoco http npz hdf5)
@@ -19,10 +25,9 @@ foreach(component image mujoco http npz hdf5)
     target_link_libraries(plare_cli_objects PUBLIC plare::${component})
   endif()
 endforeach()
-add_executable(plare_cli ${CMAKE_CURRENT_SOURCE_DIR}/plare/main.cpp)
+add_executable(plare_cli $<TARGET_OBJECTS:plare_cli_objects>)
 set_target_properties(plare_cli PROPERTIES OUTPUT_NAME plare RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
 target_link_libraries(plare_cli PRIVATE plare_cli_objects)
-set(PLARE_CLI_MAIN ${CMAKE_CURRENT_SOURCE_DIR}/plare/main.cpp CACHE INTERNAL "the plare program's main()")
 
 # a PLARE run configured at compile time (plare::experiment; issue 16)
 add_executable(point_mass_experiment ${CMAKE_CURRENT_SOURCE_DIR}/experiment/point_mass_experiment.cpp)

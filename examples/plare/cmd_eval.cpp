@@ -9,7 +9,8 @@
 #include "cli.hpp"
 #include "tasks.hpp"
 
-namespace {
+// named, not anonymous: the unity build of the program (PLARE_UNITY_PROGRAM) joins every cmd_*.cpp
+namespace plare_cli::eval_cmd {
 
 namespace fs = std::filesystem;
 
@@ -85,4 +86,4 @@ plare_cli::registrar reg{
        return [o] { return run(*o); };
      }}};
 
-}  // namespace
+}  // namespace plare_cli::eval_cmd

@@ -16,7 +16,8 @@
 #include "datasets.hpp"
 #include "guards.hpp"
 
-namespace {
+// named, not anonymous: the unity build of the program (PLARE_UNITY_PROGRAM) joins every cmd_*.cpp
+namespace plare_cli::export_cmd {
 namespace fs = std::filesystem;
 
 struct export_options {
@@ -147,4 +148,4 @@ plare_cli::registrar reg_import{
        app.add_flag("--force", o->force, "replace the dataset at --out");
        return [o] { return run_import(*o); };
      }}};
-}  // namespace
+}  // namespace plare_cli::export_cmd

@@ -8,7 +8,8 @@
 #include "guards.hpp"
 #include "tasks.hpp"
 
-namespace {
+// named, not anonymous: the unity build of the program (PLARE_UNITY_PROGRAM) joins every cmd_*.cpp
+namespace plare_cli::generate_cmd {
 
 struct generate_options {
   std::string task;
@@ -129,4 +130,4 @@ plare_cli::registrar reg{
            ->check(CLI::IsMember({"float32", "float64"}));
        return [o] { return run(*o); };
      }}};
-}  // namespace
+}  // namespace plare_cli::generate_cmd

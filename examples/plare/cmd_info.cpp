@@ -6,7 +6,8 @@
 #include "cli.hpp"
 #include "datasets.hpp"
 
-namespace {
+// named, not anonymous: the unity build of the program (PLARE_UNITY_PROGRAM) joins every cmd_*.cpp
+namespace plare_cli::info_cmd {
 
 std::uintmax_t directory_bytes(const std::filesystem::path& dir) {
   std::uintmax_t n = 0;
@@ -69,4 +70,4 @@ plare_cli::registrar reg{{"info", "describe a trajectory or preference dataset",
                                 ->required();
                             return [path] { return run(*path); };
                           }}};
-}  // namespace
+}  // namespace plare_cli::info_cmd

@@ -17,7 +17,8 @@
 #include "gemini.hpp"
 #include "tasks.hpp"
 
-namespace {
+// named, not anonymous: the unity build of the program (PLARE_UNITY_PROGRAM) joins every cmd_*.cpp
+namespace plare_cli::label_cmd {
 
 struct label_options {
   std::string dataset;
@@ -445,4 +446,4 @@ plare_cli::registrar reg{
        o->frame_options.declare(app, plare_cli::frame_selectors(), "--frames");
        return [o] { return run(*o); };
      }}};
-}  // namespace
+}  // namespace plare_cli::label_cmd

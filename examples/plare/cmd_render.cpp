@@ -9,7 +9,8 @@
 #include "cli.hpp"
 #include "tasks.hpp"
 
-namespace {
+// named, not anonymous: the unity build of the program (PLARE_UNITY_PROGRAM) joins every cmd_*.cpp
+namespace plare_cli::render_cmd {
 
 struct render_options {
   std::string dataset;
@@ -76,5 +77,5 @@ plare_cli::registrar reg{
            "camera name (Sawyer tasks: corner, the default, or corner2, PLARE's VLM view)");
        return [o] { return run(*o); };
      }}};
-}  // namespace
+}  // namespace plare_cli::render_cmd
 #endif

@@ -6,7 +6,8 @@
 
 #include "cli.hpp"
 
-namespace {
+// named, not anonymous: the unity build of the program (PLARE_UNITY_PROGRAM) joins every cmd_*.cpp
+namespace plare_cli::report_cmd {
 namespace fs = std::filesystem;
 
 struct report_options {
@@ -86,4 +87,4 @@ plare_cli::registrar reg{
            ->capture_default_str();
        return [o] { return run(*o); };
      }}};
-}  // namespace
+}  // namespace plare_cli::report_cmd

@@ -26,7 +26,8 @@
 #include "datasets.hpp"
 #include "tasks.hpp"
 
-namespace {
+// named, not anonymous: the unity build of the program (PLARE_UNITY_PROGRAM) joins every cmd_*.cpp
+namespace plare_cli::train_cmd {
 
 namespace fs = std::filesystem;
 
@@ -961,4 +962,4 @@ plare_cli::registrar reg{
        };
      }}};
 
-}  // namespace
+}  // namespace plare_cli::train_cmd

@@ -24,7 +24,8 @@ nlohmann::json build_summary() {
 
 }  // namespace plare_cli
 
-namespace {
+// named, not anonymous: the unity build of the program (PLARE_UNITY_PROGRAM) joins every cmd_*.cpp
+namespace plare_cli::version_cmd {
 plare_cli::registrar reg{
     {"version",
      "print the plare version, the components built in and what the binary was built for",
@@ -58,4 +59,4 @@ plare_cli::registrar reg{
          return {{"version", PLARE_VERSION_STRING}, {"components", components}, {"build", build}};
        };
      }}};
-}  // namespace
+}  // namespace plare_cli::version_cmd

@@ -9,10 +9,21 @@
 #define PLARE_VERSION_STRING "0.1.0"
 
 /// The inline namespace carries the version, so objects built against two plare versions fail to
-/// link instead of silently mixing layouts (nlohmann-json's lesson).
+/// link instead of silently mixing layouts (nlohmann-json's lesson), and the settings that change
+/// inline bodies: with OpenMP (`_OPENMP`), core/parallel.hpp's loops and the trainer's tiles run
+/// in parallel regions, without it serially. Two translation units built one with -fopenmp and
+/// one without would otherwise each emit `plare::v0_1::...` inline functions with different
+/// bodies, and the linker would keep one of them for both (an ODR violation no tool reports);
+/// with the tag they are different functions. (Eigen's own inline code has no such tag: an
+/// executable should still keep one setting.)
+#if defined(_OPENMP)
+#define PLARE_ABI_NAMESPACE v0_1_omp
+#else
+#define PLARE_ABI_NAMESPACE v0_1
+#endif
 #define PLARE_BEGIN_NAMESPACE \
   namespace plare {           \
-  inline namespace v0_1 {
+  inline namespace PLARE_ABI_NAMESPACE {
 #define PLARE_END_NAMESPACE \
   }                         \
   }

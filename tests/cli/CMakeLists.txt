@@ -13,7 +13,7 @@ foreach(t test_cli test_cli_train test_cli_durable test_cli_kill)
 endforeach()
 
 # the program plus a teacher registered in a test file: registries and exit codes end to end
-add_executable(plare_with_coin ${PLARE_CLI_MAIN} coin_teacher.cpp)
+add_executable(plare_with_coin $<TARGET_OBJECTS:plare_cli_objects> coin_teacher.cpp)
 target_link_libraries(plare_with_coin PRIVATE plare_cli_objects)
 target_include_directories(plare_with_coin PRIVATE ${PROJECT_SOURCE_DIR}/examples/plare)
 plare_add_test(test_cli_components SOURCES components_test.cpp LINKS plare::io TIMEOUT 120)

@@ -40,22 +40,16 @@ if(TARGET plare::mujoco)
   add_executable(gemini_kill_driver gemini_kill_driver.cpp)
   target_link_libraries(gemini_kill_driver PRIVATE plare::core plare::io plare::http plare::image plare::mujoco plare_dev_flags plare_fast_flags)
   target_compile_definitions(gemini_kill_driver PRIVATE PLARE_PROMPTS_DIR="${PROJECT_SOURCE_DIR}/examples/prompts")
-  # two executables of one file: the 300-pair run, and the kill -9 test (each ~30-40 s here)
-  # and the OpenAI-compatible teacher's 300-pair run (issue 18)
-  foreach(case IN ITEMS 1 2 3)
-    if(case EQUAL 1)
-      set(_name test_gemini_run)
-    elseif(case EQUAL 2)
-      set(_name test_gemini_kill)
-    else()
-      set(_name test_openai_run)
-    endif()
-    plare_add_test(${_name} SOURCES gemini_run_test.cpp
-      LINKS plare::http plare::image plare::io plare::mujoco PkgConfig::HTTPLIB
-      LABELS mujoco TIMEOUT 240)
-    add_dependencies(${_name} gemini_kill_driver)
-    target_compile_definitions(${_name} PRIVATE PLARE_GEMINI_CASE=${case}
-      PLARE_PROMPTS_DIR="${PROJECT_SOURCE_DIR}/examples/prompts"
-      PLARE_GEMINI_KILL_DRIVER="$<TARGET_FILE:gemini_kill_driver>")
-  endforeach()
+  # one executable, three CTest tests run in parallel: the 300-pair run through each teacher and
+  # the kill -9 test (each ~30-40 s here)
+  plare_add_test(test_gemini_run SOURCES gemini_run_test.cpp
+    LINKS plare::http plare::image plare::io plare::mujoco PkgConfig::HTTPLIB
+    LABELS mujoco TIMEOUT 240 NO_CTEST)
+  add_dependencies(test_gemini_run gemini_kill_driver)
+  target_compile_definitions(test_gemini_run PRIVATE
+    PLARE_PROMPTS_DIR="${PROJECT_SOURCE_DIR}/examples/prompts"
+    PLARE_GEMINI_KILL_DRIVER="$<TARGET_FILE:gemini_kill_driver>")
+  plare_add_test_case(test_gemini_run test_gemini_run "--test-case=300 drawer-open pairs*")
+  plare_add_test_case(test_gemini_kill test_gemini_run "--test-case=SIGKILL mid-run*")
+  plare_add_test_case(test_openai_run test_gemini_run "--test-case=the OpenAI-compatible teacher*")
 endif()

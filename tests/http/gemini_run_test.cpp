@@ -132,7 +132,6 @@ std::string dir_for(const std::string& name) {
 
 }  // namespace
 
-#if PLARE_GEMINI_CASE == 1 || PLARE_GEMINI_CASE == 3
 /// The 300-pair run with teacher T (Gemini's native API, or the OpenAI-compatible one on the
 /// fake's /v1 endpoint): the same faults, the same must-holds.
 template <class Teacher>
@@ -212,24 +211,18 @@ void run_300(bool openai) {
   CHECK(files.find(fake.key) == std::string::npos);
   std::filesystem::remove_all(dir);
 }
-#endif
 
-#if PLARE_GEMINI_CASE == 1
 TEST_CASE(
     "300 drawer-open pairs, 16 in flight, 20% retryable faults: the rule's labels, each asked "
     "once") {
   run_300<plare::http::gemini_teacher>(false);
 }
-#endif
-#if PLARE_GEMINI_CASE == 3
 TEST_CASE(
     "the OpenAI-compatible teacher: 300 drawer-open pairs, 16 in flight, 20% retryable faults, the "
     "same must-holds") {
   run_300<plare::http::openai_teacher>(true);
 }
-#endif
 
-#if PLARE_GEMINI_CASE == 2
 TEST_CASE(
     "SIGKILL mid-run, then reruns: recorded answers kept, at most the in-flight asked again, same "
     "labels") {
@@ -347,4 +340,3 @@ TEST_CASE(
   CHECK(fake.problems().empty());
   std::filesystem::remove_all(dir);
 }
-#endif

@@ -14,7 +14,7 @@ if(TARGET plare_cli)
 endif()
 # built with OpenMP, as the program is: a one-tile batch ran outside any parallel region, so Eigen
 # parallelised its GEMMs itself and allocated packing blocks (now core/parallel.hpp run_serial)
-plare_add_test(test_learn_alloc SOURCES alloc_test.cpp LABELS fast)
+plare_add_test(test_learn_alloc SOURCES alloc_test.cpp LABELS fast NO_PCH)
 # issue 25: batch diagnostics, held-out split, alpha auto (about a second in Release)
 plare_add_test(test_learn_diag SOURCES diag_test.cpp TIMEOUT 120)
 if(TARGET plare_cli)
@@ -40,6 +40,6 @@ if(TARGET point_mass_experiment)
   # not in the sanitizer pass)
   add_test(NAME example.point_mass_experiment
            COMMAND point_mass_experiment ${CMAKE_CURRENT_BINARY_DIR}/point_mass_experiment 300 300)
-  set_tests_properties(example.point_mass_experiment PROPERTIES TIMEOUT 120
+  set_tests_properties(example.point_mass_experiment PROPERTIES TIMEOUT 120 ENVIRONMENT OMP_WAIT_POLICY=PASSIVE
     PASS_REGULAR_EXPRESSION "labelled 300 pairs: [0-9]+ first, [0-9]+ second, [0-9]+ equal.*success over 50 episodes after 300 updates \\(CPL after 40% BC\\): [0-9.]+%")
 endif()

@@ -5,4 +5,4 @@ plare_add_test(test_perf_fast_path SOURCES fast_path_test.cpp LABELS fast NO_OPE
 if(TARGET OpenMP::OpenMP_CXX)
   plare_add_test(test_perf_fast_path_omp SOURCES fast_path_test.cpp LABELS fast)
 endif()
-plare_add_test(test_perf_act_alloc SOURCES act_alloc_test.cpp LABELS fast)
+plare_add_test(test_perf_act_alloc SOURCES act_alloc_test.cpp LABELS fast NO_PCH)
