@@ -7,7 +7,9 @@ packages=(
   libeigen3-dev                       # plare::core
   libxtensor-dev xtl-dev nlohmann-json3-dev   # plare::io
   libstb-dev                          # plare::image
+  gnuplot-nox                         # plare report: the plots (the tables print without it)
   libmujoco-dev libosmesa6-dev        # plare::mujoco (headless rendering through OSMesa)
+  libqhull-dev                        # ... whose CMake target names /usr/include/libqhull_r (Debian 12 does not depend on it): consumers of the installed package need it
   libcurl4-openssl-dev                # plare::http
   libcpp-httplib-dev                  # loopback fake VLM server in the tests
   doctest-dev libbenchmark-dev libcli11-dev
