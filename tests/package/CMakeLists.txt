@@ -25,3 +25,41 @@ add_test(NAME package.add_subdirectory
     --test-command consumer ${CMAKE_CURRENT_BINARY_DIR}/add_subdirectory/data)
 set_tests_properties(package.add_subdirectory PROPERTIES LABELS package
                      PASS_REGULAR_EXPRESSION "consumer ok: 3 episodes")
+
+# every umbrella header (plare/plare.hpp and one per component) compiles alone in a consumer of
+# the installed package, against its own component's target
+set(_umbrellas core)
+foreach(c IN LISTS PLARE_COMPONENTS)
+  if(NOT c STREQUAL "core")
+    list(APPEND _umbrellas ${c})
+  endif()
+  if(c STREQUAL "http" AND TARGET plare::image AND TARGET plare::io)
+    list(APPEND _umbrellas http+image+io)
+  endif()
+endforeach()
+list(JOIN _umbrellas " " _umbrella_text)
+string(REPLACE "+" "\\+" _umbrella_regex "${_umbrella_text}")
+add_test(NAME package.umbrella
+  COMMAND ${CMAKE_CTEST_COMMAND} --build-and-test
+    ${CMAKE_CURRENT_SOURCE_DIR}/umbrella ${CMAKE_CURRENT_BINARY_DIR}/umbrella
+    --build-generator ${CMAKE_GENERATOR}
+    --build-options -DCMAKE_PREFIX_PATH=${_prefix} -DCMAKE_BUILD_TYPE=Release
+    --test-command umbrella)
+# eight translation units: built two at a time
+set_tests_properties(package.umbrella PROPERTIES FIXTURES_REQUIRED plare_installed LABELS package
+                     ENVIRONMENT CMAKE_BUILD_PARALLEL_LEVEL=2
+                     PASS_REGULAR_EXPRESSION "umbrella headers ok: ${_umbrella_regex}\n")
+
+# examples/deploy, built against the installed package, run on a checkpoint trained here
+if(TARGET plare::mujoco AND TARGET plare_cli)
+  add_test(NAME package.deploy
+    COMMAND ${CMAKE_CTEST_COMMAND} --build-and-test
+      ${PROJECT_SOURCE_DIR}/examples/deploy ${CMAKE_CURRENT_BINARY_DIR}/deploy
+      --build-generator ${CMAKE_GENERATOR}
+      --build-options -DCMAKE_PREFIX_PATH=${_prefix} -DCMAKE_BUILD_TYPE=Release
+      --test-command ${CMAKE_COMMAND} -DPLARE=$<TARGET_FILE:plare_cli>
+        -DDEPLOY=${CMAKE_CURRENT_BINARY_DIR}/deploy/deploy -DWORK=${CMAKE_CURRENT_BINARY_DIR}/deploy_run
+        -P ${CMAKE_CURRENT_SOURCE_DIR}/deploy_run.cmake)
+  set_tests_properties(package.deploy PROPERTIES FIXTURES_REQUIRED plare_installed LABELS package
+                       PASS_REGULAR_EXPRESSION "act latency over 5 actions: p50 [0-9.]+ us, p90 [0-9.]+ us, p99 [0-9.]+ us, max [0-9.]+ us")
+endif()
