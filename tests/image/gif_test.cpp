@@ -1,6 +1,7 @@
 // SPDX-License-Identifier: MIT
 // The GIF encoder against an independent decoder (stb_image's, from Debian's libstb).
 #include <doctest/doctest.h>
+#include <stb_image.h>
 
 #include <cstdlib>
 #include <plare/core/rng.hpp>
@@ -52,6 +53,81 @@ plare::rgb_image random_image(int w, int h, int colours, plare::rng& g) {
   return img;
 }
 
+/// A strict reading of one-frame GIF bytes' LZW stream (stb's decoder forgives an end code of
+/// the wrong width): the stream starts with a clear code, ends with the end code, read at the
+/// width a decoder has then reached, right after the last pixel, and only zero padding follows.
+/// Returns the indices.
+std::vector<std::uint8_t> strict_lzw(const std::vector<std::uint8_t>& gif, std::size_t pixels) {
+  std::size_t at = 13 + 256 * 3;  // header, screen descriptor, global colour table
+  while (gif.at(at) == 0x21) {    // extensions
+    at += 2;
+    while (gif.at(at) != 0) at += gif[at] + 1u;
+    ++at;
+  }
+  REQUIRE(gif.at(at) == 0x2C);
+  at += 10;
+  REQUIRE(gif.at(at) == 8);  // minimum code size
+  ++at;
+  std::vector<std::uint8_t> data;
+  while (gif.at(at) != 0) {
+    data.insert(data.end(), gif.begin() + static_cast<std::ptrdiff_t>(at + 1),
+                gif.begin() + static_cast<std::ptrdiff_t>(at + 1 + gif[at]));
+    at += gif[at] + 1u;
+  }
+  std::size_t bit = 0;
+  auto read = [&](int width) {
+    std::uint32_t c = 0;
+    for (int i = 0; i < width; ++i, ++bit) {
+      REQUIRE(bit / 8 < data.size());
+      c |= static_cast<std::uint32_t>((data[bit / 8] >> (bit % 8)) & 1u) << i;
+    }
+    return c;
+  };
+  std::vector<std::vector<std::uint8_t>> table;
+  auto reset = [&] {
+    table.assign(258, {});
+    for (int i = 0; i < 256; ++i)
+      table[static_cast<std::size_t>(i)] = {static_cast<std::uint8_t>(i)};
+  };
+  std::vector<std::uint8_t> out;
+  int width = 9;
+  std::int64_t old = -1;
+  REQUIRE(read(width) == 256);
+  reset();
+  for (;;) {
+    const std::uint32_t c = read(width);
+    if (c == 256) {
+      reset();
+      width = 9;
+      old = -1;
+      continue;
+    }
+    if (c == 257) break;
+    REQUIRE_MESSAGE(out.size() < pixels, "codes after the last pixel");
+    std::vector<std::uint8_t> s;
+    if (c < table.size()) {
+      s = table[c];
+    } else {
+      REQUIRE(c == table.size());
+      REQUIRE(old >= 0);
+      s = table[static_cast<std::size_t>(old)];
+      s.push_back(s.front());
+    }
+    if (old >= 0 && table.size() < 4096) {
+      auto e = table[static_cast<std::size_t>(old)];
+      e.push_back(s.front());
+      table.push_back(e);
+      if (table.size() == (1u << width) && width < 12) ++width;
+    }
+    out.insert(out.end(), s.begin(), s.end());
+    old = c;
+  }
+  CHECK(out.size() == pixels);
+  CHECK((data.size() * 8 - bit) < 8);  // nothing but the last byte's padding
+  for (; bit < data.size() * 8; ++bit) CHECK(((data[bit / 8] >> (bit % 8)) & 1u) == 0);
+  return out;
+}
+
 }  // namespace
 
 TEST_CASE("gif: a known three-frame animation round-trips exactly, with its delays") {
@@ -92,9 +168,13 @@ TEST_CASE("gif: LZW survives table resets and every code width (random 256-colou
     for (int colours : {2, 16, 256}) {
       CAPTURE(colours);
       const auto img = random_image(w, h, colours, g);
-      const auto dec = decode(plare::encode_gif(std::span<const plare::rgb_image>(&img, 1), 10));
+      const auto bytes = plare::encode_gif(std::span<const plare::rgb_image>(&img, 1), 10);
+      const auto dec = decode(bytes);
       REQUIRE(dec.frames == 1);
       CHECK(frame_of(dec, 0) == img.pixels);
+      const auto indices =
+          strict_lzw(bytes, static_cast<std::size_t>(w) * static_cast<std::size_t>(h));
+      REQUIRE(indices.size() == static_cast<std::size_t>(w) * static_cast<std::size_t>(h));
     }
   }
   // runs of one colour make long strings: the widths grow slowly, the table fills late
@@ -102,6 +182,24 @@ TEST_CASE("gif: LZW survives table resets and every code width (random 256-colou
   for (int x = 0; x < 400; x += 37) flat.at(x, x % 300)[1] = 200;
   const auto dec = decode(plare::encode_gif(std::span<const plare::rgb_image>(&flat, 1), 10));
   CHECK(frame_of(dec, 0) == flat.pixels);
+}
+
+TEST_CASE("gif: the end code's width when the last entry fills a width (511, 1023, 2047)") {
+  // indices whose adjacent pairs are all distinct make one code per pixel, so N pixels end
+  // with code 256 + N as the last entry: N = 255, 767, 1791 end exactly at 2^k - 1, where the
+  // decoder widens before it reads the end code
+  for (int n : {254, 255, 256, 766, 767, 768, 1790, 1791, 1792}) {
+    CAPTURE(n);
+    plare::rgb_image img(n, 1);
+    for (int i = 0; i < n; ++i) {
+      const int d = 1 + 2 * (i / 256);  // blocks of i * d mod 256, d odd: new pairs throughout
+      img.at(i, 0)[2] = static_cast<std::uint8_t>((i % 256) * d % 256);
+    }
+    const auto bytes = plare::encode_gif(std::span<const plare::rgb_image>(&img, 1), 10);
+    const auto indices = strict_lzw(bytes, static_cast<std::size_t>(n));
+    REQUIRE(indices.size() == static_cast<std::size_t>(n));
+    CHECK(frame_of(decode(bytes), 0) == img.pixels);
+  }
 }
 
 TEST_CASE("gif: more than 256 colours are approximated by median cut or the fixed cube") {
