@@ -28,7 +28,7 @@ plare_add_test(test_mujoco_sweep_into SOURCES sweep_into_test.cpp LINKS ${_links
 
 # `plare generate` + `plare render` on drawer-open, as a user runs them
 if(TARGET plare_cli AND TARGET plare::image AND TARGET plare::io)
-  plare_add_test(test_mujoco_cli SOURCES cli_render_test.cpp sweep_into_cli_test.cpp LINKS plare::mujoco plare::image plare::io LABELS mujoco TIMEOUT 120)
+  plare_add_test(test_mujoco_cli SOURCES cli_render_test.cpp sweep_into_cli_test.cpp video_cli_test.cpp LINKS plare::mujoco plare::image plare::io LABELS mujoco TIMEOUT 120)
   target_compile_definitions(test_mujoco_cli PRIVATE PLARE_CLI_PATH="$<TARGET_FILE:plare_cli>")
   add_dependencies(test_mujoco_cli plare_cli)
 endif()

@@ -13,7 +13,7 @@ endfunction()
 step(${PLARE} generate --task drawer-open --episodes 2 --seed 3 --out ${WORK}/ds --quiet)
 step(${PLARE} label --dataset ${WORK}/ds --pairs 20 --segment-length 10 --seed 1 --out ${WORK}/labels --quiet)
 step(${PLARE} train --dataset ${WORK}/ds --labels ${WORK}/labels --algo bc --hidden 8,8 --steps 4
-     --batch 4 --seed 1 --out ${WORK}/run --quiet)
+     --batch 4 --eval-episodes 0 --seed 1 --out ${WORK}/run --quiet)
 step(${DEPLOY} ${WORK}/run --task drawer-open --hz 10 --steps 5)
 message("${step_output}")
 if(NOT step_output MATCHES "5 actions at 10.0 Hz")
