@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # The `slow` test tier: kill -9 loops at random moments of plare train, generate and label
-# (about a minute on 2 cores). Reuses the Release build of .ci/test.sh.
+# (about a minute on 2 cores), and the installed-package consumers that compile much
+# (package.umbrella: every umbrella header alone; package.deploy: examples/deploy). Reuses
+# the Release build of .ci/test.sh.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 source .ci/lib.sh

@@ -45,8 +45,9 @@ add_test(NAME package.umbrella
     --build-generator ${CMAKE_GENERATOR}
     --build-options -DCMAKE_PREFIX_PATH=${_prefix} -DCMAKE_BUILD_TYPE=Release
     --test-command umbrella)
-# eight translation units: built two at a time
-set_tests_properties(package.umbrella PROPERTIES FIXTURES_REQUIRED plare_installed LABELS package
+# eight translation units, built two at a time: about a minute and a half of compiling, so the
+# `slow` tier (.ci/slow.sh, part of CI), not the Release suite
+set_tests_properties(package.umbrella PROPERTIES FIXTURES_REQUIRED plare_installed LABELS "package;slow"
                      ENVIRONMENT CMAKE_BUILD_PARALLEL_LEVEL=2
                      PASS_REGULAR_EXPRESSION "umbrella headers ok: ${_umbrella_regex}\n")
 
@@ -60,6 +61,7 @@ if(TARGET plare::mujoco AND TARGET plare_cli)
       --test-command ${CMAKE_COMMAND} -DPLARE=$<TARGET_FILE:plare_cli>
         -DDEPLOY=${CMAKE_CURRENT_BINARY_DIR}/deploy/deploy -DWORK=${CMAKE_CURRENT_BINARY_DIR}/deploy_run
         -P ${CMAKE_CURRENT_SOURCE_DIR}/deploy_run.cmake)
-  set_tests_properties(package.deploy PROPERTIES FIXTURES_REQUIRED plare_installed LABELS package
+  # a compile of the MuJoCo headers in Release: the `slow` tier, like package.umbrella
+  set_tests_properties(package.deploy PROPERTIES FIXTURES_REQUIRED plare_installed LABELS "package;slow"
                        PASS_REGULAR_EXPRESSION "act latency over 5 actions: p50 [0-9.]+ us, p90 [0-9.]+ us, p99 [0-9.]+ us, max [0-9.]+ us")
 endif()
