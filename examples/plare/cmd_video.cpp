@@ -12,7 +12,8 @@
 #include "cli.hpp"
 #include "tasks.hpp"
 
-namespace {
+// named, not anonymous: the unity build of the program (PLARE_UNITY_PROGRAM) joins every cmd_*.cpp
+namespace plare_cli::video_cmd {
 
 namespace fs = std::filesystem;
 
@@ -168,5 +169,5 @@ plare_cli::registrar reg{
            ->capture_default_str();
        return [o] { return run(*o); };
      }}};
-}  // namespace
+}  // namespace plare_cli::video_cmd
 #endif

@@ -1,5 +1,7 @@
 # Consumers of plare: one through the installed package (find_package), one through
-# add_subdirectory. Both build and run a small program with ctest --build-and-test.
+# add_subdirectory. Both build and run a small program with ctest --build-and-test. The consumers
+# are built without optimisation (an empty CMAKE_BUILD_TYPE): what these tests check is that they
+# configure, compile, link and run, which -O3 only makes slower.
 if(NOT TARGET plare::io)
   return()
 endif()
@@ -12,7 +14,7 @@ add_test(NAME package.find_package
   COMMAND ${CMAKE_CTEST_COMMAND} --build-and-test
     ${CMAKE_CURRENT_SOURCE_DIR}/find_package ${CMAKE_CURRENT_BINARY_DIR}/find_package
     --build-generator ${CMAKE_GENERATOR}
-    --build-options -DCMAKE_PREFIX_PATH=${_prefix} -DCMAKE_BUILD_TYPE=Release
+    --build-options -DCMAKE_PREFIX_PATH=${_prefix} -DCMAKE_BUILD_TYPE=
     --test-command consumer ${CMAKE_CURRENT_BINARY_DIR}/find_package/data)
 set_tests_properties(package.find_package PROPERTIES FIXTURES_REQUIRED plare_installed LABELS package
                      PASS_REGULAR_EXPRESSION "consumer ok: 3 episodes")
@@ -21,7 +23,7 @@ add_test(NAME package.add_subdirectory
   COMMAND ${CMAKE_CTEST_COMMAND} --build-and-test
     ${CMAKE_CURRENT_SOURCE_DIR}/add_subdirectory ${CMAKE_CURRENT_BINARY_DIR}/add_subdirectory
     --build-generator ${CMAKE_GENERATOR}
-    --build-options -DPLARE_SOURCE_DIR=${PROJECT_SOURCE_DIR} -DCMAKE_BUILD_TYPE=Release
+    --build-options -DPLARE_SOURCE_DIR=${PROJECT_SOURCE_DIR} -DCMAKE_BUILD_TYPE=
     --test-command consumer ${CMAKE_CURRENT_BINARY_DIR}/add_subdirectory/data)
 set_tests_properties(package.add_subdirectory PROPERTIES LABELS package
                      PASS_REGULAR_EXPRESSION "consumer ok: 3 episodes")
@@ -43,7 +45,7 @@ add_test(NAME package.umbrella
   COMMAND ${CMAKE_CTEST_COMMAND} --build-and-test
     ${CMAKE_CURRENT_SOURCE_DIR}/umbrella ${CMAKE_CURRENT_BINARY_DIR}/umbrella
     --build-generator ${CMAKE_GENERATOR}
-    --build-options -DCMAKE_PREFIX_PATH=${_prefix} -DCMAKE_BUILD_TYPE=Release
+    --build-options -DCMAKE_PREFIX_PATH=${_prefix} -DCMAKE_BUILD_TYPE=
     --test-command umbrella)
 # eight translation units, built two at a time: about a minute and a half of compiling, so the
 # `slow` tier (.ci/slow.sh, part of CI), not the Release suite
@@ -57,7 +59,7 @@ if(TARGET plare::mujoco AND TARGET plare_cli)
     COMMAND ${CMAKE_CTEST_COMMAND} --build-and-test
       ${PROJECT_SOURCE_DIR}/examples/deploy ${CMAKE_CURRENT_BINARY_DIR}/deploy
       --build-generator ${CMAKE_GENERATOR}
-      --build-options -DCMAKE_PREFIX_PATH=${_prefix} -DCMAKE_BUILD_TYPE=Release
+      --build-options -DCMAKE_PREFIX_PATH=${_prefix} -DCMAKE_BUILD_TYPE=
       --test-command ${CMAKE_COMMAND} -DPLARE=$<TARGET_FILE:plare_cli>
         -DDEPLOY=${CMAKE_CURRENT_BINARY_DIR}/deploy/deploy -DWORK=${CMAKE_CURRENT_BINARY_DIR}/deploy_run
         -P ${CMAKE_CURRENT_SOURCE_DIR}/deploy_run.cmake)
