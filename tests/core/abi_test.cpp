@@ -13,13 +13,14 @@ plare_test_count_fn plare_test_serial_thread_count();  // abi_serial.cpp, withou
 TEST_CASE("a serial and an OpenMP translation unit in one executable keep their own plare code") {
   const plare_test_count_fn serial = plare_test_serial_thread_count();
   const plare_test_count_fn here = &plare::detail::thread_count;
+  const bool same_function = serial == here;  // (doctest cannot print function pointers)
   CHECK(serial() == 1);
 #ifdef _OPENMP
-  CHECK(serial != here);
+  CHECK_FALSE(same_function);
   Eigen::setNbThreads(2);
   CHECK(here() == 2);
   CHECK(serial() == 1);
 #else
-  CHECK(serial == here);  // both serial: one body, as before
+  CHECK(same_function);  // both serial: one body, as before
 #endif
 }
