@@ -11,6 +11,7 @@ packages=(
   libcurl4-openssl-dev                # plare::http
   libcpp-httplib-dev                  # loopback fake VLM server in the tests
   doctest-dev libbenchmark-dev libcli11-dev
+  libyaml-cpp-dev                     # plare run CONFIG.yaml (the program's YAML configurations)
   libzip-dev                          # plare::npz (CPL's and PLARE's .npz segment files)
   libhdf5-dev                         # plare::hdf5 (Minari and D4RL datasets)
   python3-numpy                       # the tests check that numpy reads what we write

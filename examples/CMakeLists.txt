@@ -7,11 +7,26 @@ if(NOT TARGET plare::io)
 endif()
 file(GLOB PLARE_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/plare/*.cpp)
 list(REMOVE_ITEM PLARE_CLI_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/plare/main.cpp)
+# `plare run CONFIG.yaml` reads YAML through yaml-cpp (Debian: libyaml-cpp-dev, whose CMake
+# package is `yaml-cpp` with the target `yaml-cpp`); without it the program is built without
+# the run subcommand
+find_package(yaml-cpp CONFIG QUIET)
+if(TARGET yaml-cpp)
+  message(STATUS "plare run: yaml-cpp ${yaml-cpp_VERSION} found")
+  set(PLARE_CLI_HAS_RUN ON CACHE INTERNAL "the plare program has its run subcommand (yaml-cpp)")
+else()
+  message(STATUS "plare run skipped: it needs yaml-cpp (Debian: libyaml-cpp-dev)")
+  set(PLARE_CLI_HAS_RUN OFF CACHE INTERNAL "the plare program has its run subcommand (yaml-cpp)")
+  list(REMOVE_ITEM PLARE_CLI_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/plare/cmd_run.cpp)
+endif()
 # everything but main as one object library: the program links it, and so does a test program
 # that adds a teacher of its own with one registration line (tests/cli); PUBLIC, so both get the
 # same flags (plare_fast_flags: -march=native, OpenMP)
 add_library(plare_cli_objects OBJECT ${PLARE_CLI_SOURCES})
 target_link_libraries(plare_cli_objects PUBLIC plare::core plare::io CLI11::CLI11 plare_dev_flags plare_fast_flags)
+if(TARGET yaml-cpp)
+  target_link_libraries(plare_cli_objects PUBLIC yaml-cpp)
+endif()
 # the Gemini teacher's per-task prompt files (plare label --teacher gemini)
 target_compile_definitions(plare_cli_objects PRIVATE PLARE_PROMPTS_DIR="${CMAKE_CURRENT_SOURCE_DIR}/prompts")
 foreach(component image mujoco http npz hdf5)

@@ -38,12 +38,21 @@ struct registrar {
 struct global_options {
   bool json = false;   ///< the last line of output is one JSON object
   bool quiet = false;  ///< no progress bar, even on a terminal
+  /// `plare run`'s check before anything runs: a subcommand's run checks the options it can
+  /// without its input files (`preflight_task` stands for the dataset's task) and returns
+  /// without writing anything.
+  bool preflight = false;
+  std::string preflight_task;
 };
 global_options& options();
 
 /// The build facts of `plare version` (instruction set, CPU, OpenMP, threads, precision), for
 /// every summary that reports a speed.
 nlohmann::json build_summary();
+
+/// Numbers given on the command line (or in a `plare run` configuration): floating options
+/// finite, unsigned ones not negative. A usage_error naming the option otherwise.
+void check_numeric_options(const CLI::App& sub);
 
 /// Human output goes to stdout unless --json, which keeps stdout for the one JSON line.
 void say(const std::string& line);

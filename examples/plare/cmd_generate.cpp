@@ -25,6 +25,10 @@ struct generate_options {
 
 plare_cli::summary run(const generate_options& o) {
   const auto& task = plare_cli::tasks().find(o.task);
+  if (plare_cli::options().preflight) {  // plare run: the options checked, nothing written
+    if (!o.mix.empty()) plare::parse_behaviour_mix(o.mix);
+    return {};
+  }
   plare::task_options topt;
   topt.episode_length = o.episode_length;
   auto env = task.make_environment(topt);
@@ -126,7 +130,8 @@ plare_cli::registrar reg{
            ->check(CLI::PositiveNumber);
        app.add_flag("--force", o->force, "replace an existing --out (atomically)");
        app.add_option("--dtype", o->dtype, "observation/action storage type")
-           ->check(CLI::IsMember({"float32", "float64"}));
+           ->check(CLI::IsMember({"float32", "float64"}))
+           ->capture_default_str();
        return [o] { return run(*o); };
      }}};
 }  // namespace

@@ -102,6 +102,14 @@ plare_cli::summary gemini_dry_run(const label_options& o,
 #endif
 
 plare_cli::summary run(const label_options& o) {
+  if (plare_cli::options().preflight) {  // plare run: the options checked, nothing written
+    if (o.teacher != "gemini" && o.teacher != "openai")
+      o.teacher_options.given(plare_cli::teachers(), o.teacher);
+    plare_cli::make_from(plare_cli::frame_selectors(), o.frames,
+                         o.frame_options.given(plare_cli::frame_selectors(), o.frames))
+        .select(o.segment_length);
+    return {};
+  }
   // before any pair is asked (answers cost money): the output is new or a preference dataset
   // this command rewrites from its store, locked; the store path is writable and encodable
   const auto claimed = plare_cli::claim_output(o.out, "plare.preferences", true, o.force);
@@ -394,7 +402,8 @@ plare_cli::registrar reg{
            ->required()
            ->check(CLI::PositiveNumber);
        app.add_option("--segment-length", o->segment_length, "steps per segment (PLARE: 64)")
-           ->check(CLI::PositiveNumber);
+           ->check(CLI::PositiveNumber)
+           ->capture_default_str();
        app.add_option("--layout", o->layout,
                       "pair sampler: " + plare_cli::describe_entries(plare_cli::pair_samplers()))
            ->check(CLI::IsMember(plare_cli::entry_names(plare_cli::pair_samplers())))
@@ -407,10 +416,12 @@ plare_cli::registrar reg{
            "made with other settings");
        app.add_option("--max-in-flight", o->max_in_flight,
                       "requests outstanding at once (thread-safe or asynchronous teachers)")
-           ->check(CLI::PositiveNumber);
+           ->check(CLI::PositiveNumber)
+           ->capture_default_str();
        app.add_option("--max-failures-in-a-row", o->max_failures_in_a_row,
                       "stop after this many failed requests in a row (0: never)")
-           ->check(CLI::NonNegativeNumber);
+           ->check(CLI::NonNegativeNumber)
+           ->capture_default_str();
        app.add_flag("--force", o->force,
                     "replace an --out that is not a preference dataset (the label store is kept)");
        app.add_flag("--retry-failed", o->retry_failed,
@@ -424,10 +435,12 @@ plare_cli::registrar reg{
            ->capture_default_str();
        app.add_option("--simulate-latency", o->simulate_latency,
                       "answer after this many seconds, like a remote VLM (testing)")
-           ->check(CLI::NonNegativeNumber);
+           ->check(CLI::NonNegativeNumber)
+           ->capture_default_str();
        app.add_option("--simulate-failures", o->simulate_failures,
                       "fail this share of requests like an overloaded VLM (testing)")
-           ->check(CLI::Range(0.0, 1.0));
+           ->check(CLI::Range(0.0, 1.0))
+           ->capture_default_str();
        auto teacher_names = plare_cli::entry_names(plare_cli::teachers());
        teacher_names.push_back("gemini");
        teacher_names.push_back("openai");

@@ -23,6 +23,7 @@
 #include "cli.hpp"
 #include "guards.hpp"
 #include "components.hpp"
+#include "csv_log.hpp"
 #include "datasets.hpp"
 #include "tasks.hpp"
 
@@ -292,6 +293,10 @@ class evaluation_log {
       }
     }
     plare::io::truncate_log(file_, keep);
+    // the same points as CSV (evaluations.csv), cut back the same way
+    csv_file_ = file_.parent_path() / "evaluations.csv";
+    plare_cli::keep_csv_until(csv_file_, plare_cli::evaluation_csv_columns(),
+                              static_cast<double>(resumed_from));
   }
 
   template <class Trainer>
@@ -324,11 +329,15 @@ class evaluation_log {
     // CPL's logged accuracy: the batch of this update (a window mean would differ after a resume)
     if (st) j["train_accuracy"] = st->accuracy;
     plare::io::append_log_line(file_, j.dump());
+    plare::io::append_log_line(csv_file_,
+                               plare_cli::csv_line({std::to_string(step), std::to_string(episodes_),
+                                                    plare_cli::csv_number(r.success_rate),
+                                                    plare_cli::csv_number(r.mean_return)}));
   }
 
   plare::index every_, episodes_;
   std::uint64_t seed_;
-  fs::path file_;
+  fs::path file_, csv_file_;
   plare::preference_evaluator<float>* val_;
   plare::preference_evaluator<float>* train_sample_;
   std::unique_ptr<plare::any_environment> env_;
@@ -390,7 +399,92 @@ struct alpha_note {
   }
 };
 
+/// The training configuration of the options, checked (the dropout default is the task's):
+/// what `plare train` runs, and what `plare run` checks before anything runs (preflight).
+struct built_config {
+  plare::train_config c;
+  bool alpha_auto = false;
+  nlohmann::json schedule;
+};
+built_config build_config(const train_options& o, const std::string& task, bool announce) {
+  plare::train_config c;
+  for (auto a : {plare::algorithm::cpl, plare::algorithm::bc, plare::algorithm::sft,
+                 plare::algorithm::iql, plare::algorithm::rlvlmf})
+    if (o.algo == plare::to_string(a)) c.algo = a;
+  c.reward_steps = o.reward_steps;
+  c.reward_hidden = parse_sizes(o.reward_hidden, "--reward-hidden");
+  c.reward_ensemble = o.reward_ensemble;
+  c.critic_hidden = parse_sizes(o.critic_hidden, "--critic-hidden");
+  c.expectile = o.expectile;
+  c.beta = o.beta;
+  c.iql_discount = o.iql_discount;
+  c.polyak = o.polyak;
+  c.critic_lr = o.critic_lr;
+  c.iql_batch = o.iql_batch;
+  c.whole_dataset = o.whole_dataset;
+  if (o.rewards == "similarity")
+    c.rewards = "similarity:" + o.embedder + ":clip" + std::to_string(o.clip) + ":" + o.task_text;
+  c.hidden = parse_sizes(o.hidden, "--hidden");
+  c.dropout = o.dropout ? *o.dropout : plare::paper::dropout(task);
+  bool alpha_auto = false;
+  c.cpl = {.alpha = parse_alpha(o.alpha, alpha_auto),
+           .contrastive_bias = o.bias,
+           .discount = o.discount};
+  if (alpha_auto)
+    c.alpha_target = o.alpha_target;
+  else if (o.alpha_target_given)
+    throw plare::usage_error("--alpha-target",
+                             "is used only with --alpha auto (now --alpha " + o.alpha + ")");
+  c.bc_coeff = o.bc_coeff;
+  c.bc_on = o.bc_data == "pos" ? plare::bc_data::preferred : plare::bc_data::all;
+  c.bc_steps = o.bc_steps;
+  c.steps = o.steps;
+  c.batch = o.batch;
+  c.lr = !o.lr_given && is_iql(o.algo)
+             ? 3e-4
+             : o.lr;  // IQL's Adam rate (rlvlmf.yaml) unless --lr is given
+  c.weight_decay = o.weight_decay;
+  c.warmup_steps = o.warmup;
+  c.seed = o.seed;
+  nlohmann::json schedule = {{"scaled", false}};
+  if (o.scale_schedule) {
+    // PLARE's proportions for this many steps; explicitly given --bc-steps / --warmup are kept
+    plare::train_config scaled = c;
+    scaled.scale_schedule(c.steps);
+    if (!o.bc_steps_given) c.bc_steps = scaled.bc_steps;
+    if (!o.warmup_given) c.warmup_steps = scaled.warmup_steps;
+    schedule = {
+        {"scaled", true}, {"bc_steps", c.bc_steps}, {"warmup", c.warmup_steps}, {"steps", c.steps}};
+    if (announce)
+      plare_cli::say("schedule scaled to " + std::to_string(c.steps) + " steps: " +
+                     std::to_string(c.bc_steps) + " BC steps, " + std::to_string(c.warmup_steps) +
+                     " warm-up steps (PLARE: 200000 and 10000 of 500000)");
+  }
+  try {
+    c.validate();
+    c.validate_schedule();
+  } catch (const plare::usage_error& e) {  // name the command-line flag: bc_steps -> --bc-steps
+    std::string flag = "--" + e.option();
+    std::replace(flag.begin(), flag.end(), '_', '-');
+    if (flag == "--warmup-steps") flag = "--warmup";
+    std::string what = e.reason();
+    if (flag == "--warmup") what += " (--scale-schedule does this)";
+    throw plare::usage_error(flag, what);
+  }
+  return {c, alpha_auto, schedule};
+}
+
 plare_cli::summary run(const train_options& given) {
+  if (plare_cli::options().preflight) {  // plare run: the options checked, nothing run
+    build_config(given, plare_cli::options().preflight_task, false);
+    if (given.log_every <= 0)
+      throw plare::usage_error("--log-every",
+                               "must be positive, got " + std::to_string(given.log_every));
+    if (!(given.val_fraction >= 0 && given.val_fraction < 1))
+      throw plare::usage_error("--val-fraction",
+                               "must lie in [0, 1), got " + std::to_string(given.val_fraction));
+    return {};
+  }
   // a plare directory, or a CPL .npz whose own labels serve when --labels is not given (they are
   // then named FILE.npz:KEY wherever the labels are named)
   auto input = plare_cli::load_dataset_input<float>(given.dataset);
@@ -427,69 +521,10 @@ plare_cli::summary run(const train_options& given) {
         plare::similarity_rewards(ds, env, plare::point_mass_progress_embedder{}, o.task_text, so);
     ds = plare::with_rewards(std::move(ds), r);
   }
-  plare::train_config c;
-  for (auto a : {plare::algorithm::cpl, plare::algorithm::bc, plare::algorithm::sft,
-                 plare::algorithm::iql, plare::algorithm::rlvlmf})
-    if (o.algo == plare::to_string(a)) c.algo = a;
-  c.reward_steps = o.reward_steps;
-  c.reward_hidden = parse_sizes(o.reward_hidden, "--reward-hidden");
-  c.reward_ensemble = o.reward_ensemble;
-  c.critic_hidden = parse_sizes(o.critic_hidden, "--critic-hidden");
-  c.expectile = o.expectile;
-  c.beta = o.beta;
-  c.iql_discount = o.iql_discount;
-  c.polyak = o.polyak;
-  c.critic_lr = o.critic_lr;
-  c.iql_batch = o.iql_batch;
-  c.whole_dataset = o.whole_dataset;
-  if (o.rewards == "similarity")
-    c.rewards = "similarity:" + o.embedder + ":clip" + std::to_string(o.clip) + ":" + o.task_text;
-  c.hidden = parse_sizes(o.hidden, "--hidden");
-  c.dropout = o.dropout ? *o.dropout : plare::paper::dropout(ds.task);
-  bool alpha_auto = false;
-  c.cpl = {.alpha = parse_alpha(o.alpha, alpha_auto),
-           .contrastive_bias = o.bias,
-           .discount = o.discount};
-  if (alpha_auto)
-    c.alpha_target = o.alpha_target;
-  else if (o.alpha_target_given)
-    throw plare::usage_error("--alpha-target",
-                             "is used only with --alpha auto (now --alpha " + o.alpha + ")");
-  c.bc_coeff = o.bc_coeff;
-  c.bc_on = o.bc_data == "pos" ? plare::bc_data::preferred : plare::bc_data::all;
-  c.bc_steps = o.bc_steps;
-  c.steps = o.steps;
-  c.batch = o.batch;
-  c.lr = !o.lr_given && is_iql(o.algo)
-             ? 3e-4
-             : o.lr;  // IQL's Adam rate (rlvlmf.yaml) unless --lr is given
-  c.weight_decay = o.weight_decay;
-  c.warmup_steps = o.warmup;
-  c.seed = o.seed;
-  nlohmann::json schedule = {{"scaled", false}};
-  if (o.scale_schedule) {
-    // PLARE's proportions for this many steps; explicitly given --bc-steps / --warmup are kept
-    plare::train_config scaled = c;
-    scaled.scale_schedule(c.steps);
-    if (!o.bc_steps_given) c.bc_steps = scaled.bc_steps;
-    if (!o.warmup_given) c.warmup_steps = scaled.warmup_steps;
-    schedule = {
-        {"scaled", true}, {"bc_steps", c.bc_steps}, {"warmup", c.warmup_steps}, {"steps", c.steps}};
-    plare_cli::say("schedule scaled to " + std::to_string(c.steps) + " steps: " +
-                   std::to_string(c.bc_steps) + " BC steps, " + std::to_string(c.warmup_steps) +
-                   " warm-up steps (PLARE: 200000 and 10000 of 500000)");
-  }
-  try {
-    c.validate();
-    c.validate_schedule();
-  } catch (const plare::usage_error& e) {  // name the command-line flag: bc_steps -> --bc-steps
-    std::string flag = "--" + e.option();
-    std::replace(flag.begin(), flag.end(), '_', '-');
-    if (flag == "--warmup-steps") flag = "--warmup";
-    std::string what = e.reason();
-    if (flag == "--warmup") what += " (--scale-schedule does this)";
-    throw plare::usage_error(flag, what);
-  }
+  auto built = build_config(o, ds.task, true);
+  plare::train_config c = std::move(built.c);
+  const bool alpha_auto = built.alpha_auto;
+  const nlohmann::json schedule = std::move(built.schedule);
 
   // the output first (rules, lock), then the inputs, each bound to the other
   auto claimed = plare_cli::claim_output(o.out, "plare.run", true, o.force);
@@ -630,6 +665,13 @@ plare_cli::summary run(const train_options& given) {
                                "must be positive, got " + std::to_string(o.log_every));
     const fs::path log_file = run_dir / "train_log.jsonl";
     std::vector<nlohmann::json> log_records = keep_log_until(log_file, resumed_from);
+    // CPL's log.csv beside it: its wall time is the training's seconds summed over the run's
+    // pieces (a resumed run continues from the last kept line; time lost to a kill is not counted)
+    const fs::path csv_file = run_dir / "log.csv";
+    const auto csv_kept = plare_cli::keep_csv_until(csv_file, plare_cli::train_csv_columns(),
+                                                    static_cast<double>(resumed_from));
+    const double wall_offset = csv_kept.empty() ? 0.0 : csv_kept.back().back();
+    const auto wall_start = std::chrono::steady_clock::now();
     window_state window;
     std::vector<std::string> warnings;
     auto on_window = [&](const plare::step_stats& m, plare::index count) {
@@ -637,6 +679,15 @@ plare_cli::summary run(const train_options& given) {
       window.any = true;
       auto j = window_json(m, count, m.alpha, t.algorithm().phase_name(m.phase));
       plare::io::append_log_line(log_file, j.dump());
+      const double wall =
+          wall_offset +
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
+      plare::io::append_log_line(
+          csv_file,
+          plare_cli::csv_line({std::to_string(m.step + 1), plare_cli::csv_number(m.loss),
+                               plare_cli::csv_number(m.accuracy), plare_cli::csv_number(m.bc_loss),
+                               plare_cli::csv_number(m.cpl_loss), plare_cli::csv_number(m.lr),
+                               plare_cli::csv_number(wall)}));
       log_records.push_back(std::move(j));
       if (!m.bc_phase && m.saturated > 0.5 && warnings.empty()) {
         warnings.push_back(saturation_message(m, count, t.config(), alpha_auto));

@@ -76,10 +76,7 @@ void progress::finish() {
   }
 }
 
-namespace {
-
-/// Numbers given on the command line: floating options finite, unsigned ones not negative
-/// (CLI11 would wrap "--seed -1" to 2^64 - 1). One check for every subcommand's options.
+/// CLI11 would wrap "--seed -1" to 2^64 - 1. One check for every subcommand's options.
 void check_numeric_options(const CLI::App& sub) {
   for (const CLI::Option* opt : sub.get_options()) {
     const std::string type = opt->get_type_name();
@@ -100,6 +97,8 @@ void check_numeric_options(const CLI::App& sub) {
     }
   }
 }
+
+namespace {
 
 /// The --json failure line.
 std::string error_json(const std::string& message, plare::error_kind kind, const std::string& file,
