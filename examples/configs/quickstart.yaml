@@ -14,9 +14,9 @@ teacher:
   name: noisy
   accuracy: 0.7002
   equal_rate: 0.0303
-  score: advantage
+  score: return
 oracle:
-  score: advantage
+  score: return
 alg: cpl
 alg_kwargs:
   filter: ignore-equal

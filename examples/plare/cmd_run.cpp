@@ -733,7 +733,10 @@ std::vector<key_row> all_keys() {
       const std::string section = section_of(n);
       if (section.empty()) continue;
       rows.push_back({section, to_key(n), is_flag(o) ? "flag (true/false)" : o->get_type_name(),
-                      is_flag(o) ? "false" : o->get_default_str(), o->get_description()});
+                      is_flag(o)          ? "false"
+                      : o->get_required() ? "(required)"
+                                          : o->get_default_str(),
+                      o->get_description()});
     }
   };
   add("generate", [](const std::string&) { return std::string("dataset"); });
@@ -1051,7 +1054,10 @@ plare_cli::summary run(const run_options& o) {
       std::replace(help.begin(), help.end(), '|', '/');
       std::replace(help.begin(), help.end(), '\n', ' ');
       md += "| " + r.section + " | `" + r.key + "` | " + r.type + " | " +
-            (r.def.empty() ? "(the command's)" : "`" + r.def + "`") + " | " + help + " |\n";
+            (r.def.empty()           ? "(the command's, see the meaning)"
+             : r.def == "(required)" ? r.def
+                                     : "`" + r.def + "`") +
+            " | " + help + " |\n";
     }
     std::cout << md;
     return {{"command", "run"}, {"keys", all_keys().size()}};

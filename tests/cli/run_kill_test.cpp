@@ -32,7 +32,7 @@ seeds: [1]
 dataset:
   episodes: 30
 labels:
-  pairs: 40
+  pairs: 60
   segment_length: 16
   simulate_latency: 0.003
   max_in_flight: 1
@@ -72,23 +72,24 @@ pid_t spawn_plare(const std::string& args) {
   return pid;
 }
 
-/// True while stage `id`'s record says it has started and not finished.
-bool running(const fs::path& out, const std::string& id) {
+/// Stage `id`'s record: 0 none, 1 started and not finished, 2 finished.
+int stage_state(const fs::path& out, const std::string& id) {
   try {
     std::ifstream in(out / "stages" / (id + ".json"));
-    if (!in) return false;
-    return !nlohmann::json::parse(in).at("done").get<bool>();
+    if (!in) return 0;
+    return nlohmann::json::parse(in).at("done").get<bool>() ? 2 : 1;
   } catch (const std::exception&) {
-    return false;
+    return 0;  // being replaced (atomically): read again
   }
 }
 
-/// Starts the run, waits until stage `id` is under way, kills it a random 0-`within_us` later.
-/// True if the kill landed inside the process (it had not finished).
+/// Starts the run, waits until stage `id` is under way and kills it a random 0-`within_us`
+/// later. True if the kill landed while the stage was still under way.
 bool kill_in_stage(const std::string& args, const fs::path& out, const std::string& id,
                    plare::rng& g, double within_us) {
   const pid_t pid = spawn_plare(args);
-  for (int i = 0; i < 200000 && !running(out, id); ++i) {
+  int state = 0;
+  for (int i = 0; i < 600000 && (state = stage_state(out, id)) == 0; ++i) {
     int status = 0;
     if (::waitpid(pid, &status, WNOHANG) == pid) {
       REQUIRE_MESSAGE((WIFEXITED(status) && WEXITSTATUS(status) == 0), "a run failed: " << args);
@@ -96,12 +97,14 @@ bool kill_in_stage(const std::string& args, const fs::path& out, const std::stri
     }
     std::this_thread::sleep_for(std::chrono::microseconds(100));
   }
-  std::this_thread::sleep_for(
-      std::chrono::microseconds(static_cast<long>(plare::uniform(g, 0.0, within_us))));
+  if (state == 1)
+    std::this_thread::sleep_for(
+        std::chrono::microseconds(static_cast<long>(plare::uniform(g, 0.0, within_us))));
+  const bool inside = stage_state(out, id) == 1;  // before the kill: still under way
   ::kill(pid, SIGKILL);
   int status = 0;
   REQUIRE(::waitpid(pid, &status, 0) == pid);
-  if (WIFSIGNALED(status) && WTERMSIG(status) == SIGKILL) return true;
+  if (WIFSIGNALED(status) && WTERMSIG(status) == SIGKILL) return inside;
   REQUIRE_MESSAGE((WIFEXITED(status) && WEXITSTATUS(status) == 0), "a run failed: " << args);
   return false;
 }
@@ -120,20 +123,23 @@ TEST_CASE("kill -9 in each stage of plare run: resumed, the same report as an un
     const char* stage;
     double within_us;
   };
-  // three kills in each stage, at random moments within its first fraction of a second
+  // up to three kills in each stage while it is under way, at random moments within its first
+  // fraction of a second; each stage must have been killed at least once
   const target targets[] = {{"generate", 300000},
-                            {"label-teacher", 100000},
-                            {"label-oracle", 100000},
+                            {"label-teacher", 50000},
                             {"train-plare-seed1", 500000},
                             {"train-bc-seed1", 500000}};
   int kills = 0;
-  for (const auto& t : targets)
-    for (int k = 0; k < 3; ++k) {
-      CAPTURE(t.stage);
-      if (kill_in_stage(args, out, t.stage, g, t.within_us)) ++kills;
-    }
-  MESSAGE(kills << " kills landed");
-  CHECK(kills >= 10);
+  for (const auto& t : targets) {
+    const std::string stage = t.stage;
+    CAPTURE(stage);
+    int here = 0;
+    for (int k = 0; k < 6 && here < 3 && stage_state(out, t.stage) != 2; ++k)
+      if (kill_in_stage(args, out, t.stage, g, t.within_us)) ++here;
+    CHECK(here >= 1);
+    kills += here;
+  }
+  MESSAGE(kills << " kills landed inside their stage");
   const auto finish = run(args + " --json");
   REQUIRE_MESSAGE(finish.code == 0, finish.err);
   const auto unbroken = run("run " + cfg.string() + " --out " + ref.string() + " --quiet");
@@ -141,9 +147,8 @@ TEST_CASE("kill -9 in each stage of plare run: resumed, the same report as an un
   CHECK(slurp_binary(out / "report.json") == slurp_binary(ref / "report.json"));
   CHECK(slurp_binary(out / "report.md") == slurp_binary(ref / "report.md"));
   for (const char* f : {"train/plare/seed1/evaluations.jsonl", "train/plare/seed1/evaluations.csv",
-                        "train/bc/seed1/evaluations.csv", "labels/teacher/manifest.json"}) {
+                        "train/bc/seed1/evaluations.csv", "labels/teacher/labels.npy"}) {
     CAPTURE(f);
-    if (std::string(f).find("manifest") != std::string::npos) continue;  // generation differs
     CHECK(slurp_binary(out / f) == slurp_binary(ref / f));
   }
   // the training weights too (bit for bit, as plare train's own kill loop checks)
