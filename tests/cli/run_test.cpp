@@ -211,6 +211,10 @@ TEST_CASE("plare run --sweep: shards run disjoint units, plare report merges the
   base = replace(
       base, "  - name: oracle-cpl\n    labels: oracle\n    schedule: {bc_steps: 8, warmup: 4}\n",
       "");
+  // shorter still: 12 updates, evaluated at 0 and 12
+  base =
+      replace(replace(replace(base, "steps: 24", "steps: 12"), "eval_every: 8", "eval_every: 12"),
+              "{bc_steps: 8, warmup: 4}", "{bc_steps: 4, warmup: 2}");
   write(d.path / "base.yaml", base);
   write(d.path / "sweep.yaml", "config: base.yaml\nout: " + (d.path / "sw").string() +
                                    "\ngrid:\n  methods: [plare]\n  seeds: [1, 2]\n");
