@@ -6,12 +6,27 @@ if(NOT TARGET plare::io)
   return()
 endif()
 file(GLOB PLARE_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/plare/*.cpp)
+# `plare run CONFIG.yaml` reads YAML through yaml-cpp (Debian: libyaml-cpp-dev, whose CMake
+# package is `yaml-cpp` with the target `yaml-cpp`); without it the program is built without
+# the run subcommand
+find_package(yaml-cpp CONFIG QUIET)
+if(TARGET yaml-cpp)
+  message(STATUS "plare run: yaml-cpp ${yaml-cpp_VERSION} found")
+  set(PLARE_CLI_HAS_RUN ON CACHE INTERNAL "the plare program has its run subcommand (yaml-cpp)")
+else()
+  message(STATUS "plare run skipped: it needs yaml-cpp (Debian: libyaml-cpp-dev)")
+  set(PLARE_CLI_HAS_RUN OFF CACHE INTERNAL "the plare program has its run subcommand (yaml-cpp)")
+  list(REMOVE_ITEM PLARE_CLI_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/plare/cmd_run.cpp)
+endif()
 # the whole program (main.cpp too) as one object library: the program links it, and so does a
 # test program that adds a teacher of its own with one registration line (tests/cli), without
 # compiling any of it again; PUBLIC, so both get the same flags (plare_fast_flags: -march=native,
 # OpenMP)
 add_library(plare_cli_objects OBJECT ${PLARE_CLI_SOURCES})
 target_link_libraries(plare_cli_objects PUBLIC plare::core plare::io CLI11::CLI11 plare_dev_flags plare_fast_flags)
+if(TARGET yaml-cpp)
+  target_link_libraries(plare_cli_objects PUBLIC yaml-cpp)
+endif()
 # one translation unit: every cmd_*.cpp parses CLI11, nlohmann-json, Eigen and the plare headers
 # and emits the same inline code (CLI11's App and formatter, the JSON parser, Eigen's kernels);
 # joined, they are parsed and emitted once
