@@ -10,6 +10,8 @@ option(PLARE_BUILD_BENCHMARKS "Build the Google Benchmark programs"      ${PROJE
 option(PLARE_INSTALL          "Add install rules"                        ${PROJECT_IS_TOP_LEVEL})
 option(PLARE_WERROR           "Warnings are errors (plare's own targets only)" OFF)
 option(PLARE_SANITIZE         "Build tests with ASan + UBSan"            OFF)
+option(PLARE_TSAN             "Build tests with ThreadSanitizer (.ci/tsan.sh: the `tsan` tests)" OFF)
+option(PLARE_BUILD_FUZZERS    "Build the libFuzzer targets (tests/fuzz; needs Clang)" OFF)
 option(PLARE_UNITY_TESTS      "Compile each test executable as one translation unit" ON)
 # plare's own executables (the program, examples, tests, benchmarks) are built for the machine
 # that builds them (PLARE_NATIVE) and with OpenMP when found (PLARE_OPENMP), so what users run is
@@ -21,7 +23,7 @@ option(PLARE_OPENMP           "Build plare's own executables with OpenMP when fo
 include(GNUInstallDirs)
 include(cmake/plare_components.cmake)
 
-if(PLARE_BUILD_TESTS OR PLARE_BUILD_EXAMPLES OR PLARE_BUILD_BENCHMARKS)
+if(PLARE_BUILD_TESTS OR PLARE_BUILD_EXAMPLES OR PLARE_BUILD_BENCHMARKS OR PLARE_BUILD_FUZZERS)
   # warnings live on a target that is never installed or exported: users' flags are theirs.
   add_library(plare_dev_flags INTERFACE)
   target_compile_options(plare_dev_flags INTERFACE
@@ -32,6 +34,13 @@ if(PLARE_BUILD_TESTS OR PLARE_BUILD_EXAMPLES OR PLARE_BUILD_BENCHMARKS)
     target_compile_options(plare_dev_flags INTERFACE
       -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
     target_link_options(plare_dev_flags INTERFACE -fsanitize=address,undefined)
+  endif()
+  if(PLARE_TSAN)
+    if(PLARE_SANITIZE)
+      message(FATAL_ERROR "PLARE_TSAN and PLARE_SANITIZE cannot be combined (one sanitizer runtime)")
+    endif()
+    target_compile_options(plare_dev_flags INTERFACE -fsanitize=thread -fno-omit-frame-pointer)
+    target_link_options(plare_dev_flags INTERFACE -fsanitize=thread)
   endif()
   # plare_native_flags: the instruction set; plare_fast_flags: that plus OpenMP. Every
   # translation unit of one executable must share the OpenMP setting (core/parallel.hpp).
@@ -68,6 +77,10 @@ endif()
 if(PLARE_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+# with the tests on, tests/CMakeLists.txt adds tests/fuzz like every other area
+if(PLARE_BUILD_FUZZERS AND NOT PLARE_BUILD_TESTS)
+  add_subdirectory(tests/fuzz)
 endif()
 if(PLARE_BUILD_BENCHMARKS)
   add_subdirectory(benchmarks)

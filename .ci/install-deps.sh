@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Installs plare's build and test dependencies from Debian 12's packages (idempotent: does
-# nothing when they are all present). Run as root.
+# nothing when they are all present). Run as root. `install-deps.sh fuzz` adds what the fuzz
+# job alone needs (.ci/fuzz.sh: Clang and its libFuzzer and sanitizer runtimes).
 set -euo pipefail
 packages=(
   build-essential cmake pkg-config ccache
@@ -16,6 +17,12 @@ packages=(
   python3-numpy                       # the tests check that numpy reads what we write
   python3-h5py                        # ... and that h5py reads our HDF5 (the tests write fixtures with both)
 )
+for group in "$@"; do
+  case $group in
+    fuzz) packages+=(clang-14 libclang-rt-14-dev) ;;  # libFuzzer (-fsanitize=fuzzer), ASan, UBSan
+    *) echo "install-deps.sh: unknown group '$group' (known: fuzz)" >&2; exit 2 ;;
+  esac
+done
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -16,6 +16,9 @@ endif()
 # the sanitizer pass too (parsers of outside bytes, whose malformed-input cases must not crash). Tests are built as the program
 # is (plare_fast_flags: -march=native and OpenMP with PLARE_NATIVE), so they check the code users
 # run; NO_OPENMP keeps the instruction set but builds without OpenMP (the one-thread path).
+# Label `tsan`: a test of concurrent code (threads of its own: the store's writer, labelling
+# runs, the HTTP client, the regret teacher), run under ThreadSanitizer by .ci/tsan.sh (target
+# plare_tsan_tests).
 # The sources of one test executable are compiled as one unity translation unit
 # (PLARE_UNITY_TESTS, ON): each test file parses Eigen, doctest and the plare headers it needs,
 # so one parse per executable instead of one per file takes minutes off a clean build. Generated
@@ -52,6 +55,9 @@ function(plare_add_test name)
   endif()
   if("fast" IN_LIST T_LABELS OR "sanitize" IN_LIST T_LABELS)
     set_property(GLOBAL APPEND PROPERTY PLARE_FAST_TESTS ${name})
+  endif()
+  if("tsan" IN_LIST T_LABELS)
+    set_property(GLOBAL APPEND PROPERTY PLARE_TSAN_TESTS ${name})
   endif()
 endfunction()
 

@@ -13,3 +13,7 @@ endforeach()
 # the sanitizer pass builds and runs only these (`cmake --build . --target plare_fast_tests`)
 get_property(_fast GLOBAL PROPERTY PLARE_FAST_TESTS)
 add_custom_target(plare_fast_tests DEPENDS ${_fast})
+
+# the ThreadSanitizer job (.ci/tsan.sh) builds and runs only these: the tests labelled `tsan`
+get_property(_tsan GLOBAL PROPERTY PLARE_TSAN_TESTS)
+add_custom_target(plare_tsan_tests DEPENDS ${_tsan})

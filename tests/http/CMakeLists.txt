@@ -1,7 +1,7 @@
 if(NOT TARGET plare::http)
   return()
 endif()
-plare_add_test(test_http SOURCES curl_test.cpp LINKS plare::http LABELS fast)
+plare_add_test(test_http SOURCES curl_test.cpp LINKS plare::http LABELS fast tsan)
 
 # the Gemini teacher: golden request/response checks (no network), then the loopback fake
 if(NOT TARGET plare::image OR NOT TARGET plare::io)
@@ -18,15 +18,15 @@ if(NOT TARGET PkgConfig::HTTPLIB)
   return()
 endif()
 plare_add_test(test_gemini_fake SOURCES gemini_fake_test.cpp LINKS plare::http plare::image plare::io PkgConfig::HTTPLIB
-  TIMEOUT 120)
+  LABELS tsan TIMEOUT 120)
 target_compile_definitions(test_gemini_fake PRIVATE PLARE_PROMPTS_DIR="${PROJECT_SOURCE_DIR}/examples/prompts")
 # the OpenAI-compatible teacher, --stage2 conversation and --both-orders (issue 18)
 plare_add_test(test_openai_fake SOURCES openai_fake_test.cpp LINKS plare::http plare::image plare::io PkgConfig::HTTPLIB
-  TIMEOUT 120)
+  LABELS tsan TIMEOUT 120)
 target_compile_definitions(test_openai_fake PRIVATE PLARE_PROMPTS_DIR="${PROJECT_SOURCE_DIR}/examples/prompts")
 # Gemini's Batch API (--batch-api) and the store's run entries
 plare_add_test(test_gemini_batch SOURCES gemini_batch_test.cpp LINKS plare::http plare::image plare::io PkgConfig::HTTPLIB
-  TIMEOUT 120)
+  LABELS tsan TIMEOUT 120)
 target_compile_definitions(test_gemini_batch PRIVATE PLARE_PROMPTS_DIR="${PROJECT_SOURCE_DIR}/examples/prompts")
 # `plare label --teacher gemini` end to end on point-mass data, against the fake
 if(TARGET plare_cli)

@@ -109,3 +109,58 @@ TEST_CASE("empty arrays round-trip") {
   plare::io::write_npy(d.path / "e2.npy", std::span<const float>(none2), {0, 35});
   CHECK(plare::io::read_npy<double>(d.path / "e2.npy", "e2", {0, 35}).data.empty());
 }
+
+namespace {
+/// An npy file of format `major`.0 whose header dict is `dict` and whose length field says
+/// `claimed` bytes (the real length when 0), followed by `data`.
+std::string npy_bytes(int major, const std::string& dict, std::uint32_t claimed = 0,
+                      const std::string& data = {}) {
+  std::string out = "\x93NUMPY";
+  out += static_cast<char>(major);
+  out += '\0';
+  const std::uint32_t len = claimed ? claimed : static_cast<std::uint32_t>(dict.size());
+  for (int i = 0; i < (major == 1 ? 2 : 4); ++i) out += static_cast<char>((len >> (8 * i)) & 0xff);
+  return out + dict + data;
+}
+std::string read_error(const fs::path& p, const std::string& bytes) {
+  { std::ofstream(p, std::ios::binary) << bytes; }
+  try {
+    (void)plare::io::read_npy<double>(p, "observations");
+  } catch (const plare::data_error& e) {
+    CHECK(e.file() == p.string());
+    CHECK(e.field() == "observations");
+    return e.reason();
+  }
+  return "no error";
+}
+}  // namespace
+
+// issue 22: inputs the npy fuzzer (tests/fuzz/fuzz_npy.cpp) found; each was a crash before
+TEST_CASE("fuzz regressions: npy headers that promised gigabytes or overflowed are data errors") {
+  plare_test::temp_dir d("npyfuzz");
+  const auto f = d.path / "bad.npy";
+  const std::string dict = "{'descr': '<f8', 'fortran_order': False, 'shape': (2,), }\n";
+  // OOM: a version-3 length field of 0x88000074 allocated 2.2 GB before reading a byte
+  CHECK(read_error(f, npy_bytes(3, dict, 0x88000074u)) ==
+        "npy header length 2281701492 is implausible (over 1048576 bytes)");
+  // a length within the cap but past the end of the file is a truncated header
+  CHECK(read_error(f, npy_bytes(2, dict, 5000)) == "truncated npy header");
+  // std::out_of_range from std::stoll (not a plare error) on a 25-digit dimension
+  CHECK(
+      read_error(f, npy_bytes(1,
+                              "{'descr': '<f8', 'fortran_order': False, 'shape': "
+                              "(1234567890123456789012345,), }\n")) ==
+      "implausible dimension 1234567890123456789012345 in npy shape '1234567890123456789012345,'");
+  // signed overflow (UBSan) of the element count: three dimensions of 2^40
+  CHECK(read_error(f, npy_bytes(1,
+                                "{'descr': '<f8', 'fortran_order': False, 'shape': "
+                                "(1099511627776, 1099511627776, 1099511627776), }\n")) ==
+        "implausible npy shape (1099511627776, 1099511627776, 1099511627776): its data would not "
+        "fit in 2^62 bytes");
+  // the largest plausible dimension is still read as a (truncated) array
+  CHECK(read_error(f, npy_bytes(1,
+                                "{'descr': '<f8', 'fortran_order': False, 'shape': "
+                                "(1099511627776,), }\n")) ==
+        "truncated: the header promises 8796093022208 data bytes for shape (1099511627776,), the "
+        "file has 0");
+}

@@ -7,7 +7,7 @@ endif()
 plare_add_test(test_label_store
   SOURCES store_test.cpp async_teacher_concept_test.cpp
   LINKS plare::io
-  LABELS fast)
+  LABELS fast tsan)
 
 # an AsyncTeacher whose submit misses the completion: the check says what to add
 plare_compile_fail(async_teacher_missing_submit async_teacher_missing_submit.cpp
@@ -16,6 +16,7 @@ plare_compile_fail(async_teacher_missing_submit async_teacher_missing_submit.cpp
 plare_add_test(test_label_run
   SOURCES run_test.cpp store_concurrency_test.cpp
   LINKS plare::io
+  LABELS tsan
   TIMEOUT 120)
 
 # the kill test runs this driver as a child process and SIGKILLs it

@@ -254,6 +254,64 @@ struct stored_analysis {
   std::int64_t in = -1, out = -1, submitted_ms = 0;
 };
 
+/// The batch jobs and stage-1 analyses a label store's run entries record.
+struct stored_batch_jobs {
+  std::map<std::string, batch_submission> subs;
+  std::vector<std::string> order;  ///< display names, in submission order
+  std::map<std::pair<index, int>, stored_analysis> analyses;
+};
+/// Reads the run entries of `c` (see the file comment). A function of its own so that it can be
+/// fuzzed (tests/fuzz/fuzz_batch.cpp). @throws data_error naming `file`, the entry's byte
+/// offset and what is wrong.
+inline stored_batch_jobs read_batch_entries(const store_contents& c, const std::string& file) {
+  stored_batch_jobs out;
+  auto& subs = out.subs;
+  auto& order = out.order;
+  auto& analyses = out.analyses;
+  for (std::size_t i = 0; i < c.entries.size(); ++i) {
+    const auto& e = c.entries[i];
+    const std::string where = "run entry at byte offset " + std::to_string(c.entry_offsets[i]);
+    try {
+      const std::string type = e.at("type").get<std::string>();
+      if (type == "batch_analysis") {
+        stored_analysis a;
+        a.text = e.at("analysis").get<std::string>();
+        a.thoughts = e.value("thoughts", std::string());
+        a.model_version = e.value("model_version", std::string());
+        a.job = e.value("job", std::string());
+        a.in = e.value("input_tokens", std::int64_t{-1});
+        a.out = e.value("output_tokens", std::int64_t{-1});
+        a.submitted_ms = e.value("submitted_unix_ms", std::int64_t{0});
+        analyses[{e.at("pair").get<index>(), e.at("attempt").get<int>()}] = std::move(a);
+        continue;
+      }
+      const std::string dn = e.at("display_name").get<std::string>();
+      if (type == "batch_submit") {
+        auto& s = subs[dn];
+        s.display_name = dn;
+        s.stage = e.at("stage").get<int>();
+        for (const auto& it : e.at("items"))
+          s.items.push_back({it.at(0).get<index>(), it.at(1).get<int>()});
+        s.submitted_ms = e.value("unix_ms", std::int64_t{0});
+        order.push_back(dn);
+        continue;
+      }
+      if (!subs.count(dn))
+        throw std::runtime_error("a " + type + " entry for a job never submitted (" + dn + ")");
+      if (type == "batch_job") {
+        subs[dn].name = e.at("name").get<std::string>();
+        if (!valid_batch_name(subs[dn].name))
+          throw std::runtime_error("'" + subs[dn].name + "' is not a batch job id");
+      } else if (type == "batch_end") {
+        subs[dn].ended = true;
+      }
+    } catch (const std::exception& ex) {
+      throw data_error(file, "batch", where + ": " + ex.what());
+    }
+  }
+  return out;
+}
+
 inline response send_and_wait(client& c, request r) {
   std::promise<response> p;
   auto f = p.get_future();
@@ -306,51 +364,10 @@ run_batch_labelling(const trajectory_dataset<Scalar>& ds, const Sampler& sampler
   };
 
   // ---- the store's jobs and analyses
-  std::map<std::string, detail::batch_submission> subs;
-  std::vector<std::string> order;  // display names, in submission order
-  std::map<std::pair<index, int>, detail::stored_analysis> analyses;
-  const auto& c = store.contents();
-  for (std::size_t i = 0; i < c.entries.size(); ++i) {
-    const auto& e = c.entries[i];
-    const std::string where = "run entry at byte offset " + std::to_string(c.entry_offsets[i]);
-    try {
-      const std::string type = e.at("type").get<std::string>();
-      if (type == "batch_analysis") {
-        detail::stored_analysis a;
-        a.text = e.at("analysis").get<std::string>();
-        a.thoughts = e.value("thoughts", std::string());
-        a.model_version = e.value("model_version", std::string());
-        a.job = e.value("job", std::string());
-        a.in = e.value("input_tokens", std::int64_t{-1});
-        a.out = e.value("output_tokens", std::int64_t{-1});
-        a.submitted_ms = e.value("submitted_unix_ms", std::int64_t{0});
-        analyses[{e.at("pair").get<index>(), e.at("attempt").get<int>()}] = std::move(a);
-        continue;
-      }
-      const std::string dn = e.at("display_name").get<std::string>();
-      if (type == "batch_submit") {
-        auto& s = subs[dn];
-        s.display_name = dn;
-        s.stage = e.at("stage").get<int>();
-        for (const auto& it : e.at("items"))
-          s.items.push_back({it.at(0).get<index>(), it.at(1).get<int>()});
-        s.submitted_ms = e.value("unix_ms", std::int64_t{0});
-        order.push_back(dn);
-        continue;
-      }
-      if (!subs.count(dn))
-        throw std::runtime_error("a " + type + " entry for a job never submitted (" + dn + ")");
-      if (type == "batch_job") {
-        subs[dn].name = e.at("name").get<std::string>();
-        if (!valid_batch_name(subs[dn].name))
-          throw std::runtime_error("'" + subs[dn].name + "' is not a batch job id");
-      } else if (type == "batch_end") {
-        subs[dn].ended = true;
-      }
-    } catch (const std::exception& ex) {
-      throw data_error(file, "batch", where + ": " + ex.what());
-    }
-  }
+  auto stored = detail::read_batch_entries(store.contents(), file);
+  auto& subs = stored.subs;
+  auto& order = stored.order;  // display names, in submission order
+  auto& analyses = stored.analyses;
 
   // an open job's pairs must be part of this run, or their answers could not be filed
   for (const auto& dn : order) {
@@ -479,7 +496,11 @@ run_batch_labelling(const trajectory_dataset<Scalar>& ds, const Sampler& sampler
     std::vector<store_record> recs;
     std::vector<nlohmann::json> kept;
     std::size_t position = 0;
-    for (const auto& [k, a] : s.items) {
+    for (const auto& ka : s.items) {
+      // not a structured binding: the lambdas below capture k and a, which Clang before 16
+      // refuses for bindings (P1091; the fuzz build is Clang 14)
+      const index k = ka.first;
+      const int a = ka.second;
       const std::size_t pos = position++;
       if (!pending(k, a)) continue;
       if (s.stage == 1 && to.stages == 2 && analyses.count({k, a})) continue;

@@ -163,6 +163,12 @@ trajectory_dataset<Scalar> load_dataset(const std::filesystem::path& dir,
   if (D <= 0) throw data_error(mf, "observation_dim", "must be positive, is " + std::to_string(D));
   if (A <= 0) throw data_error(mf, "action_dim", "must be positive, is " + std::to_string(A));
   if (S < 0) throw data_error(mf, "state_dim", "is negative (" + std::to_string(S) + ")");
+  // every episode has a step: more episodes than steps is no dataset (and E + 1 below must not
+  // overflow; issue 22's fuzzer found episodes = 2^63 - 1)
+  if (E > T)
+    throw data_error(mf, "episodes",
+                     "is " + std::to_string(E) + ", more than the " + std::to_string(T) +
+                         " steps (every episode has at least one)");
 
   trajectory_dataset<Scalar> ds(D, A, S, has_rewards);
   auto raw = ds.raw();
@@ -210,6 +216,10 @@ trajectory_dataset<Scalar> load_dataset(const std::filesystem::path& dir,
   if (m.contains("extras")) {
     for (const auto& [name, info] : m["extras"].items()) {
       const auto rows = get_field<std::int64_t>(info, mf, "rows");
+      // -1 would mean "any" to read_npy, and an Eigen map of -1 rows is undefined (fuzzer)
+      if (rows <= 0)
+        throw data_error(mf, "extras." + name + ".rows",
+                         "must be positive, is " + std::to_string(rows));
       std::vector<Scalar> data;
       floats(data, name, {T, rows});
       npy_array<Scalar> arr{std::move(data), {T, rows}};
@@ -302,6 +312,10 @@ inline preference_dataset load_preferences(const std::filesystem::path& dir,
     auto& r = p.records[i];
     const auto* q = pairs.data() + 6 * i;
     r.pair = {{q[0], q[1], q[2]}, {q[3], q[4], q[5]}};
+    // range first: a cast to int would read 2^32 + 1 as the code 1
+    if (labels[i] < -1 || labels[i] > 1)
+      throw data_error(lf + " [" + std::to_string(i) + "]", "label",
+                       "value " + std::to_string(labels[i]) + " is not 0, 1 or -1");
     r.value = label::from_code(static_cast<int>(labels[i]), lf + " [" + std::to_string(i) + "]");
   }
   const auto af = dir / "annotations.jsonl";

@@ -160,7 +160,13 @@ void write_npy(const std::filesystem::path& file, std::span<const T> data,
   std::filesystem::rename(tmp, file);
 }
 
+/// The longest npy header accepted (numpy's own reader refuses more than 10000 bytes unless told).
+inline constexpr std::size_t max_npy_header_bytes = std::size_t{1} << 20;
+/// The largest dimension accepted in an npy shape.
+inline constexpr std::int64_t max_npy_dimension = std::int64_t{1} << 40;
+
 /// Reads and checks the header of an npy file. `field` names the dataset field for errors.
+/// The shape's data size is checked to fit in 2^62 bytes, so `element_count()` cannot overflow.
 inline npy_header read_npy_header(std::istream& in, const std::string& file,
                                   const std::string& field) {
   char magic[8];
@@ -184,6 +190,12 @@ inline npy_header read_npy_header(std::istream& in, const std::string& file,
   } else {
     throw data_error(file, field, "unsupported npy version " + std::to_string(major));
   }
+  // numpy writes headers of a few hundred bytes (and by default reads none over 10000): a
+  // length field of up to 4 GiB (versions 2 and 3) must not allocate before the bytes are seen
+  if (header_len > max_npy_header_bytes)
+    throw data_error(file, field,
+                     "npy header length " + std::to_string(header_len) + " is implausible (over " +
+                         std::to_string(max_npy_header_bytes) + " bytes)");
   std::string h(header_len, '\0');
   if (!in.read(h.data(), static_cast<std::streamsize>(header_len)))
     throw data_error(file, field, "truncated npy header");
@@ -230,9 +242,24 @@ inline npy_header read_npy_header(std::istream& in, const std::string& file,
       std::size_t end = pos;
       while (end < inner.size() && inner[end] >= '0' && inner[end] <= '9') ++end;
       if (end == pos) throw data_error(file, field, "malformed npy shape '" + inner + "'");
-      out.shape.push_back(std::stoll(inner.substr(pos, end - pos)));
+      // at most 2^40 per dimension (no file is larger), so 13 digits; std::stoll would throw
+      // std::out_of_range past 19
+      const std::string digits = inner.substr(pos, end - pos);
+      const auto d = digits.size() > 13 ? max_npy_dimension + 1 : std::stoll(digits);
+      if (d > max_npy_dimension)
+        throw data_error(file, field,
+                         "implausible dimension " + digits + " in npy shape '" + inner + "'");
+      out.shape.push_back(d);
       pos = end;
     }
+    // the bytes the shape needs, without overflow: a product over 2^62 is no real file
+    std::uint64_t bytes = detail::item_size(out.type);
+    for (auto d : out.shape)
+      if (__builtin_mul_overflow(bytes, static_cast<std::uint64_t>(d), &bytes) ||
+          bytes > (std::uint64_t{1} << 62))
+        throw data_error(file, field,
+                         "implausible npy shape " + detail::shape_string(out.shape) +
+                             ": its data would not fit in 2^62 bytes");
   }
   return out;
 }

@@ -327,10 +327,44 @@ std::vector<S> read_checkpoint_array(const std::filesystem::path& dir, const io:
   return a;
 }
 
+/// `j[field]` as a string, `fallback` when absent; another type is a data_error naming the
+/// field (nlohmann's `value()` would throw its own type_error).
+inline std::string string_field(const io::json& j, const std::string& file,
+                                const std::string& prefix, const char* field,
+                                const char* fallback) {
+  if (!j.is_object() || !j.contains(field)) return fallback;
+  if (!j[field].is_string())
+    throw data_error(file, prefix + field, "is not a string (value " + j[field].dump() + ")");
+  return j[field].get<std::string>();
+}
+
+/// The parameter count of an MLP of `c`'s sizes, computed without overflow.
+/// @throws data_error naming the hidden sizes when it would exceed 2^40 (no file holds more).
+inline index checked_parameter_count(const mlp_config& c, const std::string& file,
+                                     const std::string& prefix) {
+  std::vector<index> sizes{c.observation_dim};
+  sizes.insert(sizes.end(), c.hidden.begin(), c.hidden.end());
+  sizes.push_back(c.action_dim);
+  constexpr index limit = index{1} << 40;
+  index n = 0;
+  for (std::size_t l = 0; l + 1 < sizes.size(); ++l) {
+    index layer = 0;
+    if (__builtin_mul_overflow(sizes[l] + 1, sizes[l + 1], &layer) ||
+        __builtin_add_overflow(n, layer, &n) || n > limit)
+      throw data_error(file, prefix + "hidden",
+                       "the layer sizes (" + std::to_string(c.observation_dim) + ", " +
+                           join_sizes(c.hidden) + ", " + std::to_string(c.action_dim) +
+                           ") need more than 2^40 parameters");
+  }
+  return n;
+}
+
 template <Real S>
 void read_parameters(const std::filesystem::path& dir, const io::json& m, mlp_policy<S>& p) {
   const auto pv = policy_of(m, (dir / "manifest.json").string());
-  const auto a = read_checkpoint_array<S>(dir, m, pv.j.value("parameters", "parameters.npy"),
+  const auto a = read_checkpoint_array<S>(dir, m,
+                                          string_field(pv.j, (dir / "manifest.json").string(),
+                                                       pv.prefix, "parameters", "parameters.npy"),
                                           "parameters", p.parameter_count());
   std::copy(a.begin(), a.end(), p.parameters().begin());
 }
@@ -438,10 +472,23 @@ mlp_policy<S> load_policy(const std::filesystem::path& dir) {
   } catch (const usage_error& e) {
     throw data_error(file, pv.prefix + e.option(), e.reason());
   }
+  // the sizes come from the file: their parameter count is computed without overflow and the
+  // parameters are read (their file must hold that many) before a policy of those sizes is
+  // allocated, so a manifest saying hidden = [10^9, 10^9] is an error, not 8 EB of memory
+  const index n = detail::checked_parameter_count(c, file, pv.prefix);
+  const auto stated = io::get_field<index>(pv.j, file, "parameter_count");
+  if (stated != n)
+    throw data_error(file, pv.prefix + "parameter_count",
+                     "is " + std::to_string(stated) + ", the layer sizes (" +
+                         std::to_string(c.observation_dim) + ", " + detail::join_sizes(c.hidden) +
+                         ", " + std::to_string(c.action_dim) + ") have " + std::to_string(n));
+  const auto params = detail::read_checkpoint_array<S>(
+      dir, j, detail::string_field(pv.j, file, pv.prefix, "parameters", "parameters.npy"),
+      "parameters", n);
   rng g(0);  // weights are overwritten
   mlp_policy<S> p(c, g);
   detail::check_checkpoint_shape(j, file, p);
-  detail::read_parameters(dir, j, p);
+  std::copy(params.begin(), params.end(), p.parameters().begin());
   return p;
 }
 

@@ -1,0 +1,24 @@
+#!/usr/bin/env bash
+# ThreadSanitizer over the tests of concurrent code (label `tsan`: the label store's writer
+# thread, labelling runs and their store, the HTTP client's I/O thread against the loopback
+# fake servers of the Gemini, OpenAI-compatible and Batch API teachers, the regret teacher's
+# thread pool), built as target plare_tsan_tests alone.
+# OpenMP is off in this build (PLARE_OPENMP=OFF): libgomp is not built with TSan, so its
+# barriers are invisible to it and every OpenMP region would report false races; without
+# OpenMP the parallel loops (core/parallel.hpp) are plain calls, and no suppression file is
+# needed. -O1 -g1 keeps the build small (CI's budget); halt_on_error makes a report fail the test.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+source .ci/lib.sh
+build=${PLARE_TSAN_BUILD_DIR:-build/tsan}
+start=$(date +%s)
+plare_configure "$build" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1" \
+  -DPLARE_TSAN=ON -DPLARE_OPENMP=OFF -DPLARE_WERROR=OFF -DPLARE_BUILD_BENCHMARKS=OFF \
+  -DPLARE_BUILD_EXAMPLES=OFF -DPLARE_INSTALL=OFF
+cmake --build "$build" -j"$(nproc)" --target plare_tsan_tests
+built=$(date +%s)
+echo "tsan build took $((built - start)) s"
+cd "$build"
+export TSAN_OPTIONS=halt_on_error=1:abort_on_error=1:second_deadlock_stack=1:exitcode=66
+ctest --output-on-failure --no-tests=error -j"$(nproc)" -L '^tsan$' "$@"
+echo "tsan tests took $(($(date +%s) - built)) s"

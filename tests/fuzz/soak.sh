@@ -1,0 +1,18 @@
+#!/usr/bin/env bash
+# The documented soak (tests/fuzz/README.md): one target, SECONDS long (600 by default), at
+# nice 10 on one core, from the committed seeds, with the limits that make hangs and OOM
+# findings: -timeout (seconds per input) and -rss_limit_mb. New inputs go to
+# build/fuzz/soak/<target>/corpus, crashes to build/fuzz/soak/<target>/, the log to
+# build/fuzz/soak/<target>.log (the last lines give exec/s, cov and ft).
+# Usage: tests/fuzz/soak.sh TARGET [SECONDS]   (after .ci/fuzz.sh or a build of build/fuzz)
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+target=$1
+seconds=${2:-600}
+build=${PLARE_FUZZ_BUILD_DIR:-build/fuzz}
+out=$build/soak/$target
+mkdir -p "$out/corpus"
+export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
+exec nice -n 10 "$build/tests/fuzz/plare_fuzz_$target" -max_total_time="$seconds" -timeout=10 \
+  -rss_limit_mb=2048 -max_len=32768 -print_final_stats=1 -artifact_prefix="$out/" \
+  "$out/corpus" "tests/fuzz/corpus/$target" > "$build/soak/$target.log" 2>&1
