@@ -19,6 +19,7 @@ cmake --build "$build" -j"$(nproc)" --target plare_fuzzers
 built=$(date +%s)
 echo "fuzz build took $((built - start)) s"
 export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
+export LSAN_OPTIONS=suppressions=$PWD/tests/fuzz/lsan.supp:print_suppressions=0
 targets=0
 inputs=0
 for exe in "$build"/tests/fuzz/plare_fuzz_*; do

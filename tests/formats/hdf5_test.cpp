@@ -248,3 +248,36 @@ open(out + '/text.hdf5', 'w').write('observations,actions\n')
     CHECK(e != "no error");
   }
 }
+
+// issue 22: a dataset's extent is a number in the file. read() allocated it before reading (a
+// 2 KB file declaring 2^36 never-written floats asked for 256 GB), and its element count was a
+// wrapping product (a smaller buffer than the extent H5Dread then writes). An integer dataset's
+// element size is checked before its buffer is sized.
+TEST_CASE("fuzz regressions: a dataset declaring more values than the file stores is an error") {
+  const std::string py = h5py();
+  if (py.empty()) {
+    MESSAGE("python3-h5py not found: skipped");
+    return;
+  }
+  temp_dir d("h5extent");
+  const char* script = R"(
+import h5py, numpy as np, sys
+with h5py.File(sys.argv[1] + '/unwritten.hdf5', 'w') as f:
+    f.create_dataset('observations', shape=(2**34, 4), dtype='f4')
+    f['actions'] = np.zeros((4, 2), dtype=np.float32); f['rewards'] = np.zeros(4)
+    f['terminals'] = np.zeros(4, dtype=bool)
+)";
+  REQUIRE(run_python(py, d.path, "extent", script, d.path.string()).code == 0);
+  const auto file = d.path / "unwritten.hdf5";
+  CHECK(fs::file_size(file) < 10000);
+  try {
+    (void)plare::formats::read_d4rl<float>(file);
+    FAIL("read 2^36 values from a small file");
+  } catch (const plare::data_error& e) {
+    CHECK(e.file() == file.string());
+    CHECK(e.field() == "/observations");
+    CHECK(e.reason() ==
+          "declares 68719476736 elements (274877906944 bytes) but stores 0 bytes "
+          "(damaged file?)");
+  }
+}

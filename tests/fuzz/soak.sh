@@ -13,6 +13,7 @@ build=${PLARE_FUZZ_BUILD_DIR:-build/fuzz}
 out=$build/soak/$target
 mkdir -p "$out/corpus"
 export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
+export LSAN_OPTIONS=suppressions=$PWD/tests/fuzz/lsan.supp:print_suppressions=0
 exec nice -n 10 "$build/tests/fuzz/plare_fuzz_$target" -max_total_time="$seconds" -timeout=10 \
   -rss_limit_mb=2048 -max_len=32768 -print_final_stats=1 -artifact_prefix="$out/" \
   "$out/corpus" "tests/fuzz/corpus/$target" > "$build/soak/$target.log" 2>&1

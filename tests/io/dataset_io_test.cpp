@@ -3,6 +3,7 @@
 
 #include <cstdlib>
 #include <fstream>
+#include <limits>
 #include <plare/env/generate.hpp>
 #include <plare/env/point_mass.hpp>
 #include <plare/io/dataset_io.hpp>
@@ -175,4 +176,47 @@ TEST_CASE("preference datasets round-trip and reject bad labels") {
   CHECK_THROWS_WITH_AS(plare::io::load_preferences(d.path),
                        doctest::Contains("field 'label': value 3 is not 0, 1 or -1"),
                        plare::format_error);
+}
+
+// issue 22: manifests the manifest fuzzer (tests/fuzz/fuzz_manifest.cpp) reached; each crashed
+// (a signed overflow, an Eigen assertion) or misread before
+TEST_CASE("fuzz regressions: manifest sizes that overflowed or mapped negative rows") {
+  plare_test::temp_dir d("dsfuzz");
+  plare::io::save_dataset(d.path, small_dataset());
+  auto m = plare::io::read_manifest(d.path, "plare.trajectories",
+                                    plare::io::trajectories_format_version);
+  m.erase("files");  // a manifest without a file list, so only the values are checked
+  const std::string mf = (d.path / "manifest.json").string();
+  SUBCASE("episodes = 2^63 - 1 (episodes + 1 overflowed)") {
+    m["episodes"] = std::numeric_limits<std::int64_t>::max();
+    plare::io::write_manifest(d.path, m);
+    CHECK(error_of(d.path) == "plare: " + mf +
+                                  ": field 'episodes': is 9223372036854775807, more than the 300 "
+                                  "steps (every episode has at least one)");
+  }
+  SUBCASE("an extra array of -1 rows (read as 'any', then an Eigen map of -1 rows)") {
+    m["extras"]["doubled"]["rows"] = -1;
+    plare::io::write_manifest(d.path, m);
+    CHECK(error_of(d.path) ==
+          "plare: " + mf + ": field 'extras.doubled.rows': must be positive, is -1");
+  }
+}
+
+TEST_CASE("fuzz regressions: a label code past int is not read as a valid code") {
+  plare_test::temp_dir d("prefsfuzz");
+  plare::preference_dataset p;
+  p.records.push_back({{{0, 1, 4}, {2, 0, 4}}, plare::label::second(), "oracle", ""});
+  plare::io::save_preferences(d.path, p);
+  // 2^32 + 1 was cast to int, 1: the label "second"
+  const std::vector<std::int64_t> bad = {(std::int64_t{1} << 32) + 1};
+  plare::io::write_npy(d.path / "labels.npy", std::span<const std::int64_t>(bad), {1});
+  auto m =
+      plare::io::read_manifest(d.path, "plare.preferences", plare::io::preferences_format_version);
+  m.erase("files");
+  plare::io::write_manifest(d.path, m);
+  CHECK_THROWS_WITH_AS(
+      plare::io::load_preferences(d.path),
+      doctest::Contains("labels.npy [0]: field 'label': value 4294967297 is not 0, "
+                        "1 or -1"),
+      plare::format_error);
 }

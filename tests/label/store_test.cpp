@@ -227,3 +227,39 @@ TEST_CASE(
   CHECK(plare::read_label_store(plain).entries.empty());
   CHECK(plare::read_label_store(plain).records.size() == 1);
 }
+
+// issue 22: the label-store fuzzer (tests/fuzz/fuzz_label_store.cpp) found that a record's
+// integers were read with nlohmann's get<long>: the 40-digit "pair" below is a JSON float, and
+// its conversion to long was undefined behaviour (UBSan); 2^40 as "attempt" wrapped silently
+TEST_CASE("fuzz regressions: a record's integers out of range are a damaged record, not UB") {
+  const std::string header = R"({"type":"header","format":1,"settings":{}})";
+  auto parse_error = [&](const std::string& record) {
+    std::string image(plare::detail::store_magic, sizeof(plare::detail::store_magic));
+    plare::detail::append_frame(image, header);
+    plare::detail::append_frame(image, record);
+    try {
+      (void)plare::detail::parse_store(image, "labels.plrl");
+    } catch (const plare::store_corruption& e) {
+      CHECK(e.file() == "labels.plrl");
+      CHECK(e.field() == "record");
+      return e.reason();
+    }
+    return std::string("no error");
+  };
+  const std::string rest =
+      R"("first":[0,0,5],"second":[1,2,5],"type":"label","label":0,"teacher":"t")";
+  const auto offset = std::to_string(8 + 16 + header.size());
+  const std::string huge =
+      parse_error(R"({"pair":7777777777777777777777777777777777777770,"attempt":0,)" + rest + "}");
+  CHECK(huge.rfind("corrupted frame at byte offset " + offset + " (bytes " + offset + "..", 0) ==
+        0);
+  CHECK(
+      huge.find("): bad record: 'pair' is not an integer in range (value 7.777777777777778e+39)") !=
+      std::string::npos);
+  CHECK(parse_error(R"({"pair":1,"attempt":1099511627776,)" + rest + "}")
+            .find("bad record: 'attempt' is not an integer in range (value 1099511627776)") !=
+        std::string::npos);
+  CHECK(parse_error(R"({"pair":1,"attempt":0,"unix_ms":"soon",)" + rest + "}")
+            .find("bad record: 'unix_ms' is not an integer (value \"soon\")") != std::string::npos);
+  CHECK(parse_error(R"({"pair":1,"attempt":0,)" + rest + "}") == "no error");
+}

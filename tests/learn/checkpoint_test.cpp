@@ -4,6 +4,7 @@
 
 #include <cstring>
 #include <filesystem>
+#include <functional>
 #include <fstream>
 #include <limits>
 #include <plare/train/checkpoint.hpp>
@@ -193,4 +194,55 @@ TEST_CASE("checkpoint: a flipped byte or a NaN in the parameters names the file"
   plare::save_checkpoint(dir, t);
   CHECK_THROWS_WITH_AS(plare::load_policy<float>(dir),
                        doctest::Contains("non-finite value nan at row 5"), plare::data_error);
+}
+
+// issue 22: the sizes of a checkpoint's policy come from its manifest; load_policy allocated a
+// policy of them before looking at the parameters (hidden = [10^5, 10^5]: 40 GB; 2^40: a
+// signed overflow of the parameter count), and a non-string "parameters" escaped as nlohmann's error
+TEST_CASE("fuzz regressions: checkpoint sizes are checked before a policy of them is allocated") {
+  const auto ds = plare_test::point_mass_data<float>(6, 3);
+  const auto pairs =
+      plare::make_training_pairs(plare_test::oracle_labels(ds, 10, 8, 3), plare::soft_equal{});
+  auto c = small_config();
+  c.steps = 2;
+  plare::trainer<float> t(c, ds, pairs);
+  t.run();
+  const auto dir = scratch("fuzz_sizes");
+  plare::save_checkpoint(dir, t);
+  const auto good = plare::read_checkpoint_manifest(dir);
+  const std::string mf = (dir / "manifest.json").string();
+  auto error_of = [&](const std::function<void(plare::io::json&)>& edit) {
+    auto j = good;
+    edit(j["networks"]["policy"]);
+    plare::io::write_manifest(dir, j);
+    try {
+      (void)plare::load_policy<float>(dir);
+    } catch (const plare::data_error& e) {
+      CHECK(e.file() == mf);
+      return e.field() + ": " + e.reason();
+    }
+    return std::string("no error");
+  };
+  const auto obs = std::to_string(ds.observation_dim()), act = std::to_string(ds.action_dim());
+  CHECK(error_of([](plare::io::json& p) {
+          p["hidden"] = {100000, 100000};
+        }) == "networks.policy.parameter_count: is " +
+                  good["networks"]["policy"]["parameter_count"].dump() + ", the layer sizes (" +
+                  obs + ", 100000,100000, " + act + ") have " +
+                  std::to_string((ds.observation_dim() + 1) * 100000 + 100001LL * 100000 +
+                                 100001LL * ds.action_dim()));
+  CHECK(error_of([](plare::io::json& p) {
+          p["hidden"] = {std::int64_t{1} << 40, std::int64_t{1} << 40};
+        }) == "networks.policy.hidden: the layer sizes (" + obs +
+                  ", 1099511627776,1099511627776, " + act + ") need more than 2^40 parameters");
+  // parameter_count agreeing with sizes the file does not hold: the parameters file says so
+  CHECK(error_of([](plare::io::json& p) {
+          p["hidden"] = {100000};
+          p["parameter_count"] = 0;
+        }).find("networks.policy.parameter_count: is 0") == 0);
+  CHECK(error_of([](plare::io::json& p) { p["parameters"] = 7; }) ==
+        "networks.policy.parameters: is not a string (value 7)");
+  // the unchanged manifest still loads
+  plare::io::write_manifest(dir, good);
+  CHECK(same_bits(plare::load_policy<float>(dir).parameters(), t.policy().parameters()));
 }

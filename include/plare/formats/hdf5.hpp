@@ -161,11 +161,18 @@ class h5_reader {
     std::vector<hsize_t> dims(static_cast<std::size_t>(rank));
     if (rank > 0) H5Sget_simple_extent_dims(space.get(), dims.data(), nullptr);
     h5_array<T> out;
+    // the element count without wrapping: a wrapped product would size the buffer that
+    // H5Dread (H5S_ALL: the whole extent) then overruns
     std::size_t n = 1;
+    bool overflow = false;
     for (auto x : dims) {
-      out.shape.push_back(static_cast<std::int64_t>(x));
-      n *= static_cast<std::size_t>(x);
+      out.shape.push_back(x > static_cast<hsize_t>(INT64_MAX) ? INT64_MAX
+                                                              : static_cast<std::int64_t>(x));
+      overflow |= __builtin_mul_overflow(n, static_cast<std::size_t>(x), &n);
     }
+    if (overflow)
+      throw data_error(file_, path,
+                       "implausibly large (shape " + io::detail::shape_string(out.shape) + ")");
     if (!expected.empty()) {
       bool ok = expected.size() == out.shape.size();
       for (std::size_t i = 0; ok && i < expected.size(); ++i)
@@ -189,8 +196,22 @@ class h5_reader {
       throw data_error(file_, path,
                        std::string("has ") + kind + " elements, expected " +
                            (want_float ? "float" : "integer or bool"));
+    if (n == 0) {
+      out.data.clear();
+      return out;
+    }
+    // a dataset's extent is a number in its header: the values must be stored too before that
+    // much memory is allocated (deflate, HDF5's usual filter, compresses at most 1032:1; a
+    // dataset never written reads as fill values, which no Minari or D4RL file has)
+    const auto stored = static_cast<double>(H5Dget_storage_size(d));
+    const double logical = static_cast<double>(n) * static_cast<double>(H5Tget_size(type.get()));
+    if (logical > 1100.0 * stored + double(1 << 20))
+      throw data_error(
+          file_, path,
+          "declares " + std::to_string(n) + " elements (" +
+              std::to_string(static_cast<std::uint64_t>(logical)) + " bytes) but stores " +
+              std::to_string(static_cast<std::uint64_t>(stored)) + " bytes (damaged file?)");
     out.data.resize(n);
-    if (n == 0) return out;
     herr_t r;
     if constexpr (want_float) {
       r = H5Dread(d, std::is_same_v<T, float> ? H5T_NATIVE_FLOAT : H5T_NATIVE_DOUBLE, H5S_ALL,
@@ -201,8 +222,16 @@ class h5_reader {
       detail::h5id base(cls == H5T_ENUM ? H5Tget_super(type.get()) : H5Tcopy(type.get()), H5Tclose);
       const bool is_signed = H5Tget_sign(base.get()) == H5T_SGN_2;
       const std::size_t size = H5Tget_size(base.get());
-      std::vector<unsigned char> raw(n * size);
+      if (size != 1 && size != 2 && size != 4 && size != 8)
+        throw data_error(file_, path,
+                         "integers of " + std::to_string(size) + " bytes are not supported");
       detail::h5id mem(H5Tget_native_type(type.get(), H5T_DIR_ASCEND), H5Tclose);
+      // H5Dread writes n values of the memory type: its size is the buffer's stride
+      if (!mem || H5Tget_size(mem.get()) != size)
+        throw data_error(
+            file_, path,
+            "its integer type has no native type of " + std::to_string(size) + " bytes");
+      std::vector<unsigned char> raw(n * size);
       r = H5Dread(d, mem.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, raw.data());
       for (std::size_t i = 0; r >= 0 && i < n; ++i) {
         std::int64_t v = 0;

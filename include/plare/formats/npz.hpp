@@ -159,20 +159,26 @@ class npz_reader {
     zip_file_t* f = zip_fopen(zip_.get(), member.c_str(), 0);
     if (!f)
       throw data_error(file_, member, std::string("cannot open: ") + zip_strerror(zip_.get()));
-    std::string out(std::min(static_cast<std::size_t>(st.size), limit), '\0');
-    const bool whole = out.size() == static_cast<std::size_t>(st.size);
+    // the size is what the archive says, not what it holds: read in chunks, so that a member
+    // claiming 2 GB in a 300-byte archive costs what it has (issue 22's fuzzer: an OOM before)
+    const std::size_t want = std::min(static_cast<std::size_t>(st.size), limit);
+    const bool whole = want == static_cast<std::size_t>(st.size);
+    std::string out;
+    out.reserve(std::min(want, std::size_t{1} << 20));
     std::size_t got = 0;
     std::string failure;
-    while (got < out.size()) {
-      const zip_int64_t r = zip_fread(f, out.data() + got, out.size() - got);
+    std::vector<char> chunk(std::min(want, std::size_t{1} << 20));
+    while (got < want) {
+      const zip_int64_t r = zip_fread(f, chunk.data(), std::min(chunk.size(), want - got));
       if (r < 0) {
         failure = zip_file_strerror(f);
         break;
       }
       if (r == 0) break;
+      out.append(chunk.data(), static_cast<std::size_t>(r));
       got += static_cast<std::size_t>(r);
     }
-    if (whole && failure.empty() && got == out.size()) {
+    if (whole && failure.empty() && got == want) {
       // the CRC is checked once the whole member is read: one more read reaches the end
       char probe;
       if (zip_fread(f, &probe, 1) < 0) failure = zip_file_strerror(f);
@@ -181,10 +187,10 @@ class npz_reader {
     if (!failure.empty())
       throw data_error(file_, member,
                        "cannot decompress (damaged or truncated member): " + failure);
-    if (got != out.size())
-      throw data_error(file_, member,
-                       "truncated member: " + std::to_string(got) + " of " +
-                           std::to_string(out.size()) + " bytes");
+    if (got != want)
+      throw data_error(
+          file_, member,
+          "truncated member: " + std::to_string(got) + " of " + std::to_string(want) + " bytes");
     if (closed != 0)
       throw data_error(file_, member, "damaged member: " + detail::zip_error_text(closed));
     return out;

@@ -279,20 +279,22 @@ inline stored_batch_jobs read_batch_entries(const store_contents& c, const std::
         a.thoughts = e.value("thoughts", std::string());
         a.model_version = e.value("model_version", std::string());
         a.job = e.value("job", std::string());
-        a.in = e.value("input_tokens", std::int64_t{-1});
-        a.out = e.value("output_tokens", std::int64_t{-1});
-        a.submitted_ms = e.value("submitted_unix_ms", std::int64_t{0});
-        analyses[{e.at("pair").get<index>(), e.at("attempt").get<int>()}] = std::move(a);
+        a.in = plare::detail::json_value_or<std::int64_t>(e, "input_tokens", -1);
+        a.out = plare::detail::json_value_or<std::int64_t>(e, "output_tokens", -1);
+        a.submitted_ms = plare::detail::json_value_or<std::int64_t>(e, "submitted_unix_ms", 0);
+        analyses[{plare::detail::json_as<index>(e.at("pair")),
+                  plare::detail::json_as<int>(e.at("attempt"))}] = std::move(a);
         continue;
       }
       const std::string dn = e.at("display_name").get<std::string>();
       if (type == "batch_submit") {
         auto& s = subs[dn];
         s.display_name = dn;
-        s.stage = e.at("stage").get<int>();
+        s.stage = plare::detail::json_as<int>(e.at("stage"));
         for (const auto& it : e.at("items"))
-          s.items.push_back({it.at(0).get<index>(), it.at(1).get<int>()});
-        s.submitted_ms = e.value("unix_ms", std::int64_t{0});
+          s.items.push_back(
+              {plare::detail::json_as<index>(it.at(0)), plare::detail::json_as<int>(it.at(1))});
+        s.submitted_ms = plare::detail::json_value_or<std::int64_t>(e, "unix_ms", 0);
         order.push_back(dn);
         continue;
       }

@@ -207,7 +207,7 @@ trajectory_dataset<Scalar> load_dataset(const std::filesystem::path& dir,
   }
   // issue 19: final observations and terminal flags; a dataset without them (written before)
   // loads with none, and its episodes count as timeouts without a next observation
-  if (m.value("episode_ends", false)) {
+  if (field_or(m, mf, "episode_ends", false)) {
     floats(*raw.final_observations, "final_observations", {E, D});
     *raw.terminals =
         read_npy<std::uint8_t>(dir / "terminals.npy", "terminals", {E}, entry("terminals.npy"))
@@ -226,7 +226,7 @@ trajectory_dataset<Scalar> load_dataset(const std::filesystem::path& dir,
       ds.extras()[name] = Eigen::Map<const matrix<Scalar>>(arr.data.data(), rows, T);
     }
   }
-  ds.task = m.value("task", std::string());
+  ds.task = field_or(m, mf, "task", std::string());
   ds.generator_json = m.contains("generator") ? m["generator"].dump() : "{}";
   if (info) *info = {m, artifact_digest(m)};
   return ds;
@@ -304,7 +304,7 @@ inline preference_dataset load_preferences(const std::filesystem::path& dir,
   const auto labels =
       read_npy<std::int64_t>(dir / "labels.npy", "labels", {N}, entry("labels.npy")).data;
   preference_dataset p;
-  p.source_dataset = m.value("source_dataset", std::string());
+  p.source_dataset = field_or(m, mf, "source_dataset", std::string());
   p.settings_json = m.contains("settings") ? m["settings"].dump() : "{}";
   p.records.resize(static_cast<std::size_t>(N));
   const std::string lf = (dir / "labels.npy").string();

@@ -14,6 +14,7 @@
 #include <string>
 
 #include "plare/core/error.hpp"
+#include "plare/io/json_number.hpp"
 
 PLARE_BEGIN_NAMESPACE
 namespace io {
@@ -58,10 +59,11 @@ inline json read_manifest(const std::filesystem::path& dir, const std::string& f
                      "is \"" + j["format"].get<std::string>() + "\", expected \"" + format + "\"");
   if (!j.contains("format_version") || !j["format_version"].is_number_integer())
     throw data_error(name, "format_version", "missing or not an integer");
-  const int v = j["format_version"].get<int>();
+  const auto iv = plare::detail::json_integer<int>(j["format_version"]);
+  const int v = iv ? *iv : -1;  // 2^32 + 1 is no version 1
   if (v < 1 || v > max_version)
     throw data_error(name, "format_version",
-                     "unknown version " + std::to_string(v) + " (this plare reads 1.." +
+                     "unknown version " + j["format_version"].dump() + " (this plare reads 1.." +
                          std::to_string(max_version) + ")");
   return j;
 }
@@ -69,12 +71,22 @@ inline json read_manifest(const std::filesystem::path& dir, const std::string& f
 /// `j[field]` as T; a missing field or a wrong type is a format error naming both.
 template <class T>
 T get_field(const json& j, const std::string& file, const std::string& field) {
-  if (!j.contains(field)) throw data_error(file, field, "missing");
+  if (!j.is_object() || !j.contains(field)) throw data_error(file, field, "missing");
   try {
-    return j.at(field).get<T>();
+    return plare::detail::json_as<T>(j.at(field));  // integers range-checked (issue 22)
+  } catch (const plare::detail::json_value_error& e) {
+    throw data_error(file, field, e.what());
   } catch (const json::exception&) {
     throw data_error(file, field, "has the wrong type (value " + j.at(field).dump() + ")");
   }
+}
+
+/// `j[field]` as T (checked like `get_field`), `fallback` when absent: in place of nlohmann's
+/// `value()`, whose wrong-type error names no file and whose integers are not range-checked.
+template <class T>
+T field_or(const json& j, const std::string& file, const std::string& field, T fallback) {
+  if (!j.is_object() || !j.contains(field)) return fallback;
+  return get_field<T>(j, file, field);
 }
 
 }  // namespace io

@@ -68,6 +68,7 @@
 #include "plare/core/error.hpp"
 #include "plare/core/label.hpp"
 #include "plare/core/segment.hpp"
+#include "plare/io/json_number.hpp"
 #include "plare/label/crc32c.hpp"
 
 PLARE_BEGIN_NAMESPACE
@@ -196,28 +197,42 @@ struct bad_record : std::runtime_error {
 
 inline segment_ref segment_from_json(const nlohmann::json& j) {
   if (!j.is_array() || j.size() != 3) throw bad_record("a segment is [episode, start, length]");
-  return {j[0].get<index>(), j[1].get<index>(), j[2].get<index>()};
+  return {json_as<index>(j[0]), json_as<index>(j[1]), json_as<index>(j[2])};
+}
+
+/// `j[key]` as T, its key named in the error (json_as: integers range-checked).
+template <class T>
+T record_field(const nlohmann::json& j, const char* key) {
+  try {
+    return json_as<T>(j.at(key));
+  } catch (const json_value_error& e) {
+    throw bad_record(std::string("'") + key + "' " + e.what());
+  }
+}
+template <class T>
+T record_field_or(const nlohmann::json& j, const char* key, T fallback) {
+  return j.contains(key) ? record_field<T>(j, key) : fallback;
 }
 
 inline store_record record_from_json(const nlohmann::json& j) {
   store_record r;
-  r.pair_index = j.at("pair").get<index>();
-  r.attempt = j.at("attempt").get<int>();
+  r.pair_index = record_field<index>(j, "pair");
+  r.attempt = record_field<int>(j, "attempt");
   r.pair.first = segment_from_json(j.at("first"));
   r.pair.second = segment_from_json(j.at("second"));
   const auto type = j.at("type").get<std::string>();
   if (type == "label")
-    r.result.value = label::from_code(j.at("label").get<int>(), "label store record");
+    r.result.value = label::from_code(record_field<int>(j, "label"), "label store record");
   else if (type == "failure")
     r.result.error = j.at("error").get<std::string>();
   else
     throw bad_record("unknown record type '" + type + "'");
   r.teacher = j.value("teacher", std::string());
   r.result.raw = j.value("raw", std::string());
-  r.result.latency_seconds = j.value("latency_s", 0.0);
-  r.result.input_tokens = j.value("input_tokens", std::int64_t{-1});
-  r.result.output_tokens = j.value("output_tokens", std::int64_t{-1});
-  r.unix_ms = j.value("unix_ms", std::int64_t{0});
+  r.result.latency_seconds = record_field_or<double>(j, "latency_s", 0.0);
+  r.result.input_tokens = record_field_or<std::int64_t>(j, "input_tokens", -1);
+  r.result.output_tokens = record_field_or<std::int64_t>(j, "output_tokens", -1);
+  r.unix_ms = record_field_or<std::int64_t>(j, "unix_ms", 0);
   return r;
 }
 
@@ -346,7 +361,7 @@ inline store_contents parse_store(const std::string& data, const std::string& fi
       const auto type = j.at("type").get<std::string>();
       if (!have_header) {
         if (type != "header") throw bad_record("the first record is not the header");
-        if (j.value("format", 0) != 1)
+        if (!j.contains("format") || j["format"] != 1)
           throw bad_record("store format " + j.value("format", nlohmann::json()).dump() +
                            " is not 1 (written by a newer plare?)");
         out.settings = j.at("settings");

@@ -250,8 +250,8 @@ inline policy_view policy_of(const io::json& m, const std::string& file) {
   const int version = m.value("format_version", 1);
   if (version == 1) {
     io::json p = m;
-    p["optimizer"] = {{"step", m.value("adam_step", std::int64_t{0})},
-                      {"lr", m.value("adam_lr", 0.0)},
+    p["optimizer"] = {{"step", io::field_or(m, file, "adam_step", std::int64_t{0})},
+                      {"lr", io::field_or(m, file, "adam_lr", 0.0)},
                       {"first_moment", "adam_m.npy"},
                       {"second_moment", "adam_v.npy"}};
     p["parameters"] = "parameters.npy";
@@ -396,10 +396,14 @@ void load_checkpoint(const std::filesystem::path& dir, T& t) {
   const auto adam_step = io::get_field<std::int64_t>(opt, file, "step");
   if (adam_step > 0) {
     const std::int64_t n = t.policy().parameter_count();
-    auto m = detail::read_checkpoint_array<S>(dir, j, opt.value("first_moment", "adam_m.npy"),
-                                              "adam_m", n);
-    auto v = detail::read_checkpoint_array<S>(dir, j, opt.value("second_moment", "adam_v.npy"),
-                                              "adam_v", n);
+    auto m = detail::read_checkpoint_array<S>(
+        dir, j,
+        detail::string_field(opt, file, pv.prefix + "optimizer.", "first_moment", "adam_m.npy"),
+        "adam_m", n);
+    auto v = detail::read_checkpoint_array<S>(
+        dir, j,
+        detail::string_field(opt, file, pv.prefix + "optimizer.", "second_moment", "adam_v.npy"),
+        "adam_v", n);
     t.optimizer().restore(adam_step, std::move(m), std::move(v));
   } else {
     // right after a reset the moments are empty ((0,) arrays): nothing to read
