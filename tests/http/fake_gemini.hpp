@@ -38,6 +38,17 @@
 
 namespace plare_test {
 
+/// How much slower than a Release build this build runs: PLARE_TEST_TIME_SCALE (1 when unset).
+/// The ThreadSanitizer job (.ci/tsan.sh) sets it, so that the client's total timeout and the
+/// fake's "slow" answer (which must outlast that timeout) both stretch: under TSan an ordinary
+/// answer of the fake took longer than the 1 s timeout, the client retried, and the fake
+/// counted the body as answered twice.
+inline double time_scale() {
+  const char* s = std::getenv("PLARE_TEST_TIME_SCALE");
+  const double v = s ? std::atof(s) : 1.0;
+  return v >= 1.0 ? v : 1.0;
+}
+
 enum class fault {
   none,
   rate_limit,       // 429 RESOURCE_EXHAUSTED with QuotaFailure (per minute) + RetryInfo "1s"
@@ -122,7 +133,7 @@ class fake_gemini {
   int frame_width = 200, frame_height = 200;
   bool composite = true;  // images are one composite per segment (else frames)
   std::size_t payload_limit = 20u << 20;
-  double slow_seconds = 1.5;
+  double slow_seconds = 1.5 * time_scale();
   double latency_seconds =
       0;  // every answer leaves this long after its request arrived (a model's time per call)
   rule_fn rule;

@@ -37,7 +37,8 @@ gemini_options teacher_options(const fake_gemini& f, double clock_factor = 100) 
   o.model = "gemini-test-flash";
   o.api_key = f.key;
   o.prompts = load_prompt_templates(std::string(PLARE_PROMPTS_DIR) + "/drawer-open.txt");
-  o.http.total_timeout_ms = 1000;  // the fake's slow answer takes 1.5 s
+  o.http.total_timeout_ms =
+      static_cast<long>(1000 * plare_test::time_scale());  // the fake's slow answer takes 1.5 s
   o.http.connect_timeout_ms = 5000;
   o.http.max_host_connections = 4;
   o.http.time = std::make_shared<fast_clock>(clock_factor);

@@ -38,7 +38,8 @@ openai_options oa_options(const fake_gemini& f, bool compat = false) {
   o.model = "gemini-test-flash";
   o.api_key = f.key;
   o.prompts = load_prompt_templates(std::string(PLARE_PROMPTS_DIR) + "/drawer-open.txt");
-  o.http.total_timeout_ms = 1000;  // the fake's slow answer takes 1.5 s
+  o.http.total_timeout_ms =
+      static_cast<long>(1000 * plare_test::time_scale());  // the fake's slow answer takes 1.5 s
   o.http.connect_timeout_ms = 5000;
   o.http.max_host_connections = 4;
   o.http.time = std::make_shared<fast_clock>(100);
@@ -50,7 +51,7 @@ gemini_options gm_options(const fake_gemini& f) {
   o.model = "gemini-test-flash";
   o.api_key = f.key;
   o.prompts = load_prompt_templates(std::string(PLARE_PROMPTS_DIR) + "/drawer-open.txt");
-  o.http.total_timeout_ms = 1000;
+  o.http.total_timeout_ms = static_cast<long>(1000 * plare_test::time_scale());
   o.http.connect_timeout_ms = 5000;
   o.http.max_host_connections = 4;
   o.http.time = std::make_shared<fast_clock>(100);
