@@ -313,7 +313,7 @@ with zipfile.ZipFile(out + '/short_member.npz', 'w', zipfile.ZIP_DEFLATED) as w:
 // issue 22: a 268-byte archive (tests/fuzz/corpus/npz/regress-oom-member-size.npz, numpy's
 // np.save bytes stored uncompressed, the member's size patched to 0x7ffffff0 in both headers)
 // made member_bytes allocate 2 GB before reading: the npz fuzzer's out-of-memory
-TEST_CASE("fuzz regressions: a member claiming more bytes than the archive has is truncated") {
+TEST_CASE("fuzz regressions: a member claiming more bytes than the archive has is an error") {
   const auto file = fs::path(PLARE_TEST_SOURCE_DIR) / "fuzz/corpus/npz/regress-oom-member-size.npz";
   const plare::formats::npz_reader z(file);
   REQUIRE(z.keys() == std::vector<std::string>{"x"});
@@ -323,7 +323,8 @@ TEST_CASE("fuzz regressions: a member claiming more bytes than the archive has i
   } catch (const plare::data_error& e) {
     CHECK(e.file() == file.string());
     CHECK(e.field() == "x.npy");
-    MESSAGE(e.what());
-    CHECK(e.reason().find("2147483632") != std::string::npos);
+    // libzip sees the stored bytes end before the claimed size (and no 2 GB was allocated)
+    CHECK(e.reason() ==
+          "cannot decompress (damaged or truncated member): Zip archive inconsistent");
   }
 }

@@ -104,14 +104,6 @@ void manifest_seeds() {
   const auto pd = work("manifest") / "preferences";
   plare::io::save_preferences(pd, tiny_preferences());
   seed("manifest", "preferences", plare_fuzz::pack_folder(pd));
-  // the same folders without a file list (format 1 has none): nothing is checksummed, so
-  // mutated arrays reach the checks of their values (episode starts, labels)
-  for (const auto& d : {dir, pd}) {
-    auto m = plare::io::read_manifest(d, d == dir ? "plare.trajectories" : "plare.preferences", 2);
-    m.erase("files");
-    plare::io::write_manifest(d, m);
-    seed("manifest", d.filename().string() + "_unlisted", plare_fuzz::pack_folder(d));
-  }
 }
 
 void checkpoint_seeds() {
@@ -139,10 +131,6 @@ void checkpoint_seeds() {
       t.run(saver);
     }
     seed("checkpoint", precision, plare_fuzz::pack_folder(dir));
-    auto m = plare::read_checkpoint_manifest(dir);
-    m.erase("files");
-    plare::io::write_manifest(dir, m);
-    seed("checkpoint", std::string(precision) + "_unlisted", plare_fuzz::pack_folder(dir));
   }
 }
 
