@@ -5,11 +5,11 @@
 # thread pool), built as target plare_tsan_tests alone.
 # OpenMP is off in this build (PLARE_OPENMP=OFF): libgomp is not built with TSan, so its
 # barriers are invisible to it and every OpenMP region would report false races; without
-# OpenMP the parallel loops (core/parallel.hpp) are plain calls, and no suppression file is
-# needed. One stated suppression (.ci/tsan.supp): Debian's compiled cpp-httplib, which only the
-# tests' fake servers use. -O1 -g1 keeps the build small (CI's budget); halt_on_error makes a report fail the test.
-# Measured on the shared 2-core machine (load 11-13) from an empty build folder, ccache off:
-# build 956 s, tests see tests/fuzz/README.md ("ThreadSanitizer").
+# OpenMP the parallel loops (core/parallel.hpp) are plain calls, and libgomp needs no
+# suppression. One stated suppression (.ci/tsan.supp): Debian's compiled cpp-httplib, which only
+# the tests' fake servers use. -O1 -g1 keeps the build small (CI's budget); halt_on_error makes a
+# report fail the test. Measured on the shared 2-core machine (load 11-13) from an empty build
+# folder, ccache off: build 956 s, tests 126 s (tests/fuzz/README.md, "ThreadSanitizer").
 set -euo pipefail
 cd "$(dirname "$0")/.."
 source .ci/lib.sh

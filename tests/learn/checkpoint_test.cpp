@@ -198,7 +198,8 @@ TEST_CASE("checkpoint: a flipped byte or a NaN in the parameters names the file"
 
 // issue 22: the sizes of a checkpoint's policy come from its manifest; load_policy allocated a
 // policy of them before looking at the parameters (hidden = [10^5, 10^5]: 40 GB; 2^40: a
-// signed overflow of the parameter count), and a non-string "parameters" escaped as nlohmann's error
+// signed overflow of the parameter count), and a non-string "parameters" escaped as nlohmann's
+// error
 TEST_CASE("fuzz regressions: checkpoint sizes are checked before a policy of them is allocated") {
   const auto ds = plare_test::point_mass_data<float>(6, 3);
   const auto pairs =
