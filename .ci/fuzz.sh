@@ -18,7 +18,9 @@ CXX=clang++-14 plare_configure "$build" -DCMAKE_BUILD_TYPE=RelWithDebInfo \
 cmake --build "$build" -j"$(nproc)" --target plare_fuzzers
 built=$(date +%s)
 echo "fuzz build took $((built - start)) s"
-export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
+# allocator_may_return_null: an impossible request (libhdf5 asked for 32 PB on a damaged file,
+# README finding 13) returns NULL as without ASan; plare's own still fail (std::bad_alloc)
+export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:allocator_may_return_null=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
 export LSAN_OPTIONS=suppressions=$PWD/tests/fuzz/lsan.supp:print_suppressions=0
 targets=0
 inputs=0

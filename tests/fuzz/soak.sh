@@ -12,7 +12,9 @@ seconds=${2:-600}
 build=${PLARE_FUZZ_BUILD_DIR:-build/fuzz}
 out=$build/soak/$target
 mkdir -p "$out/corpus"
-export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
+# allocator_may_return_null: an impossible request (libhdf5 asked for 32 PB on a damaged file,
+# README finding 13) returns NULL as without ASan; plare's own still fail (std::bad_alloc)
+export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:allocator_may_return_null=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
 export LSAN_OPTIONS=suppressions=$PWD/tests/fuzz/lsan.supp:print_suppressions=0
 exec nice -n 10 "$build/tests/fuzz/plare_fuzz_$target" -max_total_time="$seconds" -timeout=10 \
   -rss_limit_mb=2048 -max_len=32768 -print_final_stats=1 -artifact_prefix="$out/" \
