@@ -250,8 +250,8 @@ inline policy_view policy_of(const io::json& m, const std::string& file) {
   const int version = m.value("format_version", 1);
   if (version == 1) {
     io::json p = m;
-    p["optimizer"] = {{"step", m.value("adam_step", std::int64_t{0})},
-                      {"lr", m.value("adam_lr", 0.0)},
+    p["optimizer"] = {{"step", io::field_or(m, file, "adam_step", std::int64_t{0})},
+                      {"lr", io::field_or(m, file, "adam_lr", 0.0)},
                       {"first_moment", "adam_m.npy"},
                       {"second_moment", "adam_v.npy"}};
     p["parameters"] = "parameters.npy";
@@ -327,10 +327,44 @@ std::vector<S> read_checkpoint_array(const std::filesystem::path& dir, const io:
   return a;
 }
 
+/// `j[field]` as a string, `fallback` when absent; another type is a data_error naming the
+/// field (nlohmann's `value()` would throw its own type_error).
+inline std::string string_field(const io::json& j, const std::string& file,
+                                const std::string& prefix, const char* field,
+                                const char* fallback) {
+  if (!j.is_object() || !j.contains(field)) return fallback;
+  if (!j[field].is_string())
+    throw data_error(file, prefix + field, "is not a string (value " + j[field].dump() + ")");
+  return j[field].get<std::string>();
+}
+
+/// The parameter count of an MLP of `c`'s sizes, computed without overflow.
+/// @throws data_error naming the hidden sizes when it would exceed 2^40 (no file holds more).
+inline index checked_parameter_count(const mlp_config& c, const std::string& file,
+                                     const std::string& prefix) {
+  std::vector<index> sizes{c.observation_dim};
+  sizes.insert(sizes.end(), c.hidden.begin(), c.hidden.end());
+  sizes.push_back(c.action_dim);
+  constexpr index limit = index{1} << 40;
+  index n = 0;
+  for (std::size_t l = 0; l + 1 < sizes.size(); ++l) {
+    index layer = 0;
+    if (__builtin_mul_overflow(sizes[l] + 1, sizes[l + 1], &layer) ||
+        __builtin_add_overflow(n, layer, &n) || n > limit)
+      throw data_error(file, prefix + "hidden",
+                       "the layer sizes (" + std::to_string(c.observation_dim) + ", " +
+                           join_sizes(c.hidden) + ", " + std::to_string(c.action_dim) +
+                           ") need more than 2^40 parameters");
+  }
+  return n;
+}
+
 template <Real S>
 void read_parameters(const std::filesystem::path& dir, const io::json& m, mlp_policy<S>& p) {
   const auto pv = policy_of(m, (dir / "manifest.json").string());
-  const auto a = read_checkpoint_array<S>(dir, m, pv.j.value("parameters", "parameters.npy"),
+  const auto a = read_checkpoint_array<S>(dir, m,
+                                          string_field(pv.j, (dir / "manifest.json").string(),
+                                                       pv.prefix, "parameters", "parameters.npy"),
                                           "parameters", p.parameter_count());
   std::copy(a.begin(), a.end(), p.parameters().begin());
 }
@@ -362,10 +396,14 @@ void load_checkpoint(const std::filesystem::path& dir, T& t) {
   const auto adam_step = io::get_field<std::int64_t>(opt, file, "step");
   if (adam_step > 0) {
     const std::int64_t n = t.policy().parameter_count();
-    auto m = detail::read_checkpoint_array<S>(dir, j, opt.value("first_moment", "adam_m.npy"),
-                                              "adam_m", n);
-    auto v = detail::read_checkpoint_array<S>(dir, j, opt.value("second_moment", "adam_v.npy"),
-                                              "adam_v", n);
+    auto m = detail::read_checkpoint_array<S>(
+        dir, j,
+        detail::string_field(opt, file, pv.prefix + "optimizer.", "first_moment", "adam_m.npy"),
+        "adam_m", n);
+    auto v = detail::read_checkpoint_array<S>(
+        dir, j,
+        detail::string_field(opt, file, pv.prefix + "optimizer.", "second_moment", "adam_v.npy"),
+        "adam_v", n);
     t.optimizer().restore(adam_step, std::move(m), std::move(v));
   } else {
     // right after a reset the moments are empty ((0,) arrays): nothing to read
@@ -438,10 +476,23 @@ mlp_policy<S> load_policy(const std::filesystem::path& dir) {
   } catch (const usage_error& e) {
     throw data_error(file, pv.prefix + e.option(), e.reason());
   }
+  // the sizes come from the file: their parameter count is computed without overflow and the
+  // parameters are read (their file must hold that many) before a policy of those sizes is
+  // allocated, so a manifest saying hidden = [10^9, 10^9] is an error, not 8 EB of memory
+  const index n = detail::checked_parameter_count(c, file, pv.prefix);
+  const auto stated = io::get_field<index>(pv.j, file, "parameter_count");
+  if (stated != n)
+    throw data_error(file, pv.prefix + "parameter_count",
+                     "is " + std::to_string(stated) + ", the layer sizes (" +
+                         std::to_string(c.observation_dim) + ", " + detail::join_sizes(c.hidden) +
+                         ", " + std::to_string(c.action_dim) + ") have " + std::to_string(n));
+  const auto params = detail::read_checkpoint_array<S>(
+      dir, j, detail::string_field(pv.j, file, pv.prefix, "parameters", "parameters.npy"),
+      "parameters", n);
   rng g(0);  // weights are overwritten
   mlp_policy<S> p(c, g);
   detail::check_checkpoint_shape(j, file, p);
-  detail::read_parameters(dir, j, p);
+  std::copy(params.begin(), params.end(), p.parameters().begin());
   return p;
 }
 
