@@ -15,7 +15,12 @@ namespace fs = std::filesystem;
 
 namespace {
 int run(const std::string& args) {
-  const std::string cmd = std::string(PLARE_CLI_PATH) + " " + args + " > /dev/null 2>&1";
+  // appended, not `std::string(..) + " " + ...`: GCC 12 at -O3 reports a false -Warray-bounds
+  // on that chain of temporaries here
+  std::string cmd = PLARE_CLI_PATH;
+  cmd += ' ';
+  cmd += args;
+  cmd += " > /dev/null 2>&1";
   const int status = std::system(cmd.c_str());
   return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
 }

@@ -15,7 +15,10 @@ namespace fs = std::filesystem;
 
 namespace {
 int run_cli(const std::string& args) {
-  const std::string cmd = std::string(PLARE_CLI_PATH) + " " + args + " > /dev/null 2>&1";
+  std::string cmd = PLARE_CLI_PATH;  // appended: see cli_render_test.cpp
+  cmd += ' ';
+  cmd += args;
+  cmd += " > /dev/null 2>&1";
   const int status = std::system(cmd.c_str());
   return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
 }

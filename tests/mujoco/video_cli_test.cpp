@@ -21,8 +21,10 @@ struct video_result {
 };
 video_result video_run(const std::string& args, const fs::path& dir) {
   const auto o = dir / "out.txt", e = dir / "err.txt";
-  const std::string cmd =
-      std::string(PLARE_CLI_PATH) + " " + args + " > " + o.string() + " 2> " + e.string();
+  std::string cmd = PLARE_CLI_PATH;  // appended: see cli_render_test.cpp
+  cmd += ' ';
+  cmd += args;
+  cmd += " > " + o.string() + " 2> " + e.string();
   const int status = std::system(cmd.c_str());
   auto slurp = [](const fs::path& p) {
     std::ifstream in(p, std::ios::binary);
