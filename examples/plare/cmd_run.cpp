@@ -851,6 +851,14 @@ std::string report(const run_config& rc, const run_layout& L) {
     }
     const double n = static_cast<double>(rc.seeds.size());
     nlohmann::json j = sum;
+    // runs named relative to the run folder: a run folder resumed, moved or copied elsewhere
+    // gives the same report.json (plare report itself names them as given on its command line)
+    if (j.contains("groups") && j["groups"].is_array())
+      for (auto& g : j["groups"])
+        if (g.contains("runs") && g["runs"].is_array())
+          for (auto& r : g["runs"])
+            if (r.is_string())
+              r = fs::path(r.get<std::string>()).lexically_relative(L.root).generic_string();
     j["last_success_mean"] = last_success / n;
     if (losses > 0) j["last_loss_mean"] = last_loss / losses;
     all[m.name] = j;
