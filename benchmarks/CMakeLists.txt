@@ -16,9 +16,9 @@ if(NOT TARGET PkgConfig::HTTPLIB OR NOT TARGET plare::http OR NOT TARGET plare::
   list(FILTER PLARE_BENCH_SOURCES EXCLUDE REGEX "vlm_throughput_bench\\.cpp$")
 endif()
 # Not part of the default build (`cmake --build`): build one (`--target bench_train_step_bench`)
-# or all (`--target plare_benchmarks`). CI compiles them in the sanitizer pass (.ci/sanitize.sh),
-# where an -O0 build costs a fraction of the -O3 one the Release stage paid for binaries it never
-# ran.
+# or all (`--target plare_benchmarks`). CI does not build them at the moment: at -O0 under ASan
+# they cost 750 s of compile jobs in the sanitizer pass (measured), more than the pass's budget
+# allows; the Release stage had compiled them at -O3 for binaries it never ran.
 add_custom_target(plare_benchmarks)
 foreach(src IN LISTS PLARE_BENCH_SOURCES)
   get_filename_component(stem ${src} NAME_WE)
