@@ -2,6 +2,7 @@
 // Running the plare program from tests: real processes, real files.
 #pragma once
 
+#include <doctest/doctest.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -44,6 +45,20 @@ inline run_result run_program(const std::string& program, const std::string& arg
 
 /// Runs the plare program.
 inline run_result run(const std::string& args) { return run_program(PLARE_CLI_PATH, args); }
+
+/// Starts the plare program as a child process (output discarded) for a kill -9 loop to SIGKILL;
+/// `exec`, so the pid is the program's own and not a shell's.
+inline pid_t spawn_plare(const std::string& args) {
+  const pid_t pid = ::fork();
+  REQUIRE(pid >= 0);
+  if (pid == 0) {
+    const std::string cmd =
+        "exec " + std::string(PLARE_CLI_PATH) + " " + args + " > /dev/null 2>&1";
+    ::execl("/bin/sh", "sh", "-c", cmd.c_str(), static_cast<char*>(nullptr));
+    ::_exit(127);
+  }
+  return pid;
+}
 
 /// Runs the plare program in `dir`, so relative paths in `args` are inside it.
 inline run_result run_in(const fs::path& dir, const std::string& args) {

@@ -31,18 +31,6 @@ std::uint64_t kill_seed() {
   return s ? std::strtoull(s, nullptr, 10) : 20261215;
 }
 
-pid_t spawn_plare(const std::string& args) {
-  const pid_t pid = ::fork();
-  REQUIRE(pid >= 0);
-  if (pid == 0) {
-    const std::string cmd =
-        "exec " + std::string(PLARE_CLI_PATH) + " " + args + " > /dev/null 2>&1";
-    ::execl("/bin/sh", "sh", "-c", cmd.c_str(), static_cast<char*>(nullptr));
-    ::_exit(127);
-  }
-  return pid;
-}
-
 /// The step of the checkpoint in `ckpt`, -1 if none (read without recovering: a writer may run).
 long long checkpoint_step(const fs::path& ckpt) {
   try {

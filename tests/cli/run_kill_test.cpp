@@ -60,18 +60,6 @@ report:
   window: 2
 )";
 
-pid_t spawn_plare(const std::string& args) {
-  const pid_t pid = ::fork();
-  REQUIRE(pid >= 0);
-  if (pid == 0) {
-    const std::string cmd =
-        "exec " + std::string(PLARE_CLI_PATH) + " " + args + " > /dev/null 2>&1";
-    ::execl("/bin/sh", "sh", "-c", cmd.c_str(), static_cast<char*>(nullptr));
-    ::_exit(127);
-  }
-  return pid;
-}
-
 /// Stage `id`'s record: 0 none, 1 started and not finished, 2 finished.
 int stage_state(const fs::path& out, const std::string& id) {
   try {
