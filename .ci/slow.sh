@@ -10,4 +10,5 @@ build=${PLARE_BUILD_DIR:-build/release}
 plare_configure "$build" -DCMAKE_BUILD_TYPE=Release -DPLARE_WERROR=ON -DPLARE_BUILD_BENCHMARKS=ON
 cmake --build "$build" -j"$(nproc)"
 cd "$build"
-ctest --output-on-failure --no-tests=error --timeout 600 -L slow "$@"
+# two at a time: the kill loops wait on their subprocesses, the package tests compile
+ctest --output-on-failure --no-tests=error -j"$(nproc)" --timeout 600 -L slow "$@"

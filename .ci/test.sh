@@ -9,4 +9,7 @@ build=${PLARE_BUILD_DIR:-build/release}
 plare_configure "$build" -DCMAKE_BUILD_TYPE=Release -DPLARE_WERROR=ON -DPLARE_BUILD_BENCHMARKS=ON
 cmake --build "$build" -j"$(nproc)"
 cd "$build"
-ctest --output-on-failure --no-tests=error -j"$(nproc)" --timeout 300 -LE slow "$@"
+# twice as many tests at once as cores: much of the suite waits rather than computes (the HTTP
+# tests' client timeouts and the fake's slow answers, subprocesses, cmake runs of the package
+# tests); 72/72 passed this way at a load average of 8
+ctest --output-on-failure --no-tests=error -j"$(($(nproc) * 2))" --timeout 300 -LE slow "$@"

@@ -2,6 +2,7 @@
 // kill -9 at random moments of the program's writers, again and again (issue 15):
 // - `plare train --checkpoint-every 1`: resumed after every kill, the step count never goes
 //   back, and the final weights and Adam moments equal an unbroken run's bit for bit;
+// - `plare train --algo rlvlmf` likewise, with a fixed --steps (IQL's cosine schedule);
 // - `plare generate --force` and `plare label`'s final write onto an existing artifact: after
 //   every kill the artifact loads (verified) and is the old version or the new one, never a mix.
 // Labelled `slow` (tens of seconds): `.ci/slow.sh` runs it. PLARE_KILL_SEED replays a schedule.
@@ -157,6 +158,74 @@ TEST_CASE(
   CHECK(plare::io::stale_temporaries(out).empty());  // no run.json.plare-tmp-* a kill left
   MESSAGE("train: " << kills << " kills in " << attempts << " runs, reached step " << last_step
                     << " before finishing");
+}
+
+TEST_CASE(
+    "kill -9 loop: plare train --algo rlvlmf (reward model, then IQL) resumes to the unbroken "
+    "run's networks, bit for bit") {
+  // RL-VLM-F's checkpoint holds every network (policy, reward model, value, twin Q and their
+  // targets) with their Adam moments and both samplers' positions; IQL's cosine schedule fixes
+  // --steps, so every rerun is the same command, killed until one finishes.
+  temp_dir d;
+  const std::string data = (d.path / "data").string(), labels = (d.path / "labels").string();
+  REQUIRE(
+      run("generate --task point-mass --episodes 20 --seed 1 --out " + data + " --quiet").code ==
+      0);
+  REQUIRE(run("label --dataset " + data +
+              " --pairs 80 --segment-length 10 --teacher oracle --seed 1 --out " + labels +
+              " --quiet")
+              .code == 0);
+  constexpr long long steps = 100, reward_steps = 30;
+  const std::string common =
+      "train --dataset " + data + " --labels " + labels +
+      " --algo rlvlmf --hidden 16,16 --reward-hidden 16,16 --critic-hidden 16,16 --batch 8 "
+      "--iql-batch 32 --steps " +
+      std::to_string(steps) + " --reward-steps " + std::to_string(reward_steps) +
+      " --seed 3 --eval-episodes 0 --checkpoint-every 1 --quiet --out ";
+  const fs::path out = d.path / "run", ckpt = out / "checkpoint";
+  plare::rng g(kill_seed() + 3);
+  MESSAGE("kill schedule seed " << kill_seed() + 3 << " (PLARE_KILL_SEED replays another)");
+  int kills = 0, attempts = 0, in_reward = 0, in_iql = 0;
+  long long last_step = 0;
+  // a kill after the checkpoint passed a step 0-8 ahead, so 24 kills reach both phases
+  while (last_step < steps && kills < 24 && attempts < 100) {
+    ++attempts;
+    const long long before = last_step;
+    const auto ahead = static_cast<long long>(plare::uniform(g, 0.0, 9.0));
+    if (run_and_kill_training(common + out.string(), g, ckpt, last_step + ahead, 300000.0)) {
+      ++kills;
+      (before < reward_steps ? in_reward : in_iql) += 1;
+    }
+    if (fs::exists(ckpt)) {
+      const auto m = plare::read_checkpoint_manifest(ckpt);  // recovers, verifies the format
+      const auto step = m["step"].get<long long>();
+      CHECK_MESSAGE(step >= last_step, "kill " << kills << ": the checkpoint went back from step "
+                                               << last_step << " to " << step);
+      last_step = step;
+    }
+  }
+  // a run the kill missed may have finished; otherwise this one finishes the training
+  const auto finish = run(common + out.string() + " --json");
+  REQUIRE(finish.code == 0);
+  CHECK(kills >= 8);
+  CHECK(in_reward >= 1);  // kills landed in both phases
+  CHECK(in_iql >= 1);
+  const auto ref = run(common + (d.path / "ref").string());
+  REQUIRE(ref.code == 0);
+  int compared = 0;
+  for (const auto& e : fs::directory_iterator(d.path / "ref" / "checkpoint")) {
+    if (e.path().extension() != ".npy") continue;
+    const auto f = e.path().filename();
+    CAPTURE(f.string());
+    CHECK(slurp_binary(ckpt / f) == slurp_binary(e.path()));
+    ++compared;
+  }
+  CHECK(compared >= 7);  // policy, reward model, value, q1, q2 and their Adam states at least
+  CHECK(stage_dirs(out) == 0);
+  CHECK(plare::io::stale_temporaries(out).empty());
+  MESSAGE("rlvlmf: " << kills << " kills (" << in_reward << " in the reward phase, " << in_iql
+                     << " in IQL) in " << attempts << " runs, " << compared
+                     << " checkpoint arrays compared");
 }
 
 /// The bytes of every file a verified dataset's manifest lists (the manifest itself aside: its
