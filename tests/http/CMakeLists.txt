@@ -17,20 +17,26 @@ if(NOT TARGET PkgConfig::HTTPLIB)
   message(STATUS "Gemini fake-server tests skipped: cpp-httplib (libcpp-httplib-dev) not found")
   return()
 endif()
-plare_add_test(test_gemini_fake SOURCES gemini_fake_test.cpp LINKS plare::http plare::image plare::io PkgConfig::HTTPLIB
+# the loopback fake server (fake_gemini.hpp), compiled once for the five tests that use it: as a
+# header of in-class functions, each of their translation units generated its code again
+add_library(plare_fake_gemini STATIC fake_gemini.cpp)
+target_link_libraries(plare_fake_gemini
+  PUBLIC plare::core plare::http plare::image
+  PRIVATE PkgConfig::HTTPLIB plare_dev_flags plare_fast_flags)
+plare_add_test(test_gemini_fake SOURCES gemini_fake_test.cpp LINKS plare::http plare::image plare::io plare_fake_gemini
   LABELS tsan TIMEOUT 120)
 target_compile_definitions(test_gemini_fake PRIVATE PLARE_PROMPTS_DIR="${PROJECT_SOURCE_DIR}/examples/prompts")
 # the OpenAI-compatible teacher, --stage2 conversation and --both-orders (issue 18)
-plare_add_test(test_openai_fake SOURCES openai_fake_test.cpp LINKS plare::http plare::image plare::io PkgConfig::HTTPLIB
+plare_add_test(test_openai_fake SOURCES openai_fake_test.cpp LINKS plare::http plare::image plare::io plare_fake_gemini
   LABELS tsan TIMEOUT 120)
 target_compile_definitions(test_openai_fake PRIVATE PLARE_PROMPTS_DIR="${PROJECT_SOURCE_DIR}/examples/prompts")
 # Gemini's Batch API (--batch-api) and the store's run entries
-plare_add_test(test_gemini_batch SOURCES gemini_batch_test.cpp LINKS plare::http plare::image plare::io PkgConfig::HTTPLIB
+plare_add_test(test_gemini_batch SOURCES gemini_batch_test.cpp LINKS plare::http plare::image plare::io plare_fake_gemini
   LABELS tsan TIMEOUT 120)
 target_compile_definitions(test_gemini_batch PRIVATE PLARE_PROMPTS_DIR="${PROJECT_SOURCE_DIR}/examples/prompts")
 # `plare label --teacher gemini` end to end on point-mass data, against the fake
 if(TARGET plare_cli)
-  plare_add_test(test_gemini_cli SOURCES gemini_cli_test.cpp LINKS plare::http plare::image plare::io PkgConfig::HTTPLIB
+  plare_add_test(test_gemini_cli SOURCES gemini_cli_test.cpp LINKS plare::http plare::image plare::io plare_fake_gemini
     TIMEOUT 120)
   add_dependencies(test_gemini_cli plare_cli)
   target_compile_definitions(test_gemini_cli PRIVATE PLARE_CLI="$<TARGET_FILE:plare_cli>")
@@ -43,7 +49,7 @@ if(TARGET plare::mujoco)
   # one executable, three CTest tests run in parallel: the 300-pair run through each teacher and
   # the kill -9 test (each ~30-40 s here)
   plare_add_test(test_gemini_run SOURCES gemini_run_test.cpp
-    LINKS plare::http plare::image plare::io plare::mujoco PkgConfig::HTTPLIB
+    LINKS plare::http plare::image plare::io plare::mujoco plare_fake_gemini
     LABELS mujoco TIMEOUT 240 NO_CTEST)
   add_dependencies(test_gemini_run gemini_kill_driver)
   target_compile_definitions(test_gemini_run PRIVATE

@@ -302,6 +302,54 @@ TEST_CASE("--rpm caps attempts per minute of clock time") {
   CHECK(std::chrono::duration<double>(clk->now() - t0).count() >= 0.99);  // 10 spacings of 0.1 s
 }
 
+namespace {
+/// Real time, noting the first wait the client's I/O loop asks for once `armed` (set from the
+/// retry hint, which the client calls while it schedules a retry).
+struct watching_clock final : plare::http::clock {
+  mutable std::mutex m;
+  mutable bool armed = false;
+  mutable std::vector<double> asked;  ///< seconds, one per armed wait
+  duration real(duration d) const override {
+    std::lock_guard lk(m);
+    if (armed) asked.push_back(std::chrono::duration<double>(d).count());
+    armed = false;
+    return d;
+  }
+};
+}  // namespace
+
+TEST_CASE("a retry is started when its backoff ends, not at the I/O loop's next idle wake-up") {
+  // The loop used to take the next due retry into its poll before it read the completions, so a
+  // retry that a failure scheduled waited out the idle poll (up to 1 s) instead of its backoff:
+  // 2 s of the 2.2 s per fault kind in the fault tests, and up to 1 s more per retry for a user.
+  fixture f;
+  f.server.faults = [](const std::string&, int arrival) {
+    return arrival == 1 ? fault::internal : fault::none;
+  };
+  auto clk = std::make_shared<watching_clock>();
+  client_options o;
+  o.time = clk;
+  o.retry.base_seconds = 0.05;  // the backoff after the 500: U(0, 0.05 s)
+  o.retry_hint = [clk](const response&) {
+    std::lock_guard lk(clk->m);
+    clk->armed = true;
+    return -1.0;  // no hint of the server's
+  };
+  client c(o);
+  request q;
+  q.url = f.server.base_url() + "/v1beta/models/gemini-test-flash:generateContent";
+  q.headers = {"x-goog-api-key: " + f.server.key};
+  q.body = R"({"contents":[{"parts":[{"text":"hello VERDICT=first."}]}]})";
+  std::promise<response> p;
+  c.send(q, [&](response x) { p.set_value(std::move(x)); });
+  const auto r = p.get_future().get();
+  CHECK(r.ok());
+  CHECK(r.attempts == 2);
+  std::lock_guard lk(clk->m);
+  REQUIRE(clk->asked.size() == 1);
+  CHECK(clk->asked[0] <= 0.05);  // the wait after the 500 is its backoff (before: the 1 h idle)
+}
+
 TEST_CASE(
     "a labelling run through the fake: frames from the data, labels by the rule, answers stored") {
   fixture f;

@@ -447,12 +447,14 @@ class client {
         have_last_start_ = true;
         start(j);
       }
-      if (!waiting_.empty()) next_wake = std::min(next_wake, waiting_.top()->due);
       int running = 0;
       curl_multi_perform(multi_, &running);
       int left = 0;
       while (CURLMsg* msg = curl_multi_info_read(multi_, &left))
         if (msg->msg == CURLMSG_DONE) on_done(msg);
+      // after the completions: a retry one of them just scheduled is the next due (taken before
+      // them, its wait was the idle poll's, up to 1 s, instead of its backoff)
+      if (!waiting_.empty()) next_wake = std::min(next_wake, waiting_.top()->due);
       if (closing && ready.empty() && waiting_.empty() && active_ == 0) {
         std::lock_guard lk(m_);
         if (incoming_.empty()) return;
