@@ -18,8 +18,9 @@
 //
 // Split in two (issue 23, build cost): this header declares what the tests use; the server, its
 // handlers and cpp-httplib live in fake_gemini.cpp, compiled once into the plare_fake_gemini
-// library that the fake-server tests link (as a header of in-class functions, every test
-// translation unit compiled all of them again: 26 s of CPU for one that only started a server).
+// library that the fake-server tests link. As a header of in-class functions, each of the five
+// test translation units generated them all again: 311 s of CPU for the five at -O3, 210 s
+// without, plus 29 s for fake_gemini.cpp once.
 #pragma once
 
 #include <atomic>
