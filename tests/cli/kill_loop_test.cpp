@@ -105,13 +105,8 @@ std::size_t stage_dirs(const fs::path& dir) {
   return n;
 }
 
-}  // namespace
-
-TEST_CASE(
-    "kill -9 loop: plare train --checkpoint-every 1 resumes to the unbroken run's weights, bit for "
-    "bit") {
-  temp_dir d;
-  const std::string data = (d.path / "data").string(), labels = (d.path / "labels").string();
+/// The training loops' inputs: a 20-episode point-mass dataset and 80 oracle labels on it.
+void make_training_inputs(const std::string& data, const std::string& labels) {
   REQUIRE(
       run("generate --task point-mass --episodes 20 --seed 1 --out " + data + " --quiet").code ==
       0);
@@ -119,6 +114,16 @@ TEST_CASE(
               " --pairs 80 --segment-length 10 --teacher oracle --seed 1 --out " + labels +
               " --quiet")
               .code == 0);
+}
+
+}  // namespace
+
+TEST_CASE(
+    "kill -9 loop: plare train --checkpoint-every 1 resumes to the unbroken run's weights, bit for "
+    "bit") {
+  temp_dir d;
+  const std::string data = (d.path / "data").string(), labels = (d.path / "labels").string();
+  make_training_inputs(data, labels);
   const std::string common =
       "train --dataset " + data + " --labels " + labels +
       " --algo cpl --hidden 16,16 --dropout 0.1 --bc-steps 10 --warmup 10 --batch 8 --lr 1e-3 "
@@ -168,13 +173,7 @@ TEST_CASE(
   // --steps, so every rerun is the same command, killed until one finishes.
   temp_dir d;
   const std::string data = (d.path / "data").string(), labels = (d.path / "labels").string();
-  REQUIRE(
-      run("generate --task point-mass --episodes 20 --seed 1 --out " + data + " --quiet").code ==
-      0);
-  REQUIRE(run("label --dataset " + data +
-              " --pairs 80 --segment-length 10 --teacher oracle --seed 1 --out " + labels +
-              " --quiet")
-              .code == 0);
+  make_training_inputs(data, labels);
   constexpr long long steps = 100, reward_steps = 30;
   const std::string common =
       "train --dataset " + data + " --labels " + labels +
