@@ -105,6 +105,17 @@ std::size_t stage_dirs(const fs::path& dir) {
   return n;
 }
 
+/// After kill number `kills`: the checkpoint in `ckpt`, if any, recovered and verified, is not
+/// behind `last_step`, which moves to its step.
+void check_step_advanced(const fs::path& ckpt, int kills, long long& last_step) {
+  if (!fs::exists(ckpt)) return;
+  const auto m = plare::read_checkpoint_manifest(ckpt);  // recovers, verifies the format
+  const auto step = m["step"].get<long long>();
+  CHECK_MESSAGE(step >= last_step, "kill " << kills << ": the checkpoint went back from step "
+                                           << last_step << " to " << step);
+  last_step = step;
+}
+
 /// The training loops' inputs: a 20-episode point-mass dataset and 80 oracle labels on it.
 void make_training_inputs(const std::string& data, const std::string& labels) {
   REQUIRE(
@@ -138,13 +149,7 @@ TEST_CASE(
   while (kills < kills_wanted && attempts < 3 * kills_wanted) {
     ++attempts;
     if (run_and_kill_training(endless, g, ckpt, last_step, 400000.0)) ++kills;
-    if (fs::exists(ckpt)) {
-      const auto m = plare::read_checkpoint_manifest(ckpt);  // recovers, verifies the format
-      const auto step = m["step"].get<long long>();
-      CHECK_MESSAGE(step >= last_step, "kill " << kills << ": the checkpoint went back from step "
-                                               << last_step << " to " << step);
-      last_step = step;
-    }
+    check_step_advanced(ckpt, kills, last_step);
   }
   CHECK(kills >= kills_wanted);
   const long long final_steps = last_step + 25;
@@ -195,13 +200,7 @@ TEST_CASE(
       ++kills;
       (before < reward_steps ? in_reward : in_iql) += 1;
     }
-    if (fs::exists(ckpt)) {
-      const auto m = plare::read_checkpoint_manifest(ckpt);  // recovers, verifies the format
-      const auto step = m["step"].get<long long>();
-      CHECK_MESSAGE(step >= last_step, "kill " << kills << ": the checkpoint went back from step "
-                                               << last_step << " to " << step);
-      last_step = step;
-    }
+    check_step_advanced(ckpt, kills, last_step);
   }
   // a run the kill missed may have finished; otherwise this one finishes the training
   const auto finish = run(common + out.string() + " --json");

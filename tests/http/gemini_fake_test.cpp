@@ -66,6 +66,13 @@ plare::teacher_result ask(gemini_teacher& t, const plare::rendered_segment<doubl
   return t.label(a, b, g);
 }
 
+/// Sends `q` on `c` and waits for its completion (the client's callback API, synchronously).
+response send_and_wait(client& c, const request& q) {
+  std::promise<response> p;
+  c.send(q, [&](response x) { p.set_value(std::move(x)); });
+  return p.get_future().get();
+}
+
 }  // namespace
 
 TEST_CASE("every retryable fault once, then the answer: the label the rule gives") {
@@ -185,9 +192,7 @@ TEST_CASE("the fake rejects what the real API rejects") {
     r.url = f.server.base_url() + "/v1beta/models/gemini-test-flash:generateContent";
     r.headers = std::move(headers);
     r.body = body;
-    std::promise<response> p;
-    c.send(r, [&](response x) { p.set_value(std::move(x)); });
-    return p.get_future().get();
+    return send_and_wait(c, r);
   };
   const std::vector<std::string> key{"Content-Type: application/json",
                                      "x-goog-api-key: " + f.server.key};
@@ -241,9 +246,7 @@ TEST_CASE("waits: RetryInfo and Retry-After are honoured, a 429 throttles every 
     q.method = "POST";
     q.url = f.server.base_url() + "/v1beta/models/gemini-test-flash:generateContent";
     q.body = R"({"contents":[{"parts":[{"text":"hello VERDICT=first."}]}]})";
-    std::promise<response> p;
-    c.send(q, [&](response x) { p.set_value(std::move(x)); });
-    const auto r = p.get_future().get();
+    const auto r = send_and_wait(c, q);
     CHECK(r.ok());
     CHECK(r.attempts == 2);
     CHECK(r.waited_seconds >= least);
@@ -340,9 +343,7 @@ TEST_CASE("a retry is started when its backoff ends, not at the I/O loop's next 
   q.url = f.server.base_url() + "/v1beta/models/gemini-test-flash:generateContent";
   q.headers = {"x-goog-api-key: " + f.server.key};
   q.body = R"({"contents":[{"parts":[{"text":"hello VERDICT=first."}]}]})";
-  std::promise<response> p;
-  c.send(q, [&](response x) { p.set_value(std::move(x)); });
-  const auto r = p.get_future().get();
+  const auto r = send_and_wait(c, q);
   CHECK(r.ok());
   CHECK(r.attempts == 2);
   std::lock_guard lk(clk->m);
