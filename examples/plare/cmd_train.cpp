@@ -701,7 +701,10 @@ plare_cli::summary run(const train_options& given) {
     evaluation_log evals(o, ds.task, run_dir / "evaluations.jsonl", resumed_from, &val,
                          &train_sample);
     // the finiteness guard runs before the saver: a diverged step is never checkpointed;
-    // SIGINT/SIGTERM stop after the current step, and the saver's on_end writes the checkpoint
+    // SIGINT/SIGTERM stop after the current step, and the saver's on_end writes the checkpoint.
+    // The logs and the evaluation of a step run before its checkpoint too: a kill between the
+    // two leaves the checkpoint one step behind (the step, its log and its point are redone), not
+    // a checkpoint at step s with s's evaluation point missing for good
     plare::stop_on_non_finite<float> finite;
     double eval_secs = 0, save_secs = 0;
     timed<plare::checkpoint_every<float>> timed_saver{saver, save_secs};
@@ -710,7 +713,7 @@ plare_cli::summary run(const train_options& given) {
     plare::index ran = 0;
     try {
       stop_at_step stopper{static_cast<plare::index>(o.stop_at)};
-      ran = t.run(finite, cb, note, logger, timed_saver, timed_evals, signals, stopper);
+      ran = t.run(finite, cb, note, logger, timed_evals, timed_saver, signals, stopper);
     } catch (const plare::training_diverged&) {
       plare_cli::commit_staged(claimed, o.out);  // the new run, with its last good checkpoint
       throw;

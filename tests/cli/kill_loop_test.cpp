@@ -130,15 +130,15 @@ void make_training_inputs(const std::string& data, const std::string& labels) {
 }  // namespace
 
 TEST_CASE(
-    "kill -9 loop: plare train --checkpoint-every 1 resumes to the unbroken run's weights, bit for "
-    "bit") {
+    "kill -9 loop: plare train --checkpoint-every 1 resumes to the unbroken run's weights and "
+    "evaluations, bit for bit") {
   temp_dir d;
   const std::string data = (d.path / "data").string(), labels = (d.path / "labels").string();
   make_training_inputs(data, labels);
   const std::string common =
       "train --dataset " + data + " --labels " + labels +
       " --algo cpl --hidden 16,16 --dropout 0.1 --bc-steps 10 --warmup 10 --batch 8 --lr 1e-3 "
-      "--seed 3 --eval-episodes 0 --checkpoint-every 1 --quiet";
+      "--seed 3 --eval-every 4 --eval-episodes 3 --checkpoint-every 1 --quiet";
   const fs::path out = d.path / "run", ckpt = out / "checkpoint";
   plare::rng g(kill_seed());
   MESSAGE("kill schedule seed " << kill_seed() << " (PLARE_KILL_SEED replays another)");
@@ -163,6 +163,12 @@ TEST_CASE(
   for (const char* f : {"parameters.npy", "adam_m.npy", "adam_v.npy"}) {
     CAPTURE(f);
     CHECK(slurp_binary(ckpt / f) == slurp_binary(d.path / "ref" / "checkpoint" / f));
+  }
+  // every evaluation point, none lost to a kill that landed between a checkpoint and the point
+  // of the same step (the CI failure of 7f2f49d: the saver ran before the evaluation)
+  for (const char* f : {"evaluations.jsonl", "evaluations.csv"}) {
+    CAPTURE(f);
+    CHECK(slurp_binary(out / f) == slurp_binary(d.path / "ref" / f));
   }
   CHECK(stage_dirs(out) == 0);
   CHECK(plare::io::stale_temporaries(out).empty());  // no run.json.plare-tmp-* a kill left
