@@ -6,7 +6,7 @@
 #include <unistd.h>
 
 #include <filesystem>
-#include <plare/label/run.hpp>
+#include <plare/io/label_run.hpp>
 #include <plare/label/slow_teacher.hpp>
 #include <plare/select/frames.hpp>
 
@@ -25,8 +25,8 @@ double process_cpu_seconds() {
   return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
 }
 
-plare::store_record sample_record(plare::index k) {
-  plare::store_record r;
+plare::io::store_record sample_record(plare::index k) {
+  plare::io::store_record r;
   r.pair_index = k;
   r.pair = {{k % 97, 3, 64}, {(k * 7) % 97, 11, 64}};
   // a VLM-sized answer: a paragraph of analysis
@@ -40,9 +40,10 @@ plare::store_record sample_record(plare::index k) {
 
 /// One appender that waits for every record: one fdatasync per record.
 void BM_store_append_blocking(benchmark::State& state) {
-  const auto d = state.range(0) ? plare::durability::process_crash : plare::durability::sync;
+  const auto d =
+      state.range(0) ? plare::io::durability::process_crash : plare::io::durability::sync;
   const auto path = fresh("blocking");
-  auto store = plare::label_store::open_or_create(path, {{"bench", true}}, d);
+  auto store = plare::io::label_store::open_or_create(path, {{"bench", true}}, d);
   plare::index k = 0;
   for (auto _ : state) store.append(sample_record(k++));
   state.SetItemsProcessed(static_cast<std::int64_t>(k));
@@ -55,7 +56,8 @@ BENCHMARK(BM_store_append_blocking)->Arg(0)->Arg(1)->ArgNames({"no_sync"})->UseR
 void BM_store_append_group_commit(benchmark::State& state) {
   const auto window = static_cast<int>(state.range(0));
   const auto path = fresh("group");
-  auto store = plare::label_store::open_or_create(path, {{"bench", true}}, plare::durability::sync);
+  auto store =
+      plare::io::label_store::open_or_create(path, {{"bench", true}}, plare::io::durability::sync);
   plare::index k = 0;
   std::mutex m;
   std::condition_variable cv;
@@ -103,32 +105,33 @@ void BM_labelling_loop_instant_teacher(benchmark::State& state) {
     return d;
   }();
   const plare::index N = 2000;
-  const auto d = state.range(0) ? plare::durability::process_crash : plare::durability::sync;
+  const auto d =
+      state.range(0) ? plare::io::durability::process_crash : plare::io::durability::sync;
   const auto mode = state.range(1);  // 0 serial, 1 async (slow_teacher with no delay), 2 threads(8)
   double cpu_seconds = 0;            // process CPU (all threads), this loop only
   for (auto _ : state) {
     const double c0 = process_cpu_seconds();
-    plare::label_run_options o;
+    plare::io::label_run_options o;
     o.store = fresh("loop");
     o.pairs = N;
     o.seed = 1;
     o.max_in_flight = 8;
     o.store_durability = d;
-    plare::label_run_result r;
+    plare::io::label_run_result r;
     if (mode == 1) {
       plare::slow_teacher_options so;
       so.delay_seconds = 0;
       plare::slow_teacher<> t(so);
-      r = plare::run_labelling(ds, plare::uniform_pair_sampler{64, 1}, plare::first_middle_last{},
-                               t, o);
+      r = plare::io::run_labelling(ds, plare::uniform_pair_sampler{64, 1},
+                                   plare::first_middle_last{}, t, o);
     } else if (mode == 2) {
       plare::detail::return_order_teacher t;
-      r = plare::run_labelling(ds, plare::uniform_pair_sampler{64, 1}, plare::first_middle_last{},
-                               t, o);
+      r = plare::io::run_labelling(ds, plare::uniform_pair_sampler{64, 1},
+                                   plare::first_middle_last{}, t, o);
     } else {
       serial_teacher t;
-      r = plare::run_labelling(ds, plare::uniform_pair_sampler{64, 1}, plare::first_middle_last{},
-                               t, o);
+      r = plare::io::run_labelling(ds, plare::uniform_pair_sampler{64, 1},
+                                   plare::first_middle_last{}, t, o);
     }
     benchmark::DoNotOptimize(r.preferences.records.data());
     cpu_seconds += process_cpu_seconds() - c0;

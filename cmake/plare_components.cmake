@@ -17,6 +17,38 @@ target_link_libraries(plare_core INTERFACE Threads::Threads)
 
 set(PLARE_COMPONENTS core)
 
+# The layout rule (README, Design): every folder of include/plare belongs to one component, a
+# component's headers live in its folders only, and its public names are in `plare` (core) or
+# `plare::<component>` (every other). PLARE_FOLDERS_<component>: its folders; the top-level
+# headers are core's (config, concepts, fwd, plare) or a component's umbrella (<component>.hpp).
+# PLARE_PARTNERS_<component>: the other components its headers may also need (http's VLM
+# teachers send PNGs; its Batch API keeps a label store). Checked by tests/package
+# (layout.folders: the folders and namespaces; package.headers: every header compiles against
+# its component's target and its partners' alone, in a consumer of the installed package).
+set(PLARE_FOLDERS_core concepts core embed env eval filter label loss nn optim select teacher train vision)
+set(PLARE_FOLDERS_io io)
+set(PLARE_FOLDERS_xtensor xtensor)
+set(PLARE_FOLDERS_image image)
+set(PLARE_FOLDERS_mujoco mujoco)
+set(PLARE_FOLDERS_http http)
+set(PLARE_FOLDERS_npz npz)
+set(PLARE_FOLDERS_hdf5 hdf5)
+set(PLARE_TOP_HEADERS_core config concepts fwd plare)
+set(PLARE_PARTNERS_xtensor io)
+set(PLARE_PARTNERS_npz io)
+set(PLARE_PARTNERS_hdf5 io)
+set(PLARE_PARTNERS_http image io)
+set(PLARE_ALL_COMPONENTS core io xtensor image mujoco http npz hdf5)
+# PLARE_LIBRARY_HEADERS_<component>: how the includes of its libraries start (core: Eigen and the
+# standard and POSIX headers only)
+set(PLARE_LIBRARY_HEADERS_io nlohmann/)
+set(PLARE_LIBRARY_HEADERS_xtensor xtensor/ xtl/)
+set(PLARE_LIBRARY_HEADERS_image stb)
+set(PLARE_LIBRARY_HEADERS_mujoco mujoco/ GL/ EGL/)
+set(PLARE_LIBRARY_HEADERS_http curl/ nlohmann/)
+set(PLARE_LIBRARY_HEADERS_npz zip.h)
+set(PLARE_LIBRARY_HEADERS_hdf5 hdf5)
+
 # plare_component(<name> <MACRO> <dependency probe block evaluated by the caller>)
 macro(plare_component_option name default)
   string(TOUPPER ${name} _up)
@@ -44,13 +76,24 @@ macro(plare_find name)
   endif()
 endmacro()
 
-# io: npy arrays (own reader/writer with field-level errors; xtensor adaptors) + JSON manifests
+# io: npy arrays (own reader/writer with field-level errors) + JSON manifests, label stores,
+# checkpoints
 plare_component_option(io AUTO)
 if(NOT PLARE_WITH_IO STREQUAL "OFF")
   plare_find(io nlohmann_json 3.11 CONFIG)
-  plare_find(io xtensor CONFIG)
-  if(TARGET nlohmann_json::nlohmann_json AND TARGET xtensor)
-    plare_define_component(io LINKS nlohmann_json::nlohmann_json xtensor)
+  if(TARGET nlohmann_json::nlohmann_json)
+    plare_define_component(io LINKS nlohmann_json::nlohmann_json)
+  endif()
+endif()
+
+# xtensor: plare::io's npy arrays as xt::xarray (the one part of plare that needs xtensor)
+plare_component_option(xtensor AUTO)
+if(NOT PLARE_WITH_XTENSOR STREQUAL "OFF")
+  plare_find(xtensor xtensor CONFIG)
+  if(TARGET xtensor AND TARGET plare::io)
+    plare_define_component(xtensor LINKS plare::io xtensor)
+  elseif(PLARE_WITH_XTENSOR STREQUAL "ON")
+    message(FATAL_ERROR "plare::xtensor needs libxtensor-dev and plare::io")
   endif()
 endif()
 

@@ -2,7 +2,7 @@
 # each registering itself, so adding a subcommand touches no shared file.
 find_package(CLI11 CONFIG REQUIRED)
 if(NOT TARGET plare::io)
-  message(STATUS "plare program skipped: it needs plare::io (nlohmann-json, xtensor)")
+  message(STATUS "plare program skipped: it needs plare::io (nlohmann-json)")
   return()
 endif()
 file(GLOB PLARE_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/plare/*.cpp)
@@ -44,7 +44,7 @@ add_executable(plare_cli $<TARGET_OBJECTS:plare_cli_objects>)
 set_target_properties(plare_cli PROPERTIES OUTPUT_NAME plare RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
 target_link_libraries(plare_cli PRIVATE plare_cli_objects)
 
-# a PLARE run configured at compile time (plare::experiment; issue 16)
+# a PLARE run configured at compile time (plare::io::experiment; issue 16)
 add_executable(point_mass_experiment ${CMAKE_CURRENT_SOURCE_DIR}/experiment/point_mass_experiment.cpp)
 set_target_properties(point_mass_experiment PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
 target_link_libraries(point_mass_experiment PRIVATE plare::core plare::io plare_dev_flags plare_fast_flags)

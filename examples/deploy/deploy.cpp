@@ -83,7 +83,7 @@ int main(int argc, char** argv) try {
   if (!std::filesystem::exists(dir / "manifest.json") &&
       std::filesystem::exists(dir / "checkpoint" / "manifest.json"))
     dir /= "checkpoint";
-  const auto policy = plare::load_policy<float>(dir);  // evaluation mode: dropout off
+  const auto policy = plare::io::load_policy<float>(dir);  // evaluation mode: dropout off
 
   plare::task_registry tasks;
   plare::mujoco::register_tasks(tasks);

@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: MIT
-// A PLARE run configured at compile time: every component is a type of one `plare::experiment`,
+// A PLARE run configured at compile time: every component is a type of one `plare::io::experiment`,
 // so nothing is chosen by name and a wrong combination does not compile. The run generates
 // point-mass behaviour data (expert and biased policy), labels segment pairs with a noisy teacher
 // over the true return (equal labels below a gap, 20% flips), trains CPL with PLARE's
@@ -17,14 +17,15 @@
 #include <plare/io/dataset_io.hpp>
 #include <plare/teacher/noisy.hpp>
 #include <plare/teacher/oracle.hpp>
-#include <plare/train/experiment.hpp>
+#include <plare/io/experiment.hpp>
 #include <string>
 
 namespace {
 /// The experiment: every part named by its type.
 using teacher = plare::noisy_teacher<plare::oracle_teacher<plare::partial_return>>;
-using point_mass_plare = plare::experiment<plare::mlp_policy<float>, plare::cpl_loss,
-                                           plare::ignore_equal, teacher, plare::first_middle_last>;
+using point_mass_plare =
+    plare::io::experiment<plare::mlp_policy<float>, plare::cpl_loss, plare::ignore_equal, teacher,
+                          plare::first_middle_last>;
 }  // namespace
 
 int main(int argc, char** argv) try {
@@ -53,7 +54,7 @@ int main(int argc, char** argv) try {
   point_mass_plare run{.teacher =
                            teacher(plare::oracle_teacher<plare::partial_return>({}),
                                    plare::noise_model{.equal_threshold = 0.05, .flip = 0.2})};
-  plare::label_run_options lo;
+  plare::io::label_run_options lo;
   lo.store = out / "labels.store";
   lo.pairs = pairs;
   lo.seed = 2;

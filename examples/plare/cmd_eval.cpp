@@ -4,7 +4,7 @@
 #include <filesystem>
 #include <memory>
 #include <plare/eval/evaluate.hpp>
-#include <plare/train/checkpoint.hpp>
+#include <plare/io/checkpoint.hpp>
 
 #include "cli.hpp"
 #include "tasks.hpp"
@@ -53,7 +53,7 @@ plare_cli::summary run(const eval_options& o) {
                                                ") nor a checkpoint directory");
     }
     kind = "checkpoint";
-    const auto p = plare::load_policy<float>(dir);
+    const auto p = plare::io::load_policy<float>(dir);
     r = plare::evaluate_policy(p, env, o.episodes, o.seed);
   }
   plare_cli::say(o.task + " / " + o.policy + ": success rate " +

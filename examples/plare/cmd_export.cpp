@@ -6,10 +6,10 @@
 #include <plare/io/dataset_io.hpp>
 
 #ifdef PLARE_HAS_NPZ
-#include <plare/formats/cpl_npz.hpp>
+#include <plare/npz/cpl_npz.hpp>
 #endif
 #ifdef PLARE_HAS_HDF5
-#include <plare/formats/minari.hpp>
+#include <plare/hdf5/minari.hpp>
 #endif
 
 #include "cli.hpp"
@@ -50,7 +50,7 @@ plare_cli::summary run_export(const export_options& o) {
         labels_info.manifest.value("/inputs/dataset/digest"_json_pointer, nlohmann::json()),
         input.info.digest, (fs::path(o.labels) / "manifest.json").string(), "inputs.dataset.digest",
         "the labels were made from another dataset than --dataset " + o.dataset);
-    plare::formats::write_cpl_npz(o.out, input.ds, prefs, o.labels);
+    plare::npz::write_cpl_npz(o.out, input.ds, prefs, o.labels);
     const auto c = prefs.counts();
     const auto bytes = fs::file_size(o.out);
     plare_cli::say("wrote " + o.out + ": " + std::to_string(2 * prefs.size()) + " segments of " +
@@ -71,8 +71,8 @@ plare_cli::summary run_export(const export_options& o) {
   const auto lock = claim_file(o.out, o.force);
   const auto input = plare_cli::load_dataset_input<double>(o.dataset);
   const std::string id =
-      o.dataset_id.empty() ? plare::formats::default_minari_id(input.ds) : o.dataset_id;
-  plare::formats::write_minari(o.out, input.ds, id);
+      o.dataset_id.empty() ? plare::hdf5::default_minari_id(input.ds) : o.dataset_id;
+  plare::hdf5::write_minari(o.out, input.ds, id);
   plare_cli::say("wrote Minari dataset " + id + " to " + o.out + ": " +
                  std::to_string(input.ds.episode_count()) + " episodes, " +
                  std::to_string(input.ds.step_count()) + " steps");
@@ -95,8 +95,8 @@ struct import_options {
 plare_cli::summary run_import(const import_options& o) {
 #ifdef PLARE_HAS_HDF5
   const auto claimed = plare_cli::claim_output(o.out, "plare.trajectories", false, o.force);
-  auto ds = o.format == "minari" ? plare::formats::read_minari<float>(o.input)
-                                 : plare::formats::read_d4rl<float>(o.input);
+  auto ds = o.format == "minari" ? plare::hdf5::read_minari<float>(o.input)
+                                 : plare::hdf5::read_d4rl<float>(o.input);
   if (!o.task.empty()) ds.task = o.task;
   plare::io::save_dataset(o.out, ds);
   plare_cli::say("imported " + o.input + " (" + o.format + ") to " + o.out + ": " +

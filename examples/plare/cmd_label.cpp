@@ -5,7 +5,7 @@
 #include <fstream>
 #include <optional>
 #include <plare/io/dataset_io.hpp>
-#include <plare/label/run.hpp>
+#include <plare/io/label_run.hpp>
 #include <plare/label/slow_teacher.hpp>
 #include <plare/teacher/noisy.hpp>
 #include <plare/teacher/oracle.hpp>
@@ -183,32 +183,34 @@ plare_cli::summary run(const label_options& o) {
 #endif
   using teacher_type = decltype(plare_cli::make_from(
       plare_cli::teachers(), o.teacher, teacher_given,
-      plare::teacher_context{ds, o.segment_length, o.seed, plare_cli::tasks(), teacher_settings}));
+      plare::io::teacher_context{ds, o.segment_length, o.seed, plare_cli::tasks(),
+                                 teacher_settings}));
   std::optional<teacher_type> teacher;
   if (!vlm)
     teacher.emplace(
         plare_cli::make_from(plare_cli::teachers(), o.teacher, teacher_given,
-                             plare::teacher_context{ds, o.segment_length, o.seed,
-                                                    plare_cli::tasks(), teacher_settings}));
+                             plare::io::teacher_context{ds, o.segment_length, o.seed,
+                                                        plare_cli::tasks(), teacher_settings}));
 
-  plare::label_run_options opt;
+  plare::io::label_run_options opt;
   opt.store = o.store.empty() ? o.out + ".labels" : o.store;
   opt.pairs = o.pairs;
   opt.seed = o.seed;
   opt.max_in_flight = o.max_in_flight;
   opt.retry_failed = o.retry_failed;
   opt.max_failures_in_a_row = o.max_failures_in_a_row;
-  opt.store_durability = o.no_sync ? plare::durability::process_crash : plare::durability::sync;
+  opt.store_durability =
+      o.no_sync ? plare::io::durability::process_crash : plare::io::durability::sync;
   opt.dataset_path = o.dataset;
   opt.extra_settings = {{"teacher_options", teacher_settings}, {"layout", o.layout}};
 
   std::unique_ptr<plare_cli::progress> bar;
-  plare::label_run_callbacks cb;
+  plare::io::label_run_callbacks cb;
   // Ctrl-C: stop asking, record what is in flight (already paid for), then exit; a second
   // Ctrl-C kills at once (the store is crash-safe either way)
   interrupted = 0;
   std::signal(SIGINT, on_sigint);
-  cb.on_progress = [&](const plare::label_run_progress& p) {
+  cb.on_progress = [&](const plare::io::label_run_progress& p) {
     if (interrupted)
       throw plare::error("interrupted; every answer so far is in " + opt.store.string() +
                          ", rerun the same command to continue");
@@ -219,7 +221,7 @@ plare_cli::summary run(const label_options& o) {
                              std::to_string(p.retried));
   };
 
-  plare::label_run_result res;
+  plare::io::label_run_result res;
 #ifdef PLARE_CLI_HAS_GEMINI
   std::optional<plare::http::batch_run_result> batch;
 #endif
@@ -235,7 +237,7 @@ plare_cli::summary run(const label_options& o) {
       res = batch->run;
     } else {
       with_vlm([&](auto& t, auto& r, auto&) {
-        res = plare::run_labelling(ds, sampler, frames, r, t, opt, cb);
+        res = plare::io::run_labelling(ds, sampler, frames, r, t, opt, cb);
       });
     }
 #endif
@@ -243,10 +245,11 @@ plare_cli::summary run(const label_options& o) {
     plare::slow_teacher_options so;
     so.delay_seconds = o.simulate_latency;
     so.failure_rate = o.simulate_failures;
-    plare::slow_teacher<plare::any_teacher<plare::teacher_segment>> slow(so, std::move(*teacher));
-    res = plare::run_labelling(ds, sampler, frames, slow, opt, cb);
+    plare::slow_teacher<plare::any_teacher<plare::io::teacher_segment>> slow(so,
+                                                                             std::move(*teacher));
+    res = plare::io::run_labelling(ds, sampler, frames, slow, opt, cb);
   } else {
-    res = plare::run_labelling(ds, sampler, frames, *teacher, opt, cb);
+    res = plare::io::run_labelling(ds, sampler, frames, *teacher, opt, cb);
   }
   std::signal(SIGINT, SIG_DFL);
   if (bar) bar->finish();
@@ -260,8 +263,8 @@ plare_cli::summary run(const label_options& o) {
   const bool truth = ds.has_rewards();
   if (truth)
     for (const auto& r : res.preferences.records) {
-      const double ra = plare::partial_return{}(plare::teacher_segment(ds, r.pair.first));
-      const double rb = plare::partial_return{}(plare::teacher_segment(ds, r.pair.second));
+      const double ra = plare::partial_return{}(plare::io::teacher_segment(ds, r.pair.first));
+      const double rb = plare::partial_return{}(plare::io::teacher_segment(ds, r.pair.second));
       agree.add(r.value, plare::oracle_teacher<plare::partial_return>::compare(ra, rb, 0.0));
     }
   const std::string teacher_name =

@@ -51,7 +51,7 @@ plare_cli::summary run(const render_options& o) {
   const auto col = ds.states().col(span.begin + o.step);
   env.restore_state(std::span<const double>(col.data(), static_cast<std::size_t>(col.size())));
   const auto img = env.render(o.width, o.height, o.camera);
-  plare::write_png(o.out, img);
+  plare::image::write_png(o.out, img);
   plare_cli::say("wrote " + o.out + ": " + ds.task + " episode " + std::to_string(o.episode) +
                  " step " + std::to_string(o.step) + " (" + std::to_string(img.width) + "x" +
                  std::to_string(img.height) + ")");

@@ -14,7 +14,7 @@
 #include <plare/eval/evaluate.hpp>
 #include <plare/io/dataset_io.hpp>
 #include <plare/train/callbacks.hpp>
-#include <plare/train/checkpoint.hpp>
+#include <plare/io/checkpoint.hpp>
 #include <plare/train/guard.hpp>
 #include <plare/embed/similarity.hpp>
 #include <plare/train/iql.hpp>
@@ -144,7 +144,7 @@ double parse_alpha(const std::string& text, bool& is_auto) {
 /// rlvlmf, whose cosine schedule spans `steps` (another length would change the rates of the
 /// updates already run: such a run is refused, not silently made different).
 nlohmann::json resumable_part(const plare::train_config& c) {
-  auto j = plare::config_to_json(c);
+  auto j = plare::io::config_to_json(c);
   if (c.algo != plare::algorithm::iql && c.algo != plare::algorithm::rlvlmf) j.erase("steps");
   if (c.alpha_target > 0) j.erase("alpha");  // --alpha auto: the checkpoint holds the chosen one
   return j;
@@ -592,9 +592,9 @@ plare_cli::summary run(const train_options& given) {
   }
   if (plare::io::recover_artifact(ckpt); fs::exists(ckpt)) {
     // a checkpoint that exists is never ignored: it loads, or the run stops saying why
-    const auto stored_manifest = plare::read_checkpoint_manifest(ckpt);
+    const auto stored_manifest = plare::io::read_checkpoint_manifest(ckpt);
     const std::string mf = (ckpt / "manifest.json").string();
-    const auto stored = plare::read_checkpoint_config(ckpt);
+    const auto stored = plare::io::read_checkpoint_config(ckpt);
     if (resumable_part(stored) != resumable_part(c))
       throw plare::usage_error("--out", o.out + " holds a checkpoint of another configuration (" +
                                             resumable_part(stored).dump() +
@@ -637,7 +637,7 @@ plare_cli::summary run(const train_options& given) {
   // rlvlmf)
   auto body = [&](auto& t) -> plare_cli::summary {
     if (resumed) {
-      plare::load_checkpoint(ckpt, t);
+      plare::io::load_checkpoint(ckpt, t);
       resumed_from = t.step();
       plare_cli::say("resuming " + o.out + " at step " + std::to_string(resumed_from) + " of " +
                      std::to_string(c.steps));
@@ -697,14 +697,14 @@ plare_cli::summary run(const train_options& given) {
     };
     plare::log_window_every logger(static_cast<plare::index>(o.log_every), on_window);
     alpha_note note;
-    plare::checkpoint_every<float> saver(o.checkpoint_every, ckpt, extra, inputs);
+    plare::io::checkpoint_every<float> saver(o.checkpoint_every, ckpt, extra, inputs);
     evaluation_log evals(o, ds.task, run_dir / "evaluations.jsonl", resumed_from, &val,
                          &train_sample);
     // the finiteness guard runs before the saver: a diverged step is never checkpointed;
     // SIGINT/SIGTERM stop after the current step, and the saver's on_end writes the checkpoint
     plare::stop_on_non_finite<float> finite;
     double eval_secs = 0, save_secs = 0;
-    timed<plare::checkpoint_every<float>> timed_saver{saver, save_secs};
+    timed<plare::io::checkpoint_every<float>> timed_saver{saver, save_secs};
     timed<evaluation_log> timed_evals{evals, eval_secs};
     const auto start = std::chrono::steady_clock::now();
     plare::index ran = 0;
@@ -719,7 +719,7 @@ plare_cli::summary run(const train_options& given) {
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     const double train_secs = std::max(0.0, secs - eval_secs - save_secs);
     bar.finish();
-    if (ran == 0 && !fs::exists(ckpt)) plare::save_checkpoint(ckpt, t, extra, inputs);
+    if (ran == 0 && !fs::exists(ckpt)) plare::io::save_checkpoint(ckpt, t, extra, inputs);
     plare_cli::commit_staged(claimed, o.out);
     if (signals.signal() != 0)
       throw plare::error(std::string(signals.signal() == SIGINT ? "interrupted (SIGINT)"
@@ -746,7 +746,7 @@ plare_cli::summary run(const train_options& given) {
         {"steps_per_second", train_secs > 0 ? static_cast<double>(ran) / train_secs : 0.0},
         {"schedule", schedule},
         {"build", plare_cli::build_summary()},
-        {"config", plare::config_to_json(t.config())},  // with --alpha auto: the chosen alpha
+        {"config", plare::io::config_to_json(t.config())},  // with --alpha auto: the chosen alpha
         {"saturation_logit", plare::cpl_saturation_logit},
         {"log_every", o.log_every},
         {"log_file", (fs::path(o.out) / "train_log.jsonl").string()},

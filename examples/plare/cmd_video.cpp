@@ -7,7 +7,7 @@
 #include <plare/core/rng.hpp>
 #include <plare/image/gif.hpp>
 #include <plare/io/durable.hpp>
-#include <plare/train/checkpoint.hpp>
+#include <plare/io/checkpoint.hpp>
 
 #include "cli.hpp"
 #include "tasks.hpp"
@@ -66,7 +66,7 @@ plare_cli::summary run(const video_options& o) {
                                                ") nor a checkpoint directory");
     }
     kind = "checkpoint";
-    net = std::make_shared<plare::mlp_policy<float>>(plare::load_policy<float>(dir));
+    net = std::make_shared<plare::mlp_policy<float>>(plare::io::load_policy<float>(dir));
     if (net->observation_dim() != env.observation_dim() || net->action_dim() != env.action_dim())
       throw plare::data_error((dir / "manifest.json").string(), "policy",
                               "observation/action dims " + std::to_string(net->observation_dim()) +
@@ -82,7 +82,7 @@ plare_cli::summary run(const video_options& o) {
     };
   }
 
-  std::vector<plare::gif_frame> frames;
+  std::vector<plare::image::gif_frame> frames;
   nlohmann::json episodes = nlohmann::json::array();
   plare::vector<double> a(env.action_dim());
   plare_cli::progress bar("video", o.episodes);
@@ -114,9 +114,11 @@ plare_cli::summary run(const video_options& o) {
     bar.update(e + 1);
   }
   bar.finish();
-  plare::gif_options gopt;
-  gopt.palette = o.palette == "fixed" ? plare::gif_palette::fixed : plare::gif_palette::median_cut;
-  const auto bytes = plare::encode_gif(std::span<const plare::gif_frame>(frames), gopt);
+  plare::image::gif_options gopt;
+  gopt.palette = o.palette == "fixed" ? plare::image::gif_palette::fixed
+                                      : plare::image::gif_palette::median_cut;
+  const auto bytes =
+      plare::image::encode_gif(std::span<const plare::image::gif_frame>(frames), gopt);
   plare::io::write_file_atomic(o.out, std::string(bytes.begin(), bytes.end()));
   plare_cli::say("wrote " + o.out + ": " + o.task + " / " + o.policy + ", " +
                  std::to_string(o.episodes) + " episodes, " + std::to_string(frames.size()) +

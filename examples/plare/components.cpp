@@ -4,8 +4,8 @@
 namespace plare_cli {
 // function-local statics: a registrar in another file may run before or after this file's own
 // static initialisation, and gets a constructed registry either way
-plare::teacher_registry& teachers() {
-  static plare::teacher_registry r = plare::builtin_teachers();
+plare::io::teacher_registry& teachers() {
+  static plare::io::teacher_registry r = plare::io::builtin_teachers();
   return r;
 }
 plare::label_filter_registry& label_filters() {

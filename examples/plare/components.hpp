@@ -12,20 +12,20 @@
 #include <plare/filter/registry.hpp>
 #include <plare/label/samplers.hpp>
 #include <plare/select/registry.hpp>
-#include <plare/teacher/registry.hpp>
+#include <plare/io/teacher_registry.hpp>
 #include <string>
 #include <vector>
 
 namespace plare_cli {
 
-plare::teacher_registry& teachers();
+plare::io::teacher_registry& teachers();
 plare::label_filter_registry& label_filters();
 plare::frame_selector_registry& frame_selectors();
 plare::pair_sampler_registry<double>& pair_samplers();
 
 /// Static registration, one line in the file that defines the part.
 struct teacher_registrar {
-  explicit teacher_registrar(plare::teacher_registry::entry e) { teachers().add(std::move(e)); }
+  explicit teacher_registrar(plare::io::teacher_registry::entry e) { teachers().add(std::move(e)); }
 };
 struct label_filter_registrar {
   explicit label_filter_registrar(plare::label_filter_registry::entry e) {

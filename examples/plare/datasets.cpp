@@ -5,7 +5,7 @@
 #include <memory>
 
 #ifdef PLARE_HAS_NPZ
-#include <plare/formats/cpl_npz.hpp>
+#include <plare/npz/cpl_npz.hpp>
 #endif
 
 namespace plare_cli {
@@ -23,7 +23,7 @@ dataset_input<S> load_dataset_input(const std::string& path) {
     return in;
   }
 #ifdef PLARE_HAS_NPZ
-  auto data = plare::formats::read_cpl_npz<S>(path);
+  auto data = plare::npz::read_cpl_npz<S>(path);
   in.ds = std::move(data.dataset);
   char digest[16];
   std::snprintf(digest, sizeof digest, "%08x", plare::io::checksum_file(path).crc32c);
@@ -33,11 +33,11 @@ dataset_input<S> load_dataset_input(const std::string& path) {
                       {"segments", data.segments},
                       {"segment_length", data.segment_length},
                       {"keys", data.keys}};
-  auto index = std::make_shared<plare::formats::cpl_npz_index>(
-      std::move(static_cast<plare::formats::cpl_npz_index&>(data)));
+  auto index = std::make_shared<plare::npz::cpl_npz_index>(
+      std::move(static_cast<plare::npz::cpl_npz_index&>(data)));
   const auto resolve = [index, path](const std::string& key) {
     if (!key.empty()) return key;
-    if (auto k = plare::formats::default_label_key(*index)) return *k;
+    if (auto k = plare::npz::default_label_key(*index)) return *k;
     throw plare::usage_error(
         "--labels",
         path +
@@ -53,7 +53,7 @@ dataset_input<S> load_dataset_input(const std::string& path) {
     const std::string k = resolve(key);
     plare::preference_dataset p;
     try {
-      p = plare::formats::cpl_preferences(*index, k);
+      p = plare::npz::cpl_preferences(*index, k);
     } catch (const plare::usage_error& e) {
       throw plare::usage_error("--label-key", e.reason());
     }
@@ -89,7 +89,7 @@ void refuse_unrenderable(const plare::trajectory_dataset<S>& ds, const std::stri
 
 summary describe_dataset_file(const std::string& path) {
 #ifdef PLARE_HAS_NPZ
-  const auto data = plare::formats::read_cpl_npz<double>(path);
+  const auto data = plare::npz::read_cpl_npz<double>(path);
   const auto& ds = data.dataset;
   std::string per;
   nlohmann::json keys = nlohmann::json::object();
@@ -97,10 +97,10 @@ summary describe_dataset_file(const std::string& path) {
     per += (per.empty() ? "" : ", ") + k + " (" + std::to_string(v.size()) + ")";
     keys[k] = v.size();
   }
-  const auto def = plare::formats::default_label_key(data);
+  const auto def = plare::npz::default_label_key(data);
   nlohmann::json labels = nullptr;
   if (def) {
-    const auto p = plare::formats::cpl_preferences(data, *def);
+    const auto p = plare::npz::cpl_preferences(data, *def);
     const auto c = p.counts();
     labels = {{"key", *def},
               {"pairs", p.size()},

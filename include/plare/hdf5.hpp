@@ -8,5 +8,5 @@
 #error "plare/hdf5.hpp needs the plare::hdf5 CMake target (it defines PLARE_HAS_HDF5)"
 #endif
 
-#include "plare/formats/hdf5.hpp"
-#include "plare/formats/minari.hpp"
+#include "plare/hdf5/hdf5.hpp"
+#include "plare/hdf5/minari.hpp"

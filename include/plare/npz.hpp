@@ -8,5 +8,5 @@
 #error "plare/npz.hpp needs the plare::npz CMake target (it defines PLARE_HAS_NPZ)"
 #endif
 
-#include "plare/formats/cpl_npz.hpp"
-#include "plare/formats/npz.hpp"
+#include "plare/npz/cpl_npz.hpp"
+#include "plare/npz/npz.hpp"

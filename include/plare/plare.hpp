@@ -8,6 +8,7 @@
 #pragma once
 
 #include "plare/config.hpp"
+#include "plare/fwd.hpp"
 #include "plare/concepts.hpp"
 #include "plare/concepts/algorithm.hpp"
 #include "plare/concepts/embedder.hpp"
@@ -57,6 +58,7 @@
 #include "plare/vision/font.hpp"
 #include "plare/label/crc32c.hpp"
 #include "plare/label/frames.hpp"
+#include "plare/label/samplers.hpp"
 #include "plare/label/slow_teacher.hpp"
 #include "plare/teacher/any_teacher.hpp"
 #include "plare/teacher/noisy.hpp"

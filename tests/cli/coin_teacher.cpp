@@ -25,11 +25,11 @@ plare_cli::teacher_registrar reg{
      {plare::real_option("p-second", "probability of answering 'second'", 0.5, 0.0, 1.0),
       plare::text_option("fail-with", "test hook: the factory throws an error of this kind",
                          std::nullopt, {"internal"})},
-     [](const plare::option_values& o, const plare::teacher_context& c) {
+     [](const plare::option_values& o, const plare::io::teacher_context& c) {
        if (o.has("fail-with")) throw plare::internal_error("the coin teacher was told to fail");
        c.settings["teacher"] = "coin";
        c.settings["p_second"] = o.real("p-second");
-       return plare::any_teacher<plare::teacher_segment>(coin_teacher{o.real("p-second")});
+       return plare::any_teacher<plare::io::teacher_segment>(coin_teacher{o.real("p-second")});
      }}};
 
 }  // namespace

@@ -13,7 +13,7 @@
 #include <chrono>
 #include <cmath>
 #include <plare/io/dataset_io.hpp>
-#include <plare/label/store.hpp>
+#include <plare/io/label_store.hpp>
 #include <thread>
 
 #include "cli_test_util.hpp"
@@ -287,13 +287,13 @@ TEST_CASE(
       "label --dataset " + data + " --pairs 30 --segment-length 10 --teacher oracle --seed 1 ";
   REQUIRE(run(label + "--out " + l1 + " --quiet").code == 0);
   // the same store as an older plare wrote it: the header's dataset entry without the states
-  auto c = plare::read_label_store(store);
+  auto c = plare::io::read_label_store(store);
   REQUIRE(c.records.size() == 30);
   REQUIRE(c.settings["dataset"].erase("states_crc32c") == 1);
   REQUIRE(c.settings["dataset"].erase("state_dim") == 1);
   fs::remove(store);
   {
-    auto s = plare::label_store::open_or_create(store, c.settings);
+    auto s = plare::io::label_store::open_or_create(store, c.settings);
     for (const auto& r : c.records) s.append(r);
   }
   auto r =
@@ -309,8 +309,9 @@ TEST_CASE(
   auto fresh = run(label + "--out " + (d.path / "l3").string() + " --json --quiet");
   REQUIRE(fresh.code == 0);
   CHECK(last_json_line(fresh.out)["store_states_unchecked"] == false);
-  CHECK(
-      plare::read_label_store(d.path / "l3.labels").settings["dataset"].contains("states_crc32c"));
+  CHECK(plare::io::read_label_store(d.path / "l3.labels")
+            .settings["dataset"]
+            .contains("states_crc32c"));
 }
 
 TEST_CASE("NaN in data and in options is refused, naming file, row and column or the option") {

@@ -15,7 +15,7 @@
 #include <map>
 #include <plare/core/rng.hpp>
 #include <plare/io/dataset_io.hpp>
-#include <plare/train/checkpoint.hpp>
+#include <plare/io/checkpoint.hpp>
 #include <thread>
 
 #include "cli_test_util.hpp"
@@ -133,7 +133,7 @@ TEST_CASE(
     ++attempts;
     if (run_and_kill_training(endless, g, ckpt, last_step, 400000.0)) ++kills;
     if (fs::exists(ckpt)) {
-      const auto m = plare::read_checkpoint_manifest(ckpt);  // recovers, verifies the format
+      const auto m = plare::io::read_checkpoint_manifest(ckpt);  // recovers, verifies the format
       const auto step = m["step"].get<long long>();
       CHECK_MESSAGE(step >= last_step, "kill " << kills << ": the checkpoint went back from step "
                                                << last_step << " to " << step);

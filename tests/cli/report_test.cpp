@@ -168,14 +168,14 @@ TEST_CASE("report: one PNG per task, its size, each method's line colour, its sc
   REQUIRE(colour.size() == 2);
   CHECK(colour["plare"] != colour["bc"]);
 
-  const auto drawer = plare::read_png((out / "drawer-open.png").string());
+  const auto drawer = plare::image::read_png((out / "drawer-open.png").string());
   CHECK(drawer.width == 480);
   CHECK(drawer.height == 300);
   // lines 2 pixels wide over ~400 pixels of plot, and the key's sample: hundreds of pixels each
   CHECK(count_colour(drawer, colour["plare"]) > 100);
   CHECK(count_colour(drawer, colour["bc"]) > 100);
   CHECK(count_colour(drawer, 0x009e73) == 0);  // the third colour: no third method
-  const auto sweep = plare::read_png((out / "sweep-into.png").string());
+  const auto sweep = plare::image::read_png((out / "sweep-into.png").string());
   CHECK(count_colour(sweep, colour["plare"]) > 100);
   CHECK(count_colour(sweep, colour["bc"]) == 0);  // sweep-into has no bc run
 
@@ -184,7 +184,7 @@ TEST_CASE("report: one PNG per task, its size, each method's line colour, its sc
   REQUIRE(fs::exists(script));
   fs::remove(out / "drawer-open.png");
   REQUIRE(run_program("cd " + out.string() + " && gnuplot", "drawer-open.gp").code == 0);
-  CHECK(plare::read_png((out / "drawer-open.png").string()).pixels == drawer.pixels);
+  CHECK(plare::image::read_png((out / "drawer-open.png").string()).pixels == drawer.pixels);
   CHECK(plare::io::stale_temporaries(out).empty());
 }
 

@@ -30,8 +30,8 @@ endif()
 # issue 16: an experiment's wrong combinations, a schedule and an algorithm missing a requirement
 if(TARGET plare::io)
   plare_compile_fail_messages(experiment_combinations experiment_combinations.cpp
-    MESSAGES "plare::experiment: Loss must model PreferenceLoss"
-             "plare::experiment: a label filter needs labels, but Teacher is plare::no_teacher"
+    MESSAGES "plare::io::experiment: Loss must model PreferenceLoss"
+             "plare::io::experiment: a label filter needs labels, but Teacher is plare::io::no_teacher"
              "Schedule requirement failed: add `double learning_rate"
              "Algorithm requirement failed: add `void save_state"
     LINKS plare::io)

@@ -6,7 +6,7 @@
 #include <plare/env/point_mass.hpp>
 #include <plare/eval/evaluate.hpp>
 #include <plare/filter/label_filters.hpp>
-#include <plare/label/run.hpp>
+#include <plare/io/label_run.hpp>
 #include <plare/train/trainer.hpp>
 
 #ifdef PLARE_SHOULD_COMPILE
@@ -82,8 +82,8 @@ int main(int argc, char**) {
   if (argc < 100) return 0;  // compiled, never run: what is tested is the instantiation
   plare::trajectory_dataset<double> ds(4, 2);
   my_teacher teacher;
-  plare::label_run_options opt;
-  plare::run_labelling(ds, my_sampler{}, my_frames{}, teacher, opt);
+  plare::io::label_run_options opt;
+  plare::io::run_labelling(ds, my_sampler{}, my_frames{}, teacher, opt);
 
   const plare::preference_dataset prefs;
   auto pairs = plare::make_training_pairs(prefs, my_filter{});

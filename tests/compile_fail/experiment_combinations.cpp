@@ -4,7 +4,7 @@
 // PLARE_SHOULD_COMPILE every part is right and the program compiles.
 #include <plare/teacher/noisy.hpp>
 #include <plare/teacher/oracle.hpp>
-#include <plare/train/experiment.hpp>
+#include <plare/io/experiment.hpp>
 
 using teacher = plare::noisy_teacher<plare::oracle_teacher<plare::partial_return>>;
 
@@ -18,18 +18,19 @@ struct untagged_loss {
     return 0;
   }
 };
-using loss_misuse = plare::experiment<plare::mlp_policy<float>, untagged_loss, plare::ignore_equal,
-                                      teacher, plare::first_middle_last>;
+using loss_misuse = plare::io::experiment<plare::mlp_policy<float>, untagged_loss,
+                                          plare::ignore_equal, teacher, plare::first_middle_last>;
 static_assert(sizeof(loss_misuse) > 0);
 
 // a label filter on an experiment without labels
 #ifdef PLARE_SHOULD_COMPILE
-using filter_misuse = plare::experiment<plare::mlp_policy<float>, plare::cpl_loss, plare::no_filter,
-                                        plare::no_teacher, plare::first_middle_last>;
+using filter_misuse =
+    plare::io::experiment<plare::mlp_policy<float>, plare::cpl_loss, plare::io::no_filter,
+                          plare::io::no_teacher, plare::first_middle_last>;
 #else
 using filter_misuse =
-    plare::experiment<plare::mlp_policy<float>, plare::cpl_loss, plare::ignore_equal,
-                      plare::no_teacher, plare::first_middle_last>;
+    plare::io::experiment<plare::mlp_policy<float>, plare::cpl_loss, plare::ignore_equal,
+                          plare::io::no_teacher, plare::first_middle_last>;
 #endif
 static_assert(sizeof(filter_misuse) > 0);
 

@@ -4,7 +4,7 @@
 // the file and the dataset path.
 #include <doctest/doctest.h>
 
-#include <plare/formats/minari.hpp>
+#include <plare/hdf5/minari.hpp>
 #include <plare/io/dataset_io.hpp>
 
 #include "../learn/learn_test_util.hpp"
@@ -51,9 +51,9 @@ with h5py.File(sys.argv[1], 'w') as f:
 std::string error_of(const fs::path& p, bool d4rl = false) {
   try {
     if (d4rl)
-      plare::formats::read_d4rl<float>(p);
+      plare::hdf5::read_d4rl<float>(p);
     else
-      plare::formats::read_minari<float>(p);
+      plare::hdf5::read_minari<float>(p);
   } catch (const plare::data_error& e) {
     return e.what();
   }
@@ -73,7 +73,7 @@ TEST_CASE(
   const auto r = run_python(py, d.path, "fixture", minari_fixture, src.string());
   INFO(r.out);
   REQUIRE(r.code == 0);
-  const auto ds = plare::formats::read_minari<float>(src);
+  const auto ds = plare::hdf5::read_minari<float>(src);
   CHECK(ds.episode_count() == 3);
   CHECK(ds.step_count() == 11);
   CHECK(ds.episode(1).length == 2);
@@ -90,13 +90,13 @@ TEST_CASE(
   CHECK_FALSE(ds.episode_succeeded(0));
   CHECK(ds.generator_json.find("\"renderable\":false") != std::string::npos);
   // also through the data folder and the file itself
-  CHECK(plare::formats::read_minari<float>(src / "data").step_count() == 11);
-  CHECK(plare::formats::read_minari<float>(src / "data" / "main_data.hdf5").step_count() == 11);
+  CHECK(plare::hdf5::read_minari<float>(src / "data").step_count() == 11);
+  CHECK(plare::hdf5::read_minari<float>(src / "data" / "main_data.hdf5").step_count() == 11);
 
   // export: the same values (float32), the (T+1)-th observation back from next_observations
   const fs::path out = d.path / "out";
-  CHECK(plare::formats::write_minari(out, ds, "plare/cube-v0") ==
-        plare::formats::final_observation::next_observations);
+  CHECK(plare::hdf5::write_minari(out, ds, "plare/cube-v0") ==
+        plare::hdf5::final_observation::next_observations);
   const char* check = R"(
 import h5py, numpy as np, json, sys
 a, b = sys.argv[1], sys.argv[2]
@@ -125,7 +125,7 @@ print('ok')
   CHECK(c.code == 0);
   CHECK(c.out.find("ok") != std::string::npos);
   // and back into plare: the same dataset
-  const auto back = plare::formats::read_minari<float>(out);
+  const auto back = plare::hdf5::read_minari<float>(out);
   CHECK(back.observations() == ds.observations());
   CHECK(back.actions() == ds.actions());
   CHECK(back.rewards() == ds.rewards());
@@ -139,8 +139,8 @@ TEST_CASE("a plare dataset exported to Minari: h5py reads its episodes and the f
   if (py.empty()) return;
   temp_dir d("minariout");
   const auto ds = plare_test::point_mass_data<float>(3, 2);
-  CHECK(plare::formats::write_minari(d.path / "m", ds, "plare/point-mass-v0") ==
-        plare::formats::final_observation::repeated);
+  CHECK(plare::hdf5::write_minari(d.path / "m", ds, "plare/point-mass-v0") ==
+        plare::hdf5::final_observation::repeated);
   const auto e = ds.episode(2);
   const char* check = R"(
 import h5py, numpy as np, sys
@@ -167,7 +167,7 @@ TEST_CASE("D4RL: one flat file split into episodes at terminals and timeouts") {
   temp_dir d("d4rl");
   const fs::path f = d.path / "hopper.hdf5";
   REQUIRE(run_python(py, d.path, "fixture", d4rl_fixture, f.string()).code == 0);
-  const auto ds = plare::formats::read_d4rl<float>(f);
+  const auto ds = plare::hdf5::read_d4rl<float>(f);
   CHECK(ds.episode_count() == 3);
   CHECK(ds.episode(0).length == 4);
   CHECK(ds.episode(1).length == 3);
@@ -271,7 +271,7 @@ with h5py.File(sys.argv[1] + '/unwritten.hdf5', 'w') as f:
   const auto file = d.path / "unwritten.hdf5";
   CHECK(fs::file_size(file) < 10000);
   try {
-    (void)plare::formats::read_d4rl<float>(file);
+    (void)plare::hdf5::read_d4rl<float>(file);
     FAIL("read 2^36 values from a small file");
   } catch (const plare::data_error& e) {
     CHECK(e.file() == file.string());

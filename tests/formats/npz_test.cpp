@@ -7,7 +7,7 @@
 #include <unistd.h>
 
 #include <cstring>
-#include <plare/formats/cpl_npz.hpp>
+#include <plare/npz/cpl_npz.hpp>
 #include <plare/train/trainer.hpp>
 
 #include "../learn/learn_test_util.hpp"
@@ -42,8 +42,8 @@ np.savez_compressed(sys.argv[1], **d)
 
 std::string error_of(const fs::path& file, const std::string& label_key = "") {
   try {
-    const auto data = plare::formats::read_cpl_npz<float>(file);
-    if (!label_key.empty()) plare::formats::cpl_preferences(data, label_key);
+    const auto data = plare::npz::read_cpl_npz<float>(file);
+    if (!label_key.empty()) plare::npz::cpl_preferences(data, label_key);
   } catch (const plare::data_error& e) {
     return e.what();
   }
@@ -61,7 +61,7 @@ TEST_CASE(
   temp_dir d("cplread");
   const fs::path f = d.path / "mw.npz";
   REQUIRE(run_python(py, d.path, "fixture", cpl_fixture, f.string()).code == 0);
-  const auto data = plare::formats::read_cpl_npz<double>(f);
+  const auto data = plare::npz::read_cpl_npz<double>(f);
   const auto& ds = data.dataset;
   CHECK(ds.episode_count() == 6);
   CHECK(ds.step_count() == 6 * 64);
@@ -78,10 +78,10 @@ TEST_CASE(
   CHECK(ds.rewards()(0, 130) == static_cast<double>(130 / 100.0f));
   CHECK(ds.extras().at("timestep")(0, 64 + 17) == 17);
   CHECK(data.per_segment.at("rl_sum").size() == 6);
-  CHECK(plare::formats::default_label_key(data).value() == "vlm_label");
+  CHECK(plare::npz::default_label_key(data).value() == "vlm_label");
 
   // vlm_label: 3 labels, pair i = (segment i, segment i + 3)
-  const auto p = plare::formats::cpl_preferences(data, "vlm_label");
+  const auto p = plare::npz::cpl_preferences(data, "vlm_label");
   REQUIRE(p.size() == 3);
   CHECK(p.records[1].pair == plare::pair_ref{{1, 0, 64}, {4, 0, 64}});
   CHECK(p.records[0].value.value == plare::preference::first);
@@ -89,7 +89,7 @@ TEST_CASE(
   CHECK(p.records[2].value.value == plare::preference::equal);
   p.validate_against(ds);
   // rl_sum: one score per segment, capacity N / 2 = 3: 3 vs 1, 1 vs 5, 2 vs 2
-  const auto s = plare::formats::cpl_preferences(data, "rl_sum");
+  const auto s = plare::npz::cpl_preferences(data, "rl_sum");
   REQUIRE(s.size() == 3);
   CHECK(s.records[0].value.value == plare::preference::first);
   CHECK(s.records[1].value.value == plare::preference::second);
@@ -97,7 +97,7 @@ TEST_CASE(
   CHECK(s.records[2].pair == plare::pair_ref{{2, 0, 64}, {5, 0, 64}});
   // a key that is not there names the option and lists what is
   try {
-    plare::formats::cpl_preferences(data, "partial_return");
+    plare::npz::cpl_preferences(data, "partial_return");
     FAIL("accepted");
   } catch (const plare::usage_error& e) {
     CHECK(e.option() == "label_key");
@@ -112,8 +112,8 @@ TEST_CASE("nested observation keys (CPL's '.' separator) are concatenated in key
   const fs::path f = d.path / "nested.npz", g = d.path / "flat.npz";
   REQUIRE(run_python(py, d.path, "fixture", cpl_fixture, f.string() + " nested").code == 0);
   REQUIRE(run_python(py, d.path, "fixture", cpl_fixture, g.string()).code == 0);
-  const auto nested = plare::formats::read_cpl_npz<float>(f);
-  const auto flat = plare::formats::read_cpl_npz<float>(g);
+  const auto nested = plare::npz::read_cpl_npz<float>(f);
+  const auto flat = plare::npz::read_cpl_npz<float>(g);
   CHECK(nested.dataset.observation_dim() == 3);
   // keys sorted: obs.goal (1 column) before obs.pos (2)
   CHECK(nested.dataset.observations().row(0) == flat.dataset.observations().row(2));
@@ -128,7 +128,7 @@ TEST_CASE("our export is what numpy's np.load sees, bit for bit in float32, with
   const auto ds = plare_test::point_mass_data<float>(12, 3);
   const auto prefs = plare_test::oracle_labels(ds, 10, 16, 4);
   const fs::path f = d.path / "out.npz";
-  plare::formats::write_cpl_npz(f, ds, prefs);
+  plare::npz::write_cpl_npz(f, ds, prefs);
   // the expected arrays, written as plain .npy files by plare's npy writer
   const std::int64_t K = 10, N = 20, L = 16;
   std::vector<float> obs, act, rew;
@@ -194,17 +194,17 @@ TEST_CASE("round trip: a dataset exported to CPL npz and read back trains to the
   const auto ds = plare_test::point_mass_data<float>(20, 7);
   const auto prefs = plare_test::oracle_labels(ds, 40, 16, 9);
   const fs::path f = d.path / "round.npz";
-  plare::formats::write_cpl_npz(f, ds, prefs);
-  const auto back = plare::formats::read_cpl_npz<float>(f);
+  plare::npz::write_cpl_npz(f, ds, prefs);
+  const auto back = plare::npz::read_cpl_npz<float>(f);
   CHECK(back.dataset.episode_count() == 80);
   for (const std::string key : {"vlm_label", "label"}) {
     CAPTURE(key);
-    const auto p = plare::formats::cpl_preferences(back, key);
+    const auto p = plare::npz::cpl_preferences(back, key);
     REQUIRE(p.size() == prefs.size());
     for (std::size_t i = 0; i < p.records.size(); ++i)
       REQUIRE(p.records[i].value.value == prefs.records[i].value.value);
   }
-  const auto p = plare::formats::cpl_preferences(back, "vlm_label");
+  const auto p = plare::npz::cpl_preferences(back, "vlm_label");
   plare::train_config c;
   c.hidden = {16, 16};
   c.dropout = 0.1;
@@ -233,7 +233,7 @@ TEST_CASE("export refuses segments of different lengths, naming the labels and t
   auto prefs = plare_test::oracle_labels(ds, 4, 16, 2);
   prefs.records[2].pair.second.length = 12;
   try {
-    plare::formats::write_cpl_npz(d.path / "x.npz", ds, prefs, "L");
+    plare::npz::write_cpl_npz(d.path / "x.npz", ds, prefs, "L");
     FAIL("accepted");
   } catch (const plare::data_error& e) {
     CHECK(std::string(e.what()).find("L: field 'pairs[2]'") != std::string::npos);
@@ -315,7 +315,7 @@ with zipfile.ZipFile(out + '/short_member.npz', 'w', zipfile.ZIP_DEFLATED) as w:
 // made member_bytes allocate 2 GB before reading: the npz fuzzer's out-of-memory
 TEST_CASE("fuzz regressions: a member claiming more bytes than the archive has is an error") {
   const auto file = fs::path(PLARE_TEST_SOURCE_DIR) / "fuzz/corpus/npz/regress-oom-member-size.npz";
-  const plare::formats::npz_reader z(file);
+  const plare::npz::npz_reader z(file);
   REQUIRE(z.keys() == std::vector<std::string>{"x"});
   try {
     (void)z.read<double>("x");

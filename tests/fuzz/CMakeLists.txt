@@ -9,7 +9,7 @@ if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
                       "-DCMAKE_CXX_COMPILER=clang++ (Debian: clang-14, libclang-rt-14-dev)")
 endif()
 if(NOT TARGET plare::io)
-  message(FATAL_ERROR "PLARE_BUILD_FUZZERS needs plare::io (nlohmann-json3-dev, libxtensor-dev)")
+  message(FATAL_ERROR "PLARE_BUILD_FUZZERS needs plare::io (nlohmann-json3-dev)")
 endif()
 
 set(_plare_fuzz_sanitizers -fsanitize=address,undefined -fno-sanitize-recover=undefined

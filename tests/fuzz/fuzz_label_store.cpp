@@ -10,7 +10,7 @@
 #include <string_view>
 
 #include "fuzz_util.hpp"
-#include "plare/label/store.hpp"
+#include "plare/io/label_store.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   if (size == 0) return 0;
@@ -32,7 +32,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   }
   plare_fuzz::expect_clean_failure([&] {
     const auto c = plare::detail::parse_store(image, "labels.plrl");
-    (void)plare::open_batch_jobs(c);
+    (void)plare::io::open_batch_jobs(c);
   });
   return 0;
 }

@@ -11,16 +11,16 @@
 #include "../learn/learn_test_util.hpp"
 #include "fuzz_util.hpp"
 #if PLARE_FUZZ_HAS_NPZ
-#include "plare/formats/cpl_npz.hpp"
-#include "plare/formats/npz.hpp"
+#include "plare/npz/cpl_npz.hpp"
+#include "plare/npz/npz.hpp"
 #endif
 #if PLARE_FUZZ_HAS_HDF5
-#include "plare/formats/minari.hpp"
+#include "plare/hdf5/minari.hpp"
 #endif
 #include "plare/io/dataset_io.hpp"
 #include "plare/io/npy.hpp"
-#include "plare/label/store.hpp"
-#include "plare/train/checkpoint.hpp"
+#include "plare/io/label_store.hpp"
+#include "plare/io/checkpoint.hpp"
 
 namespace fs = std::filesystem;
 
@@ -120,14 +120,14 @@ void checkpoint_seeds() {
     const auto dir = work("checkpoint") / precision;
     if (std::string(precision) == "float") {
       plare::trainer<float> t(c, ds, pairs);
-      plare::checkpoint_every<float> saver(1000, dir);
+      plare::io::checkpoint_every<float> saver(1000, dir);
       t.run(saver);
     } else {
       const auto dd = plare_test::point_mass_data<double>(4, 1);
       const auto pd =
           plare::make_training_pairs(plare_test::oracle_labels(dd, 6, 5, 2), plare::soft_equal{});
       plare::trainer<double> t(c, dd, pd);
-      plare::checkpoint_every<double> saver(1000, dir);
+      plare::io::checkpoint_every<double> saver(1000, dir);
       t.run(saver);
     }
     seed("checkpoint", precision, plare_fuzz::pack_folder(dir));
@@ -143,15 +143,15 @@ std::string store_payloads(const std::vector<std::string>& payloads) {
 void label_store_seeds() {
   using plare::detail::dump_json;
   const std::string header = R"({"type":"header","format":1,"settings":{"pairs":2,"seed":1}})";
-  plare::store_record ok{0,
-                         0,
-                         {{0, 0, 5}, {1, 2, 5}},
-                         plare::teacher_result::success(plare::label::first(), "raw"),
-                         "oracle",
-                         1700000000000};
+  plare::io::store_record ok{0,
+                             0,
+                             {{0, 0, 5}, {1, 2, 5}},
+                             plare::teacher_result::success(plare::label::first(), "raw"),
+                             "oracle",
+                             1700000000000};
   ok.result.input_tokens = 10;
   ok.result.output_tokens = 3;
-  plare::store_record bad{
+  plare::io::store_record bad{
       1,        1, {{0, 1, 5}, {2, 0, 5}}, plare::teacher_result::failure("HTTP 503", "busy"),
       "gemini", 1};
   const std::vector<std::string> payloads = {
@@ -167,7 +167,7 @@ void label_store_seeds() {
   const auto file = work("label_store") / "labels.plrl";
   fs::create_directories(file.parent_path());
   {
-    auto s = plare::label_store::open_or_create(file, nlohmann::json{{"pairs", 2}});
+    auto s = plare::io::label_store::open_or_create(file, nlohmann::json{{"pairs", 2}});
     s.append(ok);
     s.append(bad);
     s.flush();
@@ -183,9 +183,9 @@ void npz_seeds() {
   p.records.push_back({{{1, 0, 3}, {2, 2, 3}}, plare::label::equal(), "oracle", ""});
   const auto file = work("npz") / "cpl.npz";
   fs::create_directories(file.parent_path());
-  plare::formats::write_cpl_npz(file, ds, p);
+  plare::npz::write_cpl_npz(file, ds, p);
   seed("npz", "cpl_written.npz", slurp(file));
-  plare::formats::npz_writer w;
+  plare::npz::npz_writer w;
   const std::vector<double> d{1, 2, 3, 4, 5, 6};
   const std::vector<std::int64_t> n{1, 0};
   w.add("obs/a", std::span<const double>(d), {1, 2, 3});
@@ -198,7 +198,7 @@ void npz_seeds() {
 void hdf5_seeds() {
   const auto ds = tiny_dataset();
   const auto dir = work("hdf5") / "minari";
-  (void)plare::formats::write_minari(dir, ds, "plare/tiny-v0");
+  (void)plare::hdf5::write_minari(dir, ds, "plare/tiny-v0");
   seed("hdf5", "minari_written.hdf5", slurp(dir / "data" / "main_data.hdf5"));
 }
 

@@ -434,7 +434,7 @@ class fake_gemini {
                                 data.substr(0, 24) + "\""),
                  false;
         try {
-          images.push_back(plare::decode_png(*bytes));
+          images.push_back(plare::image::decode_png(*bytes));
         } catch (const std::exception&) {
           return invalid(r, "Provided image is not valid"), false;
         }
@@ -811,7 +811,7 @@ class fake_gemini {
         const auto bytes = plare::http::base64_decode(url.substr(prefix.size()));
         if (!bytes || bytes->empty()) return bad("Invalid base64 image_url in '" + pw + "'.");
         try {
-          images.push_back(plare::decode_png(*bytes));
+          images.push_back(plare::image::decode_png(*bytes));
         } catch (const std::exception&) {
           return bad("The image data you provided does not represent a valid image.");
         }
@@ -1061,13 +1061,13 @@ class fake_gemini {
       if (!composite) return out.push_back(img), true;
       // composite: n frames of frame_width, from the width (algorithm.md D.2 layout)
       const int n = (img.width - 30 - 20 + 10) / (frame_width + 10);
-      plare::vision::composite_layout L{frame_width, frame_height, n};
+      plare::composite_layout L{frame_width, frame_height, n};
       if (n < 1 || L.width() != img.width || L.height() != img.height) {
         problem("composite of " + std::to_string(img.width) + "x" + std::to_string(img.height) +
                 " has no layout");
         return false;
       }
-      for (int i = 0; i < n; ++i) out.push_back(plare::vision::composite_frame(img, L, i));
+      for (int i = 0; i < n; ++i) out.push_back(plare::composite_frame(img, L, i));
       return true;
     };
     for (std::size_t i = 0; i < images.size(); ++i)

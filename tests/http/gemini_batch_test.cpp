@@ -12,7 +12,7 @@
 
 #include <plare/core/dataset.hpp>
 #include <plare/http/batch.hpp>
-#include <plare/label/run.hpp>
+#include <plare/io/label_run.hpp>
 #include <plare/select/frames.hpp>
 
 #include "fake_gemini.hpp"
@@ -55,9 +55,9 @@ struct fixture {
     b.poll_max_seconds = 0.1;
     return b;
   }
-  plare::label_run_options run_options(const std::string& dir, plare::index pairs,
-                                       const gemini_teacher& t) const {
-    plare::label_run_options opt;
+  plare::io::label_run_options run_options(const std::string& dir, plare::index pairs,
+                                           const gemini_teacher& t) const {
+    plare::io::label_run_options opt;
     opt.store = dir + "/labels.store";
     opt.pairs = pairs;
     opt.seed = 5;
@@ -65,7 +65,7 @@ struct fixture {
     opt.extra_settings = t.settings();
     return opt;
   }
-  batch_run_result batch(gemini_teacher& t, const plare::label_run_options& opt,
+  batch_run_result batch(gemini_teacher& t, const plare::io::label_run_options& opt,
                          batch_options b = fast()) {
     return run_batch_labelling(ds, sampler, plare::plare_frames(), plare_test::shade_renderer{}, t,
                                opt, b);
@@ -89,7 +89,7 @@ struct fixture {
   }
 };
 
-std::string label_of(const plare::label_run_result& r, plare::index k) {
+std::string label_of(const plare::io::label_run_result& r, plare::index k) {
   const auto& rec = r.latest[static_cast<std::size_t>(k)];
   if (!rec) return "(none)";
   if (!rec->result.ok()) return "failure: " + rec->result.error;
@@ -98,7 +98,7 @@ std::string label_of(const plare::label_run_result& r, plare::index k) {
 
 std::vector<std::string> entry_types(const std::string& store) {
   std::vector<std::string> t;
-  for (const auto& e : plare::read_label_store(store).entries) t.push_back(e["type"]);
+  for (const auto& e : plare::io::read_label_store(store).entries) t.push_back(e["type"]);
   return t;
 }
 
@@ -149,8 +149,8 @@ TEST_CASE(
   gemini_teacher online(f.options());
   auto oopt = f.run_options(dir + "/online", N, online);
   std::filesystem::create_directories(dir + "/online");
-  const auto ref = plare::run_labelling(f.ds, f.sampler, plare::plare_frames(),
-                                        plare_test::shade_renderer{}, online, oopt);
+  const auto ref = plare::io::run_labelling(f.ds, f.sampler, plare::plare_frames(),
+                                            plare_test::shade_renderer{}, online, oopt);
   REQUIRE(ref.summary.labelled == N);
   const auto online_requests = f.server.requests().size();
 
@@ -192,8 +192,8 @@ TEST_CASE(
   CHECK(f.server.problems().empty());
   CHECK(!events.empty());
   // the store: the same settings as the online store; each job submitted, recorded, ended
-  CHECK(plare::read_label_store(opt.store).settings ==
-        plare::read_label_store(oopt.store).settings);
+  CHECK(plare::io::read_label_store(opt.store).settings ==
+        plare::io::read_label_store(oopt.store).settings);
   const auto types = entry_types(opt.store.string());
   CHECK(std::count(types.begin(), types.end(), "batch_submit") == 2);
   CHECK(std::count(types.begin(), types.end(), "batch_job") == 2);
@@ -209,8 +209,8 @@ TEST_CASE(
   gemini_teacher more(f.options());
   auto mopt = opt;
   mopt.pairs = N + 4;
-  const auto res3 = plare::run_labelling(f.ds, f.sampler, plare::plare_frames(),
-                                         plare_test::shade_renderer{}, more, mopt);
+  const auto res3 = plare::io::run_labelling(f.ds, f.sampler, plare::plare_frames(),
+                                             plare_test::shade_renderer{}, more, mopt);
   CHECK(res3.summary.asked == 4);
   CHECK(res3.summary.labelled == N + 4);
   // and a batch run on an online store asks only what it lacks
@@ -367,8 +367,8 @@ TEST_CASE(
   // the store has the submit without an id: an online run refuses it, naming --batch-api
   {
     gemini_teacher online(f.options());
-    CHECK_THROWS_WITH_AS(plare::run_labelling(f.ds, f.sampler, plare::plare_frames(),
-                                              plare_test::shade_renderer{}, online, opt),
+    CHECK_THROWS_WITH_AS(plare::io::run_labelling(f.ds, f.sampler, plare::plare_frames(),
+                                                  plare_test::shade_renderer{}, online, opt),
                          doctest::Contains("--batch-api"), plare::usage_error);
   }
   // a rerun with fewer pairs than the open job covers could not file them: refused
@@ -388,7 +388,7 @@ TEST_CASE(
   // a submit that never reached the API (killed before the create): not in the list, so its
   // pairs are submitted again
   {
-    plare::label_store s = plare::label_store::open(opt.store);
+    plare::io::label_store s = plare::io::label_store::open(opt.store);
     s.append_entry({{"type", "batch_submit"},
                     {"display_name", "plare-never-sent-stage1"},
                     {"stage", 1},
@@ -419,18 +419,18 @@ TEST_CASE(
   const auto dir = f.dir("stopped");
   gemini_teacher t(f.options());
   const auto opt = f.run_options(dir, 12, t);
-  plare::label_run_callbacks cb;
+  plare::io::label_run_callbacks cb;
   int seen = 0;
-  cb.on_record = [&](const plare::store_record&) {
+  cb.on_record = [&](const plare::io::store_record&) {
     if (++seen == 5) throw std::runtime_error("stopped while filing");
   };
   CHECK_THROWS_WITH(run_batch_labelling(f.ds, f.sampler, plare::plare_frames(),
                                         plare_test::shade_renderer{}, t, opt, fixture::fast(), cb),
                     "stopped while filing");
   CHECK(f.server.batch_creates() == 2);
-  const auto mid = plare::read_label_store(opt.store);
+  const auto mid = plare::io::read_label_store(opt.store);
   CHECK(mid.records.size() == 12);  // durable before they were reported
-  const auto open = plare::open_batch_jobs(mid);
+  const auto open = plare::io::open_batch_jobs(mid);
   REQUIRE(open.size() == 1);  // stage 2 has no end yet
   gemini_teacher again(f.options());
   const auto res = f.batch(again, opt);
@@ -439,8 +439,8 @@ TEST_CASE(
   CHECK(res.run.summary.asked == 0);
   CHECK(res.run.summary.labelled == 12);
   for (plare::index k = 0; k < 12; ++k) CHECK(label_of(res.run, k) == f.expected(k));
-  CHECK(plare::open_batch_jobs(plare::read_label_store(opt.store)).empty());
-  CHECK(plare::read_label_store(opt.store).records.size() == 12);  // nothing filed twice
+  CHECK(plare::io::open_batch_jobs(plare::io::read_label_store(opt.store)).empty());
+  CHECK(plare::io::read_label_store(opt.store).records.size() == 12);  // nothing filed twice
   std::filesystem::remove_all(dir);
 }
 

@@ -12,7 +12,7 @@
 #include <fstream>
 #include <functional>
 #include <map>
-#include <plare/label/store.hpp>
+#include <plare/io/label_store.hpp>
 #include <sstream>
 #include <thread>
 
@@ -288,7 +288,7 @@ TEST_CASE(
   CHECK(done.out.find("Gemini Batch API") != std::string::npos);
   auto labels = [](const std::string& store) {
     std::map<plare::index, int> m;
-    for (const auto& r : plare::read_label_store(store).records)
+    for (const auto& r : plare::io::read_label_store(store).records)
       if (r.result.ok()) m[r.pair_index] = r.result.value->code();
     return m;
   };

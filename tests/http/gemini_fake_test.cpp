@@ -11,7 +11,7 @@
 #include <future>
 #include <plare/core/dataset.hpp>
 #include <plare/http/gemini.hpp>
-#include <plare/label/run.hpp>
+#include <plare/io/label_run.hpp>
 #include <plare/select/frames.hpp>
 #include <set>
 #include <sstream>
@@ -317,14 +317,14 @@ TEST_CASE(
   gemini_teacher t(o);
   t.check_model();
   const plare::uniform_pair_sampler sampler{64, 3};
-  plare::label_run_options opt;
+  plare::io::label_run_options opt;
   opt.store = dir + "/labels.store";
   opt.pairs = 40;
   opt.seed = 5;
   opt.max_in_flight = 8;
   opt.extra_settings = t.settings();
   const auto res =
-      plare::run_labelling(f.ds, sampler, plare::plare_frames(), shade_renderer{}, t, opt);
+      plare::io::run_labelling(f.ds, sampler, plare::plare_frames(), shade_renderer{}, t, opt);
   CHECK(res.summary.labelled == 40);
   CHECK(res.summary.failed == 0);
   CHECK(res.summary.mode.find("render(2)") != std::string::npos);

@@ -196,12 +196,12 @@ TEST_CASE("the stage-1 body has the shape of vlm-api.md 1.2 and our images") {
     CHECK(data.rfind("data:", 0) != 0);  // raw base64, no data-URL prefix
     const auto png = base64_decode(data);
     REQUIRE(png);
-    const auto img = plare::decode_png(*png);
+    const auto img = plare::image::decode_png(*png);
     CHECK(img.width == 670);
     CHECK(img.height == 310);
     // frame 2 of segment B cut out of what was sent is the frame itself, pixel for pixel
-    const plare::vision::composite_layout L{200, 200, 3};
-    CHECK(plare::vision::composite_frame(img, L, 2).pixels == (i == 1 ? a : b).frames()[2].pixels);
+    const plare::composite_layout L{200, 200, 3};
+    CHECK(plare::composite_frame(img, L, 2).pixels == (i == 1 ? a : b).frames()[2].pixels);
   }
   CHECK(parts[4]["text"].get<std::string>().find("[open the drawer]") != std::string::npos);
   CHECK(parts[0]["text"].get<std::string>().find("3 key frames") != std::string::npos);
@@ -234,9 +234,8 @@ TEST_CASE("separate images: a caption before each frame; stage 2 is text with th
   REQUIRE(parts.size() == 1 + 6 + 1 + 6 + 1);
   CHECK(parts[1]["text"] == "Clip 1, frame 1 of 3 (step 0 of the clip):");
   CHECK(parts[5]["text"] == "Clip 1, frame 3 of 3 (step 63 of the clip):");
-  CHECK(
-      plare::decode_png(*base64_decode(parts[6]["inlineData"]["data"].get<std::string>())).pixels ==
-      a.frames()[2].pixels);
+  CHECK(plare::image::decode_png(*base64_decode(parts[6]["inlineData"]["data"].get<std::string>()))
+            .pixels == a.frames()[2].pixels);
   // gemini-3: no temperature (the API default 1.0), a thinking level
   const auto& g = body["generationConfig"];
   CHECK_FALSE(g.contains("temperature"));
@@ -289,16 +288,15 @@ TEST_CASE(
 TEST_CASE("the composite: PLARE's size, offsets, borders, captions and margins") {
   std::vector<plare::rgb_image> frames{solid(200, 200, 90, 0, 0), solid(200, 200, 140, 0, 0),
                                        solid(200, 200, 190, 0, 0)};
-  const auto c = plare::vision::composite(frames);
+  const auto c = plare::composite(frames);
   CHECK(c.width == 670);
   CHECK(c.height == 310);
-  const plare::vision::composite_layout L{200, 200, 3};
+  const plare::composite_layout L{200, 200, 3};
   CHECK(L.frame_x(0) == 15 + 10);
   CHECK(L.frame_x(1) == 15 + 220);
   CHECK(L.frame_x(2) == 15 + 430);
   CHECK(L.frame_y() == 15 + 30);
-  for (int i = 0; i < 3; ++i)
-    CHECK(plare::vision::composite_frame(c, L, i).pixels == frames[i].pixels);
+  for (int i = 0; i < 3; ++i) CHECK(plare::composite_frame(c, L, i).pixels == frames[i].pixels);
   auto px = [&](int x, int y) {
     const auto* p = c.at(x, y);
     return std::array<int, 3>{p[0], p[1], p[2]};
@@ -316,24 +314,24 @@ TEST_CASE("the composite: PLARE's size, offsets, borders, captions and margins")
   // the caption: black pixels under each frame, inside the caption's box only
   for (int i = 0; i < 3; ++i) {
     int dark = 0;
-    const auto size = plare::vision::text_size("Timestep 0", 3);
+    const auto size = plare::text_size("Timestep 0", 3);
     for (int y = L.caption_y(); y < L.caption_y() + size[1]; ++y)
       for (int x = L.caption_x(i); x < L.caption_x(i) + size[0]; ++x) dark += px(x, y) == black;
     CHECK(dark > 300);
   }
-  CHECK_THROWS_AS(plare::vision::composite({solid(200, 200, 1, 1, 1), solid(100, 200, 1, 1, 1)}),
+  CHECK_THROWS_AS(plare::composite({solid(200, 200, 1, 1, 1), solid(100, 200, 1, 1, 1)}),
                   plare::usage_error);
 }
 
 TEST_CASE("the bitmap font: distinct glyphs, an unknown character as a box") {
   plare::rgb_image a(12, 7, 255), b(12, 7, 255);
-  plare::vision::draw_text(a, 0, 0, "0", 1);
-  plare::vision::draw_text(b, 0, 0, "8", 1);
+  plare::draw_text(a, 0, 0, "0", 1);
+  plare::draw_text(b, 0, 0, "8", 1);
   CHECK(a.pixels != b.pixels);
   plare::rgb_image t(40, 10, 255);
-  plare::vision::draw_text(t, 0, 0, "Ti", 1);
+  plare::draw_text(t, 0, 0, "Ti", 1);
   CHECK(t.at(2, 0)[0] == 0);  // the T's bar
   CHECK(t.at(2, 6)[0] == 0);  // its stem
   CHECK(t.at(0, 6)[0] == 255);
-  CHECK(plare::vision::text_size("Timestep 2", 3)[0] == (10 * 6 - 1) * 3);
+  CHECK(plare::text_size("Timestep 2", 3)[0] == (10 * 6 - 1) * 3);
 }

@@ -6,7 +6,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <plare/io/dataset_io.hpp>
-#include <plare/label/run.hpp>
+#include <plare/io/label_run.hpp>
 #include <plare/select/frames.hpp>
 
 #include "drawer_fixture.hpp"
@@ -25,14 +25,14 @@ int main(int argc, char** argv) {
     plare::http::gemini_teacher teacher(o);
     const auto renderer = plare_test::drawer_renderer();
     const plare::uniform_pair_sampler sampler{plare_test::segment_length, 11};
-    plare::label_run_options opt;
+    plare::io::label_run_options opt;
     opt.store = argv[2];
     opt.pairs = std::atoll(argv[4]);
     opt.seed = 3;
     opt.max_in_flight = std::atoll(argv[5]);
     opt.extra_settings = teacher.settings();
     const auto res =
-        plare::run_labelling(ds, sampler, plare::plare_frames(), renderer, teacher, opt);
+        plare::io::run_labelling(ds, sampler, plare::plare_frames(), renderer, teacher, opt);
     std::printf("labelled %lld\n", static_cast<long long>(res.summary.labelled));
     return res.summary.labelled == opt.pairs ? 0 : 1;
   } catch (const std::exception& e) {

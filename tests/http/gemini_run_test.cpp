@@ -17,7 +17,7 @@
 #include <fstream>
 #include <map>
 #include <plare/io/dataset_io.hpp>
-#include <plare/label/run.hpp>
+#include <plare/io/label_run.hpp>
 #include <plare/select/frames.hpp>
 #include <set>
 #include <sstream>
@@ -154,14 +154,14 @@ void run_300(bool openai) {
   const auto renderer = plare_test::drawer_renderer();
   renderer.check(s.ds, "drawer dataset");
   const plare::uniform_pair_sampler sampler{plare_test::segment_length, 11};
-  plare::label_run_options opt;
+  plare::io::label_run_options opt;
   opt.store = dir + "/labels.store";
   opt.pairs = 300;
   opt.seed = 3;
   opt.max_in_flight = 16;
   opt.extra_settings = teacher.settings();
   const auto res =
-      plare::run_labelling(s.ds, sampler, plare::plare_frames(), renderer, teacher, opt);
+      plare::io::run_labelling(s.ds, sampler, plare::plare_frames(), renderer, teacher, opt);
   MESSAGE("mode " << res.summary.mode << ", " << res.summary.seconds << " s, fake max in flight "
                   << fake.max_in_flight() << ", frames from the cache " << renderer.cache_hits());
   CHECK(res.summary.labelled == 300);
@@ -256,7 +256,7 @@ TEST_CASE(
   auto labels_in_store = [&]() {
     std::map<plare::index, std::string> out;
     if (!std::filesystem::exists(store)) return out;
-    const auto c = plare::read_label_store(store);
+    const auto c = plare::io::read_label_store(store);
     for (const auto& r : c.records)
       if (r.result.ok()) out[r.pair_index] = std::string(plare::to_string(r.result.value->value));
     return out;

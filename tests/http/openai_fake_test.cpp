@@ -12,7 +12,7 @@
 #include <plare/core/dataset.hpp>
 #include <plare/http/gemini.hpp>
 #include <plare/http/openai.hpp>
-#include <plare/label/run.hpp>
+#include <plare/io/label_run.hpp>
 #include <plare/select/frames.hpp>
 #include <set>
 #include <sstream>
@@ -90,16 +90,17 @@ struct fixture {
 };
 
 template <class T>
-plare::label_run_result run(fixture& f, T& teacher, const std::string& dir, plare::index pairs,
-                            plare::index in_flight = 8) {
+plare::io::label_run_result run(fixture& f, T& teacher, const std::string& dir, plare::index pairs,
+                                plare::index in_flight = 8) {
   const plare::uniform_pair_sampler sampler{64, 3};
-  plare::label_run_options opt;
+  plare::io::label_run_options opt;
   opt.store = dir + "/labels.store";
   opt.pairs = pairs;
   opt.seed = 5;
   opt.max_in_flight = in_flight;
   opt.extra_settings = teacher.settings();
-  return plare::run_labelling(f.ds, sampler, plare::plare_frames(), shade_renderer{}, teacher, opt);
+  return plare::io::run_labelling(f.ds, sampler, plare::plare_frames(), shade_renderer{}, teacher,
+                                  opt);
 }
 
 std::set<std::string> keys(const nlohmann::json& j) {
@@ -130,7 +131,7 @@ TEST_CASE("openai: the request shapes of vlm-api.md 2.1; parsing of 2.2 and of t
     REQUIRE(p["type"] == "image_url");
     const std::string url = p["image_url"]["url"];
     REQUIRE(url.rfind("data:image/png;base64,", 0) == 0);  // here the data-URL prefix is required
-    const auto img = plare::decode_png(*base64_decode(url.substr(22)));
+    const auto img = plare::image::decode_png(*base64_decode(url.substr(22)));
     CHECK(img.pixels == (images < 3 ? a : b).frames()[static_cast<std::size_t>(images % 3)].pixels);
     ++images;
   }
@@ -351,7 +352,7 @@ TEST_CASE(
   fixture f;
   f.server.faults = plare_test::fault_rate(0.1, {fault::overloaded, fault::dropped});
   const plare::uniform_pair_sampler sampler{64, 3};
-  auto stats_of = [](const plare::label_run_result& res) {
+  auto stats_of = [](const plare::io::label_run_result& res) {
     both_orders_stats s;
     for (const auto& r : res.latest)
       if (r) s.add(r->result.raw);

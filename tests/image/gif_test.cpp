@@ -40,7 +40,7 @@ std::vector<std::uint8_t> frame_of(const decoded_gif& g, int f) {
 
 /// An image whose pixels take `colours` distinct values drawn at random (seeded).
 plare::rgb_image random_image(int w, int h, int colours, plare::rng& g) {
-  std::vector<plare::gif_colour> pal;
+  std::vector<plare::image::gif_colour> pal;
   for (int i = 0; i < colours; ++i)
     pal.push_back({static_cast<std::uint8_t>(g() & 0xFF), static_cast<std::uint8_t>(g() & 0xFF),
                    static_cast<std::uint8_t>(g() & 0xFF)});
@@ -132,7 +132,7 @@ std::vector<std::uint8_t> strict_lzw(const std::vector<std::uint8_t>& gif, std::
 
 TEST_CASE("gif: a known three-frame animation round-trips exactly, with its delays") {
   // 10 x 5 x 3 = 150 distinct colours over the frames: the median-cut palette holds them all
-  std::vector<plare::gif_frame> frames;
+  std::vector<plare::image::gif_frame> frames;
   for (int f = 0; f < 3; ++f) {
     plare::rgb_image img(37, 23);
     for (int y = 0; y < img.height; ++y)
@@ -144,7 +144,7 @@ TEST_CASE("gif: a known three-frame animation round-trips exactly, with its dela
       }
     frames.push_back({img, 5 + 10 * f});
   }
-  const auto bytes = plare::encode_gif(std::span<const plare::gif_frame>(frames));
+  const auto bytes = plare::image::encode_gif(std::span<const plare::image::gif_frame>(frames));
   REQUIRE(bytes.size() > 13);
   CHECK(std::string(bytes.begin(), bytes.begin() + 6) == "GIF89a");
   CHECK(bytes.back() == 0x3B);
@@ -168,7 +168,7 @@ TEST_CASE("gif: LZW survives table resets and every code width (random 256-colou
     for (int colours : {2, 16, 256}) {
       CAPTURE(colours);
       const auto img = random_image(w, h, colours, g);
-      const auto bytes = plare::encode_gif(std::span<const plare::rgb_image>(&img, 1), 10);
+      const auto bytes = plare::image::encode_gif(std::span<const plare::rgb_image>(&img, 1), 10);
       const auto dec = decode(bytes);
       REQUIRE(dec.frames == 1);
       CHECK(frame_of(dec, 0) == img.pixels);
@@ -180,7 +180,8 @@ TEST_CASE("gif: LZW survives table resets and every code width (random 256-colou
   // runs of one colour make long strings: the widths grow slowly, the table fills late
   plare::rgb_image flat(400, 300, 90);
   for (int x = 0; x < 400; x += 37) flat.at(x, x % 300)[1] = 200;
-  const auto dec = decode(plare::encode_gif(std::span<const plare::rgb_image>(&flat, 1), 10));
+  const auto dec =
+      decode(plare::image::encode_gif(std::span<const plare::rgb_image>(&flat, 1), 10));
   CHECK(frame_of(dec, 0) == flat.pixels);
 }
 
@@ -195,7 +196,7 @@ TEST_CASE("gif: the end code's width when the last entry fills a width (511, 102
       const int d = 1 + 2 * (i / 256);  // blocks of i * d mod 256, d odd: new pairs throughout
       img.at(i, 0)[2] = static_cast<std::uint8_t>((i % 256) * d % 256);
     }
-    const auto bytes = plare::encode_gif(std::span<const plare::rgb_image>(&img, 1), 10);
+    const auto bytes = plare::image::encode_gif(std::span<const plare::rgb_image>(&img, 1), 10);
     const auto indices = strict_lzw(bytes, static_cast<std::size_t>(n));
     REQUIRE(indices.size() == static_cast<std::size_t>(n));
     CHECK(frame_of(decode(bytes), 0) == img.pixels);
@@ -211,33 +212,35 @@ TEST_CASE("gif: more than 256 colours are approximated by median cut or the fixe
       p[1] = static_cast<std::uint8_t>(4 * y);
       p[2] = static_cast<std::uint8_t>(2 * (x + y));
     }
-  auto max_error = [&](plare::gif_palette palette) {
-    plare::gif_options o;
+  auto max_error = [&](plare::image::gif_palette palette) {
+    plare::image::gif_options o;
     o.palette = palette;
-    const auto dec = decode(plare::encode_gif(std::span<const plare::rgb_image>(&img, 1), 10, o));
+    const auto dec =
+        decode(plare::image::encode_gif(std::span<const plare::rgb_image>(&img, 1), 10, o));
     int worst = 0;
     for (std::size_t i = 0; i < img.pixels.size(); ++i)
       worst = std::max(worst, std::abs(int{dec.rgb[i]} - int{img.pixels[i]}));
     return worst;
   };
-  const auto palette = plare::median_cut_palette(std::span<const plare::rgb_image>(&img, 1));
+  const auto palette = plare::image::median_cut_palette(std::span<const plare::rgb_image>(&img, 1));
   CHECK(palette.size() == 256);
   // 4096 colours in 256 boxes: each box spans a few levels per channel
-  CHECK(max_error(plare::gif_palette::median_cut) <= 24);
-  CHECK(max_error(plare::gif_palette::median_cut) > 0);  // it is an approximation
+  CHECK(max_error(plare::image::gif_palette::median_cut) <= 24);
+  CHECK(max_error(plare::image::gif_palette::median_cut) > 0);  // it is an approximation
   // the cube's steps are 51 (red, blue) and 42.5 (green): at most half a step off
-  CHECK(max_error(plare::gif_palette::fixed) <= 26);
-  CHECK(plare::fixed_gif_palette().size() == 252);
+  CHECK(max_error(plare::image::gif_palette::fixed) <= 26);
+  CHECK(plare::image::fixed_gif_palette().size() == 252);
 }
 
 TEST_CASE("gif: no frames, frames of different sizes and bad delays are refused") {
-  std::vector<plare::gif_frame> none;
-  CHECK_THROWS_WITH_AS(plare::encode_gif(std::span<const plare::gif_frame>(none)),
+  std::vector<plare::image::gif_frame> none;
+  CHECK_THROWS_WITH_AS(plare::image::encode_gif(std::span<const plare::image::gif_frame>(none)),
                        doctest::Contains("at least one frame"), plare::usage_error);
-  std::vector<plare::gif_frame> mixed{{plare::rgb_image(4, 4), 10}, {plare::rgb_image(4, 5), 10}};
-  CHECK_THROWS_WITH_AS(plare::encode_gif(std::span<const plare::gif_frame>(mixed)),
+  std::vector<plare::image::gif_frame> mixed{{plare::rgb_image(4, 4), 10},
+                                             {plare::rgb_image(4, 5), 10}};
+  CHECK_THROWS_WITH_AS(plare::image::encode_gif(std::span<const plare::image::gif_frame>(mixed)),
                        doctest::Contains("frame 1 is 4x5"), plare::usage_error);
-  std::vector<plare::gif_frame> slow{{plare::rgb_image(4, 4), 70000}};
-  CHECK_THROWS_WITH_AS(plare::encode_gif(std::span<const plare::gif_frame>(slow)),
+  std::vector<plare::image::gif_frame> slow{{plare::rgb_image(4, 4), 70000}};
+  CHECK_THROWS_WITH_AS(plare::image::encode_gif(std::span<const plare::image::gif_frame>(slow)),
                        doctest::Contains("70000"), plare::usage_error);
 }

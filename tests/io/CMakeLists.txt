@@ -11,5 +11,8 @@ if(PLARE_SYSTEM_PYTHON)
   endif()
 endif()
 plare_add_test(test_io SOURCES npy_test.cpp dataset_io_test.cpp LINKS plare::io LABELS fast ENVIRONMENT ${_numpy})
+if(TARGET plare::xtensor)
+  plare_add_test(test_xtensor SOURCES xtensor_test.cpp LINKS plare::xtensor LABELS fast)
+endif()
 # the commit protocol through an injectable file-system layer (issue 15): order, full disk, recovery, locks
 plare_add_test(test_io_durable SOURCES durable_test.cpp LINKS plare::io LABELS fast)

@@ -4,8 +4,6 @@
 #include <cstdlib>
 #include <fstream>
 #include <plare/io/npy.hpp>
-#include <plare/io/xtensor.hpp>
-#include <xtensor/xnpy.hpp>
 
 #include "io_test_util.hpp"
 
@@ -32,17 +30,12 @@ TEST_CASE("npy header bytes are numpy's format 1.0, 64-byte aligned") {
   CHECK(bytes.size() == 10 + hlen + 6 * 4);
 }
 
-TEST_CASE("npy round trip, with f4 -> f8 conversion and xtensor reading our files") {
+TEST_CASE("npy round trip, with f4 -> f8 conversion") {
   plare_test::temp_dir d("npyrt");
   std::vector<float> v = {1.5f, -2.0f, 3.25f};
   plare::io::write_npy(d.path / "v.npy", std::span<const float>(v), {3});
   auto back = plare::io::read_npy<double>(d.path / "v.npy", "v", {3});
   CHECK(back.data == std::vector<double>{1.5, -2.0, 3.25});
-  auto xa = xt::load_npy<float>((d.path / "v.npy").string());
-  CHECK(xa(2) == 3.25f);
-  auto xb = plare::io::load_xarray<float>(d.path / "v.npy");
-  CHECK(xb.shape()[0] == 3);
-  CHECK(xb(1) == -2.0f);
 }
 
 TEST_CASE("npy errors name the file and the field") {

@@ -12,7 +12,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <plare/io/dataset_io.hpp>
-#include <plare/label/store.hpp>
+#include <plare/io/label_store.hpp>
 #include <sstream>
 #include <thread>
 
@@ -118,7 +118,7 @@ TEST_CASE("plare label: resume, retry failures, refuse other settings, survive k
   // killed part-way, then resumed
   const auto killed = run_plare(dir.path, label, 60, SIGKILL, "prefs.labels");
   CHECK(killed.status == -SIGKILL);
-  const auto partial = plare::read_label_store(dir.path / "prefs.labels").records.size();
+  const auto partial = plare::io::read_label_store(dir.path / "prefs.labels").records.size();
   CHECK(partial > 0);
   CHECK(partial < 200);
 
@@ -157,7 +157,7 @@ TEST_CASE("plare label: resume, retry failures, refuse other settings, survive k
   CHECK(interrupted.status == 1);
   CHECK(interrupted.err.find("interrupted; every answer so far is in prefs_int.labels") !=
         std::string::npos);
-  const auto stopped_at = plare::read_label_store(dir.path / "prefs_int.labels").records.size();
+  const auto stopped_at = plare::io::read_label_store(dir.path / "prefs_int.labels").records.size();
   CHECK(stopped_at > 0);
   CHECK(stopped_at < 200);
   const auto finished = run_plare(dir.path, longer);

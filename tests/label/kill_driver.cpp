@@ -9,7 +9,7 @@
 
 #include <cstdio>
 #include <cstdlib>
-#include <plare/label/run.hpp>
+#include <plare/io/label_run.hpp>
 #include <plare/label/slow_teacher.hpp>
 #include <string>
 
@@ -65,23 +65,23 @@ int main(int argc, char** argv) {
                       std::to_string(b.episode) + " " + std::to_string(b.start) + "\n");
     };
     plare::slow_teacher<> teacher(o);
-    plare::label_run_options opt;
+    plare::io::label_run_options opt;
     opt.store = argv[1];
     opt.pairs = std::atoi(argv[5]);
     opt.seed = 11;
     opt.max_in_flight = std::atoi(argv[6]);
     opt.retry_failed = std::string(argv[9]) == "1";
     opt.dataset_path = "random_dataset(40,50,123)";
-    plare::label_run_callbacks cb;
-    cb.on_record = [&](const plare::store_record& r) {
+    plare::io::label_run_callbacks cb;
+    cb.on_record = [&](const plare::io::store_record& r) {
       line(acks, run + " " + std::to_string(r.pair_index) + " " + std::to_string(r.attempt) + "\n");
     };
-    plare::label_run_result res;
+    plare::io::label_run_result res;
     if (std::string(argv[10]) == "async") {
-      res = plare::run_labelling(ds, sampler, plare_test::three_frames{}, teacher, opt, cb);
+      res = plare::io::run_labelling(ds, sampler, plare_test::three_frames{}, teacher, opt, cb);
     } else {
       threads_only t{&teacher};
-      res = plare::run_labelling(ds, sampler, plare_test::three_frames{}, t, opt, cb);
+      res = plare::io::run_labelling(ds, sampler, plare_test::three_frames{}, t, opt, cb);
     }
     std::printf("done mode=%s labelled=%lld failed=%lld asked=%lld\n", res.summary.mode.c_str(),
                 static_cast<long long>(res.summary.labelled),

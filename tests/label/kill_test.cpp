@@ -12,7 +12,7 @@
 #include <chrono>
 #include <fstream>
 #include <map>
-#include <plare/label/run.hpp>
+#include <plare/io/label_run.hpp>
 #include <plare/label/slow_teacher.hpp>
 #include <set>
 #include <sstream>
@@ -90,7 +90,7 @@ TEST_CASE("kill -9 at random moments: nothing acknowledged lost, nothing asked t
     before_run b;
     b.retry = retry;
     if (std::filesystem::exists(store)) {
-      const auto c = plare::read_label_store(store);
+      const auto c = plare::io::read_label_store(store);
       std::map<int, bool> latest;
       for (const auto& r : c.records) latest[static_cast<int>(r.pair_index)] = r.result.ok();
       for (auto [k, ok] : latest) {
@@ -102,7 +102,7 @@ TEST_CASE("kill -9 at random moments: nothing acknowledged lost, nothing asked t
   };
   const auto check_store = [&](int run) {
     if (!std::filesystem::exists(store)) return std::pair<std::size_t, std::uint64_t>{0, 0};
-    const auto c = plare::read_label_store(store);  // throws on corruption: the test fails
+    const auto c = plare::io::read_label_store(store);  // throws on corruption: the test fails
     std::map<std::pair<int, int>, int> count;
     for (const auto& r : c.records) count[{static_cast<int>(r.pair_index), r.attempt}]++;
     for (const auto& entry :
@@ -162,7 +162,7 @@ TEST_CASE("kill -9 at random moments: nothing acknowledged lost, nothing asked t
   }
   const double kill_phase =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  const auto after_kills = plare::read_label_store(store);
+  const auto after_kills = plare::io::read_label_store(store);
   std::set<int> labelled_after_kills;
   for (const auto& r : after_kills.records)
     if (r.result.ok()) labelled_after_kills.insert(static_cast<int>(r.pair_index));
@@ -186,7 +186,7 @@ TEST_CASE("kill -9 at random moments: nothing acknowledged lost, nothing asked t
   const double total = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 
   // ---- the final store: exactly N labels, one per pair
-  const auto c = plare::read_label_store(store);
+  const auto c = plare::io::read_label_store(store);
   CHECK(c.torn_bytes == 0);
   std::map<int, int> labels_per_pair;
   for (const auto& r : c.records)
@@ -229,20 +229,20 @@ TEST_CASE("kill -9 at random moments: nothing acknowledged lost, nothing asked t
   o.delay_seconds = 0;
   o.failure_rate = fail_rate;
   plare::slow_teacher<> teacher(o);
-  plare::label_run_options opt;
+  plare::io::label_run_options opt;
   opt.store = ref_dir.path / "ref.store";
   opt.pairs = N;
   opt.seed = 11;
   opt.max_in_flight = 8;
   opt.dataset_path = "random_dataset(40,50,123)";
   for (int i = 0; i < 30; ++i) {
-    if (plare::run_labelling(ds, sampler, plare_test::three_frames{}, teacher, opt)
+    if (plare::io::run_labelling(ds, sampler, plare_test::three_frames{}, teacher, opt)
             .summary.labelled == N)
       break;
     opt.retry_failed = true;
   }
-  const auto ref = plare::read_label_store(opt.store);
-  auto history = [](const plare::store_contents& s) {
+  const auto ref = plare::io::read_label_store(opt.store);
+  auto history = [](const plare::io::store_contents& s) {
     std::map<int, std::vector<std::pair<int, int>>> h;
     for (const auto& r : s.records)
       h[static_cast<int>(r.pair_index)].push_back(

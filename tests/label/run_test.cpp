@@ -5,7 +5,7 @@
 
 #include <atomic>
 #include <map>
-#include <plare/label/run.hpp>
+#include <plare/io/label_run.hpp>
 #include <plare/label/slow_teacher.hpp>
 #include <set>
 
@@ -34,9 +34,9 @@ plare::slow_teacher_options slow(double delay, double fail) {
   return o;
 }
 
-plare::label_run_options options(const std::filesystem::path& store, plare::index n,
-                                 plare::index k) {
-  plare::label_run_options o;
+plare::io::label_run_options options(const std::filesystem::path& store, plare::index n,
+                                     plare::index k) {
+  plare::io::label_run_options o;
   o.store = store;
   o.pairs = n;
   o.seed = 42;
@@ -50,7 +50,7 @@ const plare::uniform_pair_sampler sampler{8, 3};
 const plare_test::three_frames frames;
 
 /// (ok, label code, raw) per pair, for comparing runs.
-std::vector<std::tuple<bool, int, std::string>> answers(const plare::label_run_result& r) {
+std::vector<std::tuple<bool, int, std::string>> answers(const plare::io::label_run_result& r) {
   std::vector<std::tuple<bool, int, std::string>> out;
   for (const auto& l : r.latest) {
     REQUIRE(l.has_value());
@@ -70,11 +70,11 @@ TEST_CASE("serial, thread-pool and async runs give the same answers for every pa
   sync_wrapper<true> t_threads{&t_inner};
 
   const auto a =
-      plare::run_labelling(ds, sampler, frames, t_serial, options(dir.path / "serial", N, 8));
+      plare::io::run_labelling(ds, sampler, frames, t_serial, options(dir.path / "serial", N, 8));
   const auto b =
-      plare::run_labelling(ds, sampler, frames, t_threads, options(dir.path / "threads", N, 8));
+      plare::io::run_labelling(ds, sampler, frames, t_threads, options(dir.path / "threads", N, 8));
   const auto c =
-      plare::run_labelling(ds, sampler, frames, t_async, options(dir.path / "async", N, 16));
+      plare::io::run_labelling(ds, sampler, frames, t_async, options(dir.path / "async", N, 16));
   CHECK(a.summary.mode == "serial");
   CHECK(b.summary.mode == "threads(8)");
   CHECK(c.summary.mode == "async(16)");
@@ -97,7 +97,7 @@ TEST_CASE("serial, thread-pool and async runs give the same answers for every pa
 TEST_CASE("many in flight really overlap: 64 requests of 50 ms take far less than 3.2 s") {
   plare_test::temp_dir dir("overlap");
   plare::slow_teacher<> t(slow(0.05, 0.0));
-  const auto r = plare::run_labelling(ds, sampler, frames, t, options(dir.path / "s", 64, 16));
+  const auto r = plare::io::run_labelling(ds, sampler, frames, t, options(dir.path / "s", 64, 16));
   CHECK(r.summary.labelled == 64);
   CHECK(r.summary.seconds < 1.0);
 }
@@ -107,20 +107,21 @@ TEST_CASE("a stopped run resumes where it stopped and asks nothing twice") {
   const plare::index N = 100;
   const auto store = dir.path / "s";
   plare::slow_teacher<> t1(slow(0.002, 0.0));
-  plare::label_run_callbacks stop_early;
+  plare::io::label_run_callbacks stop_early;
   int seen = 0;
-  stop_early.on_record = [&](const plare::store_record&) {
+  stop_early.on_record = [&](const plare::io::store_record&) {
     if (++seen == 30) throw std::runtime_error("stop requested");
   };
-  CHECK_THROWS_WITH(plare::run_labelling(ds, sampler, frames, t1, options(store, N, 4), stop_early),
-                    "stop requested");
-  const auto partial = plare::read_label_store(store).records.size();
+  CHECK_THROWS_WITH(
+      plare::io::run_labelling(ds, sampler, frames, t1, options(store, N, 4), stop_early),
+      "stop requested");
+  const auto partial = plare::io::read_label_store(store).records.size();
   CHECK(partial >= 30);
   CHECK(partial <= 34);  // the requests in flight when it stopped are still recorded
   CHECK(t1.calls() == static_cast<long long>(partial));
 
   plare::slow_teacher<> t2(slow(0.002, 0.0));
-  const auto r = plare::run_labelling(ds, sampler, frames, t2, options(store, N, 4));
+  const auto r = plare::io::run_labelling(ds, sampler, frames, t2, options(store, N, 4));
   CHECK(t2.calls() == N - static_cast<long long>(partial));
   CHECK(r.summary.resumed_labels == static_cast<plare::index>(partial));
   CHECK(r.summary.labelled == N);
@@ -128,7 +129,7 @@ TEST_CASE("a stopped run resumes where it stopped and asks nothing twice") {
 
   // a third run asks nothing
   plare::slow_teacher<> t3(slow(0.002, 0.0));
-  const auto again = plare::run_labelling(ds, sampler, frames, t3, options(store, N, 4));
+  const auto again = plare::io::run_labelling(ds, sampler, frames, t3, options(store, N, 4));
   CHECK(t3.calls() == 0);
   CHECK(again.summary.asked == 0);
   CHECK(again.preferences.size() == N);
@@ -136,7 +137,7 @@ TEST_CASE("a stopped run resumes where it stopped and asks nothing twice") {
   // and the result equals one uninterrupted run
   plare::slow_teacher<> t4(slow(0.0, 0.0));
   const auto whole =
-      plare::run_labelling(ds, sampler, frames, t4, options(dir.path / "whole", N, 4));
+      plare::io::run_labelling(ds, sampler, frames, t4, options(dir.path / "whole", N, 4));
   CHECK(answers(whole) == answers(again));
 }
 
@@ -145,7 +146,7 @@ TEST_CASE("failures are kept, not counted as labels, and retried only with retry
   const plare::index N = 80;
   const auto store = dir.path / "s";
   plare::slow_teacher<> t(slow(0.0, 0.3));
-  const auto first = plare::run_labelling(ds, sampler, frames, t, options(store, N, 4));
+  const auto first = plare::io::run_labelling(ds, sampler, frames, t, options(store, N, 4));
   REQUIRE(first.summary.failed > 0);
   CHECK(first.preferences.size() == first.summary.labelled);
   CHECK(first.summary.labelled + first.summary.failed == N);
@@ -153,13 +154,13 @@ TEST_CASE("failures are kept, not counted as labels, and retried only with retry
     if (!l->result.ok()) CHECK(l->result.error.find("503") != std::string::npos);
 
   const auto calls0 = t.calls();
-  const auto no_retry = plare::run_labelling(ds, sampler, frames, t, options(store, N, 4));
+  const auto no_retry = plare::io::run_labelling(ds, sampler, frames, t, options(store, N, 4));
   CHECK(t.calls() == calls0);
   CHECK(no_retry.summary.failed == first.summary.failed);
 
   auto o = options(store, N, 4);
   o.retry_failed = true;
-  const auto retry = plare::run_labelling(ds, sampler, frames, t, o);
+  const auto retry = plare::io::run_labelling(ds, sampler, frames, t, o);
   CHECK(t.calls() == calls0 + first.summary.failed);
   CHECK(retry.summary.retried == first.summary.failed);
   CHECK(retry.summary.retried_ok + retry.summary.failed == first.summary.failed);
@@ -167,7 +168,7 @@ TEST_CASE("failures are kept, not counted as labels, and retried only with retry
   // retries draw afresh: at 30% most of them succeed
   CHECK(retry.summary.retried_ok > 0);
   // the store keeps both the failure and the retry's record
-  const auto c = plare::read_label_store(store);
+  const auto c = plare::io::read_label_store(store);
   CHECK(c.records.size() == static_cast<std::size_t>(N + first.summary.failed));
   for (const auto& r : c.records)
     if (r.attempt == 1) CHECK(!first.latest[static_cast<std::size_t>(r.pair_index)]->result.ok());
@@ -177,32 +178,32 @@ TEST_CASE("different settings are refused, naming the setting and both values") 
   plare_test::temp_dir dir("mismatch");
   const auto store = dir.path / "s";
   plare::slow_teacher<> t(slow(0.0, 0.0));
-  plare::run_labelling(ds, sampler, frames, t, options(store, 20, 2));
+  plare::io::run_labelling(ds, sampler, frames, t, options(store, 20, 2));
 
   auto o = options(store, 20, 2);
   o.seed = 43;
   try {
-    plare::run_labelling(ds, sampler, frames, t, o);
+    plare::io::run_labelling(ds, sampler, frames, t, o);
     FAIL("a different seed was accepted");
   } catch (const plare::config_error& e) {
     CHECK(e.option() == "seed");
     CHECK(std::string(e.what()).find("seed: 42 in the store, 43 now") != std::string::npos);
   }
-  CHECK_THROWS_WITH_AS(
-      plare::run_labelling(ds, plare::uniform_pair_sampler{9, 3}, frames, t, options(store, 20, 2)),
-      doctest::Contains("sampler: \"uniform(length=8,seed=3)\" in the store, "
-                        "\"uniform(length=9,seed=3)\" now"),
-      plare::config_error);
+  CHECK_THROWS_WITH_AS(plare::io::run_labelling(ds, plare::uniform_pair_sampler{9, 3}, frames, t,
+                                                options(store, 20, 2)),
+                       doctest::Contains("sampler: \"uniform(length=8,seed=3)\" in the store, "
+                                         "\"uniform(length=9,seed=3)\" now"),
+                       plare::config_error);
   plare::slow_teacher<> other(slow(0.0, 0.5));
-  CHECK_THROWS_WITH_AS(plare::run_labelling(ds, sampler, frames, other, options(store, 20, 2)),
+  CHECK_THROWS_WITH_AS(plare::io::run_labelling(ds, sampler, frames, other, options(store, 20, 2)),
                        doctest::Contains("teacher:"), plare::config_error);
   const auto ds2 = plare_test::random_dataset(30, 40, 8);  // same shape, other data
-  CHECK_THROWS_WITH_AS(plare::run_labelling(ds2, sampler, frames, t, options(store, 20, 2)),
+  CHECK_THROWS_WITH_AS(plare::io::run_labelling(ds2, sampler, frames, t, options(store, 20, 2)),
                        doctest::Contains("dataset.crc32c"), plare::config_error);
   // concurrency and the dataset's path are not settings
   auto moved = options(store, 20, 7);
   moved.dataset_path = "/elsewhere";
-  CHECK(plare::run_labelling(ds, sampler, frames, t, moved).summary.labelled == 20);
+  CHECK(plare::io::run_labelling(ds, sampler, frames, t, moved).summary.labelled == 20);
 }
 
 /// `random_dataset(30, 40, 7)` with 3-D simulator states `offset + t` (the same observations,
@@ -229,13 +230,13 @@ TEST_CASE(
   plare::slow_teacher<> t(slow(0.0, 0.0));
   const auto a = with_states(0.0), b = with_states(0.5);
   REQUIRE(a.observations() == b.observations());
-  const auto first = plare::run_labelling(a, sampler, frames, t, options(store, 20, 2));
+  const auto first = plare::io::run_labelling(a, sampler, frames, t, options(store, 20, 2));
   CHECK(!first.summary.states_unchecked);
-  CHECK(plare::read_label_store(store).settings["dataset"]["state_dim"] == 3);
-  CHECK_THROWS_WITH_AS(plare::run_labelling(b, sampler, frames, t, options(store, 20, 2)),
+  CHECK(plare::io::read_label_store(store).settings["dataset"]["state_dim"] == 3);
+  CHECK_THROWS_WITH_AS(plare::io::run_labelling(b, sampler, frames, t, options(store, 20, 2)),
                        doctest::Contains("dataset.states_crc32c"), plare::config_error);
-  CHECK(plare::run_labelling(a, sampler, frames, t, options(store, 20, 2)).summary.resumed_labels ==
-        20);
+  CHECK(plare::io::run_labelling(a, sampler, frames, t, options(store, 20, 2))
+            .summary.resumed_labels == 20);
 }
 
 TEST_CASE(
@@ -246,18 +247,18 @@ TEST_CASE(
   plare::slow_teacher<> t(slow(0.0, 0.0));
   const auto a = with_states(0.0);
   // the header an older plare wrote: the dataset entry without state_dim and states_crc32c
-  auto old = plare::label_run_settings(a, sampler, frames, t, options(store, 20, 2));
+  auto old = plare::io::label_run_settings(a, sampler, frames, t, options(store, 20, 2));
   REQUIRE(old["dataset"].erase("states_crc32c") == 1);
   REQUIRE(old["dataset"].erase("state_dim") == 1);
-  { auto s = plare::label_store::open_or_create(store, old); }
-  const auto r = plare::run_labelling(a, sampler, frames, t, options(store, 20, 2));
+  { auto s = plare::io::label_store::open_or_create(store, old); }
+  const auto r = plare::io::run_labelling(a, sampler, frames, t, options(store, 20, 2));
   CHECK(r.summary.states_unchecked);
   CHECK(r.summary.labelled == 20);
-  CHECK(plare::run_labelling(with_states(0.5), sampler, frames, t, options(store, 20, 2))
+  CHECK(plare::io::run_labelling(with_states(0.5), sampler, frames, t, options(store, 20, 2))
             .summary.resumed_labels == 20);
   // the rest is still compared
-  CHECK_THROWS_WITH_AS(plare::run_labelling(plare_test::random_dataset(30, 40, 8), sampler, frames,
-                                            t, options(store, 20, 2)),
+  CHECK_THROWS_WITH_AS(plare::io::run_labelling(plare_test::random_dataset(30, 40, 8), sampler,
+                                                frames, t, options(store, 20, 2)),
                        doctest::Contains("dataset.crc32c"), plare::config_error);
 }
 
@@ -266,10 +267,10 @@ TEST_CASE("a fixed pair list (CPL's layout) is a sampler too") {
   plare::rng g(5);
   const plare::fixed_pair_sampler fixed{plare::sample_cpl_pairs(ds, 30, 8, g)};
   plare::slow_teacher<> t(slow(0.0, 0.0));
-  const auto r = plare::run_labelling(ds, fixed, frames, t, options(dir.path / "s", 30, 3));
+  const auto r = plare::io::run_labelling(ds, fixed, frames, t, options(dir.path / "s", 30, 3));
   REQUIRE(r.preferences.size() == 30);
   for (std::size_t i = 0; i < 30; ++i) CHECK(r.preferences.records[i].pair == fixed.pairs[i]);
-  CHECK_THROWS_AS(plare::run_labelling(ds, fixed, frames, t, options(dir.path / "s2", 31, 3)),
+  CHECK_THROWS_AS(plare::io::run_labelling(ds, fixed, frames, t, options(dir.path / "s2", 31, 3)),
                   plare::config_error);
 }
 
@@ -278,9 +279,9 @@ TEST_CASE("a teacher that fails everything stops the run after max_failures_in_a
   plare::slow_teacher<> t(slow(0.0, 1.0));
   auto o = options(dir.path / "s", 200, 4);
   o.max_failures_in_a_row = 10;
-  CHECK_THROWS_WITH_AS(plare::run_labelling(ds, sampler, frames, t, o),
+  CHECK_THROWS_WITH_AS(plare::io::run_labelling(ds, sampler, frames, t, o),
                        doctest::Contains("after 10 failed requests in a row"), plare::error);
-  const auto c = plare::read_label_store(o.store);
+  const auto c = plare::io::read_label_store(o.store);
   CHECK(c.records.size() >= 10);
   CHECK(c.records.size() <= 18);  // plus what was in flight or answered but not yet seen
   CHECK(t.calls() == static_cast<long long>(c.records.size()));
@@ -289,7 +290,7 @@ TEST_CASE("a teacher that fails everything stops the run after max_failures_in_a
   plare::slow_teacher<> flaky(slow(0.0, 0.3));
   auto o2 = options(dir.path / "s2", 200, 4);
   o2.max_failures_in_a_row = 10;
-  CHECK(plare::run_labelling(ds, sampler, frames, flaky, o2).summary.labelled > 100);
+  CHECK(plare::io::run_labelling(ds, sampler, frames, flaky, o2).summary.labelled > 100);
 }
 
 TEST_CASE(
@@ -297,15 +298,15 @@ TEST_CASE(
   plare_test::temp_dir dir("grow");
   const auto store = dir.path / "s";
   plare::slow_teacher<> t(slow(0.0, 0.0));
-  const auto small = plare::run_labelling(ds, sampler, frames, t, options(store, 30, 2));
+  const auto small = plare::io::run_labelling(ds, sampler, frames, t, options(store, 30, 2));
   CHECK(t.calls() == 30);
-  const auto big = plare::run_labelling(ds, sampler, frames, t, options(store, 50, 2));
+  const auto big = plare::io::run_labelling(ds, sampler, frames, t, options(store, 50, 2));
   CHECK(t.calls() == 50);
   CHECK(big.summary.resumed_labels == 30);
   CHECK(big.preferences.size() == 50);
   for (std::size_t i = 0; i < 30; ++i)
     CHECK(big.preferences.records[i].pair == small.preferences.records[i].pair);
-  const auto fewer = plare::run_labelling(ds, sampler, frames, t, options(store, 10, 2));
+  const auto fewer = plare::io::run_labelling(ds, sampler, frames, t, options(store, 10, 2));
   CHECK(t.calls() == 50);
   CHECK(fewer.preferences.size() == 10);
   CHECK(fewer.summary.beyond == 40);
@@ -313,7 +314,8 @@ TEST_CASE(
   plare::rng g1(5), g2(5);
   const plare::fixed_pair_sampler f30{plare::sample_cpl_pairs(ds, 30, 8, g1)};
   const plare::fixed_pair_sampler f40{plare::sample_cpl_pairs(ds, 40, 8, g2)};
-  plare::run_labelling(ds, f30, frames, t, options(dir.path / "cpl", 30, 2));
-  CHECK_THROWS_WITH_AS(plare::run_labelling(ds, f40, frames, t, options(dir.path / "cpl", 40, 2)),
-                       doctest::Contains("sampler: \"fixed(n=30"), plare::config_error);
+  plare::io::run_labelling(ds, f30, frames, t, options(dir.path / "cpl", 30, 2));
+  CHECK_THROWS_WITH_AS(
+      plare::io::run_labelling(ds, f40, frames, t, options(dir.path / "cpl", 40, 2)),
+      doctest::Contains("sampler: \"fixed(n=30"), plare::config_error);
 }

@@ -2,7 +2,7 @@
 // The label store under concurrent appends (fsync-bound, so not in the `fast` set).
 #include <doctest/doctest.h>
 
-#include <plare/label/store.hpp>
+#include <plare/io/label_store.hpp>
 #include <atomic>
 #include <set>
 #include <thread>
@@ -10,8 +10,8 @@
 #include "label_test_util.hpp"
 
 namespace {
-plare::store_record make_record(plare::index k, bool ok) {
-  plare::store_record r;
+plare::io::store_record make_record(plare::index k, bool ok) {
+  plare::io::store_record r;
   r.pair_index = k;
   r.pair = {{k % 7, k % 5, 8}, {(k + 3) % 7, (k * 3) % 5, 8}};
   r.result = ok ? plare::teacher_result::success(plare::label::second(), "raw " + std::to_string(k))
@@ -28,7 +28,7 @@ TEST_CASE("concurrent appends from many threads: each record exactly once, group
   const int threads = 8, per = 100;
   std::uint64_t appended = 0;
   {
-    auto store = plare::label_store::open_or_create(path, settings);
+    auto store = plare::io::label_store::open_or_create(path, settings);
     std::vector<std::thread> pool;
     for (int t = 0; t < threads; ++t)
       pool.emplace_back([&, t] {
@@ -38,7 +38,7 @@ TEST_CASE("concurrent appends from many threads: each record exactly once, group
     appended = store.appended();
   }
   CHECK(appended == threads * per);
-  const auto c = plare::read_label_store(path);
+  const auto c = plare::io::read_label_store(path);
   REQUIRE(c.records.size() == threads * per);
   std::set<plare::index> seen;
   for (const auto& r : c.records) CHECK(seen.insert(r.pair_index).second);
@@ -58,7 +58,7 @@ TEST_CASE("runs creating the same store at once: one file, no acknowledged recor
         while (go.load() < 8) {
         }
         try {
-          auto store = plare::label_store::open_or_create(path, {{"creator", t}});
+          auto store = plare::io::label_store::open_or_create(path, {{"creator", t}});
           store.append(make_record(t, true));
           appended[static_cast<std::size_t>(t)] = 1;
         } catch (const plare::error& e) {
@@ -69,7 +69,7 @@ TEST_CASE("runs creating the same store at once: one file, no acknowledged recor
         }
       });
     for (auto& th : pool) th.join();
-    const auto c = plare::read_label_store(path);
+    const auto c = plare::io::read_label_store(path);
     std::set<plare::index> present;
     for (const auto& r : c.records) present.insert(r.pair_index);
     int acked = 0;

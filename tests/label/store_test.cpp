@@ -4,14 +4,14 @@
 
 #include <fstream>
 #include <plare/label/crc32c.hpp>
-#include <plare/label/store.hpp>
+#include <plare/io/label_store.hpp>
 
 #include "label_test_util.hpp"
 
 namespace {
 
-plare::store_record make_record(plare::index k, bool ok) {
-  plare::store_record r;
+plare::io::store_record make_record(plare::index k, bool ok) {
+  plare::io::store_record r;
   r.pair_index = k;
   r.attempt = 0;
   r.pair = {{k % 7, k % 5, 8}, {(k + 3) % 7, (k * 3) % 5, 8}};
@@ -54,11 +54,11 @@ TEST_CASE("records round-trip with every field") {
   plare_test::temp_dir dir("roundtrip");
   const auto path = dir.path / "labels.store";
   {
-    auto store = plare::label_store::open_or_create(path, settings);
+    auto store = plare::io::label_store::open_or_create(path, settings);
     CHECK(store.contents().records.empty());
     for (int k = 0; k < 20; ++k) store.append(make_record(k, k % 3 != 0));
   }
-  const auto c = plare::read_label_store(path);
+  const auto c = plare::io::read_label_store(path);
   CHECK(c.settings == settings);
   CHECK(c.torn_bytes == 0);
   REQUIRE(c.records.size() == 20);
@@ -79,11 +79,11 @@ TEST_CASE("records round-trip with every field") {
   }
   // reopening keeps everything and appends after it
   {
-    auto store = plare::label_store::open(path);
+    auto store = plare::io::label_store::open(path);
     CHECK(store.contents().records.size() == 20);
     store.append(make_record(20, true));
   }
-  CHECK(plare::read_label_store(path).records.size() == 21);
+  CHECK(plare::io::read_label_store(path).records.size() == 21);
 }
 
 TEST_CASE("a torn last record is ignored on read and truncated away on reopen") {
@@ -91,34 +91,34 @@ TEST_CASE("a torn last record is ignored on read and truncated away on reopen") 
   const auto path = dir.path / "labels.store";
   {
     // no fsync needed to test the format
-    auto store =
-        plare::label_store::open_or_create(path, settings, plare::durability::process_crash);
+    auto store = plare::io::label_store::open_or_create(path, settings,
+                                                        plare::io::durability::process_crash);
     for (int k = 0; k < 5; ++k) store.append(make_record(k, true));
   }
   const std::string whole = slurp(path);
-  const auto before = plare::read_label_store(path);
+  const auto before = plare::io::read_label_store(path);
   const auto last = before.offsets.back();
   // every possible cut inside the last frame (header or payload) is a torn tail
   for (std::uint64_t cut = last + 1; cut < whole.size(); cut += 7) {
     spit(path, whole.substr(0, cut));
-    const auto c = plare::read_label_store(path);
+    const auto c = plare::io::read_label_store(path);
     REQUIRE(c.records.size() == 4);
     CHECK(c.valid_bytes == last);
     CHECK(c.torn_bytes == cut - last);
   }
   // a zero-filled tail (size grew, data never landed) is torn too
   spit(path, whole + std::string(100, '\0'));
-  CHECK(plare::read_label_store(path).records.size() == 5);
-  CHECK(plare::read_label_store(path).torn_bytes == 100);
+  CHECK(plare::io::read_label_store(path).records.size() == 5);
+  CHECK(plare::io::read_label_store(path).torn_bytes == 100);
 
   spit(path, whole.substr(0, whole.size() - 3));
   {
-    auto store = plare::label_store::open(path);
+    auto store = plare::io::label_store::open(path);
     CHECK(store.truncated_bytes() == whole.size() - 3 - last);
     CHECK(store.contents().records.size() == 4);
     store.append(make_record(99, false));
   }
-  const auto after = plare::read_label_store(path);
+  const auto after = plare::io::read_label_store(path);
   CHECK(after.torn_bytes == 0);
   REQUIRE(after.records.size() == 5);
   CHECK(after.records.back().pair_index == 99);
@@ -129,12 +129,12 @@ TEST_CASE("a corrupted byte anywhere before the tail is an error naming its fram
   plare_test::temp_dir dir("corrupt");
   const auto path = dir.path / "labels.store";
   {
-    auto store =
-        plare::label_store::open_or_create(path, settings, plare::durability::process_crash);
+    auto store = plare::io::label_store::open_or_create(path, settings,
+                                                        plare::io::durability::process_crash);
     for (int k = 0; k < 10; ++k) store.append(make_record(k, k != 4));
   }
   const std::string whole = slurp(path);
-  const auto c = plare::read_label_store(path);
+  const auto c = plare::io::read_label_store(path);
   int checked = 0;
   // flip one byte at a time in records 2..9 (header fields and payloads), including the last record
   for (std::size_t i = 2; i < c.offsets.size(); ++i) {
@@ -147,8 +147,8 @@ TEST_CASE("a corrupted byte anywhere before the tail is an error naming its fram
       spit(path, bad);
       bool thrown = false;
       try {
-        plare::read_label_store(path);
-      } catch (const plare::store_corruption& e) {
+        plare::io::read_label_store(path);
+      } catch (const plare::io::store_corruption& e) {
         thrown = true;
         CHECK(e.offset() == begin);
         CHECK(std::string(e.what()).find("byte offset " + std::to_string(begin)) !=
@@ -157,7 +157,7 @@ TEST_CASE("a corrupted byte anywhere before the tail is an error naming its fram
       }
       CHECK_MESSAGE(thrown, "flipped byte at offset " << at << " was not reported");
       // opening for append refuses as well, and does not truncate anything
-      CHECK_THROWS_AS(plare::label_store::open(path), plare::store_corruption);
+      CHECK_THROWS_AS(plare::io::label_store::open(path), plare::io::store_corruption);
       CHECK(slurp(path) == bad);
       ++checked;
     }
@@ -168,13 +168,13 @@ TEST_CASE("a corrupted byte anywhere before the tail is an error naming its fram
 TEST_CASE("not a store, a missing store, a second writer") {
   plare_test::temp_dir dir("misc");
   const auto path = dir.path / "labels.store";
-  CHECK_THROWS_AS(plare::read_label_store(path), plare::format_error);
+  CHECK_THROWS_AS(plare::io::read_label_store(path), plare::format_error);
   spit(path, "hello, world");
-  CHECK_THROWS_WITH_AS(plare::read_label_store(path), doctest::Contains("not a plare label store"),
-                       plare::format_error);
+  CHECK_THROWS_WITH_AS(plare::io::read_label_store(path),
+                       doctest::Contains("not a plare label store"), plare::format_error);
   std::filesystem::remove(path);
-  auto a = plare::label_store::open_or_create(path, settings);
-  CHECK_THROWS_WITH_AS(plare::label_store::open(path),
+  auto a = plare::io::label_store::open_or_create(path, settings);
+  CHECK_THROWS_WITH_AS(plare::io::label_store::open(path),
                        doctest::Contains("open for writing by another process"), plare::error);
 }
 
@@ -184,7 +184,7 @@ TEST_CASE(
   plare_test::temp_dir dir("entries");
   const auto path = dir.path / "labels.store";
   {
-    auto store = plare::label_store::open_or_create(path, settings);
+    auto store = plare::io::label_store::open_or_create(path, settings);
     store.append(make_record(0, true));
     store.append_entry({{"type", "batch_submit"},
                         {"display_name", "plare-x-stage1"},
@@ -201,7 +201,7 @@ TEST_CASE(
     CHECK_THROWS_AS(store.append_entry(nlohmann::json::array()), plare::error);
     CHECK(store.appended() == 5);
   }
-  const auto c = plare::read_label_store(path);
+  const auto c = plare::io::read_label_store(path);
   REQUIRE(c.records.size() == 2);
   CHECK(c.records[1].pair_index == 1);
   REQUIRE(c.entries.size() == 3);
@@ -213,19 +213,19 @@ TEST_CASE(
   CHECK(c.entry_offsets[2] > c.offsets[1]);
   // reopened for appending: the entries are there, the log continues after them
   {
-    auto store = plare::label_store::open(path);
+    auto store = plare::io::label_store::open(path);
     CHECK(store.contents().entries.size() == 3);
     store.append(make_record(2, true));
   }
-  CHECK(plare::read_label_store(path).records.size() == 3);
+  CHECK(plare::io::read_label_store(path).records.size() == 3);
   // a store of records only (every store made before run entries) has none
   const auto plain = dir.path / "plain.store";
   {
-    auto store = plare::label_store::open_or_create(plain, settings);
+    auto store = plare::io::label_store::open_or_create(plain, settings);
     store.append(make_record(0, true));
   }
-  CHECK(plare::read_label_store(plain).entries.empty());
-  CHECK(plare::read_label_store(plain).records.size() == 1);
+  CHECK(plare::io::read_label_store(plain).entries.empty());
+  CHECK(plare::io::read_label_store(plain).records.size() == 1);
 }
 
 // issue 22: the label-store fuzzer (tests/fuzz/fuzz_label_store.cpp) found that a record's
@@ -239,7 +239,7 @@ TEST_CASE("fuzz regressions: a record's integers out of range are a damaged reco
     plare::detail::append_frame(image, record);
     try {
       (void)plare::detail::parse_store(image, "labels.plrl");
-    } catch (const plare::store_corruption& e) {
+    } catch (const plare::io::store_corruption& e) {
       CHECK(e.file() == "labels.plrl");
       CHECK(e.field() == "record");
       return e.reason();

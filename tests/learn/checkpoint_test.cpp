@@ -7,7 +7,7 @@
 #include <functional>
 #include <fstream>
 #include <limits>
-#include <plare/train/checkpoint.hpp>
+#include <plare/io/checkpoint.hpp>
 
 #include "learn_test_util.hpp"
 
@@ -52,22 +52,22 @@ TEST_CASE(
       auto c = small_config();
       c.steps = k;  // a run that stops at k
       plare::trainer<float> first(c, ds, pairs);
-      plare::checkpoint_every<float> saver(1000, dir, {{"note", "test"}});
+      plare::io::checkpoint_every<float> saver(1000, dir, {{"note", "test"}});
       first.run(saver);
       CHECK(saver.saved == k);
     }
-    auto c = plare::read_checkpoint_config(dir);
+    auto c = plare::io::read_checkpoint_config(dir);
     CHECK(c.steps == k);
     CHECK(c.seed == 77);
     c.steps = small_config().steps;  // extend to the full length
     plare::trainer<float> resumed(c, ds, pairs);
-    plare::load_checkpoint(dir, resumed);
+    plare::io::load_checkpoint(dir, resumed);
     CHECK(resumed.step() == k);
     resumed.run();
     CHECK(same_bits(full.policy().parameters(), resumed.policy().parameters()));
     CHECK(same_bits(full.optimizer().first_moment(), resumed.optimizer().first_moment()));
     CHECK(same_bits(full.optimizer().second_moment(), resumed.optimizer().second_moment()));
-    const auto manifest = plare::read_checkpoint_manifest(dir);
+    const auto manifest = plare::io::read_checkpoint_manifest(dir);
     CHECK(manifest["extra"]["note"] == "test");
     CHECK(manifest["phase"] == (k < 10 ? "bc" : "cpl"));
   }
@@ -82,10 +82,10 @@ TEST_CASE("checkpoint: load_policy gives the trained policy") {
   plare::trainer<double> t(c, ds, pairs);
   t.run();
   const auto dir = scratch("policy");
-  plare::save_checkpoint(dir, t);
-  const auto p = plare::load_policy<double>(dir);
+  plare::io::save_checkpoint(dir, t);
+  const auto p = plare::io::load_policy<double>(dir);
   CHECK(same_bits(p.parameters(), t.policy().parameters()));
-  CHECK_THROWS_WITH_AS(plare::load_policy<float>(dir), doctest::Contains("precision"),
+  CHECK_THROWS_WITH_AS(plare::io::load_policy<float>(dir), doctest::Contains("precision"),
                        plare::format_error);
 }
 
@@ -99,13 +99,13 @@ TEST_CASE(
   plare::trainer<float> t(c, ds, pairs);
   t.run();
   const auto dir = scratch("errors");
-  plare::save_checkpoint(dir, t);
+  plare::io::save_checkpoint(dir, t);
 
   auto other = c;
   other.hidden = {16, 16};
   plare::trainer<float> wrong_shape(other, ds, pairs);
   try {
-    plare::load_checkpoint(dir, wrong_shape);
+    plare::io::load_checkpoint(dir, wrong_shape);
     FAIL("loaded into another shape");
   } catch (const plare::format_error& e) {
     CHECK(e.field() == "networks.policy.hidden");
@@ -113,29 +113,29 @@ TEST_CASE(
   }
 
   // a manifest of a future version
-  auto j = plare::read_checkpoint_manifest(dir);
+  auto j = plare::io::read_checkpoint_manifest(dir);
   j["format_version"] = 99;
   plare::io::write_manifest(dir, j);
   try {
-    plare::load_policy<float>(dir);
+    plare::io::load_policy<float>(dir);
     FAIL("loaded a future version");
   } catch (const plare::format_error& e) {
     CHECK(e.field() == "format_version");
   }
-  j["format_version"] = plare::checkpoint_format_version;
+  j["format_version"] = plare::io::checkpoint_format_version;
   plare::io::write_manifest(dir, j);
 
   // parameters.npy of the wrong length
   std::vector<float> shorter(10, 0.0f);
   plare::io::write_npy(dir / "parameters.npy", std::span<const float>(shorter), {10});
   try {
-    plare::load_policy<float>(dir);
+    plare::io::load_policy<float>(dir);
     FAIL("loaded a short parameter file");
   } catch (const plare::format_error& e) {
     CHECK(e.field() == "parameters");
     CHECK(e.file().find("parameters.npy") != std::string::npos);
   }
-  CHECK_THROWS_AS(plare::load_policy<float>(scratch("missing")), plare::format_error);
+  CHECK_THROWS_AS(plare::io::load_policy<float>(scratch("missing")), plare::format_error);
 }
 
 TEST_CASE("checkpoint format 1 (policy fields at the top level, no file list) is still read") {
@@ -147,9 +147,9 @@ TEST_CASE("checkpoint format 1 (policy fields at the top level, no file list) is
   plare::trainer<float> t(c, ds, pairs);
   t.run();
   const auto dir = scratch("v1");
-  plare::save_checkpoint(dir, t);
+  plare::io::save_checkpoint(dir, t);
   // rewrite the manifest as release 0.1 wrote it
-  auto j = plare::read_checkpoint_manifest(dir);
+  auto j = plare::io::read_checkpoint_manifest(dir);
   CHECK(j["format_version"] == 2);
   CHECK(j["precision"] == "float32");
   const auto net = j["networks"]["policy"];
@@ -163,11 +163,11 @@ TEST_CASE("checkpoint format 1 (policy fields at the top level, no file list) is
   v1["adam_lr"] = net["optimizer"]["lr"];
   plare::io::write_manifest(dir, v1);
   plare::trainer<float> resumed(c, ds, pairs);
-  plare::load_checkpoint(dir, resumed);
+  plare::io::load_checkpoint(dir, resumed);
   CHECK(resumed.step() == 12);
   CHECK(same_bits(resumed.policy().parameters(), t.policy().parameters()));
   CHECK(same_bits(resumed.optimizer().first_moment(), t.optimizer().first_moment()));
-  CHECK(same_bits(plare::load_policy<float>(dir).parameters(), t.policy().parameters()));
+  CHECK(same_bits(plare::io::load_policy<float>(dir).parameters(), t.policy().parameters()));
 }
 
 TEST_CASE("checkpoint: a flipped byte or a NaN in the parameters names the file") {
@@ -179,20 +179,20 @@ TEST_CASE("checkpoint: a flipped byte or a NaN in the parameters names the file"
   plare::trainer<float> t(c, ds, pairs);
   t.run();
   const auto dir = scratch("flip");
-  plare::save_checkpoint(dir, t);
+  plare::io::save_checkpoint(dir, t);
   {
     std::fstream f(dir / "adam_v.npy", std::ios::in | std::ios::out | std::ios::binary);
     f.seekp(100);
     f.put('\x55');
   }
   plare::trainer<float> r(c, ds, pairs);
-  CHECK_THROWS_WITH_AS(plare::load_checkpoint(dir, r),
+  CHECK_THROWS_WITH_AS(plare::io::load_checkpoint(dir, r),
                        doctest::Contains("adam_v.npy: field 'adam_v': checksum mismatch"),
                        plare::data_error);
   // a NaN written with a matching checksum (a diverged run saved by other code) is still refused
   t.policy().parameters()[5] = std::numeric_limits<float>::quiet_NaN();
-  plare::save_checkpoint(dir, t);
-  CHECK_THROWS_WITH_AS(plare::load_policy<float>(dir),
+  plare::io::save_checkpoint(dir, t);
+  CHECK_THROWS_WITH_AS(plare::io::load_policy<float>(dir),
                        doctest::Contains("non-finite value nan at row 5"), plare::data_error);
 }
 
@@ -209,15 +209,15 @@ TEST_CASE("fuzz regressions: checkpoint sizes are checked before a policy of the
   plare::trainer<float> t(c, ds, pairs);
   t.run();
   const auto dir = scratch("fuzz_sizes");
-  plare::save_checkpoint(dir, t);
-  const auto good = plare::read_checkpoint_manifest(dir);
+  plare::io::save_checkpoint(dir, t);
+  const auto good = plare::io::read_checkpoint_manifest(dir);
   const std::string mf = (dir / "manifest.json").string();
   auto error_of = [&](const std::function<void(plare::io::json&)>& edit) {
     auto j = good;
     edit(j["networks"]["policy"]);
     plare::io::write_manifest(dir, j);
     try {
-      (void)plare::load_policy<float>(dir);
+      (void)plare::io::load_policy<float>(dir);
     } catch (const plare::data_error& e) {
       CHECK(e.file() == mf);
       return e.field() + ": " + e.reason();
@@ -245,5 +245,5 @@ TEST_CASE("fuzz regressions: checkpoint sizes are checked before a policy of the
         "networks.policy.parameters: is not a string (value 7)");
   // the unchanged manifest still loads
   plare::io::write_manifest(dir, good);
-  CHECK(same_bits(plare::load_policy<float>(dir).parameters(), t.policy().parameters()));
+  CHECK(same_bits(plare::io::load_policy<float>(dir).parameters(), t.policy().parameters()));
 }

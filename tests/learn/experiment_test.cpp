@@ -14,8 +14,8 @@
 #include <plare/optim/registry.hpp>
 #include <plare/optim/sgd.hpp>
 #include <plare/select/registry.hpp>
-#include <plare/teacher/registry.hpp>
-#include <plare/train/experiment.hpp>
+#include <plare/io/teacher_registry.hpp>
+#include <plare/io/experiment.hpp>
 #include <unistd.h>
 
 #include "learn_test_util.hpp"
@@ -25,8 +25,8 @@ namespace fs = std::filesystem;
 namespace {
 using noisy_return = plare::noisy_teacher<plare::oracle_teacher<plare::partial_return>>;
 using pm_experiment =
-    plare::experiment<plare::mlp_policy<float>, plare::cpl_loss, plare::ignore_equal, noisy_return,
-                      plare::first_middle_last>;
+    plare::io::experiment<plare::mlp_policy<float>, plare::cpl_loss, plare::ignore_equal,
+                          noisy_return, plare::first_middle_last>;
 
 struct temp_dir {
   fs::path path;
@@ -51,8 +51,8 @@ plare::train_config small_config() {
   return c;
 }
 
-plare::label_run_options run_options(const fs::path& store) {
-  plare::label_run_options o;
+plare::io::label_run_options run_options(const fs::path& store) {
+  plare::io::label_run_options o;
   o.store = store;
   o.pairs = 120;
   o.seed = 9;
@@ -85,8 +85,8 @@ TEST_CASE(
   plare::task_registry tasks;
   plare::register_point_mass(tasks);
   nlohmann::json settings;
-  const plare::teacher_context ctx{ds_d, 10, 9, tasks, settings};
-  auto teacher = plare::builtin_teachers().make(
+  const plare::io::teacher_context ctx{ds_d, 10, 9, tasks, settings};
+  auto teacher = plare::io::builtin_teachers().make(
       "noisy", {{"score", std::string("return")}, {"equal-threshold", 0.5}, {"flip", 0.2}}, ctx);
   const auto frames = plare::builtin_frame_selectors().make("first-middle-last", {});
   const auto filter = plare::builtin_label_filters().make("ignore-equal", {});
@@ -95,17 +95,18 @@ TEST_CASE(
       "cpl",
       {{"alpha", c.cpl.alpha}, {"bias", c.cpl.contrastive_bias}, {"discount", c.cpl.discount}});
   // the same types (the registered teacher scores through a type-erased callable)
-  CHECK(teacher.target<plare::noisy_teacher<plare::oracle_teacher<plare::any_score>>>() != nullptr);
+  CHECK(teacher.target<plare::noisy_teacher<plare::oracle_teacher<plare::io::any_score>>>() !=
+        nullptr);
   CHECK(frames.target<pm_experiment::frame_selector_type>() != nullptr);
   CHECK(filter.target<pm_experiment::filter_type>() != nullptr);
   CHECK(loss.target<pm_experiment::loss_type>() != nullptr);
   CHECK(filter.target<plare::drop_equal>() == nullptr);  // and target<> can say no
-  REQUIRE(teacher.target<plare::noisy_teacher<plare::oracle_teacher<plare::any_score>>>()
+  REQUIRE(teacher.target<plare::noisy_teacher<plare::oracle_teacher<plare::io::any_score>>>()
               ->model()
               .flip == 0.2);
 
   const auto lb =
-      plare::run_labelling(ds_d, sampler, frames, teacher, run_options(tmp.path / "b.labels"));
+      plare::io::run_labelling(ds_d, sampler, frames, teacher, run_options(tmp.path / "b.labels"));
   REQUIRE(la.preferences.records.size() == lb.preferences.records.size());
   int equal_labels = 0, firsts = 0;
   for (std::size_t k = 0; k < la.preferences.records.size(); ++k) {

@@ -10,7 +10,7 @@
 #include <plare/embed/similarity.hpp>
 #include <plare/io/dataset_io.hpp>
 #include <limits>
-#include <plare/train/checkpoint.hpp>
+#include <plare/io/checkpoint.hpp>
 #include <plare/train/guard.hpp>
 #include <plare/train/iql.hpp>
 
@@ -266,13 +266,13 @@ TEST_CASE(
       {
         auto part = plare::make_iql_trainer<float>(c, ds, pairs);
         while (part->step() < k) part->train_step();
-        plare::save_checkpoint(dir, *part);
+        plare::io::save_checkpoint(dir, *part);
       }
-      const auto stored = plare::read_checkpoint_config(dir);
+      const auto stored = plare::io::read_checkpoint_config(dir);
       CHECK(stored.algo == algo);
       CHECK(stored.reward_steps == c.reward_steps);
       auto resumed = plare::make_iql_trainer<float>(stored, ds, pairs);
-      plare::load_checkpoint(dir, *resumed);
+      plare::io::load_checkpoint(dir, *resumed);
       CHECK(resumed->step() == k);
       resumed->run();
       CHECK(same_bits(resumed->policy().parameters(), full->policy().parameters()));
@@ -299,9 +299,9 @@ TEST_CASE("a checkpoint missing one of the algorithm's networks is refused, nami
   plare::trainer<float> t(cpl_cfg, ds, pairs);
   t.train_step();
   const auto dir = scratch("cpl_for_iql");
-  plare::save_checkpoint(dir, t);
+  plare::io::save_checkpoint(dir, t);
   auto iql = plare::make_iql_trainer<float>(iql_config(plare::algorithm::iql), ds, pairs);
-  CHECK_THROWS_WITH_AS(plare::load_checkpoint(dir, *iql), doctest::Contains("\"value\""),
+  CHECK_THROWS_WITH_AS(plare::io::load_checkpoint(dir, *iql), doctest::Contains("\"value\""),
                        plare::data_error);
 }
 
@@ -403,14 +403,14 @@ TEST_CASE("IQL and RL-VLM-F in double precision") {
   CHECK(t->step() == 20);
   for (double p : t->policy().parameters()) REQUIRE(std::isfinite(p));
   const auto dir = scratch("double");
-  plare::save_checkpoint(dir, *t);
+  plare::io::save_checkpoint(dir, *t);
   auto back = plare::make_iql_trainer<double>(c, ds, pairs);
-  plare::load_checkpoint(dir, *back);
+  plare::io::load_checkpoint(dir, *back);
   CHECK(same_bits(back->algorithm().value().parameters(), t->algorithm().value().parameters()));
   // a float program refuses the double checkpoint, naming the field
   const auto fds = plare_test::point_mass_data<float>(10, 3);
   auto f = plare::make_iql_trainer<float>(c, fds, pairs);
-  CHECK_THROWS_WITH_AS(plare::load_checkpoint(dir, *f), doctest::Contains("precision"),
+  CHECK_THROWS_WITH_AS(plare::io::load_checkpoint(dir, *f), doctest::Contains("precision"),
                        plare::data_error);
 }
 

@@ -68,8 +68,8 @@ TEST_CASE("plare render: a dataset step re-rendered from its stored state") {
   }
   REQUIRE(run("render --dataset " + ds_dir.string() +
               " --episode 1 --step 249 --width 120 --height 90 --out " + last.string()) == 0);
-  const auto a = plare::read_png(first.string());
-  const auto b = plare::read_png(last.string());
+  const auto a = plare::image::read_png(first.string());
+  const auto b = plare::image::read_png(last.string());
   CHECK(a.width == 200);
   CHECK(a.height == 200);
   CHECK(b.width == 120);

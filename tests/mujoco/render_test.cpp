@@ -135,6 +135,6 @@ TEST_CASE(
   CHECK(unchanged < 3.0);
 #if defined(PLARE_HAS_IMAGE)
   // the frames survive a PNG round trip
-  CHECK(plare::decode_png(plare::encode_png(done)).pixels == done.pixels);
+  CHECK(plare::image::decode_png(plare::image::encode_png(done)).pixels == done.pixels);
 #endif
 }

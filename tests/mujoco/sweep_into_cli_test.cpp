@@ -69,8 +69,8 @@ TEST_CASE("plare generate/render --task sweep-into: stored states replay and re-
   }
   REQUIRE(run_cli("render --dataset " + ds_dir.string() + " --episode 0 --step 249 --out " +
                   last.string()) == 0);
-  const auto a = plare::read_png(first.string());
-  const auto b = plare::read_png(last.string());
+  const auto a = plare::image::read_png(first.string());
+  const auto b = plare::image::read_png(last.string());
   CHECK(a.width == 200);
   CHECK(b.height == 200);
   CHECK(a.pixels != b.pixels);

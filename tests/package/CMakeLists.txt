@@ -2,6 +2,26 @@
 # add_subdirectory. Both build and run a small program with ctest --build-and-test. The consumers
 # are built without optimisation (an empty CMAKE_BUILD_TYPE): what these tests check is that they
 # configure, compile, link and run, which -O3 only makes slower.
+
+# the layout rule (README, Design; cmake/plare_components.cmake) as one file the checks read
+set(_layout ${CMAKE_CURRENT_BINARY_DIR}/layout.cmake)
+set(_layout_text "")
+foreach(v IN ITEMS PLARE_ALL_COMPONENTS PLARE_TOP_HEADERS_core)
+  string(APPEND _layout_text "set(${v} \"${${v}}\")\n")
+endforeach()
+foreach(c IN LISTS PLARE_ALL_COMPONENTS)
+  string(APPEND _layout_text "set(PLARE_FOLDERS_${c} \"${PLARE_FOLDERS_${c}}\")\n"
+                             "set(PLARE_PARTNERS_${c} \"${PLARE_PARTNERS_${c}}\")\n"
+                             "set(PLARE_LIBRARY_HEADERS_${c} \"${PLARE_LIBRARY_HEADERS_${c}}\")\n")
+endforeach()
+file(GENERATE OUTPUT ${_layout} CONTENT "${_layout_text}")
+# folders, namespaces and includes, on the source tree (a text check: a second)
+add_test(NAME layout.folders
+         COMMAND ${CMAKE_COMMAND} -DINCLUDE_DIR=${PROJECT_SOURCE_DIR}/include -DLAYOUT=${_layout}
+                 -P ${PROJECT_SOURCE_DIR}/cmake/plare_check_layout.cmake)
+set_tests_properties(layout.folders PROPERTIES LABELS "package;fast"
+                     PASS_REGULAR_EXPRESSION "plare layout ok: ")
+
 if(NOT TARGET plare::io)
   return()
 endif()
@@ -52,6 +72,43 @@ add_test(NAME package.umbrella
 set_tests_properties(package.umbrella PROPERTIES FIXTURES_REQUIRED plare_installed LABELS "package;slow"
                      ENVIRONMENT CMAKE_BUILD_PARALLEL_LEVEL=2
                      PASS_REGULAR_EXPRESSION "umbrella headers ok: ${_umbrella_regex}\n")
+
+# every header compiles alone against its component's target (and its partners'), in a consumer
+# of the installed package: the layout rule on the compiler (README, Design)
+set(_expected)
+foreach(c IN LISTS PLARE_ALL_COMPONENTS)
+  set(ok TRUE)
+  foreach(t IN LISTS c PLARE_PARTNERS_${c})
+    if(NOT t IN_LIST PLARE_COMPONENTS)
+      set(ok FALSE)
+    endif()
+  endforeach()
+  if(NOT ok)
+    continue()
+  endif()
+  set(n 0)
+  foreach(folder IN LISTS PLARE_FOLDERS_${c})
+    file(GLOB h ${PROJECT_SOURCE_DIR}/include/plare/${folder}/*.hpp)
+    list(LENGTH h k)
+    math(EXPR n "${n} + ${k}")
+  endforeach()
+  if(c STREQUAL "core")
+    list(LENGTH PLARE_TOP_HEADERS_core k)
+    math(EXPR n "${n} + ${k}")
+  endif()
+  list(APPEND _expected "${c}=${n}")
+endforeach()
+list(JOIN _expected " " _expected_text)
+add_test(NAME package.headers
+  COMMAND ${CMAKE_CTEST_COMMAND} --build-and-test
+    ${CMAKE_CURRENT_SOURCE_DIR}/headers ${CMAKE_CURRENT_BINARY_DIR}/headers
+    --build-generator ${CMAKE_GENERATOR}
+    --build-options -DCMAKE_PREFIX_PATH=${_prefix} -DCMAKE_BUILD_TYPE= -DPLARE_LAYOUT=${_layout}
+    --test-command headers)
+# about a hundred translation units at -O0, two at a time: the `slow` tier, like package.umbrella
+set_tests_properties(package.headers PROPERTIES FIXTURES_REQUIRED plare_installed LABELS "package;slow"
+                     ENVIRONMENT CMAKE_BUILD_PARALLEL_LEVEL=2
+                     PASS_REGULAR_EXPRESSION "headers ok: ${_expected_text}\n")
 
 # examples/deploy, built against the installed package, run on a checkpoint trained here
 if(TARGET plare::mujoco AND TARGET plare_cli)

@@ -4,7 +4,7 @@
 ///        help text, usable from C++ (`make("noisy", {{"flip", 0.1}}, ...)`) and from a program,
 ///        which declares its command-line options from `options()` (see examples/plare).
 ///
-/// Teachers (`plare/teacher/registry.hpp`), label filters, frame selectors, pair samplers,
+/// Teachers (`plare/io/teacher_registry.hpp`), label filters, frame selectors, pair samplers,
 /// preference losses and optimizers each have one, in the role the task registry plays for
 /// environments. Adding a part is one file with its factory and one `add` line.
 #pragma once

@@ -13,15 +13,14 @@
 #include <cstdint>
 
 #include "plare/config.hpp"
+#include "plare/fwd.hpp"
 
 PLARE_BEGIN_NAMESPACE
 
 /// Index type: Eigen's, signed, so differences of indices never wrap.
 using index = Eigen::Index;
 
-/// The scalar types plare supports (exactly two, so templates never multiply).
-template <class T>
-concept Real = std::same_as<T, float> || std::same_as<T, double>;
+// `Real`, the scalar types plare supports (float and double), is defined in plare/fwd.hpp.
 
 template <Real S>
 using matrix = Eigen::Matrix<S, Eigen::Dynamic, Eigen::Dynamic, Eigen::ColMajor>;

@@ -14,6 +14,10 @@
 
 PLARE_BEGIN_NAMESPACE
 namespace http {
+/// `detail::` names the same internals in every component: this one's and plare::core's.
+namespace detail {
+using namespace ::plare::detail;
+}  // namespace detail
 
 /// Standard alphabet, padded.
 inline std::string base64_encode(const void* data, std::size_t n) {

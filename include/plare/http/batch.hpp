@@ -50,10 +50,14 @@
 #include <vector>
 
 #include "plare/http/gemini.hpp"
-#include "plare/label/run.hpp"
+#include "plare/io/label_run.hpp"
 
 PLARE_BEGIN_NAMESPACE
 namespace http {
+/// `detail::` names the same internals in every component: this one's and plare::core's.
+namespace detail {
+using namespace ::plare::detail;
+}  // namespace detail
 
 struct batch_options {
   double poll_initial_seconds = 10;  ///< the wait before the first poll of a job
@@ -226,7 +230,7 @@ struct batch_job_report {
 };
 
 struct batch_run_result {
-  label_run_result run;
+  io::label_run_result run;
   std::vector<batch_job_report> jobs;
   long long creates = 0;  ///< create requests that made a job (this run)
   long long polls = 0;
@@ -263,7 +267,7 @@ struct stored_batch_jobs {
 /// Reads the run entries of `c` (see the file comment). A function of its own so that it can be
 /// fuzzed (tests/fuzz/fuzz_batch.cpp). @throws data_error naming `file`, the entry's byte
 /// offset and what is wrong.
-inline stored_batch_jobs read_batch_entries(const store_contents& c, const std::string& file) {
+inline stored_batch_jobs read_batch_entries(const io::store_contents& c, const std::string& file) {
   stored_batch_jobs out;
   auto& subs = out.subs;
   auto& order = out.order;
@@ -279,22 +283,22 @@ inline stored_batch_jobs read_batch_entries(const store_contents& c, const std::
         a.thoughts = e.value("thoughts", std::string());
         a.model_version = e.value("model_version", std::string());
         a.job = e.value("job", std::string());
-        a.in = plare::detail::json_value_or<std::int64_t>(e, "input_tokens", -1);
-        a.out = plare::detail::json_value_or<std::int64_t>(e, "output_tokens", -1);
-        a.submitted_ms = plare::detail::json_value_or<std::int64_t>(e, "submitted_unix_ms", 0);
-        analyses[{plare::detail::json_as<index>(e.at("pair")),
-                  plare::detail::json_as<int>(e.at("attempt"))}] = std::move(a);
+        a.in = plare::io::detail::json_value_or<std::int64_t>(e, "input_tokens", -1);
+        a.out = plare::io::detail::json_value_or<std::int64_t>(e, "output_tokens", -1);
+        a.submitted_ms = plare::io::detail::json_value_or<std::int64_t>(e, "submitted_unix_ms", 0);
+        analyses[{plare::io::detail::json_as<index>(e.at("pair")),
+                  plare::io::detail::json_as<int>(e.at("attempt"))}] = std::move(a);
         continue;
       }
       const std::string dn = e.at("display_name").get<std::string>();
       if (type == "batch_submit") {
         auto& s = subs[dn];
         s.display_name = dn;
-        s.stage = plare::detail::json_as<int>(e.at("stage"));
+        s.stage = plare::io::detail::json_as<int>(e.at("stage"));
         for (const auto& it : e.at("items"))
-          s.items.push_back(
-              {plare::detail::json_as<index>(it.at(0)), plare::detail::json_as<int>(it.at(1))});
-        s.submitted_ms = plare::detail::json_value_or<std::int64_t>(e, "unix_ms", 0);
+          s.items.push_back({plare::io::detail::json_as<index>(it.at(0)),
+                             plare::io::detail::json_as<int>(it.at(1))});
+        s.submitted_ms = plare::io::detail::json_value_or<std::int64_t>(e, "unix_ms", 0);
         order.push_back(dn);
         continue;
       }
@@ -324,7 +328,7 @@ inline response send_and_wait(client& c, request r) {
 }  // namespace detail
 
 /// Labels pairs 0..N-1 of `sampler` through Gemini's Batch API (see the file comment), in the
-/// label store at `opt.store`, which an online run (`run_labelling` with the same teacher) can
+/// label store at `opt.store`, which an online run (`io::run_labelling` with the same teacher) can
 /// share: the settings are the same, and so are the records. `opt.max_in_flight` is unused.
 /// @throws usage_error for options the Batch API path does not support, or a store made with
 ///         other settings; plare::error when the API refuses the key or a job cannot be
@@ -332,10 +336,10 @@ inline response send_and_wait(client& c, request r) {
 template <Real Scalar, class Sampler, FrameSelector F, class R>
 requires PairSampler<Sampler, Scalar> && FrameRenderer<R, Scalar> batch_run_result
 run_batch_labelling(const trajectory_dataset<Scalar>& ds, const Sampler& sampler, const F& frames,
-                    const R& renderer, gemini_teacher& teacher, const label_run_options& opt,
-                    const batch_options& bopt = {}, const label_run_callbacks& cb = {}) {
+                    const R& renderer, gemini_teacher& teacher, const io::label_run_options& opt,
+                    const batch_options& bopt = {}, const io::label_run_callbacks& cb = {}) {
   using clk = std::chrono::steady_clock;
-  plare::detail::check_run_options(opt);
+  plare::io::detail::check_run_options(opt);
   const auto& to = teacher.options();
   if (to.both_orders)
     throw usage_error("batch-api",
@@ -344,18 +348,18 @@ run_batch_labelling(const trajectory_dataset<Scalar>& ds, const Sampler& sampler
     throw usage_error(
         "batch-api",
         "--stage2 conversation is not supported with --batch-api yet; use --stage2 text");
-  plare::detail::require(bopt.poll_initial_seconds > 0 &&
-                             bopt.poll_max_seconds >= bopt.poll_initial_seconds &&
-                             bopt.poll_factor >= 1,
-                         "batch-poll", "needs 0 < initial <= max and a factor >= 1");
-  auto settings = plare::label_run_settings(ds, sampler, frames, teacher, opt);
+  detail::require(bopt.poll_initial_seconds > 0 &&
+                      bopt.poll_max_seconds >= bopt.poll_initial_seconds && bopt.poll_factor >= 1,
+                  "batch-poll", "needs 0 < initial <= max and a factor >= 1");
+  auto settings = plare::io::label_run_settings(ds, sampler, frames, teacher, opt);
   settings["render"] = nlohmann::json::parse(renderer.settings());
   const auto t0 = clk::now();
-  label_store store = label_store::open_or_create(opt.store, settings, opt.store_durability);
+  io::label_store store =
+      io::label_store::open_or_create(opt.store, settings, opt.store_durability);
   batch_run_result res;
-  label_run_result& out = res.run;
+  io::label_run_result& out = res.run;
   std::vector<int> next_attempt;
-  plare::detail::resume_run(store, opt, settings, sampler, ds, out, next_attempt);
+  plare::io::detail::resume_run(store, opt, settings, sampler, ds, out, next_attempt);
   auto& sum = out.summary;
   sum.mode = "batch";
   const auto N = static_cast<std::size_t>(opt.pairs);
@@ -434,7 +438,7 @@ run_batch_labelling(const trajectory_dataset<Scalar>& ds, const Sampler& sampler
   };
 
   // ---- answers into records
-  label_run_progress prog;
+  io::label_run_progress prog;
   prog.total = opt.pairs;
   prog.labelled = sum.resumed_labels;
   prog.failed = sum.resumed_failures;
@@ -443,9 +447,9 @@ run_batch_labelling(const trajectory_dataset<Scalar>& ds, const Sampler& sampler
     const auto i = static_cast<std::size_t>(k);
     return next_attempt[i] == a && !(out.latest[i] && out.latest[i]->result.ok());
   };
-  auto now_ms = [] { return plare::detail::unix_ms_now(); };
+  auto now_ms = [] { return plare::io::detail::unix_ms_now(); };
   // makes durable, then counts and reports, every record of one job
-  auto file_records = [&](std::vector<store_record>& recs) {
+  auto file_records = [&](std::vector<io::store_record>& recs) {
     for (auto& r : recs) store.append_async(r, {});
     store.flush();
     for (auto& r : recs) {
@@ -470,7 +474,7 @@ run_batch_labelling(const trajectory_dataset<Scalar>& ds, const Sampler& sampler
     recs.clear();
   };
   auto make_record = [&](index k, int a, teacher_result r, std::int64_t submitted_ms) {
-    store_record rec;
+    io::store_record rec;
     rec.pair_index = k;
     rec.attempt = a;
     rec.pair = sampler.pair(ds, k);
@@ -495,7 +499,7 @@ run_batch_labelling(const trajectory_dataset<Scalar>& ds, const Sampler& sampler
     std::map<std::string, const batch_item*> by_key;
     for (const auto& it : st.items)
       if (!it.key.empty()) by_key[it.key] = &it;
-    std::vector<store_record> recs;
+    std::vector<io::store_record> recs;
     std::vector<nlohmann::json> kept;
     std::size_t position = 0;
     for (const auto& ka : s.items) {
@@ -753,7 +757,7 @@ run_batch_labelling(const trajectory_dataset<Scalar>& ds, const Sampler& sampler
     std::size_t i = 0;
     while (i < bodies.size()) {
       const std::string dn =
-          "plare-" + plare::detail::hex32(static_cast<std::uint32_t>(now_ms() & 0xffffffffu)) +
+          "plare-" + plare::io::detail::hex32(static_cast<std::uint32_t>(now_ms() & 0xffffffffu)) +
           "-" + std::to_string(::getpid()) + "-" + std::to_string(counter.fetch_add(1)) + "-stage" +
           std::to_string(stage);
       std::string body = "{\"batch\":{\"displayName\":" + nlohmann::json(dn).dump() +
@@ -835,13 +839,13 @@ run_batch_labelling(const trajectory_dataset<Scalar>& ds, const Sampler& sampler
   // 2. stage 1 (or the only stage) of the new work
   if (!work.empty()) {
     std::vector<std::pair<std::pair<index, int>, std::string>> bodies;
-    std::vector<store_record> failed;
+    std::vector<io::store_record> failed;
     {
       std::vector<pair_ref> pairs;
       for (const auto& w : work) pairs.push_back(w.pair);
       const auto window = static_cast<std::size_t>(2 + 2 * std::max<index>(renderer.threads(), 1));
-      plare::detail::render_source<Scalar, R, F, gemini_teacher> source(ds, renderer, frames,
-                                                                        teacher, window);
+      plare::io::detail::render_source<Scalar, R, F, gemini_teacher> source(ds, renderer, frames,
+                                                                            teacher, window);
       source.start(pairs);
       // a job is submitted as soon as its requests are built: memory holds one job's worth
       std::size_t bytes = 200;
@@ -890,7 +894,7 @@ run_batch_labelling(const trajectory_dataset<Scalar>& ds, const Sampler& sampler
   }
 
   res.cost = teacher.cost_of(res.prompt_tokens, res.output_tokens) * bopt.price_factor;
-  plare::detail::collect_preferences(out, opt, settings);
+  plare::io::detail::collect_preferences(out, opt, settings);
   sum.asked = prog.asked;
   sum.retried = prog.retried;
   sum.seconds = std::chrono::duration<double>(clk::now() - t0).count();

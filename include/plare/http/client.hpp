@@ -36,6 +36,10 @@
 
 PLARE_BEGIN_NAMESPACE
 namespace http {
+/// `detail::` names the same internals in every component: this one's and plare::core's.
+namespace detail {
+using namespace ::plare::detail;
+}  // namespace detail
 
 /// The time backoff, throttles and rate caps are measured in. The default is real time; a test
 /// clock runs faster, so a 60 s backoff takes 60 s of clock time but little real time.
@@ -53,7 +57,7 @@ class clock {
 class fast_clock final : public clock {
  public:
   explicit fast_clock(double factor) : factor_(factor), start_(std::chrono::steady_clock::now()) {
-    plare::detail::require(factor > 0, "clock factor", "must be positive");
+    detail::require(factor > 0, "clock factor", "must be positive");
   }
   time_point now() const override {
     const auto real_elapsed = std::chrono::steady_clock::now() - start_;
@@ -160,7 +164,7 @@ class client {
   explicit client(client_options o) : opt_(std::move(o)), jitter_(opt_.jitter_seed) {
     ensure_curl_initialised();
     if (!opt_.time) opt_.time = std::make_shared<clock>();
-    plare::detail::require(opt_.retry.max_attempts >= 1, "retries", "max_attempts must be >= 1");
+    detail::require(opt_.retry.max_attempts >= 1, "retries", "max_attempts must be >= 1");
     multi_ = curl_multi_init();
     if (!multi_) throw error("plare: curl_multi_init failed");
     curl_multi_setopt(multi_, CURLMOPT_MAX_HOST_CONNECTIONS, opt_.max_host_connections);

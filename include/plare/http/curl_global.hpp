@@ -19,6 +19,10 @@
 
 PLARE_BEGIN_NAMESPACE
 namespace http {
+/// `detail::` names the same internals in every component: this one's and plare::core's.
+namespace detail {
+using namespace ::plare::detail;
+}  // namespace detail
 
 /// What the linked libcurl supports.
 struct curl_features {

@@ -25,6 +25,10 @@
 
 PLARE_BEGIN_NAMESPACE
 namespace http {
+/// `detail::` names the same internals in every component: this one's and plare::core's.
+namespace detail {
+using namespace ::plare::detail;
+}  // namespace detail
 
 /// What a generateContent response says.
 struct generate_answer {

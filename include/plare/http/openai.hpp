@@ -28,6 +28,10 @@
 
 PLARE_BEGIN_NAMESPACE
 namespace http {
+/// `detail::` names the same internals in every component: this one's and plare::core's.
+namespace detail {
+using namespace ::plare::detail;
+}  // namespace detail
 
 struct openai_options {
   std::string base_url = "http://127.0.0.1:8080/v1";  ///< llama-server's default address

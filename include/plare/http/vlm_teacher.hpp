@@ -63,6 +63,10 @@
 
 PLARE_BEGIN_NAMESPACE
 namespace http {
+/// `detail::` names the same internals in every component: this one's and plare::core's.
+namespace detail {
+using namespace ::plare::detail;
+}  // namespace detail
 
 // ------------------------------------------------------------------------------------------
 // prompts
@@ -93,10 +97,10 @@ struct prompt_templates {
     std::uint32_t c = 0;
     for (const auto& [k, v] : sections) {
       if (!conversation && k == "stage2.conversation") continue;
-      c = plare::detail::crc32c_update(c, k.data(), k.size());
-      c = plare::detail::crc32c_update(c, "\0", 1);
-      c = plare::detail::crc32c_update(c, v.data(), v.size());
-      c = plare::detail::crc32c_update(c, "\0", 1);
+      c = detail::crc32c_update(c, k.data(), k.size());
+      c = detail::crc32c_update(c, "\0", 1);
+      c = detail::crc32c_update(c, v.data(), v.size());
+      c = detail::crc32c_update(c, "\0", 1);
     }
     char buf[16];
     std::snprintf(buf, sizeof buf, "%08x", c);
@@ -418,7 +422,7 @@ class vlm_teacher {
   explicit vlm_teacher(options_type o) : opt_(checked(std::move(o))), proto_(opt_) {
     if (opt_.prompts.sections.empty()) throw usage_error("prompts", "no prompt templates given");
     if (opt_.stage2 == stage2_mode::conversation) {
-      plare::detail::require(opt_.stages == 2, "stage2", "conversation needs two stages");
+      detail::require(opt_.stages == 2, "stage2", "conversation needs two stages");
       if (!opt_.prompts.has("stage2.conversation"))
         throw data_error(
             opt_.prompts.source, "stage2.conversation",
@@ -491,9 +495,9 @@ class vlm_teacher {
   void prepare(rendered_segment<Scalar>& s) const {
     s.images.clear();
     if (opt_.images == image_mode::composite) {
-      s.images.push_back(base64_encode(encode_png(vision::composite(s.frames()))));
+      s.images.push_back(base64_encode(image::encode_png(composite(s.frames()))));
     } else {
-      for (const auto& f : s.frames()) s.images.push_back(base64_encode(encode_png(f)));
+      for (const auto& f : s.frames()) s.images.push_back(base64_encode(image::encode_png(f)));
     }
   }
 
@@ -632,11 +636,11 @@ class vlm_teacher {
   };
 
   static options_type checked(options_type o) {
-    plare::detail::require(o.stages == 1 || o.stages == 2, "stages", "must be 1 or 2");
-    plare::detail::require(!o.model.empty(), "model", "is empty");
-    plare::detail::require(!o.base_url.empty(), "base-url", "is empty");
-    plare::detail::require(o.max_cost >= 0 && o.price_in >= 0 && o.price_out >= 0, "price",
-                           "must be >= 0");
+    detail::require(o.stages == 1 || o.stages == 2, "stages", "must be 1 or 2");
+    detail::require(!o.model.empty(), "model", "is empty");
+    detail::require(!o.base_url.empty(), "base-url", "is empty");
+    detail::require(o.max_cost >= 0 && o.price_in >= 0 && o.price_out >= 0, "price",
+                    "must be >= 0");
     while (!o.base_url.empty() && o.base_url.back() == '/') o.base_url.pop_back();
     if (o.base_url.find('?') != std::string::npos)
       throw usage_error("base-url", "must not have a query (keys go in a header)");
@@ -667,9 +671,9 @@ class vlm_teacher {
     }
     std::vector<std::string> out;
     if (opt_.images == image_mode::composite)
-      out.push_back(base64_encode(encode_png(vision::composite(s.frames()))));
+      out.push_back(base64_encode(image::encode_png(composite(s.frames()))));
     else
-      for (const auto& f : s.frames()) out.push_back(base64_encode(encode_png(f)));
+      for (const auto& f : s.frames()) out.push_back(base64_encode(image::encode_png(f)));
     return out;
   }
 

@@ -27,6 +27,11 @@
 #include "plare/core/image.hpp"
 
 PLARE_BEGIN_NAMESPACE
+namespace image {
+/// `detail::` names the same internals in every component: this one's and plare::core's.
+namespace detail {
+using namespace ::plare::detail;
+}  // namespace detail
 
 /// How the 256 colours of a GIF are chosen.
 enum class gif_palette {
@@ -394,4 +399,5 @@ inline std::vector<std::uint8_t> encode_gif(std::span<const rgb_image> images, i
   return encode_gif(std::span<const gif_frame>(frames), opt);
 }
 
+}  // namespace image
 PLARE_END_NAMESPACE

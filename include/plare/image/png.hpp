@@ -23,6 +23,11 @@
 #include "plare/core/image.hpp"
 
 PLARE_BEGIN_NAMESPACE
+namespace image {
+/// `detail::` names the same internals in every component: this one's and plare::core's.
+namespace detail {
+using namespace ::plare::detail;
+}  // namespace detail
 
 namespace detail {
 inline void check_image(const rgb_image& img, const std::string& where) {
@@ -89,4 +94,5 @@ inline rgb_image read_png(const std::string& path) {
   return decode_png(bytes, path);
 }
 
+}  // namespace image
 PLARE_END_NAMESPACE

@@ -40,6 +40,10 @@
 
 PLARE_BEGIN_NAMESPACE
 namespace io {
+/// `detail::` names the same internals in every component: this one's and plare::core's.
+namespace detail {
+using namespace ::plare::detail;
+}  // namespace detail
 
 inline constexpr int trajectories_format_version = 2;
 inline constexpr int preferences_format_version = 2;

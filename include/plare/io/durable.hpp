@@ -65,6 +65,10 @@
 
 PLARE_BEGIN_NAMESPACE
 namespace io {
+/// `detail::` names the same internals in every component: this one's and plare::core's.
+namespace detail {
+using namespace ::plare::detail;
+}  // namespace detail
 
 /// The operations of the commit protocol. Every failure throws `data_error` naming the path.
 /// Override to observe or fail them; `posix_file_system` performs them.
@@ -212,7 +216,7 @@ inline file_entry checksum_file(const std::filesystem::path& p) {
       throw data_error(p.string(), "", "read failed: " + detail::errno_string(err));
     }
     if (r == 0) break;
-    e.crc32c = plare::detail::crc32c_update(e.crc32c, buf.data(), static_cast<std::size_t>(r));
+    e.crc32c = detail::crc32c_update(e.crc32c, buf.data(), static_cast<std::size_t>(r));
     e.size += static_cast<std::uint64_t>(r);
   }
   ::close(fd);
@@ -270,12 +274,12 @@ inline void verify_artifact(const std::filesystem::path& dir, const nlohmann::js
 /// their path or generation. Empty for a manifest without a file list.
 inline std::string artifact_digest(const nlohmann::json& manifest) {
   if (!manifest.contains("files")) return {};
-  return detail::hex8(plare::detail::crc32c(manifest["files"].dump()));
+  return detail::hex8(detail::crc32c(manifest["files"].dump()));
 }
 
 /// The digest of a JSON value (configurations).
 inline std::string json_digest(const nlohmann::json& j) {
-  return detail::hex8(plare::detail::crc32c(j.dump()));
+  return detail::hex8(detail::crc32c(j.dump()));
 }
 
 namespace detail {
@@ -588,7 +592,7 @@ class artifact_writer {
       try {
         for (auto part : parts) {
           fs_->write(fd, part.data(), part.size(), p);
-          e.crc32c = plare::detail::crc32c_update(e.crc32c, part.data(), part.size());
+          e.crc32c = detail::crc32c_update(e.crc32c, part.data(), part.size());
           e.size += part.size();
         }
         fs_->sync(fd, p);

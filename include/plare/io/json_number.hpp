@@ -20,6 +20,7 @@
 #include "plare/config.hpp"
 
 PLARE_BEGIN_NAMESPACE
+namespace io {
 namespace detail {
 
 /// A JSON value that is not what the reader needs (`what()` names the value); the readers turn
@@ -94,4 +95,5 @@ T json_value_or(const nlohmann::json& j, const char* key, T fallback) {
 }
 
 }  // namespace detail
+}  // namespace io
 PLARE_END_NAMESPACE

@@ -18,6 +18,10 @@
 
 PLARE_BEGIN_NAMESPACE
 namespace io {
+/// `detail::` names the same internals in every component: this one's and plare::core's.
+namespace detail {
+using namespace ::plare::detail;
+}  // namespace detail
 
 using json = nlohmann::json;
 
@@ -59,7 +63,7 @@ inline json read_manifest(const std::filesystem::path& dir, const std::string& f
                      "is \"" + j["format"].get<std::string>() + "\", expected \"" + format + "\"");
   if (!j.contains("format_version") || !j["format_version"].is_number_integer())
     throw data_error(name, "format_version", "missing or not an integer");
-  const auto iv = plare::detail::json_integer<int>(j["format_version"]);
+  const auto iv = detail::json_integer<int>(j["format_version"]);
   const int v = iv ? *iv : -1;  // 2^32 + 1 is no version 1
   if (v < 1 || v > max_version)
     throw data_error(name, "format_version",
@@ -73,8 +77,8 @@ template <class T>
 T get_field(const json& j, const std::string& file, const std::string& field) {
   if (!j.is_object() || !j.contains(field)) throw data_error(file, field, "missing");
   try {
-    return plare::detail::json_as<T>(j.at(field));  // integers range-checked (issue 22)
-  } catch (const plare::detail::json_value_error& e) {
+    return detail::json_as<T>(j.at(field));  // integers range-checked (issue 22)
+  } catch (const detail::json_value_error& e) {
     throw data_error(file, field, e.what());
   } catch (const json::exception&) {
     throw data_error(file, field, "has the wrong type (value " + j.at(field).dump() + ")");

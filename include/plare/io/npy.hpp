@@ -5,7 +5,8 @@
 ///
 /// Our own reader rather than xtensor's `load_npy`: a truncated array or a shape mismatch must
 /// say which file and which dataset field, and a float32 file must load into a double dataset.
-/// `io/xtensor.hpp` adapts the arrays to `xt::xarray` for users who want them there.
+/// `xtensor/xarray.hpp` (component plare::xtensor) adapts the arrays to `xt::xarray` for users who
+/// want them there.
 #pragma once
 
 #if !defined(PLARE_HAS_IO)
@@ -26,6 +27,10 @@
 
 PLARE_BEGIN_NAMESPACE
 namespace io {
+/// `detail::` names the same internals in every component: this one's and plare::core's.
+namespace detail {
+using namespace ::plare::detail;
+}  // namespace detail
 
 /// Element types we read and write.
 enum class dtype { f4, f8, i1, u1, i4, i8, b1 };

@@ -38,6 +38,10 @@
 
 PLARE_BEGIN_NAMESPACE
 namespace mujoco {
+/// `detail::` names the same internals in every component: this one's and plare::core's.
+namespace detail {
+using namespace ::plare::detail;
+}  // namespace detail
 
 /// The corner camera `plr_corner` every Sawyer task renders from: at (0.9, 0.3, 0.62), looking at
 /// (-0.02, 0.72, 0.06) (forward (-0.796, 0.363, -0.484)), fovy 42, upright (image up has world +z,

@@ -26,6 +26,10 @@
 
 PLARE_BEGIN_NAMESPACE
 namespace mujoco {
+/// `detail::` names the same internals in every component: this one's and plare::core's.
+namespace detail {
+using namespace ::plare::detail;
+}  // namespace detail
 
 /// Shares and settings of the Sawyer mixture (shares are normalised; 0 drops a component).
 struct sawyer_mix {

@@ -27,6 +27,10 @@
 
 PLARE_BEGIN_NAMESPACE
 namespace mujoco {
+/// `detail::` names the same internals in every component: this one's and plare::core's.
+namespace detail {
+using namespace ::plare::detail;
+}  // namespace detail
 
 /// The safe of door-open (tasks.md 3.2): static body `plr_safe` at (x0, y0, 0.15) (set per
 /// episode), 44 x 21 x 30 cm, open at the front (-y), which the door closes. The door

@@ -22,6 +22,10 @@
 
 PLARE_BEGIN_NAMESPACE
 namespace mujoco {
+/// `detail::` names the same internals in every component: this one's and plare::core's.
+namespace detail {
+using namespace ::plare::detail;
+}  // namespace detail
 
 /// drawer-open: pull the drawer (case at (x0, 0.9, 0), x0 ~ U[-0.1, 0.1]) to its stop.
 ///

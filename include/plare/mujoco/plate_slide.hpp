@@ -26,6 +26,10 @@
 
 PLARE_BEGIN_NAMESPACE
 namespace mujoco {
+/// `detail::` names the same internals in every component: this one's and plare::core's.
+namespace detail {
+using namespace ::plare::detail;
+}  // namespace detail
 
 /// The plate and the goal of plate-slide (tasks.md 3.3). The plate `plr_plate` (box
 /// `plr_plate_geom`, 10 x 10 x 3 cm, 0.05 kg) rides on two slides, `plr_plate_slide_x` (axis +x,

@@ -14,6 +14,10 @@
 
 PLARE_BEGIN_NAMESPACE
 namespace mujoco {
+/// `detail::` names the same internals in every component: this one's and plare::core's.
+namespace detail {
+using namespace ::plare::detail;
+}  // namespace detail
 
 /// 1 inside [lo, hi]; outside, the long-tail sigmoid 1 / (1 + (3 d)^2) of the distance to the
 /// nearer bound in units of `margin` (so the value at one margin is 0.1). margin 0: 0 outside.

@@ -51,6 +51,10 @@
 
 PLARE_BEGIN_NAMESPACE
 namespace mujoco {
+/// `detail::` names the same internals in every component: this one's and plare::core's.
+namespace detail {
+using namespace ::plare::detail;
+}  // namespace detail
 
 /// Options shared by the Sawyer tasks.
 struct sawyer_config {
@@ -61,11 +65,11 @@ struct sawyer_config {
   double reward_scale = 1.0;  ///< MetaWorld's rewards lie in [0, 10]; 0.1 gives CPL's [0, 1]
   int frame_skip = 5;
   void validate() const {
-    plare::detail::require(episode_length > 0, "episode_length",
-                           "must be positive, got " + std::to_string(episode_length));
-    plare::detail::require(frame_skip > 0, "frame_skip",
-                           "must be positive, got " + std::to_string(frame_skip));
-    plare::detail::require(reward_scale > 0, "reward_scale", "must be positive");
+    detail::require(episode_length > 0, "episode_length",
+                    "must be positive, got " + std::to_string(episode_length));
+    detail::require(frame_skip > 0, "frame_skip",
+                    "must be positive, got " + std::to_string(frame_skip));
+    detail::require(reward_scale > 0, "reward_scale", "must be positive");
   }
 };
 

@@ -25,6 +25,10 @@
 
 PLARE_BEGIN_NAMESPACE
 namespace mujoco {
+/// `detail::` names the same internals in every component: this one's and plare::core's.
+namespace detail {
+using namespace ::plare::detail;
+}  // namespace detail
 
 /// The table with a square hole of sweep-into (tasks.md 1.8, basic_scene_b), from boxes: a 10 cm
 /// top slab (z in [-0.05, 0.05], top surface z = 0.05) of four boxes around the hole x in

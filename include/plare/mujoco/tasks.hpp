@@ -18,6 +18,10 @@
 
 PLARE_BEGIN_NAMESPACE
 namespace mujoco {
+/// `detail::` names the same internals in every component: this one's and plare::core's.
+namespace detail {
+using namespace ::plare::detail;
+}  // namespace detail
 
 /// The default behaviour mixture of drawer-open (mujoco/behaviour.hpp), measured with
 /// `plare generate --task drawer-open --episodes 200` (250 steps, randomisation on): see

@@ -254,7 +254,7 @@ struct cpl_algorithm_options {
 
 /// CPL (algorithm.md A.5): phase 0 is BC; phase 1 optimises `Loss` (a `PreferenceLoss`), plus
 /// `bc_coeff` x BC. The phases come from the trainer's schedule (`two_phase_schedule` is CPL's).
-template <Real S, class Loss = cpl_loss>
+template <Real S, class Loss>  // Loss = cpl_loss (plare/fwd.hpp)
 class cpl_algorithm {
   static_assert(check_preference_loss<Loss, S>());
 
@@ -366,7 +366,7 @@ class cpl_algorithm {
 
 /// BC or CPL, as `algo` says at run time (the program's `--algo`): one trainer type for both.
 /// The variant's dispatch is one branch per update.
-template <Real S, class Loss = cpl_loss>
+template <Real S, class Loss>  // Loss = cpl_loss (plare/fwd.hpp)
 class configured_algorithm {
  public:
   using algorithm_concept = algorithm_tag;

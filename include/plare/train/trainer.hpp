@@ -282,8 +282,8 @@ configured_algorithm<S, Loss> make_algorithm(const train_config& c, const trajec
 /// `cfg` describes the run for checkpoints and logs (`steps`, `seed`: the dropout stream is
 /// stream 1 of the seed); the components passed in are what runs. `trainer<S, Loss, Optimizer>`
 /// is the one the program uses: CPL or BC chosen by `cfg.algo` at run time.
-template <class Policy, class Algorithm, class Optimizer, class Schedule = two_phase_schedule,
-          class Filter = ignore_equal>
+// Schedule = two_phase_schedule, Filter = ignore_equal (plare/fwd.hpp)
+template <class Policy, class Algorithm, class Optimizer, class Schedule, class Filter>
 class basic_trainer {
   // a wrong type fails here, with one sentence, instead of deep inside train_step
   static_assert(check_policy<Policy>());
@@ -491,11 +491,8 @@ class basic_trainer {
   index phase_ = 0, phase_begin_ = 0;
 };
 
-/// The trainer the program uses: an `mlp_policy<S>`, BC or CPL (with `Loss`) as `cfg.algo` says,
-/// `Optimizer`, CPL's two-phase schedule from the config. `trainer<float>(cfg, ds, pairs)`.
-template <Real S, class Loss = cpl_loss, class Optimizer = adam<S>>
-using trainer = basic_trainer<mlp_policy<S>, configured_algorithm<S, Loss>, Optimizer,
-                              two_phase_schedule, ignore_equal>;
+// `trainer<S, Loss = cpl_loss, Optimizer = adam<S>>`, the trainer the program uses, is declared
+// in plare/fwd.hpp.
 
 /// A trainer's scalar type, for code written over any trainer.
 template <class T>

@@ -24,7 +24,6 @@
 #include "plare/vision/font.hpp"
 
 PLARE_BEGIN_NAMESPACE
-namespace vision {
 
 /// Where the pieces of a composite lie.
 struct composite_layout {
@@ -60,10 +59,10 @@ inline void fill_rect(rgb_image& img, int x0, int y0, int x1, int y1,
 
 /// The composite of `frames` (all of one size). @throws usage_error if they are empty or differ.
 inline rgb_image composite(const std::vector<rgb_image>& frames) {
-  plare::detail::require(!frames.empty(), "images", "a composite needs at least one frame");
+  detail::require(!frames.empty(), "images", "a composite needs at least one frame");
   composite_layout L{frames[0].width, frames[0].height, static_cast<int>(frames.size())};
   for (const auto& f : frames)
-    plare::detail::require(f.width == L.frame_width && f.height == L.frame_height, "images", [&] {
+    detail::require(f.width == L.frame_width && f.height == L.frame_height, "images", [&] {
       return "composite frames differ in size: " + std::to_string(f.width) + "x" +
              std::to_string(f.height) + " and " + std::to_string(L.frame_width) + "x" +
              std::to_string(L.frame_height);
@@ -101,5 +100,4 @@ inline rgb_image composite_frame(const rgb_image& img, const composite_layout& L
   return f;
 }
 
-}  // namespace vision
 PLARE_END_NAMESPACE

@@ -13,7 +13,6 @@
 #include "plare/core/image.hpp"
 
 PLARE_BEGIN_NAMESPACE
-namespace vision {
 
 namespace detail {
 /// Glyphs for ASCII 32..126, seven rows top to bottom, bit 4 the leftmost of five columns.
@@ -149,5 +148,4 @@ inline void draw_text(rgb_image& img, int x, int y, std::string_view text, int s
   }
 }
 
-}  // namespace vision
 PLARE_END_NAMESPACE

@@ -3,15 +3,15 @@
 # translation unit per header, so none leans on another's includes.
 cmake_minimum_required(VERSION 3.25)
 project(plare_umbrella_consumer LANGUAGES CXX)
-find_package(plare 0.1 CONFIG REQUIRED COMPONENTS core OPTIONAL_COMPONENTS io image mujoco http npz hdf5)
+find_package(plare 0.1 CONFIG REQUIRED COMPONENTS core OPTIONAL_COMPONENTS io xtensor image mujoco http npz hdf5)
 set(_objects)
 set(_checked)
 set(_all_links)
 # per check: the header and the targets it is compiled against
-set(_checks core io image mujoco http http+image+io npz hdf5)
+set(_checks core io xtensor image mujoco http http+image+io npz hdf5)
 set(core_header plare.hpp)
 set(core_targets core)
-foreach(c io image mujoco http npz hdf5)
+foreach(c io xtensor image mujoco http npz hdf5)
   set(${c}_header ${c}.hpp)
   set(${c}_targets ${c})
 endforeach()

@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: MIT
-/// @file train/checkpoint.hpp
+/// @file io/checkpoint.hpp
 /// @brief Training checkpoints on disk, and loading a trained policy for evaluation.
 ///
 /// Checkpoint directory (format "plare.checkpoint", version 2), one artifact written through
@@ -21,7 +21,7 @@
 #pragma once
 
 #if !defined(PLARE_HAS_IO)
-#error "plare/train/checkpoint.hpp needs the plare::io CMake target (it defines PLARE_HAS_IO)"
+#error "plare/io/checkpoint.hpp needs the plare::io CMake target (it defines PLARE_HAS_IO)"
 #endif
 
 #include <filesystem>
@@ -37,6 +37,11 @@
 #include "plare/train/trainer.hpp"
 
 PLARE_BEGIN_NAMESPACE
+namespace io {
+/// `detail::` names the same internals in every component: this one's and plare::core's.
+namespace detail {
+using namespace ::plare::detail;
+}  // namespace detail
 
 inline constexpr const char* checkpoint_format = "plare.checkpoint";
 inline constexpr int checkpoint_format_version = 2;
@@ -526,4 +531,5 @@ struct checkpoint_every {
   }
 };
 
+}  // namespace io
 PLARE_END_NAMESPACE

@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: MIT
-/// @file formats/minari.hpp
+/// @file hdf5/minari.hpp
 /// @brief Minari (0.4 / 0.5) and D4RL HDF5 datasets in and out of plare's trajectory dataset.
 ///
 /// Minari: a folder with `data/main_data.hdf5` holding groups `episode_{i}` (attributes `id`,
@@ -29,11 +29,15 @@
 #include <vector>
 
 #include "plare/core/dataset.hpp"
-#include "plare/formats/hdf5.hpp"
+#include "plare/hdf5/hdf5.hpp"
 #include "plare/io/durable.hpp"
 
 PLARE_BEGIN_NAMESPACE
-namespace formats {
+namespace hdf5 {
+/// `detail::` names the same internals in every component: this one's and plare::core's.
+namespace detail {
+using namespace ::plare::detail;
+}  // namespace detail
 
 /// Why a VLM teacher cannot label an imported Minari or D4RL dataset.
 inline constexpr const char* hdf5_not_renderable =
@@ -312,5 +316,5 @@ final_observation write_minari(const std::filesystem::path& dir,
   return has_next ? final_observation::next_observations : final_observation::repeated;
 }
 
-}  // namespace formats
+}  // namespace hdf5
 PLARE_END_NAMESPACE

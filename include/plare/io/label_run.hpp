@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: MIT
-/// @file label/run.hpp
+/// @file io/label_run.hpp
 /// @brief The labelling run: N pairs from a dataset asked of a teacher, every answer written to
 ///        a label store as it arrives, resumable after any crash, with many requests in flight.
 ///
@@ -15,7 +15,7 @@
 #pragma once
 
 #if !defined(PLARE_HAS_IO)
-#error "plare/label/run.hpp needs the plare::io CMake target (nlohmann-json)"
+#error "plare/io/label_run.hpp needs the plare::io CMake target (nlohmann-json)"
 #endif
 
 #include <algorithm>
@@ -42,60 +42,15 @@
 #include "plare/core/preference.hpp"
 #include "plare/core/sampling.hpp"
 #include "plare/label/frames.hpp"
-#include "plare/label/store.hpp"
+#include "plare/label/samplers.hpp"
+#include "plare/io/label_store.hpp"
 
 PLARE_BEGIN_NAMESPACE
-
-// ------------------------------------------------------------------------------------------
-// pair samplers
-
-/// Pair k is two segments drawn (as CPL draws them, `sample_segments`) from stream k of `seed`:
-/// any pair can be produced alone, so a resumed or concurrent run sees the same pairs, and a
-/// later run with a larger N keeps the first N pairs and asks only the new ones.
-struct uniform_pair_sampler {
-  using pair_sampler_concept = pair_sampler_tag;
-  index segment_length = 64;
-  std::uint64_t seed = 0;
-
-  std::string name() const {
-    return "uniform(length=" + std::to_string(segment_length) + ",seed=" + std::to_string(seed) +
-           ")";
-  }
-  template <Real Scalar>
-  pair_ref pair(const trajectory_dataset<Scalar>& ds, index k) const {
-    rng g = rng::stream(seed ^ 0x5A17E5A3D0C0FFEEull, static_cast<std::uint64_t>(k));
-    const auto s = sample_segments(ds, 2, segment_length, g);
-    return {s[0], s[1]};
-  }
-};
-
-/// A given list of pairs (e.g. CPL's fixed layout from `sample_cpl_pairs`); its name carries a
-/// checksum of the list so a store cannot be resumed with other pairs.
-struct fixed_pair_sampler {
-  using pair_sampler_concept = pair_sampler_tag;
-  std::vector<pair_ref> pairs;
-
-  std::string name() const {
-    std::vector<std::int64_t> flat;
-    flat.reserve(pairs.size() * 6);
-    for (const auto& p : pairs)
-      for (const auto* s : {&p.first, &p.second})
-        flat.insert(flat.end(),
-                    {static_cast<std::int64_t>(s->episode), static_cast<std::int64_t>(s->start),
-                     static_cast<std::int64_t>(s->length)});
-    char buf[16];
-    std::snprintf(buf, sizeof buf, "%08x",
-                  detail::crc32c(flat.data(), flat.size() * sizeof(std::int64_t)));
-    return "fixed(n=" + std::to_string(pairs.size()) + ",crc32c=" + buf + ")";
-  }
-  template <Real Scalar>
-  pair_ref pair(const trajectory_dataset<Scalar>&, index k) const {
-    if (k < 0 || k >= static_cast<index>(pairs.size()))
-      throw usage_error("pairs", "pair " + std::to_string(k) + " requested, the fixed list has " +
-                                     std::to_string(pairs.size()));
-    return pairs[static_cast<std::size_t>(k)];
-  }
-};
+namespace io {
+/// `detail::` names the same internals in every component: this one's and plare::core's.
+namespace detail {
+using namespace ::plare::detail;
+}  // namespace detail
 
 // ------------------------------------------------------------------------------------------
 // options, progress, results
@@ -808,7 +763,7 @@ label_run_result run_labelling(const trajectory_dataset<Scalar>& ds, const Sampl
   if constexpr (PairSampler<Sampler, Scalar> && FrameSelector<F> &&
                 Teacher<T, segment_view<Scalar>>) {
     detail::check_run_options(opt);
-    const auto settings = plare::label_run_settings(ds, sampler, frames, teacher, opt);
+    const auto settings = plare::io::label_run_settings(ds, sampler, frames, teacher, opt);
     detail::view_source<Scalar> source(ds);
     return detail::run_labelling_with(ds, sampler, teacher, opt, cb, settings, source);
   } else {
@@ -828,7 +783,7 @@ requires PairSampler<Sampler, Scalar> && FrameRenderer<R, Scalar> &&
                                        const label_run_options& opt,
                                        const label_run_callbacks& cb = {}) {
   detail::check_run_options(opt);
-  auto settings = plare::label_run_settings(ds, sampler, frames, teacher, opt);
+  auto settings = plare::io::label_run_settings(ds, sampler, frames, teacher, opt);
   settings["render"] = nlohmann::json::parse(renderer.settings());
   const auto window =
       static_cast<std::size_t>(opt.max_in_flight + 2 * std::max<index>(renderer.threads(), 1));
@@ -836,4 +791,5 @@ requires PairSampler<Sampler, Scalar> && FrameRenderer<R, Scalar> &&
   return detail::run_labelling_with(ds, sampler, teacher, opt, cb, settings, source);
 }
 
+}  // namespace io
 PLARE_END_NAMESPACE

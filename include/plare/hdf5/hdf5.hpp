@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: MIT
-/// @file formats/hdf5.hpp
+/// @file hdf5/hdf5.hpp
 /// @brief A small typed layer over the HDF5 C library: open a file for reading, read a
 ///        numeric dataset (any float, integer, bool/enum type) with errors naming the file and
 ///        the dataset path, and build a file in memory (the core driver) whose bytes are then
@@ -8,7 +8,7 @@
 
 #if !defined(PLARE_HAS_HDF5)
 #error \
-    "plare/formats/hdf5.hpp needs the plare::hdf5 CMake target (it defines PLARE_HAS_HDF5; libhdf5-dev)"
+    "plare/hdf5/hdf5.hpp needs the plare::hdf5 CMake target (it defines PLARE_HAS_HDF5; libhdf5-dev)"
 #endif
 
 #include <hdf5.h>
@@ -25,7 +25,11 @@
 #include "plare/io/npy.hpp"
 
 PLARE_BEGIN_NAMESPACE
-namespace formats {
+namespace hdf5 {
+/// `detail::` names the same internals in every component: this one's and plare::core's.
+namespace detail {
+using namespace ::plare::detail;
+}  // namespace detail
 
 namespace detail {
 /// An HDF5 identifier closed at scope exit.
@@ -407,5 +411,5 @@ class h5_writer {
   detail::h5id f_;
 };
 
-}  // namespace formats
+}  // namespace hdf5
 PLARE_END_NAMESPACE

@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: MIT
-/// @file formats/cpl_npz.hpp
+/// @file npz/cpl_npz.hpp
 /// @brief CPL's and PLARE's segment files (algorithm.md C.3, D): read one into a plare dataset
 ///        (each stored segment one episode) with its labels, and write a plare dataset with its
 ///        labels as one that their Python loaders read unchanged.
@@ -30,11 +30,15 @@
 
 #include "plare/core/dataset.hpp"
 #include "plare/core/preference.hpp"
-#include "plare/formats/npz.hpp"
+#include "plare/npz/npz.hpp"
 #include "plare/io/durable.hpp"
 
 PLARE_BEGIN_NAMESPACE
-namespace formats {
+namespace npz {
+/// `detail::` names the same internals in every component: this one's and plare::core's.
+namespace detail {
+using namespace ::plare::detail;
+}  // namespace detail
 
 /// Member names of the layout (CPL's defaults).
 struct cpl_npz_keys {
@@ -371,5 +375,5 @@ void write_cpl_npz(const std::filesystem::path& file, const trajectory_dataset<S
   w.write(file);
 }
 
-}  // namespace formats
+}  // namespace npz
 PLARE_END_NAMESPACE

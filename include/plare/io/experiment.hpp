@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: MIT
-/// @file train/experiment.hpp
+/// @file io/experiment.hpp
 /// @brief Compile-time configured experiments: `experiment<Policy, Loss, Filter, Teacher,
 ///        FrameSelector>` names every component of a PLARE run as a type, so a controller
 ///        embedding plare pays for no virtual call and a wrong combination does not compile.
@@ -9,7 +9,8 @@
 /// and weights either way (tests/learn/experiment_test.cpp checks it).
 ///
 /// @code
-/// using my_run = plare::experiment<plare::mlp_policy<float>, plare::cpl_loss, plare::ignore_equal,
+/// using my_run = plare::io::experiment<plare::mlp_policy<float>, plare::cpl_loss,
+/// plare::ignore_equal,
 ///                                  my_teacher, plare::first_middle_last>;
 /// my_run run{.teacher = t};
 /// auto labels = run.label(ds_double, sampler, {.store = "run.labels", .pairs = 2000, .seed = 2});
@@ -19,7 +20,7 @@
 #pragma once
 
 #if !defined(PLARE_HAS_IO)
-#error "plare/train/experiment.hpp needs the plare::io CMake target (nlohmann-json)"
+#error "plare/io/experiment.hpp needs the plare::io CMake target (nlohmann-json)"
 #endif
 
 #include <memory>
@@ -33,11 +34,16 @@
 #include "plare/concepts/policy.hpp"
 #include "plare/concepts/teacher.hpp"
 #include "plare/filter/label_filters.hpp"
-#include "plare/label/run.hpp"
+#include "plare/io/label_run.hpp"
 #include "plare/select/frames.hpp"
 #include "plare/train/trainer.hpp"
 
 PLARE_BEGIN_NAMESPACE
+namespace io {
+/// `detail::` names the same internals in every component: this one's and plare::core's.
+namespace detail {
+using namespace ::plare::detail;
+}  // namespace detail
 
 /// The "teacher" of an experiment on unlabelled data: no labels, so the run is BC on the
 /// sampled segments and the filter must be `no_filter`.
@@ -81,24 +87,25 @@ struct experiment {
   static constexpr bool labelled = !std::same_as<T, no_teacher>;
 
   // one line each, at the experiment's name, for the combinations that cannot work
-  static_assert(
-      plare::Policy<P> && DifferentiablePolicy<P>,
-      "plare::experiment: Policy must model DifferentiablePolicy (e.g. plare::mlp_policy<float>)");
+  static_assert(plare::Policy<P> && DifferentiablePolicy<P>,
+                "plare::io::experiment: Policy must model DifferentiablePolicy (e.g. "
+                "plare::mlp_policy<float>)");
   static_assert(
       PreferenceLoss<L, scalar_type>,
-      "plare::experiment: Loss must model PreferenceLoss<Loss, scalar> (e.g. plare::cpl_loss)");
+      "plare::io::experiment: Loss must model PreferenceLoss<Loss, scalar> (e.g. plare::cpl_loss)");
   static_assert(LabelFilter<F>,
-                "plare::experiment: Filter must model LabelFilter (e.g. plare::ignore_equal)");
-  static_assert(labelled || std::same_as<F, no_filter>,
-                "plare::experiment: a label filter needs labels, but Teacher is plare::no_teacher: "
-                "use plare::no_filter");
+                "plare::io::experiment: Filter must model LabelFilter (e.g. plare::ignore_equal)");
+  static_assert(
+      labelled || std::same_as<F, no_filter>,
+      "plare::io::experiment: a label filter needs labels, but Teacher is plare::io::no_teacher: "
+      "use plare::io::no_filter");
   static_assert(!labelled || plare::Teacher<T, segment_view<double>> ||
                     plare::Teacher<T, rendered_segment<double>>,
-                "plare::experiment: Teacher must model Teacher over segment_view<double> or "
+                "plare::io::experiment: Teacher must model Teacher over segment_view<double> or "
                 "rendered_segment<double>");
-  static_assert(
-      plare::FrameSelector<FS>,
-      "plare::experiment: FrameSelector must model FrameSelector (e.g. plare::first_middle_last)");
+  static_assert(plare::FrameSelector<FS>,
+                "plare::io::experiment: FrameSelector must model FrameSelector (e.g. "
+                "plare::first_middle_last)");
 
   using algorithm_type =
       std::conditional_t<labelled, cpl_algorithm<scalar_type, L>, bc_algorithm<scalar_type>>;
@@ -134,8 +141,8 @@ struct experiment {
                                              std::vector<training_pair> pairs) const {
     cfg.validate();
     if (labelled && cfg.algo != algorithm::cpl) [[unlikely]]
-      throw usage_error("algo",
-                        "a labelled experiment trains CPL; use Teacher = plare::no_teacher for BC");
+      throw usage_error(
+          "algo", "a labelled experiment trains CPL; use Teacher = plare::io::no_teacher for BC");
     if (!labelled) cfg.algo = algorithm::bc;
     P policy = make_policy<scalar_type>(ds, cfg);
     auto sched = make_schedule(cfg);
@@ -152,4 +159,5 @@ struct experiment {
   }
 };
 
+}  // namespace io
 PLARE_END_NAMESPACE

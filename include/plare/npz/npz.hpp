@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: MIT
-/// @file formats/npz.hpp
+/// @file npz/npz.hpp
 /// @brief NumPy `.npz` archives (a zip of `.npy` members, as `np.savez` / `np.savez_compressed`
 ///        write them) through libzip: read any member into a typed array with errors naming the
 ///        archive and the member, and write a compressed archive durably.
@@ -10,8 +10,7 @@
 #pragma once
 
 #if !defined(PLARE_HAS_NPZ)
-#error \
-    "plare/formats/npz.hpp needs the plare::npz CMake target (it defines PLARE_HAS_NPZ; libzip-dev)"
+#error "plare/npz/npz.hpp needs the plare::npz CMake target (it defines PLARE_HAS_NPZ; libzip-dev)"
 #endif
 
 #include <zip.h>
@@ -32,7 +31,11 @@
 #include "plare/io/npy.hpp"
 
 PLARE_BEGIN_NAMESPACE
-namespace formats {
+namespace npz {
+/// `detail::` names the same internals in every component: this one's and plare::core's.
+namespace detail {
+using namespace ::plare::detail;
+}  // namespace detail
 
 namespace detail {
 inline std::string zip_error_text(int code) {
@@ -308,5 +311,5 @@ class npz_writer {
   std::deque<member> members_;
 };
 
-}  // namespace formats
+}  // namespace npz
 PLARE_END_NAMESPACE

@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: MIT
-/// @file label/store.hpp
+/// @file io/label_store.hpp
 /// @brief The label store: an append-only, checksummed, crash-safe log of finished pairs.
 ///
 /// Why a record log and not SQLite. The store has exactly one writer, never updates or deletes,
@@ -39,7 +39,7 @@
 #pragma once
 
 #if !defined(PLARE_HAS_IO)
-#error "plare/label/store.hpp needs the plare::io CMake target (nlohmann-json)"
+#error "plare/io/label_store.hpp needs the plare::io CMake target (nlohmann-json)"
 #endif
 
 #include <fcntl.h>
@@ -72,6 +72,11 @@
 #include "plare/label/crc32c.hpp"
 
 PLARE_BEGIN_NAMESPACE
+namespace io {
+/// `detail::` names the same internals in every component: this one's and plare::core's.
+namespace detail {
+using namespace ::plare::detail;
+}  // namespace detail
 
 /// One finished request: the pair, and the teacher's label or failure with its raw answer and
 /// costs.
@@ -678,4 +683,5 @@ class label_store {
   std::thread writer_;
 };
 
+}  // namespace io
 PLARE_END_NAMESPACE

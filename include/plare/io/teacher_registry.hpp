@@ -1,19 +1,19 @@
 // SPDX-License-Identifier: MIT
-/// @file teacher/registry.hpp
+/// @file io/teacher_registry.hpp
 /// @brief The teacher registry: teachers by name, each a factory with typed options, as the task
 ///        registry is for environments. The `plare` program declares `plare label`'s teacher
 ///        options from these, so a new teacher is one file with its factory and one `add` line.
 ///
 /// @code
-/// plare::teacher_registry teachers = plare::builtin_teachers();
+/// plare::io::teacher_registry teachers = plare::io::builtin_teachers();
 /// nlohmann::json settings;
-/// plare::teacher_context ctx{ds, 64, seed, tasks, settings};
+/// plare::io::teacher_context ctx{ds, 64, seed, tasks, settings};
 /// auto t = teachers.make("noisy", {{"accuracy", 0.7002}, {"equal-rate", 0.0303}}, ctx);
 /// @endcode
 #pragma once
 
 #if !defined(PLARE_HAS_IO)
-#error "plare/teacher/registry.hpp needs the plare::io CMake target (nlohmann-json)"
+#error "plare/io/teacher_registry.hpp needs the plare::io CMake target (nlohmann-json)"
 #endif
 
 #include <functional>
@@ -32,6 +32,11 @@
 #include "plare/teacher/regret.hpp"
 
 PLARE_BEGIN_NAMESPACE
+namespace io {
+/// `detail::` names the same internals in every component: this one's and plare::core's.
+namespace detail {
+using namespace ::plare::detail;
+}  // namespace detail
 
 /// The segments registered teachers label: views into a double dataset (as `plare label` loads).
 using teacher_segment = segment_view<double>;
@@ -214,4 +219,5 @@ inline teacher_registry builtin_teachers() {
   return r;
 }
 
+}  // namespace io
 PLARE_END_NAMESPACE
