@@ -31,18 +31,18 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     return 0;
   }
   // the store: a header record, then the parts as run entries
-  std::string image(plare::detail::store_magic, sizeof(plare::detail::store_magic));
-  plare::detail::append_frame(image, R"({"type":"header","format":1,"settings":{}})");
+  std::string image(plare::io::detail::store_magic, sizeof(plare::io::detail::store_magic));
+  plare::io::detail::append_frame(image, R"({"type":"header","format":1,"settings":{}})");
   constexpr std::string_view sep = "\n@@REC\n";
   for (std::size_t pos = 0;;) {
     const auto next = rest.find(sep, pos);
-    plare::detail::append_frame(
+    plare::io::detail::append_frame(
         image, std::string(rest.substr(pos, next == rest.npos ? rest.npos : next - pos)));
     if (next == rest.npos) break;
     pos = next + sep.size();
   }
   plare_fuzz::expect_clean_failure([&] {
-    const auto c = plare::detail::parse_store(image, "labels.plrl");
+    const auto c = plare::io::detail::parse_store(image, "labels.plrl");
     (void)plare::http::detail::read_batch_entries(c, "labels.plrl");
   });
   return 0;

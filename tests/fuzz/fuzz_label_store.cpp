@@ -19,19 +19,19 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   if (data[0] & 1) {
     image.assign(rest);
   } else {
-    image.assign(plare::detail::store_magic, sizeof(plare::detail::store_magic));
+    image.assign(plare::io::detail::store_magic, sizeof(plare::io::detail::store_magic));
     constexpr std::string_view sep = "\n@@REC\n";
     std::size_t pos = 0;
     for (;;) {
       const auto next = rest.find(sep, pos);
-      plare::detail::append_frame(
+      plare::io::detail::append_frame(
           image, std::string(rest.substr(pos, next == rest.npos ? rest.npos : next - pos)));
       if (next == rest.npos) break;
       pos = next + sep.size();
     }
   }
   plare_fuzz::expect_clean_failure([&] {
-    const auto c = plare::detail::parse_store(image, "labels.plrl");
+    const auto c = plare::io::detail::parse_store(image, "labels.plrl");
     (void)plare::io::open_batch_jobs(c);
   });
   return 0;

@@ -141,7 +141,7 @@ std::string store_payloads(const std::vector<std::string>& payloads) {
 }
 
 void label_store_seeds() {
-  using plare::detail::dump_json;
+  using plare::io::detail::dump_json;
   const std::string header = R"({"type":"header","format":1,"settings":{"pairs":2,"seed":1}})";
   plare::io::store_record ok{0,
                              0,
@@ -155,12 +155,12 @@ void label_store_seeds() {
       1,        1, {{0, 1, 5}, {2, 0, 5}}, plare::teacher_result::failure("HTTP 503", "busy"),
       "gemini", 1};
   const std::vector<std::string> payloads = {
-      header, dump_json(plare::detail::record_to_json(ok)),
-      dump_json(plare::detail::record_to_json(bad)),
+      header, dump_json(plare::io::detail::record_to_json(ok)),
+      dump_json(plare::io::detail::record_to_json(bad)),
       R"({"type":"batch_submit","display_name":"plare-1","stage":1,"items":[[0,0],[1,1]],"unix_ms":5})"};
   seed("label_store", "framed", std::string(1, '\0') + store_payloads(payloads));
-  std::string image(plare::detail::store_magic, sizeof(plare::detail::store_magic));
-  for (const auto& p : payloads) plare::detail::append_frame(image, p);
+  std::string image(plare::io::detail::store_magic, sizeof(plare::io::detail::store_magic));
+  for (const auto& p : payloads) plare::io::detail::append_frame(image, p);
   seed("label_store", "raw", std::string(1, '\1') + image);
   seed("label_store", "raw_torn", std::string(1, '\1') + image.substr(0, image.size() - 7));
   // a real store file, written by label_store itself

@@ -234,11 +234,11 @@ TEST_CASE(
 TEST_CASE("fuzz regressions: a record's integers out of range are a damaged record, not UB") {
   const std::string header = R"({"type":"header","format":1,"settings":{}})";
   auto parse_error = [&](const std::string& record) {
-    std::string image(plare::detail::store_magic, sizeof(plare::detail::store_magic));
-    plare::detail::append_frame(image, header);
-    plare::detail::append_frame(image, record);
+    std::string image(plare::io::detail::store_magic, sizeof(plare::io::detail::store_magic));
+    plare::io::detail::append_frame(image, header);
+    plare::io::detail::append_frame(image, record);
     try {
-      (void)plare::detail::parse_store(image, "labels.plrl");
+      (void)plare::io::detail::parse_store(image, "labels.plrl");
     } catch (const plare::io::store_corruption& e) {
       CHECK(e.file() == "labels.plrl");
       CHECK(e.field() == "record");

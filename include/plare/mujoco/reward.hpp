@@ -13,6 +13,7 @@
 #include "plare/config.hpp"
 
 PLARE_BEGIN_NAMESPACE
+namespace detail {}  // namespace detail
 namespace mujoco {
 /// `detail::` names the same internals in every component: this one's and plare::core's.
 namespace detail {
