@@ -16,7 +16,7 @@
 #include <map>
 #include <plare/core/rng.hpp>
 #include <plare/io/dataset_io.hpp>
-#include <plare/train/checkpoint.hpp>
+#include <plare/io/checkpoint.hpp>
 #include <thread>
 
 #include "cli_test_util.hpp"
@@ -109,7 +109,7 @@ std::size_t stage_dirs(const fs::path& dir) {
 /// behind `last_step`, which moves to its step.
 void check_step_advanced(const fs::path& ckpt, int kills, long long& last_step) {
   if (!fs::exists(ckpt)) return;
-  const auto m = plare::read_checkpoint_manifest(ckpt);  // recovers, verifies the format
+  const auto m = plare::io::read_checkpoint_manifest(ckpt);  // recovers, verifies the format
   const auto step = m["step"].get<long long>();
   CHECK_MESSAGE(step >= last_step, "kill " << kills << ": the checkpoint went back from step "
                                            << last_step << " to " << step);
