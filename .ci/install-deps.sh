@@ -19,6 +19,7 @@ packages=(
   libhdf5-dev                         # plare::hdf5 (Minari and D4RL datasets)
   python3-numpy                       # the tests check that numpy reads what we write
   python3-h5py                        # ... and that h5py reads our HDF5 (the tests write fixtures with both)
+  clang-format                        # the format.check test (.clang-format, Debian's clang-format 14)
 )
 for group in "$@"; do
   case $group in

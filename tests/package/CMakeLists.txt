@@ -21,6 +21,17 @@ add_test(NAME layout.folders
                  -P ${PROJECT_SOURCE_DIR}/cmake/plare_check_layout.cmake)
 set_tests_properties(layout.folders PROPERTIES LABELS "package;fast"
                      PASS_REGULAR_EXPRESSION "plare layout ok: ")
+# the house style (.clang-format) on every C++ file: Debian's clang-format 14 (.ci installs it);
+# without it the check is left out, and says so at configure time
+find_program(PLARE_CLANG_FORMAT NAMES clang-format-14 clang-format)
+if(PLARE_CLANG_FORMAT)
+  add_test(NAME format.check
+           COMMAND ${CMAKE_COMMAND} -DCLANG_FORMAT=${PLARE_CLANG_FORMAT}
+                   -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -P ${PROJECT_SOURCE_DIR}/cmake/plare_check_format.cmake)
+  set_tests_properties(format.check PROPERTIES LABELS "fast" PASS_REGULAR_EXPRESSION "plare format ok: ")
+else()
+  message(STATUS "plare: no clang-format, so no format.check test")
+endif()
 
 if(NOT TARGET plare::io)
   return()
