@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The `slow` test tier: kill -9 loops at random moments of plare train, generate and label
 # (about a minute on 2 cores), and the installed-package consumers that compile much
-# (package.umbrella: every umbrella header alone; package.deploy: examples/deploy). Reuses
+# (package.headers: every header alone; package.deploy: examples/deploy). Reuses
 # the Release build of .ci/test.sh.
 set -euo pipefail
 cd "$(dirname "$0")/.."

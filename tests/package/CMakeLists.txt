@@ -59,33 +59,9 @@ add_test(NAME package.add_subdirectory
 set_tests_properties(package.add_subdirectory PROPERTIES LABELS package
                      PASS_REGULAR_EXPRESSION "consumer ok: 3 episodes")
 
-# every umbrella header (plare/plare.hpp and one per component) compiles alone in a consumer of
-# the installed package, against its own component's target
-set(_umbrellas core)
-foreach(c IN LISTS PLARE_COMPONENTS)
-  if(NOT c STREQUAL "core")
-    list(APPEND _umbrellas ${c})
-  endif()
-  if(c STREQUAL "http" AND TARGET plare::image AND TARGET plare::io)
-    list(APPEND _umbrellas http+image+io)
-  endif()
-endforeach()
-list(JOIN _umbrellas " " _umbrella_text)
-string(REPLACE "+" "\\+" _umbrella_regex "${_umbrella_text}")
-add_test(NAME package.umbrella
-  COMMAND ${CMAKE_CTEST_COMMAND} --build-and-test
-    ${CMAKE_CURRENT_SOURCE_DIR}/umbrella ${CMAKE_CURRENT_BINARY_DIR}/umbrella
-    --build-generator ${CMAKE_GENERATOR}
-    --build-options -DCMAKE_PREFIX_PATH=${_prefix} -DCMAKE_BUILD_TYPE=
-    --test-command umbrella)
-# eight translation units, built two at a time: about a minute and a half of compiling, so the
-# `slow` tier (.ci/slow.sh, part of CI), not the Release suite
-set_tests_properties(package.umbrella PROPERTIES FIXTURES_REQUIRED plare_installed LABELS "package;slow"
-                     ENVIRONMENT CMAKE_BUILD_PARALLEL_LEVEL=2
-                     PASS_REGULAR_EXPRESSION "umbrella headers ok: ${_umbrella_regex}\n")
-
-# every header compiles alone against its component's target (and its partners'), in a consumer
-# of the installed package: the layout rule on the compiler (README, Design)
+# every header, and every umbrella header, compiles alone against its component's target (and its
+# partners'), in a consumer of the installed package: the layout rule on the compiler (README,
+# Design)
 set(_expected)
 foreach(c IN LISTS PLARE_ALL_COMPONENTS)
   set(ok TRUE)
@@ -106,9 +82,14 @@ foreach(c IN LISTS PLARE_ALL_COMPONENTS)
   if(c STREQUAL "core")
     list(LENGTH PLARE_TOP_HEADERS_core k)
     math(EXPR n "${n} + ${k}")
+  elseif(EXISTS ${PROJECT_SOURCE_DIR}/include/plare/${c}.hpp)
+    math(EXPR n "${n} + 1")  # its umbrella header
   endif()
   list(APPEND _expected "${c}=${n}")
 endforeach()
+if(TARGET plare::http)
+  list(APPEND _expected "http-alone=1")
+endif()
 list(JOIN _expected " " _expected_text)
 add_test(NAME package.headers
   COMMAND ${CMAKE_CTEST_COMMAND} --build-and-test
@@ -116,7 +97,7 @@ add_test(NAME package.headers
     --build-generator ${CMAKE_GENERATOR}
     --build-options -DCMAKE_PREFIX_PATH=${_prefix} -DCMAKE_BUILD_TYPE= -DPLARE_LAYOUT=${_layout}
     --test-command headers)
-# about a hundred translation units at -O0, two at a time: the `slow` tier, like package.umbrella
+# about 140 translation units at -O0, two at a time: the `slow` tier (.ci/slow.sh)
 set_tests_properties(package.headers PROPERTIES FIXTURES_REQUIRED plare_installed LABELS "package;slow"
                      ENVIRONMENT CMAKE_BUILD_PARALLEL_LEVEL=2
                      PASS_REGULAR_EXPRESSION "headers ok: ${_expected_text}\n")
@@ -131,7 +112,7 @@ if(TARGET plare::mujoco AND TARGET plare_cli)
       --test-command ${CMAKE_COMMAND} -DPLARE=$<TARGET_FILE:plare_cli>
         -DDEPLOY=${CMAKE_CURRENT_BINARY_DIR}/deploy/deploy -DWORK=${CMAKE_CURRENT_BINARY_DIR}/deploy_run
         -P ${CMAKE_CURRENT_SOURCE_DIR}/deploy_run.cmake)
-  # a compile of the MuJoCo headers in Release: the `slow` tier, like package.umbrella
+  # a compile of the MuJoCo headers in Release: the `slow` tier, like package.headers
   set_tests_properties(package.deploy PROPERTIES FIXTURES_REQUIRED plare_installed LABELS "package;slow"
                        PASS_REGULAR_EXPRESSION "act latency over 5 actions: p50 [0-9.]+ us, p90 [0-9.]+ us, p99 [0-9.]+ us, max [0-9.]+ us")
 endif()

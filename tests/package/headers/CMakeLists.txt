@@ -1,5 +1,6 @@
-# Every header of every component compiles alone, in a consumer of the installed package, against
-# its own component's target and its partners' only (cmake/plare_components.cmake, the README's
+# Every header of every component, and each component's umbrella header (plare/plare.hpp,
+# plare/io.hpp, ...), compiles alone, in a consumer of the installed package, against its own
+# component's target and its partners' only (cmake/plare_components.cmake, the README's
 # Design): a header of a core folder that needs plare::io (or any other component) fails here.
 # PLARE_LAYOUT: the map folder -> component (tests/package writes it).
 cmake_minimum_required(VERSION 3.25)
@@ -32,6 +33,8 @@ foreach(c IN LISTS PLARE_ALL_COMPONENTS)
     foreach(t IN LISTS PLARE_TOP_HEADERS_core)
       list(APPEND headers ${t}.hpp)
     endforeach()
+  elseif(EXISTS ${_inc}/plare/${c}.hpp)
+    list(APPEND headers ${c}.hpp)  # the component's umbrella header
   endif()
   set(tus)
   foreach(h IN LISTS headers)
@@ -50,6 +53,19 @@ foreach(c IN LISTS PLARE_ALL_COMPONENTS)
   list(APPEND _summary "${c}=${n}")
   list(APPEND _all_links ${links})
 endforeach()
+# plare/http.hpp also alone against plare::http (the VLM teachers drop out without plare::image):
+# with the umbrellas above, what package.umbrella compiled before it was folded in here
+if(TARGET plare::http)
+  set(tu ${CMAKE_CURRENT_BINARY_DIR}/http_alone/http_hpp.cpp)
+  file(WRITE ${tu}.in "#include <plare/http.hpp>\n")
+  configure_file(${tu}.in ${tu} COPYONLY)
+  add_library(headers_http_alone OBJECT ${tu})
+  target_link_libraries(headers_http_alone PRIVATE plare::http)
+  target_compile_options(headers_http_alone PRIVATE -O0)
+  list(APPEND _objects $<TARGET_OBJECTS:headers_http_alone>)
+  list(APPEND _summary "http-alone=1")
+  list(APPEND _all_links plare::http)
+endif()
 list(JOIN _summary " " _summary_text)
 add_executable(headers ${CMAKE_CURRENT_SOURCE_DIR}/main.cpp ${_objects})
 list(REMOVE_DUPLICATES _all_links)
