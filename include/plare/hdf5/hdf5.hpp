@@ -278,10 +278,9 @@ class h5_reader {
   std::optional<std::int64_t> int_attribute(const std::string& path,
                                             const std::string& name) const {
     detail::quiet_hdf5 quiet;
-    if (H5Aexists_by_name(f_.get(), path.c_str(), name.c_str(), H5P_DEFAULT) <= 0)
-      return std::nullopt;
-    detail::h5id a(H5Aopen_by_name(f_.get(), path.c_str(), name.c_str(), H5P_DEFAULT, H5P_DEFAULT),
-                   H5Aclose);
+    auto found = open_attribute(path, name);
+    if (!found) return std::nullopt;
+    const detail::h5id& a = *found;
     if (!a) throw data_error(file_, path + "@" + name, "cannot open attribute");
     detail::h5id t(H5Aget_type(a.get()), H5Tclose);
     if (H5Tget_class(t.get()) != H5T_INTEGER)
@@ -296,10 +295,9 @@ class h5_reader {
   std::optional<std::string> string_attribute(const std::string& path,
                                               const std::string& name) const {
     detail::quiet_hdf5 quiet;
-    if (H5Aexists_by_name(f_.get(), path.c_str(), name.c_str(), H5P_DEFAULT) <= 0)
-      return std::nullopt;
-    detail::h5id a(H5Aopen_by_name(f_.get(), path.c_str(), name.c_str(), H5P_DEFAULT, H5P_DEFAULT),
-                   H5Aclose);
+    auto found = open_attribute(path, name);
+    if (!found) return std::nullopt;
+    const detail::h5id& a = *found;
     detail::h5id t(H5Aget_type(a.get()), H5Tclose);
     if (!a || H5Tget_class(t.get()) != H5T_STRING) return std::nullopt;
     if (H5Tis_variable_str(t.get()) > 0) {
@@ -320,6 +318,16 @@ class h5_reader {
   }
 
  private:
+  /// The attribute `name` of object `path`, opened (an invalid id when it is there but will not
+  /// open: the callers say what that means for them), or nothing when there is no such attribute.
+  std::optional<detail::h5id> open_attribute(const std::string& path,
+                                             const std::string& name) const {
+    if (H5Aexists_by_name(f_.get(), path.c_str(), name.c_str(), H5P_DEFAULT) <= 0)
+      return std::nullopt;
+    return detail::h5id(
+        H5Aopen_by_name(f_.get(), path.c_str(), name.c_str(), H5P_DEFAULT, H5P_DEFAULT), H5Aclose);
+  }
+
   std::string file_;
   detail::h5id f_;
 };
