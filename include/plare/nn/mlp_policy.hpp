@@ -91,28 +91,7 @@ class mlp_policy {
   /// Builds the network and initialises it from `g`: orthogonal weights (gain 1, every layer,
   /// the output layer too) and zero biases, layer by layer from the input.
   /// @throws usage_error for a bad configuration.
-  mlp_policy(mlp_config config, rng& g) : config_(std::move(config)) {
-    config_.validate();
-    sizes_.push_back(config_.observation_dim);
-    for (index h : config_.hidden) sizes_.push_back(h);
-    sizes_.push_back(config_.action_dim);
-    index off = 0;
-    for (index l = 0; l < layer_count(); ++l) {
-      w_off_.push_back(off);
-      off += out_dim(l) * in_dim(l);
-      b_off_.push_back(off);
-      off += out_dim(l);
-    }
-    params_ = vector<Scalar>::Zero(off);
-    for (index l = 0; l < layer_count(); ++l)
-      orthogonal_init(params_.data() + w_off_[static_cast<std::size_t>(l)], out_dim(l), in_dim(l),
-                      1.0, g);
-    const auto nh = config_.hidden.size();
-    h_.resize(nh);
-    mask_.resize(nh);
-    keys_.resize(nh);
-    d_.resize(nh + 1);
-  }
+  mlp_policy(mlp_config config, rng& g);
 
   const mlp_config& config() const noexcept { return config_; }
   index observation_dim() const noexcept { return config_.observation_dim; }
@@ -142,22 +121,7 @@ class mlp_policy {
   /// column of the D x N `obs` into the A x N `out`. It is const and may be called concurrently;
   /// up to `act_stack_entries` hidden activations (e.g. one column of 512-wide layers, the
   /// 10 Hz controller's call) live on the stack, so that path allocates nothing.
-  void act(const_matrix_ref<Scalar> obs, matrix_ref<Scalar> out) const {
-    check_input(obs, "observations");
-    if (!(out.rows() == action_dim() && out.cols() == obs.cols())) [[unlikely]]
-      throw usage_error("actions", "output is " + std::to_string(out.rows()) + "x" +
-                                       std::to_string(out.cols()) + ", expected " +
-                                       std::to_string(action_dim()) + "x" +
-                                       std::to_string(obs.cols()));
-    const index widest = *std::max_element(config_.hidden.begin(), config_.hidden.end());
-    if (widest * obs.cols() <= act_stack_entries) {
-      alignas(64) Scalar a[act_stack_entries], b[act_stack_entries];
-      eval_layers(obs, out, a, b);
-    } else {
-      std::vector<Scalar> a(static_cast<std::size_t>(widest * obs.cols())), b(a.size());
-      eval_layers(obs, out, a.data(), b.data());
-    }
-  }
+  void act(const_matrix_ref<Scalar> obs, matrix_ref<Scalar> out) const;
   /// Hidden activations `act` keeps on the stack (two buffers of this many scalars).
   static constexpr index act_stack_entries = 2048;
   /// Columns per tile of the training passes (a 512 x 256 float tile is 512 KiB: fits in L2).
@@ -167,16 +131,7 @@ class mlp_policy {
   /// fresh inverted-dropout masks (see the file comment), keeps what `backward` needs and
   /// returns the A x N means. `x` must stay alive and unchanged until `backward` (it is not
   /// copied).
-  const matrix<Scalar>& forward_train(const_matrix_ref<Scalar> x, rng& g) {
-    check_input(x, "observations");
-    ensure_shapes(x.cols());
-    if (config_.dropout > 0) {
-      for (auto& k : keys_) k = g();
-      mode_ = mask_mode::drawn;
-      masks_written_ = false;
-    }
-    return forward_with_masks(x);
-  }
+  const matrix<Scalar>& forward_train(const_matrix_ref<Scalar> x, rng& g);
 
   /// The dropout masks of the last training forward pass (written out on this call) or of the
   /// next `forward_fixed_masks`: one hidden_l x N matrix of 0 or 1/(1-p) per hidden layer.
@@ -207,43 +162,11 @@ class mlp_policy {
     }
   }
   /// Training-mode forward pass with the current `masks()` (no randomness).
-  const matrix<Scalar>& forward_fixed_masks(const_matrix_ref<Scalar> x) {
-    check_input(x, "observations");
-    if (h_.empty() || h_[0].cols() != x.cols()) [[unlikely]]
-      throw usage_error(
-          "masks", "call prepare(" + std::to_string(x.cols()) + ") before forward_fixed_masks");
-    if (config_.dropout > 0) {
-      for (const auto& m : mask_)
-        if (!(m.cols() == x.cols())) [[unlikely]]
-          throw usage_error(
-              "masks", "call prepare(" + std::to_string(x.cols()) + ") before forward_fixed_masks");
-      mode_ = mask_mode::fixed;
-    }
-    return forward_with_masks(x);
-  }
+  const matrix<Scalar>& forward_fixed_masks(const_matrix_ref<Scalar> x);
 
   /// Backward pass of the last training forward pass: takes dLoss/dmeans (A x N) and writes
   /// dLoss/dparameters into `grad` (laid out like `parameters()`; overwritten, not added to).
-  void backward(const_matrix_ref<Scalar> d_out, std::span<Scalar> grad) {
-    if (!(d_out.rows() == action_dim() && d_out.cols() == y_.cols())) [[unlikely]]
-      throw usage_error("d_out", "gradient is " + std::to_string(d_out.rows()) + "x" +
-                                     std::to_string(d_out.cols()) +
-                                     ", the last forward pass gave " + std::to_string(y_.rows()) +
-                                     "x" + std::to_string(y_.cols()));
-    if (!(static_cast<index>(grad.size()) == parameter_count())) [[unlikely]]
-      throw usage_error("grad", "has " + std::to_string(grad.size()) + " entries, the policy has " +
-                                    std::to_string(parameter_count()) + " parameters");
-    // 1. per tile: dz of every layer, top down (each dz tile feeds the next GEMM from cache)
-    for_tiles(y_.cols(), [&](index c0, index w) { backward_tile(d_out, c0, w); });
-    // 2. weight and bias gradients: reductions over all N columns, one GEMM per layer with its
-    //    output split over threads (no partial sums, so no reduction order depends on threads)
-    for (index l = 0; l < layer_count(); ++l) {
-      if (l == 0)
-        weight_gradient(l, input(), grad);
-      else
-        weight_gradient(l, h_[static_cast<std::size_t>(l) - 1], grad);
-    }
-  }
+  void backward(const_matrix_ref<Scalar> d_out, std::span<Scalar> grad);
 
   /// The means of the last training forward pass (A x N).
   const matrix<Scalar>& output() const noexcept { return y_; }
@@ -441,6 +364,104 @@ class mlp_policy {
   const Scalar* x_data_ = nullptr;
   index x_rows_ = 0, x_cols_ = 0, x_stride_ = 0;
 };
+
+// The heavy members, out of the class: not inline, so an explicit instantiation declaration
+// (PLARE_EXTERN_TEMPLATES) keeps every translation unit but one from compiling them again.
+template <Real Scalar>
+mlp_policy<Scalar>::mlp_policy(mlp_config config, rng& g) : config_(std::move(config)) {
+  config_.validate();
+  sizes_.push_back(config_.observation_dim);
+  for (index h : config_.hidden) sizes_.push_back(h);
+  sizes_.push_back(config_.action_dim);
+  index off = 0;
+  for (index l = 0; l < layer_count(); ++l) {
+    w_off_.push_back(off);
+    off += out_dim(l) * in_dim(l);
+    b_off_.push_back(off);
+    off += out_dim(l);
+  }
+  params_ = vector<Scalar>::Zero(off);
+  for (index l = 0; l < layer_count(); ++l)
+    orthogonal_init(params_.data() + w_off_[static_cast<std::size_t>(l)], out_dim(l), in_dim(l),
+                    1.0, g);
+  const auto nh = config_.hidden.size();
+  h_.resize(nh);
+  mask_.resize(nh);
+  keys_.resize(nh);
+  d_.resize(nh + 1);
+}
+
+template <Real Scalar>
+void mlp_policy<Scalar>::act(const_matrix_ref<Scalar> obs, matrix_ref<Scalar> out) const {
+  check_input(obs, "observations");
+  if (!(out.rows() == action_dim() && out.cols() == obs.cols())) [[unlikely]]
+    throw usage_error("actions", "output is " + std::to_string(out.rows()) + "x" +
+                                     std::to_string(out.cols()) + ", expected " +
+                                     std::to_string(action_dim()) + "x" +
+                                     std::to_string(obs.cols()));
+  const index widest = *std::max_element(config_.hidden.begin(), config_.hidden.end());
+  if (widest * obs.cols() <= act_stack_entries) {
+    alignas(64) Scalar a[act_stack_entries], b[act_stack_entries];
+    eval_layers(obs, out, a, b);
+  } else {
+    std::vector<Scalar> a(static_cast<std::size_t>(widest * obs.cols())), b(a.size());
+    eval_layers(obs, out, a.data(), b.data());
+  }
+}
+
+template <Real Scalar>
+const matrix<Scalar>& mlp_policy<Scalar>::forward_train(const_matrix_ref<Scalar> x, rng& g) {
+  check_input(x, "observations");
+  ensure_shapes(x.cols());
+  if (config_.dropout > 0) {
+    for (auto& k : keys_) k = g();
+    mode_ = mask_mode::drawn;
+    masks_written_ = false;
+  }
+  return forward_with_masks(x);
+}
+
+template <Real Scalar>
+const matrix<Scalar>& mlp_policy<Scalar>::forward_fixed_masks(const_matrix_ref<Scalar> x) {
+  check_input(x, "observations");
+  if (h_.empty() || h_[0].cols() != x.cols()) [[unlikely]]
+    throw usage_error("masks",
+                      "call prepare(" + std::to_string(x.cols()) + ") before forward_fixed_masks");
+  if (config_.dropout > 0) {
+    for (const auto& m : mask_)
+      if (!(m.cols() == x.cols())) [[unlikely]]
+        throw usage_error(
+            "masks", "call prepare(" + std::to_string(x.cols()) + ") before forward_fixed_masks");
+    mode_ = mask_mode::fixed;
+  }
+  return forward_with_masks(x);
+}
+
+template <Real Scalar>
+void mlp_policy<Scalar>::backward(const_matrix_ref<Scalar> d_out, std::span<Scalar> grad) {
+  if (!(d_out.rows() == action_dim() && d_out.cols() == y_.cols())) [[unlikely]]
+    throw usage_error("d_out", "gradient is " + std::to_string(d_out.rows()) + "x" +
+                                   std::to_string(d_out.cols()) + ", the last forward pass gave " +
+                                   std::to_string(y_.rows()) + "x" + std::to_string(y_.cols()));
+  if (!(static_cast<index>(grad.size()) == parameter_count())) [[unlikely]]
+    throw usage_error("grad", "has " + std::to_string(grad.size()) + " entries, the policy has " +
+                                  std::to_string(parameter_count()) + " parameters");
+  // 1. per tile: dz of every layer, top down (each dz tile feeds the next GEMM from cache)
+  for_tiles(y_.cols(), [&](index c0, index w) { backward_tile(d_out, c0, w); });
+  // 2. weight and bias gradients: reductions over all N columns, one GEMM per layer with its
+  //    output split over threads (no partial sums, so no reduction order depends on threads)
+  for (index l = 0; l < layer_count(); ++l) {
+    if (l == 0)
+      weight_gradient(l, input(), grad);
+    else
+      weight_gradient(l, h_[static_cast<std::size_t>(l) - 1], grad);
+  }
+}
+
+#if defined(PLARE_EXTERN_TEMPLATES)
+extern template class mlp_policy<float>;
+extern template class mlp_policy<double>;
+#endif
 
 static_assert(DifferentiablePolicy<mlp_policy<float>>);
 static_assert(DifferentiablePolicy<mlp_policy<double>>);
