@@ -496,15 +496,16 @@ bool fake_gemini::validate(const nlohmann::json& j, httplib::Response& r,
   return true;
 }
 
+int fake_gemini::count_arrival(std::size_t body_hash) {
+  std::lock_guard lk(m_);
+  return ++arrivals_[body_hash];
+}
+
 void fake_gemini::generate(const httplib::Request& q, httplib::Response& r) {
   const auto arrived = std::chrono::steady_clock::now();
   in_flight_guard guard(in_flight_, max_in_flight_);
-  int arrival = 0;
   const auto h = std::hash<std::string>{}(q.body);
-  {
-    std::lock_guard lk(m_);
-    arrival = ++arrivals_[h];
-  }
+  const int arrival = count_arrival(h);
   if (!auth(q, r)) return record(q, false, fault::none);
   if (!model_known(q.matches[1], r, "generateContent")) return record(q, false, fault::none);
   if (q.body.size() > payload_limit) {
@@ -775,12 +776,8 @@ bool fake_gemini::validate_chat(const nlohmann::json& j, httplib::Response& r, b
 void fake_gemini::chat(const httplib::Request& q, httplib::Response& r, bool compat) {
   const auto arrived = std::chrono::steady_clock::now();
   in_flight_guard guard(in_flight_, max_in_flight_);
-  int arrival = 0;
   const auto h = std::hash<std::string>{}(q.body);
-  {
-    std::lock_guard lk(m_);
-    arrival = ++arrivals_[h];
-  }
+  const int arrival = count_arrival(h);
   if (!chat_auth(q, r, compat)) return record(q, false, fault::none);
   if (q.body.size() > payload_limit) {
     record(q, false, fault::none);

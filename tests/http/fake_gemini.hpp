@@ -164,6 +164,9 @@ class fake_gemini {
   bool model_known(const std::string& m, httplib::Response& r, const char* method);
   void get_model(const httplib::Request& q, httplib::Response& r);
   void record(const httplib::Request& q, bool images, fault f);
+  /// How many times a request with this body hash has arrived, this one counted (retries of one
+  /// request share a body: the faults keyed on "the n-th arrival" read this).
+  int count_arrival(std::size_t body_hash);
   void problem(const std::string& p);
   bool validate(const nlohmann::json& j, httplib::Response& r,
                 std::vector<plare::rgb_image>& images, std::vector<std::string>& texts,
