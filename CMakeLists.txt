@@ -71,6 +71,15 @@ if(PLARE_BUILD_TESTS OR PLARE_BUILD_EXAMPLES OR PLARE_BUILD_BENCHMARKS OR PLARE_
     endif()
   endif()
   message(STATUS "plare executables: ${_plare_isa}, OpenMP ${_plare_omp}")
+  # plare_instances (cmake/instances.cpp): the explicit instantiations of the heavy float and
+  # double templates, compiled once per build with the flags the program and the tests share. A
+  # target that links it sees PLARE_EXTERN_TEMPLATES, so its translation units declare those
+  # instantiations instead of compiling them again (the program's unity TU and each test's). A
+  # target built without OpenMP must not link it: its plare code lives in another inline
+  # namespace (config.hpp's ABI tag) and instantiates its own.
+  add_library(plare_instances STATIC ${PROJECT_SOURCE_DIR}/cmake/instances.cpp)
+  target_link_libraries(plare_instances PUBLIC plare::core plare_dev_flags plare_fast_flags)
+  target_compile_definitions(plare_instances PUBLIC PLARE_EXTERN_TEMPLATES)
 endif()
 
 # examples before tests: the program's own tests need its target

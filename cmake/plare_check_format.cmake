@@ -1,10 +1,10 @@
 # The tree is in the house style of .clang-format (issue 23): clang-format --dry-run -Werror over
-# every C++ file of include/, tests/, examples/ and benchmarks/, run as `ctest -R format.check`.
+# every C++ file of include/, tests/, examples/, benchmarks/ and cmake/, run as `ctest -R format.check`.
 # Fix with: git ls-files '*.hpp' '*.cpp' | xargs clang-format -i
 # Usage: cmake -DCLANG_FORMAT=... -DSOURCE_DIR=... -P plare_check_format.cmake
 cmake_minimum_required(VERSION 3.25)
 set(_files)
-foreach(d include tests examples benchmarks)
+foreach(d include tests examples benchmarks cmake)
   file(GLOB_RECURSE f ${SOURCE_DIR}/${d}/*.hpp ${SOURCE_DIR}/${d}/*.cpp)
   list(APPEND _files ${f})
 endforeach()

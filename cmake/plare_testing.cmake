@@ -20,17 +20,6 @@ if(PLARE_PCH_TESTS AND NOT TARGET plare_test_pch)
   target_compile_options(plare_test_pch PRIVATE -fpch-preprocess)
 endif()
 
-# The explicit instantiations the tests share (tests/instances.cpp: mlp_policy<float> and
-# <double>), compiled once with the tests' flags; a test that links it sees
-# PLARE_EXTERN_TEMPLATES, so its translation unit declares them instead of compiling them again.
-# Only the tests built with plare_fast_flags link it: a NO_OPENMP test lives in another inline
-# namespace (config.hpp's ABI tag) and instantiates its own.
-if(NOT TARGET plare_test_instances)
-  add_library(plare_test_instances STATIC ${PROJECT_SOURCE_DIR}/tests/instances.cpp)
-  target_link_libraries(plare_test_instances PUBLIC plare::core plare_dev_flags plare_fast_flags)
-  target_compile_definitions(plare_test_instances PUBLIC PLARE_EXTERN_TEMPLATES)
-endif()
-
 # plare_add_test(<name> SOURCES <files...> [LINKS <targets...>] [LABELS <labels...>]
 #                [TIMEOUT <s>] [ENVIRONMENT <k=v...>] [NO_OPENMP] [NO_UNITY] [NO_CTEST] [NO_PCH])
 # One executable per area; one CTest test per executable, or, with NO_CTEST, none here and one per
@@ -63,7 +52,7 @@ function(plare_add_test name)
   if(T_NO_OPENMP)
     set(_flags plare_native_flags)
   else()
-    set(_flags plare_fast_flags plare_test_instances)
+    set(_flags plare_fast_flags plare_instances)
     # NO_PCH: a test that must define macros before Eigen is first included (alloc_counter.hpp)
     if(TARGET plare_test_pch AND NOT T_NO_PCH)
       target_precompile_headers(${name} REUSE_FROM plare_test_pch)

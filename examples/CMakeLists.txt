@@ -23,7 +23,9 @@ endif()
 # compiling any of it again; PUBLIC, so both get the same flags (plare_fast_flags: -march=native,
 # OpenMP)
 add_library(plare_cli_objects OBJECT ${PLARE_CLI_SOURCES})
-target_link_libraries(plare_cli_objects PUBLIC plare::core plare::io CLI11::CLI11 plare_dev_flags plare_fast_flags)
+# plare_instances: the heavy float/double instantiations compiled in their own translation unit
+# (cmake/instances.cpp), beside the program's, so a clean build's two jobs share them
+target_link_libraries(plare_cli_objects PUBLIC plare::core plare::io CLI11::CLI11 plare_dev_flags plare_fast_flags plare_instances)
 if(TARGET yaml-cpp)
   target_link_libraries(plare_cli_objects PUBLIC yaml-cpp)
 endif()
@@ -47,4 +49,4 @@ target_link_libraries(plare_cli PRIVATE plare_cli_objects)
 # a PLARE run configured at compile time (plare::io::experiment; issue 16)
 add_executable(point_mass_experiment ${CMAKE_CURRENT_SOURCE_DIR}/experiment/point_mass_experiment.cpp)
 set_target_properties(point_mass_experiment PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
-target_link_libraries(point_mass_experiment PRIVATE plare::core plare::io plare_dev_flags plare_fast_flags)
+target_link_libraries(point_mass_experiment PRIVATE plare::core plare::io plare_dev_flags plare_fast_flags plare_instances)
