@@ -8,6 +8,7 @@
 
 #include <Eigen/Core>
 #include <fstream>
+#include <iterator>
 #include <string>
 #include <thread>
 #include <vector>
@@ -35,37 +36,40 @@ struct build_info {
 
 namespace detail {
 
-/// The extensions this translation unit was compiled for, widest last.
+/// The extensions this translation unit was compiled for, widest last. Built from one array in
+/// one step: GCC 12 reports a false -Warray-bounds inside vector<string>::emplace_back's
+/// reallocation when this is inlined into a large translation unit (the program's unity TU).
 inline std::vector<std::string> compiled_features() {
-  std::vector<std::string> f;
+  static constexpr const char* names[] = {
 #ifdef __SSE2__
-  f.emplace_back("sse2");
+      "sse2",
 #endif
 #ifdef __AVX__
-  f.emplace_back("avx");
+      "avx",
 #endif
 #ifdef __FMA__
-  f.emplace_back("fma");
+      "fma",
 #endif
 #ifdef __AVX2__
-  f.emplace_back("avx2");
+      "avx2",
 #endif
 #ifdef __AVX512F__
-  f.emplace_back("avx512f");
+      "avx512f",
 #endif
 #ifdef __AVX512BW__
-  f.emplace_back("avx512bw");
+      "avx512bw",
 #endif
 #ifdef __AVX512VL__
-  f.emplace_back("avx512vl");
+      "avx512vl",
 #endif
 #ifdef __AVX512BF16__
-  f.emplace_back("avx512bf16");
+      "avx512bf16",
 #endif
 #ifdef __ARM_NEON
-  f.emplace_back("neon");
+      "neon",
 #endif
-  return f;
+      nullptr};  // the end (and an array that is never empty)
+  return std::vector<std::string>(std::begin(names), std::end(names) - 1);
 }
 
 inline std::string cpu_brand() {

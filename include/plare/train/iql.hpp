@@ -556,6 +556,14 @@ template <Real S>
 using iql_trainer = basic_trainer<mlp_policy<S>, iql_algorithm<S>, adam<S>,
                                   reward_then_cosine_schedule, soft_equal>;
 
+#if defined(PLARE_EXTERN_TEMPLATES)
+// compiled once, in plare_instances (cmake/instances.cpp)
+extern template class basic_trainer<mlp_policy<float>, iql_algorithm<float>, adam<float>,
+                                    reward_then_cosine_schedule, soft_equal>;
+extern template class basic_trainer<mlp_policy<double>, iql_algorithm<double>, adam<double>,
+                                    reward_then_cosine_schedule, soft_equal>;
+#endif
+
 /// IQL's and the reward model's options from a `train_config`.
 inline iql_options iql_options_of(const train_config& c) {
   iql_options o;

@@ -386,22 +386,7 @@ class basic_trainer {
   { return algo_.alpha_state(); }
 
   /// Runs one update.
-  step_stats train_step() {
-    if (step_ == 0 || sched_.phase(step_) != phase_) {
-      phase_ = sched_.phase(step_);
-      phase_begin_ = detail::phase_begin(sched_, step_);
-    }
-    const step_context c{
-        step_,        phase_, sched_.phase(step_ + 1), phase_begin_, sched_.learning_rate(step_),
-        &dropout_rng_};
-    opt_.set_learning_rate(c.lr);
-    step_stats st = algo_.update(policy_, opt_, c);
-    st.phase = phase_;
-    if (sched_.restarts_after(step_)) opt_.reset();  // CPL recreates Adam after its BC phase
-    ++step_;
-    sync_alpha();
-    return st;
-  }
+  step_stats train_step();
 
   /// Runs until `config().steps` updates are done or a callback stops it. Callbacks are any
   /// objects; each optional hook is used when present:
@@ -431,23 +416,7 @@ class basic_trainer {
   }
   /// Restores the state; with `alpha_target > 0` and the BC phase over, `s.alpha` is the alpha
   /// chosen then (a fixed alpha stays the configured one).
-  void restore(const trainer_state& s) {
-    if (!(s.step >= 0)) [[unlikely]]
-      throw usage_error("step", "must be >= 0");
-    const index p = sched_.phase(s.step);
-    const step_context at{s.step,
-                          p,
-                          sched_.phase(s.step + 1),
-                          detail::phase_begin(sched_, s.step),
-                          sched_.learning_rate(s.step),
-                          nullptr};
-    algo_.restore_state(s, policy_, at);
-    step_ = s.step;
-    phase_ = p;
-    phase_begin_ = at.phase_begin;
-    dropout_rng_.set_state(s.dropout_rng);
-    sync_alpha();
-  }
+  void restore(const trainer_state& s);
 
  private:
   /// `config().cpl.alpha` is the alpha in use (checkpoints store the chosen one there).
@@ -491,8 +460,57 @@ class basic_trainer {
   index phase_ = 0, phase_begin_ = 0;
 };
 
+// The members that run the algorithm, out of the class: not inline, so an explicit instantiation
+// declaration (PLARE_EXTERN_TEMPLATES, below) keeps every translation unit that uses the
+// program's trainers from compiling the algorithms, losses and passes they reach again.
+template <class Policy, class Algorithm, class Optimizer, class Schedule, class Filter>
+step_stats basic_trainer<Policy, Algorithm, Optimizer, Schedule, Filter>::train_step() {
+  if (step_ == 0 || sched_.phase(step_) != phase_) {
+    phase_ = sched_.phase(step_);
+    phase_begin_ = detail::phase_begin(sched_, step_);
+  }
+  const step_context c{
+      step_,        phase_, sched_.phase(step_ + 1), phase_begin_, sched_.learning_rate(step_),
+      &dropout_rng_};
+  opt_.set_learning_rate(c.lr);
+  step_stats st = algo_.update(policy_, opt_, c);
+  st.phase = phase_;
+  if (sched_.restarts_after(step_)) opt_.reset();  // CPL recreates Adam after its BC phase
+  ++step_;
+  sync_alpha();
+  return st;
+}
+
+template <class Policy, class Algorithm, class Optimizer, class Schedule, class Filter>
+void basic_trainer<Policy, Algorithm, Optimizer, Schedule, Filter>::restore(
+    const trainer_state& s) {
+  if (!(s.step >= 0)) [[unlikely]]
+    throw usage_error("step", "must be >= 0");
+  const index p = sched_.phase(s.step);
+  const step_context at{s.step,
+                        p,
+                        sched_.phase(s.step + 1),
+                        detail::phase_begin(sched_, s.step),
+                        sched_.learning_rate(s.step),
+                        nullptr};
+  algo_.restore_state(s, policy_, at);
+  step_ = s.step;
+  phase_ = p;
+  phase_begin_ = at.phase_begin;
+  dropout_rng_.set_state(s.dropout_rng);
+  sync_alpha();
+}
+
 // `trainer<S, Loss = cpl_loss, Optimizer = adam<S>>`, the trainer the program uses, is declared
 // in plare/fwd.hpp.
+
+#if defined(PLARE_EXTERN_TEMPLATES)
+// compiled once, in plare_instances (cmake/instances.cpp)
+extern template class basic_trainer<mlp_policy<float>, configured_algorithm<float, cpl_loss>,
+                                    adam<float>, two_phase_schedule, ignore_equal>;
+extern template class basic_trainer<mlp_policy<double>, configured_algorithm<double, cpl_loss>,
+                                    adam<double>, two_phase_schedule, ignore_equal>;
+#endif
 
 /// A trainer's scalar type, for code written over any trainer.
 template <class T>
