@@ -102,8 +102,9 @@ function(plare_add_test_case name exe)
   get_target_property(timeout ${exe} PLARE_TEST_TIMEOUT)
   get_target_property(labels ${exe} PLARE_TEST_LABELS)
   get_target_property(environment ${exe} PLARE_TEST_ENVIRONMENT)
+  # a filter that matches no test case runs nothing and exits 0: that is a failure here
   set_tests_properties(${name} PROPERTIES TIMEOUT ${timeout} LABELS "${labels}"
-    ENVIRONMENT "${environment}")
+    ENVIRONMENT "${environment}" FAIL_REGULAR_EXPRESSION "test cases: +0 +\\|")
 endfunction()
 
 # plare_compile_fail(<name> <source> <regex> [LINKS <targets...>] [OK_LINKS <targets...>])

@@ -23,17 +23,17 @@ add_library(plare_fake_gemini STATIC fake_gemini.cpp)
 target_link_libraries(plare_fake_gemini
   PUBLIC plare::core plare::http plare::image
   PRIVATE PkgConfig::HTTPLIB plare_dev_flags plare_fast_flags)
-plare_add_test(test_gemini_fake SOURCES gemini_fake_test.cpp LINKS plare::http plare::image plare::io plare_fake_gemini
-  LABELS tsan TIMEOUT 120)
-target_compile_definitions(test_gemini_fake PRIVATE PLARE_PROMPTS_DIR="${PROJECT_SOURCE_DIR}/examples/prompts")
-# the OpenAI-compatible teacher, --stage2 conversation and --both-orders (issue 18)
-plare_add_test(test_openai_fake SOURCES openai_fake_test.cpp LINKS plare::http plare::image plare::io plare_fake_gemini
-  LABELS tsan TIMEOUT 120)
-target_compile_definitions(test_openai_fake PRIVATE PLARE_PROMPTS_DIR="${PROJECT_SOURCE_DIR}/examples/prompts")
-# Gemini's Batch API (--batch-api) and the store's run entries
-plare_add_test(test_gemini_batch SOURCES gemini_batch_test.cpp LINKS plare::http plare::image plare::io plare_fake_gemini
-  LABELS tsan TIMEOUT 120)
-target_compile_definitions(test_gemini_batch PRIVATE PLARE_PROMPTS_DIR="${PROJECT_SOURCE_DIR}/examples/prompts")
+# the teachers over HTTP against the fake (tsan): the Gemini teacher, the OpenAI-compatible
+# teacher with --stage2 conversation and --both-orders (issue 18), and Gemini's Batch API
+# (--batch-api) with the store's run entries. One executable, compiled once (the three
+# translation units emitted the same client, teacher and label-run code, 61 CPU-s of a clean
+# build), run as three CTest tests in parallel.
+plare_add_test(test_vlm_fake SOURCES gemini_fake_test.cpp openai_fake_test.cpp gemini_batch_test.cpp
+  LINKS plare::http plare::image plare::io plare_fake_gemini LABELS tsan TIMEOUT 120 NO_CTEST)
+target_compile_definitions(test_vlm_fake PRIVATE PLARE_PROMPTS_DIR="${PROJECT_SOURCE_DIR}/examples/prompts")
+plare_add_test_case(test_gemini_fake test_vlm_fake "--source-file=*gemini_fake_test.cpp")
+plare_add_test_case(test_openai_fake test_vlm_fake "--source-file=*openai_fake_test.cpp")
+plare_add_test_case(test_gemini_batch test_vlm_fake "--source-file=*gemini_batch_test.cpp")
 # `plare label --teacher gemini` end to end on point-mass data, against the fake
 if(TARGET plare_cli)
   plare_add_test(test_gemini_cli SOURCES gemini_cli_test.cpp LINKS plare::http plare::image plare::io plare_fake_gemini

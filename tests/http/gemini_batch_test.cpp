@@ -18,6 +18,9 @@
 #include "fake_gemini.hpp"
 #include "shade_fixture.hpp"
 
+// this file shares a unity translation unit with other tests (CMakeLists.txt): its names
+// live in a namespace of their own
+namespace gemini_batch_test {
 namespace {
 
 using namespace plare::http;
@@ -474,3 +477,4 @@ TEST_CASE(
   CHECK(f.server.batch_creates() == 0);
   std::filesystem::remove_all(dir);
 }
+}  // namespace gemini_batch_test

@@ -19,6 +19,9 @@
 #include "fake_gemini.hpp"
 #include "shade_fixture.hpp"
 
+// this file shares a unity translation unit with other tests (CMakeLists.txt): its names
+// live in a namespace of their own
+namespace gemini_fake_test {
 namespace {
 
 using namespace plare::http;
@@ -418,3 +421,4 @@ TEST_CASE(
   CHECK(ss.str().find("prompts_hash") != std::string::npos);
   std::filesystem::remove_all(dir);
 }
+}  // namespace gemini_fake_test

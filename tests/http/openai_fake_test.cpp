@@ -20,6 +20,9 @@
 #include "fake_gemini.hpp"
 #include "shade_fixture.hpp"
 
+// this file shares a unity translation unit with other tests (CMakeLists.txt): its names
+// live in a namespace of their own
+namespace openai_fake_test {
 namespace {
 
 using namespace plare::http;
@@ -527,3 +530,4 @@ TEST_CASE(
   std::filesystem::remove_all(dir);
   f.server.reject_response_format.clear();
 }
+}  // namespace openai_fake_test

@@ -10,9 +10,13 @@ if(PLARE_SYSTEM_PYTHON)
     set(_numpy "PLARE_NUMPY_PYTHON=${PLARE_SYSTEM_PYTHON}")
   endif()
 endif()
-plare_add_test(test_io SOURCES npy_test.cpp dataset_io_test.cpp LINKS plare::io LABELS fast ENVIRONMENT ${_numpy})
+# npy and dataset files, and the durable-file layer (issue 15: the commit protocol through an
+# injectable file-system layer: order, full disk, recovery, locks): one executable, compiled
+# once, run as two CTest tests
+plare_add_test(test_io SOURCES npy_test.cpp dataset_io_test.cpp durable_test.cpp LINKS plare::io
+  LABELS fast ENVIRONMENT ${_numpy} NO_CTEST)
+plare_add_test_case(test_io test_io "--source-file=*npy_test.cpp,*dataset_io_test.cpp")
+plare_add_test_case(test_io_durable test_io "--source-file=*durable_test.cpp")
 if(TARGET plare::xtensor)
   plare_add_test(test_xtensor SOURCES xtensor_test.cpp LINKS plare::xtensor LABELS fast)
 endif()
-# the commit protocol through an injectable file-system layer (issue 15): order, full disk, recovery, locks
-plare_add_test(test_io_durable SOURCES durable_test.cpp LINKS plare::io LABELS fast)

@@ -2,8 +2,16 @@ plare_add_test(test_learn_units
   SOURCES nn_test.cpp loss_test.cpp optim_test.cpp
   LABELS fast)
 plare_add_test(test_learn_train SOURCES train_test.cpp registry_test.cpp LABELS fast)
+# checkpoints, the baselines (issue 19: their losses, reward model, IQL / RL-VLM-F resume and
+# SFT) and the generic trainer with compile-time experiments (issue 16): one executable, compiled
+# once (the three translation units emitted the same trainer, checkpoint and JSON code), run as
+# three CTest tests (seconds in Release)
 if(TARGET plare::io)
-  plare_add_test(test_learn_checkpoint SOURCES checkpoint_test.cpp LINKS plare::io LABELS fast)
+  plare_add_test(test_learn_io SOURCES checkpoint_test.cpp iql_test.cpp experiment_test.cpp
+    LINKS plare::io LABELS fast TIMEOUT 120 NO_CTEST)
+  plare_add_test_case(test_learn_checkpoint test_learn_io "--source-file=*checkpoint_test.cpp")
+  plare_add_test_case(test_learn_iql test_learn_io "--source-file=*iql_test.cpp")
+  plare_add_test_case(test_learn_experiment test_learn_io "--source-file=*experiment_test.cpp")
 endif()
 # CPL vs BC on the point-mass task: a few seconds in Release (printed, not asserted)
 plare_add_test(test_learn_point_mass SOURCES learning_test.cpp TIMEOUT 300)
@@ -22,18 +30,10 @@ if(TARGET plare_cli)
   target_compile_definitions(test_learn_cli_diag PRIVATE PLARE_CLI_PATH="$<TARGET_FILE:plare_cli>")
   add_dependencies(test_learn_cli_diag plare_cli)
 endif()
-# issue 19: the baselines' losses, reward model, IQL / RL-VLM-F resume and SFT (seconds in Release)
-if(TARGET plare::io)
-  plare_add_test(test_learn_iql SOURCES iql_test.cpp LINKS plare::io LABELS fast TIMEOUT 120)
-endif()
 if(TARGET plare_cli)
   plare_add_test(test_learn_cli_baselines SOURCES cli_baselines_test.cpp LINKS plare::io LABELS fast TIMEOUT 120)
   target_compile_definitions(test_learn_cli_baselines PRIVATE PLARE_CLI_PATH="$<TARGET_FILE:plare_cli>")
   add_dependencies(test_learn_cli_baselines plare_cli)
-endif()
-# issue 16: the generic trainer, schedules and compile-time experiments (a second in Release)
-if(TARGET plare::io)
-  plare_add_test(test_learn_experiment SOURCES experiment_test.cpp LINKS plare::io LABELS fast)
 endif()
 if(TARGET point_mass_experiment)
   # the compile-time example runs end to end (small: 300 pairs, 300 updates; 11 s of CPU, so

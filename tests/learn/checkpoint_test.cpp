@@ -13,6 +13,9 @@
 
 namespace fs = std::filesystem;
 
+// this file shares a unity translation unit with other tests (CMakeLists.txt): its names
+// live in a namespace of their own
+namespace checkpoint_test {
 namespace {
 plare::train_config small_config() {
   plare::train_config c;
@@ -247,3 +250,4 @@ TEST_CASE("fuzz regressions: checkpoint sizes are checked before a policy of the
   plare::io::write_manifest(dir, good);
   CHECK(same_bits(plare::io::load_policy<float>(dir).parameters(), t.policy().parameters()));
 }
+}  // namespace checkpoint_test

@@ -22,6 +22,9 @@
 
 namespace fs = std::filesystem;
 
+// this file shares a unity translation unit with other tests (CMakeLists.txt): its names
+// live in a namespace of their own
+namespace experiment_test {
 namespace {
 using noisy_return = plare::noisy_teacher<plare::oracle_teacher<plare::partial_return>>;
 using pm_experiment =
@@ -182,3 +185,4 @@ TEST_CASE(
   CHECK(bc.phase(1000000) == 0);
   CHECK(!bc.restarts_after(1000000));
 }
+}  // namespace experiment_test

@@ -18,6 +18,9 @@
 
 namespace fs = std::filesystem;
 
+// this file shares a unity translation unit with other tests (CMakeLists.txt): its names
+// live in a namespace of their own
+namespace iql_test {
 namespace {
 fs::path scratch(const std::string& name) {
   const fs::path p = fs::path(PLARE_TEST_BINARY_DIR) / "iql_test" / name;
@@ -432,3 +435,4 @@ TEST_CASE("a diverged IQL update stops the run, naming the phase and the batch o
   CHECK_THROWS_WITH_AS(t2->run(finite), doctest::Contains("batch of transitions"),
                        plare::training_diverged);
 }
+}  // namespace iql_test
