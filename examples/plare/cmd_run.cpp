@@ -8,6 +8,7 @@
 // The run folder (--out, default out/NAME for CONFIG NAME.yaml):
 //   config.yaml         the effective configuration: every key, given or its default
 //   stages/*.json       one record per stage invocation: its arguments, done or not, its summary
+//                       (stages/report.json too: the report runs again on every resume)
 //   data/               the dataset (plare generate)
 //   labels/L/, L.labels the preference dataset and label store of labeller L (teacher, oracle)
 //   train/M/seedS/      the training run of method M and seed S (plare train: checkpoint/,
@@ -919,7 +920,14 @@ plare_cli::summary run_one(const config_file& cf, const fs::path& out) {
     write_record(rec, s, true, sum);
     stage_summary.push_back({{"stage", s.id}, {"ran", true}});
   }
+  // the report is a stage with a record as well (started, then done), so a kill inside it is
+  // seen like any other stage's; it always runs again, since it reads every method's runs and a
+  // method or seed may have been added. A kill leaves report.json and .md whole or absent
+  // (written atomically).
+  const stage rep{"report", "report", {}, rc.report, "", rc.file};
+  write_record(L.record(rep.id), rep, false, {});
   const std::string md = report(rc, L);
+  write_record(L.record(rep.id), rep, true, {});
   plare_cli::say("");
   plare_cli::say(md);
   plare_cli::say("report: " + (L.root / "report.md").string() + " (and report.json)");

@@ -1,8 +1,8 @@
 // SPDX-License-Identifier: MIT
 // `plare run` killed with SIGKILL inside each of its stages (generate, label, train, and the
-// report), again and again, then resumed: the run folder ends with the same report, byte for
-// byte, as a run that was never interrupted (issue 20). Labelled `slow`: .ci/slow.sh runs it.
-// PLARE_KILL_SEED replays another kill schedule.
+// report, which has a stage record of its own for this), again and again, then resumed: the run
+// folder ends with the same report, byte for byte, as a run that was never interrupted (issue 20).
+// Labelled `slow`: .ci/slow.sh runs it. PLARE_KILL_SEED replays another kill schedule.
 #include <doctest/doctest.h>
 #include <signal.h>
 #include <sys/wait.h>
@@ -127,6 +127,23 @@ TEST_CASE("kill -9 in each stage of plare run: resumed, the same report as an un
     CHECK(here >= 1);
     kills += here;
   }
+  // the report: it runs again on every resume, so each try starts with its record and its
+  // files removed, and a kill inside it must leave report.json and .md whole or absent
+  std::vector<std::string> reports_seen;
+  {
+    CAPTURE("report");
+    int here = 0;
+    for (int k = 0; k < 40 && here < 3; ++k) {
+      for (const char* f : {"stages/report.json", "report.json", "report.md"}) fs::remove(out / f);
+      if (!kill_in_stage(args, out, "report", g, 20000)) continue;
+      ++here;
+      if (fs::exists(out / "report.json"))
+        reports_seen.push_back(slurp_binary(out / "report.json"));
+    }
+    CHECK(here >= 1);
+    kills += here;
+    MESSAGE(here << " kills inside the report, " << reports_seen.size() << " left a report.json");
+  }
   MESSAGE(kills << " kills landed inside their stage");
   const auto finish = run(args + " --json");
   REQUIRE_MESSAGE(finish.code == 0, finish.err);
@@ -134,6 +151,8 @@ TEST_CASE("kill -9 in each stage of plare run: resumed, the same report as an un
   REQUIRE_MESSAGE(unbroken.code == 0, unbroken.err);
   CHECK(slurp_binary(out / "report.json") == slurp_binary(ref / "report.json"));
   CHECK(slurp_binary(out / "report.md") == slurp_binary(ref / "report.md"));
+  for (const auto& r : reports_seen) CHECK(r == slurp_binary(ref / "report.json"));
+  CHECK(stage_state(out, "report") == 2);
   for (const char* f : {"train/plare/seed1/evaluations.jsonl", "train/plare/seed1/evaluations.csv",
                         "train/bc/seed1/evaluations.csv", "labels/teacher/labels.npy"}) {
     CAPTURE(f);
