@@ -156,6 +156,69 @@ struct window_state {
   bool any = false;
 };
 
+/// The training log's open window (the updates since its last line: their sums, count and
+/// last step), kept in every checkpoint's extra as "log_window", so a run killed mid-window and
+/// resumed logs the lines an unbroken run logs (the sums are doubles: JSON keeps them exactly).
+template <class Logger>
+nlohmann::json open_window_json(const Logger& w) {
+  const plare::step_stats& s = w.sum;
+  return {{"count", w.count},
+          {"sum",
+           {s.loss, s.cpl_loss, s.bc_loss, s.accuracy, s.lr, s.score_mean, s.score_std,
+            s.logit_mean, s.saturated, s.grad_norm, s.reward_loss, s.value_loss, s.q_loss,
+            s.advantage_mean, s.weight_mean}},
+          {"last",
+           {{"step", w.last_.step},
+            {"phase", w.last_.phase},
+            {"bc_phase", w.last_.bc_phase},
+            {"alpha", w.last_.alpha}}}};
+}
+/// Restores what `open_window_json` wrote (a checkpoint from before it has none: the window
+/// starts empty, as it did then).
+/// @throws plare::data_error naming the manifest and the field.
+template <class Logger>
+void restore_open_window(Logger& w, const nlohmann::json& j, const std::string& manifest) {
+  if (j.is_null()) return;
+  const std::string field = "extra.log_window";
+  try {
+    const auto& sum = j.at("sum");
+    plare::step_stats& s = w.sum;
+    double* v[] = {&s.loss,        &s.cpl_loss,   &s.bc_loss,    &s.accuracy,       &s.lr,
+                   &s.score_mean,  &s.score_std,  &s.logit_mean, &s.saturated,      &s.grad_norm,
+                   &s.reward_loss, &s.value_loss, &s.q_loss,     &s.advantage_mean, &s.weight_mean};
+    if (!(sum.is_array() && sum.size() == std::size(v)))
+      throw plare::data_error(manifest, field + ".sum",
+                              "must be an array of " + std::to_string(std::size(v)) + " numbers");
+    for (std::size_t k = 0; k < std::size(v); ++k) *v[k] = sum[k].get<double>();
+    const auto& last = j.at("last");
+    w.last_.step = last.at("step").get<plare::index>();
+    w.last_.phase = last.at("phase").get<plare::index>();
+    w.last_.bc_phase = last.at("bc_phase").get<bool>();
+    w.last_.alpha = last.at("alpha").get<double>();
+    w.count = j.at("count").get<plare::index>();
+    if (w.count < 0) throw plare::data_error(manifest, field + ".count", "must be >= 0");
+  } catch (const nlohmann::json::exception& e) {
+    throw plare::data_error(manifest, field,
+                            std::string("is not a training-log window: ") + e.what());
+  }
+}
+
+/// Between the log and the saver: puts the open window into the saver's extra before each
+/// checkpoint it writes (the log's callback runs first, so a line just written leaves it empty).
+template <class Logger, class Saver>
+struct keep_open_window {
+  const Logger& log;
+  Saver& saver;
+  template <class T>
+  void on_step(T&, const plare::step_stats& st) {
+    if ((st.step + 1) % saver.every == 0) saver.extra["log_window"] = open_window_json(log);
+  }
+  template <class T>
+  void on_end(T&) {
+    saver.extra["log_window"] = open_window_json(log);
+  }
+};
+
 /// One training-log record: the mean over a window of updates (log_window_every).
 nlohmann::json window_json(const plare::step_stats& m, plare::index count, double alpha,
                            const char* phase) {
@@ -590,10 +653,13 @@ plare_cli::summary run(const train_options& given) {
                                                                .dump(2) +
                                                            "\n");
   }
+  nlohmann::json stored_window;  // the training log's open window at the checkpoint
+  std::string stored_manifest_file;
   if (plare::io::recover_artifact(ckpt); fs::exists(ckpt)) {
     // a checkpoint that exists is never ignored: it loads, or the run stops saying why
     const auto stored_manifest = plare::io::read_checkpoint_manifest(ckpt);
     const std::string mf = (ckpt / "manifest.json").string();
+    stored_manifest_file = mf;
     const auto stored = plare::io::read_checkpoint_config(ckpt);
     if (resumable_part(stored) != resumable_part(c))
       throw plare::usage_error("--out", o.out + " holds a checkpoint of another configuration (" +
@@ -611,6 +677,7 @@ plare_cli::summary run(const train_options& given) {
           "--filter", o.out + " was trained with --filter " + rec["filter"].get<std::string>() +
                           "; resume with it, or use another --out, or --force");
     const auto stored_extra = stored_manifest.value("extra", nlohmann::json::object());
+    stored_window = stored_extra.value("log_window", nlohmann::json());
     const double stored_val = stored_extra.value("val_fraction", 0.0);  // before issue 25: no split
     if (stored_val != o.val_fraction)
       throw plare::usage_error("--out", o.out + " holds a checkpoint trained with --val-fraction " +
@@ -696,6 +763,7 @@ plare_cli::summary run(const train_options& given) {
       }
     };
     plare::log_window_every logger(static_cast<plare::index>(o.log_every), on_window);
+    if (resumed) restore_open_window(logger, stored_window, stored_manifest_file);
     alpha_note note;
     plare::io::checkpoint_every<float> saver(o.checkpoint_every, ckpt, extra, inputs);
     evaluation_log evals(o, ds.task, run_dir / "evaluations.jsonl", resumed_from, &val,
@@ -709,11 +777,14 @@ plare_cli::summary run(const train_options& given) {
     double eval_secs = 0, save_secs = 0;
     timed<plare::io::checkpoint_every<float>> timed_saver{saver, save_secs};
     timed<evaluation_log> timed_evals{evals, eval_secs};
+    keep_open_window<decltype(logger), plare::io::checkpoint_every<float>> window_keeper{logger,
+                                                                                         saver};
     const auto start = std::chrono::steady_clock::now();
     plare::index ran = 0;
     try {
       stop_at_step stopper{static_cast<plare::index>(o.stop_at)};
-      ran = t.run(finite, cb, note, logger, timed_evals, timed_saver, signals, stopper);
+      ran = t.run(finite, cb, note, logger, timed_evals, window_keeper, timed_saver, signals,
+                  stopper);
     } catch (const plare::training_diverged&) {
       plare_cli::commit_staged(claimed, o.out);  // the new run, with its last good checkpoint
       throw;

@@ -138,7 +138,7 @@ TEST_CASE(
   const std::string common =
       "train --dataset " + data + " --labels " + labels +
       " --algo cpl --hidden 16,16 --dropout 0.1 --bc-steps 10 --warmup 10 --batch 8 --lr 1e-3 "
-      "--seed 3 --eval-every 4 --eval-episodes 3 --checkpoint-every 1 --quiet";
+      "--seed 3 --eval-every 4 --eval-episodes 3 --checkpoint-every 1 --log-every 3 --quiet";
   const fs::path out = d.path / "run", ckpt = out / "checkpoint";
   plare::rng g(kill_seed());
   MESSAGE("kill schedule seed " << kill_seed() << " (PLARE_KILL_SEED replays another)");
@@ -166,7 +166,10 @@ TEST_CASE(
   }
   // every evaluation point, none lost to a kill that landed between a checkpoint and the point
   // of the same step (the CI failure of 7f2f49d: the saver ran before the evaluation)
-  for (const char* f : {"evaluations.jsonl", "evaluations.csv"}) {
+  // and every training-log line: a kill inside a 3-update window resumes with that window's
+  // sums from the checkpoint (a run resumed mid-window logged the mean of the updates since the
+  // resume only: the report's last loss differed, found by run_kill_test's seed 12)
+  for (const char* f : {"evaluations.jsonl", "evaluations.csv", "train_log.jsonl"}) {
     CAPTURE(f);
     CHECK(slurp_binary(out / f) == slurp_binary(d.path / "ref" / f));
   }
