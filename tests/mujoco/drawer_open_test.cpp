@@ -308,7 +308,8 @@ TEST_CASE(
     plare::behaviour_options opt;
     opt.components = t.default_components();
     opt.episodes = 30;
-    REQUIRE(opt.components.size() == 5);
+    // five components; plate-slide's has no miscalibrated expert (tasks.hpp says why)
+    REQUIRE(opt.components.size() == (std::string(name) == "plate-slide" ? 4u : 5u));
     double total = 0;
     for (const auto& c : opt.components) total += c.weight;
     for (const auto& c : opt.components) {

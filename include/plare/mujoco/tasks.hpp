@@ -31,11 +31,13 @@ inline sawyer_mix drawer_open_default_mix() {
   return m;
 }
 
-/// The default behaviour mixtures of the other three tasks: drawer-open's recipe (expert 35 %,
-/// stop early 15 %, miscalibrated 15 %: the object seen 3-8 cm too high, reach 20 %) with the
-/// task's own wrong way (15 %); plate-slide and sweep-into take 5 % from reach to the expert
-/// (with 35 % they gave 40.5 % and 42.5 % episode success, at the rule's lower edge). Measured
-/// with `plare generate --task T --episodes 200` (examples/docs/mujoco.md).
+/// The default behaviour mixtures of door-open and sweep-into: drawer-open's recipe (expert
+/// 35 %, stop early 15 %, miscalibrated 15 %: the object seen 3-8 cm too high, reach 20 %) with
+/// the task's own wrong way (15 %); sweep-into takes 5 % from reach to the expert (with 35 % it
+/// gave 42.5 % episode success, at the rule's lower edge). plate-slide's is the `plate7` mixture
+/// (expert 40 %, stop early 40 %, reach 10 %, wide 10 %, no miscalibrated expert: with one, BC
+/// at budget C read 4-8 %; without, 49.3 % over 3 seeds, and oracle CPL 17.3 points above it).
+/// Measured with `plare generate --task T --episodes 200` (examples/docs/mujoco.md).
 inline sawyer_mix door_open_default_mix() {
   sawyer_mix m;
   m.wrong_way_policy = "push-closed";
@@ -44,7 +46,10 @@ inline sawyer_mix door_open_default_mix() {
 inline sawyer_mix plate_slide_default_mix() {
   sawyer_mix m;
   m.expert = 0.40;
-  m.reach = 0.15;
+  m.stop_early = 0.40;
+  m.miscalibrated = 0;
+  m.reach = 0.10;
+  m.wrong_way = 0.10;
   m.wrong_way_policy = "wide";
   return m;
 }
