@@ -161,12 +161,10 @@ struct window_state {
 /// resumed logs the lines an unbroken run logs (the sums are doubles: JSON keeps them exactly).
 template <class Logger>
 nlohmann::json open_window_json(const Logger& w) {
-  const plare::step_stats& s = w.sum;
+  nlohmann::json sum = nlohmann::json::array();
+  for (const auto field : Logger::averaged) sum.push_back(w.sum.*field);
   return {{"count", w.count},
-          {"sum",
-           {s.loss, s.cpl_loss, s.bc_loss, s.accuracy, s.lr, s.score_mean, s.score_std,
-            s.logit_mean, s.saturated, s.grad_norm, s.reward_loss, s.value_loss, s.q_loss,
-            s.advantage_mean, s.weight_mean}},
+          {"sum", std::move(sum)},
           {"last",
            {{"step", w.last_.step},
             {"phase", w.last_.phase},
@@ -182,14 +180,11 @@ void restore_open_window(Logger& w, const nlohmann::json& j, const std::string& 
   const std::string field = "extra.log_window";
   try {
     const auto& sum = j.at("sum");
-    plare::step_stats& s = w.sum;
-    double* v[] = {&s.loss,        &s.cpl_loss,   &s.bc_loss,    &s.accuracy,       &s.lr,
-                   &s.score_mean,  &s.score_std,  &s.logit_mean, &s.saturated,      &s.grad_norm,
-                   &s.reward_loss, &s.value_loss, &s.q_loss,     &s.advantage_mean, &s.weight_mean};
-    if (!(sum.is_array() && sum.size() == std::size(v)))
+    constexpr std::size_t n = std::size(Logger::averaged);
+    if (!(sum.is_array() && sum.size() == n))
       throw plare::data_error(manifest, field + ".sum",
-                              "must be an array of " + std::to_string(std::size(v)) + " numbers");
-    for (std::size_t k = 0; k < std::size(v); ++k) *v[k] = sum[k].get<double>();
+                              "must be an array of " + std::to_string(n) + " numbers");
+    for (std::size_t k = 0; k < n; ++k) w.sum.*Logger::averaged[k] = sum[k].get<double>();
     const auto& last = j.at("last");
     w.last_.step = last.at("step").get<plare::index>();
     w.last_.phase = last.at("phase").get<plare::index>();
@@ -211,7 +206,7 @@ struct keep_open_window {
   Saver& saver;
   template <class T>
   void on_step(T&, const plare::step_stats& st) {
-    if ((st.step + 1) % saver.every == 0) saver.extra["log_window"] = open_window_json(log);
+    if (saver.saves_after(st.step)) saver.extra["log_window"] = open_window_json(log);
   }
   template <class T>
   void on_end(T&) {
@@ -654,12 +649,10 @@ plare_cli::summary run(const train_options& given) {
                                                            "\n");
   }
   nlohmann::json stored_window;  // the training log's open window at the checkpoint
-  std::string stored_manifest_file;
   if (plare::io::recover_artifact(ckpt); fs::exists(ckpt)) {
     // a checkpoint that exists is never ignored: it loads, or the run stops saying why
     const auto stored_manifest = plare::io::read_checkpoint_manifest(ckpt);
     const std::string mf = (ckpt / "manifest.json").string();
-    stored_manifest_file = mf;
     const auto stored = plare::io::read_checkpoint_config(ckpt);
     if (resumable_part(stored) != resumable_part(c))
       throw plare::usage_error("--out", o.out + " holds a checkpoint of another configuration (" +
@@ -763,7 +756,7 @@ plare_cli::summary run(const train_options& given) {
       }
     };
     plare::log_window_every logger(static_cast<plare::index>(o.log_every), on_window);
-    if (resumed) restore_open_window(logger, stored_window, stored_manifest_file);
+    if (resumed) restore_open_window(logger, stored_window, (ckpt / "manifest.json").string());
     alpha_note note;
     plare::io::checkpoint_every<float> saver(o.checkpoint_every, ckpt, extra, inputs);
     evaluation_log evals(o, ds.task, run_dir / "evaluations.jsonl", resumed_from, &val,

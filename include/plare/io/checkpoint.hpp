@@ -514,9 +514,11 @@ struct checkpoint_every {
   io::json extra;
   io::json inputs;
   index saved = 0;
+  /// Whether the update of step `step` is followed by a checkpoint.
+  bool saves_after(index step) const noexcept { return (step + 1) % every == 0; }
   template <class T>
   void on_step(T& t, const step_stats& st) {
-    if ((st.step + 1) % every == 0) save(t);
+    if (saves_after(st.step)) save(t);
   }
   template <class T>
   void on_end(T& t) {

@@ -46,6 +46,16 @@ struct log_window_every {
   step_stats sum{};
   index count = 0;
   step_stats last_{};
+  /// The fields a window averages (the others are its last step's); `sum` holds their sums.
+  static constexpr double step_stats::*averaged[] = {
+      &step_stats::loss,        &step_stats::cpl_loss,
+      &step_stats::bc_loss,     &step_stats::accuracy,
+      &step_stats::lr,          &step_stats::score_mean,
+      &step_stats::score_std,   &step_stats::logit_mean,
+      &step_stats::saturated,   &step_stats::grad_norm,
+      &step_stats::reward_loss, &step_stats::value_loss,
+      &step_stats::q_loss,      &step_stats::advantage_mean,
+      &step_stats::weight_mean};
 
   template <class T>
   void on_step(T& t, const step_stats& st) {
@@ -60,21 +70,7 @@ struct log_window_every {
 
  private:
   void add(const step_stats& s) {
-    sum.loss += s.loss;
-    sum.cpl_loss += s.cpl_loss;
-    sum.bc_loss += s.bc_loss;
-    sum.accuracy += s.accuracy;
-    sum.lr += s.lr;
-    sum.score_mean += s.score_mean;
-    sum.score_std += s.score_std;
-    sum.logit_mean += s.logit_mean;
-    sum.saturated += s.saturated;
-    sum.grad_norm += s.grad_norm;
-    sum.reward_loss += s.reward_loss;
-    sum.value_loss += s.value_loss;
-    sum.q_loss += s.q_loss;
-    sum.advantage_mean += s.advantage_mean;
-    sum.weight_mean += s.weight_mean;
+    for (const auto field : averaged) sum.*field += s.*field;
     ++count;
     last_ = s;
   }
@@ -85,10 +81,7 @@ struct log_window_every {
     m.bc_phase = last.bc_phase;
     m.alpha = last.alpha;
     m.phase = last.phase;
-    for (double* v : {&m.loss, &m.cpl_loss, &m.bc_loss, &m.accuracy, &m.lr, &m.score_mean,
-                      &m.score_std, &m.logit_mean, &m.saturated, &m.grad_norm, &m.reward_loss,
-                      &m.value_loss, &m.q_loss, &m.advantage_mean, &m.weight_mean})
-      *v /= n;
+    for (const auto field : averaged) m.*field /= n;
     f(m, count);
     sum = {};
     last_ = {};
