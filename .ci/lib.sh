@@ -1,5 +1,9 @@
 # Shared by the .ci scripts (sourced, not run): install the dependencies once, then configure a
 # build folder with ccache when present. Usage: plare_configure BUILD_DIR [cmake options...]
+# OpenBLAS chooses its kernels from the CPU unless OPENBLAS_CORETYPE says otherwise; an
+# inherited one (this workplace's machine image sets Haswell on AVX-512 CPUs) makes plare keep
+# Eigen's products (nn/gemm.hpp), and CI is to build, test and run the BLAS path
+unset OPENBLAS_CORETYPE
 plare_configure() {
   local build=$1
   shift

@@ -1,12 +1,15 @@
 // SPDX-License-Identifier: MIT
 // drawer-open: environment steps/s against raw mj_step on the same model, same trajectory, same
 // run (the environment's overhead: the action -> mocap/ctrl mapping, mj_kinematics for current
-// positions, the observation, reward and success); rendered frames/s at 200x200 (OSMesa).
+// positions, the observation, reward and success); rendered frames/s at 200x200 (OSMesa);
+// policy evaluation's episodes/s on 1 and 2 threads (issue 17: `evaluate_policy_parallel`).
 #include <benchmark/benchmark.h>
 
 #include <chrono>
 
+#include <plare/eval/evaluate.hpp>
 #include <plare/mujoco/drawer_open.hpp>
+#include <plare/nn/mlp_policy.hpp>
 #include <vector>
 
 namespace {
@@ -152,4 +155,28 @@ void BM_render(benchmark::State& state) {
 }
 // llvmpipe renders on worker threads: wall time is what counts
 BENCHMARK(BM_render)->Arg(200)->Arg(64)->Unit(benchmark::kMillisecond)->UseRealTime();
+/// `evaluate_policy_parallel` of a paper-shape policy (35-512-512-4, float, evaluation mode) on
+/// drawer-open, 8 full episodes per iteration on `range(0)` threads (one environment each, made
+/// once outside the timing): the ratio of the two rows is the speed-up; their results are
+/// identical (tests/learn/train_test.cpp).
+void BM_evaluate(benchmark::State& state) {
+  plare::rng g(11);
+  plare::mlp_config c;
+  c.observation_dim = 35;
+  c.action_dim = 4;
+  c.hidden = {512, 512};
+  const plare::mlp_policy<float> policy(c, g);
+  std::vector<drawer_open_env> envs(static_cast<std::size_t>(state.range(0)));
+  constexpr plare::index episodes = 8;
+  std::uint64_t seed = 0;
+  for (auto _ : state) {
+    const auto r =
+        plare::evaluate_policy_parallel(policy, std::span<drawer_open_env>(envs), episodes, ++seed);
+    benchmark::DoNotOptimize(r.mean_return);
+  }
+  state.counters["episodes/s"] = benchmark::Counter(
+      static_cast<double>(state.iterations() * episodes), benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_evaluate)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+
 }  // namespace

@@ -54,7 +54,9 @@ plare_cli::summary run(const eval_options& o) {
     }
     kind = "checkpoint";
     const auto p = plare::io::load_policy<float>(dir);
-    r = plare::evaluate_policy(p, env, o.episodes, o.seed);
+    r = plare::evaluate_policy_parallel(
+        p, [&] { return task.make_environment(topt); }, o.episodes, o.seed,
+        plare::current_build().threads);
   }
   plare_cli::say(o.task + " / " + o.policy + ": success rate " +
                  std::to_string(100.0 * r.success_rate).substr(0, 5) + "% over " +

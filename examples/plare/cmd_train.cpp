@@ -330,8 +330,11 @@ class evaluation_log {
       every_ = 0;
       return;
     }
-    env_ = std::make_unique<plare::any_environment>(
-        plare_cli::tasks().find(task).make_environment({}));
+    // one environment per evaluation thread, kept for every point (episodes reset them)
+    const int threads =
+        std::max(1, std::min<int>(plare::current_build().threads, static_cast<int>(episodes_)));
+    for (int i = 0; i < threads; ++i)
+      envs_.push_back(plare_cli::tasks().find(task).make_environment({}));
     fs::create_directories(file_.parent_path());
     // an appended log: on resume cut it back after the last point at or before the checkpoint
     // (later points, and a line a kill cut short, are recomputed), never rewritten from the start
@@ -371,7 +374,8 @@ class evaluation_log {
   template <class Trainer>
   void record(Trainer& t, plare::index step, const plare::step_stats* st = nullptr) {
     const std::uint64_t seed = plare::evaluation_seed(seed_, static_cast<std::uint64_t>(step));
-    const auto r = plare::evaluate_policy(t.policy(), *env_, episodes_, seed);
+    const auto r = plare::evaluate_policy_parallel(
+        t.policy(), std::span<plare::any_environment>(envs_), episodes_, seed);
     nlohmann::json j{{"step", step},
                      {"episodes", episodes_},
                      {"seed", seed},
@@ -399,7 +403,7 @@ class evaluation_log {
   fs::path file_, csv_file_;
   plare::preference_evaluator<float>* val_;
   plare::preference_evaluator<float>* train_sample_;
-  std::unique_ptr<plare::any_environment> env_;
+  std::vector<plare::any_environment> envs_;
 };
 
 /// The progress bar's text: the phase (the algorithm's name for it) and smoothed loss and accuracy.
@@ -869,11 +873,12 @@ plare_cli::summary run(const train_options& given) {
                    final_ckpt.string());
     if (o.eval_episodes > 0 && plare_cli::tasks().contains(ds.task)) {
       const auto& task = plare_cli::tasks().find(ds.task);
-      auto env = task.make_environment({});
       // the point after the last step: the same states as an evaluation point there would use
       const std::uint64_t seed =
           plare::evaluation_seed(o.seed, static_cast<std::uint64_t>(t.step()));
-      const auto r = plare::evaluate_policy(t.policy(), env, o.eval_episodes, seed);
+      const auto r = plare::evaluate_policy_parallel(
+          t.policy(), [&] { return task.make_environment({}); }, o.eval_episodes, seed,
+          plare::current_build().threads);
       plare_cli::say("success rate on " + ds.task + ": " +
                      std::to_string(100.0 * r.success_rate).substr(0, 5) + "% over " +
                      std::to_string(o.eval_episodes) + " episodes");

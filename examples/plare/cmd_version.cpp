@@ -18,6 +18,7 @@ nlohmann::json build_summary() {
           {"openmp", b.openmp},
           {"threads", b.threads},
           {"hardware_threads", b.hardware_threads},
+          {"gemm", b.gemm},
           {"precision", "float32"},
           {"compiler", b.compiler}};
 }
@@ -48,7 +49,8 @@ plare_cli::registrar reg{
                         build["eigen_simd"].get<std::string>() + "), OpenMP " +
                         (build["openmp"].get<bool>() ? "on" : "off") + ", " +
                         std::to_string(build["threads"].get<int>()) +
-                        " training thread(s), float32");
+                        " training thread(s), float32, products on " +
+                        build["gemm"].get<std::string>());
          plare_cli::say("running on " + build["cpu"].get<std::string>() + " (" +
                         std::to_string(build["hardware_threads"].get<unsigned>()) +
                         " hardware threads)");

@@ -16,8 +16,13 @@
 /// bodies, and the linker would keep one of them for both (an ODR violation no tool reports);
 /// with the tag they are different functions. (Eigen's own inline code has no such tag: an
 /// executable should still keep one setting.)
-#if defined(_OPENMP)
+/// The GEMM backend (nn/gemm.hpp) changes inline bodies too: `_blas` when a CBLAS runs them.
+#if defined(_OPENMP) && defined(PLARE_GEMM_CBLAS)
+#define PLARE_ABI_NAMESPACE v0_1_omp_blas
+#elif defined(_OPENMP)
 #define PLARE_ABI_NAMESPACE v0_1_omp
+#elif defined(PLARE_GEMM_CBLAS)
+#define PLARE_ABI_NAMESPACE v0_1_blas
 #else
 #define PLARE_ABI_NAMESPACE v0_1
 #endif

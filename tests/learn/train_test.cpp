@@ -4,6 +4,8 @@
 
 #include <algorithm>
 #include <cstring>
+#include <span>
+#include <vector>
 #include <plare/eval/evaluate.hpp>
 #include <plare/train/callbacks.hpp>
 #include <plare/train/trainer.hpp>
@@ -188,6 +190,51 @@ TEST_CASE("evaluation: success rate over seeded episodes; CPL's reporting protoc
   const auto rp = plare::evaluate_policy(t.policy(), env, 5, 1);
   CHECK(rp.episodes == 5);
   CHECK(rp.success.size() == 5);
+
+  // parallel evaluation (issue 17): the same episodes as the serial run, bit for bit, for any
+  // number of environments, and an environment's exception reaches the caller
+  const auto serial = plare::evaluate_policy(t.policy(), env, 30, 9);
+  for (int threads : {1, 2, 3}) {
+    CAPTURE(threads);
+    const auto par = plare::evaluate_policy_parallel(
+        t.policy(), [&] { return task.make_environment({}); }, 30, 9, threads);
+    CHECK(par.success == serial.success);
+    CHECK(par.mean_return == serial.mean_return);  // summed in episode order: exact
+    CHECK(par.success_rate == serial.success_rate);
+  }
+  // environments that have run other episodes before give the same result too
+  std::vector<plare::any_environment> used;
+  for (int i = 0; i < 2; ++i) used.push_back(task.make_environment({}));
+  (void)plare::evaluate_policy(t.policy(), used[1], 7, 123);
+  const auto reused =
+      plare::evaluate_policy_parallel(t.policy(), std::span<plare::any_environment>(used), 30, 9);
+  CHECK(reused.mean_return == serial.mean_return);
+  CHECK(reused.success == serial.success);
+  // a throwing environment: its error is rethrown after both threads stopped
+  struct throwing_env {
+    plare::any_environment inner;
+    int steps = 0;
+    using environment_concept = plare::environment_tag;
+    plare::index observation_dim() const { return inner.observation_dim(); }
+    plare::index action_dim() const { return inner.action_dim(); }
+    plare::index max_episode_steps() const { return inner.max_episode_steps(); }
+    const plare::vector<double>& reset(plare::rng& g) { return inner.reset(g); }
+    const plare::vector<double>& observation() const { return inner.observation(); }
+    plare::step_result step(plare::const_vector_ref<double> a) {
+      if (++steps == 50) throw plare::data_error("env.json", "state", "broken at step 50");
+      return inner.step(a);
+    }
+  };
+  CHECK_THROWS_WITH_AS(plare::evaluate_policy_parallel(
+                           t.policy(),
+                           [&] {
+                             return throwing_env{task.make_environment({}), 0};
+                           },
+                           30, 9, 2),
+                       doctest::Contains("broken at step 50"), plare::data_error);
+  CHECK_THROWS_AS(
+      plare::evaluate_policy_parallel(t.policy(), std::span<plare::any_environment>(), 3, 1),
+      plare::config_error);
 
   // two seeds, window 2: smoothed (0.5, 1.5, 2.5) and (1.5, 2.5, 1.5); mean (1, 2, 2): max 2 at 1
   const auto r = plare::cpl_report({{0, 1, 2, 3}, {1, 2, 3, 0}}, 2);

@@ -7,10 +7,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <vector>
 
 #include <plare/loss/cpl.hpp>
 #include <plare/loss/likelihood.hpp>
+#include <plare/nn/gemm.hpp>
 #include <plare/nn/mlp_policy.hpp>
 
 namespace {
@@ -273,3 +275,80 @@ TEST_CASE("the forward pass does not depend on the thread count; drawn masks nei
   CHECK(y1 == y2);
 }
 #endif
+
+// The products of nn/gemm.hpp on this build's backend (Eigen, or the CBLAS of PLARE_GEMM in the
+// OpenMP build) against a plain triple loop, on the operand kinds mlp_policy passes: blocks of
+// a larger matrix (leading dimension > rows), maps, float and double, inside a parallel region
+// and outside one, and the empty and K = 0 cases.
+namespace {
+template <class S>
+plare::matrix<S> naive_product(const plare::matrix<S>& a, const plare::matrix<S>& b) {
+  plare::matrix<S> c = plare::matrix<S>::Zero(a.rows(), b.cols());
+  for (index j = 0; j < b.cols(); ++j)
+    for (index k = 0; k < a.cols(); ++k)
+      for (index i = 0; i < a.rows(); ++i) c(i, j) += a(i, k) * b(k, j);
+  return c;
+}
+
+template <class S>
+void check_products(double tol) {
+  plare::rng g(77);
+  const auto rnd = [&](index r, index c) -> plare::matrix<S> {
+    return random_matrix(r, c, g).template cast<S>();
+  };
+  // parents larger than the operands: every operand is a block with a leading dimension of its
+  // own, as mlp_policy's tiles and row slices are
+  const plare::matrix<S> pa = rnd(40, 30), pb = rnd(35, 50);
+  const auto a = pa.block(3, 2, 17, 23);  // 17 x 23, ld 40
+  const auto b = pb.block(5, 7, 23, 19);  // 23 x 19, ld 35
+  plare::matrix<S> pc = plare::matrix<S>::Constant(30, 40, S(9));
+  auto c = pc.block(4, 6, 17, 19);
+  const plare::matrix<S> ae = a, be = b;
+  const plare::matrix<S> want = naive_product<S>(ae, be);
+  const auto err = [](const plare::matrix<S>& x, const plare::matrix<S>& y) {
+    return rel_err(x.template cast<double>(), y.template cast<double>());
+  };
+  plare::detail::gemm_nn(c, a, b);
+  CHECK(err(c, want) < tol);
+  CHECK(pc(3, 6) == S(9));  // nothing outside the block is written
+  CHECK(pc(21, 6) == S(9));
+  // c = a^T b with a stored transposed, c = a b^T with b stored transposed
+  const plare::matrix<S> pat = rnd(30, 45), pbt = rnd(25, 40);
+  const auto at = pat.block(1, 1, 23, 17);  // a^T is 17 x 23
+  const auto bt = pbt.block(2, 3, 19, 23);  // b^T is 23 x 19
+  const plare::matrix<S> ate = at, bte = bt;
+  const plare::matrix<S> want_tn = naive_product<S>(plare::matrix<S>(ate.transpose()), be);
+  const plare::matrix<S> want_nt = naive_product<S>(ae, plare::matrix<S>(bte.transpose()));
+  plare::matrix<S> c2(17, 19);
+  plare::detail::gemm_tn(c2, at, b);
+  CHECK(err(c2, want_tn) < tol);
+  plare::detail::gemm_nt(c2, a, bt);
+  CHECK(err(c2, want_nt) < tol);
+  // inside plare's parallel region: each thread one product on its own columns
+  plare::matrix<S> c3(17, 19);
+  plare::detail::parallel_ranges(19, [&](index lo, index hi) {
+    plare::detail::gemm_nn(c3.middleCols(lo, hi - lo), a, b.middleCols(lo, hi - lo));
+  });
+  CHECK(err(c3, want) < tol);
+  // K = 0 gives zeros; an empty output is a no-op
+  const plare::matrix<S> a0(17, 0), b0(0, 19);
+  plare::matrix<S> z = plare::matrix<S>::Constant(17, 19, S(5));
+  plare::detail::gemm_nn(z, a0, b0);
+  CHECK(z.cwiseAbs().maxCoeff() == S(0));
+  plare::matrix<S> e(0, 19);
+  plare::detail::gemm_nn(e, plare::matrix<S>(0, 23), be);
+  CHECK(e.size() == 0);
+}
+}  // namespace
+
+TEST_CASE_FIXTURE(threads_fixture, "the GEMM backend's products equal a triple loop") {
+  INFO("backend: " << plare::gemm_backend());
+  check_products<double>(1e-13);
+  check_products<float>(1e-5);
+#ifdef _OPENMP
+  // CI names the backend it installed for the OpenMP build (plare_fast_flags), so a backend
+  // CMake did not find, or a silent fall-back to Eigen at run time, fails there
+  if (const char* want = std::getenv("PLARE_TEST_EXPECT_GEMM"))
+    CHECK(plare::gemm_backend().rfind(want, 0) == 0);
+#endif
+}

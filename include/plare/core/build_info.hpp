@@ -13,6 +13,7 @@
 #include <thread>
 #include <vector>
 
+#include "plare/nn/gemm.hpp"
 #include "plare/config.hpp"
 #include "plare/core/parallel.hpp"
 
@@ -31,6 +32,7 @@ struct build_info {
   bool openmp = false;                   ///< built with -fopenmp
   int threads = 1;                       ///< threads the training step uses (core/parallel.hpp)
   unsigned hardware_threads = 0;         ///< std::thread::hardware_concurrency()
+  std::string gemm;                      ///< where the products run (nn/gemm.hpp)
   std::string compiler;
 };
 
@@ -142,6 +144,7 @@ inline build_info current_build() {
 #endif
   b.threads = detail::thread_count();
   b.hardware_threads = std::thread::hardware_concurrency();
+  b.gemm = gemm_backend();
 #if defined(__clang__)
   b.compiler = "clang " __clang_version__;
 #elif defined(__GNUC__)

@@ -7,9 +7,17 @@
 #pragma once
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
+#include <concepts>
 #include <cstdint>
+#include <exception>
+#include <functional>
+#include <mutex>
+#include <span>
 #include <string>
+#include <thread>
+#include <type_traits>
 #include <vector>
 
 #include "plare/concepts/environment.hpp"
@@ -50,34 +58,59 @@ evaluation_result evaluate_episodes(E& env, Act&& act, Begin&& begin_episode, in
     return {};  // not reached: the check failed
 }
 
+namespace detail {
+struct episode_outcome {
+  bool success = false;
+  double episode_return = 0;
+};
+
+/// Episode `e` of a run seeded `seed`: reset from `rng::stream(seed, e)`, so the outcome
+/// depends on nothing but (policy, environment, seed, e), whichever environment object or
+/// thread runs it.
+template <Environment E, class Act, class Begin>
+episode_outcome run_episode(E& env, Act& act, Begin& begin_episode, vector<double>& a, index e,
+                            std::uint64_t seed) {
+  rng g = rng::stream(seed, static_cast<std::uint64_t>(e));
+  begin_episode();
+  env.reset(g);
+  episode_outcome out;
+  for (index t = 0; t < env.max_episode_steps(); ++t) {
+    act(env.observation(), a);
+    const step_result s = env.step(a);
+    out.episode_return += s.reward;
+    out.success = out.success || s.success;
+    if (s.done) break;
+  }
+  return out;
+}
+
+/// The result from the outcomes in episode order (the same sums for any thread count).
+inline evaluation_result summarise(const std::vector<episode_outcome>& outcomes) {
+  evaluation_result r;
+  r.episodes = static_cast<index>(outcomes.size());
+  double total_return = 0;
+  index wins = 0;
+  for (const auto& o : outcomes) {
+    r.success.push_back(o.success ? 1 : 0);
+    wins += o.success ? 1 : 0;
+    total_return += o.episode_return;
+  }
+  r.success_rate = static_cast<double>(wins) / static_cast<double>(r.episodes);
+  r.mean_return = total_return / static_cast<double>(r.episodes);
+  return r;
+}
+}  // namespace detail
+
 template <Environment E, class Act, class Begin>
 evaluation_result detail::evaluate_episodes_impl(E& env, Act&& act, Begin&& begin_episode,
                                                  index episodes, std::uint64_t seed) {
   detail::require(episodes > 0, "episodes",
                   [&] { return "must be positive, got " + std::to_string(episodes); });
-  evaluation_result r;
-  r.episodes = episodes;
   vector<double> a(env.action_dim());
-  double total_return = 0;
-  index wins = 0;
-  for (index e = 0; e < episodes; ++e) {
-    rng g = rng::stream(seed, static_cast<std::uint64_t>(e));
-    begin_episode();
-    env.reset(g);
-    bool success = false;
-    for (index t = 0; t < env.max_episode_steps(); ++t) {
-      act(env.observation(), a);
-      const step_result s = env.step(a);
-      total_return += s.reward;
-      success = success || s.success;
-      if (s.done) break;
-    }
-    r.success.push_back(success ? 1 : 0);
-    wins += success ? 1 : 0;
-  }
-  r.success_rate = static_cast<double>(wins) / static_cast<double>(episodes);
-  r.mean_return = total_return / static_cast<double>(episodes);
-  return r;
+  std::vector<episode_outcome> outcomes(static_cast<std::size_t>(episodes));
+  for (index e = 0; e < episodes; ++e)
+    outcomes[static_cast<std::size_t>(e)] = run_episode(env, act, begin_episode, a, e, seed);
+  return summarise(outcomes);
 }
 
 /// The seed of evaluation point `point` of a run seeded `run_seed` (CPL's protocol: every point
@@ -119,6 +152,78 @@ evaluation_result detail::evaluate_policy_impl(const P& policy, E& env, index ep
         a = out.col(0).template cast<double>();
       },
       [] {}, episodes, seed);
+}
+
+/// Parallel evaluation (issue 17): the same episodes as `evaluate_policy(policy, env, ...)`,
+/// handed out one at a time to one thread per environment in `envs` (each thread steps only its
+/// own environment; `act` is const and may be called concurrently). Episode e still resets from
+/// `rng::stream(seed, e)` and the sums run in episode order, so the result is identical to the
+/// serial run's, bit for bit, for any number of environments. The first exception a thread
+/// throws (an environment's, a policy's) is rethrown here after every thread has stopped.
+template <Policy P, Environment E>
+evaluation_result evaluate_policy_parallel(const P& policy, std::span<E> envs, index episodes,
+                                           std::uint64_t seed) {
+  using S = typename P::scalar_type;
+  detail::require(!envs.empty(), "envs", "no environment to evaluate on");
+  detail::require(episodes > 0, "episodes",
+                  [&] { return "must be positive, got " + std::to_string(episodes); });
+  for (const E& env : envs) {
+    detail::require(policy.observation_dim() == env.observation_dim(), "policy",
+                    "observation_dim " + std::to_string(policy.observation_dim()) +
+                        " does not match the environment's " +
+                        std::to_string(env.observation_dim()));
+    detail::require(policy.action_dim() == env.action_dim(), "policy",
+                    "action_dim " + std::to_string(policy.action_dim()) +
+                        " does not match the environment's " + std::to_string(env.action_dim()));
+  }
+  std::vector<detail::episode_outcome> outcomes(static_cast<std::size_t>(episodes));
+  std::atomic<index> next{0};
+  std::atomic<bool> failed{false};
+  std::exception_ptr error;
+  std::mutex error_mutex;
+  const auto worker = [&](E& env) {
+    try {
+      matrix<S> o(env.observation_dim(), 1), out(env.action_dim(), 1);
+      vector<double> a(env.action_dim());
+      auto act = [&](const vector<double>& obs, vector<double>& act_out) {
+        o.col(0) = obs.template cast<S>();
+        policy.act(o, out);
+        act_out = out.col(0).template cast<double>();
+      };
+      auto begin = [] {};
+      for (index e = next++; e < episodes && !failed; e = next++)
+        outcomes[static_cast<std::size_t>(e)] = detail::run_episode(env, act, begin, a, e, seed);
+    } catch (...) {
+      const std::lock_guard<std::mutex> lock(error_mutex);
+      if (!error) error = std::current_exception();
+      failed = true;
+    }
+  };
+  const std::size_t used = std::min(envs.size(), static_cast<std::size_t>(episodes));
+  {
+    std::vector<std::jthread> threads;
+    threads.reserve(used - 1);
+    for (std::size_t i = 1; i < used; ++i) threads.emplace_back(worker, std::ref(envs[i]));
+    worker(envs[0]);  // this thread is one of the workers
+  }                   // joins
+  if (error) std::rethrow_exception(error);
+  return detail::summarise(outcomes);
+}
+
+/// Parallel evaluation on `threads` environments made by `make_env()` (called once per
+/// environment, on this thread); see the overload above. `threads` <= 1 runs every episode on
+/// this thread.
+template <Policy P, class MakeEnv>
+requires std::invocable<MakeEnv&> && Environment<std::invoke_result_t<MakeEnv&>> evaluation_result
+evaluate_policy_parallel(const P& policy, MakeEnv&& make_env, index episodes, std::uint64_t seed,
+                         int threads) {
+  using E = std::invoke_result_t<MakeEnv&>;
+  const auto n = static_cast<std::size_t>(
+      std::clamp<index>(static_cast<index>(threads), 1, std::max<index>(episodes, 1)));
+  std::vector<E> envs;
+  envs.reserve(n);
+  for (std::size_t i = 0; i < n; ++i) envs.push_back(make_env());
+  return evaluate_policy_parallel(policy, std::span<E>(envs), episodes, seed);
 }
 
 /// Evaluates a scripted policy (an expert, a random policy).

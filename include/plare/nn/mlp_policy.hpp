@@ -6,8 +6,8 @@
 /// Layout for speed (issue 4): all parameters live in one contiguous vector (each layer's weight
 /// is an `Eigen::Map` into it, column-major out x in, then its bias), so an optimiser is one
 /// loop; a batch is a D x N column-major matrix and each layer is one GEMM written with
-/// `noalias()`; activations, masks and backward scratch are members that are resized only when
-/// N changes, so a training step with stable shapes allocates nothing.
+/// `noalias()` or a BLAS call (nn/gemm.hpp); activations, masks and backward scratch are members
+/// that are resized only when N changes, so a training step with stable shapes allocates nothing.
 ///
 /// The training passes work on tiles of `tile_columns` columns, split over threads
 /// (core/parallel.hpp): per tile, each hidden layer's GEMM is followed at once by one fused
@@ -33,6 +33,7 @@
 #include "plare/core/parallel.hpp"
 #include "plare/core/rng.hpp"
 #include "plare/core/types.hpp"
+#include "plare/nn/gemm.hpp"
 #include "plare/nn/init.hpp"
 
 PLARE_BEGIN_NAMESPACE
@@ -229,14 +230,14 @@ class mlp_policy {
     for (index l = 0; l < last; ++l) {
       map z(b, out_dim(l), n);
       if (l == 0)
-        z.noalias() = weight(0) * obs;
+        detail::gemm_nn(z, weight(0), obs);
       else
-        z.noalias() = weight(l) * const_map(a, in_dim(l), n);
+        detail::gemm_nn(z, weight(l), const_map(a, in_dim(l), n));
       z.colwise() += bias(l);
       z = z.cwiseMax(Scalar(0));
       std::swap(a, b);
     }
-    out.noalias() = weight(last) * const_map(a, in_dim(last), n);
+    detail::gemm_nn(out, weight(last), const_map(a, in_dim(last), n));
     out.colwise() += bias(last);
     if (!config_.linear_output)
       out = out.array().tanh().cwiseMax(Scalar(-1)).cwiseMin(Scalar(1)).matrix();
@@ -257,13 +258,13 @@ class mlp_policy {
     for (index l = 0; l < last; ++l) {
       auto z = h_[static_cast<std::size_t>(l)].middleCols(c0, w);
       if (l == 0)
-        z.noalias() = weight(0) * input().middleCols(c0, w);
+        detail::gemm_nn(z, weight(0), input().middleCols(c0, w));
       else
-        z.noalias() = weight(l) * h_[static_cast<std::size_t>(l) - 1].middleCols(c0, w);
+        detail::gemm_nn(z, weight(l), h_[static_cast<std::size_t>(l) - 1].middleCols(c0, w));
       activate(l, c0, w);
     }
     auto y = y_.middleCols(c0, w);
-    y.noalias() = weight(last) * h_[static_cast<std::size_t>(last) - 1].middleCols(c0, w);
+    detail::gemm_nn(y, weight(last), h_[static_cast<std::size_t>(last) - 1].middleCols(c0, w));
     y.colwise() += bias(last);
     if (!config_.linear_output) y.array() = y.array().tanh();
   }
@@ -305,7 +306,7 @@ class mlp_policy {
     for (index l = last; l > 0; --l) {
       const auto lp = static_cast<std::size_t>(l) - 1;
       auto dh = d_[lp].middleCols(c0, w);
-      dh.noalias() = weight(l).transpose() * d_[static_cast<std::size_t>(l)].middleCols(c0, w);
+      detail::gemm_tn(dh, weight(l), d_[static_cast<std::size_t>(l)].middleCols(c0, w));
       relu_backward(static_cast<index>(lp), c0, w);
     }
   }
@@ -337,13 +338,13 @@ class mlp_policy {
     const matrix<Scalar>& dz = d_[static_cast<std::size_t>(l)];
     if (out_dim(l) >= in_dim(l)) {
       detail::parallel_ranges(out_dim(l), [&](index b, index e) {
-        dw.middleRows(b, e - b).noalias() = dz.middleRows(b, e - b) * in.transpose();
+        detail::gemm_nt(dw.middleRows(b, e - b), dz.middleRows(b, e - b), in);
         // a GEMV: Eigen's rowwise().sum() over columns is strided and slow
         db.segment(b, e - b).noalias() = dz.middleRows(b, e - b) * ones_;
       });
     } else {
       detail::parallel_ranges(in_dim(l), [&](index b, index e) {
-        dw.middleCols(b, e - b).noalias() = dz * in.middleRows(b, e - b).transpose();
+        detail::gemm_nt(dw.middleCols(b, e - b), dz, in.middleRows(b, e - b));
       });
       db.noalias() = dz * ones_;
     }
