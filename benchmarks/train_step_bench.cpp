@@ -133,13 +133,27 @@ void BM_policy_act(benchmark::State& state) {
 BENCHMARK(BM_policy_act)->Unit(benchmark::kMicrosecond);
 
 /// The small-batch sweep (issue 17): forward and backward at 1 to 12288 columns, float and
-/// double, on 1 and 2 threads (second argument).
+/// double. Second argument: 1 = one thread; 2 = two threads, each loop choosing one or two by
+/// its work (the default); 3 = two threads, every split loop split (serial_work_limit 0).
 void batch_sweep(benchmark::internal::Benchmark* b) {
-  b->ArgsProduct({{1, 64, 256, 1024, 4096, 12288}, {1, 2}})->UseRealTime();
+  b->ArgsProduct({{1, 64, 256, 1024, 4096, 12288}, {1, 2, 3}})->UseRealTime();
 }
+/// Sets the sweep's threads and work limit; restores the limit when the benchmark ends.
+struct sweep_threads {
+  double saved = plare::detail::serial_work_limit().load();
+  explicit sweep_threads(const benchmark::State& state) {
+    const auto mode = state.range(1);
+    set_threads(mode == 1 ? 1 : 2);
+    if (mode == 3) plare::detail::serial_work_limit() = 0;
+  }
+  ~sweep_threads() {
+    plare::detail::serial_work_limit() = saved;
+    set_threads();
+  }
+};
 template <class S>
 void BM_mlp_forward_batch(benchmark::State& state) {
-  set_threads(static_cast<int>(state.range(1)));
+  const sweep_threads threads(state);
   plare::rng g(5);
   plare::mlp_config m;
   m.observation_dim = obs_dim;
@@ -157,7 +171,7 @@ BENCHMARK_TEMPLATE(BM_mlp_forward_batch, double)->Apply(batch_sweep);
 
 template <class S>
 void BM_mlp_backward_batch(benchmark::State& state) {
-  set_threads(static_cast<int>(state.range(1)));
+  const sweep_threads threads(state);
   plare::rng g(5);
   plare::mlp_config m;
   m.observation_dim = obs_dim;

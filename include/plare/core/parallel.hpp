@@ -17,10 +17,12 @@
 #pragma once
 
 #include <algorithm>
+#include <atomic>
 #ifdef _OPENMP
 #include <omp.h>
 #endif
 
+#include "plare/core/blas.hpp"
 #include "plare/core/types.hpp"
 
 PLARE_BEGIN_NAMESPACE
@@ -46,6 +48,15 @@ template <class F>
 void run_serial(F&& f) {
 #ifdef _OPENMP
   if (thread_count() > 1 && !omp_in_parallel()) {
+#if defined(PLARE_GEMM_CBLAS)
+    // the products run on the BLAS, not Eigen: no region needed (waking a thread that then
+    // waits costs more than a batch-1 pass), only the BLAS told to use one thread
+    if (blas_in_use()) {
+      const blas_serial_scope one_thread;
+      f();
+      return;
+    }
+#endif
     _Pragma("omp parallel num_threads(2)") {
       if (omp_get_thread_num() == 0) f();
     }
@@ -55,10 +66,20 @@ void run_serial(F&& f) {
   f();
 }
 
+/// Work (multiply-adds) under which a split loop runs on one thread: waking the second thread
+/// costs more than it saves there (benchmarks/README.md, "Small batches"). A setting, so the
+/// benchmarks can measure the choice against an always-split loop (0).
+inline std::atomic<double>& serial_work_limit() noexcept {
+  static std::atomic<double> limit{1 << 16};
+  return limit;
+}
+
 /// Calls `f(begin, end)` on contiguous, near-equal parts of [0, n), one per thread (at most
-/// `max_parts` parts, none empty). `f` must not throw.
+/// `max_parts` parts, none empty; one part when the loop's `work`, in multiply-adds, is under
+/// `serial_work_limit()`). `f` must not throw.
 template <class F>
-void parallel_ranges(index n, F&& f, int max_parts = 1 << 30) {
+void parallel_ranges(index n, F&& f, int max_parts = 1 << 30, double work = -1) {
+  if (work >= 0 && work < serial_work_limit().load(std::memory_order_relaxed)) max_parts = 1;
   const int parts = static_cast<int>(
       std::min<index>({static_cast<index>(thread_count()), n, static_cast<index>(max_parts)}));
   if (parts <= 1) {

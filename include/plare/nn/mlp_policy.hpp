@@ -336,16 +336,24 @@ class mlp_policy {
     map dw(grad.data() + w_off(l), out_dim(l), in_dim(l));
     vector_map db(grad.data() + b_off(l), out_dim(l));
     const matrix<Scalar>& dz = d_[static_cast<std::size_t>(l)];
+    const double work = static_cast<double>(out_dim(l)) * static_cast<double>(in_dim(l)) *
+                        static_cast<double>(dz.cols());
     if (out_dim(l) >= in_dim(l)) {
-      detail::parallel_ranges(out_dim(l), [&](index b, index e) {
+      detail::parallel_ranges(
+          out_dim(l),
+          [&](index b, index e) {
         detail::gemm_nt(dw.middleRows(b, e - b), dz.middleRows(b, e - b), in);
         // a GEMV: Eigen's rowwise().sum() over columns is strided and slow
         db.segment(b, e - b).noalias() = dz.middleRows(b, e - b) * ones_;
-      });
+          },
+          1 << 30, work);
     } else {
-      detail::parallel_ranges(in_dim(l), [&](index b, index e) {
-        detail::gemm_nt(dw.middleCols(b, e - b), dz, in.middleRows(b, e - b));
-      });
+      detail::parallel_ranges(
+          in_dim(l),
+          [&](index b, index e) {
+            detail::gemm_nt(dw.middleCols(b, e - b), dz, in.middleRows(b, e - b));
+          },
+          1 << 30, work);
       db.noalias() = dz * ones_;
     }
   }
