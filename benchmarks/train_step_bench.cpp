@@ -62,7 +62,7 @@ void BM_gemm_openblas(benchmark::State& state) {
   }
   state.counters["GFLOP/s"] = benchmark::Counter(
       roof_flops * static_cast<double>(state.iterations()) * 1e-9, benchmark::Counter::kIsRate);
-  state.SetLabel(plare::gemm_backend());
+  state.SetLabel("cblas_sgemm; plare's products: " + plare::gemm_backend());
 }
 BENCHMARK(BM_gemm_openblas)->Unit(benchmark::kMillisecond)->UseRealTime();
 #endif

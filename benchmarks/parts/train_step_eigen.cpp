@@ -5,6 +5,7 @@
 // same load, and their steps/s compare directly.
 #undef PLARE_GEMM_CBLAS
 #undef PLARE_GEMM_OPENBLAS
+#undef PLARE_GEMM_ONEDNN
 #include "train_step_common.hpp"
 
 namespace {

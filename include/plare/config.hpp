@@ -16,11 +16,16 @@
 /// bodies, and the linker would keep one of them for both (an ODR violation no tool reports);
 /// with the tag they are different functions. (Eigen's own inline code has no such tag: an
 /// executable should still keep one setting.)
-/// The GEMM backend (nn/gemm.hpp) changes inline bodies too: `_blas` when a CBLAS runs them.
-#if defined(_OPENMP) && defined(PLARE_GEMM_CBLAS)
+/// The GEMM backend (nn/gemm.hpp) changes inline bodies too: `_blas` when a CBLAS runs them,
+/// `_dnnl` when oneDNN runs the float ones.
+#if defined(_OPENMP) && defined(PLARE_GEMM_ONEDNN)
+#define PLARE_ABI_NAMESPACE v0_1_omp_dnnl
+#elif defined(_OPENMP) && defined(PLARE_GEMM_CBLAS)
 #define PLARE_ABI_NAMESPACE v0_1_omp_blas
 #elif defined(_OPENMP)
 #define PLARE_ABI_NAMESPACE v0_1_omp
+#elif defined(PLARE_GEMM_ONEDNN)
+#define PLARE_ABI_NAMESPACE v0_1_dnnl
 #elif defined(PLARE_GEMM_CBLAS)
 #define PLARE_ABI_NAMESPACE v0_1_blas
 #else

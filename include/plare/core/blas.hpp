@@ -11,11 +11,17 @@
 
 #include "plare/core/types.hpp"
 
+#if defined(PLARE_GEMM_ONEDNN) && !defined(PLARE_GEMM_CBLAS)
+#error "PLARE_GEMM_ONEDNN runs the float products only: define PLARE_GEMM_CBLAS too (double)"
+#endif
 #if defined(PLARE_GEMM_CBLAS)
 #include <cblas.h>
 #ifdef _OPENMP
 #include <omp.h>
 #endif
+#endif
+#if defined(PLARE_GEMM_ONEDNN)
+#include <oneapi/dnnl/dnnl.h>
 #endif
 
 PLARE_BEGIN_NAMESPACE
@@ -24,35 +30,47 @@ namespace detail {
 
 #if defined(PLARE_GEMM_CBLAS)
 struct gemm_choice {
-  bool blas = true;         ///< false: Eigen's products (see nn/gemm.hpp's file comment)
+  bool blas = true;         ///< false: every product on Eigen (see nn/gemm.hpp's file comment)
+  bool onednn = false;      ///< float products on oneDNN's sgemm, double ones on the CBLAS
   std::string description;  ///< for `gemm_backend()`
 };
 
 /// The choice of nn/gemm.hpp's file comment, made once.
 inline const gemm_choice& gemm_backend_state() {
   static const gemm_choice choice = [] {
+    gemm_choice c;
+#if defined(PLARE_GEMM_ONEDNN)
+    c.onednn = true;
+    c.description = "onednn (float; double on ";
+#else
+    c.description = "";
+#endif
 #if defined(PLARE_GEMM_OPENBLAS)
     const std::string core = openblas_get_corename();
     const bool avx512_core = core == "SkylakeX" || core == "Cooperlake" ||
                              core == "SapphireRapids" || core == "Zen4" || core == "Zen5";
 #if defined(__AVX512F__)
-    if (!avx512_core)
-      return gemm_choice{false, "eigen (OpenBLAS runs its " + core +
-                                    " kernels here, not AVX-512 ones: Eigen's AVX-512 products "
-                                    "are faster; unset OPENBLAS_CORETYPE to use OpenBLAS)"};
+    if (!avx512_core) {
+      c.blas = false;
+      c.description += "eigen (OpenBLAS runs its " + core +
+                       " kernels here, not AVX-512 ones: Eigen's AVX-512 products are faster; "
+                       "unset OPENBLAS_CORETYPE to use OpenBLAS)";
+    }
 #endif
+    if (c.blas) c.description += "openblas (" + core + " kernels)";
     (void)avx512_core;
-    return gemm_choice{true, "openblas (" + core + " kernels)"};
 #else
-    return gemm_choice{true, "cblas"};
+    c.description += "cblas";
 #endif
+    if (c.onednn) c.description += ")";
+    return c;
   }();
   return choice;
 }
 
 /// Keeps a BLAS called outside any parallel region to `thread_count()` threads: an OpenMP
-/// build of OpenBLAS or BLIS reads the calling thread's OpenMP thread count (a per-thread
-/// setting, restored on exit), while plare's own count is Eigen's.
+/// build of OpenBLAS, BLIS or oneDNN reads the calling thread's OpenMP thread count (a
+/// per-thread setting, restored on exit), while plare's own count is Eigen's.
 struct blas_thread_scope {
 #ifdef _OPENMP
   int saved = 0;
@@ -88,12 +106,28 @@ struct blas_serial_scope {
   blas_serial_scope& operator=(const blas_serial_scope&) = delete;
 };
 
-/// Whether the products run on the BLAS (the choice of nn/gemm.hpp's file comment).
+/// Whether every product (float and double) runs on a library, none on Eigen: then
+/// core/parallel.hpp's serial path needs no region to keep Eigen's GEMM single-threaded.
 inline bool blas_in_use() { return gemm_backend_state().blas; }
 
+/// Whether oneDNN runs a float product of this output shape. oneDNN's sgemm allocates on each
+/// call of a matrix-vector shape (`act` on one observation must allocate nothing:
+/// tests/perf/act_alloc_test.cpp), so those go to the CBLAS (or Eigen).
+inline bool onednn_runs(index m, index n) {
+  return gemm_backend_state().onednn && m >= 32 && n >= 32;
+}
+
+/// Whether a product of scalar S and output m x n runs on a library (false: the caller uses
+/// Eigen).
 template <class S>
-void cblas_gemm(bool ta, bool tb, index m, index n, index k, const S* a, index lda, const S* b,
-                index ldb, S* c, index ldc, int threads) {
+bool library_runs(index m, index n) {
+  return gemm_backend_state().blas || (std::is_same_v<S, float> && onednn_runs(m, n));
+}
+
+/// Column-major c (m x n) = op(a) op(b), beta 0, on the library that runs scalar S.
+template <class S>
+void library_gemm(bool ta, bool tb, index m, index n, index k, const S* a, index lda, const S* b,
+                  index ldb, S* c, index ldc, int threads) {
   if (m == 0 || n == 0) return;
   if (k == 0) {
     for (index j = 0; j < n; ++j)
@@ -101,6 +135,16 @@ void cblas_gemm(bool ta, bool tb, index m, index n, index k, const S* a, index l
     return;
   }
   const blas_thread_scope scope(blas_serial_call() ? 1 : threads);
+#if defined(PLARE_GEMM_ONEDNN)
+  if constexpr (std::is_same_v<S, float>) {
+    if (onednn_runs(m, n)) {
+      // row-major: column-major C = op(A) op(B) is row-major C^T = op(B)^T op(A)^T, the same
+      // memory read with the operands swapped
+      (void)dnnl_sgemm(tb ? 'T' : 'N', ta ? 'T' : 'N', n, m, k, 1.0f, b, ldb, a, lda, 0.0f, c, ldc);
+      return;
+    }
+  }
+#endif
   const auto t_a = ta ? CblasTrans : CblasNoTrans, t_b = tb ? CblasTrans : CblasNoTrans;
   const auto i = [](index v) { return static_cast<int>(v); };
   if constexpr (std::is_same_v<S, float>)

@@ -7,17 +7,18 @@
 /// (beta = 0). Every operand is a column-major Eigen object with unit inner stride (a matrix, a
 /// `Map`, a block of either), so a BLAS call takes its pointer and leading dimension as they are.
 ///
-/// Backends (a build defines at most one; CMake's `PLARE_GEMM` sets them for plare's own
-/// executables):
+/// Backends (CMake's `PLARE_GEMM` sets them for plare's own executables):
 /// - none: Eigen's products, `c.noalias() = a * b`.
 /// - `PLARE_GEMM_CBLAS`: `cblas_sgemm` / `cblas_dgemm` from `<cblas.h>` (Debian's OpenBLAS or
 ///   BLIS, their OpenMP builds: inside plare's parallel regions they run on the calling thread,
 ///   so the two never oversubscribe the cores). Link the library yourself.
-/// - `PLARE_GEMM_OPENBLAS` as well: the kernel check below (OpenBLAS only).
+/// - `PLARE_GEMM_OPENBLAS` as well: the CBLAS is OpenBLAS (the kernel check below).
+/// - `PLARE_GEMM_ONEDNN` as well: the float products on oneDNN's `dnnl_sgemm` (libdnnl, its
+///   OpenMP build), the double ones on the CBLAS (oneDNN has no double GEMM).
 ///
-/// Why a CBLAS at all: on a 2-core AMD EPYC (Zen 5, AVX-512) Eigen's own float GEMM reaches about
-/// 280 GFLOP/s on the step's 512 x 512 x 256-column tiles, OpenBLAS's AVX-512 kernels about 370
-/// (benchmarks/README.md, "GEMM backends").
+/// Why a library at all: on a 2-core AMD EPYC (Zen 5, AVX-512) the step's float products, 512 x
+/// 512 times 256-column tiles on two threads, run at about 290 GFLOP/s on Eigen, 370 on
+/// OpenBLAS and 400 on oneDNN (benchmarks/README.md, "GEMM backends").
 ///
 /// When the BLAS is not used after all: an OpenBLAS may run kernels below the CPU's (the
 /// environment can choose them: `OPENBLAS_CORETYPE=Haswell` was set on the machine measured,
@@ -27,7 +28,7 @@
 /// at the first product, and holds for the process.
 ///
 /// Inline bodies differ by backend, so config.hpp puts the backend in the ABI tag: a unit built
-/// with `PLARE_GEMM_CBLAS` and one without link side by side (the benchmarks measure both in
+/// with a library and one without link side by side (the benchmarks measure both in
 /// one binary that way), each with its own `mlp_policy`.
 #pragma once
 
@@ -60,12 +61,12 @@ void gemm_nn(C&& c, const A& a, const B& b) {
   check_blas_operand<A>();
   check_blas_operand<B>();
   check_blas_operand<C>();
-  if (!gemm_backend_state().blas) {
+  if (!library_runs<typename std::remove_cvref_t<C>::Scalar>(c.rows(), c.cols())) {
     c.noalias() = a * b;
     return;
   }
-  cblas_gemm(false, false, c.rows(), c.cols(), a.cols(), a.data(), a.outerStride(), b.data(),
-             b.outerStride(), c.data(), c.outerStride(), thread_count());
+  library_gemm(false, false, c.rows(), c.cols(), a.cols(), a.data(), a.outerStride(), b.data(),
+               b.outerStride(), c.data(), c.outerStride(), thread_count());
 #else
   c.noalias() = a * b;
 #endif
@@ -77,12 +78,12 @@ void gemm_tn(C&& c, const A& a, const B& b) {
   check_blas_operand<A>();
   check_blas_operand<B>();
   check_blas_operand<C>();
-  if (!gemm_backend_state().blas) {
+  if (!library_runs<typename std::remove_cvref_t<C>::Scalar>(c.rows(), c.cols())) {
     c.noalias() = a.transpose() * b;
     return;
   }
-  cblas_gemm(true, false, c.rows(), c.cols(), a.rows(), a.data(), a.outerStride(), b.data(),
-             b.outerStride(), c.data(), c.outerStride(), thread_count());
+  library_gemm(true, false, c.rows(), c.cols(), a.rows(), a.data(), a.outerStride(), b.data(),
+               b.outerStride(), c.data(), c.outerStride(), thread_count());
 #else
   c.noalias() = a.transpose() * b;
 #endif
@@ -94,12 +95,12 @@ void gemm_nt(C&& c, const A& a, const B& b) {
   check_blas_operand<A>();
   check_blas_operand<B>();
   check_blas_operand<C>();
-  if (!gemm_backend_state().blas) {
+  if (!library_runs<typename std::remove_cvref_t<C>::Scalar>(c.rows(), c.cols())) {
     c.noalias() = a * b.transpose();
     return;
   }
-  cblas_gemm(false, true, c.rows(), c.cols(), a.cols(), a.data(), a.outerStride(), b.data(),
-             b.outerStride(), c.data(), c.outerStride(), thread_count());
+  library_gemm(false, true, c.rows(), c.cols(), a.cols(), a.data(), a.outerStride(), b.data(),
+               b.outerStride(), c.data(), c.outerStride(), thread_count());
 #else
   c.noalias() = a * b.transpose();
 #endif

@@ -342,9 +342,9 @@ class mlp_policy {
       detail::parallel_ranges(
           out_dim(l),
           [&](index b, index e) {
-        detail::gemm_nt(dw.middleRows(b, e - b), dz.middleRows(b, e - b), in);
-        // a GEMV: Eigen's rowwise().sum() over columns is strided and slow
-        db.segment(b, e - b).noalias() = dz.middleRows(b, e - b) * ones_;
+            detail::gemm_nt(dw.middleRows(b, e - b), dz.middleRows(b, e - b), in);
+            // a GEMV: Eigen's rowwise().sum() over columns is strided and slow
+            db.segment(b, e - b).noalias() = dz.middleRows(b, e - b) * ones_;
           },
           1 << 30, work);
     } else {
