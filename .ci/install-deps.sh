@@ -6,7 +6,7 @@ set -euo pipefail
 packages=(
   build-essential cmake pkg-config ccache ninja-build
   libeigen3-dev                       # plare::core
-  libopenblas-openmp-dev              # the products of plare's executables (PLARE_GEMM=auto, nn/gemm.hpp)
+  libdnnl-dev libopenblas-openmp-dev  # the products of plare's executables (PLARE_GEMM=auto: oneDNN float, OpenBLAS double; nn/gemm.hpp)
   libxtensor-dev xtl-dev nlohmann-json3-dev   # plare::io
   libstb-dev                          # plare::image
   gnuplot-nox                         # plare report: the plots (the tables print without it)

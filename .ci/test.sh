@@ -9,8 +9,8 @@ build=${PLARE_BUILD_DIR:-build/release}
 plare_configure "$build" -DCMAKE_BUILD_TYPE=Release -DPLARE_WERROR=ON -DPLARE_BUILD_BENCHMARKS=ON
 cmake --build "$build" -j"$(nproc)"
 cd "$build"
-# the OpenMP tests fail if the products do not run on the OpenBLAS installed above
-export PLARE_TEST_EXPECT_GEMM=openblas
+# the OpenMP tests fail if the products do not run on the oneDNN installed above
+export PLARE_TEST_EXPECT_GEMM=onednn
 # twice as many tests at once as cores: much of the suite waits rather than computes (the HTTP
 # tests' client timeouts and the fake's slow answers, subprocesses, cmake runs of the package
 # tests); 72/72 passed this way at a load average of 8
