@@ -118,9 +118,12 @@ inline bool onednn_runs(index m, index n) {
 }
 
 /// Whether a product of scalar S and output m x n runs on a library (false: the caller uses
-/// Eigen).
+/// Eigen). One column (`act` on one observation) stays on Eigen's matrix-vector product, which
+/// is faster there: 11.0 us per paper-shape `act` against 13.3 us on OpenBLAS
+/// (benchmarks/README.md).
 template <class S>
 bool library_runs(index m, index n) {
+  if (n == 1) return false;
   return gemm_backend_state().blas || (std::is_same_v<S, float> && onednn_runs(m, n));
 }
 

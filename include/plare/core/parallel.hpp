@@ -66,17 +66,20 @@ void run_serial(F&& f) {
   f();
 }
 
-/// Work (multiply-adds) under which a split loop runs on one thread: waking the second thread
-/// costs more than it saves there (benchmarks/README.md, "Small batches"). A setting, so the
-/// benchmarks can measure the choice against an always-split loop (0).
+/// Cost (multiply-adds times the scalar's bytes) under which a split loop runs on one thread:
+/// waking the second thread costs more than it saves there. Measured on the paper-shape
+/// network's weight gradients at batch 1 (benchmarks/README.md, "Small batches"): the 512 x 512
+/// float one (1.0 M) is faster on one thread (37 us against 59 us per backward pass), the double
+/// one (2.1 M) on two (106 us against 128 us). A setting, so the benchmarks can measure the
+/// choice against an always-split loop (0).
 inline std::atomic<double>& serial_work_limit() noexcept {
-  static std::atomic<double> limit{1 << 16};
+  static std::atomic<double> limit{1.5e6};
   return limit;
 }
 
 /// Calls `f(begin, end)` on contiguous, near-equal parts of [0, n), one per thread (at most
-/// `max_parts` parts, none empty; one part when the loop's `work`, in multiply-adds, is under
-/// `serial_work_limit()`). `f` must not throw.
+/// `max_parts` parts, none empty; one part when the loop's `work`, in multiply-adds times the
+/// scalar's bytes, is under `serial_work_limit()`). `f` must not throw.
 template <class F>
 void parallel_ranges(index n, F&& f, int max_parts = 1 << 30, double work = -1) {
   if (work >= 0 && work < serial_work_limit().load(std::memory_order_relaxed)) max_parts = 1;

@@ -337,7 +337,7 @@ class mlp_policy {
     vector_map db(grad.data() + b_off(l), out_dim(l));
     const matrix<Scalar>& dz = d_[static_cast<std::size_t>(l)];
     const double work = static_cast<double>(out_dim(l)) * static_cast<double>(in_dim(l)) *
-                        static_cast<double>(dz.cols());
+                        static_cast<double>(dz.cols()) * static_cast<double>(sizeof(Scalar));
     if (out_dim(l) >= in_dim(l)) {
       detail::parallel_ranges(
           out_dim(l),
