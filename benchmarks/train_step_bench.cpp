@@ -27,18 +27,7 @@ BENCHMARK(BM_gemm_best)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 /// Eigen's own product of the whole matrix, its own 2-thread GEMM (the roof of issue 4).
 void BM_gemm_roof(benchmark::State& state) {
-  set_threads();
-  plare::rng g(3);
-  const plare::matrix<float> a = random_matrix(hidden, hidden, g),
-                             b = random_matrix(hidden, columns, g);
-  plare::matrix<float> c(hidden, columns);
-  for (auto _ : state) {
-    c.noalias() = a * b;
-    benchmark::DoNotOptimize(c.data());
-    benchmark::ClobberMemory();
-  }
-  state.counters["GFLOP/s"] = benchmark::Counter(
-      roof_flops * static_cast<double>(state.iterations()) * 1e-9, benchmark::Counter::kIsRate);
+  gemm_shape(state, [](auto& c, const auto& a, const auto& b) { c.noalias() = a * b; });
 }
 BENCHMARK(BM_gemm_roof)->Unit(benchmark::kMillisecond)->UseRealTime();
 
@@ -47,21 +36,13 @@ BENCHMARK(BM_gemm_roof)->Unit(benchmark::kMillisecond)->UseRealTime();
 /// parallel region, OMP_NUM_THREADS = the benchmark's threads): what the library gives anyone.
 /// Run after the backend's one-time set-up, so with OpenBLAS it uses the kernels plare chose.
 void BM_gemm_openblas(benchmark::State& state) {
-  set_threads();
   plare::prepare_gemm_backend();
-  plare::rng g(3);
-  const plare::matrix<float> a = random_matrix(hidden, hidden, g),
-                             b = random_matrix(hidden, columns, g);
-  plare::matrix<float> c(hidden, columns);
   const int n = static_cast<int>(columns), h = static_cast<int>(hidden);
-  for (auto _ : state) {
+  gemm_shape(state, [&](plare::matrix<float>& c, const plare::matrix<float>& a,
+                        const plare::matrix<float>& b) {
     cblas_sgemm(CblasColMajor, CblasNoTrans, CblasNoTrans, h, n, h, 1.0f, a.data(), h, b.data(), h,
                 0.0f, c.data(), h);
-    benchmark::DoNotOptimize(c.data());
-    benchmark::ClobberMemory();
-  }
-  state.counters["GFLOP/s"] = benchmark::Counter(
-      roof_flops * static_cast<double>(state.iterations()) * 1e-9, benchmark::Counter::kIsRate);
+  });
   state.SetLabel("cblas_sgemm; plare's products: " + plare::gemm_backend());
 }
 BENCHMARK(BM_gemm_openblas)->Unit(benchmark::kMillisecond)->UseRealTime();

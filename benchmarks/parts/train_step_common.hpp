@@ -180,20 +180,26 @@ inline void train_step_paper(benchmark::State& state) {
       benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
 }
 
-/// The step's dominant product on its own (`tiled_product`).
-inline void gemm_tiled(benchmark::State& state) {
+/// The dominant shape's product `product(c, a, b)` on its own, with its GFLOP/s.
+template <class Product>
+void gemm_shape(benchmark::State& state, Product&& product) {
   set_threads();
   plare::rng g(3);
   const plare::matrix<float> a = random_matrix(hidden, hidden, g),
                              b = random_matrix(hidden, columns, g);
   plare::matrix<float> c(hidden, columns);
   for (auto _ : state) {
-    tiled_product(c, a, b);
+    product(c, a, b);
     benchmark::DoNotOptimize(c.data());
     benchmark::ClobberMemory();
   }
   state.counters["GFLOP/s"] = benchmark::Counter(
       roof_flops * static_cast<double>(state.iterations()) * 1e-9, benchmark::Counter::kIsRate);
+}
+
+/// The step's dominant product on its own (`tiled_product`).
+inline void gemm_tiled(benchmark::State& state) {
+  gemm_shape(state, tiled_product);
   state.SetLabel(plare::gemm_backend());
 }
 

@@ -34,6 +34,7 @@
 
 #include <string>
 #include <type_traits>
+#include <utility>
 
 #include "plare/core/blas.hpp"
 #include "plare/core/parallel.hpp"
@@ -55,55 +56,43 @@ inline void prepare_gemm_backend() { (void)gemm_backend(); }
 
 namespace detail {
 
+/// c = op(a) op(b), op transposing where `TA` / `TB`: Eigen's product, or the library's when
+/// it runs this scalar and shape (core/blas.hpp).
+template <bool TA, bool TB, class C, class A, class B>
+void gemm_op(C&& c, const A& a, const B& b) {
+  const auto eigen_product = [&] {
+    if constexpr (TA)
+      c.noalias() = a.transpose() * b;
+    else if constexpr (TB)
+      c.noalias() = a * b.transpose();
+    else
+      c.noalias() = a * b;
+  };
+  static_assert(!(TA && TB), "mlp_policy needs no product of two transposes");
+#if defined(PLARE_GEMM_CBLAS)
+  check_blas_operand<A>();
+  check_blas_operand<B>();
+  check_blas_operand<C>();
+  if (library_runs<typename std::remove_cvref_t<C>::Scalar>(c.rows(), c.cols())) {
+    library_gemm(TA, TB, c.rows(), c.cols(), TA ? a.rows() : a.cols(), a.data(), a.outerStride(),
+                 b.data(), b.outerStride(), c.data(), c.outerStride(), thread_count());
+    return;
+  }
+#endif
+  eigen_product();
+}
+
 template <class C, class A, class B>
 void gemm_nn(C&& c, const A& a, const B& b) {
-#if defined(PLARE_GEMM_CBLAS)
-  check_blas_operand<A>();
-  check_blas_operand<B>();
-  check_blas_operand<C>();
-  if (!library_runs<typename std::remove_cvref_t<C>::Scalar>(c.rows(), c.cols())) {
-    c.noalias() = a * b;
-    return;
-  }
-  library_gemm(false, false, c.rows(), c.cols(), a.cols(), a.data(), a.outerStride(), b.data(),
-               b.outerStride(), c.data(), c.outerStride(), thread_count());
-#else
-  c.noalias() = a * b;
-#endif
+  gemm_op<false, false>(std::forward<C>(c), a, b);
 }
-
 template <class C, class A, class B>
 void gemm_tn(C&& c, const A& a, const B& b) {
-#if defined(PLARE_GEMM_CBLAS)
-  check_blas_operand<A>();
-  check_blas_operand<B>();
-  check_blas_operand<C>();
-  if (!library_runs<typename std::remove_cvref_t<C>::Scalar>(c.rows(), c.cols())) {
-    c.noalias() = a.transpose() * b;
-    return;
-  }
-  library_gemm(true, false, c.rows(), c.cols(), a.rows(), a.data(), a.outerStride(), b.data(),
-               b.outerStride(), c.data(), c.outerStride(), thread_count());
-#else
-  c.noalias() = a.transpose() * b;
-#endif
+  gemm_op<true, false>(std::forward<C>(c), a, b);
 }
-
 template <class C, class A, class B>
 void gemm_nt(C&& c, const A& a, const B& b) {
-#if defined(PLARE_GEMM_CBLAS)
-  check_blas_operand<A>();
-  check_blas_operand<B>();
-  check_blas_operand<C>();
-  if (!library_runs<typename std::remove_cvref_t<C>::Scalar>(c.rows(), c.cols())) {
-    c.noalias() = a * b.transpose();
-    return;
-  }
-  library_gemm(false, true, c.rows(), c.cols(), a.cols(), a.data(), a.outerStride(), b.data(),
-               b.outerStride(), c.data(), c.outerStride(), thread_count());
-#else
-  c.noalias() = a * b.transpose();
-#endif
+  gemm_op<false, true>(std::forward<C>(c), a, b);
 }
 
 }  // namespace detail
