@@ -25,9 +25,14 @@ using namespace ::plare::detail;
 
 /// The default behaviour mixture of drawer-open (mujoco/behaviour.hpp), measured with
 /// `plare generate --task drawer-open --episodes 200` (250 steps, randomisation on): see
-/// examples/docs/mujoco.md for the episode success per component and seed.
+/// examples/docs/mujoco.md for the episode success per component and seed. The miscalibrated
+/// expert sees the handle 4-10 cm too high (the `d4` mixture): with the 3-8 cm of the other
+/// tasks' recipe BC reached 78.7 % at budget C, above the 30-70 % band; with 4-10 cm 69.3 %, and
+/// oracle CPL 93.3 % (3 seeds each).
 inline sawyer_mix drawer_open_default_mix() {
   sawyer_mix m;
+  m.offset_low = 0.04;
+  m.offset_high = 0.10;
   return m;
 }
 
