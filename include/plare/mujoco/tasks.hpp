@@ -36,8 +36,9 @@ inline sawyer_mix drawer_open_default_mix() {
   return m;
 }
 
-/// The default behaviour mixtures of door-open and sweep-into: drawer-open's recipe (expert
-/// 35 %, stop early 15 %, miscalibrated 15 %: the object seen 3-8 cm too high, reach 20 %) with
+/// The default behaviour mixtures of door-open and sweep-into: `sawyer_mix`'s recipe (expert
+/// 35 %, stop early 15 %, miscalibrated 15 %: the object seen 3-8 cm too high, reach 20 %; the
+/// drawer-open default above differs only in its 4-10 cm) with
 /// the task's own wrong way (15 %); sweep-into takes 5 % from reach to the expert (with 35 % it
 /// gave 42.5 % episode success, at the rule's lower edge). plate-slide's is the `plate7` mixture
 /// (expert 40 %, stop early 40 %, reach 10 %, wide 10 %, no miscalibrated expert: with one, BC
