@@ -55,8 +55,7 @@ plare_cli::summary run(const eval_options& o) {
     kind = "checkpoint";
     const auto p = plare::io::load_policy<float>(dir);
     r = plare::evaluate_policy_parallel(
-        p, [&] { return task.make_environment(topt); }, o.episodes, o.seed,
-        plare::current_build().threads);
+        p, [&] { return task.make_environment(topt); }, o.episodes, o.seed);
   }
   plare_cli::say(o.task + " / " + o.policy + ": success rate " +
                  std::to_string(100.0 * r.success_rate).substr(0, 5) + "% over " +

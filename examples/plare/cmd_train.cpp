@@ -330,10 +330,9 @@ class evaluation_log {
       every_ = 0;
       return;
     }
-    // one environment per evaluation thread, kept for every point (episodes reset them)
-    const int threads =
-        std::max(1, std::min<int>(plare::current_build().threads, static_cast<int>(episodes_)));
-    for (int i = 0; i < threads; ++i)
+    // one environment per training thread, kept for every point (episodes reset them;
+    // evaluate_policy_parallel uses at most one per episode)
+    for (int i = 0; i < plare::detail::thread_count(); ++i)
       envs_.push_back(plare_cli::tasks().find(task).make_environment({}));
     fs::create_directories(file_.parent_path());
     // an appended log: on resume cut it back after the last point at or before the checkpoint
@@ -877,8 +876,7 @@ plare_cli::summary run(const train_options& given) {
       const std::uint64_t seed =
           plare::evaluation_seed(o.seed, static_cast<std::uint64_t>(t.step()));
       const auto r = plare::evaluate_policy_parallel(
-          t.policy(), [&] { return task.make_environment({}); }, o.eval_episodes, seed,
-          plare::current_build().threads);
+          t.policy(), [&] { return task.make_environment({}); }, o.eval_episodes, seed);
       plare_cli::say("success rate on " + ds.task + ": " +
                      std::to_string(100.0 * r.success_rate).substr(0, 5) + "% over " +
                      std::to_string(o.eval_episodes) + " episodes");

@@ -17,20 +17,22 @@
 /// with the tag they are different functions. (Eigen's own inline code has no such tag: an
 /// executable should still keep one setting.)
 /// The GEMM backend (nn/gemm.hpp) changes inline bodies too: `_blas` when a CBLAS runs them,
-/// `_dnnl` when oneDNN runs the float ones.
-#if defined(_OPENMP) && defined(PLARE_GEMM_ONEDNN)
-#define PLARE_ABI_NAMESPACE v0_1_omp_dnnl
-#elif defined(_OPENMP) && defined(PLARE_GEMM_CBLAS)
-#define PLARE_ABI_NAMESPACE v0_1_omp_blas
-#elif defined(_OPENMP)
-#define PLARE_ABI_NAMESPACE v0_1_omp
-#elif defined(PLARE_GEMM_ONEDNN)
-#define PLARE_ABI_NAMESPACE v0_1_dnnl
-#elif defined(PLARE_GEMM_CBLAS)
-#define PLARE_ABI_NAMESPACE v0_1_blas
+/// `_dnnl` when oneDNN runs the float ones. The tag is the version and the two settings.
+#if defined(_OPENMP)
+#define PLARE_ABI_OMP _omp
 #else
-#define PLARE_ABI_NAMESPACE v0_1
+#define PLARE_ABI_OMP
 #endif
+#if defined(PLARE_GEMM_ONEDNN)
+#define PLARE_ABI_GEMM _dnnl
+#elif defined(PLARE_GEMM_CBLAS)
+#define PLARE_ABI_GEMM _blas
+#else
+#define PLARE_ABI_GEMM
+#endif
+#define PLARE_ABI_CAT_(a, b, c) a##b##c
+#define PLARE_ABI_CAT(a, b, c) PLARE_ABI_CAT_(a, b, c)
+#define PLARE_ABI_NAMESPACE PLARE_ABI_CAT(v0_1, PLARE_ABI_OMP, PLARE_ABI_GEMM)
 #define PLARE_BEGIN_NAMESPACE \
   namespace plare {           \
   inline namespace PLARE_ABI_NAMESPACE {

@@ -39,30 +39,25 @@ struct gemm_choice {
 inline const gemm_choice& gemm_backend_state() {
   static const gemm_choice choice = [] {
     gemm_choice c;
-#if defined(PLARE_GEMM_ONEDNN)
-    c.onednn = true;
-    c.description = "onednn (float; double on ";
-#else
-    c.description = "";
-#endif
 #if defined(PLARE_GEMM_OPENBLAS)
     const std::string core = openblas_get_corename();
-    const bool avx512_core = core == "SkylakeX" || core == "Cooperlake" ||
-                             core == "SapphireRapids" || core == "Zen4" || core == "Zen5";
+    c.description = "openblas (" + core + " kernels)";
 #if defined(__AVX512F__)
-    if (!avx512_core) {
+    if (core != "SkylakeX" && core != "Cooperlake" && core != "SapphireRapids" && core != "Zen4" &&
+        core != "Zen5") {
       c.blas = false;
-      c.description += "eigen (OpenBLAS runs its " + core +
-                       " kernels here, not AVX-512 ones: Eigen's AVX-512 products are faster; "
-                       "unset OPENBLAS_CORETYPE to use OpenBLAS)";
+      c.description = "eigen (OpenBLAS runs its " + core +
+                      " kernels here, not AVX-512 ones: Eigen's AVX-512 products are faster; "
+                      "unset OPENBLAS_CORETYPE to use OpenBLAS)";
     }
 #endif
-    if (c.blas) c.description += "openblas (" + core + " kernels)";
-    (void)avx512_core;
 #else
-    c.description += "cblas";
+    c.description = "cblas";
 #endif
-    if (c.onednn) c.description += ")";
+#if defined(PLARE_GEMM_ONEDNN)
+    c.onednn = true;
+    c.description = "onednn (float; double on " + c.description + ")";
+#endif
     return c;
   }();
   return choice;
@@ -106,8 +101,9 @@ struct blas_serial_scope {
   blas_serial_scope& operator=(const blas_serial_scope&) = delete;
 };
 
-/// Whether every product (float and double) runs on a library, none on Eigen: then
-/// core/parallel.hpp's serial path needs no region to keep Eigen's GEMM single-threaded.
+/// Whether every matrix product (float and double) runs on a library: then core/parallel.hpp's
+/// serial path needs no region to keep Eigen's GEMM single-threaded (what stays on Eigen, one
+/// column, is a matrix-vector product, which Eigen never threads).
 inline bool blas_in_use() { return gemm_backend_state().blas; }
 
 /// Whether oneDNN runs a float product of this output shape. oneDNN's sgemm allocates on each

@@ -77,14 +77,14 @@ inline std::atomic<double>& serial_work_limit() noexcept {
   return limit;
 }
 
-/// Calls `f(begin, end)` on contiguous, near-equal parts of [0, n), one per thread (at most
-/// `max_parts` parts, none empty; one part when the loop's `work`, in multiply-adds times the
-/// scalar's bytes, is under `serial_work_limit()`). `f` must not throw.
+/// Calls `f(begin, end)` on contiguous, near-equal parts of [0, n), one per thread (none empty;
+/// one part when the loop's `work`, in multiply-adds times the scalar's bytes, is given and
+/// under `serial_work_limit()`). `f` must not throw.
 template <class F>
-void parallel_ranges(index n, F&& f, int max_parts = 1 << 30, double work = -1) {
-  if (work >= 0 && work < serial_work_limit().load(std::memory_order_relaxed)) max_parts = 1;
-  const int parts = static_cast<int>(
-      std::min<index>({static_cast<index>(thread_count()), n, static_cast<index>(max_parts)}));
+void parallel_ranges(index n, F&& f, double work = -1) {
+  const bool small = work >= 0 && work < serial_work_limit().load(std::memory_order_relaxed);
+  const int parts =
+      small ? 1 : static_cast<int>(std::min<index>(static_cast<index>(thread_count()), n));
   if (parts <= 1) {
     if (n > 0) run_serial([&] { f(index{0}, n); });
     return;

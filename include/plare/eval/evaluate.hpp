@@ -23,6 +23,7 @@
 #include "plare/concepts/environment.hpp"
 #include "plare/concepts/policy.hpp"
 #include "plare/core/error.hpp"
+#include "plare/core/parallel.hpp"
 #include "plare/core/rng.hpp"
 #include "plare/env/any_environment.hpp"
 
@@ -43,9 +44,10 @@ namespace detail {
 template <Environment E, class Act, class Begin>
 evaluation_result evaluate_episodes_impl(E& env, Act&& act, Begin&& begin_episode, index episodes,
                                          std::uint64_t seed);
-template <Policy P, Environment E>
-evaluation_result evaluate_policy_impl(const P& policy, E& env, index episodes, std::uint64_t seed);
 }  // namespace detail
+template <Policy P, Environment E>
+evaluation_result evaluate_policy_parallel(const P& policy, std::span<E> envs, index episodes,
+                                           std::uint64_t seed);
 
 template <class E, class Act, class Begin>
 evaluation_result evaluate_episodes(E& env, Act&& act, Begin&& begin_episode, index episodes,
@@ -128,36 +130,15 @@ evaluation_result evaluate_policy(const P& policy, E& env, index episodes, std::
   static_assert(check_policy<P>());
   static_assert(check_environment<E>());
   if constexpr (Policy<P> && Environment<E>)
-    return detail::evaluate_policy_impl(policy, env, episodes, seed);
+    return evaluate_policy_parallel(policy, std::span<E>(&env, 1), episodes, seed);  // one thread
   else
     return {};  // not reached: a check failed
 }
 
-template <Policy P, Environment E>
-evaluation_result detail::evaluate_policy_impl(const P& policy, E& env, index episodes,
-                                               std::uint64_t seed) {
-  using S = typename P::scalar_type;
-  detail::require(policy.observation_dim() == env.observation_dim(), "policy",
-                  "observation_dim " + std::to_string(policy.observation_dim()) +
-                      " does not match the environment's " + std::to_string(env.observation_dim()));
-  detail::require(policy.action_dim() == env.action_dim(), "policy",
-                  "action_dim " + std::to_string(policy.action_dim()) +
-                      " does not match the environment's " + std::to_string(env.action_dim()));
-  matrix<S> o(env.observation_dim(), 1), out(env.action_dim(), 1);
-  return evaluate_episodes(
-      env,
-      [&](const vector<double>& obs, vector<double>& a) {
-        o.col(0) = obs.template cast<S>();
-        policy.act(o, out);
-        a = out.col(0).template cast<double>();
-      },
-      [] {}, episodes, seed);
-}
-
-/// Parallel evaluation (issue 17): the same episodes as `evaluate_policy(policy, env, ...)`,
-/// handed out one at a time to one thread per environment in `envs` (each thread steps only its
-/// own environment; `act` is const and may be called concurrently). Episode e still resets from
-/// `rng::stream(seed, e)` and the sums run in episode order, so the result is identical to the
+/// Parallel evaluation (issue 17; `evaluate_policy` is this on its one environment): the
+/// episodes handed out one at a time to one thread per environment in `envs` (each thread steps
+/// only its own environment; `act` is const and may be called concurrently). Episode e still resets
+/// from `rng::stream(seed, e)` and the sums run in episode order, so the result is identical to the
 /// serial run's, bit for bit, for any number of environments. The first exception a thread
 /// throws (an environment's, a policy's) is rethrown here after every thread has stopped.
 template <Policy P, Environment E>
@@ -211,13 +192,14 @@ evaluation_result evaluate_policy_parallel(const P& policy, std::span<E> envs, i
 }
 
 /// Parallel evaluation on `threads` environments made by `make_env()` (called once per
-/// environment, on this thread); see the overload above. `threads` <= 1 runs every episode on
-/// this thread.
+/// environment, on this thread); see the overload above. `threads` 0: plare's thread count
+/// (core/parallel.hpp); 1 runs every episode on this thread.
 template <Policy P, class MakeEnv>
 requires std::invocable<MakeEnv&> && Environment<std::invoke_result_t<MakeEnv&>> evaluation_result
 evaluate_policy_parallel(const P& policy, MakeEnv&& make_env, index episodes, std::uint64_t seed,
-                         int threads) {
+                         int threads = 0) {
   using E = std::invoke_result_t<MakeEnv&>;
+  if (threads == 0) threads = detail::thread_count();
   const auto n = static_cast<std::size_t>(
       std::clamp<index>(static_cast<index>(threads), 1, std::max<index>(episodes, 1)));
   std::vector<E> envs;

@@ -346,14 +346,14 @@ class mlp_policy {
             // a GEMV: Eigen's rowwise().sum() over columns is strided and slow
             db.segment(b, e - b).noalias() = dz.middleRows(b, e - b) * ones_;
           },
-          1 << 30, work);
+          work);
     } else {
       detail::parallel_ranges(
           in_dim(l),
           [&](index b, index e) {
             detail::gemm_nt(dw.middleCols(b, e - b), dz, in.middleRows(b, e - b));
           },
-          1 << 30, work);
+          work);
       db.noalias() = dz * ones_;
     }
   }
