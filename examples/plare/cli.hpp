@@ -54,6 +54,14 @@ nlohmann::json build_summary();
 /// finite, unsigned ones not negative. A usage_error naming the option otherwise.
 void check_numeric_options(const CLI::App& sub);
 
+/// What `plare run` checks of a YAML configuration before any stage runs (every key, then each
+/// stage's options as its command checks them without its inputs), and of a sweep file (its
+/// grid, then every unit's configuration); both write nothing. A bad file is a plare::error
+/// naming the file, the key and the line. The YAML fuzz target calls these
+/// (tests/fuzz/fuzz_config.cpp); defined in cmd_run.cpp (built with yaml-cpp).
+void check_run_config(const std::string& file);
+void check_run_sweep(const std::string& file);
+
 /// Human output goes to stdout unless --json, which keeps stdout for the one JSON line.
 void say(const std::string& line);
 

@@ -190,18 +190,21 @@ class config_file {
     }
   }
 
-  /// `--set a.b=value`: the value is YAML (`--set seeds=[1,2]`).
-  void set(const std::string& assignment) {
+  /// `--set a.b=value`: the value is YAML (`--set seeds=[1,2]`). `from`: where the assignment
+  /// was written (a sweep's grid key), so that a refusal of its value names that file and line;
+  /// by default the command line's --set.
+  void set(const std::string& assignment, const origin& from = {}) {
     const auto eq = assignment.find('=');
-    if (eq == std::string::npos || eq == 0)
+    if (eq == std::string::npos || eq == 0) {
+      if (from.line > 0) refuse(from, assignment, "is not KEY=VALUE");
       throw plare::usage_error("--set", "'" + assignment + "' is not KEY=VALUE");
+    }
     const std::string key = assignment.substr(0, eq);
     YAML::Node value;
     try {
       value = YAML::Load(assignment.substr(eq + 1));
     } catch (const YAML::ParserException& e) {
-      throw plare::usage_error(
-          "--set", key + ": '" + assignment.substr(eq + 1) + "' is not a YAML value: " + e.msg);
+      refuse(from, key, "'" + assignment.substr(eq + 1) + "' is not a YAML value: " + e.msg);
     }
     std::vector<std::string> path;
     for (std::size_t pos = 0;;) {
@@ -218,19 +221,18 @@ class config_file {
         chain.back()[path[i]] = YAML::Node(YAML::NodeType::Map);
         next = chain.back()[path[i]];
       }
-      if (!next.IsMap())
-        throw plare::usage_error("--set", key + ": " + path[i] + " is not a section");
+      if (!next.IsMap()) refuse(from, key, path[i] + " is not a section");
       chain.push_back(next);
     }
     chain.back()[path.back()] = value;
-    set_keys_.insert(key);
+    set_keys_[key] = from;
   }
 
   const YAML::Node& root() const { return root_; }
   const std::string& file() const { return file_; }
 
   origin at(const YAML::Node& n, const std::string& key) const {
-    if (set_keys_.contains(key)) return {file_, 0};
+    if (const auto it = set_keys_.find(key); it != set_keys_.end()) return it->second;
     const auto m = n.Mark();
     return {file_, m.is_null() ? 0 : m.line + 1};
   }
@@ -238,7 +240,7 @@ class config_file {
  private:
   std::string file_;
   YAML::Node root_;
-  std::set<std::string> set_keys_;
+  std::map<std::string, origin> set_keys_;  ///< the keys set after loading, and from where
 };
 
 /// One option of a subcommand as the configuration gives it.
@@ -249,6 +251,14 @@ struct setting {
   bool is_flag = false;
   origin at;
 };
+
+/// A mapping key's text. YAML allows any node as a key (`? [a, b] : 1`); plare's keys are
+/// names, and yaml-cpp's conversion of another node would throw its own exception.
+std::string key_text(const config_file& cf, const YAML::Node& k, const std::string& where) {
+  if (!k.IsScalar())
+    refuse(cf.at(k, where), where, "has a key that is not a name (a list or a mapping as a key)");
+  return k.Scalar();
+}
 
 /// A scalar's text, a sequence of scalars joined by commas (`hidden: [256, 256]`).
 std::string value_text(const config_file& cf, const YAML::Node& n, const std::string& key) {
@@ -324,7 +334,7 @@ std::vector<setting> read_section(const config_file& cf, const YAML::Node& secti
   std::map<std::string, const CLI::Option*> options;
   for (const CLI::Option* o : c.keys(command)) options[o->get_name(false, true).substr(2)] = o;
   for (const auto& kv : section) {
-    const std::string name = kv.first.as<std::string>();
+    const std::string name = key_text(cf, kv.first, prefix);
     if (skip.contains(name)) continue;
     const std::string key = prefix + "." + name;
     const origin at = cf.at(kv.first, key);
@@ -420,7 +430,7 @@ run_config read_config(const config_file& cf) {
   run_config rc;
   rc.file = cf.file();
   for (const auto& kv : root) {
-    const std::string name = kv.first.as<std::string>();
+    const std::string name = key_text(cf, kv.first, "(top level)");
     if (!top.contains(name)) {
       std::string known;
       for (const auto& t : top) known += (known.empty() ? "" : ", ") + t;
@@ -463,7 +473,7 @@ run_config read_config(const config_file& cf) {
   if (teacher.IsDefined() && !teacher.IsNull()) {
     if (!teacher.IsMap()) refuse(cf.at(teacher, "teacher"), "teacher", "must be a mapping of keys");
     for (const auto& kv : teacher) {
-      if (kv.first.as<std::string>() == "name") {
+      if (key_text(cf, kv.first, "teacher") == "name") {
         rc.teacher_name = read_name(cf, kv.second, "teacher.name");
         rc.teacher_at = cf.at(kv.second, "teacher.name");
         setting s{"teacher.name", "--teacher", rc.teacher_name, false, rc.teacher_at};
@@ -517,7 +527,7 @@ run_config read_config(const config_file& cf) {
       for (const auto& kv : m) {
         static const std::set<std::string> keys = {"name",    "alg",      "labels", "alg_kwargs",
                                                    "network", "schedule", "trainer"};
-        const std::string k = kv.first.as<std::string>();
+        const std::string k = key_text(cf, kv.first, mk);
         if (!keys.contains(k))
           refuse(cf.at(kv.first, mk + "." + k), mk + "." + k,
                  "unknown key (a method's keys: name, alg, labels, alg_kwargs, network, schedule, "
@@ -877,23 +887,30 @@ std::string report(const run_config& rc, const run_layout& L) {
 
 // ------------------------------------------------------------------------------------------
 
+/// Before anything runs: every stage's options as its command checks them without its inputs
+/// (the combinations a single key cannot show: a warm-up past the end of the schedule, ...),
+/// and the report's (its runs do not exist yet: the options are parsed, not run).
+void preflight(const run_config& rc, const std::vector<stage>& stages) {
+  for (const auto& s : stages) invoke(s, true, rc.task);
+  stage r{"report", "report", {"--runs", "x"}, rc.report, "", rc.file};
+  command_app c("report");
+  auto args = stage_args(r);
+  args.insert(args.begin(), "plare-report");
+  std::vector<const char*> argv;
+  for (const auto& a : args) argv.push_back(a.c_str());
+  try {
+    c.app.parse(static_cast<int>(argv.size()), argv.data());
+  } catch (const CLI::ParseError& e) {  // read_section checked each key: not the user's error
+    throw plare::internal_error("plare run built bad arguments for report: " +
+                                std::string(e.what()));
+  }
+}
+
 plare_cli::summary run_one(const config_file& cf, const fs::path& out) {
   const run_config rc = read_config(cf);
   const run_layout L{out};
   const auto stages = plan(rc, L);
-  // before anything runs: every stage's options as its command checks them without its inputs
-  // (the combinations a single key cannot show: a warm-up past the end of the schedule, ...)
-  for (const auto& s : stages) invoke(s, true, rc.task);
-  {
-    // and the report's (its runs do not exist yet: the options are parsed, not run)
-    stage r{"report", "report", {"--runs", "x"}, rc.report, "", rc.file};
-    command_app c("report");
-    auto args = stage_args(r);
-    args.insert(args.begin(), "plare-report");
-    std::vector<const char*> argv;
-    for (const auto& a : args) argv.push_back(a.c_str());
-    c.app.parse(static_cast<int>(argv.size()), argv.data());
-  }
+  preflight(rc, stages);
   auto lock = plare::io::artifact_lock::acquire(out, "--out");
   for (const auto& s : stages) require_unchanged(rc, s, L.record(s.id));
   fs::create_directories(out);
@@ -945,6 +962,7 @@ plare_cli::summary run_one(const config_file& cf, const fs::path& out) {
 struct unit {
   std::string name;
   std::vector<std::string> sets;
+  std::vector<origin> at;  ///< where each of `sets` is in the sweep file
 };
 
 /// A sweep file: `config` (the base configuration, relative to the sweep file), `out` (the
@@ -958,13 +976,16 @@ struct sweep_file {
   std::vector<unit> units;
 };
 
+/// More runs than a sweep of this program could ever finish (each run trains a policy).
+inline constexpr std::size_t max_sweep_units = 10000;
+
 sweep_file read_sweep(const std::string& file, const std::string& out_override) {
   config_file cf = config_file::load(file);
   const YAML::Node& root = cf.root();
   sweep_file sw;
   sw.file = file;
   for (const auto& kv : root) {
-    const std::string k = kv.first.as<std::string>();
+    const std::string k = key_text(cf, kv.first, "(top level)");
     if (k != "config" && k != "out" && k != "grid")
       refuse(cf.at(kv.first, k), k, "unknown key (a sweep's keys: config, out, grid)");
   }
@@ -978,11 +999,17 @@ sweep_file read_sweep(const std::string& file, const std::string& out_override) 
   const YAML::Node grid = root["grid"];
   if (!grid || !grid.IsMap() || grid.size() == 0)
     refuse(cf.at(root, "grid"), "grid", "is required: a mapping from keys to lists of values");
-  sw.units.push_back({"", {}});
+  sw.units.push_back({"", {}, {}});
   for (const auto& kv : grid) {
-    const std::string key = kv.first.as<std::string>();
+    const std::string key = key_text(cf, kv.first, "grid");
     if (!kv.second.IsSequence() || kv.second.size() == 0)
       refuse(cf.at(kv.second, "grid." + key), "grid." + key, "must be a non-empty list of values");
+    // the grid is a product (20 keys of 3 values are 3.5 billion runs): refused before the
+    // units are made
+    if (const std::size_t n = sw.units.size() * kv.second.size(); n > max_sweep_units)
+      refuse(cf.at(kv.first, "grid." + key), "grid." + key,
+             "makes the grid " + std::to_string(n) + " runs, over the " +
+                 std::to_string(max_sweep_units) + " a sweep may have");
     std::vector<unit> next;
     for (const auto& u : sw.units)
       for (const auto& v : kv.second) {
@@ -993,6 +1020,7 @@ sweep_file read_sweep(const std::string& file, const std::string& out_override) 
         const std::string tag = key == "methods" ? "method" : key == "seeds" ? "seed" : key;
         w.name += (w.name.empty() ? "" : ",") + tag + "=" + val;
         w.sets.push_back(key + "=" + val);
+        w.at.push_back(cf.at(v, "grid." + key));
         next.push_back(std::move(w));
       }
     sw.units = std::move(next);
@@ -1033,6 +1061,21 @@ void select_method(config_file& cf, const std::string& name, const std::string& 
   root["methods"] = keep;
 }
 
+/// A sweep unit's configuration: the base file with the unit's keys (and --set's) set.
+config_file unit_config(const sweep_file& sw, const unit& u, const std::string& sweep,
+                        const std::vector<std::string>& sets) {
+  config_file cf = config_file::load(sw.config);
+  for (std::size_t i = 0; i < u.sets.size(); ++i) {
+    const std::string& s = u.sets[i];
+    if (s.rfind("methods=", 0) == 0)
+      select_method(cf, s.substr(8), sweep);
+    else
+      cf.set(s, u.at[i]);
+  }
+  for (const auto& s : sets) cf.set(s);
+  return cf;
+}
+
 plare_cli::summary run_sweep(const run_options& o) {
   const sweep_file sw = read_sweep(o.sweep, o.out);
   long long shard = 1, shards = 1;
@@ -1040,14 +1083,7 @@ plare_cli::summary run_sweep(const run_options& o) {
   // every unit's configuration is read and checked before any unit runs
   std::vector<std::pair<unit, config_file>> mine;
   for (std::size_t k = 0; k < sw.units.size(); ++k) {
-    config_file cf = config_file::load(sw.config);
-    for (const auto& s : sw.units[k].sets) {
-      if (s.rfind("methods=", 0) == 0)
-        select_method(cf, s.substr(8), o.sweep);
-      else
-        cf.set(s);
-    }
-    for (const auto& s : o.sets) cf.set(s);
+    config_file cf = unit_config(sw, sw.units[k], o.sweep, o.sets);
     read_config(cf);
     if (static_cast<long long>(k) % shards == shard - 1) mine.emplace_back(sw.units[k], cf);
   }
@@ -1093,6 +1129,23 @@ plare_cli::summary run(const run_options& o) {
   return run_one(cf, out);
 }
 
+}  // namespace plare_cli::run_cmd
+
+namespace plare_cli {
+void check_run_config(const std::string& file) {
+  using namespace run_cmd;
+  const run_config rc = read_config(config_file::load(file));
+  preflight(rc, plan(rc, run_layout{fs::path(file).parent_path() / "out"}));
+}
+
+void check_run_sweep(const std::string& file) {
+  using namespace run_cmd;
+  const sweep_file sw = read_sweep(file, "");
+  for (const auto& u : sw.units) read_config(unit_config(sw, u, file, {}));
+}
+}  // namespace plare_cli
+
+namespace plare_cli::run_cmd {
 plare_cli::registrar reg{
     {"run",
      "run a YAML configuration end to end: generate, label, train (methods x seeds), evaluate, "

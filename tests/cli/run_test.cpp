@@ -7,6 +7,7 @@
 
 #include <fstream>
 #include <regex>
+#include <tuple>
 
 #include "cli_test_util.hpp"
 
@@ -201,6 +202,56 @@ TEST_CASE("plare run: configuration errors name the file, the key and the line; 
     CHECK(r.code == 1);
     CHECK(r.err.find("syntax.yaml") != std::string::npos);
     CHECK(std::regex_search(r.err, std::regex("line [23]")));
+  }
+}
+
+TEST_CASE(
+    "fuzz regressions: YAML keys that are not names; a sweep grid too large; a grid "
+    "value refused names the sweep file and line") {
+  temp_dir d;
+  // a list as a mapping key (YAML's `? [a, b] : 1`): yaml-cpp's own exception escaped before
+  // (tests/fuzz/README.md, finding 15); at the top level, in a section, in a method
+  for (const auto& [from, to, key] :
+       {std::tuple<std::string, std::string, std::string>{"seed: 3", "seed: 3\n? [a, b]\n: 1",
+                                                          "field '(top level)': line 3"},
+        {"  episodes: 3", "  episodes: 3\n  ? {x: 1}\n  : 2", "field 'dataset': line 6"},
+        {"    schedule: {bc_steps: 8, warmup: 4}\n  - name: oracle",
+         "    schedule: {bc_steps: 8, warmup: 4}\n    ? [1]\n    : 2\n  - name: oracle",
+         "field 'methods[0]': line 27"}}) {
+    CAPTURE(to);
+    const auto cfg = write(d.path / "keys.yaml", replace(tiny_config, from, to));
+    const auto r =
+        run("run " + cfg.string() + " --out " + (d.path / "never").string() + " --quiet");
+    CHECK(r.code == 1);
+    CHECK_MESSAGE(r.err.find(key) != std::string::npos, r.err);
+    CHECK(r.err.find("keys.yaml") != std::string::npos);
+    CHECK(r.err.find("not a name") != std::string::npos);
+    CHECK(!fs::exists(d.path / "never"));
+  }
+  write(d.path / "base.yaml", tiny_config);
+  // a grid is a product: 6 keys of 10 values are a million runs (finding 16: the units were
+  // made, then each read the base configuration, for hours)
+  {
+    std::string grid = "config: base.yaml\ngrid:\n";
+    for (const char* k : {"a", "b", "c", "d", "e", "f"})
+      grid += std::string("  ") + k + ": [1, 2, 3, 4, 5, 6, 7, 8, 9, 10]\n";
+    write(d.path / "big.yaml", grid);
+    const auto r = run("run --sweep " + (d.path / "big.yaml").string() + " --quiet");
+    CHECK(r.code == 1);
+    CHECK_MESSAGE(r.err.find("big.yaml") != std::string::npos, r.err);
+    CHECK(r.err.find("field 'grid.e': line 7") != std::string::npos);
+    CHECK(r.err.find("100000 runs") != std::string::npos);
+  }
+  // a grid value its key refuses: the sweep's file and line, not "--set" (before: "invalid
+  // --set: network.dropout: ...", though no --set was given)
+  {
+    write(d.path / "drop.yaml",
+          "config: base.yaml\ngrid:\n  seeds: [1]\n  network.dropout: [0.1, 1.5]\n");
+    const auto r = run("run --sweep " + (d.path / "drop.yaml").string() + " --quiet");
+    CHECK(r.code == 1);
+    CHECK_MESSAGE(r.err.find("drop.yaml") != std::string::npos, r.err);
+    CHECK(r.err.find("field 'network.dropout': line 4") != std::string::npos);
+    CHECK(r.err.find("--set") == std::string::npos);
   }
 }
 

@@ -106,16 +106,22 @@ inline std::string pack_folder(const std::filesystem::path& dir) {
 }
 
 /// Runs `f`; a plare::error is the expected answer to bad bytes, anything else is a finding.
+/// PLARE_FUZZ_VERBOSE=1 prints each refusal: to see how deep a seed gets (a seed the parser
+/// refuses early covers little).
 template <class F>
 void expect_clean_failure(F&& f) {
+  static const bool verbose = std::getenv("PLARE_FUZZ_VERBOSE") != nullptr;
   try {
     f();
+    if (verbose) std::fprintf(stderr, "plare fuzz: accepted\n");
   } catch (const plare::data_error& e) {
     if (e.file().empty()) finding("data_error without a file", e.what());
+    if (verbose) std::fprintf(stderr, "plare fuzz: refused: %s\n", e.what());
   } catch (const plare::internal_error& e) {
     finding("internal_error (a broken invariant) from input bytes", e.what());
-  } catch (const plare::error&) {
+  } catch (const plare::error& e) {
     // usage_error / error: reported, not crashed
+    if (verbose) std::fprintf(stderr, "plare fuzz: refused: %s\n", e.what());
   } catch (const std::exception& e) {
     finding((std::string("foreign exception ") + typeid(e).name()).c_str(), e.what());
   }

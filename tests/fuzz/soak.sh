@@ -4,11 +4,14 @@
 # findings: -timeout (seconds per input) and -rss_limit_mb. New inputs go to
 # build/fuzz/soak/<target>/corpus, crashes to build/fuzz/soak/<target>/, the log to
 # build/fuzz/soak/<target>.log (the last lines give exec/s, cov and ft).
-# Usage: tests/fuzz/soak.sh TARGET [SECONDS]   (after .ci/fuzz.sh or a build of build/fuzz)
+# Usage: tests/fuzz/soak.sh TARGET [SECONDS [libFuzzer options...]]   (after .ci/fuzz.sh or a
+# build of build/fuzz). The hdf5 target's soak adds `-fork=1 -ignore_crashes=1`: it keeps going
+# past the crashes inside libhdf5 (README, finding 14), each saved to build/fuzz/soak/hdf5/.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 target=$1
 seconds=${2:-600}
+shift $(($# < 2 ? $# : 2))
 build=${PLARE_FUZZ_BUILD_DIR:-build/fuzz}
 out=$build/soak/$target
 mkdir -p "$out/corpus"
@@ -18,4 +21,4 @@ export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:allocator_may_return_null=1 
 export LSAN_OPTIONS=suppressions=$PWD/tests/fuzz/lsan.supp:print_suppressions=0
 exec nice -n 10 "$build/tests/fuzz/plare_fuzz_$target" -max_total_time="$seconds" -timeout=10 \
   -rss_limit_mb=2048 -max_len=32768 -print_final_stats=1 -artifact_prefix="$out/" \
-  "$out/corpus" "tests/fuzz/corpus/$target" > "$build/soak/$target.log" 2>&1
+  "$@" "$out/corpus" "tests/fuzz/corpus/$target" > "$build/soak/$target.log" 2>&1

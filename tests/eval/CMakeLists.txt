@@ -1,0 +1,7 @@
+# parallel evaluation (tsan: the ThreadSanitizer job runs it, .ci/tsan.sh)
+set(_links)
+if(TARGET plare::mujoco)
+  list(APPEND _links plare::mujoco)
+endif()
+plare_add_test(test_eval_parallel SOURCES parallel_eval_test.cpp LINKS ${_links} LABELS fast tsan)
+target_compile_definitions(test_eval_parallel PRIVATE PLARE_TEST_HAS_MUJOCO=$<BOOL:$<TARGET_EXISTS:plare::mujoco>>)
