@@ -2,7 +2,14 @@
 // `plare export` and `plare import`: datasets in the field's formats. Out: CPL / PLARE segment
 // files (.npz, what their Python loaders read unchanged) and Minari datasets; in: Minari and D4RL
 // HDF5 into a plare dataset directory. (CPL .npz files are read directly by info, label, train.)
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
 #include <filesystem>
+#include <nlohmann/json.hpp>
 #include <plare/io/dataset_io.hpp>
 
 #ifdef PLARE_HAS_NPZ
@@ -92,13 +99,107 @@ struct import_options {
   bool force = false;
 };
 
+#ifdef PLARE_HAS_HDF5
+/// The child's side of run_import: reads the HDF5 file and writes the plare dataset. Its
+/// failure, as one JSON object on `fd` ({kind, file, field, option, reason, message}).
+void import_in_child(const import_options& o, int fd) noexcept {
+  nlohmann::json failure;
+  try {
+    auto ds = o.format == "minari" ? plare::hdf5::read_minari<float>(o.input)
+                                   : plare::hdf5::read_d4rl<float>(o.input);
+    if (!o.task.empty()) ds.task = o.task;
+    plare::io::save_dataset(o.out, ds);
+  } catch (const plare::data_error& e) {
+    failure = {{"kind", "data"}, {"file", e.file()}, {"field", e.field()}, {"reason", e.reason()}};
+  } catch (const plare::usage_error& e) {
+    failure = {{"kind", "usage"}, {"option", e.option()}, {"reason", e.reason()}};
+  } catch (const plare::error& e) {
+    failure = {{"kind", "failure"}, {"message", std::string(e.message())}};
+  } catch (const std::exception& e) {
+    failure = {{"kind", "foreign"}, {"message", e.what()}};
+  } catch (...) {
+    failure = {{"kind", "foreign"}, {"message", "an unknown exception"}};
+  }
+  if (failure.is_null()) ::_exit(0);
+  try {
+    const std::string text = failure.dump();
+    for (std::size_t done = 0; done < text.size();) {
+      const ssize_t n = ::write(fd, text.data() + done, text.size() - done);
+      if (n <= 0) break;
+      done += static_cast<std::size_t>(n);
+    }
+  } catch (...) {
+  }
+  ::_exit(1);
+}
+
+/// Runs the import in a child process. libhdf5 1.10.8 (Debian 12's) overflows a heap buffer
+/// inside H5Dopen2 on some damaged files (tests/fuzz/README.md, finding 14), and libhdf5 cannot
+/// be fixed from here: so the file is read where a crash or a corrupted heap cannot reach this
+/// process. A crash (a signal) is the input file's data_error; any other failure is the child's
+/// error, rethrown here as it was thrown. What the child wrote is then read back and verified.
+void import_isolated(const import_options& o) {
+  int fds[2];
+  if (::pipe(fds) != 0)
+    throw plare::error("plare import: cannot make a pipe: " + std::string(std::strerror(errno)));
+  std::fflush(nullptr);  // nothing buffered is written twice
+  const pid_t pid = ::fork();
+  if (pid < 0) {
+    ::close(fds[0]);
+    ::close(fds[1]);
+    throw plare::error("plare import: cannot start the reader process: " +
+                       std::string(std::strerror(errno)));
+  }
+  if (pid == 0) {
+    ::close(fds[0]);
+    import_in_child(o, fds[1]);
+  }
+  ::close(fds[1]);
+  std::string text;
+  char buf[4096];
+  for (;;) {
+    const ssize_t n = ::read(fds[0], buf, sizeof buf);
+    if (n > 0) {
+      text.append(buf, static_cast<std::size_t>(n));
+    } else if (n == 0 || errno != EINTR) {
+      break;
+    }
+  }
+  ::close(fds[0]);
+  int status = 0;
+  while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {
+  }
+  if (WIFSIGNALED(status)) {
+    const int sig = WTERMSIG(status);
+    const char* name = ::strsignal(sig);
+    throw plare::data_error(
+        o.input, "",
+        "reading it crashed libhdf5 (signal " + std::to_string(sig) + ", " + (name ? name : "?") +
+            "): the file is likely damaged; nothing was imported (plare reads HDF5 in a separate "
+            "process, so the crash stopped only that process)");
+  }
+  if (WIFEXITED(status) && WEXITSTATUS(status) == 0) return;
+  nlohmann::json f = nlohmann::json::parse(text, nullptr, false);
+  const auto str = [&](const char* k) {
+    return f.is_object() && f.contains(k) && f[k].is_string() ? f[k].get<std::string>()
+                                                              : std::string();
+  };
+  const std::string kind = str("kind");
+  if (kind == "data") throw plare::data_error(str("file"), str("field"), str("reason"));
+  if (kind == "usage") throw plare::usage_error(str("option"), str("reason"));
+  if (kind == "failure") throw plare::error(str("message"));
+  throw plare::data_error(o.input, "",
+                          "the reader process failed (exit status " +
+                              std::to_string(WIFEXITED(status) ? WEXITSTATUS(status) : -1) + ")" +
+                              (str("message").empty() ? "" : ": " + str("message")));
+}
+#endif
+
 plare_cli::summary run_import(const import_options& o) {
 #ifdef PLARE_HAS_HDF5
   const auto claimed = plare_cli::claim_output(o.out, "plare.trajectories", false, o.force);
-  auto ds = o.format == "minari" ? plare::hdf5::read_minari<float>(o.input)
-                                 : plare::hdf5::read_d4rl<float>(o.input);
-  if (!o.task.empty()) ds.task = o.task;
-  plare::io::save_dataset(o.out, ds);
+  import_isolated(o);
+  const auto ds = plare::io::load_dataset<float>(o.out);  // every checksum verified
   plare_cli::say("imported " + o.input + " (" + o.format + ") to " + o.out + ": " +
                  std::to_string(ds.episode_count()) + " episodes, " +
                  std::to_string(ds.step_count()) + " steps, observation " +

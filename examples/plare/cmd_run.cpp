@@ -172,6 +172,38 @@ struct origin {
   throw plare::data_error(at.file, key, "line " + std::to_string(at.line) + ": " + what);
 }
 
+/// YAML requires the keys of a mapping to be unique, but yaml-cpp keeps both of `alpha: 1` and
+/// `alpha: 2`: plare would pass the option twice, or silently take one. Refused here, anywhere
+/// in the document, with both lines (an explicit stack: the depth is the document's). Aliases
+/// are walked where they are used, so a document of nested aliases ("a billion laughs") would
+/// be walked for hours: over 100000 nodes is refused (a configuration has a few hundred).
+inline void refuse_repeated_keys(const std::string& file, const YAML::Node& root) {
+  std::vector<std::pair<YAML::Node, std::string>> todo{{root, ""}};
+  for (std::size_t visited = 0; !todo.empty(); ++visited) {
+    if (visited > 100000)
+      refuse({file, 1}, "(top level)",
+             "expands to over 100000 values (aliases of aliases?); a configuration has a few "
+             "hundred");
+    const auto [n, path] = todo.back();
+    todo.pop_back();
+    if (n.IsMap()) {
+      std::map<std::string, int> seen;  // key -> its line
+      for (const auto& kv : n) {
+        if (!kv.first.IsScalar()) continue;  // read_config refuses these, naming the key
+        const std::string key = path.empty() ? kv.first.Scalar() : path + "." + kv.first.Scalar();
+        const int line = kv.first.Mark().is_null() ? 0 : kv.first.Mark().line + 1;
+        if (const auto [it, fresh] = seen.emplace(kv.first.Scalar(), line); !fresh)
+          refuse({file, line}, key,
+                 "is given twice (first on line " + std::to_string(it->second) + ")");
+        todo.emplace_back(kv.second, key);
+      }
+    } else if (n.IsSequence()) {
+      for (std::size_t i = 0; i < n.size(); ++i)
+        todo.emplace_back(n[i], path + "[" + std::to_string(i) + "]");
+    }
+  }
+}
+
 class config_file {
  public:
   config_file(std::string file, YAML::Node root) : file_(std::move(file)), root_(std::move(root)) {}
@@ -182,6 +214,7 @@ class config_file {
       YAML::Node n = YAML::LoadFile(file);
       if (n.IsNull()) n = YAML::Node(YAML::NodeType::Map);
       if (!n.IsMap()) refuse({file, n.Mark().line + 1}, "(top level)", "must be a mapping of keys");
+      refuse_repeated_keys(file, n);
       return {file, n};
     } catch (const YAML::ParserException& e) {
       throw plare::data_error(file, "", "line " + std::to_string(e.mark.line + 1) + ": " + e.msg);

@@ -206,8 +206,8 @@ TEST_CASE("plare run: configuration errors name the file, the key and the line; 
 }
 
 TEST_CASE(
-    "fuzz regressions: YAML keys that are not names; a sweep grid too large; a grid "
-    "value refused names the sweep file and line") {
+    "fuzz regressions: YAML keys that are not names or repeated, aliases of aliases, a sweep "
+    "grid too large, a grid value refused names the sweep file and line") {
   temp_dir d;
   // a list as a mapping key (YAML's `? [a, b] : 1`): yaml-cpp's own exception escaped before
   // (tests/fuzz/README.md, finding 15); at the top level, in a section, in a method
@@ -227,6 +227,32 @@ TEST_CASE(
     CHECK(r.err.find("keys.yaml") != std::string::npos);
     CHECK(r.err.find("not a name") != std::string::npos);
     CHECK(!fs::exists(d.path / "never"));
+  }
+  // a key given twice in one mapping (YAML forbids it; yaml-cpp keeps both): the option was
+  // passed twice, an internal error (finding 17, the config soak); and aliases of aliases
+  // ("a billion laughs") are not walked for hours
+  {
+    const auto cfg = write(d.path / "twice.yaml", replace(tiny_config, "  dropout: 0.1",
+                                                          "  dropout: 0.1\n  dropout: 0.2"));
+    const auto r =
+        run("run " + cfg.string() + " --out " + (d.path / "never").string() + " --quiet");
+    CHECK(r.code == 1);
+    CHECK_MESSAGE(r.err.find("twice.yaml: field 'network.dropout': line 16: is given twice (first "
+                             "on line 15)") != std::string::npos,
+                  r.err);
+    std::string laughs = "task: drawer-open\nl0: &l0 [1, 1, 1, 1, 1, 1, 1, 1, 1, 1]\n";
+    for (char i = '1'; i < '9'; ++i) {  // l1: &l1 [*l0, *l0, ...]: 10^9 values in all
+      laughs.append("l").push_back(i);
+      laughs.append(": &l").push_back(i);
+      laughs.append(" [");
+      for (int j = 0; j < 10; ++j) laughs.append(j ? ", *l" : "*l").push_back(char(i - 1));
+      laughs.append("]\n");
+    }
+    const auto lr = run("run " + write(d.path / "laughs.yaml", laughs).string() + " --quiet");
+    CHECK(lr.code == 1);
+    CHECK_MESSAGE(lr.err.find("laughs.yaml: field '(top level)': line 1: expands to over 100000 "
+                              "values") != std::string::npos,
+                  lr.err);
   }
   write(d.path / "base.yaml", tiny_config);
   // a grid is a product: 6 keys of 10 values are a million runs (finding 16: the units were

@@ -41,4 +41,11 @@ if(TARGET plare_cli AND TARGET plare::npz)
   target_compile_definitions(test_formats_cli PRIVATE PLARE_CLI_PATH="$<TARGET_FILE:plare_cli>"
                                                       PLARE_CLI_HAS_HDF5=$<BOOL:$<TARGET_EXISTS:plare::hdf5>>)
   add_dependencies(test_formats_cli plare_cli)
+  if(TARGET plare::hdf5 AND NOT PLARE_SANITIZE AND NOT PLARE_TSAN)
+    # a libhdf5 that crashes (LD_PRELOAD; the sanitizers' runtimes must come first, so not there)
+    add_library(plare_test_hdf5_crash MODULE hdf5_crash_preload.cpp)
+    add_dependencies(test_formats_cli plare_test_hdf5_crash)
+    target_compile_definitions(test_formats_cli PRIVATE
+      PLARE_TEST_HDF5_CRASH_PRELOAD="$<TARGET_FILE:plare_test_hdf5_crash>")
+  endif()
 endif()

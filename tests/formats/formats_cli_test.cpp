@@ -3,6 +3,7 @@
 // .npz and HDF5 files, real processes and real files.
 #include <doctest/doctest.h>
 
+#include <fstream>
 #include <nlohmann/json.hpp>
 
 #include "../cli/cli_test_util.hpp"
@@ -165,4 +166,33 @@ print(len(f.keys()), f['episode_0/observations'].shape[0], json.load(open(sys.ar
   INFO(back.err);
   REQUIRE(back.code == 0);
   CHECK(last_json_line(back.out)["steps"] == 200);
+
+  // the HDF5 file is read in a child process (libhdf5 1.10.8 can overflow its heap on a damaged
+  // file, tests/fuzz/README.md finding 14): the child's errors are the program's, unchanged ...
+  {
+    std::ofstream(d.path / "garbage.hdf5") << "not an HDF5 file at all";
+    const auto r = plare("import --format d4rl --input garbage.hdf5 --out g1 --json");
+    CHECK(r.code == 1);
+    CHECK_MESSAGE(r.err.find("garbage.hdf5") != std::string::npos, r.err);
+    CHECK(last_json_line(r.out)["kind"] == "data");
+    CHECK(last_json_line(r.out)["file"] == "garbage.hdf5");
+    CHECK(!fs::exists(d.path / "g1" / "manifest.json"));
+  }
+#ifdef PLARE_TEST_HDF5_CRASH_PRELOAD
+  // ... and a crash inside libhdf5 stops only the child: the file is named, nothing imported
+  {
+    const auto r = plare_cli_test::run_program(
+        "cd " + d.path.string() + " && LD_PRELOAD=" + PLARE_TEST_HDF5_CRASH_PRELOAD + " " +
+            PLARE_CLI_PATH,
+        "import --format d4rl --input d4rl.hdf5 --out crashed --json");
+    CHECK(r.code == 1);
+    CHECK_MESSAGE(
+        r.err.find("d4rl.hdf5: reading it crashed libhdf5 (signal 11") != std::string::npos, r.err);
+    CHECK(last_json_line(r.out)["kind"] == "data");
+    CHECK(!fs::exists(d.path / "crashed" / "manifest.json"));
+    // the same command without the broken library imports the file
+    const auto ok = plare("import --format d4rl --input d4rl.hdf5 --out crashed --json");
+    CHECK_MESSAGE(ok.code == 0, ok.err);
+  }
+#endif
 }
