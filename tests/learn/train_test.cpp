@@ -210,28 +210,7 @@ TEST_CASE("evaluation: success rate over seeded episodes; CPL's reporting protoc
       plare::evaluate_policy_parallel(t.policy(), std::span<plare::any_environment>(used), 30, 9);
   CHECK(reused.mean_return == serial.mean_return);
   CHECK(reused.success == serial.success);
-  // a throwing environment: its error is rethrown after both threads stopped
-  struct throwing_env {
-    plare::any_environment inner;
-    int steps = 0;
-    using environment_concept = plare::environment_tag;
-    plare::index observation_dim() const { return inner.observation_dim(); }
-    plare::index action_dim() const { return inner.action_dim(); }
-    plare::index max_episode_steps() const { return inner.max_episode_steps(); }
-    const plare::vector<double>& reset(plare::rng& g) { return inner.reset(g); }
-    const plare::vector<double>& observation() const { return inner.observation(); }
-    plare::step_result step(plare::const_vector_ref<double> a) {
-      if (++steps == 50) throw plare::data_error("env.json", "state", "broken at step 50");
-      return inner.step(a);
-    }
-  };
-  CHECK_THROWS_WITH_AS(plare::evaluate_policy_parallel(
-                           t.policy(),
-                           [&] {
-                             return throwing_env{task.make_environment({}), 0};
-                           },
-                           30, 9, 2),
-                       doctest::Contains("broken at step 50"), plare::data_error);
+  // a throwing environment's error reaching the caller: tests/eval/parallel_eval_test.cpp
   CHECK_THROWS_AS(
       plare::evaluate_policy_parallel(t.policy(), std::span<plare::any_environment>(), 3, 1),
       plare::config_error);
