@@ -98,6 +98,9 @@ void check_numeric_options(const CLI::App& sub) {
   }
 }
 
+// PLARE_CLI_NO_MAIN: the program's sources built into another executable that has its own
+// main (the YAML fuzz target, tests/fuzz/CMakeLists.txt); what only main uses goes with it
+#ifndef PLARE_CLI_NO_MAIN
 namespace {
 
 /// The --json failure line.
@@ -120,9 +123,11 @@ bool json_requested(int argc, char** argv) {
 }
 
 }  // namespace
+#endif  // PLARE_CLI_NO_MAIN
 
 }  // namespace plare_cli
 
+#ifndef PLARE_CLI_NO_MAIN
 int main(int argc, char** argv) {
   // a write past `ulimit -f` then fails with EFBIG and a message, instead of killing us
   std::signal(SIGXFSZ, SIG_IGN);
@@ -197,3 +202,4 @@ int main(int argc, char** argv) {
     return fail(std::string("plare: ") + e.what(), plare::error_kind::failure);
   }
 }
+#endif  // PLARE_CLI_NO_MAIN

@@ -44,31 +44,19 @@ endif()
 
 # `plare run`'s YAML configurations and sweeps (examples/plare/cmd_run.cpp): the program's
 # sources compiled into the target with the fuzz flags (the program is not part of this build;
-# its main is renamed, libFuzzer has the main), with every component the program would have
+# PLARE_CLI_NO_MAIN leaves out main.cpp's main, libFuzzer has the main), with every component
+# the program would have
 find_package(CLI11 CONFIG QUIET)
 find_package(yaml-cpp CONFIG QUIET)
 if(TARGET CLI11::CLI11 AND TARGET yaml-cpp)
   file(GLOB _cli_sources CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/examples/plare/*.cpp)
-  list(REMOVE_ITEM _cli_sources ${PROJECT_SOURCE_DIR}/examples/plare/main.cpp)
-  set(_cli_main ${CMAKE_CURRENT_BINARY_DIR}/cli_main_renamed.cpp)
-  # main.cpp's headers first (their include guards keep the rename out of them), then main.cpp
-  # with its main renamed; #undef, so the unity build's next source sees no rename
-  file(STRINGS ${PROJECT_SOURCE_DIR}/examples/plare/main.cpp _cli_main_includes REGEX "^#include")
-  list(JOIN _cli_main_includes "\n" _cli_main_includes)
-  file(WRITE ${_cli_main}.in "${_cli_main_includes}\n#define main plare_cli_main_unused\n"
-    "#include \"${PROJECT_SOURCE_DIR}/examples/plare/main.cpp\"\n#undef main\n")
-  configure_file(${_cli_main}.in ${_cli_main} COPYONLY)
-  list(APPEND _cli_sources ${_cli_main})
-  set(_cli_links plare::io CLI11::CLI11 yaml-cpp)
-  foreach(component image mujoco http npz hdf5)
-    if(TARGET plare::${component})
-      list(APPEND _cli_links plare::${component})
-    endif()
-  endforeach()
-  plare_add_fuzzer(config fuzz_config.cpp ${_cli_links})
+  plare_add_fuzzer(config fuzz_config.cpp plare::io CLI11::CLI11 yaml-cpp
+    $<TARGET_NAME_IF_EXISTS:plare::image> $<TARGET_NAME_IF_EXISTS:plare::mujoco>
+    $<TARGET_NAME_IF_EXISTS:plare::http> $<TARGET_NAME_IF_EXISTS:plare::npz>
+    $<TARGET_NAME_IF_EXISTS:plare::hdf5>)
   target_sources(plare_fuzz_config PRIVATE ${_cli_sources})
   target_include_directories(plare_fuzz_config PRIVATE ${PROJECT_SOURCE_DIR}/examples/plare)
-  target_compile_definitions(plare_fuzz_config PRIVATE
+  target_compile_definitions(plare_fuzz_config PRIVATE PLARE_CLI_NO_MAIN
     PLARE_PROMPTS_DIR="${PROJECT_SOURCE_DIR}/examples/plare/prompts")
   # one translation unit for the program's sources, as the program builds them (CMake's unity)
   set_target_properties(plare_fuzz_config PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 0)
