@@ -68,6 +68,8 @@ struct train_options {
   long long reward_steps = 50000, reward_ensemble = 1, iql_batch = 96;
   std::string reward_hidden = "512,512", critic_hidden = "512,512";
   double expectile = 0.7, beta = 1.0 / 3.0, iql_discount = 0.99, polyak = 0.005, critic_lr = 3e-4;
+  std::optional<double>
+      reward_scale;  ///< unset: paper::reward_scale(task) for iql's true rewards, else 1
   bool whole_dataset = false;
   std::string rewards = "dataset";  ///< iql: the dataset's rewards, or "similarity" (an Embedder's)
   std::string embedder = "point-mass-progress";
@@ -483,6 +485,10 @@ built_config build_config(const train_options& o, const std::string& task, bool 
   c.polyak = o.polyak;
   c.critic_lr = o.critic_lr;
   c.iql_batch = o.iql_batch;
+  // the task's scale is for its own rewards; a reward model's or an embedder's keep theirs
+  c.reward_scale = o.reward_scale                              ? *o.reward_scale
+                   : o.algo == "iql" && o.rewards == "dataset" ? plare::paper::reward_scale(task)
+                                                               : 1.0;
   c.whole_dataset = o.whole_dataset;
   if (o.rewards == "similarity")
     c.rewards = "similarity:" + o.embedder + ":clip" + std::to_string(o.clip) + ":" + o.task_text;
@@ -973,6 +979,12 @@ plare_cli::registrar reg{
            ->capture_default_str();
        app.add_option("--iql-batch", o->iql_batch, "iql, rlvlmf: transitions per IQL update")
            ->capture_default_str();
+       app.add_option(
+              "--reward-scale", o->reward_scale,
+              "iql, rlvlmf: IQL's reward is this times the dataset's (or the reward "
+              "model's) (default: for --algo iql on the dataset's rewards 0.1 on the Sawyer "
+              "tasks, whose MetaWorld rewards lie in [0, 10], as CPL's IQL; 1 otherwise)")
+           ->check(CLI::PositiveNumber);
        app.add_option("--rewards", o->rewards,
                       "iql: the dataset's rewards, or similarity: cosine similarity of each step's "
                       "frame (or clip) "

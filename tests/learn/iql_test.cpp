@@ -435,4 +435,40 @@ TEST_CASE("a diverged IQL update stops the run, naming the phase and the batch o
   CHECK_THROWS_WITH_AS(t2->run(finite), doctest::Contains("batch of transitions"),
                        plare::training_diverged);
 }
+
+TEST_CASE(
+    "reward_scale: IQL at scale s trains exactly as at scale 1 on the rewards times s, and is kept "
+    "in the checkpoint's configuration") {
+  const auto ds = plare_test::point_mass_data<float>(10, 3);
+  const auto pairs =
+      plare::make_training_pairs(plare_test::oracle_labels(ds, 20, 8, 4), plare::soft_equal{});
+  auto c = iql_config(plare::algorithm::iql);
+  c.steps = 20;
+  c.reward_scale = 0.25;  // a power of two: s * r is exact, so both runs see the same rewards
+  std::vector<float> scaled(static_cast<std::size_t>(ds.step_count()));
+  for (plare::index t = 0; t < ds.step_count(); ++t)
+    scaled[static_cast<std::size_t>(t)] = 0.25f * ds.rewards()(0, t);
+  const auto ds_scaled = plare::with_rewards(ds, scaled);
+  auto a = plare::make_iql_trainer<float>(c, ds, pairs);
+  a->run();
+  auto unit = c;
+  unit.reward_scale = 1;
+  auto b = plare::make_iql_trainer<float>(unit, ds_scaled, pairs);
+  b->run();
+  CHECK(same_bits(a->policy().parameters(), b->policy().parameters()));
+  CHECK(same_bits(a->algorithm().value().parameters(), b->algorithm().value().parameters()));
+  // and the scale is not a no-op: at scale 1 on the original rewards the values differ
+  auto u = plare::make_iql_trainer<float>(unit, ds, pairs);
+  u->run();
+  CHECK_FALSE(same_bits(a->algorithm().value().parameters(), u->algorithm().value().parameters()));
+  // the configuration round trip keeps it; a manifest from before the option reads as 1
+  auto j = plare::io::config_to_json(c);
+  CHECK(plare::io::config_from_json(j, "m.json").reward_scale == 0.25);
+  j.erase("reward_scale");
+  CHECK(plare::io::config_from_json(j, "m.json").reward_scale == 1);
+  // a scale that is not positive is refused, naming the option
+  c.reward_scale = 0;
+  CHECK_THROWS_WITH_AS(plare::make_iql_trainer<float>(c, ds, pairs),
+                       doctest::Contains("reward_scale"), plare::usage_error);
+}
 }  // namespace iql_test

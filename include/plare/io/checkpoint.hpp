@@ -89,6 +89,7 @@ inline io::json config_to_json(const train_config& c) {
           {"polyak", c.polyak},
           {"critic_lr", c.critic_lr},
           {"iql_batch", c.iql_batch},
+          {"reward_scale", c.reward_scale},
           {"whole_dataset", c.whole_dataset},
           {"rewards", c.rewards}};
 }
@@ -137,6 +138,7 @@ inline train_config config_from_json(const io::json& j, const std::string& file)
   opt("polyak", c.polyak);
   opt("critic_lr", c.critic_lr);
   opt("iql_batch", c.iql_batch);
+  opt("reward_scale", c.reward_scale);  // added later still; absent: 1
   opt("whole_dataset", c.whole_dataset);
   opt("rewards", c.rewards);
   return c;

@@ -273,6 +273,11 @@ struct iql_options {
   double critic_lr = 3e-4;  ///< Adam of V, Q1, Q2 (constant)
   std::vector<index> critic_hidden{512, 512};
   index batch = 96;  ///< transitions per IQL update
+  /// IQL's reward is this times the transition's (true or relabelled). MetaWorld's rewards, and
+  /// so the Sawyer tasks', lie in [0, 10]; CPL's IQL divided them by 10 (algorithm.md C): with
+  /// gamma 0.99 the values then reach ~100, not ~1000, and the advantages AWR exponentiates at
+  /// beta 1/3 shrink by the same factor.
+  double reward_scale = 1;
   bool whole_dataset =
       false;            ///< IQL on every transition of the dataset, not only the labelled segments'
   bool relabel = true;  ///< rewards from the reward model (RL-VLM-F); false: the dataset's (IQL)
@@ -291,6 +296,8 @@ struct iql_options {
     if (!(std::isfinite(critic_lr) && critic_lr > 0))
       bad("critic_lr", "must be positive, got " + std::to_string(critic_lr));
     if (!(batch > 0)) bad("batch", "must be positive, got " + std::to_string(batch));
+    if (!(std::isfinite(reward_scale) && reward_scale > 0))
+      bad("reward_scale", "must be positive and finite, got " + std::to_string(reward_scale));
     for (index h : critic_hidden)
       if (!(h > 0)) bad("critic_hidden", "layer sizes must be positive");
     if (critic_hidden.empty()) bad("critic_hidden", "the list of hidden layer sizes is empty");
@@ -314,6 +321,7 @@ class iql_algorithm {
       : ds_(&ds),
         pairs_(std::make_unique<std::vector<training_pair>>(std::move(pairs))),
         o_((o.validate(), std::move(o))),
+        reward_scale_(static_cast<S>(o_.reward_scale)),
         d_(ds.observation_dim()),
         a_(ds.action_dim()),
         init_(rng::stream(seed, 3)),
@@ -457,7 +465,7 @@ class iql_algorithm {
         s2_.col(k) = ds_->observations().col(nx);
       else
         s2_.col(k) = ds_->final_observations().col(-nx - 1);
-      r_[static_cast<std::size_t>(k)] = trans_.reward[i];
+      r_[static_cast<std::size_t>(k)] = reward_scale_ * trans_.reward[i];
       done_[static_cast<std::size_t>(k)] = trans_.terminal[i] ? S(1) : S(0);
     }
     sa_.topRows(d_) = s_;
@@ -535,6 +543,7 @@ class iql_algorithm {
   const trajectory_dataset<S>* ds_;
   std::unique_ptr<std::vector<training_pair>> pairs_;
   iql_options o_;
+  S reward_scale_;
   index d_, a_;
   rng init_;
   reward_model<S> rewards_;
@@ -574,6 +583,7 @@ inline iql_options iql_options_of(const train_config& c) {
   o.critic_lr = c.critic_lr;
   o.critic_hidden = c.critic_hidden;
   o.batch = c.iql_batch;
+  o.reward_scale = c.reward_scale;
   o.whole_dataset = c.whole_dataset;
   o.relabel = c.algo == algorithm::rlvlmf;
   return o;

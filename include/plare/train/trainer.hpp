@@ -92,6 +92,17 @@ inline constexpr index eval_episode_length = 250;
 inline double dropout(std::string_view task) noexcept {
   return task == "drawer-open" || task == "plate-slide" ? 0.4 : 0.25;
 }
+
+/// The scale of IQL's rewards for a task's data: CPL's IQL ran on MetaWorld's dense reward / 10
+/// (algorithm.md C), so 0.1 on the four Sawyer tasks (whose rewards lie in MetaWorld's [0, 10]),
+/// 1 on any other. Measured (drawer-open, budget C, 4000 updates, seed 1): IQL on true rewards
+/// read 4 % at scale 1 and 64 % at 0.1 (examples/docs/baselines.md).
+inline double reward_scale(std::string_view task) noexcept {
+  return task == "drawer-open" || task == "plate-slide" || task == "sweep-into" ||
+                 task == "door-open"
+             ? 0.1
+             : 1.0;
+}
 }  // namespace paper
 
 /// Everything that decides a training run (stored in every checkpoint). The defaults are
@@ -125,6 +136,7 @@ struct train_config {
   double polyak = 0.005;
   double critic_lr = 3e-4;
   index iql_batch = 96;        ///< transitions per IQL update
+  double reward_scale = 1;     ///< iql, rlvlmf: IQL's reward is this times the data's (iql_options)
   bool whole_dataset = false;  ///< IQL on every transition, not the labelled segments' only
   /// Where IQL's rewards come from: "dataset", or "similarity:<embedder>:clip<k>:<text>" (the
   /// rewards were replaced before training; recorded so a resume checks them)
@@ -180,6 +192,9 @@ struct train_config {
                         "must be positive, got " + std::to_string(reward_ensemble));
     if (!(iql_batch > 0)) [[unlikely]]
       throw usage_error("iql_batch", "must be positive, got " + std::to_string(iql_batch));
+    if (!(std::isfinite(reward_scale) && reward_scale > 0)) [[unlikely]]
+      throw usage_error("reward_scale",
+                        "must be positive and finite, got " + std::to_string(reward_scale));
   }
 
   /// Refuses a CPL schedule whose warm-up cannot end within `steps` (`plare train` calls it: a
