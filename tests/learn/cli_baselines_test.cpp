@@ -93,6 +93,8 @@ TEST_CASE(
   const auto iql_full = plare("train " + common + " --algo iql --steps 60 --out iql --json");
   REQUIRE(iql_full.code == 0);
   CHECK(last_line(iql_full.out)["iql"]["relabelled"] == false);
+  CHECK(last_line(iql_full.out)["config"]["reward_scale"] == 1.0);  // point-mass: its own scale
+  CHECK(s["config"]["reward_scale"] == 1.0);                        // rlvlmf: the model's scale
   // the cosine schedule spans --steps: a run in pieces keeps it with --stop-at
   REQUIRE(plare("train " + common + " --algo iql --steps 60 --stop-at 25 --out iql_part").code ==
           0);
@@ -139,4 +141,29 @@ TEST_CASE(
   // the trained policies evaluate like any other
   const auto e = plare("eval --task point-mass --policy rlvlmf --episodes 5 --seed 4 --json");
   CHECK(e.code == 0);
+}
+
+TEST_CASE(
+    "plare train --algo iql on a Sawyer task's rewards (MetaWorld's [0, 10]) scales them by 0.1 "
+    "unless --reward-scale is given; rlvlmf keeps its reward model's scale") {
+  const fs::path dir = work / "sawyer";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  auto in = [&](const std::string& a) { return plare_cli_test::run_in(dir, a); };
+  REQUIRE(in("generate --task drawer-open --episodes 2 --seed 1 --out data --quiet").code == 0);
+  REQUIRE(in("label --dataset data --pairs 20 --segment-length 16 --seed 2 --teacher oracle "
+             "--score return --out labels --quiet")
+              .code == 0);
+  const std::string t =
+      "train --dataset data --labels labels --hidden 8,8 --critic-hidden 8,8 --reward-hidden 8,8 "
+      "--batch 4 --iql-batch 16 --steps 3 --eval-episodes 0 --quiet --json ";
+  auto scale = [&](const std::string& a) {
+    const auto r = in(t + a);
+    REQUIRE(r.code == 0);
+    return last_line(r.out)["config"]["reward_scale"].get<double>();
+  };
+  CHECK(scale("--algo iql --out iql") == 0.1);
+  CHECK(scale("--algo iql --reward-scale 0.5 --out iql_half") == 0.5);
+  CHECK(scale("--algo rlvlmf --reward-steps 1 --out rlvlmf") == 1.0);
+  CHECK(in(t + "--algo iql --reward-scale 0 --out bad").code == 2);
 }
