@@ -652,6 +652,7 @@ plare_cli::summary run(const train_options& given) {
     plare::io::write_file_atomic(run_dir / "run.json", nlohmann::json{{"format", "plare.run"},
                                                                       {"format_version", 1},
                                                                       {"algo", o.algo},
+                                                                      {"task", ds.task},
                                                                       {"dataset", o.dataset},
                                                                       {"labels", o.labels}}
                                                                .dump(2) +

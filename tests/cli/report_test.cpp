@@ -207,3 +207,44 @@ TEST_CASE("report: without gnuplot the tables are printed and the note says why 
   CHECK(last_json_line(renamed.out)["groups"][0]["method"] == "other");
   CHECK(last_json_line(renamed.out)["last"].get<double>() == doctest::Approx(0.4));
 }
+
+TEST_CASE(
+    "examples/experiments/RESULTS.md: every table under a `plare report` marker is what plare "
+    "report prints from the committed logs") {
+  // A marker is a line `<!-- plare report ARGS -->`; the Markdown table right under it must be,
+  // line for line, a table of `plare report ARGS` run in examples/experiments. So no table there
+  // is typed by hand, and an edited number, a lost log or a changed protocol fails here.
+  const fs::path dir = fs::path(PLARE_TEST_SOURCE_DIR).parent_path() / "examples" / "experiments";
+  std::ifstream in(dir / "RESULTS.md");
+  REQUIRE(in.good());
+  std::vector<std::string> lines;
+  for (std::string l; std::getline(in, l);) lines.push_back(l);
+  const std::string open = "<!-- plare report ", close = " -->";
+  int markers = 0;
+  for (std::size_t i = 0; i < lines.size(); ++i) {
+    const std::string& l = lines[i];
+    if (l.rfind(open, 0) != 0) continue;
+    REQUIRE(l.size() > open.size() + close.size());
+    REQUIRE(l.compare(l.size() - close.size(), close.size(), close) == 0);
+    const std::string args = l.substr(open.size(), l.size() - open.size() - close.size());
+    CAPTURE(i + 1);
+    CAPTURE(args);
+    std::vector<std::string> table;
+    for (std::size_t k = i + 1; k < lines.size() && lines[k].rfind("|", 0) == 0; ++k)
+      table.push_back(lines[k]);
+    REQUIRE(table.size() >= 3);  // header, rule, a row at least
+    const auto r = run_in(dir, "report --quiet " + args);
+    REQUIRE(r.code == 0);
+    std::vector<std::string> out;
+    std::istringstream os(r.out);
+    for (std::string o; std::getline(os, o);) out.push_back(o);
+    const auto at = std::find(out.begin(), out.end(), table[0]);
+    REQUIRE(at != out.end());
+    REQUIRE(static_cast<std::size_t>(out.end() - at) >= table.size());
+    for (std::size_t k = 0; k < table.size(); ++k)
+      CHECK(at[static_cast<std::ptrdiff_t>(k)] == table[k]);
+    ++markers;
+  }
+  MESSAGE(markers << " tables regenerated from examples/experiments/logs");
+  CHECK(markers >= 2);
+}
