@@ -59,3 +59,8 @@ if(TARGET plare::mujoco)
   plare_add_test_case(test_gemini_kill test_gemini_run "--test-case=SIGKILL mid-run*")
   plare_add_test_case(test_openai_run test_gemini_run "--test-case=the OpenAI-compatible teacher*")
 endif()
+
+# the fake as a standalone server on loopback, for running the Gemini teacher end to end in
+# experiments (examples/experiments/RESULTS.md); not a test itself
+add_executable(fake_vlm_server fake_vlm_server.cpp)
+target_link_libraries(fake_vlm_server PRIVATE plare_fake_gemini plare_dev_flags plare_fast_flags)
