@@ -32,6 +32,11 @@ template <class T, class U>
 bool same_bits(const T& a, const U& b) {
   return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(a[0])) == 0;
 }
+/// 20 oracle-labelled pairs of 8 steps (label seed 4): the small cases' training pairs.
+template <class S>
+std::vector<plare::training_pair> small_pairs(const plare::trajectory_dataset<S>& ds) {
+  return plare::make_training_pairs(plare_test::oracle_labels(ds, 20, 8, 4), plare::soft_equal{});
+}
 plare::train_config iql_config(plare::algorithm a) {
   plare::train_config c;
   c.algo = a;
@@ -294,8 +299,7 @@ TEST_CASE(
 
 TEST_CASE("a checkpoint missing one of the algorithm's networks is refused, naming it") {
   const auto ds = plare_test::point_mass_data<float>(10, 3);
-  const auto pairs =
-      plare::make_training_pairs(plare_test::oracle_labels(ds, 20, 8, 4), plare::soft_equal{});
+  const auto pairs = small_pairs(ds);
   auto cpl_cfg = iql_config(plare::algorithm::cpl);
   cpl_cfg.bc_steps = 5;
   cpl_cfg.warmup_steps = 5;
@@ -339,8 +343,7 @@ TEST_CASE(
     "SFT: BC on all segments, then on the preferred ones, with the optimizer restarted at the "
     "switch") {
   const auto ds = plare_test::point_mass_data<float>(10, 3);
-  const auto pairs =
-      plare::make_training_pairs(plare_test::oracle_labels(ds, 20, 8, 4), plare::soft_equal{});
+  const auto pairs = small_pairs(ds);
   auto c = iql_config(plare::algorithm::sft);
   c.bc_steps = 3;
   c.warmup_steps = 0;
@@ -396,8 +399,7 @@ TEST_CASE(
 
 TEST_CASE("IQL and RL-VLM-F in double precision") {
   const auto ds = plare_test::point_mass_data<double>(10, 3);
-  const auto pairs =
-      plare::make_training_pairs(plare_test::oracle_labels(ds, 20, 8, 4), plare::soft_equal{});
+  const auto pairs = small_pairs(ds);
   auto c = iql_config(plare::algorithm::rlvlmf);
   c.steps = 20;
   c.reward_steps = 10;
@@ -419,8 +421,7 @@ TEST_CASE("IQL and RL-VLM-F in double precision") {
 
 TEST_CASE("a diverged IQL update stops the run, naming the phase and the batch of transitions") {
   const auto ds = plare_test::point_mass_data<float>(10, 3);
-  const auto pairs =
-      plare::make_training_pairs(plare_test::oracle_labels(ds, 20, 8, 4), plare::soft_equal{});
+  const auto pairs = small_pairs(ds);
   auto c = iql_config(plare::algorithm::iql);
   c.steps = 10;
   auto t = plare::make_iql_trainer<float>(c, ds, pairs);
@@ -440,8 +441,7 @@ TEST_CASE(
     "reward_scale: IQL at scale s trains exactly as at scale 1 on the rewards times s, and is kept "
     "in the checkpoint's configuration") {
   const auto ds = plare_test::point_mass_data<float>(10, 3);
-  const auto pairs =
-      plare::make_training_pairs(plare_test::oracle_labels(ds, 20, 8, 4), plare::soft_equal{});
+  const auto pairs = small_pairs(ds);
   auto c = iql_config(plare::algorithm::iql);
   c.steps = 20;
   c.reward_scale = 0.25;  // a power of two: s * r is exact, so both runs see the same rewards
