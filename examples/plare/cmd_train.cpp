@@ -334,7 +334,7 @@ class evaluation_log {
     }
     // one environment per training thread, kept for every point (episodes reset them;
     // evaluate_policy_parallel uses at most one per episode)
-    for (int i = 0; i < plare::detail::thread_count(); ++i)
+    for (int i = 0; i < plare::training_threads(); ++i)
       envs_.push_back(plare_cli::tasks().find(task).make_environment({}));
     fs::create_directories(file_.parent_path());
     // an appended log: on resume cut it back after the last point at or before the checkpoint

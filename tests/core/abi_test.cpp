@@ -24,3 +24,17 @@ TEST_CASE("a serial and an OpenMP translation unit in one executable keep their 
   CHECK(same_function);  // both serial: one body, as before
 #endif
 }
+
+TEST_CASE("training_threads: the public count is the training step's, following Eigen's setting") {
+  const int before = Eigen::nbThreads();
+#ifdef _OPENMP
+  for (int n : {1, 2, 3}) {
+    Eigen::setNbThreads(n);
+    CHECK(plare::training_threads() == n);
+    CHECK(plare::training_threads() == plare::detail::thread_count());
+  }
+#else
+  CHECK(plare::training_threads() == 1);
+#endif
+  Eigen::setNbThreads(before);
+}

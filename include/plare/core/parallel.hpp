@@ -121,4 +121,10 @@ void parallel_items(index n, F&& f) {
 
 }  // namespace detail
 
+/// The threads plare's training step uses, and `evaluate_policy_parallel` by default: Eigen's
+/// thread count (OMP_NUM_THREADS, `Eigen::setNbThreads`) when built with OpenMP, else 1. A
+/// program sizing its own per-thread resources (one environment per evaluating thread) asks
+/// here rather than repeating the rule.
+inline int training_threads() noexcept { return detail::thread_count(); }
+
 PLARE_END_NAMESPACE
