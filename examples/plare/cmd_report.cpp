@@ -23,7 +23,8 @@ struct report_options {
   std::vector<std::string> runs;
   long long window = 8;
   std::string metric = "success_rate";
-  std::string out;  ///< empty: tables on stdout only
+  std::string out;      ///< empty: tables on stdout only
+  std::string against;  ///< a method each other method is compared with, per task (empty: none)
   int plot_width = 640;
   int plot_height = 400;
 };
@@ -293,6 +294,91 @@ std::string run_gnuplot(const std::string& program, const fs::path& script) {
   return bytes;
 }
 
+/// One cell's number and std for a comparison: CPL's (the windowed maximum) or the last point.
+struct cell {
+  double mean, std;
+};
+/// A difference of two cells and its verdict: the rule, "A > B" when the difference of
+/// the means is larger than the pooled std sqrt((s_A^2 + s_B^2) / 2), else not resolved.
+struct verdict {
+  double difference, pooled;
+  std::string text;
+};
+verdict compare(const std::string& a, cell x, const std::string& b, cell y) {
+  verdict v{x.mean - y.mean, std::sqrt((x.std * x.std + y.std * y.std) / 2), "not resolved"};
+  if (v.difference > v.pooled) v.text = a + " > " + b;
+  if (-v.difference > v.pooled) v.text = a + " < " + b;
+  return v;
+}
+
+/// Each method against `base` in every task with both, CPL's number and the last point, and
+/// over the tasks both cover when there are several: the difference of the task-averaged means,
+/// each average's std the root mean square of its tasks' stds (no reduction for averaging).
+std::string versus(const std::vector<group>& groups, const std::vector<std::string>& tasks,
+                   const std::vector<std::string>& methods, const std::string& base,
+                   nlohmann::json& out) {
+  auto find = [&](const std::string& task, const std::string& m) -> const group* {
+    const auto it = std::find_if(groups.begin(), groups.end(),
+                                 [&](const group& g) { return g.task == task && g.method == m; });
+    return it == groups.end() ? nullptr : &*it;
+  };
+  auto pct = [](double x) { return fmt("%+.1f", 100 * x); };
+  auto pts = [](double x) { return fmt("%.1f", 100 * x); };
+  std::string t = "### against " + base + ": difference of the means in points (method - " + base +
+                  "), pooled std sqrt((s1^2 + s2^2) / 2); a difference beyond it is a verdict\n\n";
+  t += "| task | method | CPL difference | pooled std | CPL verdict | last difference | pooled "
+       "std | last verdict |\n";
+  t += "|---|---|---:|---:|---|---:|---:|---|\n";
+  auto row = [&](const std::string& task, const std::string& m, cell c, cell cb, cell l, cell lb) {
+    const verdict vc = compare(m, c, base, cb), vl = compare(m, l, base, lb);
+    t += "| " + task + " | " + m + " | " + pct(vc.difference) + " | " + pts(vc.pooled) + " | " +
+         vc.text + " | " + pct(vl.difference) + " | " + pts(vl.pooled) + " | " + vl.text + " |\n";
+    out.push_back({{"task", task},
+                   {"method", m},
+                   {"against", base},
+                   {"difference", vc.difference},
+                   {"pooled_std", vc.pooled},
+                   {"verdict", vc.text},
+                   {"last_difference", vl.difference},
+                   {"last_pooled_std", vl.pooled},
+                   {"last_verdict", vl.text}});
+  };
+  for (const auto& task : tasks) {
+    const group* b = find(task, base);
+    if (!b) continue;
+    for (const auto& m : methods) {
+      const group* g = find(task, m);
+      if (!g || m == base) continue;
+      row(task, m, {g->cpl.max_mean, g->cpl.std_at_max}, {b->cpl.max_mean, b->cpl.std_at_max},
+          {g->last_mean, g->last_std}, {b->last_mean, b->last_std});
+    }
+  }
+  if (tasks.size() > 1)
+    for (const auto& m : methods) {
+      if (m == base) continue;
+      // the tasks both methods cover; an average over some tasks only would not compare
+      cell c{0, 0}, cb{0, 0}, l{0, 0}, lb{0, 0};
+      double n = 0;
+      bool all = true;
+      for (const auto& task : tasks) {
+        const group *g = find(task, m), *b = find(task, base);
+        if (!g || !b) {
+          all = false;
+          continue;
+        }
+        c.mean += g->cpl.max_mean, c.std += g->cpl.std_at_max * g->cpl.std_at_max;
+        cb.mean += b->cpl.max_mean, cb.std += b->cpl.std_at_max * b->cpl.std_at_max;
+        l.mean += g->last_mean, l.std += g->last_std * g->last_std;
+        lb.mean += b->last_mean, lb.std += b->last_std * b->last_std;
+        ++n;
+      }
+      if (!all || n < 2) continue;
+      for (cell* x : {&c, &cb, &l, &lb}) x->mean /= n, x->std = std::sqrt(x->std / n);
+      row("average (" + fmt("%.0f", n) + " tasks)", m, c, cb, l, lb);
+    }
+  return t;
+}
+
 plare_cli::summary run(const report_options& o) {
   std::vector<group> groups;
   std::vector<std::string> tasks, methods;
@@ -337,7 +423,13 @@ plare_cli::summary run(const report_options& o) {
                        {"last_step", g.steps.back()},
                        {"colour", g.colour}});
   }
-  const std::string table = markdown(groups, tasks, methods, o);
+  std::string table = markdown(groups, tasks, methods, o);
+  nlohmann::json jagainst = nlohmann::json::array();
+  if (!o.against.empty()) {
+    if (std::find(methods.begin(), methods.end(), o.against) == methods.end())
+      throw plare::usage_error("--against", "'" + o.against + "' is none of the runs' methods");
+    table += "\n" + versus(groups, tasks, methods, o.against, jagainst);
+  }
   plare_cli::say("");
   plare_cli::say(table);
 
@@ -380,6 +472,7 @@ plare_cli::summary run(const report_options& o) {
                       {"window", o.window},  {"groups", jgroups},  {"table", table},
                       {"plots", plots},      {"scripts", scripts}, {"plotted", drew}};
   if (!note.empty()) s["note"] = note;
+  if (!o.against.empty()) s["against"] = jagainst;
   if (groups.size() == 1) {  // one task and method: the numbers at the top, as before
     const auto& g = groups.front();
     s["max"] = g.cpl.max_mean;
@@ -410,6 +503,10 @@ plare_cli::registrar reg{
        app.add_option("--metric", o->metric, "success_rate, mean_return, val_accuracy or val_loss")
            ->check(CLI::IsMember({"success_rate", "mean_return", "val_accuracy", "val_loss"}))
            ->capture_default_str();
+       app.add_option("--against", o->against,
+                      "a method to compare every other method with, per task and over the tasks: "
+                      "the differences, the pooled std and the verdict (A > B when the difference "
+                      "exceeds the pooled std, else not resolved)");
        app.add_option("--out", o->out,
                       "folder for report.md and per task TASK.png and its gnuplot script TASK.gp");
        app.add_option("--plot-width", o->plot_width, "plot width in pixels")

@@ -208,6 +208,33 @@ TEST_CASE("report: without gnuplot the tables are printed and the note says why 
   CHECK(last_json_line(renamed.out)["last"].get<double>() == doctest::Approx(0.4));
 }
 
+TEST_CASE("report --against: the differences, the pooled std and the verdict per task") {
+  // drawer-open at window 3: plare 0.833 +- 0.033 (hand-computed above) against bc, both from
+  // the independent expected(); the rule: a verdict when |difference| > sqrt((s1^2 + s2^2) / 2)
+  const auto r = run("report --runs" + all_runs() + " --window 3 --against bc --json");
+  REQUIRE_MESSAGE(r.code == 0, r.err);
+  const auto j = last_json_line(r.out);
+  REQUIRE(j["against"].size() == 1);  // sweep-into has no bc run: no row
+  const auto& a = j["against"][0];
+  const auto p = expected({"drawer-open-plare-seed1", "drawer-open-plare-seed2"}, 3),
+             b = expected({"drawer-open-bc-seed1", "drawer-open-bc-seed2"}, 3);
+  CHECK(a["task"] == "drawer-open");
+  CHECK(a["method"] == "plare");
+  CHECK(a["difference"].get<double>() == doctest::Approx(p.cpl - b.cpl));
+  const double pooled = std::sqrt((p.cpl_std * p.cpl_std + b.cpl_std * b.cpl_std) / 2);
+  CHECK(a["pooled_std"].get<double>() == doctest::Approx(pooled));
+  const std::string want = p.cpl - b.cpl > pooled   ? "plare > bc"
+                           : b.cpl - p.cpl > pooled ? "plare < bc"
+                                                    : "not resolved";
+  CHECK(a["verdict"] == want);
+  CHECK(a["last_difference"].get<double>() == doctest::Approx(p.last - b.last));
+  CHECK(j["table"].get<std::string>().find("| drawer-open | plare | ") != std::string::npos);
+  // a method no run has is refused, naming the option
+  const auto bad = run("report --runs" + all_runs() + " --against sft");
+  CHECK(bad.code == 2);
+  CHECK(bad.err.find("--against") != std::string::npos);
+}
+
 TEST_CASE(
     "examples/experiments/RESULTS.md: every table under a `plare report` marker is what plare "
     "report prints from the committed logs") {
