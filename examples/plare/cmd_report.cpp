@@ -322,7 +322,9 @@ std::string versus(const std::vector<group>& groups, const std::vector<std::stri
                                  [&](const group& g) { return g.task == task && g.method == m; });
     return it == groups.end() ? nullptr : &*it;
   };
-  auto pct = [](double x) { return fmt("%+.1f", 100 * x); };
+  auto pct = [](double x) {  // no "-0.0" for a difference that rounds to nothing
+    return fmt("%+.1f", std::abs(x) < 5e-4 ? 0.0 : 100 * x);
+  };
   auto pts = [](double x) { return fmt("%.1f", 100 * x); };
   std::string t = "### against " + base + ": difference of the means in points (method - " + base +
                   "), pooled std sqrt((s1^2 + s2^2) / 2); a difference beyond it is a verdict\n\n";
