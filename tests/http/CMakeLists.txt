@@ -34,12 +34,18 @@ target_compile_definitions(test_vlm_fake PRIVATE PLARE_PROMPTS_DIR="${PROJECT_SO
 plare_add_test_case(test_gemini_fake test_vlm_fake "--source-file=*gemini_fake_test.cpp")
 plare_add_test_case(test_openai_fake test_vlm_fake "--source-file=*openai_fake_test.cpp")
 plare_add_test_case(test_gemini_batch test_vlm_fake "--source-file=*gemini_batch_test.cpp")
+# the fake as a standalone server on loopback, for running the Gemini teacher end to end in
+# experiments (examples/experiments/RESULTS.md); test_gemini_cli runs it
+add_executable(fake_vlm_server fake_vlm_server.cpp)
+target_link_libraries(fake_vlm_server PRIVATE plare_fake_gemini plare_dev_flags plare_fast_flags)
 # `plare label --teacher gemini` end to end on point-mass data, against the fake
 if(TARGET plare_cli)
   plare_add_test(test_gemini_cli SOURCES gemini_cli_test.cpp LINKS plare::http plare::image plare::io plare_fake_gemini
     TIMEOUT 120)
   add_dependencies(test_gemini_cli plare_cli)
-  target_compile_definitions(test_gemini_cli PRIVATE PLARE_CLI="$<TARGET_FILE:plare_cli>")
+  target_compile_definitions(test_gemini_cli PRIVATE PLARE_CLI="$<TARGET_FILE:plare_cli>"
+                                                   PLARE_FAKE_VLM_SERVER="$<TARGET_FILE:fake_vlm_server>")
+  add_dependencies(test_gemini_cli fake_vlm_server)
 endif()
 if(TARGET plare::mujoco)
   # 300 drawer-open pairs through the fake with faults, and kill -9 mid-run
@@ -59,8 +65,3 @@ if(TARGET plare::mujoco)
   plare_add_test_case(test_gemini_kill test_gemini_run "--test-case=SIGKILL mid-run*")
   plare_add_test_case(test_openai_run test_gemini_run "--test-case=the OpenAI-compatible teacher*")
 endif()
-
-# the fake as a standalone server on loopback, for running the Gemini teacher end to end in
-# experiments (examples/experiments/RESULTS.md); not a test itself
-add_executable(fake_vlm_server fake_vlm_server.cpp)
-target_link_libraries(fake_vlm_server PRIVATE plare_fake_gemini plare_dev_flags plare_fast_flags)

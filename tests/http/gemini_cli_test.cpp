@@ -8,7 +8,9 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <chrono>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <functional>
 #include <map>
@@ -305,4 +307,56 @@ TEST_CASE(
   CHECK(other.out.find("--batch-api") != std::string::npos);
   CHECK(slurp_tree(dir).find(fake.key) == std::string::npos);
   std::filesystem::remove_all(dir);
+}
+
+TEST_CASE(
+    "the standalone fake (fake_vlm_server, examples/experiments/gemini-small.sh): plare label "
+    "--teacher gemini through $PLARE_VLM_BASE_URL, every request valid, the server's exit clean") {
+  namespace fs = std::filesystem;
+  const fs::path dir =
+      fs::path(PLARE_TEST_BINARY_DIR) / ("tmp_fake_vlm_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const fs::path url_file = dir / "url", log = dir / "server.log";
+  const pid_t pid = ::fork();
+  REQUIRE(pid >= 0);
+  if (pid == 0) {
+    const std::string cmd = "exec " + std::string(PLARE_FAKE_VLM_SERVER) + " --url-file " +
+                            url_file.string() + " > " + log.string() + " 2>&1";
+    ::execl("/bin/sh", "sh", "-c", cmd.c_str(), static_cast<char*>(nullptr));
+    ::_exit(127);
+  }
+  for (int i = 0; i < 200 && !fs::exists(url_file); ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  REQUIRE(fs::exists(url_file));
+  std::string url, first;
+  std::ifstream(url_file) >> url;
+  std::getline(std::ifstream(log), first);
+  const auto k = first.find("key "), comma = first.find(',', k);
+  REQUIRE(k != std::string::npos);
+  const std::string key = first.substr(k + 4, comma - k - 4);
+  REQUIRE(
+      run("generate --task point-mass --episodes 30 --seed 1 --out " + dir.string() + "/pm --quiet",
+          key)
+          .code == 0);
+  // the URL only in the environment, as gemini-small.sh gives it
+  const auto r = run("label --dataset " + dir.string() +
+                         "/pm --pairs 12 --segment-length 25 --seed 2 --teacher gemini "
+                         "--model gemini-2.5-flash --camera top --out " +
+                         dir.string() + "/labels --quiet --json",
+                     key, "PLARE_VLM_BASE_URL='" + url + "' GEMINI_API_KEY");
+  INFO(r.out);
+  CHECK(r.code == 0);
+  CHECK(r.out.find("\"labels\":12") != std::string::npos);
+  CHECK(r.out.find("\"failures\":0") != std::string::npos);
+  ::kill(pid, SIGTERM);
+  int st = 0;
+  REQUIRE(::waitpid(pid, &st, 0) == pid);
+  std::stringstream all;
+  all << std::ifstream(log).rdbuf();
+  INFO(all.str());
+  CHECK(WIFEXITED(st));
+  CHECK(WEXITSTATUS(st) == 0);  // 1: a request the fake refused
+  CHECK(all.str().find("24 distinct bodies answered, 0 problems") != std::string::npos);
+  fs::remove_all(dir);
 }
