@@ -45,7 +45,7 @@ for t in logs/main/*/; do
   [ -d "$t" ] || continue
   task=$(basename "$t")
   args=()
-  for m in "$t"*/; do for s in "$m"seed*; do args+=("$(basename "$m")=$s"); done; done
+  for m in "$t"*/; do [ "$(basename "$m")" = stages ] && continue; for s in "$m"seed*; do args+=("$(basename "$m")=$s"); done; done
   tmp=$(mktemp -d)
   "$plare" report --quiet --window 8 --runs "${args[@]}" --out "$tmp" > /dev/null
   cp "$tmp/$task.png" "plots/main-$task.png" && echo "plots/main-$task.png"
