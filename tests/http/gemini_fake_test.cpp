@@ -397,7 +397,16 @@ TEST_CASE(
   }
   CHECK(f.server.problems().empty());
   CHECK(f.server.answered_twice() == 0);
-  CHECK(f.server.max_in_flight() <= 8);
+  // the fake counts a request until its handler returns; one the client gave up on (a reply
+  // slower than its timeout, a cut connection) still runs there while the client sends its
+  // retry, so each such fault may add one (TSan on a loaded machine: 9 seen, with slow faults)
+  const auto faults = f.server.fault_counts();
+  int abandoned = 0;
+  for (const auto k :
+       {plare_test::fault::slow, plare_test::fault::truncated, plare_test::fault::dropped})
+    abandoned += faults.count(k) ? faults.at(k) : 0;
+  CAPTURE(abandoned);
+  CHECK(f.server.max_in_flight() <= 8 + abandoned);
   CHECK(t.usage().cost > 0);
   // the dump holds what was sent: 2 composites per pair
   int pngs = 0;
