@@ -163,6 +163,15 @@ void fill_group(group& g, const report_options& o) {
   g.last_std = std_of(last);
 }
 
+/// The group of `task` and `method`, or null.
+const group* find_group(const std::vector<group>& groups, const std::string& task,
+                        const std::string& method) {
+  const auto it = std::find_if(groups.begin(), groups.end(), [&](const group& g) {
+    return g.task == task && g.method == method;
+  });
+  return it == groups.end() ? nullptr : &*it;
+}
+
 /// The long table (a row per task and method) and the paper's layout (tasks by methods).
 std::string markdown(const std::vector<group>& groups, const std::vector<std::string>& tasks,
                      const std::vector<std::string>& methods, const report_options& o) {
@@ -184,9 +193,8 @@ std::string markdown(const std::vector<group>& groups, const std::vector<std::st
   for (const auto& task : tasks) {
     t += "| " + task + " |";
     for (const auto& m : methods) {
-      const auto it = std::find_if(groups.begin(), groups.end(),
-                                   [&](const group& g) { return g.task == task && g.method == m; });
-      if (it == groups.end()) {
+      const group* it = find_group(groups, task, m);
+      if (!it) {
         t += " - |";
       } else {
         t += ' ';
@@ -317,11 +325,6 @@ verdict compare(const std::string& a, cell x, const std::string& b, cell y) {
 std::string versus(const std::vector<group>& groups, const std::vector<std::string>& tasks,
                    const std::vector<std::string>& methods, const std::string& base,
                    nlohmann::json& out) {
-  auto find = [&](const std::string& task, const std::string& m) -> const group* {
-    const auto it = std::find_if(groups.begin(), groups.end(),
-                                 [&](const group& g) { return g.task == task && g.method == m; });
-    return it == groups.end() ? nullptr : &*it;
-  };
   auto pct = [](double x) {  // no "-0.0" for a difference that rounds to nothing
     return fmt("%+.1f", std::abs(x) < 5e-4 ? 0.0 : 100 * x);
   };
@@ -346,10 +349,10 @@ std::string versus(const std::vector<group>& groups, const std::vector<std::stri
                    {"last_verdict", vl.text}});
   };
   for (const auto& task : tasks) {
-    const group* b = find(task, base);
+    const group* b = find_group(groups, task, base);
     if (!b) continue;
     for (const auto& m : methods) {
-      const group* g = find(task, m);
+      const group* g = find_group(groups, task, m);
       if (!g || m == base) continue;
       row(task, m, {g->cpl.max_mean, g->cpl.std_at_max}, {b->cpl.max_mean, b->cpl.std_at_max},
           {g->last_mean, g->last_std}, {b->last_mean, b->last_std});
@@ -363,7 +366,7 @@ std::string versus(const std::vector<group>& groups, const std::vector<std::stri
       double n = 0;
       bool all = true;
       for (const auto& task : tasks) {
-        const group *g = find(task, m), *b = find(task, base);
+        const group *g = find_group(groups, task, m), *b = find_group(groups, task, base);
         if (!g || !b) {
           all = false;
           continue;
