@@ -21,6 +21,17 @@ namespace {
 void BM_train_step_paper(benchmark::State& state) { train_step_paper(state); }
 BENCHMARK(BM_train_step_paper)->Unit(benchmark::kMillisecond)->UseRealTime();
 
+/// The same step in bf16 mixed precision (issue 17): conversions and the float Adam included.
+/// Its label names where the bf16 products run (emulated without AVX512-BF16).
+void BM_train_step_paper_bf16(benchmark::State& state) {
+  train_step_paper(state, plare::compute_precision::bf16);
+}
+BENCHMARK(BM_train_step_paper_bf16)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+/// The dominant product in bf16, as the bf16 step runs it.
+void BM_gemm_best_bf16(benchmark::State& state) { gemm_tiled_bf16(state); }
+BENCHMARK(BM_gemm_best_bf16)->Unit(benchmark::kMillisecond)->UseRealTime();
+
 /// The dominant product as the step runs it, on this unit's backend: the roof of the step.
 void BM_gemm_best(benchmark::State& state) { gemm_tiled(state); }
 BENCHMARK(BM_gemm_best)->Unit(benchmark::kMillisecond)->UseRealTime();

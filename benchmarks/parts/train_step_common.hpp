@@ -18,6 +18,7 @@
 
 #include <plare/core/parallel.hpp>
 #include <plare/loss/cpl.hpp>
+#include <plare/nn/bf16.hpp>
 #include <plare/nn/gemm.hpp>
 #include <plare/nn/mlp_policy.hpp>
 #include <plare/train/trainer.hpp>
@@ -164,10 +165,16 @@ inline void add_rate_counters(benchmark::State& state, double flops_per_iter,
       benchmark::Counter(flops_per_iter * its * 1e-9 / r, benchmark::Counter::kIsRate);
 }
 
-inline void train_step_paper(benchmark::State& state) {
+/// The whole step (sampling, gather, forward, loss, backward, Adam) at `precision`.
+inline void train_step_paper(benchmark::State& state,
+                             plare::compute_precision precision = plare::compute_precision::fp32) {
   set_threads();
   static const paper_data data;
-  plare::trainer<float> t(paper_config(), data.ds, data.pairs);
+  plare::train_config cfg = paper_config();
+  cfg.precision = precision;
+  plare::trainer<float> t(cfg, data.ds, data.pairs);
+  if (precision == plare::compute_precision::bf16)
+    state.SetLabel("bf16 products: " + plare::bf16_backend());
   roof_probe roof;
   t.train_step();  // sizes buffers and Adam's moments
   for (auto _ : state) {
@@ -195,6 +202,34 @@ void gemm_shape(benchmark::State& state, Product&& product) {
   }
   state.counters["GFLOP/s"] = benchmark::Counter(
       roof_flops * static_cast<double>(state.iterations()) * 1e-9, benchmark::Counter::kIsRate);
+}
+
+/// The dominant product in bf16 as the bf16 step runs it: 256-column tiles of bf16 operands,
+/// float output, each tile one `detail::gemm_bf16` on one thread.
+inline void gemm_tiled_bf16(benchmark::State& state) {
+  set_threads();
+  plare::rng g(3);
+  const plare::matrix<float> fa = random_matrix(hidden, hidden, g),
+                             fb = random_matrix(hidden, columns, g);
+  std::vector<plare::detail::bf16> a(static_cast<std::size_t>(fa.size())),
+      b(static_cast<std::size_t>(fb.size()));
+  plare::detail::to_bf16(fa.data(), a.data(), fa.size());
+  plare::detail::to_bf16(fb.data(), b.data(), fb.size());
+  plare::matrix<float> c(hidden, columns);
+  constexpr plare::index tile = plare::mlp_policy<float>::tile_columns;
+  const plare::index tiles = (columns + tile - 1) / tile;
+  for (auto _ : state) {
+    plare::detail::parallel_items(tiles, [&](plare::index t) {
+      const plare::index c0 = t * tile, w = std::min(tile, columns - c0);
+      plare::detail::gemm_bf16(false, false, hidden, w, hidden, a.data(), hidden,
+                               b.data() + c0 * hidden, hidden, c.data() + c0 * hidden, hidden);
+    });
+    benchmark::DoNotOptimize(c.data());
+    benchmark::ClobberMemory();
+  }
+  state.counters["GFLOP/s"] = benchmark::Counter(
+      roof_flops * static_cast<double>(state.iterations()) * 1e-9, benchmark::Counter::kIsRate);
+  state.SetLabel("bf16 products: " + plare::bf16_backend());
 }
 
 /// The step's dominant product on its own (`tiled_product`).

@@ -14,6 +14,13 @@ void BM_train_step_paper_eigen(benchmark::State& state) { train_step_paper(state
 BENCHMARK(BM_train_step_paper_eigen)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 void BM_gemm_best_eigen(benchmark::State& state) { gemm_tiled(state); }
+
+/// bf16 without oneDNN: the emulated path (operands widened to float), its ratio to the
+/// Eigen-only float step above.
+void BM_train_step_paper_bf16_eigen(benchmark::State& state) {
+  train_step_paper(state, plare::compute_precision::bf16);
+}
+BENCHMARK(BM_train_step_paper_bf16_eigen)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_gemm_best_eigen)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 }  // namespace

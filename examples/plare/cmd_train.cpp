@@ -72,6 +72,7 @@ struct train_options {
       reward_scale;  ///< unset: paper::reward_scale(task) for iql's true rewards, else 1
   bool whole_dataset = false;
   std::string rewards = "dataset";  ///< iql: the dataset's rewards, or "similarity" (an Embedder's)
+  std::string precision = "fp32";   ///< the policy's training products: fp32 or bf16 (issue 17)
   std::string embedder = "point-mass-progress";
   std::string task_text = "the point is at the goal";
   long long clip = 1;
@@ -493,6 +494,7 @@ built_config build_config(const train_options& o, const std::string& task, bool 
   if (o.rewards == "similarity")
     c.rewards = "similarity:" + o.embedder + ":clip" + std::to_string(o.clip) + ":" + o.task_text;
   c.hidden = parse_sizes(o.hidden, "--hidden");
+  c.precision = plare::parse_precision(o.precision, "--precision");
   c.dropout = o.dropout ? *o.dropout : plare::paper::dropout(task);
   bool alpha_auto = false;
   c.cpl = {.alpha = parse_alpha(o.alpha, alpha_auto),
@@ -986,6 +988,12 @@ plare_cli::registrar reg{
               "model's) (default: for --algo iql on the dataset's rewards 0.1 on the Sawyer "
               "tasks, whose MetaWorld rewards lie in [0, 10], as CPL's IQL; 1 otherwise)")
            ->check(CLI::PositiveNumber);
+       app.add_option("--precision", o->precision,
+                      "the policy's training products: fp32, or bf16 (bf16 operands, float sums, "
+                      "float weights and Adam; on oneDNN's AVX512-BF16 kernels where the CPU has "
+                      "them, emulated otherwise: plare version says which)")
+           ->check(CLI::IsMember({"fp32", "bf16"}))
+           ->capture_default_str();
        app.add_option("--rewards", o->rewards,
                       "iql: the dataset's rewards, or similarity: cosine similarity of each step's "
                       "frame (or clip) "

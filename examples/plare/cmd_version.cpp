@@ -19,6 +19,7 @@ nlohmann::json build_summary() {
           {"threads", b.threads},
           {"hardware_threads", b.hardware_threads},
           {"gemm", b.gemm},
+          {"bf16", b.bf16},
           {"precision", "float32"},
           {"compiler", b.compiler}};
 }
@@ -50,7 +51,8 @@ plare_cli::registrar reg{
                         (build["openmp"].get<bool>() ? "on" : "off") + ", " +
                         std::to_string(build["threads"].get<int>()) +
                         " training thread(s), float32, products on " +
-                        build["gemm"].get<std::string>());
+                        build["gemm"].get<std::string>() +
+                        "; --precision bf16 products: " + build["bf16"].get<std::string>());
          plare_cli::say("running on " + build["cpu"].get<std::string>() + " (" +
                         std::to_string(build["hardware_threads"].get<unsigned>()) +
                         " hardware threads)");

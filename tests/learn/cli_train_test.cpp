@@ -2,6 +2,7 @@
 // `plare train` and `plare eval` as a user runs them: real processes, real files.
 #include <doctest/doctest.h>
 
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -120,4 +121,49 @@ TEST_CASE("plare train / eval: CPL and BC on point-mass labels, resume, errors n
   const auto missing = plare("eval --task point-mass --policy no-such-policy");
   CHECK(missing.code == 2);
   CHECK(missing.err.find("--policy") != std::string::npos);
+}
+
+TEST_CASE(
+    "plare train --precision bf16: recorded in the checkpoint, resumed in bf16, learns like fp32, "
+    "and fp32 on a bf16 run's --out is another configuration") {
+  const fs::path dir = work / "bf16";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  auto in = [&](const std::string& a) { return plare_cli_test::run_in(dir, a); };
+  REQUIRE(in("generate --task point-mass --episodes 60 --seed 1 --mix expert=0.5,biased=0.5 "
+             "--out data --quiet")
+              .code == 0);
+  REQUIRE(in("label --dataset data --pairs 300 --segment-length 16 --layout cpl --seed 2 "
+             "--teacher oracle --score expert --out labels --quiet")
+              .code == 0);
+  const auto full =
+      in("train " + common + " --algo cpl --steps 100 --precision bf16 --out b --json");
+  REQUIRE(full.code == 0);
+  const auto s = last_line(full.out);
+  CHECK(s["config"]["precision"] == "bf16");
+  CHECK(s["build"]["bf16"].get<std::string>().size() > 0);
+  const auto manifest = nlohmann::json::parse(slurp(dir / "b/checkpoint/manifest.json"));
+  CHECK(manifest["config"]["precision"] == "bf16");
+  CHECK(manifest["precision"] == "float32");  // the stored parameters stay float
+  // the same run in fp32 differs (the rounding is real) but learns the same task
+  const auto f = in("train " + common + " --algo cpl --steps 100 --out f --json");
+  REQUIRE(f.code == 0);
+  CHECK(last_line(f.out)["config"]["precision"] == "fp32");
+  CHECK(slurp(dir / "b/checkpoint/parameters.npy") != slurp(dir / "f/checkpoint/parameters.npy"));
+  CHECK(std::abs(s["final_loss"].get<double>() - last_line(f.out)["final_loss"].get<double>()) <
+        0.1);
+  // stopped at 60 and resumed to 100 in bf16 == the unbroken bf16 run, byte for byte
+  REQUIRE(in("train " + common + " --algo cpl --steps 60 --precision bf16 --out part").code == 0);
+  const auto clash = in("train " + common + " --algo cpl --steps 100 --out part");
+  CHECK(clash.code == 2);
+  CHECK(clash.err.find("--out") != std::string::npos);
+  const auto resumed =
+      in("train " + common + " --algo cpl --steps 100 --precision bf16 --out part --json");
+  REQUIRE(resumed.code == 0);
+  CHECK(last_line(resumed.out)["resumed_from"] == 60);
+  CHECK(slurp(dir / "part/checkpoint/parameters.npy") ==
+        slurp(dir / "b/checkpoint/parameters.npy"));
+  const auto bad = in("train " + common + " --algo cpl --steps 5 --precision fp16 --out bad");
+  CHECK(bad.code == 2);
+  CHECK(bad.err.find("--precision") != std::string::npos);
 }

@@ -8,10 +8,12 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
+#include <limits>
 #include <vector>
 
 #include <plare/loss/cpl.hpp>
 #include <plare/loss/likelihood.hpp>
+#include <plare/nn/bf16.hpp>
 #include <plare/nn/gemm.hpp>
 #include <plare/nn/mlp_policy.hpp>
 
@@ -50,19 +52,29 @@ struct reference {
   std::vector<mat> masks;  ///< empty: no dropout
   std::vector<mat> h;
   mat y;
+  /// true: every product's operands rounded to bf16 first (what a bf16 policy computes, with
+  /// double sums)
+  bool bf16 = false;
+
+  mat r(const mat& m) const {
+    if (!bf16) return m;
+    return m.unaryExpr([](double v) {
+      return double(plare::detail::from_bf16(plare::detail::to_bf16(static_cast<float>(v))));
+    });
+  }
 
   const mat& forward(const mat& x) {
     h.clear();
     mat a = x;
     const index last = p.layer_count() - 1;
     for (index l = 0; l < last; ++l) {
-      mat z = p.weight(l) * a;
+      mat z = r(p.weight(l)) * r(a);
       z.colwise() += p.bias(l);
       if (!masks.empty()) z.array() *= masks[static_cast<std::size_t>(l)].array();
       a = z.cwiseMax(0.0);
       h.push_back(a);
     }
-    y = p.weight(last) * a;
+    y = r(p.weight(last)) * r(a);
     y.colwise() += p.bias(last);
     y = y.array().tanh().matrix();
     return y;
@@ -75,10 +87,10 @@ struct reference {
     std::vector<mat> blocks(static_cast<std::size_t>(2 * p.layer_count()));
     for (index l = last; l >= 0; --l) {
       const mat& in = l == 0 ? x : h[static_cast<std::size_t>(l) - 1];
-      blocks[static_cast<std::size_t>(2 * l)] = dz * in.transpose();
+      blocks[static_cast<std::size_t>(2 * l)] = r(dz) * r(in).transpose();
       blocks[static_cast<std::size_t>(2 * l + 1)] = dz.rowwise().sum();
       if (l > 0) {
-        mat dh = p.weight(l).transpose() * dz;
+        mat dh = r(p.weight(l)).transpose() * r(dz);
         const mat& hl = h[static_cast<std::size_t>(l) - 1];
         mat dmask = (hl.array() > 0.0).cast<double>().matrix();
         if (!masks.empty()) dmask.array() *= masks[static_cast<std::size_t>(l) - 1].array();
@@ -351,4 +363,165 @@ TEST_CASE_FIXTURE(threads_fixture, "the GEMM backend's products equal a triple l
   if (const char* want = std::getenv("PLARE_TEST_EXPECT_GEMM"))
     CHECK(plare::gemm_backend().rfind(want, 0) == 0);
 #endif
+}
+
+// ---- bf16 mixed precision (issue 17) ----
+
+TEST_CASE("bf16 rounding: nearest, ties to even, NaN kept; the vector path equals the scalar one") {
+  using plare::detail::bf16;
+  using plare::detail::from_bf16;
+  using plare::detail::to_bf16;
+  CHECK(to_bf16(1.0f) == 0x3f80);
+  CHECK(to_bf16(-2.0f) == 0xc000);
+  // 1 + 2^-8 lies halfway between 1 and 1 + 2^-7: ties go to the even mantissa (1)
+  CHECK(to_bf16(1.0f + 0x1p-8f) == 0x3f80);
+  // 1 + 3 * 2^-8 lies halfway between 1 + 2^-7 and 1 + 2^-6: ties go to 1 + 2^-6
+  CHECK(to_bf16(1.0f + 3 * 0x1p-8f) == 0x3f82);
+  CHECK(to_bf16(1.0f + 0x1p-8f + 0x1p-20f) == 0x3f81);  // above the tie: up
+  CHECK(std::isnan(from_bf16(to_bf16(std::nanf("")))));
+  CHECK(to_bf16(std::numeric_limits<float>::max()) == 0x7f80);  // rounds up to infinity
+  plare::rng g(41);
+  std::vector<float> in(1000);
+  for (auto& v : in) v = static_cast<float>(100 * plare::normal(g));
+  std::vector<bf16> vec(in.size());
+  plare::detail::to_bf16(in.data(), vec.data(), static_cast<plare::index>(in.size()));
+  double worst = 0;
+  for (std::size_t i = 0; i < in.size(); ++i) {
+    CAPTURE(i);
+    REQUIRE(vec[i] == to_bf16(in[i]));
+    worst = std::max(worst, std::abs(double(from_bf16(vec[i])) - in[i]) / std::abs(in[i]));
+  }
+  CHECK(worst <= 0x1p-8);  // half a step of 2^-7
+  CHECK(worst > 0x1p-10);  // and it did round
+}
+
+namespace {
+/// A bf16 matrix with its float value, stored r x c with leading dimension ld >= r.
+struct bf16_operand {
+  std::vector<plare::detail::bf16> bits;
+  mat value;  ///< the r x c matrix the bits hold, in double
+  index ld;
+  bf16_operand(index r, index c, index ld_, plare::rng& g) : bits(ld_ * c), value(r, c), ld(ld_) {
+    for (index j = 0; j < c; ++j)
+      for (index i = 0; i < ld; ++i) {
+        const auto b = plare::detail::to_bf16(static_cast<float>(plare::normal(g)));
+        bits[static_cast<std::size_t>(j * ld + i)] = b;
+        if (i < r) value(i, j) = plare::detail::from_bf16(b);
+      }
+  }
+};
+}  // namespace
+
+TEST_CASE_FIXTURE(threads_fixture, "bf16 products equal double sums of the rounded operands") {
+  INFO("bf16 products: " << plare::bf16_backend());
+  plare::rng g(42);
+  // odd shapes and leading dimensions beyond the rows, as mlp_policy's row slices have
+  const index m = 37, n = 29, k = 301;
+  const bf16_operand a(m, k, m + 3, g), at(k, m, k + 5, g), b(k, n, k + 2, g), bt(n, k, n + 7, g);
+  auto run = [&](bool ta, bool tb) {
+    std::vector<float> c(static_cast<std::size_t>((m + 4) * n), 9.0f);
+    const bf16_operand& A = ta ? at : a;
+    const bf16_operand& B = tb ? bt : b;
+    plare::detail::gemm_bf16(ta, tb, m, n, k, A.bits.data(), A.ld, B.bits.data(), B.ld, c.data(),
+                             m + 4);
+    const mat want =
+        (ta ? mat(A.value.transpose()) : A.value) * (tb ? mat(B.value.transpose()) : B.value);
+    mat got(m, n);
+    for (index j = 0; j < n; ++j)
+      for (index i = 0; i < m; ++i) {
+        got(i, j) = c[static_cast<std::size_t>(j * (m + 4) + i)];
+        if (i < 4) CHECK(c[static_cast<std::size_t>(j * (m + 4) + m + i)] == 9.0f);
+      }
+    return rel_err(got, want);
+  };
+  CHECK(run(false, false) < 1e-5);
+  CHECK(run(true, false) < 1e-5);
+  CHECK(run(false, true) < 1e-5);
+}
+
+TEST_CASE_FIXTURE(threads_fixture,
+                  "bf16 training passes: within bf16's rounding of the double reference") {
+  for (double p_drop : {0.0, 0.25}) {
+    CAPTURE(p_drop);
+    INFO("bf16 products: " << plare::bf16_backend());
+    plare::rng g(43);
+    plare::mlp_config cfg = config(p_drop);
+    plare::mlp_policy<double> pd(cfg, g);
+    for (auto& v : pd.parameters()) v += 0.05 * plare::normal(g);
+    cfg.precision = plare::compute_precision::bf16;
+    plare::rng unused(1);
+    plare::mlp_policy<float> pf(cfg, unused);
+    for (std::size_t i = 0; i < pd.parameters().size(); ++i)
+      pf.parameters()[i] = static_cast<float>(pd.parameters()[i]);
+    const mat x = random_matrix(35, columns, g);
+    const mat d_out = random_matrix(4, columns, g);
+    pf.prepare(columns);
+    reference ref{pd, {}, {}, {}};
+    if (p_drop > 0)
+      for (auto& m : pf.masks()) {
+        for (index i = 0; i < m.size(); ++i)
+          m.data()[i] = plare::uniform01(g) < p_drop ? 0.0f : static_cast<float>(1 / (1 - p_drop));
+        ref.masks.push_back(m.cast<double>());
+      }
+    const plare::matrix<float> xf = x.cast<float>();
+    const mat y = pf.forward_fixed_masks(xf).cast<double>();
+    std::vector<float> grad(static_cast<std::size_t>(pf.parameter_count()));
+    pf.backward(d_out.cast<float>(), grad);
+    const std::vector<double> gd(grad.begin(), grad.end());
+    const auto got = split(pd, gd);
+    // 1. the same roundings in double: only the order and precision of the sums differ
+    ref.bf16 = true;
+    CHECK(rel_err(y, ref.forward(x)) < 1e-5);
+    const auto same = ref.backward(x, d_out);
+    for (std::size_t i = 0; i < got.size(); ++i) {
+      CAPTURE(i);
+      CHECK(rel_err(got[i], same[i]) < 1e-4);
+    }
+    // 2. against the double reference without rounding. bf16 keeps 8 significant bits (a
+    // relative step of 2^-8 per rounding), which alone would move the gradient by under 1 %.
+    // But a pre-activation within that of 0 can flip its ReLU, and a flipped ReLU passes (or
+    // stops) a whole backward signal: with a fraction f of flips the backward signals' norm-wise
+    // error is about sqrt(f), some 4-8 % here for f of a few tenths of a percent. Stated
+    // tolerance: per block ||got - want|| / ||want|| < 0.15 for the gradient (measured up to
+    // 0.078 on 2026-12-24, the message below), < 0.01 for the means (0.0042), and a cosine of
+    // the whole gradient above 0.995 (0.9990). A float run of the same passes is under 1e-5,
+    // so the lower bounds say the rounding happened.
+    ref.bf16 = false;
+    const double y_err = (y - ref.forward(x)).norm() / ref.y.norm();
+    const auto want = ref.backward(x, d_out);
+    CHECK(y_err < 1e-2);
+    CHECK(y_err > 1e-4);
+    double worst = 0, dot = 0, n_got = 0, n_want = 0;
+    for (std::size_t i = 0; i < got.size(); ++i) {
+      CAPTURE(i);
+      const double e = (got[i] - want[i]).norm() / want[i].norm();
+      CHECK(e < 0.15);
+      worst = std::max(worst, e);
+      dot += got[i].cwiseProduct(want[i]).sum();
+      n_got += got[i].squaredNorm();
+      n_want += want[i].squaredNorm();
+    }
+    const double cosine = dot / std::sqrt(n_got * n_want);
+    CHECK(worst > 1e-4);
+    CHECK(cosine > 0.995);
+    MESSAGE("bf16 against double: means " << y_err << ", worst gradient block " << worst
+                                          << ", cosine " << cosine);
+  }
+}
+
+TEST_CASE("bf16 is refused for a double policy, naming the option") {
+  plare::mlp_config cfg = config(0.0);
+  cfg.precision = plare::compute_precision::bf16;
+  plare::rng g(1);
+  try {
+    plare::mlp_policy<double> p(cfg, g);
+    FAIL("constructed");
+  } catch (const plare::usage_error& e) {
+    CHECK(std::string(e.what()).find("precision") != std::string::npos);
+    CHECK(std::string(e.what()).find("double") != std::string::npos);
+  }
+  CHECK(plare::parse_precision("bf16") == plare::compute_precision::bf16);
+  CHECK(plare::parse_precision("fp32") == plare::compute_precision::fp32);
+  CHECK_THROWS_WITH_AS(plare::parse_precision("fp16"), doctest::Contains("fp16"),
+                       plare::usage_error);
 }

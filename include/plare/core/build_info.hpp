@@ -13,6 +13,7 @@
 #include <thread>
 #include <vector>
 
+#include "plare/nn/bf16.hpp"
 #include "plare/nn/gemm.hpp"
 #include "plare/config.hpp"
 #include "plare/core/parallel.hpp"
@@ -33,6 +34,7 @@ struct build_info {
   int threads = 1;                       ///< threads the training step uses (core/parallel.hpp)
   unsigned hardware_threads = 0;         ///< std::thread::hardware_concurrency()
   std::string gemm;                      ///< where the products run (nn/gemm.hpp)
+  std::string bf16;                      ///< where bf16 products run (nn/bf16.hpp)
   std::string compiler;
 };
 
@@ -145,6 +147,7 @@ inline build_info current_build() {
   b.threads = detail::thread_count();
   b.hardware_threads = std::thread::hardware_concurrency();
   b.gemm = gemm_backend();
+  b.bf16 = bf16_backend();
 #if defined(__clang__)
   b.compiler = "clang " __clang_version__;
 #elif defined(__GNUC__)

@@ -91,7 +91,8 @@ inline io::json config_to_json(const train_config& c) {
           {"iql_batch", c.iql_batch},
           {"reward_scale", c.reward_scale},
           {"whole_dataset", c.whole_dataset},
-          {"rewards", c.rewards}};
+          {"rewards", c.rewards},
+          {"precision", to_string(c.precision)}};
 }
 
 /// The inverse of `config_to_json`; `file` names the manifest for errors.
@@ -141,6 +142,13 @@ inline train_config config_from_json(const io::json& j, const std::string& file)
   opt("reward_scale", c.reward_scale);  // added later still; absent: 1
   opt("whole_dataset", c.whole_dataset);
   opt("rewards", c.rewards);
+  // added with bf16 training (issue 17); absent: fp32
+  if (j.contains("precision")) {
+    const auto p = io::get_field<std::string>(j, file, "precision");
+    if (p != "fp32" && p != "bf16")
+      throw data_error(file, "config.precision", "is \"" + p + "\", expected fp32 or bf16");
+    c.precision = p == "bf16" ? compute_precision::bf16 : compute_precision::fp32;
+  }
   return c;
 }
 

@@ -20,12 +20,19 @@
 /// h = relu(z m) > 0 implies m = 1/(1-p), so dz = dh / (1-p) where h > 0 and 0 elsewhere.
 /// `detail`-free reference maths (plain Eigen, fixed masks) lives in tests/perf and agrees
 /// with these passes to 1e-12 in double.
+///
+/// Mixed precision (`mlp_config::precision = bf16`, float policies): each training forward
+/// pass rounds the weights to bf16 once; each tile's input, activations and backward signals
+/// are rounded as they are written (kept in float as well, for the ReLU and bias gradients), and
+/// every product reads bf16 and sums in float (nn/bf16.hpp). The rounding is the only
+/// difference: tests/perf/bf16_test.cpp bounds it against the double reference.
 #pragma once
 
 #include <algorithm>
 #include <cstdint>
 #include <span>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include "plare/concepts/policy.hpp"
@@ -33,6 +40,7 @@
 #include "plare/core/parallel.hpp"
 #include "plare/core/rng.hpp"
 #include "plare/core/types.hpp"
+#include "plare/nn/bf16.hpp"
 #include "plare/nn/gemm.hpp"
 #include "plare/nn/init.hpp"
 
@@ -58,6 +66,10 @@ struct mlp_config {
   /// false: Tanh on the output (the policy's mean). true: no output squashing, and no clamp in
   /// `act` (the critics and reward models of the baselines, issue 19).
   bool linear_output = false;
+  /// The training passes' products (issue 17): float, or bf16 operands with float sums
+  /// (nn/bf16.hpp; float policies only). Parameters, gradients, the optimizer and `act` stay in
+  /// the policy's scalar either way.
+  compute_precision precision = compute_precision::fp32;
 
   /// @throws usage_error naming the option (`observation_dim`, `action_dim`, `hidden`, `dropout`).
   void validate() const {
@@ -210,6 +222,31 @@ class mlp_policy {
     }
     if (y_.rows() != action_dim() || y_.cols() != n) y_.resize(action_dim(), n);
     if (ones_.size() != n) ones_ = vector<Scalar>::Ones(n);
+    if (bf16_) {
+      auto fit = [](std::vector<detail::bf16>& v, index size) {
+        if (v.size() != static_cast<std::size_t>(size)) v.resize(static_cast<std::size_t>(size));
+      };
+      fit(xb_, observation_dim() * n);
+      for (std::size_t l = 0; l < hb_.size(); ++l) fit(hb_[l], out_dim(static_cast<index>(l)) * n);
+      for (std::size_t l = 0; l < db_.size(); ++l) fit(db_[l], out_dim(static_cast<index>(l)) * n);
+    }
+  }
+
+  /// bf16 views: layer l's rounded weight, and the rounded tiles of the passes.
+  const detail::bf16* weight_bf16(index l) const noexcept { return wb_.data() + w_off(l); }
+  /// The rounded input of layer l (the observations for l = 0), in_dim(l) x N.
+  const detail::bf16* input_bf16(index l) const noexcept {
+    return l == 0 ? xb_.data() : hb_[static_cast<std::size_t>(l) - 1].data();
+  }
+  /// Rounds columns [c0, c0 + w) of the float `from` (r rows, contiguous) into `to`.
+  static void round_tile(const Scalar* from, detail::bf16* to, index r, index c0, index w) {
+    if constexpr (std::is_same_v<Scalar, float>) detail::to_bf16(from + c0 * r, to + c0 * r, w * r);
+  }
+  /// z (float, columns [c0, c0 + w) of the out_dim(l) x N `z`) = W_l in_l, both rounded.
+  void gemm_bf16_forward(index l, Scalar* z, index c0, index w) const {
+    if constexpr (std::is_same_v<Scalar, float>)
+      detail::gemm_bf16(false, false, out_dim(l), w, in_dim(l), weight_bf16(l), out_dim(l),
+                        input_bf16(l) + c0 * in_dim(l), in_dim(l), z + c0 * out_dim(l), out_dim(l));
   }
 
   /// Runs `f(first_column, width)` over the tiles of N columns, tiles handed out to free threads
@@ -249,12 +286,33 @@ class mlp_policy {
     x_cols_ = x.cols();
     x_stride_ = x.outerStride();
     if (config_.dropout == 0) mode_ = mask_mode::none;
+    if (bf16_) {
+      if constexpr (std::is_same_v<Scalar, float>)
+        for (index l = 0; l < layer_count(); ++l)
+          detail::to_bf16(params_.data() + w_off(l), wb_.data() + w_off(l), out_dim(l) * in_dim(l));
+    }
     for_tiles(x.cols(), [&](index c0, index w) { forward_tile(c0, w); });
     return y_;
   }
 
   void forward_tile(index c0, index w) {
     const index last = layer_count() - 1;
+    if (bf16_) {
+      if constexpr (std::is_same_v<Scalar, float>) {
+        const index dim = observation_dim();
+        for (index c = c0; c < c0 + w; ++c)
+          detail::to_bf16(x_data_ + c * x_stride_, xb_.data() + c * dim, dim);
+      }
+      for (index l = 0; l < last; ++l) {
+        gemm_bf16_forward(l, h_[static_cast<std::size_t>(l)].data(), c0, w);
+        activate(l, c0, w);
+      }
+      gemm_bf16_forward(last, y_.data(), c0, w);
+      auto y = y_.middleCols(c0, w);
+      y.colwise() += bias(last);
+      if (!config_.linear_output) y.array() = y.array().tanh();
+      return;
+    }
     for (index l = 0; l < last; ++l) {
       auto z = h_[static_cast<std::size_t>(l)].middleCols(c0, w);
       if (l == 0)
@@ -293,6 +351,7 @@ class mlp_policy {
           h[i] = std::max((h[i] + b[i]) * m, Scalar(0));
         }
     }
+    if (bf16_) round_tile(h_[li].data(), hb_[li].data(), r, c0, w);
   }
 
   void backward_tile(const const_matrix_ref<Scalar>& d_out, index c0, index w) {
@@ -303,10 +362,21 @@ class mlp_policy {
     else
       dz_out.array() =
           d_out.middleCols(c0, w).array() * (Scalar(1) - y_.middleCols(c0, w).array().square());
+    if (bf16_)
+      round_tile(d_[static_cast<std::size_t>(last)].data(),
+                 db_[static_cast<std::size_t>(last)].data(), action_dim(), c0, w);
     for (index l = last; l > 0; --l) {
       const auto lp = static_cast<std::size_t>(l) - 1;
       auto dh = d_[lp].middleCols(c0, w);
-      detail::gemm_tn(dh, weight(l), d_[static_cast<std::size_t>(l)].middleCols(c0, w));
+      if (bf16_) {
+        // dh = W_l^T dz_l, both rounded
+        if constexpr (std::is_same_v<Scalar, float>)
+          detail::gemm_bf16(true, false, in_dim(l), w, out_dim(l), weight_bf16(l), out_dim(l),
+                            db_[static_cast<std::size_t>(l)].data() + c0 * out_dim(l), out_dim(l),
+                            dh.data(), in_dim(l));
+      } else {
+        detail::gemm_tn(dh, weight(l), d_[static_cast<std::size_t>(l)].middleCols(c0, w));
+      }
       relu_backward(static_cast<index>(lp), c0, w);
     }
   }
@@ -328,6 +398,7 @@ class mlp_policy {
       const Scalar keep = keep_scale();
       for (index i = 0; i < count; ++i) d[i] *= h[i] > Scalar(0) ? keep : Scalar(0);
     }
+    if (bf16_) round_tile(d_[li].data(), db_[li].data(), r, c0, w);
   }
 
   /// dW_l = dz_l in^T and db_l = dz_l 1, the larger output dimension split over threads.
@@ -338,22 +409,38 @@ class mlp_policy {
     const matrix<Scalar>& dz = d_[static_cast<std::size_t>(l)];
     const double work = static_cast<double>(out_dim(l)) * static_cast<double>(in_dim(l)) *
                         static_cast<double>(dz.cols()) * static_cast<double>(sizeof(Scalar));
+    const index n = dz.cols(), ro = out_dim(l), ri = in_dim(l);
+    const detail::bf16 *dzb = bf16_ ? db_[static_cast<std::size_t>(l)].data() : nullptr,
+                       *inb = bf16_ ? input_bf16(l) : nullptr;
+    // dW rows [b, e) = dz rows [b, e) in^T, or dW columns [b, e) = dz (in rows [b, e))^T
+    auto product = [&](bool rows, index b, index e) {
+      if constexpr (std::is_same_v<Scalar, float>) {
+        if (bf16_) {
+          if (rows)
+            detail::gemm_bf16(false, true, e - b, ri, n, dzb + b, ro, inb, ri, dw.data() + b, ro);
+          else
+            detail::gemm_bf16(false, true, ro, e - b, n, dzb, ro, inb + b, ri, dw.data() + b * ro,
+                              ro);
+          return;
+        }
+      }
+      if (rows)
+        detail::gemm_nt(dw.middleRows(b, e - b), dz.middleRows(b, e - b), in);
+      else
+        detail::gemm_nt(dw.middleCols(b, e - b), dz, in.middleRows(b, e - b));
+    };
     if (out_dim(l) >= in_dim(l)) {
       detail::parallel_ranges(
           out_dim(l),
           [&](index b, index e) {
-            detail::gemm_nt(dw.middleRows(b, e - b), dz.middleRows(b, e - b), in);
+            product(true, b, e);
             // a GEMV: Eigen's rowwise().sum() over columns is strided and slow
             db.segment(b, e - b).noalias() = dz.middleRows(b, e - b) * ones_;
           },
           work);
     } else {
       detail::parallel_ranges(
-          in_dim(l),
-          [&](index b, index e) {
-            detail::gemm_nt(dw.middleCols(b, e - b), dz, in.middleRows(b, e - b));
-          },
-          work);
+          in_dim(l), [&](index b, index e) { product(false, b, e); }, work);
       db.noalias() = dz * ones_;
     }
   }
@@ -372,6 +459,11 @@ class mlp_policy {
   vector<Scalar> ones_;  ///< N ones: bias gradients as one GEMV
   const Scalar* x_data_ = nullptr;
   index x_rows_ = 0, x_cols_ = 0, x_stride_ = 0;
+  bool bf16_ = false;                          ///< config_.precision is bf16
+  std::vector<detail::bf16> wb_;               ///< bf16 weights (parameters' layout)
+  std::vector<detail::bf16> xb_;               ///< bf16 input of the last forward pass
+  std::vector<std::vector<detail::bf16>> hb_;  ///< bf16 h_ per hidden layer
+  std::vector<std::vector<detail::bf16>> db_;  ///< bf16 d_ per layer
 };
 
 // The heavy members, out of the class: not inline, so an explicit instantiation declaration
@@ -379,6 +471,10 @@ class mlp_policy {
 template <Real Scalar>
 mlp_policy<Scalar>::mlp_policy(mlp_config config, rng& g) : config_(std::move(config)) {
   config_.validate();
+  if constexpr (!std::is_same_v<Scalar, float>)
+    if (config_.precision == compute_precision::bf16) [[unlikely]]
+      throw usage_error("precision", "bf16 training runs float policies; this one is double");
+  bf16_ = config_.precision == compute_precision::bf16;
   sizes_.push_back(config_.observation_dim);
   for (index h : config_.hidden) sizes_.push_back(h);
   sizes_.push_back(config_.action_dim);
@@ -398,6 +494,11 @@ mlp_policy<Scalar>::mlp_policy(mlp_config config, rng& g) : config_(std::move(co
   mask_.resize(nh);
   keys_.resize(nh);
   d_.resize(nh + 1);
+  if (bf16_) {
+    wb_.resize(static_cast<std::size_t>(params_.size()));
+    hb_.resize(nh);
+    db_.resize(nh + 1);
+  }
 }
 
 template <Real Scalar>

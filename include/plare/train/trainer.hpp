@@ -112,6 +112,10 @@ struct train_config {
   algorithm algo = algorithm::cpl;
   std::vector<index> hidden{512, 512};
   double dropout = 0.25;
+  /// The policy's training products: float, or bf16 with float sums and float master weights
+  /// (mlp_config::precision; float policies only). The baselines' critics and reward models
+  /// stay float.
+  compute_precision precision = compute_precision::fp32;
   cpl_options cpl{};                 ///< alpha, contrastive bias lambda, discount gamma
   double bc_coeff = 0.0;             ///< CPL-BC: weight of the BC term in the CPL phase
   bc_data bc_on = bc_data::all;      ///< BC on all segments or on the preferred ones
@@ -256,6 +260,7 @@ mlp_policy<S> make_policy(const trajectory_dataset<S>& ds, const train_config& c
   m.action_dim = ds.action_dim();
   m.hidden = c.hidden;
   m.dropout = c.dropout;
+  m.precision = c.precision;
   rng g = rng::stream(c.seed, 0);
   return mlp_policy<S>(m, g);
 }
