@@ -525,3 +525,28 @@ TEST_CASE("bf16 is refused for a double policy, naming the option") {
   CHECK_THROWS_WITH_AS(plare::parse_precision("fp16"), doctest::Contains("fp16"),
                        plare::usage_error);
 }
+
+TEST_CASE_FIXTURE(threads_fixture,
+                  "bf16 with masks drawn in the pass == bf16 with those masks fixed, bit for bit") {
+  plare::rng g(44);
+  plare::mlp_config cfg = config(0.25);
+  cfg.precision = plare::compute_precision::bf16;
+  plare::mlp_policy<float> p(cfg, g);
+  for (auto& v : p.parameters()) v += 0.05f * static_cast<float>(plare::normal(g));
+  const plare::matrix<float> x = random_matrix(35, columns, g).cast<float>();
+  const plare::matrix<float> d_out = random_matrix(4, columns, g).cast<float>();
+  plare::rng d(5);
+  const plare::matrix<float> y = p.forward_train(x, d);
+  std::vector<float> grad(static_cast<std::size_t>(p.parameter_count())), fixed(grad.size());
+  p.backward(d_out, grad);
+  (void)p.masks();  // written out; forward_fixed_masks reads them
+  CHECK(p.forward_fixed_masks(x) == y);
+  p.backward(d_out, fixed);
+  CHECK(fixed == grad);
+  // one thread: the same tiles, so the same means (the weight gradients' products are split
+  // by thread count, and a library may sum a split product in another order, as in float)
+  Eigen::setNbThreads(1);
+  plare::rng d1(5);
+  CHECK(p.forward_train(x, d1) == y);
+  Eigen::setNbThreads(2);
+}

@@ -229,7 +229,48 @@ class mlp_policy {
       fit(xb_, observation_dim() * n);
       for (std::size_t l = 0; l < hb_.size(); ++l) fit(hb_[l], out_dim(static_cast<index>(l)) * n);
       for (std::size_t l = 0; l < db_.size(); ++l) fit(db_[l], out_dim(static_cast<index>(l)) * n);
+      fit_scratch(n);
     }
+  }
+
+  /// bf16: one float tile per thread that may run a tile (the thread count may change between
+  /// calls: checked by every pass), and the bias partials of N columns' tiles.
+  void fit_scratch(index n) {
+    const index widest = *std::max_element(config_.hidden.begin(), config_.hidden.end());
+    const auto threads = static_cast<std::size_t>(detail::thread_count());
+    if (scratch_.size() < threads * static_cast<std::size_t>(widest * tile_columns))
+      scratch_.assign(threads * static_cast<std::size_t>(widest * tile_columns), Scalar(0));
+    const auto biases =
+        static_cast<std::size_t>((n + tile_columns - 1) / tile_columns * bias_entries());
+    if (bias_part_.size() != biases) bias_part_.assign(biases, Scalar(0));
+  }
+  /// Sum of the layers' output sizes (the biases' entries).
+  index bias_entries() const noexcept {
+    index b = 0;
+    for (index l = 0; l < layer_count(); ++l) b += out_dim(l);
+    return b;
+  }
+  /// This thread's float tile (widest hidden x tile_columns) for the bf16 passes: a product's
+  /// float output lives there while it is activated or differentiated and rounded, in L2,
+  /// never written to the N-column matrices.
+  Scalar* tile_scratch() noexcept {
+    const index widest = *std::max_element(config_.hidden.begin(), config_.hidden.end());
+#ifdef _OPENMP
+    const auto t = static_cast<std::size_t>(omp_get_thread_num());
+#else
+    const std::size_t t = 0;
+#endif
+    return scratch_.data() + t * static_cast<std::size_t>(widest * tile_columns);
+  }
+  /// Adds the column sums of the r x w float tile `d` to tile c0's bias partials of layer l
+  /// (overwritten): the bias gradient's part of this tile, summed over tiles in their order.
+  void bias_partial(index l, const Scalar* d, index r, index c0, index w) noexcept {
+    index off = 0;
+    for (index k = 0; k < l; ++k) off += out_dim(k);
+    Scalar* part = bias_part_.data() + (c0 / tile_columns) * bias_entries() + off;
+    for (index i = 0; i < r; ++i) part[i] = Scalar(0);
+    for (index c = 0; c < w; ++c, d += r)
+      for (index i = 0; i < r; ++i) part[i] += d[i];
   }
 
   /// bf16 views: layer l's rounded weight, and the rounded tiles of the passes.
@@ -238,15 +279,16 @@ class mlp_policy {
   const detail::bf16* input_bf16(index l) const noexcept {
     return l == 0 ? xb_.data() : hb_[static_cast<std::size_t>(l) - 1].data();
   }
-  /// Rounds columns [c0, c0 + w) of the float `from` (r rows, contiguous) into `to`.
-  static void round_tile(const Scalar* from, detail::bf16* to, index r, index c0, index w) {
-    if constexpr (std::is_same_v<Scalar, float>) detail::to_bf16(from + c0 * r, to + c0 * r, w * r);
+  /// Rounds `count` floats at `from` into `to`.
+  static void round_to(const Scalar* from, detail::bf16* to, index count) {
+    if constexpr (std::is_same_v<Scalar, float>) detail::to_bf16(from, to, count);
   }
-  /// z (float, columns [c0, c0 + w) of the out_dim(l) x N `z`) = W_l in_l, both rounded.
+  /// z (float, out_dim(l) x w, contiguous) = W_l times columns [c0, c0 + w) of layer l's
+  /// input, both rounded.
   void gemm_bf16_forward(index l, Scalar* z, index c0, index w) const {
     if constexpr (std::is_same_v<Scalar, float>)
       detail::gemm_bf16(false, false, out_dim(l), w, in_dim(l), weight_bf16(l), out_dim(l),
-                        input_bf16(l) + c0 * in_dim(l), in_dim(l), z + c0 * out_dim(l), out_dim(l));
+                        input_bf16(l) + c0 * in_dim(l), in_dim(l), z, out_dim(l));
   }
 
   /// Runs `f(first_column, width)` over the tiles of N columns, tiles handed out to free threads
@@ -303,11 +345,14 @@ class mlp_policy {
         for (index c = c0; c < c0 + w; ++c)
           detail::to_bf16(x_data_ + c * x_stride_, xb_.data() + c * dim, dim);
       }
+      Scalar* z = tile_scratch();
       for (index l = 0; l < last; ++l) {
-        gemm_bf16_forward(l, h_[static_cast<std::size_t>(l)].data(), c0, w);
-        activate(l, c0, w);
+        const index r = out_dim(l);
+        gemm_bf16_forward(l, z, c0, w);  // z holds the tile's columns alone
+        activate_at(l, z, c0, w);
+        round_to(z, hb_[static_cast<std::size_t>(l)].data() + c0 * r, r * w);
       }
-      gemm_bf16_forward(last, y_.data(), c0, w);
+      gemm_bf16_forward(last, y_.data() + c0 * action_dim(), c0, w);
       auto y = y_.middleCols(c0, w);
       y.colwise() += bias(last);
       if (!config_.linear_output) y.array() = y.array().tanh();
@@ -329,10 +374,13 @@ class mlp_policy {
 
   /// h = relu((z + b) * m) in place over columns [c0, c0 + w) of hidden layer l: one pass.
   void activate(index l, index c0, index w) {
+    activate_at(l, h_[static_cast<std::size_t>(l)].data() + c0 * out_dim(l), c0, w);
+  }
+  /// The same on the tile at `h` (its columns [c0, c0 + w) of layer l, contiguous).
+  void activate_at(index l, Scalar* h, index c0, index w) {
     const auto li = static_cast<std::size_t>(l);
     const index r = out_dim(l);
     const Scalar* b = params_.data() + b_off(l);
-    Scalar* h = h_[li].data() + c0 * r;
     if (mode_ == mask_mode::none) {
       for (index c = 0; c < w; ++c, h += r)
         for (index i = 0; i < r; ++i) h[i] = std::max(h[i] + b[i], Scalar(0));
@@ -351,7 +399,6 @@ class mlp_policy {
           h[i] = std::max((h[i] + b[i]) * m, Scalar(0));
         }
     }
-    if (bf16_) round_tile(h_[li].data(), hb_[li].data(), r, c0, w);
   }
 
   void backward_tile(const const_matrix_ref<Scalar>& d_out, index c0, index w) {
@@ -362,22 +409,50 @@ class mlp_policy {
     else
       dz_out.array() =
           d_out.middleCols(c0, w).array() * (Scalar(1) - y_.middleCols(c0, w).array().square());
-    if (bf16_)
-      round_tile(d_[static_cast<std::size_t>(last)].data(),
-                 db_[static_cast<std::size_t>(last)].data(), action_dim(), c0, w);
+    if (bf16_) {
+      backward_tile_bf16(c0, w);
+      return;
+    }
     for (index l = last; l > 0; --l) {
       const auto lp = static_cast<std::size_t>(l) - 1;
       auto dh = d_[lp].middleCols(c0, w);
-      if (bf16_) {
-        // dh = W_l^T dz_l, both rounded
-        if constexpr (std::is_same_v<Scalar, float>)
-          detail::gemm_bf16(true, false, in_dim(l), w, out_dim(l), weight_bf16(l), out_dim(l),
-                            db_[static_cast<std::size_t>(l)].data() + c0 * out_dim(l), out_dim(l),
-                            dh.data(), in_dim(l));
-      } else {
-        detail::gemm_tn(dh, weight(l), d_[static_cast<std::size_t>(l)].middleCols(c0, w));
-      }
+      detail::gemm_tn(dh, weight(l), d_[static_cast<std::size_t>(l)].middleCols(c0, w));
       relu_backward(static_cast<index>(lp), c0, w);
+    }
+  }
+
+  /// bf16: the output layer's dz (float, in d_) rounded; then per hidden layer, top down,
+  /// dh = W^T dz (rounded operands) into this thread's float tile, the ReLU derivative from the
+  /// rounded activations, the tile's bias partials, and dz rounded for the next product and the
+  /// weight gradient.
+  void backward_tile_bf16(index c0, index w) {
+    const index last = layer_count() - 1;
+    const auto ls = static_cast<std::size_t>(last);
+    round_to(d_[ls].data() + c0 * action_dim(), db_[ls].data() + c0 * action_dim(),
+             action_dim() * w);
+    bias_partial(last, d_[ls].data() + c0 * action_dim(), action_dim(), c0, w);
+    Scalar* d = tile_scratch();
+    for (index l = last; l > 0; --l) {
+      const auto lp = static_cast<std::size_t>(l) - 1;
+      const index r = in_dim(l), count = r * w;
+      if constexpr (std::is_same_v<Scalar, float>)
+        detail::gemm_bf16(true, false, r, w, out_dim(l), weight_bf16(l), out_dim(l),
+                          db_[static_cast<std::size_t>(l)].data() + c0 * out_dim(l), out_dim(l), d,
+                          r);
+      // h > 0 iff its bf16 is: sign bit clear and not zero (as int16: positive)
+      const detail::bf16* h = hb_[lp].data() + c0 * r;
+      auto pos = [&](index i) { return static_cast<std::int16_t>(h[i]) > 0; };
+      if (mode_ == mask_mode::none) {
+        for (index i = 0; i < count; ++i) d[i] *= pos(i) ? Scalar(1) : Scalar(0);
+      } else if (mode_ == mask_mode::fixed) {
+        const Scalar* m = mask_[lp].data() + c0 * r;
+        for (index i = 0; i < count; ++i) d[i] *= (pos(i) ? Scalar(1) : Scalar(0)) * m[i];
+      } else {
+        const Scalar keep = keep_scale();
+        for (index i = 0; i < count; ++i) d[i] *= pos(i) ? keep : Scalar(0);
+      }
+      bias_partial(static_cast<index>(lp), d, r, c0, w);
+      round_to(d, db_[lp].data() + c0 * r, count);
     }
   }
 
@@ -398,7 +473,6 @@ class mlp_policy {
       const Scalar keep = keep_scale();
       for (index i = 0; i < count; ++i) d[i] *= h[i] > Scalar(0) ? keep : Scalar(0);
     }
-    if (bf16_) round_tile(d_[li].data(), db_[li].data(), r, c0, w);
   }
 
   /// dW_l = dz_l in^T and db_l = dz_l 1, the larger output dimension split over threads.
@@ -429,6 +503,23 @@ class mlp_policy {
       else
         detail::gemm_nt(dw.middleCols(b, e - b), dz, in.middleRows(b, e - b));
     };
+    if (bf16_) {
+      // the bias: the tiles' partial sums (backward_tile_bf16), added in tile order
+      index off = 0;
+      for (index k = 0; k < l; ++k) off += out_dim(k);
+      const index tiles = (n + tile_columns - 1) / tile_columns, stride = bias_entries();
+      for (index i = 0; i < ro; ++i) db[i] = Scalar(0);
+      for (index t = 0; t < tiles; ++t)
+        for (index i = 0; i < ro; ++i)
+          db[i] += bias_part_[static_cast<std::size_t>(t * stride + off + i)];
+      if (out_dim(l) >= in_dim(l))
+        detail::parallel_ranges(
+            out_dim(l), [&](index b, index e) { product(true, b, e); }, work);
+      else
+        detail::parallel_ranges(
+            in_dim(l), [&](index b, index e) { product(false, b, e); }, work);
+      return;
+    }
     if (out_dim(l) >= in_dim(l)) {
       detail::parallel_ranges(
           out_dim(l),
@@ -463,7 +554,10 @@ class mlp_policy {
   std::vector<detail::bf16> wb_;               ///< bf16 weights (parameters' layout)
   std::vector<detail::bf16> xb_;               ///< bf16 input of the last forward pass
   std::vector<std::vector<detail::bf16>> hb_;  ///< bf16 h_ per hidden layer
-  std::vector<std::vector<detail::bf16>> db_;  ///< bf16 d_ per layer
+  std::vector<std::vector<detail::bf16>> db_;
+  std::vector<Scalar> scratch_;  ///< bf16: one float tile per thread (tile_scratch)
+  std::vector<Scalar>
+      bias_part_;  ///< bf16: per tile, the bias gradients' partial sums  ///< bf16 d_ per layer
 };
 
 // The heavy members, out of the class: not inline, so an explicit instantiation declaration
@@ -556,6 +650,7 @@ void mlp_policy<Scalar>::backward(const_matrix_ref<Scalar> d_out, std::span<Scal
   if (!(static_cast<index>(grad.size()) == parameter_count())) [[unlikely]]
     throw usage_error("grad", "has " + std::to_string(grad.size()) + " entries, the policy has " +
                                   std::to_string(parameter_count()) + " parameters");
+  if (bf16_) fit_scratch(y_.cols());
   // 1. per tile: dz of every layer, top down (each dz tile feeds the next GEMM from cache)
   for_tiles(y_.cols(), [&](index c0, index w) { backward_tile(d_out, c0, w); });
   // 2. weight and bias gradients: reductions over all N columns, one GEMM per layer with its
