@@ -143,16 +143,22 @@ struct sweep_threads {
     set_threads();
   }
 };
+/// The sweep's network at scalar S, its training products in bf16 when `bf16` (float only).
 template <class S>
-void BM_mlp_forward_batch(benchmark::State& state) {
-  const sweep_threads threads(state);
-  plare::rng g(5);
+plare::mlp_policy<S> sweep_policy(plare::rng& g, bool bf16) {
   plare::mlp_config m;
   m.observation_dim = obs_dim;
   m.action_dim = act_dim;
   m.hidden = {hidden, hidden};
   m.dropout = 0.25;
-  plare::mlp_policy<S> p(m, g);
+  if (bf16) m.precision = plare::compute_precision::bf16;
+  return plare::mlp_policy<S>(m, g);
+}
+template <class S, bool BF16 = false>
+void BM_mlp_forward_batch(benchmark::State& state) {
+  const sweep_threads threads(state);
+  plare::rng g(5);
+  plare::mlp_policy<S> p = sweep_policy<S>(g, BF16);
   const plare::matrix<S> x = random_matrix(obs_dim, state.range(0), g).template cast<S>();
   plare::rng d(6);
   for (auto _ : state) benchmark::DoNotOptimize(p.forward_train(x, d).data());
@@ -160,17 +166,13 @@ void BM_mlp_forward_batch(benchmark::State& state) {
 }
 BENCHMARK_TEMPLATE(BM_mlp_forward_batch, float)->Apply(batch_sweep);
 BENCHMARK_TEMPLATE(BM_mlp_forward_batch, double)->Apply(batch_sweep);
+BENCHMARK_TEMPLATE(BM_mlp_forward_batch, float, true)->Apply(batch_sweep);  // bf16
 
-template <class S>
+template <class S, bool BF16 = false>
 void BM_mlp_backward_batch(benchmark::State& state) {
   const sweep_threads threads(state);
   plare::rng g(5);
-  plare::mlp_config m;
-  m.observation_dim = obs_dim;
-  m.action_dim = act_dim;
-  m.hidden = {hidden, hidden};
-  m.dropout = 0.25;
-  plare::mlp_policy<S> p(m, g);
+  plare::mlp_policy<S> p = sweep_policy<S>(g, BF16);
   const plare::matrix<S> x = random_matrix(obs_dim, state.range(0), g).template cast<S>();
   const plare::matrix<S> dy = random_matrix(act_dim, state.range(0), g).template cast<S>();
   std::vector<S> grad(static_cast<std::size_t>(p.parameter_count()));
@@ -184,5 +186,6 @@ void BM_mlp_backward_batch(benchmark::State& state) {
 }
 BENCHMARK_TEMPLATE(BM_mlp_backward_batch, float)->Apply(batch_sweep);
 BENCHMARK_TEMPLATE(BM_mlp_backward_batch, double)->Apply(batch_sweep);
+BENCHMARK_TEMPLATE(BM_mlp_backward_batch, float, true)->Apply(batch_sweep);  // bf16
 
 }  // namespace
