@@ -22,10 +22,14 @@
 /// with these passes to 1e-12 in double.
 ///
 /// Mixed precision (`mlp_config::precision = bf16`, float policies): each training forward
-/// pass rounds the weights to bf16 once; each tile's input, activations and backward signals
-/// are rounded as they are written (kept in float as well, for the ReLU and bias gradients), and
-/// every product reads bf16 and sums in float (nn/bf16.hpp). The rounding is the only
-/// difference: tests/perf/bf16_test.cpp bounds it against the double reference.
+/// pass rounds the weights to bf16 once; every product reads bf16 operands and sums in float
+/// (nn/bf16.hpp). A product's float output goes to a per-thread tile (in L2), is activated or
+/// differentiated there, and is written out only as bf16 (the input of the next product and of
+/// the weight gradient): the N-column float `h_` and hidden `d_` are not written in bf16 mode.
+/// The ReLU derivative comes from the rounded activation's sign (the same as the float's).
+/// Bias gradients, in both modes, are column sums per tile while the tile is in cache, added in
+/// tile order afterwards. tests/perf/fast_path_test.cpp checks the bf16 passes against a double
+/// computation with the same roundings, and bounds their distance from the unrounded one.
 #pragma once
 
 #include <algorithm>
@@ -221,7 +225,6 @@ class mlp_policy {
       if (d_[l].rows() != r || d_[l].cols() != n) d_[l].resize(r, n);
     }
     if (y_.rows() != action_dim() || y_.cols() != n) y_.resize(action_dim(), n);
-    if (ones_.size() != n) ones_ = vector<Scalar>::Ones(n);
     if (bf16_) {
       auto fit = [](std::vector<detail::bf16>& v, index size) {
         if (v.size() != static_cast<std::size_t>(size)) v.resize(static_cast<std::size_t>(size));
@@ -229,16 +232,16 @@ class mlp_policy {
       fit(xb_, observation_dim() * n);
       for (std::size_t l = 0; l < hb_.size(); ++l) fit(hb_[l], out_dim(static_cast<index>(l)) * n);
       for (std::size_t l = 0; l < db_.size(); ++l) fit(db_[l], out_dim(static_cast<index>(l)) * n);
-      fit_scratch(n);
     }
+    fit_scratch(n);
   }
 
-  /// bf16: one float tile per thread that may run a tile (the thread count may change between
-  /// calls: checked by every pass), and the bias partials of N columns' tiles.
+  /// The bias partials of N columns' tiles, and for bf16 one float tile per thread that may
+  /// run a tile (the thread count may change between calls: checked by every pass).
   void fit_scratch(index n) {
     const index widest = *std::max_element(config_.hidden.begin(), config_.hidden.end());
     const auto threads = static_cast<std::size_t>(detail::thread_count());
-    if (scratch_.size() < threads * static_cast<std::size_t>(widest * tile_columns))
+    if (bf16_ && scratch_.size() < threads * static_cast<std::size_t>(widest * tile_columns))
       scratch_.assign(threads * static_cast<std::size_t>(widest * tile_columns), Scalar(0));
     const auto biases =
         static_cast<std::size_t>((n + tile_columns - 1) / tile_columns * bias_entries());
@@ -413,11 +416,14 @@ class mlp_policy {
       backward_tile_bf16(c0, w);
       return;
     }
+    bias_partial(last, dz_out.data(), action_dim(), c0, w);
     for (index l = last; l > 0; --l) {
       const auto lp = static_cast<std::size_t>(l) - 1;
       auto dh = d_[lp].middleCols(c0, w);
       detail::gemm_tn(dh, weight(l), d_[static_cast<std::size_t>(l)].middleCols(c0, w));
       relu_backward(static_cast<index>(lp), c0, w);
+      // the tile is still in cache: its bias partials now, not a GEMV over N columns later
+      bias_partial(static_cast<index>(lp), dh.data(), in_dim(l), c0, w);
     }
   }
 
@@ -503,37 +509,21 @@ class mlp_policy {
       else
         detail::gemm_nt(dw.middleCols(b, e - b), dz, in.middleRows(b, e - b));
     };
-    if (bf16_) {
-      // the bias: the tiles' partial sums (backward_tile_bf16), added in tile order
-      index off = 0;
-      for (index k = 0; k < l; ++k) off += out_dim(k);
-      const index tiles = (n + tile_columns - 1) / tile_columns, stride = bias_entries();
-      for (index i = 0; i < ro; ++i) db[i] = Scalar(0);
-      for (index t = 0; t < tiles; ++t)
-        for (index i = 0; i < ro; ++i)
-          db[i] += bias_part_[static_cast<std::size_t>(t * stride + off + i)];
-      if (out_dim(l) >= in_dim(l))
-        detail::parallel_ranges(
-            out_dim(l), [&](index b, index e) { product(true, b, e); }, work);
-      else
-        detail::parallel_ranges(
-            in_dim(l), [&](index b, index e) { product(false, b, e); }, work);
-      return;
-    }
-    if (out_dim(l) >= in_dim(l)) {
+    // the bias: the tiles' partial sums (backward_tile), added in tile order, so the sum does
+    // not depend on which thread ran which tile
+    index off = 0;
+    for (index k = 0; k < l; ++k) off += out_dim(k);
+    const index tiles = (n + tile_columns - 1) / tile_columns, stride = bias_entries();
+    for (index i = 0; i < ro; ++i) db[i] = Scalar(0);
+    for (index t = 0; t < tiles; ++t)
+      for (index i = 0; i < ro; ++i)
+        db[i] += bias_part_[static_cast<std::size_t>(t * stride + off + i)];
+    if (out_dim(l) >= in_dim(l))
       detail::parallel_ranges(
-          out_dim(l),
-          [&](index b, index e) {
-            product(true, b, e);
-            // a GEMV: Eigen's rowwise().sum() over columns is strided and slow
-            db.segment(b, e - b).noalias() = dz.middleRows(b, e - b) * ones_;
-          },
-          work);
-    } else {
+          out_dim(l), [&](index b, index e) { product(true, b, e); }, work);
+    else
       detail::parallel_ranges(
           in_dim(l), [&](index b, index e) { product(false, b, e); }, work);
-      db.noalias() = dz * ones_;
-    }
   }
 
   mlp_config config_;
@@ -547,17 +537,15 @@ class mlp_policy {
   bool masks_written_ = false;
   std::vector<matrix<Scalar>> d_;  ///< backward scratch per layer (dz_l)
   matrix<Scalar> y_;
-  vector<Scalar> ones_;  ///< N ones: bias gradients as one GEMV
   const Scalar* x_data_ = nullptr;
   index x_rows_ = 0, x_cols_ = 0, x_stride_ = 0;
   bool bf16_ = false;                          ///< config_.precision is bf16
   std::vector<detail::bf16> wb_;               ///< bf16 weights (parameters' layout)
   std::vector<detail::bf16> xb_;               ///< bf16 input of the last forward pass
   std::vector<std::vector<detail::bf16>> hb_;  ///< bf16 h_ per hidden layer
-  std::vector<std::vector<detail::bf16>> db_;
-  std::vector<Scalar> scratch_;  ///< bf16: one float tile per thread (tile_scratch)
-  std::vector<Scalar>
-      bias_part_;  ///< bf16: per tile, the bias gradients' partial sums  ///< bf16 d_ per layer
+  std::vector<std::vector<detail::bf16>> db_;  ///< bf16 dz per layer
+  std::vector<Scalar> scratch_;                ///< bf16: one float tile per thread
+  std::vector<Scalar> bias_part_;              ///< per tile, the bias gradients' partial sums
 };
 
 // The heavy members, out of the class: not inline, so an explicit instantiation declaration
@@ -650,11 +638,13 @@ void mlp_policy<Scalar>::backward(const_matrix_ref<Scalar> d_out, std::span<Scal
   if (!(static_cast<index>(grad.size()) == parameter_count())) [[unlikely]]
     throw usage_error("grad", "has " + std::to_string(grad.size()) + " entries, the policy has " +
                                   std::to_string(parameter_count()) + " parameters");
-  if (bf16_) fit_scratch(y_.cols());
-  // 1. per tile: dz of every layer, top down (each dz tile feeds the next GEMM from cache)
+  fit_scratch(y_.cols());
+  // 1. per tile: dz of every layer, top down (each dz tile feeds the next GEMM from cache), and
+  //    each tile's column sums of dz (the bias gradients' partials)
   for_tiles(y_.cols(), [&](index c0, index w) { backward_tile(d_out, c0, w); });
-  // 2. weight and bias gradients: reductions over all N columns, one GEMM per layer with its
-  //    output split over threads (no partial sums, so no reduction order depends on threads)
+  // 2. weight gradients: reductions over all N columns, one GEMM per layer with its output
+  //    split over threads; the bias gradients: the tiles' partials added in tile order (so no
+  //    reduction order depends on which thread ran what)
   for (index l = 0; l < layer_count(); ++l) {
     if (l == 0)
       weight_gradient(l, input(), grad);
