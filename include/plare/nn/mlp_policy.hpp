@@ -239,7 +239,7 @@ class mlp_policy {
   /// The bias partials of N columns' tiles, and for bf16 one float tile per thread that may
   /// run a tile (the thread count may change between calls: checked by every pass).
   void fit_scratch(index n) {
-    const index widest = *std::max_element(config_.hidden.begin(), config_.hidden.end());
+    const index widest = widest_hidden();
     const auto threads = static_cast<std::size_t>(detail::thread_count());
     if (bf16_ && scratch_.size() < threads * static_cast<std::size_t>(widest * tile_columns))
       scratch_.assign(threads * static_cast<std::size_t>(widest * tile_columns), Scalar(0));
@@ -247,17 +247,23 @@ class mlp_policy {
         static_cast<std::size_t>((n + tile_columns - 1) / tile_columns * bias_entries());
     if (bias_part_.size() != biases) bias_part_.assign(biases, Scalar(0));
   }
-  /// Sum of the layers' output sizes (the biases' entries).
-  index bias_entries() const noexcept {
-    index b = 0;
-    for (index l = 0; l < layer_count(); ++l) b += out_dim(l);
-    return b;
+  /// Where layer l's entries start in a tile's bias partials (the output sizes of the layers
+  /// before it); `bias_entries()` is the whole tile's.
+  index bias_offset(index l) const noexcept {
+    index off = 0;
+    for (index k = 0; k < l; ++k) off += out_dim(k);
+    return off;
+  }
+  index bias_entries() const noexcept { return bias_offset(layer_count()); }
+  /// The widest hidden layer (the evaluation scratch's and the bf16 tile's rows).
+  index widest_hidden() const noexcept {
+    return *std::max_element(config_.hidden.begin(), config_.hidden.end());
   }
   /// This thread's float tile (widest hidden x tile_columns) for the bf16 passes: a product's
   /// float output lives there while it is activated or differentiated and rounded, in L2,
   /// never written to the N-column matrices.
   Scalar* tile_scratch() noexcept {
-    const index widest = *std::max_element(config_.hidden.begin(), config_.hidden.end());
+    const index widest = widest_hidden();
 #ifdef _OPENMP
     const auto t = static_cast<std::size_t>(omp_get_thread_num());
 #else
@@ -268,8 +274,7 @@ class mlp_policy {
   /// Adds the column sums of the r x w float tile `d` to tile c0's bias partials of layer l
   /// (overwritten): the bias gradient's part of this tile, summed over tiles in their order.
   void bias_partial(index l, const Scalar* d, index r, index c0, index w) noexcept {
-    index off = 0;
-    for (index k = 0; k < l; ++k) off += out_dim(k);
+    const index off = bias_offset(l);
     Scalar* part = bias_part_.data() + (c0 / tile_columns) * bias_entries() + off;
     for (index i = 0; i < r; ++i) part[i] = Scalar(0);
     for (index c = 0; c < w; ++c, d += r)
@@ -511,8 +516,7 @@ class mlp_policy {
     };
     // the bias: the tiles' partial sums (backward_tile), added in tile order, so the sum does
     // not depend on which thread ran which tile
-    index off = 0;
-    for (index k = 0; k < l; ++k) off += out_dim(k);
+    const index off = bias_offset(l);
     const index tiles = (n + tile_columns - 1) / tile_columns, stride = bias_entries();
     for (index i = 0; i < ro; ++i) db[i] = Scalar(0);
     for (index t = 0; t < tiles; ++t)
@@ -591,7 +595,7 @@ void mlp_policy<Scalar>::act(const_matrix_ref<Scalar> obs, matrix_ref<Scalar> ou
                                      std::to_string(out.cols()) + ", expected " +
                                      std::to_string(action_dim()) + "x" +
                                      std::to_string(obs.cols()));
-  const index widest = *std::max_element(config_.hidden.begin(), config_.hidden.end());
+  const index widest = widest_hidden();
   if (widest * obs.cols() <= act_stack_entries) {
     alignas(64) Scalar a[act_stack_entries], b[act_stack_entries];
     eval_layers(obs, out, a, b);
