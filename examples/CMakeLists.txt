@@ -50,3 +50,11 @@ target_link_libraries(plare_cli PRIVATE plare_cli_objects)
 add_executable(point_mass_experiment ${CMAKE_CURRENT_SOURCE_DIR}/experiment/point_mass_experiment.cpp)
 set_target_properties(point_mass_experiment PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
 target_link_libraries(point_mass_experiment PRIVATE plare::core plare::io plare_dev_flags plare_fast_flags plare_instances)
+
+# what the value-based oracle's scores are made of, per behaviour component (issue 14;
+# examples/docs/mujoco.md, "sweep3")
+if(TARGET plare::mujoco)
+  add_executable(value_probe ${CMAKE_CURRENT_SOURCE_DIR}/experiments/value_probe.cpp)
+  set_target_properties(value_probe PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
+  target_link_libraries(value_probe PRIVATE plare::core plare::io plare::mujoco plare_dev_flags)
+endif()

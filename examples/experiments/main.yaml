@@ -50,6 +50,11 @@ methods:
     labels: oracle
     network: {dropout: 0.1}
     schedule: {bc_steps: 2000, warmup: 400}
+  - name: oracle-cpl-task-dropout    # oracle CPL at PLARE's per-task dropout: like for like with
+    labels: oracle                   # PLARE, so the two differ only in their labels
+    schedule: {bc_steps: 2000, warmup: 400}
+  - name: bc-task-dropout            # BC at the same per-task dropout
+    alg: bc
   - name: rlvlmf                     # reward model (2000 updates), then 4000 IQL updates
     alg: rlvlmf
     network: {dropout: 0.1}

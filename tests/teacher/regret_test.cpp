@@ -1,7 +1,10 @@
 // SPDX-License-Identifier: MIT
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <span>
+#include <vector>
 #include <plare/teacher/oracle.hpp>
 #include <plare/teacher/regret.hpp>
 
@@ -150,6 +153,67 @@ TEST_CASE(
   REQUIRE(ne > 5);
   REQUIRE(nb > 5);
   CHECK(expert_sum / static_cast<double>(ne) > biased_sum / static_cast<double>(nb));
+}
+
+TEST_CASE(
+    "rollout value with extra noisy rollouts: the best return, never below the policy's own, "
+    "above it where the policy is weak, the same on worker threads") {
+  const auto& ds = plare_test::point_mass_data();  // half expert, half biased, noise 0.3
+  const auto reg = point_mass_registry();
+  const auto& task = reg.find("point-mass");
+  auto make = [&] { return task.make_environment({}); };
+  // valued under the biased policy, which noise can beat: V must then rise at some states
+  const auto& biased = task.policies.at("biased");
+  plare::rollout_value<double> one(ds, make, biased, 0.99);
+  plare::rollout_value<double> best(ds, make, biased, 0.99, 4, 0.5);
+  plare::rollout_value<double> threaded(ds, make, biased, 0.99, 4, 0.5);
+  CHECK(best.extra_rollouts() == 4);
+  CHECK(best.rollout_noise() == 0.5);
+  std::vector<plare::index> steps;
+  for (plare::index e = 0; e < 30; ++e)
+    for (plare::index t : {plare::index{0}, plare::index{9}})
+      steps.push_back(ds.episode(e).begin + t);
+  threaded.prefetch(steps, 3);
+  CHECK(threaded.stats().rollouts == 5 * static_cast<plare::index>(steps.size()));
+  plare::index higher = 0;
+  for (plare::index s : steps) {
+    const double v1 = one.value(s), vk = best.value(s);
+    CHECK(vk >= v1);  // the deterministic rollout is one of the five
+    higher += vk > v1 + 1e-9;
+    CHECK(vk == threaded.value(s));  // bit for bit whichever thread and order computed it
+  }
+  MESSAGE("the best of 5 rollouts is above the biased policy's own at "
+          << higher << " of " << steps.size() << " states");
+  CHECK(higher > 0);
+  // rollout 1 by hand: the policy's action plus 0.5 N(0, 1) per component, drawn from the
+  // stream (step, 1), clipped to [-1, 1]; its return is at most the best
+  {
+    const plare::index s = steps[3];
+    auto env = make();
+    auto pol = biased(env);
+    const auto col = ds.states().col(s);
+    env.restore_state(std::span<const double>(col.data(), static_cast<std::size_t>(col.size())));
+    pol.reset();
+    auto g = plare::rng::stream(static_cast<std::uint64_t>(s), 1);
+    plare::vector<double> a(env.action_dim());
+    double v = 0, w = 1;
+    for (plare::index n = 0; n <= env.max_episode_steps(); ++n) {
+      pol.act(env.observation(), a);
+      for (plare::index j = 0; j < a.size(); ++j)
+        a(j) = std::clamp(a(j) + 0.5 * plare::normal(g), -1.0, 1.0);
+      const auto r = env.step(a);
+      v += w * r.reward;
+      w *= 0.99;
+      if (r.done) break;
+    }
+    CHECK(v <= best.value(s) + 1e-12);
+    plare::rollout_value<double> just_one_noisy(ds, make, biased, 0.99, 1, 0.5);
+    CHECK(just_one_noisy.value(s) == std::max(v, one.value(s)));
+  }
+  CHECK_THROWS_WITH_AS(plare::rollout_value<double>(ds, make, biased, 0.99, -1),
+                       doctest::Contains("value_rollouts"), plare::usage_error);
+  CHECK_THROWS_WITH_AS(plare::rollout_value<double>(ds, make, biased, 0.99, 2, 0.0),
+                       doctest::Contains("value_noise"), plare::usage_error);
 }
 
 TEST_CASE("regret score: clear errors for data it cannot value") {

@@ -69,7 +69,8 @@ namespace detail {
 /// scripted expert) or "regret" (CPL's: return + V(last) - V(first), V by rolling the expert out
 /// from the stored state with discount `value_discount`).
 inline any_score make_score(const std::string& which, const teacher_context& c,
-                            double value_discount = 0.99) {
+                            double value_discount = 0.99, int value_rollouts = 0,
+                            double value_noise = 0.3) {
   if (which == "return") {
     if (!c.dataset.has_rewards()) throw usage_error("score", "return needs a dataset with rewards");
     return {[](const teacher_segment& s) { return partial_return{}(s); }, "return", {}};
@@ -86,7 +87,7 @@ inline any_score make_score(const std::string& which, const teacher_context& c,
       topt.episode_length = gen["episode_length"].get<index>();
     auto value = std::make_shared<const rollout_value<double>>(
         c.dataset, [&task, topt] { return task.make_environment(topt); },
-        task.policies.at("expert"), value_discount);
+        task.policies.at("expert"), value_discount, value_rollouts, value_noise);
     auto prefetch = [value](std::span<const pair_ref> pairs) {
       value->prefetch(value->segment_ends(pairs));
     };
@@ -118,17 +119,35 @@ inline std::vector<option_spec> oracle_options() {
                       "return", {"return", "expert", "regret", "advantage"}),
           real_option("tolerance", "score differences up to this are equal", 0.0, 0.0),
           real_option("value-discount", "regret, advantage: discount of the expert's rollout value",
-                      0.99, 0, 1)};
+                      0.99, 0, 1),
+          integer_option("value-rollouts",
+                         "regret, advantage: V(s) is the best return of the expert's rollout and "
+                         "this many more with action noise (each a lower bound on the optimal "
+                         "value: the dynamics are deterministic); costs 1 + this many rollouts a "
+                         "state",
+                         0, 0),
+          real_option("value-noise", "regret, advantage: std of the extra rollouts' action noise",
+                      0.3, 0)};
 }
 
 /// The oracle's score, and its settings (value_discount only for regret, so stores made before
 /// the option still resume).
 inline any_score make_oracle_score(const option_values& o, const teacher_context& c) {
-  auto score = make_score(o.text("score"), c, o.real("value-discount"));
+  const auto rollouts = static_cast<int>(o.integer("value-rollouts"));
+  const bool valued = o.text("score") == "regret" || o.text("score") == "advantage";
+  if (rollouts > 0 && !valued)
+    throw usage_error("value-rollouts",
+                      "applies to the regret and advantage scores, not to " + o.text("score"));
+  auto score =
+      make_score(o.text("score"), c, o.real("value-discount"), rollouts, o.real("value-noise"));
   c.settings["score"] = o.text("score");
   c.settings["tolerance"] = o.real("tolerance");
-  if (o.text("score") == "regret" || o.text("score") == "advantage")
-    c.settings["value_discount"] = o.real("value-discount");
+  if (valued) c.settings["value_discount"] = o.real("value-discount");
+  // recorded only when used, so stores made before the option (one rollout a state) resume
+  if (rollouts > 0) {
+    c.settings["value_rollouts"] = rollouts;
+    c.settings["value_noise"] = o.real("value-noise");
+  }
   return score;
 }
 }  // namespace detail

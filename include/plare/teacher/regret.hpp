@@ -28,6 +28,7 @@
 
 #include "plare/concepts/teacher.hpp"
 #include "plare/core/error.hpp"
+#include "plare/core/rng.hpp"
 #include "plare/core/segment.hpp"
 #include "plare/env/any_environment.hpp"
 
@@ -42,16 +43,33 @@ class rollout_value {
   using make_policy_fn = std::function<scripted_policy(const any_environment&)>;
 
   /// @param ds the dataset whose stored states are valued (it must outlive this object and
-  ///        have states); @param make_env an environment of the dataset's task and horizon.
+  ///        have states); @param make_env an environment of the dataset's task and horizon;
+  /// @param extra_rollouts, @param rollout_noise V(s) is the largest discounted return of the
+  ///        policy's deterministic rollout and `extra_rollouts` more with Gaussian action noise
+  ///        of std `rollout_noise` (seeded by the state's step and the rollout's number, so V does
+  ///        not depend on threads or order). Why: the environments are deterministic, so every
+  ///        rollout's return is that of one action sequence from s, a lower bound on the optimal
+  ///        V*(s), and their maximum is a tighter bound. A scripted expert is brittle away from
+  ///        its own states (sweep-into's succeeds from 42-52 % of the states a failing behaviour
+  ///        passes through), and where V underestimates V* a failing segment that happens to
+  ///        move the world into a state the expert handles scores a positive advantage, which no
+  ///        action has under V* (examples/docs/mujoco.md, "sweep3").
   rollout_value(const trajectory_dataset<Scalar>& ds, make_environment_fn make_env,
-                make_policy_fn make_policy, double discount = 0.99)
+                make_policy_fn make_policy, double discount = 0.99, int extra_rollouts = 0,
+                double rollout_noise = 0.3)
       : ds_(&ds),
         make_env_(std::move(make_env)),
         make_policy_(std::move(make_policy)),
         discount_(discount),
+        extra_rollouts_(extra_rollouts),
+        rollout_noise_(rollout_noise),
         cache_(static_cast<std::size_t>(ds.step_count())) {
     detail::require(discount > 0 && discount <= 1, "discount",
                     "must be in (0, 1], got " + std::to_string(discount));
+    detail::require(extra_rollouts >= 0, "value_rollouts",
+                    "must be >= 0, got " + std::to_string(extra_rollouts));
+    detail::require(extra_rollouts == 0 || (std::isfinite(rollout_noise) && rollout_noise > 0),
+                    "value_noise", "must be finite and > 0, got " + std::to_string(rollout_noise));
     detail::require(ds.has_states(), "score",
                     "the regret score rolls the expert out from stored simulator states, and the "
                     "dataset has none");
@@ -71,6 +89,8 @@ class rollout_value {
   rollout_value& operator=(const rollout_value&) = delete;
 
   double discount() const noexcept { return discount_; }
+  int extra_rollouts() const noexcept { return extra_rollouts_; }
+  double rollout_noise() const noexcept { return rollout_noise_; }
   const trajectory_dataset<Scalar>& dataset() const noexcept { return *ds_; }
 
   /// V of the state stored at global step `step` of the dataset.
@@ -179,16 +199,29 @@ class rollout_value {
     pool_.push_back(std::move(p));
   }
 
+  /// The best of the deterministic rollout and the noisy ones from the state at `step`.
   double rollout(pooled& p, index step) const {
+    double best = rollout_once(p, step, 0);
+    for (int k = 1; k <= extra_rollouts_; ++k) best = std::max(best, rollout_once(p, step, k));
+    return best;
+  }
+
+  /// Rollout `k` from the state at `step`: the policy's own actions for k = 0, with N(0,
+  /// rollout_noise^2) added to each action component (clipped to [-1, 1]) for k > 0.
+  double rollout_once(pooled& p, index step, int k) const {
     const auto t0 = std::chrono::steady_clock::now();
     const auto col = ds_->states().col(step);
     p.env.restore_state(std::span<const double>(col.data(), static_cast<std::size_t>(col.size())));
     p.policy.reset();
+    auto g = rng::stream(static_cast<std::uint64_t>(step), static_cast<std::uint64_t>(k));
     double v = 0, w = 1;
     index n = 0;
     const index limit = p.env.max_episode_steps() + 1;  // the state's own step count ends it sooner
     for (; n < limit; ++n) {
       p.policy.act(p.env.observation(), p.action);
+      if (k > 0)
+        for (index j = 0; j < p.action.size(); ++j)
+          p.action(j) = std::clamp(p.action(j) + rollout_noise_ * normal(g), -1.0, 1.0);
       const step_result r = p.env.step(p.action);
       v += w * r.reward;
       w *= discount_;
@@ -210,6 +243,8 @@ class rollout_value {
   make_environment_fn make_env_;
   make_policy_fn make_policy_;
   double discount_;
+  int extra_rollouts_;
+  double rollout_noise_;
   mutable std::vector<std::atomic<double>> cache_;
   mutable std::mutex pool_mutex_;
   mutable std::vector<std::unique_ptr<pooled>> pool_;
