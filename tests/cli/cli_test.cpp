@@ -86,3 +86,40 @@ TEST_CASE("generate, info and label: --json summaries and bit-for-bit determinis
       too_long.err.find("segments of 64 steps do not fit in any episode (longest has 50 steps)") !=
       std::string::npos);
 }
+
+TEST_CASE(
+    "label --score advantage --value-rollouts: the value's rollouts in the store's settings, a "
+    "resume with another count refused, and the option refused where no value is rolled out") {
+  temp_dir d;
+  const std::string ds = (d.path / "ds").string();
+  REQUIRE(run("generate --task point-mass --episodes 20 --seed 2 --out " + ds).code == 0);
+  const std::string base = "label --dataset " + ds +
+                           " --pairs 60 --segment-length 12 --teacher oracle --score advantage "
+                           "--seed 5";
+  const std::string one = (d.path / "one").string(), five = (d.path / "five").string();
+  REQUIRE(run(base + " --out " + one).code == 0);
+  auto r = run(base + " --value-rollouts 4 --value-noise 0.5 --out " + five + " --json");
+  REQUIRE(r.code == 0);
+  std::ifstream mf(fs::path(five) / "manifest.json");
+  const auto m = nlohmann::json::parse(mf);
+  const auto& opts = m.at("settings").at("extra").at("teacher_options");
+  CHECK(opts.at("value_rollouts") == 4);
+  CHECK(opts.at("value_noise") == 0.5);
+  CHECK(opts.at("score") == "advantage");
+  std::ifstream mf1(fs::path(one) / "manifest.json");
+  const auto m1 = nlohmann::json::parse(mf1);
+  // one rollout a state, as every store made before the option: nothing recorded
+  CHECK_FALSE(m1.at("settings").at("extra").at("teacher_options").contains("value_rollouts"));
+  // the same seed draws the same pairs: only their valuation differs
+  CHECK(slurp_binary(fs::path(one) / "pairs.npy") == slurp_binary(fs::path(five) / "pairs.npy"));
+  CHECK(run(base + " --value-rollouts 4 --value-noise 0.5 --out " + five).code == 0);  // resumes
+  auto other = run(base + " --value-rollouts 2 --value-noise 0.5 --out " + five);
+  CHECK(other.code == 2);
+  CHECK(other.err.find("value_rollouts") != std::string::npos);
+  auto wrong = run("label --dataset " + ds +
+                   " --pairs 10 --segment-length 12 --teacher oracle --score return "
+                   "--value-rollouts 2 --seed 5 --out " +
+                   (d.path / "ret").string());
+  CHECK(wrong.code == 2);
+  CHECK(wrong.err.find("value-rollouts") != std::string::npos);
+}
