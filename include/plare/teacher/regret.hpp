@@ -53,7 +53,7 @@ class rollout_value {
   ///        its own states (sweep-into's succeeds from 42-52 % of the states a failing behaviour
   ///        passes through), and where V underestimates V* a failing segment that happens to
   ///        move the world into a state the expert handles scores a positive advantage, which no
-  ///        action has under V* (examples/docs/mujoco.md, "sweep3").
+  ///        action has under V* (examples/docs/mujoco.md, "Why the value-based score misranks").
   rollout_value(const trajectory_dataset<Scalar>& ds, make_environment_fn make_env,
                 make_policy_fn make_policy, double discount = 0.99, int extra_rollouts = 0,
                 double rollout_noise = 0.3)
