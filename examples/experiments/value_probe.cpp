@@ -43,12 +43,15 @@ struct row {
   plare::index episode = 0, start = 0;
   int component = 0;
   bool episode_success = false;
+  plare::index length = 0;
+  double discount = 0.99;
   double discounted = 0, partial_return = 0;
   rollout first, last;
+  /// the score: sum_{t<L-1} gamma^t r_t + gamma^(L-1) V(last) - V(first)
   double advantage() const {
-    return discounted + std::pow(0.99, static_cast<double>(length - 1)) * last.value - first.value;
+    return discounted + std::pow(discount, static_cast<double>(length - 1)) * last.value -
+           first.value;
   }
-  plare::index length = 0;
 };
 }  // namespace
 
@@ -65,6 +68,10 @@ int main(int argc, char** argv) {
   const int K = argc > 5 ? std::atoi(argv[5]) : 0;
   const double sigma = argc > 6 ? std::atof(argv[6]) : 0.3;
   const double gamma = 0.99;
+  if (L < 2 || stride < 1 || threads < 1) {
+    std::fprintf(stderr, "value_probe: LENGTH must be >= 2, STRIDE and THREADS >= 1\n");
+    return 2;
+  }
   try {
     const auto ds = plare::io::load_dataset<double>(argv[1]);
     if (!ds.has_states() || !ds.has_rewards())
@@ -98,6 +105,7 @@ int main(int argc, char** argv) {
         r.episode = e;
         r.start = s;
         r.length = L;
+        r.discount = gamma;
         r.component = static_cast<int>(behaviour(0, ep.begin + s));
         r.episode_success = ds.episode_succeeded(e);
         double w = 1;
