@@ -43,15 +43,10 @@ struct row {
   plare::index episode = 0, start = 0;
   int component = 0;
   bool episode_success = false;
-  plare::index length = 0;
-  double discount = 0.99;
   double discounted = 0, partial_return = 0;
   rollout first, last;
-  /// the score: sum_{t<L-1} gamma^t r_t + gamma^(L-1) V(last) - V(first)
-  double advantage() const {
-    return discounted + std::pow(discount, static_cast<double>(length - 1)) * last.value -
-           first.value;
-  }
+  /// the score, sum_{t<L-1} gamma^t r_t + tail V(last) - V(first), with tail = gamma^(L-1)
+  double advantage(double tail) const { return discounted + tail * last.value - first.value; }
 };
 }  // namespace
 
@@ -104,8 +99,6 @@ int main(int argc, char** argv) {
         row r;
         r.episode = e;
         r.start = s;
-        r.length = L;
-        r.discount = gamma;
         r.component = static_cast<int>(behaviour(0, ep.begin + s));
         r.episode_success = ds.episode_succeeded(e);
         double w = 1;
@@ -158,6 +151,7 @@ int main(int argc, char** argv) {
     work();
     for (auto& t : pool) t.join();
     if (!err.empty()) throw std::runtime_error(err);
+    const double tail = std::pow(gamma, static_cast<double>(L - 1));
 
     std::printf(
         "episode,start,component,episode_success,discounted_return,partial_return,"
@@ -166,7 +160,7 @@ int main(int argc, char** argv) {
       std::printf("%lld,%lld,%d,%d,%.6g,%.6g,%.6g,%.6g,%d,%d,%.6g\n",
                   static_cast<long long>(r.episode), static_cast<long long>(r.start), r.component,
                   r.episode_success ? 1 : 0, r.discounted, r.partial_return, r.first.value,
-                  r.last.value, r.first.success ? 1 : 0, r.last.success ? 1 : 0, r.advantage());
+                  r.last.value, r.first.success ? 1 : 0, r.last.success ? 1 : 0, r.advantage(tail));
 
     // per component: the terms' means, over all its segments and by start step
     struct sums {
@@ -174,10 +168,10 @@ int main(int argc, char** argv) {
     };
     std::map<int, sums> all;
     std::map<std::pair<int, plare::index>, sums> by_start;
-    const double tail = std::pow(gamma, static_cast<double>(L - 1));
     auto add = [&](sums& s, const row& r) {
       s.n += 1, s.g += r.discounted, s.ret += r.partial_return, s.vf += r.first.value;
-      s.vl += tail * r.last.value, s.adv += r.advantage(), s.adv2 += r.advantage() * r.advantage();
+      const double a = r.advantage(tail);
+      s.vl += tail * r.last.value, s.adv += a, s.adv2 += a * a;
       s.sf += r.first.success, s.sl += r.last.success, s.es += r.episode_success;
     };
     for (const auto& r : rows) add(all[r.component], r), add(by_start[{r.component, r.start}], r);
@@ -211,8 +205,8 @@ int main(int argc, char** argv) {
     std::map<int, std::vector<double>> adv_by;
     std::vector<double> failed, succeeded;
     for (const auto& r : rows) {
-      adv_by[r.component].push_back(r.advantage());
-      (r.episode_success ? succeeded : failed).push_back(r.advantage());
+      adv_by[r.component].push_back(r.advantage(tail));
+      (r.episode_success ? succeeded : failed).push_back(r.advantage(tail));
     }
     std::fprintf(stderr, "\n");
     for (const auto& [c, a] : adv_by)
