@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""label_components.py DATASET LABELS...: how a label set ranks a dataset's behaviour components.
+"""label_components.py [--changed] DATASET LABELS...: how label sets rank a dataset's components.
 
 For each preference dataset (plare label's output folder: pairs.npy, labels.npy) over a
 plare dataset with a behaviour mixture (behaviour.npy: the component of each step;
@@ -7,6 +7,9 @@ episode_starts.npy; success.npy; the manifest's generator.components), prints:
 - of the decided pairs whose two episodes differ in success, how often the successful one is
   preferred;
 - per pair of different components, how often the first (in the mixture's order) is preferred.
+With --changed and two label sets over the same pairs (the same seed and sampler), prints how
+many labels differ between them, per pair of components (the best-of-5 value against one
+rollout: examples/experiments/RESULTS.md, plate-slide).
 Python's standard library only (no numpy): the .npy reader below reads the little-endian,
 C-order arrays plare writes. Used for issue 14 (examples/docs/mujoco.md, "sweep3").
 """
@@ -37,10 +40,32 @@ def load(path):
     return values, header['shape']
 
 
+def changed(specs, component, first_dir, second_dir):
+    """How many labels of two label sets over the same pairs differ, per pair of components."""
+    pairs, shape = load(f'{first_dir}/pairs.npy')
+    other_pairs, other_shape = load(f'{second_dir}/pairs.npy')
+    if shape != other_shape or list(pairs) != list(other_pairs):
+        sys.exit(f'{first_dir} and {second_dir}: not the same pairs (pairs.npy differ)')
+    first, _ = load(f'{first_dir}/labels.npy')
+    second, _ = load(f'{second_dir}/labels.npy')
+    by_pair = collections.defaultdict(lambda: [0, 0])
+    for i, (x, y) in enumerate(zip(first, second)):
+        ca, cb = sorted((component[pairs[6 * i]], component[pairs[6 * i + 3]]))
+        by_pair[(ca, cb)][0] += x != y
+        by_pair[(ca, cb)][1] += 1
+    total = sum(n for _, n in by_pair.values())
+    differ = sum(d for d, _ in by_pair.values())
+    print(f'{first_dir} -> {second_dir}: {differ} of {total} labels differ ({100 * differ / total:.1f} %)')
+    for (ca, cb), (d, n) in sorted(by_pair.items(), key=lambda item: -item[1][1]):
+        print(f'  {specs[ca]} vs {specs[cb]}: {d} of {n} ({100 * d / n:.1f} %)')
+
+
 def main():
-    if len(sys.argv) < 3:
+    compare = len(sys.argv) > 1 and sys.argv[1] == '--changed'
+    args = sys.argv[2:] if compare else sys.argv[1:]
+    if len(args) < (3 if compare else 2):
         sys.exit(__doc__)
-    ds, label_dirs = sys.argv[1], sys.argv[2:]
+    ds, label_dirs = args[0], args[1:]
     manifest = json.load(open(f'{ds}/manifest.json'))
     specs = [c['spec'] for c in manifest['generator']['components']]
     behaviour, _ = load(f'{ds}/behaviour.npy')
@@ -49,6 +74,11 @@ def main():
     starts, ends = list(bounds)[:-1], list(bounds)[1:]
     component = [int(behaviour[s]) for s in starts]
     succeeded = [max(success[s:e]) > 0 for s, e in zip(starts, ends)]
+    if compare:
+        if len(label_dirs) != 2:
+            sys.exit('label_components.py --changed DATASET FIRST SECOND: two label sets')
+        changed(specs, component, *label_dirs)
+        return
     for labels_dir in label_dirs:
         pairs, shape = load(f'{labels_dir}/pairs.npy')  # (first episode, start, length, second ...)
         labels, _ = load(f'{labels_dir}/labels.npy')  # 0: first, 1: second, -1: equal
