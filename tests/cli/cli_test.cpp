@@ -122,4 +122,24 @@ TEST_CASE(
                    (d.path / "ret").string());
   CHECK(wrong.code == 2);
   CHECK(wrong.err.find("value-rollouts") != std::string::npos);
+  // the extra rollouts only where the expert's own fails: recorded, and a resume of the store
+  // made with them everywhere refused (the values differ)
+  const std::string fails = (d.path / "fails").string();
+  REQUIRE(run(base + " --value-rollouts 4 --value-noise 0.5 --value-rollouts-at failures --out " +
+              fails)
+              .code == 0);
+  std::ifstream mff(fs::path(fails) / "manifest.json");
+  const auto mfails = nlohmann::json::parse(mff);
+  CHECK(mfails.at("settings").at("extra").at("teacher_options").at("value_rollouts_at") ==
+        "failures");
+  CHECK_FALSE(opts.contains("value_rollouts_at"));  // every state: nothing recorded
+  auto mixed = run(base +
+                   " --value-rollouts 4 --value-noise 0.5 --value-rollouts-at failures "
+                   "--out " +
+                   five);
+  CHECK(mixed.code == 2);
+  CHECK(mixed.err.find("value_rollouts_at") != std::string::npos);
+  auto no_extra = run(base + " --value-rollouts-at failures --out " + (d.path / "none").string());
+  CHECK(no_extra.code == 2);
+  CHECK(no_extra.err.find("value-rollouts-at") != std::string::npos);
 }

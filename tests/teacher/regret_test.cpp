@@ -216,6 +216,59 @@ TEST_CASE(
                        doctest::Contains("value_noise"), plare::usage_error);
 }
 
+TEST_CASE(
+    "rollout value with extra rollouts only at the policy's failures: its own return where its "
+    "rollout succeeds, the best of 1 + K where it does not") {
+  const auto& ds = plare_test::point_mass_data();
+  const auto reg = point_mass_registry();
+  const auto& task = reg.find("point-mass");
+  auto make = [&] { return task.make_environment({}); };
+  const auto& biased = task.policies.at("biased");
+  plare::rollout_value<double> one(ds, make, biased, 0.99);
+  plare::rollout_value<double> every(ds, make, biased, 0.99, 4, 0.5);
+  plare::rollout_value<double> at_failures(ds, make, biased, 0.99, 4, 0.5,
+                                           plare::extra_rollouts_at::policy_failures);
+  CHECK(at_failures.extra_rollouts_from() == plare::extra_rollouts_at::policy_failures);
+  CHECK(every.extra_rollouts_from() == plare::extra_rollouts_at::every_state);
+  // whether the policy's own rollout from a state reaches success, by hand
+  auto succeeds = [&](plare::index s) {
+    auto env = make();
+    auto pol = biased(env);
+    const auto col = ds.states().col(s);
+    env.restore_state(std::span<const double>(col.data(), static_cast<std::size_t>(col.size())));
+    pol.reset();
+    plare::vector<double> a(env.action_dim());
+    bool ok = false;
+    for (plare::index n = 0; n <= env.max_episode_steps(); ++n) {
+      pol.act(env.observation(), a);
+      const auto r = env.step(a);
+      ok = ok || r.success;
+      if (r.done) break;
+    }
+    return ok;
+  };
+  std::vector<plare::index> steps;
+  for (plare::index e = 0; e < 40; ++e)
+    for (plare::index t : {plare::index{0}, plare::index{15}, plare::index{30}})
+      steps.push_back(ds.episode(e).begin + t);
+  at_failures.prefetch(steps, 2);
+  plare::index failed = 0;
+  for (plare::index s : steps) {
+    if (succeeds(s)) {
+      CHECK(at_failures.value(s) == one.value(s));
+    } else {
+      ++failed;
+      CHECK(at_failures.value(s) == every.value(s));
+    }
+  }
+  MESSAGE("the biased policy's rollout fails from " << failed << " of " << steps.size()
+                                                    << " states");
+  REQUIRE(failed > 0);
+  REQUIRE(failed < static_cast<plare::index>(steps.size()));
+  // one rollout from every state, four more from each failure, none else
+  CHECK(at_failures.stats().rollouts == static_cast<plare::index>(steps.size()) + 4 * failed);
+}
+
 TEST_CASE("regret score: clear errors for data it cannot value") {
   const auto reg = point_mass_registry();
   const auto& task = reg.find("point-mass");

@@ -70,7 +70,8 @@ namespace detail {
 /// from the stored state with discount `value_discount`).
 inline any_score make_score(const std::string& which, const teacher_context& c,
                             double value_discount = 0.99, int value_rollouts = 0,
-                            double value_noise = 0.3) {
+                            double value_noise = 0.3,
+                            extra_rollouts_at value_at = extra_rollouts_at::every_state) {
   if (which == "return") {
     if (!c.dataset.has_rewards()) throw usage_error("score", "return needs a dataset with rewards");
     return {[](const teacher_segment& s) { return partial_return{}(s); }, "return", {}};
@@ -87,7 +88,7 @@ inline any_score make_score(const std::string& which, const teacher_context& c,
       topt.episode_length = gen["episode_length"].get<index>();
     auto value = std::make_shared<const rollout_value<double>>(
         c.dataset, [&task, topt] { return task.make_environment(topt); },
-        task.policies.at("expert"), value_discount, value_rollouts, value_noise);
+        task.policies.at("expert"), value_discount, value_rollouts, value_noise, value_at);
     auto prefetch = [value](std::span<const pair_ref> pairs) {
       value->prefetch(value->segment_ends(pairs));
     };
@@ -127,7 +128,12 @@ inline std::vector<option_spec> oracle_options() {
                          "state",
                          0, 0),
           real_option("value-noise", "regret, advantage: std of the extra rollouts' action noise",
-                      0.3, 0)};
+                      0.3, 0),
+          text_option("value-rollouts-at",
+                      "regret, advantage: the states the extra rollouts run from: every, or "
+                      "failures (only where the expert's own rollout does not reach success; "
+                      "elsewhere V is that rollout's return)",
+                      "every", {"every", "failures"})};
 }
 
 /// The oracle's score, and its settings (value_discount only for regret, so stores made before
@@ -138,8 +144,13 @@ inline any_score make_oracle_score(const option_values& o, const teacher_context
   if (rollouts > 0 && !valued)
     throw usage_error("value-rollouts",
                       "applies to the regret and advantage scores, not to " + o.text("score"));
+  const bool at_failures = o.text("value-rollouts-at") == "failures";
+  if (at_failures && rollouts == 0)
+    throw usage_error("value-rollouts-at",
+                      "failures says where the extra rollouts run, and --value-rollouts is 0");
   auto score =
-      make_score(o.text("score"), c, o.real("value-discount"), rollouts, o.real("value-noise"));
+      make_score(o.text("score"), c, o.real("value-discount"), rollouts, o.real("value-noise"),
+                 at_failures ? extra_rollouts_at::policy_failures : extra_rollouts_at::every_state);
   c.settings["score"] = o.text("score");
   c.settings["tolerance"] = o.real("tolerance");
   if (valued) c.settings["value_discount"] = o.real("value-discount");
@@ -147,6 +158,7 @@ inline any_score make_oracle_score(const option_values& o, const teacher_context
   if (rollouts > 0) {
     c.settings["value_rollouts"] = rollouts;
     c.settings["value_noise"] = o.real("value-noise");
+    if (at_failures) c.settings["value_rollouts_at"] = "failures";  // absent: every state
   }
   return score;
 }

@@ -34,6 +34,12 @@
 
 PLARE_BEGIN_NAMESPACE
 
+/// Where rollout_value runs its extra noisy rollouts.
+enum class extra_rollouts_at {
+  every_state,     ///< from every state: V(s) is always the best of 1 + K returns
+  policy_failures  ///< only from states whose deterministic rollout does not reach success
+};
+
 /// V(s) of a scripted policy for the states of one dataset, by rollout, cached per step.
 /// Thread-safe: concurrent calls share the cache and take environments from a pool.
 template <Real Scalar>
@@ -54,15 +60,23 @@ class rollout_value {
   ///        passes through), and where V underestimates V* a failing segment that happens to
   ///        move the world into a state the expert handles scores a positive advantage, which no
   ///        action has under V* (examples/docs/mujoco.md, "Why the value-based score misranks").
+  /// @param at which states get the extra rollouts. Why not always every state: where the
+  ///        policy is already near-optimal the best of K noisy returns adds mostly the noise's
+  ///        luck, and not evenly (on plate-slide it raises V most at the expert's own opening
+  ///        states, and CPL on those labels no longer beats BC: examples/experiments/RESULTS.md,
+  ///        plate-slide). With `policy_failures` a state whose deterministic rollout succeeds
+  ///        keeps that rollout's return, and only the states the policy cannot finish from,
+  ///        where its value is the underestimate, get the best of 1 + K.
   rollout_value(const trajectory_dataset<Scalar>& ds, make_environment_fn make_env,
                 make_policy_fn make_policy, double discount = 0.99, int extra_rollouts = 0,
-                double rollout_noise = 0.3)
+                double rollout_noise = 0.3, extra_rollouts_at at = extra_rollouts_at::every_state)
       : ds_(&ds),
         make_env_(std::move(make_env)),
         make_policy_(std::move(make_policy)),
         discount_(discount),
         extra_rollouts_(extra_rollouts),
         rollout_noise_(rollout_noise),
+        at_(at),
         cache_(static_cast<std::size_t>(ds.step_count())) {
     detail::require(discount > 0 && discount <= 1, "discount",
                     "must be in (0, 1], got " + std::to_string(discount));
@@ -91,6 +105,7 @@ class rollout_value {
   double discount() const noexcept { return discount_; }
   int extra_rollouts() const noexcept { return extra_rollouts_; }
   double rollout_noise() const noexcept { return rollout_noise_; }
+  extra_rollouts_at extra_rollouts_from() const noexcept { return at_; }
   const trajectory_dataset<Scalar>& dataset() const noexcept { return *ds_; }
 
   /// V of the state stored at global step `step` of the dataset.
@@ -199,22 +214,32 @@ class rollout_value {
     pool_.push_back(std::move(p));
   }
 
-  /// The best of the deterministic rollout and the noisy ones from the state at `step`.
+  /// The best of the deterministic rollout and the noisy ones from the state at `step` (the
+  /// noisy ones only where the deterministic one fails, with extra_rollouts_at::policy_failures).
   double rollout(pooled& p, index step) const {
-    double best = rollout_once(p, step, 0);
-    for (int k = 1; k <= extra_rollouts_; ++k) best = std::max(best, rollout_once(p, step, k));
+    const auto first = rollout_once(p, step, 0);
+    if (at_ == extra_rollouts_at::policy_failures && first.success) return first.value;
+    double best = first.value;
+    for (int k = 1; k <= extra_rollouts_; ++k)
+      best = std::max(best, rollout_once(p, step, k).value);
     return best;
   }
 
+  struct rollout_result {
+    double value;  ///< the discounted return to the episode's end
+    bool success;  ///< the task's success rule held after some step of the rollout
+  };
+
   /// Rollout `k` from the state at `step`: the policy's own actions for k = 0, with N(0,
   /// rollout_noise^2) added to each action component (clipped to [-1, 1]) for k > 0.
-  double rollout_once(pooled& p, index step, int k) const {
+  rollout_result rollout_once(pooled& p, index step, int k) const {
     const auto t0 = std::chrono::steady_clock::now();
     const auto col = ds_->states().col(step);
     p.env.restore_state(std::span<const double>(col.data(), static_cast<std::size_t>(col.size())));
     p.policy.reset();
     auto g = rng::stream(static_cast<std::uint64_t>(step), static_cast<std::uint64_t>(k));
     double v = 0, w = 1;
+    bool success = false;
     index n = 0;
     const index limit = p.env.max_episode_steps() + 1;  // the state's own step count ends it sooner
     for (; n < limit; ++n) {
@@ -225,6 +250,7 @@ class rollout_value {
       const step_result r = p.env.step(p.action);
       v += w * r.reward;
       w *= discount_;
+      success = success || r.success;
       if (r.done) {
         ++n;
         break;
@@ -236,7 +262,7 @@ class rollout_value {
         std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now() - t0)
             .count(),
         std::memory_order_relaxed);
-    return v;
+    return {v, success};
   }
 
   const trajectory_dataset<Scalar>* ds_;
@@ -245,6 +271,7 @@ class rollout_value {
   double discount_;
   int extra_rollouts_;
   double rollout_noise_;
+  extra_rollouts_at at_;
   mutable std::vector<std::atomic<double>> cache_;
   mutable std::mutex pool_mutex_;
   mutable std::vector<std::unique_ptr<pooled>> pool_;
