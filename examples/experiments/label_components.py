@@ -17,6 +17,7 @@ import array
 import ast
 import collections
 import json
+import signal
 import struct
 import sys
 
@@ -107,4 +108,5 @@ def main():
 
 
 if __name__ == '__main__':
+    signal.signal(signal.SIGPIPE, signal.SIG_DFL)  # quiet under `| head`, like a C tool
     main()
