@@ -3,7 +3,8 @@
 #   plots/ablation-dropout.png, plots/ablation-equal.png: CPL's number per setting (bars, with
 #     the std over seeds as error bars), from `plare report` on logs/ablations;
 #   plots/main-TASK.png: success against update per method (plare report --out), for the tasks
-#     whose main-table logs are committed.
+#     whose main-table logs are committed; plots/main8k-TASK.png the same at 8000 updates, and
+#     plots/sweep-into-16k.png sweep-into at 16000;
 # Every number plotted is one `plare report` prints from the logs; nothing is typed here.
 set -euo pipefail
 plare=$(realpath "$1")
@@ -51,6 +52,24 @@ for t in logs/main/*/; do
   cp "$tmp/$task.png" "plots/main-$task.png" && echo "plots/main-$task.png"
   rm -rf "$tmp"
 done
+# the main table at 8000 updates (logs/separation/TASK: the five methods at PLARE's dropout) and
+# sweep-into at 16000 updates: plots/main8k-TASK.png, plots/sweep-into-16k.png
+curves() {  # OUT TASK METHOD-DIR...: success against update of the methods' seeds
+  local out=$1 task=$2; shift 2
+  local args=() m s
+  for m in "$@"; do for s in logs/separation/$task/$m/seed*; do args+=("$m=$s"); done; done
+  local tmp; tmp=$(mktemp -d)
+  "$plare" report --quiet --window 8 --runs "${args[@]}" --out "$tmp" > /dev/null
+  cp "$tmp/$task.png" "plots/$out.png" && echo "plots/$out.png"
+  rm -rf "$tmp"
+}
+for task in drawer-open door-open plate-slide sweep-into; do
+  [ -d "logs/separation/$task/sft-fb-8k" ] || continue
+  curves "main8k-$task" "$task" plare-fb-8k bc-8k-task-dropout sft-fb-8k oracle-cpl-fb-8k-task-dropout rlvlmf-fb-8k
+done
+if [ -d logs/separation/sweep-into/plare-fb-16k ]; then
+  curves sweep-into-16k sweep-into bc-16k-task-dropout oracle-cpl-fb-16k-task-dropout plare-fb-16k
+fi
 # the noise curve: PLARE's CPL number against the teacher's accuracy (logs/noise/acc-A/seedS),
 # BC's (logs/main/drawer-open/bc, which reads no labels) as a flat line
 if compgen -G "logs/noise/acc-*" > /dev/null; then
