@@ -42,33 +42,33 @@ bars ablation-dropout "drawer-open: PLARE's dropout (2 seeds, paper-lite)" "drop
   --runs $(runs 0.1 $a/dropout-0.1) $(runs 0.25 $a/dropout-0.25) $(runs 0.4 $a/dropout-0.4) $(runs 0.5 $a/dropout-0.5)
 bars ablation-equal "drawer-open: equal labels (2 seeds, paper-lite, dropout 0.1)" "equal labels" \
   --runs $(runs ignored $a/dropout-0.1) $(runs "kept-0.5" $a/equal-soft) $(runs dropped $a/equal-drop)
-for t in logs/main/*/; do
-  [ -d "$t" ] || continue
-  task=$(basename "$t")
-  args=()
-  for m in "$t"*/; do [ "$(basename "$m")" = stages ] && continue; for s in "$m"seed*; do args+=("$(basename "$m")=$s"); done; done
-  tmp=$(mktemp -d)
-  "$plare" report --quiet --window 8 --runs "${args[@]}" --out "$tmp" > /dev/null
-  cp "$tmp/$task.png" "plots/main-$task.png" && echo "plots/main-$task.png"
-  rm -rf "$tmp"
-done
-# the main table at 8000 updates (logs/separation/TASK: the five methods at PLARE's dropout) and
-# sweep-into at 16000 updates: plots/main8k-TASK.png, plots/sweep-into-16k.png
-curves() {  # OUT TASK METHOD-DIR...: success against update of the methods' seeds
+curves() {  # OUT TASK NAME=RUN...: success against update of the runs (plare report --out)
   local out=$1 task=$2; shift 2
-  local args=() m s
-  for m in "$@"; do for s in logs/separation/$task/$m/seed*; do args+=("$m=$s"); done; done
   local tmp; tmp=$(mktemp -d)
-  "$plare" report --quiet --window 8 --runs "${args[@]}" --out "$tmp" > /dev/null
+  "$plare" report --quiet --window 8 --runs "$@" --out "$tmp" > /dev/null
   cp "$tmp/$task.png" "plots/$out.png" && echo "plots/$out.png"
   rm -rf "$tmp"
 }
+for t in logs/main/*/; do
+  [ -d "$t" ] || continue
+  args=()
+  for m in "$t"*/; do [ "$(basename "$m")" = stages ] && continue; for s in "$m"seed*; do args+=("$(basename "$m")=$s"); done; done
+  curves "main-$(basename "$t")" "$(basename "$t")" "${args[@]}"
+done
+# the main table at 8000 updates (logs/separation/TASK: the five methods at PLARE's dropout) and
+# sweep-into at 16000 updates: plots/main8k-TASK.png, plots/sweep-into-16k.png
+separation() {  # OUT TASK METHOD-DIR...: every seed of logs/separation/TASK/METHOD-DIR
+  local out=$1 task=$2; shift 2
+  local args=() m s
+  for m in "$@"; do for s in logs/separation/$task/$m/seed*; do args+=("$m=$s"); done; done
+  curves "$out" "$task" "${args[@]}"
+}
 for task in drawer-open door-open plate-slide sweep-into; do
   [ -d "logs/separation/$task/sft-fb-8k" ] || continue
-  curves "main8k-$task" "$task" plare-fb-8k bc-8k-task-dropout sft-fb-8k oracle-cpl-fb-8k-task-dropout rlvlmf-fb-8k
+  separation "main8k-$task" "$task" plare-fb-8k bc-8k-task-dropout sft-fb-8k oracle-cpl-fb-8k-task-dropout rlvlmf-fb-8k
 done
 if [ -d logs/separation/sweep-into/plare-fb-16k ]; then
-  curves sweep-into-16k sweep-into bc-16k-task-dropout oracle-cpl-fb-16k-task-dropout plare-fb-16k
+  separation sweep-into-16k sweep-into bc-16k-task-dropout oracle-cpl-fb-16k-task-dropout plare-fb-16k
 fi
 # the noise curve: PLARE's CPL number against the teacher's accuracy (logs/noise/acc-A/seedS),
 # BC's (logs/main/drawer-open/bc, which reads no labels) as a flat line
