@@ -4,7 +4,7 @@
 #     the std over seeds as error bars), from `plare report` on logs/ablations;
 #   plots/main-TASK.png: success against update per method (plare report --out), for the tasks
 #     whose main-table logs are committed; plots/main8k-TASK.png the same at 8000 updates, and
-#     plots/sweep-into-16k.png sweep-into at 16000;
+#     plots/TASK-16k.png BC, oracle CPL and PLARE at 16000;
 # Every number plotted is one `plare report` prints from the logs; nothing is typed here.
 set -euo pipefail
 plare=$(realpath "$1")
@@ -56,7 +56,7 @@ for t in logs/main/*/; do
   curves "main-$(basename "$t")" "$(basename "$t")" "${args[@]}"
 done
 # the main table at 8000 updates (logs/separation/TASK: the five methods at PLARE's dropout) and
-# sweep-into at 16000 updates: plots/main8k-TASK.png, plots/sweep-into-16k.png
+# the separation check at 16000 updates: plots/main8k-TASK.png, plots/TASK-16k.png
 separation() {  # OUT TASK METHOD-DIR...: every seed of logs/separation/TASK/METHOD-DIR
   local out=$1 task=$2; shift 2
   local args=() m s
@@ -67,9 +67,12 @@ for task in drawer-open door-open plate-slide sweep-into; do
   [ -d "logs/separation/$task/sft-fb-8k" ] || continue
   separation "main8k-$task" "$task" plare-fb-8k bc-8k-task-dropout sft-fb-8k oracle-cpl-fb-8k-task-dropout rlvlmf-fb-8k
 done
-if [ -d logs/separation/sweep-into/plare-fb-16k ]; then
-  separation sweep-into-16k sweep-into bc-16k-task-dropout oracle-cpl-fb-16k-task-dropout plare-fb-16k
-fi
+for task in drawer-open door-open plate-slide sweep-into; do
+  [ -d "logs/separation/$task/oracle-cpl-fb-16k-task-dropout" ] || continue
+  methods=(bc-16k-task-dropout oracle-cpl-fb-16k-task-dropout)
+  [ -d "logs/separation/$task/plare-fb-16k" ] && methods+=(plare-fb-16k)
+  separation "$task-16k" "$task" "${methods[@]}"
+done
 # the noise curve: PLARE's CPL number against the teacher's accuracy (logs/noise/acc-A/seedS),
 # BC's (logs/main/drawer-open/bc, which reads no labels) as a flat line
 if compgen -G "logs/noise/acc-*" > /dev/null; then
