@@ -57,21 +57,17 @@ for t in logs/main/*/; do
 done
 # the main table at 8000 updates (logs/separation/TASK: the five methods at PLARE's dropout) and
 # the separation check at 16000 updates: plots/main8k-TASK.png, plots/TASK-16k.png
-separation() {  # OUT TASK METHOD-DIR...: every seed of logs/separation/TASK/METHOD-DIR
+separation() {  # OUT TASK METHOD-DIR...: every seed of logs/separation/TASK/METHOD-DIR (the
+  # methods the task has logs of; no plot if it has none of them)
   local out=$1 task=$2; shift 2
   local args=() m s
-  for m in "$@"; do for s in logs/separation/$task/$m/seed*; do args+=("$m=$s"); done; done
-  curves "$out" "$task" "${args[@]}"
+  for m in "$@"; do for s in logs/separation/$task/$m/seed*; do [ -d "$s" ] && args+=("$m=$s"); done; done
+  [ ${#args[@]} -gt 0 ] && curves "$out" "$task" "${args[@]}"
+  return 0
 }
 for task in drawer-open door-open plate-slide sweep-into; do
-  [ -d "logs/separation/$task/sft-fb-8k" ] || continue
   separation "main8k-$task" "$task" plare-fb-8k bc-8k-task-dropout sft-fb-8k oracle-cpl-fb-8k-task-dropout rlvlmf-fb-8k
-done
-for task in drawer-open door-open plate-slide sweep-into; do
-  [ -d "logs/separation/$task/oracle-cpl-fb-16k-task-dropout" ] || continue
-  methods=(bc-16k-task-dropout oracle-cpl-fb-16k-task-dropout)
-  [ -d "logs/separation/$task/plare-fb-16k" ] && methods+=(plare-fb-16k)
-  separation "$task-16k" "$task" "${methods[@]}"
+  separation "$task-16k" "$task" bc-16k-task-dropout oracle-cpl-fb-16k-task-dropout plare-fb-16k
 done
 # the noise curve: PLARE's CPL number against the teacher's accuracy (logs/noise/acc-A/seedS),
 # BC's (logs/main/drawer-open/bc, which reads no labels) as a flat line
